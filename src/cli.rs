@@ -1,0 +1,201 @@
+//! clap commands, progress bars, `--json` output and exit codes
+//! (0 ok, 1 finished with rejected inputs, 2 failed).
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use pdd::questionnaire::{render_profile_text, Questionnaire};
+use pdd::raw::ProfileFile;
+use pdd::synth::{self, SynthParams};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "pdd", version, about = "Toolkit for the Personalized Driving Dataset (PDD)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Write a synthetic PDD in the raw format (profiles, routes, camera frames, annotations).
+    Synth(SynthArgs),
+    /// Validate driver questionnaires and print their profile texts.
+    Profiles(ProfilesArgs),
+}
+
+#[derive(Args, Debug)]
+struct SynthArgs {
+    /// Output directory of the raw PDD.
+    #[arg(long, default_value = "pdd-raw")]
+    out: PathBuf,
+    /// Number of drivers.
+    #[arg(long, default_value_t = 30)]
+    drivers: usize,
+    /// Random seed; the same seed gives byte-identical output.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Camera image size as WIDTHxHEIGHT (PDD records 1024x512).
+    #[arg(long, default_value = "256x128")]
+    image_size: String,
+    /// Scales route lengths and so episode durations.
+    #[arg(long, default_value_t = 1.0)]
+    duration_scale: f64,
+    /// Horizontal field of view of the camera (degrees).
+    #[arg(long, default_value_t = 110.0)]
+    fov: f64,
+    /// JPEG quality (1-100).
+    #[arg(long, default_value_t = 85)]
+    jpeg_quality: u8,
+    /// Write annotations as .json.gz.
+    #[arg(long)]
+    gzip: bool,
+    /// Replace the output directory if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Worker threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    jobs: usize,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct ProfilesArgs {
+    /// A raw PDD root (reads profiles/*.json) or a survey CSV export.
+    input: PathBuf,
+    /// Questionnaire definition (TOML); defaults to the built-in pdd-profile-v1.
+    #[arg(long)]
+    questionnaire: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("--image-size `{s}`: expected WIDTHxHEIGHT"))?;
+    Ok((w.trim().parse().with_context(|| format!("--image-size `{s}`: bad width"))?, h.trim().parse().with_context(|| format!("--image-size `{s}`: bad height"))?))
+}
+
+fn progress_bar(enabled: bool, what: &str) -> indicatif::ProgressBar {
+    if !enabled || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+fn synth_cmd(a: SynthArgs) -> Result<i32> {
+    let (image_width, image_height) = parse_size(&a.image_size)?;
+    let params = SynthParams {
+        out: a.out,
+        drivers: a.drivers,
+        seed: a.seed,
+        image_width,
+        image_height,
+        fov_deg: a.fov,
+        duration_scale: a.duration_scale,
+        jpeg_quality: a.jpeg_quality,
+        gzip: a.gzip,
+        force: a.force,
+        jobs: a.jobs,
+        ..SynthParams::default()
+    };
+    let report = synth::run(&params, &progress_bar(!a.json, "synth"))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "wrote {} drivers x {} routes = {} episodes, {} frames ({:.1} MB) to {} in {:.1} s ({:.0} frames/s)",
+            report.drivers,
+            report.routes,
+            report.episodes,
+            report.frames,
+            report.bytes as f64 / 1e6,
+            report.out.display(),
+            report.elapsed_s,
+            report.frames_per_s
+        );
+    }
+    Ok(0)
+}
+
+fn profiles_cmd(a: ProfilesArgs) -> Result<i32> {
+    let q = match &a.questionnaire {
+        Some(p) => Questionnaire::load(p)?,
+        None => Questionnaire::builtin(),
+    };
+    let mut profiles: Vec<(String, ProfileFile)> = Vec::new();
+    if a.input.is_file() {
+        let text = std::fs::read_to_string(&a.input).with_context(|| format!("reading {}", a.input.display()))?;
+        for p in q.parse_csv(&text, &a.input.display().to_string())? {
+            profiles.push((a.input.display().to_string(), p));
+        }
+    } else {
+        let dir = a.input.join("profiles");
+        let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .with_context(|| format!("reading {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "json"))
+            .collect();
+        paths.sort();
+        for path in paths {
+            let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+            let p: ProfileFile = serde_json::from_str(&text).with_context(|| format!("{}: not a profile file", path.display()))?;
+            profiles.push((path.display().to_string(), p));
+        }
+    }
+    if profiles.is_empty() {
+        bail!("{}: no profiles found", a.input.display());
+    }
+    let mut rejected = 0;
+    let mut out = Vec::new();
+    for (source, p) in &profiles {
+        let mut issues = q.validate(&p.answers);
+        if p.questionnaire != q.id {
+            issues.push(pdd::questionnaire::AnswerIssue { question: "questionnaire".into(), reason: format!("`{}` is not `{}`", p.questionnaire, q.id) });
+        }
+        if !issues.is_empty() {
+            rejected += 1;
+        }
+        out.push(serde_json::json!({
+            "source": source, "driver_id": p.driver_id, "valid": issues.is_empty(),
+            "issues": issues, "profile_text": render_profile_text(&p.answers),
+        }));
+        if !a.json {
+            println!("== {} ({source})", p.driver_id);
+            for i in &issues {
+                println!("  invalid answer `{}`: {}", i.question, i.reason);
+            }
+            println!("{}\n", render_profile_text(&p.answers));
+        }
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!("{} profiles, {} with invalid answers", profiles.len(), rejected);
+    }
+    Ok(if rejected > 0 { 1 } else { 0 })
+}
+
+pub fn main() -> i32 {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Synth(a) => synth_cmd(a),
+        Command::Profiles(a) => profiles_cmd(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            2
+        }
+    }
+}

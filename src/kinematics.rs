@@ -1,0 +1,204 @@
+//! The vehicle model shared by `synth` and the simulator: a kinematic bicycle model with
+//! a simple longitudinal powertrain, plus the controllers (IDM car following, pure
+//! pursuit steering) that driver models build on.
+//!
+//! Conventions: CARLA world frame, yaw in radians internally, positive steer turns right
+//! (yaw grows), speeds in m/s, accelerations in m/s².
+
+use crate::geometry::{forward, right, P2};
+
+/// Physical parameters of the ego vehicle (defaults: a mid-size sedan like CARLA's Lincoln MKZ).
+#[derive(Debug, Clone, Copy)]
+pub struct VehicleParams {
+    pub wheelbase_m: f64,
+    /// Front wheel angle at steer = 1 (degrees).
+    pub max_wheel_angle_deg: f64,
+    /// Acceleration at full throttle and low speed.
+    pub max_accel_mps2: f64,
+    /// Deceleration at full brake.
+    pub max_decel_mps2: f64,
+    /// Aerodynamic drag per speed squared (1/m).
+    pub drag_per_m: f64,
+    /// Rolling resistance while moving (m/s²).
+    pub rolling_mps2: f64,
+    /// Half length / half width of the body (m).
+    pub half_length_m: f64,
+    pub half_width_m: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        Self {
+            wheelbase_m: 2.875,
+            max_wheel_angle_deg: 70.0,
+            max_accel_mps2: 4.0,
+            max_decel_mps2: 8.0,
+            drag_per_m: 0.0004,
+            rolling_mps2: 0.08,
+            half_length_m: 2.45,
+            half_width_m: 1.05,
+        }
+    }
+}
+
+/// Planar state of the ego vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    pub pos: P2,
+    pub yaw_rad: f64,
+    /// Forward speed (m/s), never negative.
+    pub speed_mps: f64,
+}
+
+/// Pedal commands held over one control interval.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pedals {
+    pub throttle: f64,
+    pub brake: f64,
+    pub steer: f64,
+}
+
+impl VehicleParams {
+    /// Resistance (drag + rolling) at speed `v`.
+    fn resistance(&self, v: f64) -> f64 {
+        self.drag_per_m * v * v + if v > 0.05 { self.rolling_mps2 } else { 0.0 }
+    }
+
+    /// Full-throttle acceleration falls off with speed like a real powertrain.
+    fn throttle_gain(&self, v: f64) -> f64 {
+        self.max_accel_mps2 * (1.0 - v / 60.0).max(0.2)
+    }
+
+    /// Longitudinal acceleration that the pedals produce at speed `v` (before the v >= 0 clamp).
+    pub fn accel_from_pedals(&self, throttle: f64, brake: f64, v: f64) -> f64 {
+        let a = throttle * self.throttle_gain(v) - brake * self.max_decel_mps2 - self.resistance(v);
+        if v <= 0.0 { a.max(0.0) } else { a }
+    }
+
+    /// Pedals (throttle, brake) that produce acceleration `a` at speed `v`, clamped to [0, 1].
+    pub fn pedals_for_accel(&self, a: f64, v: f64) -> (f64, f64) {
+        let need = a + self.resistance(v);
+        if need >= 0.0 {
+            ((need / self.throttle_gain(v)).clamp(0.0, 1.0), 0.0)
+        } else {
+            (0.0, (-need / self.max_decel_mps2).clamp(0.0, 1.0))
+        }
+    }
+
+    /// Front wheel angle (rad) for a normalized steer command.
+    pub fn wheel_angle(&self, steer: f64) -> f64 {
+        steer.clamp(-1.0, 1.0) * self.max_wheel_angle_deg.to_radians()
+    }
+
+    /// Yaw rate (rad/s) of the bicycle model.
+    pub fn yaw_rate(&self, steer: f64, v: f64) -> f64 {
+        v / self.wheelbase_m * self.wheel_angle(steer).tan()
+    }
+
+    /// Normalized steer that makes the bicycle model follow curvature `k` (1/m).
+    pub fn steer_for_curvature(&self, k: f64) -> f64 {
+        ((k * self.wheelbase_m).atan() / self.max_wheel_angle_deg.to_radians()).clamp(-1.0, 1.0)
+    }
+
+    /// Advances the state by `dt` with pedals held, plus an external yaw-rate disturbance
+    /// (rad/s, e.g. a slippery road). Semi-implicit: speed first, then pose with the mean speed.
+    pub fn step(&self, s: VehicleState, p: Pedals, yaw_disturbance: f64, dt: f64) -> VehicleState {
+        let a = self.accel_from_pedals(p.throttle, p.brake, s.speed_mps);
+        let v1 = (s.speed_mps + a * dt).max(0.0);
+        let vm = 0.5 * (s.speed_mps + v1);
+        let w = self.yaw_rate(p.steer, vm) + yaw_disturbance * (vm / (vm + 1.0));
+        let ym = s.yaw_rad + 0.5 * w * dt;
+        VehicleState {
+            pos: [s.pos[0] + vm * dt * ym.cos(), s.pos[1] + vm * dt * ym.sin()],
+            yaw_rad: s.yaw_rad + w * dt,
+            speed_mps: v1,
+        }
+    }
+
+    /// World-frame velocity vector.
+    pub fn velocity(&self, s: &VehicleState) -> P2 {
+        let f = forward(s.yaw_rad);
+        [f[0] * s.speed_mps, f[1] * s.speed_mps]
+    }
+
+    /// Instantaneous world-frame acceleration: longitudinal plus centripetal (v·ω to the right).
+    pub fn acceleration(&self, s: &VehicleState, a_lon: f64, yaw_rate: f64) -> P2 {
+        let (f, r) = (forward(s.yaw_rad), right(s.yaw_rad));
+        let a_lat = s.speed_mps * yaw_rate;
+        [f[0] * a_lon + r[0] * a_lat, f[1] * a_lon + r[1] * a_lat]
+    }
+}
+
+/// Intelligent Driver Model parameters.
+#[derive(Debug, Clone, Copy)]
+pub struct Idm {
+    pub desired_speed_mps: f64,
+    pub time_headway_s: f64,
+    pub max_accel_mps2: f64,
+    pub comfort_decel_mps2: f64,
+    pub min_gap_m: f64,
+}
+
+impl Idm {
+    /// IDM acceleration at speed `v`; `leader` is `(gap_m, closing_speed_mps)` when present.
+    pub fn accel(&self, v: f64, leader: Option<(f64, f64)>) -> f64 {
+        let v0 = self.desired_speed_mps.max(0.1);
+        let free = 1.0 - (v / v0).powi(4);
+        let interact = match leader {
+            None => 0.0,
+            Some((gap, dv)) => {
+                let s_star = self.min_gap_m
+                    + (v * self.time_headway_s + v * dv / (2.0 * (self.max_accel_mps2 * self.comfort_decel_mps2).sqrt())).max(0.0);
+                (s_star / gap.max(0.1)).powi(2)
+            }
+        };
+        self.max_accel_mps2 * (free - interact)
+    }
+}
+
+/// Pure pursuit: curvature (1/m) that steers the rear axle at `rear` with `yaw_rad` through `target`.
+pub fn pure_pursuit_curvature(rear: P2, yaw_rad: f64, target: P2) -> f64 {
+    let local = crate::geometry::to_local(target, rear, yaw_rad);
+    let l2 = local[0] * local[0] + local[1] * local[1];
+    if l2 < 1e-6 {
+        return 0.0;
+    }
+    2.0 * local[1] / l2
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pedals_invert_acceleration() {
+        let vp = VehicleParams::default();
+        for &(a, v) in &[(1.5, 5.0), (-3.0, 12.0), (0.0, 20.0), (-0.05, 8.0)] {
+            let (t, b) = vp.pedals_for_accel(a, v);
+            assert!((vp.accel_from_pedals(t, b, v) - a).abs() < 1e-9, "a={a} v={v}");
+        }
+    }
+
+    #[test]
+    fn constant_steer_drives_a_circle_of_the_bicycle_radius() {
+        let vp = VehicleParams::default();
+        let k = 1.0 / 20.0;
+        let steer = vp.steer_for_curvature(k);
+        let mut s = VehicleState { pos: [0.0, 0.0], yaw_rad: 0.0, speed_mps: 5.0 };
+        let (throttle, _) = vp.pedals_for_accel(0.0, 5.0);
+        for _ in 0..400 {
+            s = vp.step(s, Pedals { throttle, brake: 0.0, steer }, 0.0, 0.01);
+        }
+        // 20 m travelled on a radius-20 m circle turning right: centre at (0, 20).
+        let r = ((s.pos[0]).powi(2) + (s.pos[1] - 20.0).powi(2)).sqrt();
+        assert!((r - 20.0).abs() < 0.05, "radius {r}");
+        assert!((s.yaw_rad - 1.0).abs() < 0.02, "yaw {}", s.yaw_rad);
+    }
+
+    #[test]
+    fn idm_brakes_for_a_close_leader() {
+        let idm = Idm { desired_speed_mps: 15.0, time_headway_s: 1.5, max_accel_mps2: 2.0, comfort_decel_mps2: 3.0, min_gap_m: 2.0 };
+        assert!(idm.accel(10.0, None) > 0.0);
+        assert!(idm.accel(10.0, Some((8.0, 5.0))) < -2.0);
+    }
+}

@@ -1,0 +1,328 @@
+//! The driver model: decides pedals and steering from what a driver perceives. The same
+//! model, with different [`Style`] parameters, drives every synthetic human and the expert
+//! (the PDM-Lite stand-in), so their controls are comparable frame by frame.
+//!
+//! Longitudinal control takes the most restrictive IDM acceleration over all "leaders":
+//! vehicles in the corridor ahead, predicted conflicts with crossing traffic, red lights,
+//! stop lines and the end of a lane that must be left. Lateral control is pure pursuit on
+//! a preview point in the target lane; lane changes wait for an accepted gap.
+
+use super::actors::{ActorState, Category, Motion};
+use super::scene::{LightState, World};
+use super::style::Style;
+use crate::geometry::wrap_pi;
+use crate::kinematics::{Idm, Pedals, VehicleParams, VehicleState};
+use crate::rng::Rng;
+
+/// What a driver perceives of one actor.
+#[derive(Debug, Clone, Copy)]
+pub struct ActorView {
+    pub state: ActorState,
+    pub category: Category,
+    /// Footprint half sizes along and across the route (m).
+    pub half_s: f64,
+    pub half_d: f64,
+    /// Never moves (parked cars, props).
+    pub fixed: bool,
+    /// Crosses the route (walkers stepping out, crossing flows).
+    pub crossing: bool,
+}
+
+impl ActorView {
+    pub fn new(spec: &super::actors::ActorSpec, state: ActorState, route_heading: f64) -> Self {
+        let (half_s, half_d) = spec.footprint(state.yaw_rad - route_heading);
+        ActorView {
+            state,
+            category: spec.category,
+            half_s,
+            half_d,
+            fixed: matches!(spec.motion, Motion::Fixed { .. }),
+            crossing: matches!(spec.motion, Motion::Cross { .. }),
+        }
+    }
+}
+
+/// The ego as the driver model sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct Ego {
+    pub state: VehicleState,
+    pub s: f64,
+    pub d: f64,
+}
+
+/// A decision for one control interval.
+#[derive(Debug, Clone, Copy)]
+pub struct Decision {
+    pub pedals: Pedals,
+    /// The speed the driver is aiming for (m/s), after every constraint.
+    pub target_speed: f64,
+}
+
+/// A driver's memory between frames.
+#[derive(Debug, Clone)]
+pub struct Driver {
+    pub style: Style,
+    home_d: f64,
+    target_d: f64,
+    /// Index of the actor being passed, while bypassing it.
+    passing: Option<usize>,
+    mandatory_done: bool,
+    stops_done: Vec<bool>,
+    stop_wait_s: f64,
+    stuck_s: f64,
+    steer: f64,
+    noise_a: f64,
+    noise_s: f64,
+    rng: Rng,
+}
+
+struct Leader {
+    gap: f64,
+    closing: f64,
+    lead_speed: f64,
+}
+
+impl Driver {
+    pub fn new(style: Style, world: &World, rng: Rng) -> Self {
+        Driver {
+            style,
+            home_d: 0.0,
+            target_d: 0.0,
+            passing: None,
+            mandatory_done: world.mandatory.is_none(),
+            stops_done: vec![false; world.stops.len()],
+            stop_wait_s: 0.0,
+            stuck_s: 0.0,
+            steer: 0.0,
+            noise_a: 0.0,
+            noise_s: 0.0,
+            rng,
+        }
+    }
+
+    fn gap_acceptance(&self) -> f64 {
+        // Patience wears off: after waiting, smaller gaps get accepted.
+        self.style.gap_acceptance_s / (1.0 + self.stuck_s / 6.0)
+    }
+
+    /// Whether lane `d_t` has room for the ego now.
+    fn lane_free(&self, views: &[ActorView], ego: &Ego, vp: &VehicleParams, d_t: f64) -> bool {
+        let gap_s = self.gap_acceptance();
+        let v = ego.state.speed_mps;
+        views.iter().all(|a| {
+            if (a.state.d - d_t).abs() > a.half_d + vp.half_width_m + 0.4 {
+                return true;
+            }
+            let rel = a.state.s - ego.s;
+            let dist = rel.abs() - a.half_s - vp.half_length_m;
+            let vs = a.state.vs;
+            if vs < -0.5 {
+                // Oncoming: need time to pass before it arrives.
+                return rel < -3.0 || rel / (v + vs.abs()).max(0.1) > gap_s + 3.5;
+            }
+            if rel >= 0.0 {
+                dist > self.style.min_gap_m + (v - vs).max(0.0) * gap_s * 0.5 + 1.0
+            } else {
+                let closing = vs - v;
+                dist > 3.0 && (closing <= 0.0 || dist / closing > gap_s)
+            }
+        })
+    }
+
+    /// Updates lane-change intentions (overtaking, required lane changes, returning).
+    fn plan_lanes(&mut self, world: &World, views: &[ActorView], ego: &Ego, vp: &VehicleParams, v_free: f64) {
+        if let Some(m) = world.mandatory {
+            if !self.mandatory_done && ego.s >= m.from_s && self.lane_free(views, ego, vp, m.target_d) {
+                self.home_d = m.target_d;
+                self.target_d = m.target_d;
+                self.mandatory_done = true;
+            }
+        }
+        match self.passing {
+            None => {
+                let Some(bypass) = world.bypass_d else { return };
+                if self.target_d != self.home_d {
+                    return;
+                }
+                let blocker = views.iter().enumerate().filter(|(_, a)| {
+                    let rel = a.state.s - ego.s;
+                    (a.state.d - self.home_d).abs() < a.half_d + vp.half_width_m + 0.2
+                        && rel > 0.0
+                        && rel < 45.0
+                        && (a.fixed || (a.state.vs >= 0.0 && a.state.vs < 0.45 * v_free))
+                        && !a.crossing
+                });
+                if let Some((i, _)) = blocker.min_by(|x, y| x.1.state.s.total_cmp(&y.1.state.s)) {
+                    if self.lane_free(views, ego, vp, bypass) {
+                        self.target_d = bypass;
+                        self.passing = Some(i);
+                    }
+                }
+            }
+            Some(i) => {
+                // Return once every obstacle in the home lane is behind by the margin.
+                let clear = views.iter().all(|a| {
+                    (a.state.d - self.home_d).abs() > a.half_d + vp.half_width_m + 0.2
+                        || a.state.s + a.half_s + self.style.overtake_margin_m + vp.half_length_m < ego.s
+                        || a.state.s - a.half_s > ego.s + 40.0
+                        || a.crossing
+                });
+                let passed = views[i].state.s + views[i].half_s + self.style.overtake_margin_m + vp.half_length_m < ego.s;
+                if passed && clear && self.lane_free(views, ego, vp, self.home_d) {
+                    self.target_d = self.home_d;
+                    self.passing = None;
+                }
+            }
+        }
+    }
+
+    /// Decides the controls for the next interval of `dt` seconds.
+    #[allow(clippy::too_many_arguments)]
+    pub fn decide(
+        &mut self,
+        world: &World,
+        vp: &VehicleParams,
+        dt: f64,
+        ego: &Ego,
+        views: &[ActorView],
+        lights: &[LightState],
+    ) -> Decision {
+        let st = &self.style;
+        let v = ego.state.speed_mps;
+        let limit = world.speed_limit_kmh / 3.6;
+        let mut v_free = limit * st.speed_factor;
+        let kmax = world.path.max_curvature(ego.s, ego.s + 10.0 + 3.0 * v);
+        if kmax > 1e-4 {
+            v_free = v_free.min((st.lat_accel_mps2 / kmax).sqrt());
+        }
+        self.plan_lanes(world, views, ego, vp, v_free);
+        let st = &self.style;
+        let front = ego.s + vp.half_length_m;
+        let mut leaders: Vec<Leader> = Vec::new();
+
+        // Vehicles, walkers and props in the corridor the ego will sweep: its lateral
+        // position moves from the current towards the target lane over the steering preview.
+        let preview = (v * st.preview_s + 4.0).max(6.0);
+        for a in views {
+            let rel = a.state.s - ego.s;
+            let gap = rel - a.half_s - vp.half_length_m;
+            if rel <= 0.0 || gap < -1.0 || gap > 80.0 {
+                continue;
+            }
+            let d_there = ego.d + (self.target_d - ego.d) * (gap.max(0.0) / preview).clamp(0.0, 1.0);
+            // Passing an obstacle, drivers accept a tight lateral clearance.
+            let margin = if self.passing.is_some() && a.fixed { -0.1 } else { 0.3 };
+            let (lo, hi) = (d_there - vp.half_width_m - margin, d_there + vp.half_width_m + margin);
+            if a.state.d + a.half_d < lo || a.state.d - a.half_d > hi {
+                // Outside the corridor: predict crossing traffic into it.
+                if a.crossing && a.state.vd.abs() > 0.1 {
+                    self.crossing_conflict(a, ego, vp, gap, &mut leaders);
+                }
+                continue;
+            }
+            // Waiting to pass an obstacle: stay back far enough to pull out around it later.
+            let standoff = if a.fixed && world.bypass_d.is_some() && self.target_d == self.home_d { 5.0 } else { 0.0 };
+            leaders.push(Leader { gap: (gap - standoff).max(0.1), closing: v - a.state.vs, lead_speed: a.state.vs.max(0.0) });
+        }
+
+        // Traffic lights governing the ego.
+        for (l, state) in world.lights.iter().zip(lights) {
+            let gap = l.stop_s - front;
+            if !l.governs_ego || gap < -0.5 || gap > 80.0 {
+                continue;
+            }
+            let stop = match state {
+                LightState::Red => true,
+                LightState::Yellow => {
+                    let t_line = gap / v.max(0.1);
+                    t_line > st.yellow_go_s && v * v / (2.0 * gap.max(0.1)) < 1.5 * st.comfort_decel_mps2
+                }
+                LightState::Green => false,
+            };
+            if stop {
+                leaders.push(Leader { gap: (gap + st.min_gap_m - 0.5).max(0.1), closing: v, lead_speed: 0.0 });
+            }
+        }
+
+        // Stop signs: slow to the driver's stop speed at the line, wait, then go.
+        for (i, s) in world.stops.iter().enumerate() {
+            let gap = s.stop_s - front;
+            if self.stops_done[i] || gap > 60.0 {
+                continue;
+            }
+            if gap < -1.0 {
+                self.stops_done[i] = true; // drove through without stopping
+                continue;
+            }
+            if gap < 2.5 && v <= st.stop_speed_mps + 0.25 {
+                self.stop_wait_s += dt;
+                if self.stop_wait_s >= st.stop_dwell_s * (1.0 - (st.stop_speed_mps / 2.5).min(0.9)) {
+                    self.stops_done[i] = true;
+                    self.stop_wait_s = 0.0;
+                    continue;
+                }
+            }
+            let lead = st.stop_speed_mps;
+            leaders.push(Leader { gap: (gap + st.min_gap_m).max(0.1), closing: v - lead, lead_speed: lead });
+        }
+
+        // The end of a lane that must be left.
+        if let (Some(m), false) = (world.mandatory, self.mandatory_done) {
+            let gap = m.deadline_s - front;
+            leaders.push(Leader { gap: (gap + st.min_gap_m).max(0.1), closing: v, lead_speed: 0.0 });
+        }
+
+        let idm = Idm {
+            desired_speed_mps: v_free,
+            time_headway_s: st.time_headway_s,
+            max_accel_mps2: st.max_accel_mps2,
+            comfort_decel_mps2: st.comfort_decel_mps2,
+            min_gap_m: st.min_gap_m,
+        };
+        let mut a = idm.accel(v, None);
+        let mut target = v_free;
+        for l in &leaders {
+            a = a.min(idm.accel(v, Some((l.gap, l.closing))));
+            let safe = l.lead_speed + (2.0 * st.comfort_decel_mps2 * (l.gap - st.min_gap_m - l.lead_speed * st.time_headway_s).max(0.0)).sqrt();
+            target = target.min(safe);
+        }
+        let waiting = v < 1.0 && (self.passing.is_none() && world.bypass_d.is_some() || !self.mandatory_done || !leaders.is_empty());
+        self.stuck_s = if waiting { self.stuck_s + dt } else { (self.stuck_s - dt).max(0.0) };
+
+        self.noise_a = 0.7 * self.noise_a + st.pedal_noise_mps2 * self.rng.normal();
+        self.noise_s = 0.6 * self.noise_s + st.steer_noise * self.rng.normal();
+        let a = (a + self.noise_a).clamp(-vp.max_decel_mps2, st.max_accel_mps2.max(0.5));
+        let (throttle, brake) = if v < 0.05 && a < 0.05 { (0.0, 0.3_f64.max(-a / vp.max_decel_mps2)) } else { vp.pedals_for_accel(a, v) };
+
+        // Steering: feedforward of the road curvature a little ahead (drivers anticipate
+        // their own lag), plus linearized pure pursuit on the lateral and heading errors
+        // towards the target lane over the preview distance.
+        let lag_s = dt * (1.0 / st.steer_smoothing - 1.0);
+        let k_ff = world.path.curvature_at(ego.s + v * (lag_s + 0.2));
+        let e_d = self.target_d - ego.d;
+        let e_h = wrap_pi(world.path.heading_at(ego.s) - ego.state.yaw_rad);
+        let want = vp.steer_for_curvature(k_ff + 2.0 * (e_d + preview * e_h) / (preview * preview));
+        // The hands follow the wanted steer with a lag; noise rides on top without feeding back.
+        self.steer = (self.steer + st.steer_smoothing * (want - self.steer)).clamp(-1.0, 1.0);
+        let steer = (self.steer + self.noise_s).clamp(-1.0, 1.0);
+        Decision { pedals: Pedals { throttle, brake, steer }, target_speed: target.max(0.0) }
+    }
+
+    /// Adds a stop before the crossing path of `a` when the ego would meet it inside the accepted gap.
+    fn crossing_conflict(&self, a: &ActorView, ego: &Ego, vp: &VehicleParams, gap: f64, leaders: &mut Vec<Leader>) {
+        let v = ego.state.speed_mps.max(1.0);
+        let (lo, hi) = (ego.d - vp.half_width_m - 0.5, ego.d + vp.half_width_m + 0.5);
+        let (near, far) = if a.state.vd > 0.0 { (lo - a.state.d - a.half_d, hi - a.state.d + a.half_d) } else { (a.state.d - a.half_d - hi, a.state.d + a.half_d - lo) };
+        let speed = a.state.vd.abs();
+        let (t_in, t_out) = (near / speed, far / speed);
+        if t_out < 0.0 {
+            return; // already past the ego's path
+        }
+        let margin = if a.category == Category::Walker { 0.8 * self.gap_acceptance() } else { 0.5 * self.gap_acceptance() };
+        let t_arr = gap.max(0.0) / v;
+        let t_clear = (gap.max(0.0) + 2.0 * (vp.half_length_m + a.half_s)) / v;
+        if t_in - margin < t_clear && t_out + 0.3 * margin > t_arr {
+            leaders.push(Leader { gap: (gap - 1.5 + self.style.min_gap_m).max(0.1), closing: ego.state.speed_mps, lead_speed: 0.0 });
+        }
+    }
+}

@@ -1,0 +1,401 @@
+//! One (driver, route) episode: the closed loop of perception, the human driver model,
+//! the expert, and the vehicle model, logged at the route's frame rate as PDD frame
+//! annotations, with the rendered camera frame of each.
+
+use super::actors::{ActorState, Category, Motion, Trigger};
+use super::driver::{ActorView, Driver, Ego};
+use super::render::{self, Shape};
+use super::scene::{LightState, World};
+use super::style::Style;
+use crate::geometry::{forward, right, to_local, wrap_pi};
+use crate::kinematics::{Idm, VehicleParams, VehicleState};
+use crate::raw::{Actor, ActorTransform, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo, Rotation, StopSign, TrafficLight, Xyz};
+use crate::rng::Rng;
+use serde_json::{Map, Value};
+
+/// Physics substeps per logged frame.
+const SUBSTEPS: usize = 4;
+/// Actors farther than this from the ego are not logged (m).
+const LOG_RADIUS_M: f64 = 50.0;
+/// Spacing of the route's target points (m).
+const TARGET_SPACING_M: f64 = 10.0;
+
+/// Camera settings of an episode.
+#[derive(Debug, Clone, Copy)]
+pub struct CameraSpec {
+    pub width: u32,
+    pub height: u32,
+    pub fov_deg: f64,
+}
+
+/// Rounds to `dp` decimals, so files stay small and stable.
+fn r(x: f64, dp: i32) -> f64 {
+    let k = 10f64.powi(dp);
+    let y = (x * k).round() / k;
+    if y == 0.0 { 0.0 } else { y }
+}
+
+fn xyz(p: [f64; 2], z: f64) -> Xyz {
+    Xyz { x: r(p[0], 3), y: r(p[1], 3), z: r(z, 3) }
+}
+
+/// Runs one episode, calling `sink` with every frame and its RGB pixels.
+pub fn run<E>(
+    world: &World,
+    weather: &str,
+    human: &Style,
+    rng: Rng,
+    fps: f64,
+    camera: CameraSpec,
+    mut sink: impl FnMut(&FrameAnno, &[u8]) -> Result<(), E>,
+) -> Result<usize, E> {
+    let vp = VehicleParams::default();
+    let dt = 1.0 / fps;
+    let path = &world.path;
+    let mut ego = VehicleState { pos: path.world(0.0, 0.0), yaw_rad: path.heading_at(0.0), speed_mps: world.start_speed_mps };
+    let mut rng = rng;
+    let mut driver = Driver::new(human.clone(), world, Rng::stream(rng.next_u64(), &[1]));
+    let mut expert = Driver::new(Style::expert(), world, Rng::stream(0, &[2]));
+    let mut triggers: Vec<Option<f64>> = world
+        .actors
+        .iter()
+        .map(|a| match a.trigger {
+            Trigger::Always => Some(0.0),
+            Trigger::Time(t) => Some(t),
+            Trigger::EgoWithin { .. } => None,
+        })
+        .collect();
+    let mut s_ego = 0.0;
+    let mut lane = *world.lane_at(0.0);
+    let mut lane_changes = 0i64;
+    let mut pixels = Vec::new();
+    let mut shapes = Vec::new();
+    // Lane-following traffic is simulated (IDM), everything else is scripted in closed form.
+    let mut traffic: Vec<Option<(f64, f64)>> = world
+        .actors
+        .iter()
+        .map(|a| match a.motion {
+            Motion::Lane { s0, .. } => Some((s0, 0.0)),
+            _ => None,
+        })
+        .collect();
+    let mut history: Vec<Vec<ActorState>> = Vec::new();
+    let delay_frames = (human.reaction_delay_s / dt).round() as usize;
+    let mut frame = 0usize;
+    loop {
+        let t = frame as f64 * dt;
+        let (s, d) = path.project(ego.pos, s_ego, 8.0);
+        s_ego = s;
+        if s >= path.length() - 1.0 || t > world.time_limit_s {
+            break;
+        }
+        for (a, trig) in world.actors.iter().zip(triggers.iter_mut()) {
+            if let (None, Trigger::EgoWithin { gap_m, delay_s }) = (*trig, a.trigger) {
+                if a.anchor_s() - (s + vp.half_length_m) < gap_m {
+                    *trig = Some(t + delay_s);
+                }
+            }
+        }
+        let now: Vec<ActorState> = world
+            .actors
+            .iter()
+            .zip(&triggers)
+            .zip(&traffic)
+            .map(|((a, trig), tr)| match tr {
+                Some((s_a, v_a)) => a.lane_state(path, *s_a, *v_a, trig.is_some_and(|tt| t >= tt)),
+                None => a.state(path, t, *trig),
+            })
+            .collect();
+        history.push(now.clone());
+        let views_of = |states: &[ActorState]| -> Vec<ActorView> {
+            world.actors.iter().zip(states).map(|(a, st)| ActorView::new(a, *st, path.heading_at(st.s))).collect()
+        };
+        let seen_now = views_of(&now);
+        let delay = human.reaction_delay_s;
+        let seen_late = views_of(&history[frame.saturating_sub(delay_frames)]);
+        let lights_now: Vec<LightState> = world.lights.iter().map(|l| l.state(t)).collect();
+        let lights_late: Vec<LightState> = world.lights.iter().map(|l| l.state((t - delay).max(0.0))).collect();
+        let e = Ego { state: ego, s, d };
+        let act = driver.decide(world, &vp, dt, &e, &seen_late, &lights_late);
+        let exp = expert.decide(world, &vp, dt, &e, &seen_now, &lights_now);
+
+        // Lane bookkeeping with hysteresis: a lane change counts once the ego is well inside the new lane.
+        let nearest = *world.lane_at(d);
+        if nearest.lane_id != lane.lane_id && (d - nearest.d).abs() < 1.2 {
+            lane = nearest;
+            lane_changes += 1;
+        }
+
+        let a_lon = vp.accel_from_pedals(act.pedals.throttle, act.pedals.brake, ego.speed_mps);
+        let a_lon = if ego.speed_mps <= 0.0 { a_lon.max(0.0) } else { a_lon };
+        let yaw_rate = vp.yaw_rate(act.pedals.steer, ego.speed_mps) + disturbance(world, s) * (ego.speed_mps / (ego.speed_mps + 1.0));
+        let anno = annotate(world, &vp, frame, t, &ego, s, d, lane, lane_changes, &act, &exp, a_lon, yaw_rate, &now, &lights_now);
+
+        shapes.clear();
+        shapes.extend(shapes_of(world, &now, &lights_now));
+        render::render(world, weather, &ego, s, &mut shapes, camera.width, camera.height, camera.fov_deg, &mut pixels);
+        sink(&anno, &pixels)?;
+
+        step_traffic(world, &vp, &mut traffic, &triggers, &now, s, d, ego.speed_mps, t, dt);
+
+        // Pedals and road grip are held over the interval, as the logged values say.
+        let sub = dt / SUBSTEPS as f64;
+        let grip = disturbance(world, s);
+        for _ in 0..SUBSTEPS {
+            ego = vp.step(ego, act.pedals, grip, sub);
+        }
+        frame += 1;
+    }
+    Ok(frame)
+}
+
+/// Advances lane-following traffic by `dt`: each triggered vehicle follows the nearest
+/// vehicle ahead in its lane, the ego included, with IDM (non-scripted, reactive traffic).
+#[allow(clippy::too_many_arguments)]
+fn step_traffic(
+    world: &World,
+    vp: &VehicleParams,
+    traffic: &mut [Option<(f64, f64)>],
+    triggers: &[Option<f64>],
+    now: &[ActorState],
+    ego_s: f64,
+    ego_d: f64,
+    ego_v: f64,
+    t: f64,
+    dt: f64,
+) {
+    for i in 0..traffic.len() {
+        let (Some((s_a, v_a)), Motion::Lane { d, speed, .. }) = (traffic[i], world.actors[i].motion) else { continue };
+        if !triggers[i].is_some_and(|tt| t >= tt) {
+            continue;
+        }
+        let dir = speed.signum();
+        let half = world.actors[i].extent[0];
+        let hw = world.actors[i].extent[1];
+        let mut leader: Option<(f64, f64)> = None;
+        let mut consider = |s_b: f64, d_b: f64, v_b: f64, half_b: f64, hw_b: f64| {
+            let ahead = (s_b - s_a) * dir;
+            if ahead > 0.0 && (d_b - d).abs() < hw + hw_b + 0.2 {
+                let gap = ahead - half - half_b;
+                if leader.is_none_or(|(g, _)| gap < g) {
+                    leader = Some((gap, v_a.abs() - v_b * dir));
+                }
+            }
+        };
+        consider(ego_s, ego_d, ego_v, vp.half_length_m, vp.half_width_m);
+        for (j, (st, spec)) in now.iter().zip(&world.actors).enumerate() {
+            if j != i {
+                let (hs, hd) = spec.footprint(st.yaw_rad - world.path.heading_at(st.s));
+                consider(st.s, st.d, st.vs, hs, hd);
+            }
+        }
+        let idm = Idm { desired_speed_mps: speed.abs(), time_headway_s: 1.2, max_accel_mps2: 2.0, comfort_decel_mps2: 3.0, min_gap_m: 2.0 };
+        let a = idm.accel(v_a.abs(), leader.map(|(g, c)| (g.max(0.1), c))).clamp(-7.0, 2.0);
+        let v = (v_a.abs() + a * dt).max(0.0);
+        traffic[i] = Some((s_a + dir * 0.5 * (v_a.abs() + v) * dt, dir * v));
+    }
+}
+
+/// Yaw-rate disturbance of a control-loss stretch at `s` (rad/s).
+fn disturbance(world: &World, s: f64) -> f64 {
+    match world.control_loss {
+        Some(c) if s >= c.from_s && s <= c.to_s => {
+            let x = (s - c.from_s) / (c.to_s - c.from_s);
+            c.peak_rad_s * (std::f64::consts::TAU * x).sin() * (std::f64::consts::PI * x).sin()
+        }
+        _ => 0.0,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn annotate(
+    world: &World,
+    vp: &VehicleParams,
+    frame: usize,
+    t: f64,
+    ego: &VehicleState,
+    s: f64,
+    d: f64,
+    lane: super::scene::Lane,
+    lane_changes: i64,
+    act: &super::driver::Decision,
+    exp: &super::driver::Decision,
+    a_lon: f64,
+    yaw_rate: f64,
+    actors: &[ActorState],
+    lights: &[LightState],
+) -> FrameAnno {
+    let path = &world.path;
+    let z = world.origin_z;
+    let (fw, rt) = (forward(ego.yaw_rad), right(ego.yaw_rad));
+    let vel = vp.velocity(ego);
+    let acc = vp.acceleration(ego, a_lon, yaw_rate);
+    let front_s = s + vp.half_length_m;
+    let v3 = |p: [f64; 2], dp: i32| [r(p[0], dp), r(p[1], dp), 0.0];
+
+    // Route target points: waypoints every TARGET_SPACING_M along the route, in the ego frame.
+    let first = ((s + 5.0) / TARGET_SPACING_M).ceil();
+    let wp = |k: f64| {
+        let sw = k * TARGET_SPACING_M;
+        let p = to_local(path.world(sw, world.route_d(sw)), ego.pos, ego.yaw_rad);
+        [r(p[0], 3), r(p[1], 3)]
+    };
+
+    let mut other_vehicles = Vec::new();
+    let mut walkers = Vec::new();
+    let mut statics = Vec::new();
+    let mut front: Option<(f64, usize)> = None;
+    for (i, (spec, st)) in world.actors.iter().zip(actors).enumerate() {
+        let dist = ((st.pos[0] - ego.pos[0]).powi(2) + (st.pos[1] - ego.pos[1]).powi(2)).sqrt();
+        if dist > LOG_RADIUS_M {
+            continue;
+        }
+        let speed = (st.vel[0].powi(2) + st.vel[1].powi(2)).sqrt();
+        let entry = Actor {
+            id: spec.id,
+            type_id: spec.blueprint.to_string(),
+            // The original logger stores m/s in this field for vehicles; we reproduce that.
+            speed_kmh: r(if spec.category == Category::Walker { speed * 3.6 } else { speed }, 3),
+            transform: ActorTransform {
+                location: xyz(st.pos, z),
+                rotation: Rotation { roll: 0.0, pitch: 0.0, yaw: r(wrap_pi(st.yaw_rad).to_degrees(), 3) },
+            },
+            velocity: Xyz { x: r(st.vel[0], 3), y: r(st.vel[1], 3), z: 0.0 },
+            bounding_box_extent: Xyz { x: spec.extent[0], y: spec.extent[1], z: spec.extent[2] },
+            extra: Map::new(),
+        };
+        match spec.category {
+            Category::Vehicle => {
+                let ahead = st.s - s;
+                if ahead > 0.0 && (st.d - d).abs() < 1.75 && front.is_none_or(|(best, _)| ahead < best) {
+                    front = Some((ahead, i));
+                }
+                other_vehicles.push(entry);
+            }
+            Category::Walker => walkers.push(entry),
+            Category::Static => statics.push(entry),
+        }
+    }
+    let (distance_to_front_vehicle, front_vehicle_info) = match front {
+        Some((_, i)) => {
+            let (spec, st) = (&world.actors[i], &actors[i]);
+            let dist = ((st.pos[0] - ego.pos[0]).powi(2) + (st.pos[1] - ego.pos[1]).powi(2)).sqrt();
+            let speed = (st.vel[0].powi(2) + st.vel[1].powi(2)).sqrt();
+            let info = FrontVehicleInfo {
+                id: spec.id,
+                type_id: spec.blueprint.to_string(),
+                location: [r(st.pos[0], 3), r(st.pos[1], 3), r(z, 3)],
+                velocity: v3(st.vel, 3),
+                speed_kmh: r(speed * 3.6, 3),
+                color: format!("{},{},{}", spec.color[0], spec.color[1], spec.color[2]),
+            };
+            (r(dist, 3), Some(info))
+        }
+        None => (-1.0, None),
+    };
+    let traffic_lights = world
+        .lights
+        .iter()
+        .zip(lights)
+        .filter_map(|(l, state)| {
+            let p = path.world(l.stop_s, l.d);
+            let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
+            (dist <= 80.0).then(|| TrafficLight {
+                id: l.id,
+                state: state.as_str().to_string(),
+                location: xyz(p, z),
+                distance: r(dist, 3),
+                affects_ego: l.governs_ego && front_s < l.stop_s + 0.5,
+            })
+        })
+        .collect();
+    let stop_signs = world
+        .stops
+        .iter()
+        .filter_map(|st| {
+            let p = path.world(st.stop_s, st.d);
+            let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
+            (dist <= 80.0).then(|| StopSign { id: st.id, location: xyz(p, z), distance: r(dist, 3), affects_ego: front_s < st.stop_s + 0.5 })
+        })
+        .collect();
+    let mut extra = Map::new();
+    extra.insert("static_objects".into(), serde_json::to_value(statics).unwrap_or(Value::Null));
+
+    FrameAnno {
+        frame: frame as i64,
+        timestamp: r(t, 3),
+        location: [r(ego.pos[0], 4), r(ego.pos[1], 4), r(z, 4)],
+        rotation: [0.0, 0.0, r(wrap_pi(ego.yaw_rad).to_degrees(), 4)],
+        velocity: v3(vel, 4),
+        acceleration: v3(acc, 4),
+        angular_velocity: [0.0, 0.0, r(yaw_rate.to_degrees(), 4)],
+        forward_vector: [r(fw[0], 6), r(fw[1], 6), 0.0],
+        right_vector: [r(rt[0], 6), r(rt[1], 6), 0.0],
+        speed: r(ego.speed_mps, 4),
+        speed_limit: world.speed_limit_kmh,
+        lane_info: LaneInfo {
+            lane_id: lane.lane_id,
+            lane_type: "Driving".into(),
+            lane_width: super::scene::LANE_WIDTH_M,
+            is_junction: world.in_junction(s),
+        },
+        lane_change_count: lane_changes,
+        control: Control {
+            throttle: r(act.pedals.throttle, 4),
+            brake: r(act.pedals.brake, 4),
+            steer: r(act.pedals.steer, 4),
+            gear: 1,
+            hand_brake: false,
+            reverse: false,
+        },
+        expert: ExpertControl {
+            throttle: r(exp.pedals.throttle, 4),
+            brake: r(exp.pedals.brake, 4),
+            steer: r(exp.pedals.steer, 4),
+            target_speed: r(exp.target_speed, 4),
+        },
+        target_point: wp(first),
+        target_point_next: wp(first + 1.0),
+        distance_to_front_vehicle,
+        front_vehicle_info,
+        other_vehicles,
+        walkers,
+        traffic_lights,
+        stop_signs,
+        extra,
+    }
+}
+
+/// The boxes the camera sees: actors, traffic light heads and stop signs.
+fn shapes_of<'a>(world: &'a World, actors: &'a [ActorState], lights: &'a [LightState]) -> impl Iterator<Item = Shape> + 'a {
+    let path = &world.path;
+    let actor_shapes = world.actors.iter().zip(actors).map(|(spec, st)| Shape {
+        center: st.pos,
+        base_z: 0.0,
+        extent: spec.extent,
+        yaw_rad: st.yaw_rad,
+        color: spec.color,
+    });
+    let light_shapes = world.lights.iter().zip(lights).flat_map(move |(l, state)| {
+        let p = path.world(l.stop_s, l.d);
+        let yaw = path.heading_at(l.stop_s);
+        let lamp = match state {
+            LightState::Green => [40, 230, 60],
+            LightState::Yellow => [250, 200, 30],
+            LightState::Red => [240, 30, 30],
+        };
+        [
+            Shape { center: p, base_z: 0.0, extent: [0.08, 0.08, 1.5], yaw_rad: yaw, color: [50, 50, 50] },
+            Shape { center: p, base_z: 3.0, extent: [0.2, 0.2, 0.5], yaw_rad: yaw, color: lamp },
+        ]
+    });
+    let stop_shapes = world.stops.iter().flat_map(move |st| {
+        let p = path.world(st.stop_s, st.d);
+        let yaw = path.heading_at(st.stop_s);
+        [
+            Shape { center: p, base_z: 0.0, extent: [0.05, 0.05, 1.0], yaw_rad: yaw, color: [120, 120, 120] },
+            Shape { center: p, base_z: 2.0, extent: [0.05, 0.38, 0.38], yaw_rad: yaw, color: [200, 20, 20] },
+        ]
+    });
+    actor_shapes.chain(light_shapes).chain(stop_shapes)
+}

@@ -1,0 +1,83 @@
+//! The `pdd` binary: help texts, `--json` reports, exit codes.
+
+use std::path::Path;
+use std::process::Command;
+
+fn pdd() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pdd"))
+}
+
+#[test]
+fn help_documents_every_option_and_its_default() {
+    let out = pdd().args(["synth", "--help"]).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    for flag in ["--out", "--drivers", "--seed", "--image-size", "--duration-scale", "--fov", "--jpeg-quality", "--gzip", "--force", "--jobs", "--json"] {
+        assert!(text.contains(flag), "synth --help lacks {flag}");
+    }
+    for default in ["[default: 30]", "[default: 256x128]", "[default: 1]", "[default: 110]", "[default: pdd-raw]"] {
+        assert!(text.contains(default), "synth --help lacks {default}");
+    }
+    let top = String::from_utf8(pdd().arg("--help").output().unwrap().stdout).unwrap();
+    assert!(top.contains("synth") && top.contains("profiles"));
+}
+
+#[test]
+fn synth_json_report_counts_what_it_wrote() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out_dir = tmp.path().join("raw");
+    let out = pdd()
+        .args(["synth", "--drivers", "2", "--duration-scale", "0.2", "--image-size", "32x16", "--seed", "5", "--json", "--out"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["drivers"], 2);
+    assert_eq!(report["episodes"], 40);
+    let frames: usize = std::fs::read_dir(out_dir.join("routes"))
+        .unwrap()
+        .flat_map(|d| std::fs::read_dir(d.unwrap().path()).unwrap())
+        .map(|r| std::fs::read_dir(r.unwrap().path().join("anno")).unwrap().count())
+        .sum();
+    assert_eq!(report["frames"].as_u64().unwrap() as usize, frames);
+
+    // A second run into the same directory fails with exit code 2 and names the directory.
+    let again = pdd().args(["synth", "--drivers", "1", "--out"]).arg(&out_dir).output().unwrap();
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("already exists"));
+
+    // Bad flags are rejected before any work.
+    let bad = pdd().args(["synth", "--image-size", "big", "--out"]).arg(tmp.path().join("x")).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(!tmp.path().join("x").exists());
+
+    profiles_exit_codes(&out_dir);
+}
+
+fn profiles_exit_codes(raw: &Path) {
+    let ok = pdd().arg("profiles").arg(raw).arg("--json").output().unwrap();
+    assert_eq!(ok.status.code(), Some(0), "{}", String::from_utf8_lossy(&ok.stderr));
+    let list: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
+    assert_eq!(list.as_array().unwrap().len(), 2);
+    assert!(list[0]["profile_text"].as_str().unwrap().contains("Driving Style:"));
+
+    // One driver with an impossible age: finishes, reports it, exit code 1.
+    let p = raw.join("profiles/D02.json");
+    let mut doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    doc["answers"]["age"] = 7.into();
+    std::fs::write(&p, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let bad = pdd().arg("profiles").arg(raw).output().unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    let text = String::from_utf8(bad.stdout).unwrap();
+    assert!(text.contains("D02") && text.contains("invalid answer `age`") && text.contains("1 with invalid answers"), "{text}");
+
+    // The CSV export form is read too.
+    let csv = raw.join("survey.csv");
+    std::fs::write(&csv, "driver_id,age,style_word,driving_purposes\nP1,40,calm,commuting;leisure\n").unwrap();
+    let out = pdd().arg("profiles").arg(&csv).arg("--json").output().unwrap();
+    let list: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(list[0]["driver_id"], "P1");
+    assert!(list[0]["profile_text"].as_str().unwrap().contains("Driving Purposes: commuting, leisure"));
+    assert_eq!(out.status.code(), Some(1), "missing required answers are reported");
+}
