@@ -337,3 +337,49 @@ fn generated_profiles_survive_the_csv_form() {
     let texts: std::collections::BTreeSet<String> = profiles.iter().map(|p| pdd::questionnaire::render_profile_text(&p.answers)).collect();
     assert_eq!(texts.len(), profiles.len(), "every driver has a distinct profile text");
 }
+
+fn corners(c: [f64; 2], yaw_deg: f64, ex: f64, ey: f64) -> [[f64; 2]; 4] {
+    let (s, co) = yaw_deg.to_radians().sin_cos();
+    [(ex, ey), (ex, -ey), (-ex, -ey), (-ex, ey)].map(|(dx, dy)| [c[0] + co * dx - s * dy, c[1] + s * dx + co * dy])
+}
+
+/// Separating-axis test of two oriented rectangles.
+fn boxes_overlap(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> bool {
+    for poly in [a, b] {
+        for i in 0..4 {
+            let (p, q) = (poly[i], poly[(i + 1) % 4]);
+            let axis = [p[1] - q[1], q[0] - p[0]];
+            let proj = |r: &[[f64; 2]; 4]| r.iter().map(|v| v[0] * axis[0] + v[1] * axis[1]).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+            let ((a0, a1), (b0, b1)) = (proj(a), proj(b));
+            if a1 < b0 || b1 < a0 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+#[test]
+fn drivers_avoid_collisions() {
+    let vp = pdd::kinematics::VehicleParams::default();
+    let routes = route_dirs(dataset());
+    let mut with_contact = Vec::new();
+    for r in &routes {
+        let hit = annos(r).iter().any(|f| {
+            let ego = corners([f.location[0], f.location[1]], f.rotation[2], vp.half_length_m, vp.half_width_m);
+            f.other_vehicles.iter().chain(&f.walkers).any(|a| {
+                let l = a.transform.location;
+                let other = corners([l.x, l.y], a.transform.rotation.yaw, a.bounding_box_extent.x, a.bounding_box_extent.y);
+                boxes_overlap(&ego, &other)
+            })
+        });
+        if hit {
+            with_contact.push(r.display().to_string());
+        }
+    }
+    // Humans have the odd near miss, but contact must stay rare.
+    assert!(with_contact.len() * 50 <= routes.len(), "{} of {} episodes with contact: {with_contact:?}", with_contact.len(), routes.len());
+    let a = corners([0.0, 0.0], 0.0, 2.0, 1.0);
+    assert!(boxes_overlap(&a, &corners([3.5, 0.5], 30.0, 2.0, 1.0)));
+    assert!(!boxes_overlap(&a, &corners([0.0, 2.6], 0.0, 2.0, 1.0)));
+}

@@ -20,7 +20,8 @@ pub enum Trigger {
     Always,
     /// At a fixed time after the route starts (s).
     Time(f64),
-    /// When the ego's front comes within `gap_m` of the actor (along the route), plus `delay_s`.
+    /// When the ego's front comes within `gap_m` of the actor (along the route), or within
+    /// 2.6 s of travel at the ego's speed if that is farther, plus `delay_s`.
     EgoWithin { gap_m: f64, delay_s: f64 },
 }
 
@@ -36,7 +37,7 @@ pub enum Motion {
     /// at `lat_speed` while driving at `speed_after`.
     CutIn { s0: f64, d0: f64, d1: f64, speed_before: f64, speed_after: f64, lat_speed: f64 },
     /// Waits at `(s, d0)` until triggered, then crosses the route perpendicularly at
-    /// `speed` (m/s) until it reaches `d1`, where it stays.
+    /// `speed` (m/s) until it reaches `d1`, where it stays; it waits while the ego blocks its way.
     Cross { s: f64, d0: f64, d1: f64, speed: f64 },
 }
 
@@ -112,6 +113,14 @@ impl ActorSpec {
             }
         };
         Self::place(path, s, d, vs, vd, yaw_rel, since.is_some() || matches!(self.trigger, Trigger::Always))
+    }
+
+    /// State of a crossing actor that has covered `moved` metres of its crossing.
+    pub fn cross_state(&self, path: &Path, moved: f64, speed: f64, moving: bool) -> ActorState {
+        let Motion::Cross { s, d0, d1, .. } = self.motion else { return Self::place(path, 0.0, 0.0, 0.0, 0.0, 0.0, moving) };
+        let dir = (d1 - d0).signum();
+        let moved = moved.min((d1 - d0).abs());
+        Self::place(path, s, d0 + dir * moved, 0.0, dir * speed, dir * std::f64::consts::FRAC_PI_2, moving)
     }
 
     /// State of a lane-following actor driven by the traffic model: at `s` with signed

@@ -76,6 +76,7 @@ pub struct Driver {
     rng: Rng,
 }
 
+#[derive(Debug)]
 struct Leader {
     gap: f64,
     closing: f64,
@@ -117,14 +118,15 @@ impl Driver {
             let dist = rel.abs() - a.half_s - vp.half_length_m;
             let vs = a.state.vs;
             if vs < -0.5 {
-                // Oncoming: need time to pass before it arrives.
-                return rel < -3.0 || rel / (v + vs.abs()).max(0.1) > gap_s + 3.5;
+                // Oncoming: need time to pass before it arrives; impatience does not shorten this.
+                return rel < -3.0 || rel / (v + vs.abs()).max(0.1) > self.style.gap_acceptance_s + 3.5;
             }
             if rel >= 0.0 {
                 dist > self.style.min_gap_m + (v - vs).max(0.0) * gap_s * 0.5 + 1.0
             } else {
+                // Behind: room now, and time before it closes in.
                 let closing = vs - v;
-                dist > 3.0 && (closing <= 0.0 || dist / closing > gap_s)
+                dist > (0.8 * vs).max(4.0) && (closing <= 0.0 || dist / closing > gap_s)
             }
         })
     }
@@ -206,7 +208,7 @@ impl Driver {
         for a in views {
             let rel = a.state.s - ego.s;
             let gap = rel - a.half_s - vp.half_length_m;
-            if rel <= 0.0 || gap < -1.0 || gap > 80.0 {
+            if rel <= 0.0 || gap > 80.0 {
                 continue;
             }
             let d_there = ego.d + (self.target_d - ego.d) * (gap.max(0.0) / preview).clamp(0.0, 1.0);

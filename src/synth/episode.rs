@@ -70,12 +70,14 @@ pub fn run<E>(
     let mut lane_changes = 0i64;
     let mut pixels = Vec::new();
     let mut shapes = Vec::new();
-    // Lane-following traffic is simulated (IDM), everything else is scripted in closed form.
+    // Lane-following traffic (IDM) and crossing actors react to the ego; parked cars and
+    // cut-ins are scripted in closed form. State: (position, speed) along their motion.
     let mut traffic: Vec<Option<(f64, f64)>> = world
         .actors
         .iter()
         .map(|a| match a.motion {
             Motion::Lane { s0, .. } => Some((s0, 0.0)),
+            Motion::Cross { .. } => Some((0.0, 0.0)),
             _ => None,
         })
         .collect();
@@ -91,7 +93,9 @@ pub fn run<E>(
         }
         for (a, trig) in world.actors.iter().zip(triggers.iter_mut()) {
             if let (None, Trigger::EgoWithin { gap_m, delay_s }) = (*trig, a.trigger) {
-                if a.anchor_s() - (s + vp.half_length_m) < gap_m {
+                // Within the distance, or within 2.6 s at the ego's speed: scenarios stay
+                // urgent but avoidable for fast drivers too.
+                if a.anchor_s() - (s + vp.half_length_m) < gap_m.max(2.6 * ego.speed_mps) {
                     *trig = Some(t + delay_s);
                 }
             }
@@ -102,6 +106,7 @@ pub fn run<E>(
             .zip(&triggers)
             .zip(&traffic)
             .map(|((a, trig), tr)| match tr {
+                Some((x, v)) if matches!(a.motion, Motion::Cross { .. }) => a.cross_state(path, *x, *v, trig.is_some_and(|tt| t >= tt)),
                 Some((s_a, v_a)) => a.lane_state(path, *s_a, *v_a, trig.is_some_and(|tt| t >= tt)),
                 None => a.state(path, t, *trig),
             })
@@ -165,10 +170,22 @@ fn step_traffic(
     dt: f64,
 ) {
     for i in 0..traffic.len() {
-        let (Some((s_a, v_a)), Motion::Lane { d, speed, .. }) = (traffic[i], world.actors[i].motion) else { continue };
         if !triggers[i].is_some_and(|tt| t >= tt) {
             continue;
         }
+        if let (Some((moved, _)), Motion::Cross { s, d0, d1, speed }) = (traffic[i], world.actors[i].motion) {
+            // Crossing actors wait while the ego stands in their way.
+            let dir = (d1 - d0).signum();
+            let (half_len, half_wid) = (world.actors[i].extent[0], world.actors[i].extent[1]);
+            let d_now = d0 + dir * moved;
+            let ahead = (ego_d - d_now) * dir - half_len - vp.half_width_m;
+            let in_strip = (ego_s - s).abs() < vp.half_length_m + half_wid + 0.5;
+            let blocked = in_strip && ahead > -1.0 && ahead < speed.abs() * 1.2 + 1.5;
+            let v = if blocked || moved >= (d1 - d0).abs() { 0.0 } else { speed.abs() };
+            traffic[i] = Some((moved + v * dt, v));
+            continue;
+        }
+        let (Some((s_a, v_a)), Motion::Lane { d, speed, .. }) = (traffic[i], world.actors[i].motion) else { continue };
         let dir = speed.signum();
         let half = world.actors[i].extent[0];
         let hw = world.actors[i].extent[1];

@@ -259,7 +259,7 @@ pub fn build(route: &RouteSpec, index: usize, seed: u64, duration_scale: f64) ->
             let s = 85.0 * k;
             b.actor(kinds::SEDAN, Motion::Fixed { s, d: 1.9, yaw_deg: 0.0 }, Trigger::Always);
             b.actor(kinds::PEDESTRIAN, Motion::Cross { s: s - 1.0, d0: 1.5, d1: 1.0, speed: 0.4 }, Trigger::EgoWithin { gap_m: 25.0, delay_s: 0.0 });
-            b.flow(-w, -9.0, &[150.0, 200.0, 290.0]);
+            b.flow(-w, -9.0, &[150.0, 200.0, 420.0]);
             (vec![straight(190.0)], 40.0)
         }
         "CrossingBicycleFlow" => {
