@@ -16,11 +16,14 @@ fn bench(label: &str, params: SynthParams, runs: usize) {
     let mut secs = Vec::new();
     let mut fps = Vec::new();
     let mut last = None;
-    for _ in 0..runs {
+    for i in 0..runs {
+        // A fresh folder per run; deleting the previous output is not part of the timing.
+        let run = SynthParams { out: params.out.join(format!("run{i}")), ..params.clone() };
         let t = Instant::now();
-        let report = synth::run(&params, &indicatif::ProgressBar::hidden()).expect("synth runs");
+        let report = synth::run(&run, &indicatif::ProgressBar::hidden()).expect("synth runs");
         secs.push(t.elapsed().as_secs_f64());
         fps.push(report.frames_per_s);
+        std::fs::remove_dir_all(&run.out).expect("remove bench output");
         last = Some(report);
     }
     let r = last.expect("at least one run");
@@ -42,8 +45,8 @@ fn main() {
     let drivers: usize = std::env::var("PDD_BENCH_DRIVERS").ok().and_then(|v| v.parse().ok()).unwrap_or(30);
     let dir = tempfile::tempdir().expect("temp dir");
     println!("threads: {}", rayon::current_num_threads());
-    let default = SynthParams { out: dir.path().join("default"), drivers, force: true, ..SynthParams::default() };
+    let default = SynthParams { out: dir.path().join("default"), drivers, ..SynthParams::default() };
     bench("default 256x128", default, runs);
-    let full = SynthParams { out: dir.path().join("full"), drivers: 3, image_width: 1024, image_height: 512, force: true, ..SynthParams::default() };
+    let full = SynthParams { out: dir.path().join("full"), drivers: 1, image_width: 1024, image_height: 512, ..SynthParams::default() };
     bench("full-resolution 1024x512", full, runs);
 }

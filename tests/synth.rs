@@ -274,10 +274,7 @@ fn same_seed_gives_identical_bytes_and_another_seed_does_not() {
     let names = |t: &[(String, Vec<u8>)]| t.iter().map(|x| x.0.clone()).collect::<Vec<_>>();
     assert_eq!(names(&a), names(&b));
     for (x, y) in a.iter().zip(&b) {
-        if x.0 == synth::TRUTH_FILE {
-            continue; // records the parameters, which name the output directory and thread count
-        }
-        assert!(x.1 == y.1, "{} differs between runs", x.0);
+        assert!(x.1 == y.1, "{} differs between runs (different output folders and thread counts)", x.0);
     }
     let c = run("c", 4, 2);
     let other: std::collections::BTreeMap<&String, &Vec<u8>> = c.iter().map(|(k, v)| (k, v)).collect();
