@@ -20,8 +20,45 @@ struct Cli {
 enum Command {
     /// Write a synthetic PDD in the raw format (profiles, routes, camera frames, annotations).
     Synth(SynthArgs),
+    /// Convert a raw PDD into a validated, Hive-partitioned Parquet dataset.
+    Convert(ConvertArgs),
+    /// Check a raw PDD (every check convert makes, writing nothing) or a converted dataset.
+    Validate(ValidateArgs),
     /// Validate driver questionnaires and print their profile texts.
     Profiles(ProfilesArgs),
+}
+
+#[derive(Args, Debug)]
+struct ValidateArgs {
+    /// A raw PDD root or a converted dataset folder.
+    dir: PathBuf,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct ConvertArgs {
+    /// Raw PDD root (profiles/ and routes/).
+    raw: PathBuf,
+    /// Output dataset folder.
+    #[arg(long, default_value = "pdd-dataset")]
+    out: PathBuf,
+    /// Worker threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    jobs: usize,
+    /// Fail on any diagnostic instead of reporting it (nothing is written).
+    #[arg(long)]
+    strict: bool,
+    /// Replace the output folder if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Read questionnaires from a survey CSV export instead of profiles/*.json.
+    #[arg(long)]
+    profiles_csv: Option<PathBuf>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -127,6 +164,60 @@ fn synth_cmd(a: SynthArgs) -> Result<i32> {
     Ok(0)
 }
 
+fn convert_cmd(a: ConvertArgs) -> Result<i32> {
+    let params = pdd::convert::ConvertParams {
+        raw: a.raw,
+        out: a.out,
+        jobs: a.jobs,
+        strict: a.strict,
+        force: a.force,
+        profiles_csv: a.profiles_csv,
+        ..Default::default()
+    };
+    let report = pdd::convert::run(&params, &progress_bar(!a.json, "convert"))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let c = &report.counts;
+        println!(
+            "converted {} drivers, {} routes, {} frames, {} actor rows, {} signal rows into {} in {:.1} s ({:.0} frames/s)",
+            c.drivers, c.routes, c.frames, c.actors, c.signals, report.out.display(), report.elapsed_s, report.frames_per_s
+        );
+        if c.diagnostics > 0 {
+            println!("{} diagnostics ({} frames and {} routes rejected); see diagnostics.jsonl, first ones:", c.diagnostics, c.rejected_frames, c.rejected_routes);
+            for d in &report.first_diagnostics {
+                let frame = d.frame.map(|f| format!(" frame {f}")).unwrap_or_default();
+                let field = d.field.as_deref().map(|f| format!(" field {f}")).unwrap_or_default();
+                println!("  {}{frame}{field}: {} ({:?})", d.path, d.reason, d.action);
+            }
+        }
+    }
+    Ok(if report.counts.diagnostics > 0 { 1 } else { 0 })
+}
+
+fn validate_cmd(a: ValidateArgs) -> Result<i32> {
+    let report = pdd::convert::validate::run(&a.dir)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        for d in &report.diagnostics {
+            let frame = d.frame.map(|f| format!(" frame {f}")).unwrap_or_default();
+            let field = d.field.as_deref().map(|f| format!(" field {f}")).unwrap_or_default();
+            println!("{}{frame}{field}: {}", d.path, d.reason);
+        }
+        println!(
+            "{} {}: {} routes, {} frames, {} files checked, {} problems",
+            report.kind,
+            a.dir.display(),
+            report.routes,
+            report.frames,
+            report.files_checked,
+            report.diagnostics.len()
+        );
+    }
+    Ok(if report.diagnostics.is_empty() { 0 } else { 1 })
+}
+
 fn profiles_cmd(a: ProfilesArgs) -> Result<i32> {
     let q = match &a.questionnaire {
         Some(p) => Questionnaire::load(p)?,
@@ -189,6 +280,8 @@ pub fn main() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Synth(a) => synth_cmd(a),
+        Command::Convert(a) => convert_cmd(a),
+        Command::Validate(a) => validate_cmd(a),
         Command::Profiles(a) => profiles_cmd(a),
     };
     match result {

@@ -1,14 +1,16 @@
 //! pdd: a toolkit for the Personalized Driving Dataset (PDD) of "Drive My Way".
 //!
 //! Layers, bottom-up (each imports only those below it):
-//! - floor 1: [`raw`] (the raw format), [`questionnaire`], [`scenarios`], [`geometry`],
-//!   [`kinematics`], [`rng`]
-//! - floor 2: [`synth`] (the synthetic PDD generator)
+//! - floor 1: [`raw`] (the raw format), [`record`] (the normalized frame record),
+//!   [`questionnaire`], [`scenarios`], [`geometry`], [`kinematics`], [`rng`]
+//! - floor 2: [`synth`] (the synthetic PDD generator), [`convert`] (raw into Parquet)
 
+pub mod convert;
 pub mod geometry;
 pub mod kinematics;
 pub mod questionnaire;
 pub mod raw;
+pub mod record;
 pub mod rng;
 pub mod scenarios;
 pub mod synth;

@@ -1,0 +1,233 @@
+//! `pdd convert`: raw PDD into a validated, Hive-partitioned Parquet dataset.
+//!
+//! Routes are read and checked in parallel ([`read`]), normalized into the shared records
+//! ([`crate::record`]), and written as one Parquet file per table and route ([`write`]).
+//! Bad input becomes a diagnostic and never takes valid frames with it. Everything is
+//! written to `<out>.partial`; the manifest goes last and the folder is renamed when
+//! complete, so an interrupted run never looks finished.
+//!
+//! Not yet here (open in the issue): thumbnails/embed image modes, the `dmw-metric` and
+//! `pdd-release` sources, `--shard` and `pdd merge`, resuming an interrupted run.
+
+pub mod columns;
+pub mod diagnostics;
+pub mod drivers;
+pub mod error;
+pub mod params;
+pub mod read;
+pub mod validate;
+pub mod write;
+
+pub use diagnostics::{Action, Diagnostic};
+pub use error::ConvertError;
+pub use params::{ConvertParams, ImageMode};
+
+use crate::questionnaire::Questionnaire;
+use columns::RouteRow;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use write::FileEntry;
+
+/// Format tag of a converted dataset.
+pub const DATASET_FORMAT: &str = "pdd-dataset/1";
+/// Version of the table schemas.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Row counts of a dataset.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counts {
+    pub drivers: u64,
+    pub routes: u64,
+    pub frames: u64,
+    pub actors: u64,
+    pub signals: u64,
+    pub rejected_routes: u64,
+    pub rejected_frames: u64,
+    pub diagnostics: u64,
+}
+
+/// `manifest.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub format: String,
+    pub schema_version: u32,
+    pub pdd_version: String,
+    pub source_root: String,
+    pub source_kind: String,
+    pub image_mode: ImageMode,
+    pub counts: Counts,
+    pub files: Vec<FileEntry>,
+    pub diagnostics_summary: BTreeMap<Action, usize>,
+}
+
+/// What a convert run did.
+#[derive(Debug, Clone, Serialize)]
+pub struct ConvertReport {
+    pub out: std::path::PathBuf,
+    pub counts: Counts,
+    pub diagnostics_summary: BTreeMap<Action, usize>,
+    /// The first diagnostics, for the summary (all are in diagnostics.jsonl).
+    pub first_diagnostics: Vec<Diagnostic>,
+    pub elapsed_s: f64,
+    pub frames_per_s: f64,
+}
+
+/// Hive partition folder of a route in table `table`.
+pub fn partition(table: &str, driver_id: &str, route_id: &str) -> String {
+    format!("{table}/driver_id={driver_id}/route_id={route_id}/part-0.parquet")
+}
+
+/// Converts `params.raw` into `params.out`.
+pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<ConvertReport, ConvertError> {
+    params.validate().map_err(ConvertError::InvalidParams)?;
+    let start = std::time::Instant::now();
+    let root = &params.raw;
+    if !root.join("routes").is_dir() {
+        return Err(ConvertError::NotARawRoot(root.clone()));
+    }
+    if params.out.exists() && !params.force {
+        return Err(ConvertError::OutputExists(params.out.clone()));
+    }
+    let name = params.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "pdd-dataset".into());
+    let tmp = params.out.with_file_name(format!("{name}.partial"));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(ConvertError::io(&tmp))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(ConvertError::io(&tmp))?;
+
+    let mut diags = Vec::new();
+    let routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
+    progress.set_length(routes.len() as u64);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(params.jobs).build().map_err(|e| ConvertError::Threads(e.to_string()))?;
+    type RouteOut = (Option<RouteRow>, Vec<FileEntry>, Vec<Diagnostic>, [u64; 3]);
+    let results: Vec<Result<RouteOut, ConvertError>> = pool.install(|| {
+        routes
+            .par_iter()
+            .map(|(d, r)| {
+                let data = read::read_route(root, d, r);
+                let out = write_route(&tmp, data);
+                progress.inc(1);
+                out
+            })
+            .collect()
+    });
+    let mut route_rows = Vec::new();
+    let mut files = Vec::new();
+    let mut counts = Counts::default();
+    for res in results {
+        let (row, f, d, [frames, actors, signals]) = res?;
+        match row {
+            Some(row) => route_rows.push(row),
+            None => counts.rejected_routes += 1,
+        }
+        files.extend(f);
+        diags.extend(d);
+        counts.frames += frames;
+        counts.actors += actors;
+        counts.signals += signals;
+    }
+
+    let q = Questionnaire::builtin();
+    let profiles = drivers::read_profiles(root, params.profiles_csv.as_deref(), &q, &mut diags);
+    let mut driver_ids: Vec<String> = route_rows.iter().map(|r| r.driver_id.clone()).collect();
+    driver_ids.dedup();
+    for d in &driver_ids {
+        if !profiles.contains_key(d) {
+            diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));
+        }
+    }
+    for d in profiles.keys() {
+        if !driver_ids.contains(d) {
+            diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "questionnaire without logs", Action::DriverIncomplete));
+            driver_ids.push(d.clone());
+        }
+    }
+    driver_ids.sort();
+    let batch = drivers::drivers_batch(&q, &driver_ids, &profiles).map_err(|source| ConvertError::Arrow { table: "drivers", source })?;
+    files.push(write::write_parquet(&tmp, "drivers.parquet", &batch)?);
+    let batch = columns::routes_batch(&route_rows).map_err(|source| ConvertError::Arrow { table: "routes", source })?;
+    files.push(write::write_parquet(&tmp, "routes.parquet", &batch)?);
+
+    diags.sort();
+    counts.drivers = driver_ids.len() as u64;
+    counts.routes = route_rows.len() as u64;
+    counts.rejected_frames = diags.iter().filter(|d| d.action == Action::FrameRejected).count() as u64;
+    counts.diagnostics = diags.len() as u64;
+    if params.strict && !diags.is_empty() {
+        std::fs::remove_dir_all(&tmp).map_err(ConvertError::io(&tmp))?;
+        for d in diags.iter().take(20) {
+            eprintln!("{}", serde_json::to_string(d).unwrap_or_default());
+        }
+        return Err(ConvertError::Strict(diags.len()));
+    }
+    let mut jsonl = Vec::new();
+    for d in &diags {
+        serde_json::to_writer(&mut jsonl, d).expect("diagnostics serialize");
+        jsonl.push(b'\n');
+    }
+    files.push(write::write_atomic(&tmp, "diagnostics.jsonl", &jsonl, diags.len() as u64)?);
+    files.sort_by(|a, b| a.path.cmp(&b.path));
+    let summary = diagnostics::summary(&diags);
+    let manifest = Manifest {
+        format: DATASET_FORMAT.into(),
+        schema_version: SCHEMA_VERSION,
+        pdd_version: env!("CARGO_PKG_VERSION").into(),
+        source_root: root.display().to_string(),
+        source_kind: "pdd-raw".into(),
+        image_mode: params.images,
+        counts: counts.clone(),
+        files,
+        diagnostics_summary: summary.clone(),
+    };
+    let mut bytes = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
+    bytes.push(b'\n');
+    write::write_atomic(&tmp, "manifest.json", &bytes, 0)?;
+    if params.out.exists() {
+        std::fs::remove_dir_all(&params.out).map_err(ConvertError::io(&params.out))?;
+    }
+    std::fs::rename(&tmp, &params.out).map_err(ConvertError::io(&params.out))?;
+    progress.finish_and_clear();
+    let elapsed_s = start.elapsed().as_secs_f64();
+    Ok(ConvertReport {
+        out: params.out.clone(),
+        frames_per_s: counts.frames as f64 / elapsed_s.max(1e-9),
+        counts,
+        diagnostics_summary: summary,
+        first_diagnostics: diags.into_iter().take(10).collect(),
+        elapsed_s,
+    })
+}
+
+/// Writes the three partition files of one route; returns its routes row (None when rejected).
+fn write_route(tmp: &std::path::Path, data: read::RouteData) -> Result<(Option<RouteRow>, Vec<FileEntry>, Vec<Diagnostic>, [u64; 3]), ConvertError> {
+    let (Some(meta), false) = (data.meta.as_ref(), data.frames.is_empty()) else {
+        return Ok((None, Vec::new(), data.diagnostics, [0; 3]));
+    };
+    let (d, r) = (&data.driver_id, &data.route_id);
+    let mut files = Vec::new();
+    let fb = columns::frames_batch(&data.frames).map_err(|source| ConvertError::Arrow { table: "frames", source })?;
+    files.push(write::write_parquet(tmp, &partition("frames", d, r), &fb)?);
+    let ab = columns::actors_batch(&data.actors).map_err(|source| ConvertError::Arrow { table: "actors", source })?;
+    files.push(write::write_parquet(tmp, &partition("actors", d, r), &ab)?);
+    let sb = columns::signals_batch(&data.signals).map_err(|source| ConvertError::Arrow { table: "signals", source })?;
+    files.push(write::write_parquet(tmp, &partition("signals", d, r), &sb)?);
+    let (first, last) = (data.frames.first().expect("non-empty"), data.frames.last().expect("non-empty"));
+    let row = RouteRow {
+        driver_id: d.clone(),
+        route_id: r.clone(),
+        scenario: meta.scenario.clone(),
+        scenario_type: meta.scenario_type.clone(),
+        town: meta.town.clone(),
+        weather: meta.weather.clone(),
+        fps: meta.fps,
+        n_frames: data.frames.len() as i64,
+        duration_s: last.timestamp_s - first.timestamp_s + 1.0 / meta.fps.max(1e-9),
+        camera_width: meta.camera.width.into(),
+        camera_height: meta.camera.height.into(),
+        camera_fov_deg: meta.camera.fov_deg,
+        source_path: data.rel_dir.clone(),
+    };
+    let n = [data.frames.len() as u64, data.actors.len() as u64, data.signals.len() as u64];
+    Ok((Some(row), files, data.diagnostics, n))
+}

@@ -1,0 +1,51 @@
+//! Parameters of `pdd convert`, with documented defaults.
+
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// How camera frames are stored in the dataset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageMode {
+    /// The relative path, width, height and byte size (default).
+    #[default]
+    Ref,
+}
+
+/// What `pdd convert` converts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConvertParams {
+    /// Raw PDD root (default `pdd-raw`).
+    pub raw: PathBuf,
+    /// Output dataset folder (default `pdd-dataset`).
+    pub out: PathBuf,
+    /// Worker threads; 0 uses every core (default 0).
+    pub jobs: usize,
+    /// Fail on any diagnostic instead of reporting it (default false).
+    pub strict: bool,
+    /// Replace an existing output folder (default false).
+    pub force: bool,
+    /// Image storage mode (default `ref`).
+    pub images: ImageMode,
+    /// Questionnaires from a survey CSV export instead of `profiles/*.json` (default none).
+    pub profiles_csv: Option<PathBuf>,
+}
+
+impl Default for ConvertParams {
+    fn default() -> Self {
+        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, images: ImageMode::Ref, profiles_csv: None }
+    }
+}
+
+impl ConvertParams {
+    pub fn validate(&self) -> Result<(), String> {
+        if self.out.as_os_str().is_empty() {
+            return Err("out must not be empty".into());
+        }
+        if self.raw == self.out {
+            return Err("out must differ from the raw root".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,242 @@
+//! Reading one raw route: `route.json`, every frame annotation and the image references,
+//! with every check the converter makes. Problems become diagnostics; valid frames keep
+//! flowing. This is the only place (with `synth`) that parses raw JSON.
+
+use super::diagnostics::{Action, Diagnostic};
+use crate::raw::{FrameAnno, RouteMeta, RAW_FORMAT};
+use crate::record::{actors_of, signals_of, ActorRecord, FrameRecord, SignalRecord};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// Timestamps may deviate from `frame / fps` by this much before it is reported (s).
+pub const TIMING_TOLERANCE_S: f64 = 0.05;
+
+/// A route read from the raw root.
+#[derive(Debug)]
+pub struct RouteData {
+    pub driver_id: String,
+    pub route_id: String,
+    /// Folder relative to the raw root.
+    pub rel_dir: String,
+    pub meta: Option<RouteMeta>,
+    pub frames: Vec<FrameRecord>,
+    pub actors: Vec<ActorRecord>,
+    pub signals: Vec<SignalRecord>,
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+/// Lists `(driver_id, route_id)` folders under `routes/`, sorted; symlinked folders that
+/// leave the root are reported and skipped.
+pub fn discover(root: &Path, diags: &mut Vec<Diagnostic>) -> std::io::Result<Vec<(String, String)>> {
+    let canon_root = root.canonicalize()?;
+    let mut out = Vec::new();
+    for d in sorted_entries(&root.join("routes"))? {
+        if !d.is_dir() {
+            continue;
+        }
+        let driver = name(&d);
+        for r in sorted_entries(&d)? {
+            if !r.is_dir() {
+                continue;
+            }
+            let rel = format!("routes/{driver}/{}", name(&r));
+            match r.canonicalize() {
+                Ok(c) if c.starts_with(&canon_root) => out.push((driver.clone(), name(&r))),
+                _ => diags.push(Diagnostic::new(rel, None, None, "route folder resolves outside the raw root", Action::RouteRejected)),
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn sorted_entries(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    v.sort();
+    Ok(v)
+}
+
+fn name(p: &Path) -> String {
+    p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+/// Frame number of an annotation file name (`0001.json`, `000001.json.gz`, `17.json`).
+pub fn frame_number(file_name: &str) -> Option<(i64, bool)> {
+    let (stem, gz) = if let Some(s) = file_name.strip_suffix(".json.gz") {
+        (s, true)
+    } else {
+        (file_name.strip_suffix(".json")?, false)
+    };
+    (!stem.is_empty() && stem.chars().all(|c| c.is_ascii_digit())).then(|| stem.parse().ok().map(|n| (n, gz)))?
+}
+
+/// Parses JSON text, naming the field that failed.
+fn parse_frame(bytes: &[u8]) -> Result<FrameAnno, (Option<String>, String)> {
+    let de = &mut serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let field = (path != ".").then_some(path);
+        (field, e.into_inner().to_string())
+    })
+}
+
+fn read_bytes(path: &Path, gz: bool) -> std::io::Result<Vec<u8>> {
+    let raw = std::fs::read(path)?;
+    if !gz {
+        return Ok(raw);
+    }
+    let mut out = Vec::new();
+    flate2::read::GzDecoder::new(raw.as_slice()).read_to_end(&mut out)?;
+    Ok(out)
+}
+
+/// Reads and checks one route folder.
+pub fn read_route(root: &Path, driver_id: &str, route_id: &str) -> RouteData {
+    let rel_dir = format!("routes/{driver_id}/{route_id}");
+    let dir = root.join(&rel_dir);
+    let mut data = RouteData {
+        driver_id: driver_id.into(),
+        route_id: route_id.into(),
+        rel_dir: rel_dir.clone(),
+        meta: None,
+        frames: Vec::new(),
+        actors: Vec::new(),
+        signals: Vec::new(),
+        diagnostics: Vec::new(),
+    };
+    let diags = &mut data.diagnostics;
+    let meta_rel = format!("{rel_dir}/route.json");
+    let meta: RouteMeta = match std::fs::read(dir.join("route.json")) {
+        Err(e) => {
+            diags.push(Diagnostic::new(&meta_rel, None, None, format!("cannot read route.json: {e}"), Action::RouteRejected));
+            return data;
+        }
+        Ok(bytes) => {
+            let de = &mut serde_json::Deserializer::from_slice(&bytes);
+            match serde_path_to_error::deserialize::<_, RouteMeta>(de) {
+                Ok(m) => m,
+                Err(e) => {
+                    let field = e.path().to_string();
+                    diags.push(Diagnostic::new(&meta_rel, None, Some(&field), e.into_inner().to_string(), Action::RouteRejected));
+                    return data;
+                }
+            }
+        }
+    };
+    if meta.format != RAW_FORMAT {
+        diags.push(Diagnostic::new(&meta_rel, None, Some("format"), format!("unknown format `{}`", meta.format), Action::RouteRejected));
+        return data;
+    }
+    if meta.driver_id != driver_id || meta.route_id != route_id {
+        diags.push(Diagnostic::new(
+            &meta_rel,
+            None,
+            Some(if meta.driver_id != driver_id { "driver_id" } else { "route_id" }),
+            format!("route.json names {}/{} but lies in {driver_id}/{route_id}", meta.driver_id, meta.route_id),
+            Action::RouteRejected,
+        ));
+        return data;
+    }
+    if crate::scenarios::ScenarioType::parse(&meta.scenario_type).is_none() {
+        diags.push(Diagnostic::new(&meta_rel, None, Some("scenario_type"), format!("unknown scenario type `{}`", meta.scenario_type), Action::RouteRejected));
+        return data;
+    }
+    let fps = meta.fps;
+
+    // Annotation files, by frame number.
+    let mut files: Vec<(i64, bool, PathBuf)> = Vec::new();
+    match sorted_entries(&dir.join("anno")) {
+        Err(e) => diags.push(Diagnostic::new(format!("{rel_dir}/anno"), None, None, format!("cannot list annotations: {e}"), Action::RouteRejected)),
+        Ok(entries) => {
+            for p in entries {
+                let file = name(&p);
+                match frame_number(&file) {
+                    Some((n, gz)) => files.push((n, gz, p)),
+                    None => diags.push(Diagnostic::new(format!("{rel_dir}/anno/{file}"), None, None, "not a frame annotation file name", Action::FileSkipped)),
+                }
+            }
+        }
+    }
+    files.sort_by_key(|f| f.0);
+    let canon_root = root.canonicalize().ok();
+    let mut last: Option<(i64, f64)> = None;
+    let mut first: Option<(i64, f64)> = None;
+    for (n, gz, path) in files {
+        let rel = format!("{rel_dir}/anno/{}", name(&path));
+        if let (Some(cr), Ok(c)) = (&canon_root, path.canonicalize()) {
+            if !c.starts_with(cr) {
+                diags.push(Diagnostic::new(&rel, Some(n), None, "file resolves outside the raw root", Action::FrameRejected));
+                continue;
+            }
+        }
+        if last.is_some_and(|(f, _)| f == n) {
+            diags.push(Diagnostic::new(&rel, Some(n), Some("frame"), "duplicate frame number", Action::FrameRejected));
+            continue;
+        }
+        let bytes = match read_bytes(&path, gz) {
+            Ok(b) => b,
+            Err(e) => {
+                diags.push(Diagnostic::new(&rel, Some(n), None, format!("cannot read: {e}"), Action::FrameRejected));
+                continue;
+            }
+        };
+        let anno = match parse_frame(&bytes) {
+            Ok(a) => a,
+            Err((field, reason)) => {
+                diags.push(Diagnostic::new(&rel, Some(n), field.as_deref(), reason, Action::FrameRejected));
+                continue;
+            }
+        };
+        if anno.frame != n {
+            diags.push(Diagnostic::new(&rel, Some(n), Some("frame"), format!("file name says frame {n}, content says {}", anno.frame), Action::FrameRejected));
+            continue;
+        }
+        if let Some((prev, t_prev)) = last {
+            if anno.timestamp <= t_prev {
+                diags.push(Diagnostic::new(&rel, Some(n), Some("timestamp"), format!("timestamp {} is not after {t_prev} of frame {prev}", anno.timestamp), Action::FrameRejected));
+                continue;
+            }
+            if n > prev + 1 {
+                diags.push(Diagnostic::new(&rel, Some(n), Some("frame"), format!("gap: frames {}..{} are missing", prev + 1, n - 1), Action::Kept));
+            }
+        }
+        let expected = first.map_or(anno.timestamp, |(n0, t0)| t0 + (n - n0) as f64 / fps);
+        if fps > 0.0 && (anno.timestamp - expected).abs() > TIMING_TOLERANCE_S {
+            diags.push(Diagnostic::new(&rel, Some(n), Some("timestamp"), format!("timestamp {} is off the {fps} Hz grid", anno.timestamp), Action::Kept));
+        }
+        for (field, value, lo, hi) in [
+            ("control.throttle", anno.control.throttle, 0.0, 1.0),
+            ("control.brake", anno.control.brake, 0.0, 1.0),
+            ("control.steer", anno.control.steer, -1.0, 1.0),
+            ("expert.throttle", anno.expert.throttle, 0.0, 1.0),
+            ("expert.brake", anno.expert.brake, 0.0, 1.0),
+            ("expert.steer", anno.expert.steer, -1.0, 1.0),
+            ("expert.target_speed", anno.expert.target_speed, 0.0, f64::INFINITY),
+        ] {
+            if !(lo..=hi).contains(&value) {
+                diags.push(Diagnostic::new(&rel, Some(n), Some(field), format!("{value} is outside [{lo}, {hi}]"), Action::ValueSetToNull));
+            }
+        }
+        let img_rel = format!("{rel_dir}/rgb/{}.jpg", &name(&path).split('.').next().unwrap_or_default());
+        let image_path = match std::fs::read(root.join(&img_rel)) {
+            Ok(b) if b.len() > 3 && b[0] == 0xFF && b[1] == 0xD8 => Some(img_rel),
+            Ok(_) => {
+                diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), "not a JPEG file", Action::ValueSetToNull));
+                None
+            }
+            Err(e) => {
+                diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("missing image: {e}"), Action::ValueSetToNull));
+                None
+            }
+        };
+        last = Some((n, anno.timestamp));
+        first.get_or_insert((n, anno.timestamp));
+        data.actors.extend(actors_of(&anno));
+        data.signals.extend(signals_of(&anno));
+        data.frames.push(FrameRecord::from_anno(driver_id, route_id, &anno, image_path));
+    }
+    if data.frames.is_empty() {
+        data.diagnostics.push(Diagnostic::new(&rel_dir, None, None, "no valid frames", Action::RouteRejected));
+    }
+    data.meta = Some(meta);
+    data
+}

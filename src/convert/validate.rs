@@ -1,0 +1,145 @@
+//! `pdd validate`: on a raw root, every check `convert` makes, without writing; on a
+//! converted dataset, the manifest's checksums and row counts, the table schemas, frame
+//! continuity, 5 Hz timing within tolerance, and that every referenced image exists.
+
+use super::diagnostics::{Action, Diagnostic};
+use super::{read, write, ConvertError, Manifest, DATASET_FORMAT};
+use arrow::array::{Array, Float64Array, Int64Array, StringArray};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// What was checked and what was found.
+#[derive(Debug, Clone, Serialize)]
+pub struct ValidateReport {
+    /// `raw` or `dataset`.
+    pub kind: &'static str,
+    pub routes: usize,
+    pub frames: u64,
+    pub files_checked: usize,
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+/// Validates a raw root or a converted dataset, whichever `dir` is.
+pub fn run(dir: &Path) -> Result<ValidateReport, ConvertError> {
+    if dir.join("manifest.json").is_file() {
+        validate_dataset(dir)
+    } else if dir.join("routes").is_dir() {
+        validate_raw(dir)
+    } else {
+        Err(ConvertError::NotARawRoot(dir.to_path_buf()))
+    }
+}
+
+fn validate_raw(root: &Path) -> Result<ValidateReport, ConvertError> {
+    let mut diags = Vec::new();
+    let routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
+    let per_route: Vec<(u64, Vec<Diagnostic>)> = routes.par_iter().map(|(d, r)| {
+        let data = read::read_route(root, d, r);
+        (data.frames.len() as u64, data.diagnostics)
+    }).collect();
+    let mut frames = 0;
+    for (n, d) in per_route {
+        frames += n;
+        diags.extend(d);
+    }
+    let q = crate::questionnaire::Questionnaire::builtin();
+    let profiles = super::drivers::read_profiles(root, None, &q, &mut diags);
+    let with_logs: std::collections::BTreeSet<&String> = routes.iter().map(|(d, _)| d).collect();
+    for d in &with_logs {
+        if !profiles.contains_key(*d) {
+            diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));
+        }
+    }
+    for d in profiles.keys().filter(|d| !with_logs.contains(d)) {
+        diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "questionnaire without logs", Action::DriverIncomplete));
+    }
+    diags.sort();
+    Ok(ValidateReport { kind: "raw", routes: routes.len(), frames, files_checked: frames as usize, diagnostics: diags })
+}
+
+fn column<'a, T: 'static>(batch: &'a arrow::record_batch::RecordBatch, name: &str) -> Option<&'a T> {
+    batch.column_by_name(name).and_then(|c| c.as_any().downcast_ref::<T>())
+}
+
+fn validate_dataset(dir: &Path) -> Result<ValidateReport, ConvertError> {
+    let bytes = std::fs::read(dir.join("manifest.json")).map_err(ConvertError::io(dir.join("manifest.json")))?;
+    let mut diags = Vec::new();
+    let manifest: Manifest = match serde_json::from_slice(&bytes) {
+        Ok(m) => m,
+        Err(e) => {
+            diags.push(Diagnostic::new("manifest.json", None, None, e.to_string(), Action::Kept));
+            return Ok(ValidateReport { kind: "dataset", routes: 0, frames: 0, files_checked: 0, diagnostics: diags });
+        }
+    };
+    if manifest.format != DATASET_FORMAT {
+        diags.push(Diagnostic::new("manifest.json", None, Some("format"), format!("unknown format `{}`", manifest.format), Action::Kept));
+    }
+    let raw_root = Path::new(&manifest.source_root);
+    let fps = 5.0;
+    let results: Vec<(u64, Vec<Diagnostic>)> = manifest.files.par_iter().map(|f| {
+        let mut out = Vec::new();
+        let path = dir.join(&f.path);
+        let Ok(data) = std::fs::read(&path) else {
+            out.push(Diagnostic::new(&f.path, None, None, "listed in the manifest but missing", Action::Kept));
+            return (0, out);
+        };
+        if write::sha256_hex(&data) != f.sha256 {
+            out.push(Diagnostic::new(&f.path, None, None, "sha256 does not match the manifest", Action::Kept));
+        }
+        if !f.path.ends_with(".parquet") {
+            return (0, out);
+        }
+        let batches = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(data)).and_then(|b| b.build()).map(|r| r.collect::<Result<Vec<_>, _>>());
+        let batches = match batches {
+            Ok(Ok(b)) => b,
+            Ok(Err(e)) => { out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept)); return (0, out); }
+            Err(e) => { out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept)); return (0, out); }
+        };
+        let rows: u64 = batches.iter().map(|b| b.num_rows() as u64).sum();
+        if rows != f.rows {
+            out.push(Diagnostic::new(&f.path, None, None, format!("{rows} rows, the manifest says {}", f.rows), Action::Kept));
+        }
+        if !f.path.starts_with("frames/") {
+            return (0, out);
+        }
+        let mut prev: Option<(i64, f64)> = None;
+        for b in &batches {
+            let (Some(frame), Some(ts), Some(img)) = (column::<Int64Array>(b, "frame"), column::<Float64Array>(b, "timestamp_s"), column::<StringArray>(b, "image_path")) else {
+                out.push(Diagnostic::new(&f.path, None, None, "frames table lacks frame, timestamp_s or image_path", Action::Kept));
+                break;
+            };
+            for i in 0..b.num_rows() {
+                let (n, t) = (frame.value(i), ts.value(i));
+                if let Some((pn, pt)) = prev {
+                    if n <= pn {
+                        out.push(Diagnostic::new(&f.path, Some(n), Some("frame"), format!("frame {n} follows {pn}"), Action::Kept));
+                    } else if n > pn + 1 {
+                        out.push(Diagnostic::new(&f.path, Some(n), Some("frame"), format!("gap after frame {pn}"), Action::Kept));
+                    }
+                    let expected = pt + (n - pn) as f64 / fps;
+                    if (t - expected).abs() > read::TIMING_TOLERANCE_S {
+                        out.push(Diagnostic::new(&f.path, Some(n), Some("timestamp_s"), format!("{t} s is off the {fps} Hz grid (expected {expected:.3})"), Action::Kept));
+                    }
+                }
+                if img.is_valid(i) && !raw_root.join(img.value(i)).is_file() {
+                    out.push(Diagnostic::new(&f.path, Some(n), Some("image_path"), format!("image {} does not exist", img.value(i)), Action::Kept));
+                }
+                prev = Some((n, t));
+            }
+        }
+        (rows, out)
+    }).collect();
+    let mut frames = 0;
+    for (n, d) in results {
+        frames += n;
+        diags.extend(d);
+    }
+    if frames != manifest.counts.frames {
+        diags.push(Diagnostic::new("manifest.json", None, Some("counts.frames"), format!("{frames} frame rows, the manifest says {}", manifest.counts.frames), Action::Kept));
+    }
+    diags.sort();
+    let routes = manifest.files.iter().filter(|f| f.path.starts_with("frames/")).count();
+    Ok(ValidateReport { kind: "dataset", routes, frames, files_checked: manifest.files.len(), diagnostics: diags })
+}

@@ -1,0 +1,335 @@
+//! `pdd convert`: round trip of every column against the raw JSON, diagnostics for broken
+//! inputs without losing valid frames, manifest checksums, strict mode, determinism.
+
+use arrow::array::{Array, BooleanArray, Float64Array, Int64Array, StringArray};
+use arrow::record_batch::RecordBatch;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use pdd::convert::{self, Action, ConvertParams, Diagnostic, Manifest};
+use pdd::synth::{self, SynthParams};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn hidden() -> indicatif::ProgressBar {
+    indicatif::ProgressBar::hidden()
+}
+
+fn make_raw(dir: &Path, drivers: usize) -> PathBuf {
+    let raw = dir.join("raw");
+    let p = SynthParams { out: raw.clone(), drivers, seed: 21, image_width: 32, image_height: 16, duration_scale: 0.3, ..SynthParams::default() };
+    synth::run(&p, &hidden()).unwrap();
+    raw
+}
+
+fn convert(raw: &Path, out: &Path) -> convert::ConvertReport {
+    convert::run(&ConvertParams { raw: raw.into(), out: out.into(), ..ConvertParams::default() }, &hidden()).unwrap()
+}
+
+fn read_parquet(path: &Path) -> RecordBatch {
+    let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let builder = ParquetRecordBatchReaderBuilder::try_new(f).unwrap();
+    let schema = builder.schema().clone();
+    let batches: Vec<RecordBatch> = builder.build().unwrap().map(|b| b.unwrap()).collect();
+    arrow::compute::concat_batches(&schema, &batches).unwrap()
+}
+
+fn f64s(b: &RecordBatch, name: &str) -> Vec<Option<f64>> {
+    let a = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<Float64Array>().unwrap();
+    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i))).collect()
+}
+
+fn i64s(b: &RecordBatch, name: &str) -> Vec<Option<i64>> {
+    let a = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<Int64Array>().unwrap();
+    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i))).collect()
+}
+
+fn strs(b: &RecordBatch, name: &str) -> Vec<Option<String>> {
+    let a = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<StringArray>().unwrap();
+    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i).to_string())).collect()
+}
+
+fn bools(b: &RecordBatch, name: &str) -> Vec<bool> {
+    let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
+    (0..a.len()).map(|i| a.value(i)).collect()
+}
+
+fn raw_frames(raw: &Path, d: &str, r: &str) -> Vec<Value> {
+    let dir = raw.join("routes").join(d).join(r).join("anno");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    files.iter().map(|p| serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()).collect()
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * (1.0 + b.abs())
+}
+
+#[test]
+fn every_column_round_trips_from_the_raw_json() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 2);
+    let ds = tmp.path().join("ds");
+    let report = convert(&raw, &ds);
+    assert_eq!((report.counts.drivers, report.counts.routes, report.counts.diagnostics), (2, 40, 0));
+    let mut total_frames = 0;
+    for (d, r) in [("D01", "R01"), ("D02", "R12"), ("D01", "R16"), ("D02", "R03")] {
+        let fr = read_parquet(&ds.join(convert::partition("frames", d, r)));
+        let js = raw_frames(&raw, d, r);
+        assert_eq!(fr.num_rows(), js.len());
+        let col = |n: &str| f64s(&fr, n);
+        let checks: [(&str, fn(&Value) -> Option<f64>); 24] = [
+            ("timestamp_s", |j| j["timestamp"].as_f64()),
+            ("x_m", |j| j["location"][0].as_f64()),
+            ("y_m", |j| j["location"][1].as_f64()),
+            ("z_m", |j| j["location"][2].as_f64()),
+            ("yaw_deg", |j| j["rotation"][2].as_f64()),
+            ("vx_mps", |j| j["velocity"][0].as_f64()),
+            ("vy_mps", |j| j["velocity"][1].as_f64()),
+            ("speed_mps", |j| j["speed"].as_f64()),
+            ("ax_mps2", |j| j["acceleration"][0].as_f64()),
+            ("ay_mps2", |j| j["acceleration"][1].as_f64()),
+            ("yaw_rate_dps", |j| j["angular_velocity"][2].as_f64()),
+            ("throttle", |j| j["control"]["throttle"].as_f64()),
+            ("brake", |j| j["control"]["brake"].as_f64()),
+            ("steer", |j| j["control"]["steer"].as_f64()),
+            ("speed_limit_kmh", |j| j["speed_limit"].as_f64()),
+            ("lane_width_m", |j| j["lane_info"]["lane_width"].as_f64()),
+            ("expert_throttle", |j| j["expert"]["throttle"].as_f64()),
+            ("expert_brake", |j| j["expert"]["brake"].as_f64()),
+            ("expert_steer", |j| j["expert"]["steer"].as_f64()),
+            ("expert_target_speed_mps", |j| j["expert"]["target_speed"].as_f64()),
+            ("target_point_x_m", |j| j["target_point"][0].as_f64()),
+            ("target_point_y_m", |j| j["target_point"][1].as_f64()),
+            ("target_point_next_x_m", |j| j["target_point_next"][0].as_f64()),
+            ("front_vehicle_distance_m", |j| j["distance_to_front_vehicle"].as_f64().filter(|d| *d >= 0.0)),
+        ];
+        for (name, get) in checks {
+            let got = col(name);
+            for (i, j) in js.iter().enumerate() {
+                let want = get(j);
+                assert!(match (got[i], want) { (Some(a), Some(b)) => close(a, b), (None, None) => true, _ => false }, "{d}/{r} frame {i} {name}: {:?} vs {want:?}", got[i]);
+            }
+        }
+        let frames = i64s(&fr, "frame");
+        let lane = i64s(&fr, "lane_id");
+        let lc = i64s(&fr, "lane_change_count");
+        let fid = i64s(&fr, "front_vehicle_id");
+        let junction = bools(&fr, "is_junction");
+        let images = strs(&fr, "image_path");
+        let extra = strs(&fr, "extra_json");
+        let (lon, lat, head, ttc, fspeed, dexp) = (col("accel_lon_mps2"), col("accel_lat_mps2"), col("headway_s"), col("ttc_s"), col("front_vehicle_speed_mps"), col("speed_minus_expert_mps"));
+        for (i, j) in js.iter().enumerate() {
+            assert_eq!(frames[i], j["frame"].as_i64());
+            assert_eq!(lane[i], j["lane_info"]["lane_id"].as_i64());
+            assert_eq!(lc[i], j["lane_change_count"].as_i64());
+            assert_eq!(junction[i], j["lane_info"]["is_junction"].as_bool().unwrap());
+            assert_eq!(images[i].as_deref(), Some(format!("routes/{d}/{r}/rgb/{i:04}.jpg").as_str()));
+            assert!(raw.join(images[i].as_ref().unwrap()).is_file());
+            let extra_v: Value = serde_json::from_str(extra[i].as_ref().unwrap()).unwrap();
+            assert_eq!(extra_v["static_objects"], j["static_objects"]);
+            // Derived columns, recomputed independently from the raw vectors.
+            let (f, rt, a) = (&j["forward_vector"], &j["right_vector"], &j["acceleration"]);
+            let dotp = |u: &Value| a[0].as_f64().unwrap() * u[0].as_f64().unwrap() + a[1].as_f64().unwrap() * u[1].as_f64().unwrap();
+            assert!((lon[i].unwrap() - dotp(f)).abs() < 1e-4 && (lat[i].unwrap() - dotp(rt)).abs() < 1e-4);
+            let speed = j["speed"].as_f64().unwrap();
+            assert!(close(dexp[i].unwrap(), speed - j["expert"]["target_speed"].as_f64().unwrap()));
+            match j["front_vehicle_info"].as_object() {
+                None => assert!(fid[i].is_none() && head[i].is_none() && ttc[i].is_none()),
+                Some(fv) => {
+                    assert_eq!(fid[i], fv["id"].as_i64());
+                    let v = &fv["velocity"];
+                    let vf = (v[0].as_f64().unwrap().powi(2) + v[1].as_f64().unwrap().powi(2) + v[2].as_f64().unwrap().powi(2)).sqrt();
+                    assert!(close(fspeed[i].unwrap(), vf));
+                    let dist = j["distance_to_front_vehicle"].as_f64().unwrap();
+                    assert_eq!(head[i].is_some(), speed > 0.5, "frame {i}");
+                    if let Some(h) = head[i] {
+                        assert!(close(h, dist / speed));
+                    }
+                    assert_eq!(ttc[i].is_some(), speed - vf > 0.1);
+                    if let Some(t) = ttc[i] {
+                        assert!(close(t, dist / (speed - vf)));
+                    }
+                }
+            }
+        }
+        let actors = read_parquet(&ds.join(convert::partition("actors", d, r)));
+        let n_actors: usize = js.iter().map(|j| j["other_vehicles"].as_array().unwrap().len() + j["walkers"].as_array().unwrap().len() + j["static_objects"].as_array().unwrap().len()).sum();
+        assert_eq!(actors.num_rows(), n_actors);
+        let signals = read_parquet(&ds.join(convert::partition("signals", d, r)));
+        let n_signals: usize = js.iter().map(|j| j["traffic_lights"].as_array().unwrap().len() + j["stop_signs"].as_array().unwrap().len()).sum();
+        assert_eq!(signals.num_rows(), n_signals);
+        // Actor speed comes from velocity; ego-frame position matches a rotation of the offset.
+        if actors.num_rows() > 0 {
+            let (sp, vx, vy, dist, rx, ry) = (f64s(&actors, "speed_mps"), f64s(&actors, "vx_mps"), f64s(&actors, "vy_mps"), f64s(&actors, "distance_m"), f64s(&actors, "rel_x_m"), f64s(&actors, "rel_y_m"));
+            for i in 0..actors.num_rows() {
+                assert!((sp[i].unwrap() - vx[i].unwrap().hypot(vy[i].unwrap())).abs() < 1e-9);
+                assert!((dist[i].unwrap() - rx[i].unwrap().hypot(ry[i].unwrap())).abs() < 1e-6);
+            }
+        }
+        total_frames += js.len();
+    }
+    assert!(total_frames > 100);
+    let routes = read_parquet(&ds.join("routes.parquet"));
+    assert_eq!(routes.num_rows(), 40);
+    let drivers = read_parquet(&ds.join("drivers.parquet"));
+    assert_eq!(strs(&drivers, "driver_id"), vec![Some("D01".into()), Some("D02".into())]);
+    let profile: Value = serde_json::from_slice(&std::fs::read(raw.join("profiles/D02.json")).unwrap()).unwrap();
+    assert_eq!(i64s(&drivers, "age")[1], profile["answers"]["age"].as_i64());
+    assert!(strs(&drivers, "profile_text")[1].as_ref().unwrap().contains("Driving Style:"));
+}
+
+#[test]
+fn manifest_checksums_and_counts_verify_and_conversion_is_deterministic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 1);
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    convert(&raw, &a);
+    convert::run(&ConvertParams { raw: raw.clone(), out: b.clone(), jobs: 1, ..ConvertParams::default() }, &hidden()).unwrap();
+    let manifest: Manifest = serde_json::from_slice(&std::fs::read(a.join("manifest.json")).unwrap()).unwrap();
+    let mut frames = 0;
+    for f in &manifest.files {
+        let bytes = std::fs::read(a.join(&f.path)).unwrap();
+        assert_eq!(pdd::convert::write::sha256_hex(&bytes), f.sha256, "{}", f.path);
+        assert_eq!(bytes.len() as u64, f.bytes);
+        assert_eq!(bytes, std::fs::read(b.join(&f.path)).unwrap(), "{} differs between runs", f.path);
+        if f.path.starts_with("frames/") {
+            frames += f.rows;
+            assert_eq!(read_parquet(&a.join(&f.path)).num_rows() as u64, f.rows);
+        }
+    }
+    assert_eq!(frames, manifest.counts.frames);
+    assert_eq!(std::fs::read(a.join("manifest.json")).unwrap(), std::fs::read(b.join("manifest.json")).unwrap());
+    assert!(!tmp.path().join("a.partial").exists());
+}
+
+fn write_json(p: &Path, v: &Value) {
+    std::fs::write(p, serde_json::to_vec(v).unwrap()).unwrap();
+}
+
+fn diag<'a>(diags: &'a [Diagnostic], path_end: &str, frame: Option<i64>) -> &'a Diagnostic {
+    diags.iter().find(|d| d.path.ends_with(path_end) && d.frame == frame).unwrap_or_else(|| panic!("no diagnostic for {path_end} {frame:?} in {diags:#?}"))
+}
+
+#[test]
+fn broken_inputs_become_diagnostics_and_valid_frames_survive() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 3);
+    let route = raw.join("routes/D01/R02");
+    let anno = |n: usize| route.join(format!("anno/{n:04}.json"));
+    let n_frames = std::fs::read_dir(route.join("anno")).unwrap().count();
+    assert!(n_frames > 20);
+    let read = |n: usize| -> Value { serde_json::from_slice(&std::fs::read(anno(n)).unwrap()).unwrap() };
+    // 3: truncated JSON. 5: throttle out of range. 7: duplicate as .json.gz. 9: image missing.
+    // 11: timestamp goes backwards. 13: removed (a gap). 15: `NaN` in speed. 17: not a JPEG.
+    // 19: frame number disagrees with the file name.
+    let text = std::fs::read(anno(3)).unwrap();
+    std::fs::write(anno(3), &text[..text.len() / 2]).unwrap();
+    let mut f5 = read(5);
+    f5["control"]["throttle"] = 1.7.into();
+    write_json(&anno(5), &f5);
+    let gz = route.join("anno/0007.json.gz");
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    std::io::Write::write_all(&mut enc, &std::fs::read(anno(7)).unwrap()).unwrap();
+    std::fs::write(&gz, enc.finish().unwrap()).unwrap();
+    std::fs::remove_file(route.join("rgb/0009.jpg")).unwrap();
+    let mut f11 = read(11);
+    f11["timestamp"] = 0.5.into();
+    write_json(&anno(11), &f11);
+    std::fs::remove_file(anno(13)).unwrap();
+    let t15 = String::from_utf8(std::fs::read(anno(15)).unwrap()).unwrap();
+    let speed = format!("\"speed\":{}", read(15)["speed"]);
+    std::fs::write(anno(15), t15.replace(&speed, "\"speed\":NaN")).unwrap();
+    std::fs::write(route.join("rgb/0017.jpg"), b"not a jpeg").unwrap();
+    let mut f19 = read(19);
+    f19["frame"] = 91.into();
+    write_json(&anno(19), &f19);
+    // Another route whose route.json names the wrong driver; one with no route.json at all.
+    let other = raw.join("routes/D02/R05/route.json");
+    let mut meta: Value = serde_json::from_slice(&std::fs::read(&other).unwrap()).unwrap();
+    meta["driver_id"] = "D07".into();
+    write_json(&other, &meta);
+    std::fs::remove_file(raw.join("routes/D02/R06/route.json")).unwrap();
+    // Questionnaires: an unknown option, one without logs, one driver without a questionnaire.
+    let p1 = raw.join("profiles/D01.json");
+    let mut prof: Value = serde_json::from_slice(&std::fs::read(&p1).unwrap()).unwrap();
+    prof["answers"]["style_word"] = "furious".into();
+    write_json(&p1, &prof);
+    prof["driver_id"] = "D09".into();
+    write_json(&raw.join("profiles/D09.json"), &prof);
+    std::fs::remove_file(raw.join("profiles/D03.json")).unwrap();
+
+    let ds = tmp.path().join("ds");
+    let report = convert(&raw, &ds);
+    let text = std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap();
+    let diags: Vec<Diagnostic> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(diags.len() as u64, report.counts.diagnostics);
+    let r = "routes/D01/R02";
+    assert_eq!(diag(&diags, &format!("{r}/anno/0003.json"), Some(3)).action, Action::FrameRejected);
+    let d5 = diag(&diags, &format!("{r}/anno/0005.json"), Some(5));
+    assert_eq!((d5.field.as_deref(), d5.action), (Some("control.throttle"), Action::ValueSetToNull));
+    assert_eq!(diag(&diags, &format!("{r}/anno/0007.json.gz"), Some(7)).action, Action::FrameRejected);
+    assert_eq!(diag(&diags, &format!("{r}/rgb/0009.jpg"), Some(9)).action, Action::ValueSetToNull);
+    let d11 = diag(&diags, &format!("{r}/anno/0011.json"), Some(11));
+    assert_eq!((d11.field.as_deref(), d11.action), (Some("timestamp"), Action::FrameRejected));
+    let d14 = diag(&diags, &format!("{r}/anno/0014.json"), Some(14));
+    assert_eq!(d14.action, Action::Kept);
+    assert!(d14.reason.contains("gap"), "{}", d14.reason);
+    assert_eq!(diag(&diags, &format!("{r}/anno/0015.json"), Some(15)).action, Action::FrameRejected);
+    assert_eq!(diag(&diags, &format!("{r}/rgb/0017.jpg"), Some(17)).action, Action::ValueSetToNull);
+    assert_eq!(diag(&diags, &format!("{r}/anno/0019.json"), Some(19)).field.as_deref(), Some("frame"));
+    let meta_d = diag(&diags, "routes/D02/R05/route.json", None);
+    assert_eq!((meta_d.field.as_deref(), meta_d.action), (Some("driver_id"), Action::RouteRejected));
+    assert_eq!(diag(&diags, "routes/D02/R06/route.json", None).action, Action::RouteRejected);
+    assert_eq!(diag(&diags, "profiles/D01.json", None).field.as_deref(), Some("answers.style_word"));
+    assert_eq!(diag(&diags, "profiles/D09.json", None).action, Action::DriverIncomplete);
+    assert_eq!(diag(&diags, "profiles/D03.json", None).action, Action::DriverIncomplete);
+
+    // The valid frames of the damaged route are all there, nulls where values were bad.
+    let fr = read_parquet(&ds.join(convert::partition("frames", "D01", "R02")));
+    let frames: Vec<i64> = i64s(&fr, "frame").into_iter().map(Option::unwrap).collect();
+    let rejected = [3, 11, 13, 15, 19];
+    let expected: Vec<i64> = (0..n_frames as i64).filter(|n| !rejected.contains(n)).collect();
+    assert_eq!(frames, expected);
+    let pos = |n: i64| frames.iter().position(|&f| f == n).unwrap();
+    assert_eq!(f64s(&fr, "throttle")[pos(5)], None);
+    assert!(f64s(&fr, "brake")[pos(5)].is_some());
+    assert_eq!(strs(&fr, "image_path")[pos(9)], None);
+    assert_eq!(strs(&fr, "image_path")[pos(17)], None);
+    assert!(strs(&fr, "image_path")[pos(7)].is_some());
+    assert_eq!(report.counts.routes, 58);
+    assert_eq!(report.counts.rejected_routes, 2);
+    let drivers = read_parquet(&ds.join("drivers.parquet"));
+    assert_eq!(strs(&drivers, "driver_id").len(), 4, "D01-D03 with logs and D09 with a questionnaire");
+    assert_eq!(strs(&drivers, "style_word")[0], None, "the unknown option is nulled");
+    assert_eq!(strs(&drivers, "questionnaire")[2], None, "D03 has no questionnaire");
+
+    // `pdd validate` on the raw root makes the same checks, writing nothing.
+    let checked = convert::validate::run(&raw).unwrap();
+    assert_eq!(checked.kind, "raw");
+    assert_eq!(checked.diagnostics, diags);
+
+    // --strict fails on the same input and leaves nothing that looks complete.
+    let strict = ConvertParams { raw: raw.clone(), out: tmp.path().join("strict"), strict: true, ..ConvertParams::default() };
+    assert!(matches!(convert::run(&strict, &hidden()), Err(convert::ConvertError::Strict(n)) if n == diags.len()));
+    assert!(!tmp.path().join("strict").exists() && !tmp.path().join("strict.partial").exists());
+}
+
+#[test]
+fn validate_finds_tampered_files_and_missing_images() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 1);
+    let ds = tmp.path().join("ds");
+    convert(&raw, &ds);
+    let clean = convert::validate::run(&ds).unwrap();
+    assert_eq!((clean.kind, clean.diagnostics.len(), clean.routes), ("dataset", 0, 20));
+    assert_eq!(clean.frames, convert::validate::run(&raw).unwrap().frames);
+    let part = ds.join(convert::partition("actors", "D01", "R04"));
+    let mut bytes = std::fs::read(&part).unwrap();
+    bytes.push(0);
+    std::fs::write(&part, bytes).unwrap();
+    std::fs::remove_file(raw.join("routes/D01/R07/rgb/0002.jpg")).unwrap();
+    let found = convert::validate::run(&ds).unwrap().diagnostics;
+    assert!(found.iter().any(|d| d.path.ends_with("route_id=R04/part-0.parquet") && d.reason.contains("sha256")), "{found:#?}");
+    assert!(found.iter().any(|d| d.frame == Some(2) && d.field.as_deref() == Some("image_path") && d.path.contains("route_id=R07")), "{found:#?}");
+    assert!(found.iter().any(|d| d.path.ends_with("route_id=R04/part-0.parquet") && d.reason.contains("Corrupt footer")), "{found:#?}");
+    assert_eq!(found.len(), 3, "{found:#?}");
+}
