@@ -2,7 +2,7 @@
 //!
 //! Layers, bottom-up (each imports only those below it):
 //! - floor 1: [`raw`] (the raw format), [`record`] (the normalized frame record),
-//!   [`questionnaire`], [`scenarios`], [`geometry`], [`kinematics`], [`rng`]
+//!   [`questionnaire`], [`scenarios`], [`geometry`], [`kinematics`], [`rng`], [`staging`]
 //! - floor 2: [`synth`] (the synthetic PDD generator), [`convert`] (raw into Parquet)
 
 pub mod convert;
@@ -13,4 +13,5 @@ pub mod raw;
 pub mod record;
 pub mod rng;
 pub mod scenarios;
+pub mod staging;
 pub mod synth;

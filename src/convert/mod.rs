@@ -23,6 +23,7 @@ pub use error::ConvertError;
 pub use params::{ConvertParams, ImageMode};
 
 use crate::questionnaire::Questionnaire;
+use crate::staging::Staging;
 use columns::RouteRow;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -89,12 +90,8 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     if params.out.exists() && !params.force {
         return Err(ConvertError::OutputExists(params.out.clone()));
     }
-    let name = params.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "pdd-dataset".into());
-    let tmp = params.out.with_file_name(format!("{name}.partial"));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(ConvertError::io(&tmp))?;
-    }
-    std::fs::create_dir_all(&tmp).map_err(ConvertError::io(&tmp))?;
+    let staging = Staging::begin(&params.out).map_err(ConvertError::io(Staging::partial_path(&params.out)))?;
+    let tmp = staging.tmp.clone();
 
     let mut diags = Vec::new();
     let routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
@@ -155,7 +152,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     counts.rejected_frames = diags.iter().filter(|d| d.action == Action::FrameRejected).count() as u64;
     counts.diagnostics = diags.len() as u64;
     if params.strict && !diags.is_empty() {
-        std::fs::remove_dir_all(&tmp).map_err(ConvertError::io(&tmp))?;
+        staging.abandon().map_err(ConvertError::io(&tmp))?;
         for d in diags.iter().take(20) {
             eprintln!("{}", serde_json::to_string(d).unwrap_or_default());
         }
@@ -183,10 +180,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     let mut bytes = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
     bytes.push(b'\n');
     write::write_atomic(&tmp, "manifest.json", &bytes, 0)?;
-    if params.out.exists() {
-        std::fs::remove_dir_all(&params.out).map_err(ConvertError::io(&params.out))?;
-    }
-    std::fs::rename(&tmp, &params.out).map_err(ConvertError::io(&params.out))?;
+    staging.finish().map_err(ConvertError::io(&params.out))?;
     progress.finish_and_clear();
     let elapsed_s = start.elapsed().as_secs_f64();
     Ok(ConvertReport {

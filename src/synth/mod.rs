@@ -24,6 +24,7 @@ use crate::questionnaire::{render_profile_text, Questionnaire};
 use crate::raw::{Camera, FrameAnno, ProfileFile, RawLayout, RouteMeta, RAW_FORMAT};
 use crate::rng::Rng;
 use crate::scenarios::ROUTES;
+use crate::staging::Staging;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::io::Write;
@@ -121,11 +122,8 @@ pub fn run(params: &SynthParams, progress: &indicatif::ProgressBar) -> Result<Sy
     if params.out.exists() && !params.force {
         return Err(SynthError::OutputExists(params.out.clone()));
     }
-    let name = params.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "pdd-raw".into());
-    let tmp = params.out.with_file_name(format!("{name}.partial"));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(SynthError::io(&tmp))?;
-    }
+    let staging = Staging::begin(&params.out).map_err(SynthError::io(Staging::partial_path(&params.out)))?;
+    let tmp = staging.tmp.clone();
     let layout = RawLayout::new(&tmp);
     mkdir(&layout.profiles_dir())?;
     let bytes = AtomicU64::new(0);
@@ -161,10 +159,7 @@ pub fn run(params: &SynthParams, progress: &indicatif::ProgressBar) -> Result<Sy
 
     let truth = Truth { generator: format!("pdd synth {}", env!("CARGO_PKG_VERSION")), settings: params.into(), drivers: truth };
     bytes.fetch_add(write_json(&tmp.join(TRUTH_FILE), &truth)?, Ordering::Relaxed);
-    if params.out.exists() {
-        std::fs::remove_dir_all(&params.out).map_err(SynthError::io(&params.out))?;
-    }
-    std::fs::rename(&tmp, &params.out).map_err(SynthError::io(&params.out))?;
+    staging.finish().map_err(SynthError::io(&params.out))?;
     progress.finish_and_clear();
     let elapsed_s = start.elapsed().as_secs_f64();
     let frames = frames.into_inner();

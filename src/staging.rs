@@ -1,0 +1,42 @@
+//! Output folders that never look complete before they are: work goes into
+//! `<out>.partial`, which replaces `<out>` by a rename only when everything is written.
+
+use std::path::{Path, PathBuf};
+
+/// A `<out>.partial` folder being filled.
+#[derive(Debug)]
+pub struct Staging {
+    pub tmp: PathBuf,
+    out: PathBuf,
+}
+
+impl Staging {
+    /// The staging folder of `out`.
+    pub fn partial_path(out: &Path) -> PathBuf {
+        let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+        out.with_file_name(format!("{name}.partial"))
+    }
+
+    /// Starts afresh: removes a stale staging folder and creates an empty one.
+    pub fn begin(out: &Path) -> std::io::Result<Self> {
+        let tmp = Self::partial_path(out);
+        if tmp.exists() {
+            std::fs::remove_dir_all(&tmp)?;
+        }
+        std::fs::create_dir_all(&tmp)?;
+        Ok(Staging { tmp, out: out.to_path_buf() })
+    }
+
+    /// Replaces `out` (if any) with the finished staging folder.
+    pub fn finish(self) -> std::io::Result<()> {
+        if self.out.exists() {
+            std::fs::remove_dir_all(&self.out)?;
+        }
+        std::fs::rename(&self.tmp, &self.out)
+    }
+
+    /// Drops the staging folder (a run that must not leave anything behind).
+    pub fn abandon(self) -> std::io::Result<()> {
+        std::fs::remove_dir_all(&self.tmp)
+    }
+}
