@@ -241,7 +241,7 @@ impl ActorRecord {
 pub fn actors_of(frame: &FrameAnno) -> Vec<ActorRecord> {
     let mut out: Vec<ActorRecord> = frame.other_vehicles.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Vehicle, frame)).collect();
     out.extend(frame.walkers.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Walker, frame)));
-    if let Some(list) = frame.extra.get("static_objects").and_then(|v| serde_json::from_value::<Vec<Actor>>(v.clone()).ok()) {
+    if let Some(list) = frame.extra.get("static_objects").and_then(|v| <Vec<Actor> as serde::Deserialize>::deserialize(v).ok()) {
         out.extend(list.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Static, frame)));
     }
     out

@@ -81,3 +81,32 @@ fn profiles_exit_codes(raw: &Path) {
     assert!(list[0]["profile_text"].as_str().unwrap().contains("Driving Purposes: commuting, leisure"));
     assert_eq!(out.status.code(), Some(1), "missing required answers are reported");
 }
+
+#[test]
+fn convert_and_validate_exit_codes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = tmp.path().join("raw");
+    let ok = pdd().args(["synth", "--drivers", "1", "--duration-scale", "0.2", "--image-size", "32x16", "--out"]).arg(&raw).output().unwrap();
+    assert_eq!(ok.status.code(), Some(0));
+    let ds = tmp.path().join("ds");
+    let clean = pdd().arg("convert").arg(&raw).arg("--out").arg(&ds).arg("--json").output().unwrap();
+    assert_eq!(clean.status.code(), Some(0), "{}", String::from_utf8_lossy(&clean.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&clean.stdout).unwrap();
+    assert_eq!(report["counts"]["routes"], 20);
+    assert_eq!(pdd().arg("validate").arg(&ds).output().unwrap().status.code(), Some(0));
+    assert_eq!(pdd().arg("validate").arg(&raw).output().unwrap().status.code(), Some(0));
+
+    // A broken frame: convert finishes with exit code 1 and names file, frame and field.
+    std::fs::write(raw.join("routes/D01/R03/anno/0004.json"), b"{\"frame\": 4, \"timestamp\": ").unwrap();
+    let dirty = pdd().arg("convert").arg(&raw).arg("--out").arg(&ds).arg("--force").output().unwrap();
+    assert_eq!(dirty.status.code(), Some(1));
+    let text = String::from_utf8(dirty.stdout).unwrap();
+    assert!(text.contains("routes/D01/R03/anno/0004.json frame 4"), "{text}");
+    assert_eq!(pdd().arg("validate").arg(&raw).output().unwrap().status.code(), Some(1));
+    // --strict turns it into a failure.
+    let strict = pdd().arg("convert").arg(&raw).arg("--out").arg(tmp.path().join("s")).arg("--strict").output().unwrap();
+    assert_eq!(strict.status.code(), Some(2));
+    assert!(!tmp.path().join("s").exists());
+    // Not a raw root.
+    assert_eq!(pdd().arg("convert").arg(tmp.path().join("nothing")).output().unwrap().status.code(), Some(2));
+}

@@ -69,8 +69,11 @@ pub fn frame_number(file_name: &str) -> Option<(i64, bool)> {
     (!stem.is_empty() && stem.chars().all(|c| c.is_ascii_digit())).then(|| stem.parse().ok().map(|n| (n, gz)))?
 }
 
-/// Parses JSON text, naming the field that failed.
+/// Parses JSON text; on failure parses again with path tracking to name the field.
 fn parse_frame(bytes: &[u8]) -> Result<FrameAnno, (Option<String>, String)> {
+    if let Ok(a) = serde_json::from_slice(bytes) {
+        return Ok(a);
+    }
     let de = &mut serde_json::Deserializer::from_slice(bytes);
     serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
@@ -87,6 +90,23 @@ fn read_bytes(path: &Path, gz: bool) -> std::io::Result<Vec<u8>> {
     let mut out = Vec::new();
     flate2::read::GzDecoder::new(raw.as_slice()).read_to_end(&mut out)?;
     Ok(out)
+}
+
+fn inside(path: &Path, canon_root: Option<&Path>) -> bool {
+    match (path.canonicalize(), canon_root) {
+        (Ok(c), Some(root)) => c.starts_with(root),
+        _ => false,
+    }
+}
+
+/// The first two bytes of an image (a JPEG starts with FF D8); symlinks must stay inside the root.
+fn jpeg_magic(path: &Path, canon_root: Option<&Path>) -> std::io::Result<[u8; 2]> {
+    if std::fs::symlink_metadata(path)?.file_type().is_symlink() && !inside(path, canon_root) {
+        return Err(std::io::Error::other("image resolves outside the raw root"));
+    }
+    let mut magic = [0u8; 2];
+    std::fs::File::open(path)?.read_exact(&mut magic)?;
+    Ok(magic)
 }
 
 /// Reads and checks one route folder.
@@ -162,11 +182,10 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str) -> RouteData {
     let mut first: Option<(i64, f64)> = None;
     for (n, gz, path) in files {
         let rel = format!("{rel_dir}/anno/{}", name(&path));
-        if let (Some(cr), Ok(c)) = (&canon_root, path.canonicalize()) {
-            if !c.starts_with(cr) {
-                diags.push(Diagnostic::new(&rel, Some(n), None, "file resolves outside the raw root", Action::FrameRejected));
-                continue;
-            }
+        // Only symlinks can lead outside the (already checked) route folder.
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink()) && !inside(&path, canon_root.as_deref()) {
+            diags.push(Diagnostic::new(&rel, Some(n), None, "file resolves outside the raw root", Action::FrameRejected));
+            continue;
         }
         if last.is_some_and(|(f, _)| f == n) {
             diags.push(Diagnostic::new(&rel, Some(n), Some("frame"), "duplicate frame number", Action::FrameRejected));
@@ -217,8 +236,8 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str) -> RouteData {
             }
         }
         let img_rel = format!("{rel_dir}/rgb/{}.jpg", &name(&path).split('.').next().unwrap_or_default());
-        let image_path = match std::fs::read(root.join(&img_rel)) {
-            Ok(b) if b.len() > 3 && b[0] == 0xFF && b[1] == 0xD8 => Some(img_rel),
+        let image_path = match jpeg_magic(&root.join(&img_rel), canon_root.as_deref()) {
+            Ok(b) if b == [0xFF, 0xD8] => Some(img_rel),
             Ok(_) => {
                 diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), "not a JPEG file", Action::ValueSetToNull));
                 None

@@ -4,7 +4,7 @@
 use super::error::ConvertError;
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
-use parquet::basic::{Compression, ZstdLevel};
+use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -39,10 +39,11 @@ pub fn write_atomic(root: &Path, rel: &str, bytes: &[u8], rows: u64) -> Result<F
     Ok(FileEntry { path: rel.to_string(), sha256: sha256_hex(bytes), rows, bytes: bytes.len() as u64 })
 }
 
-/// Encodes one batch as a Parquet file (zstd) and writes it to `root/rel`.
+/// Encodes one batch as a Parquet file (snappy: per-route files are small, and zstd's
+/// per-column context setup cost more than it saved) and writes it to `root/rel`.
 pub fn write_parquet(root: &Path, rel: &str, batch: &RecordBatch) -> Result<FileEntry, ConvertError> {
     let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid zstd level")))
+        .set_compression(Compression::SNAPPY)
         .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
         .build();
     let err = |source| ConvertError::Parquet { path: root.join(rel), source };
