@@ -50,7 +50,8 @@ struct ConvertArgs {
     /// Fail on any diagnostic instead of reporting it (nothing is written).
     #[arg(long)]
     strict: bool,
-    /// Replace the output folder if it exists.
+    /// Replace the output folder if it exists and redo every route (without it, a rerun
+    /// after an interruption resumes from <out>.partial).
     #[arg(long)]
     force: bool,
     /// Read questionnaires from a survey CSV export instead of profiles/*.json.

@@ -27,6 +27,13 @@ impl Staging {
         Ok(Staging { tmp, out: out.to_path_buf() })
     }
 
+    /// Continues in an existing staging folder (an interrupted run), or starts afresh.
+    pub fn resume(out: &Path) -> std::io::Result<Self> {
+        let tmp = Self::partial_path(out);
+        std::fs::create_dir_all(&tmp)?;
+        Ok(Staging { tmp, out: out.to_path_buf() })
+    }
+
     /// Replaces `out` (if any) with the finished staging folder.
     pub fn finish(self) -> std::io::Result<()> {
         if self.out.exists() {

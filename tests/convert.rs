@@ -59,8 +59,9 @@ fn raw_frames(raw: &Path, d: &str, r: &str) -> Vec<Value> {
     files.iter().map(|p| serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()).collect()
 }
 
+/// Raw numbers must come through bit for bit; derived ones are recomputed the same way.
 fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= 1e-9 * (1.0 + b.abs())
+    a == b
 }
 
 #[test]
@@ -332,4 +333,65 @@ fn validate_finds_tampered_files_and_missing_images() {
     assert!(found.iter().any(|d| d.frame == Some(2) && d.field.as_deref() == Some("image_path") && d.path.contains("route_id=R07")), "{found:#?}");
     assert!(found.iter().any(|d| d.path.ends_with("route_id=R04/part-0.parquet") && d.reason.contains("Corrupt footer")), "{found:#?}");
     assert_eq!(found.len(), 3, "{found:#?}");
+}
+
+fn tree(root: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((p.strip_prefix(root).unwrap().display().to_string(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn an_interrupted_run_resumes_to_identical_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 2);
+    let whole = tmp.path().join("whole");
+    convert(&raw, &whole);
+
+    let out = tmp.path().join("resumed");
+    let crash = ConvertParams { raw: raw.clone(), out: out.clone(), interrupt_after_routes: Some(13), ..ConvertParams::default() };
+    assert!(matches!(convert::run(&crash, &hidden()), Err(convert::ConvertError::Interrupted(_))));
+    assert!(!out.exists(), "an interrupted run must not look complete");
+    let partial = tmp.path().join("resumed.partial");
+    assert!(!partial.join("manifest.json").exists());
+    let markers = std::fs::read_dir(partial.join(".progress")).unwrap().flat_map(|d| std::fs::read_dir(d.unwrap().path()).unwrap()).count();
+    assert!((13..40).contains(&markers), "{markers} routes were done before the interruption");
+
+    // Change one route's source while interrupted: it must be converted again, the rest reused.
+    let f = raw.join("routes/D02/R20/anno/0001.json");
+    let mut v: Value = serde_json::from_slice(&std::fs::read(&f).unwrap()).unwrap();
+    v["control"]["steer"] = 0.25.into();
+    std::fs::write(&f, serde_json::to_vec(&v).unwrap()).unwrap();
+    let again = tmp.path().join("whole2");
+    convert(&raw, &again);
+
+    let report = convert::run(&ConvertParams { raw: raw.clone(), out: out.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
+    assert_eq!(report.counts.routes, 40);
+    assert!(!partial.exists() && !out.join(".progress").exists());
+    let (a, b) = (tree(&again), tree(&out));
+    assert_eq!(a.iter().map(|x| &x.0).collect::<Vec<_>>(), b.iter().map(|x| &x.0).collect::<Vec<_>>());
+    for (x, y) in a.iter().zip(&b) {
+        assert!(x.1 == y.1 || x.0 == "manifest.json", "{} differs from an uninterrupted run", x.0);
+    }
+    // The manifests differ only in the output-independent source root they both name.
+    let (ma, mb): (Manifest, Manifest) = (
+        serde_json::from_slice(&std::fs::read(again.join("manifest.json")).unwrap()).unwrap(),
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap(),
+    );
+    assert_eq!(ma, mb);
+    let changed = read_parquet(&out.join(convert::partition("frames", "D02", "R20")));
+    assert_eq!(f64s(&changed, "steer")[1], Some(0.25));
+    assert_ne!(tree(&whole).iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1,
+               b.iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1);
 }

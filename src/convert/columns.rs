@@ -155,7 +155,7 @@ pub fn signals_batch(rows: &[SignalRecord]) -> Result<RecordBatch, arrow::error:
 }
 
 /// One row of `routes.parquet`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RouteRow {
     pub driver_id: String,
     pub route_id: String,

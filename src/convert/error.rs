@@ -20,6 +20,8 @@ pub enum ConvertError {
     Strict(usize),
     #[error("{0}")]
     Questionnaire(#[from] crate::questionnaire::QuestionnaireError),
+    #[error("interrupted after {0} routes (crash test); rerun to resume")]
+    Interrupted(usize),
     #[error("cannot start worker threads: {0}")]
     Threads(String),
 }

@@ -4,16 +4,18 @@
 //! ([`crate::record`]), and written as one Parquet file per table and route ([`write`]).
 //! Bad input becomes a diagnostic and never takes valid frames with it. Everything is
 //! written to `<out>.partial`; the manifest goes last and the folder is renamed when
-//! complete, so an interrupted run never looks finished.
+//! complete, so an interrupted run never looks finished, and a rerun resumes it
+//! ([`progress`]).
 //!
 //! Not yet here (open in the issue): thumbnails/embed image modes, the `dmw-metric` and
-//! `pdd-release` sources, `--shard` and `pdd merge`, resuming an interrupted run.
+//! `pdd-release` sources, `--shard` and `pdd merge`.
 
 pub mod columns;
 pub mod diagnostics;
 pub mod drivers;
 pub mod error;
 pub mod params;
+pub mod progress;
 pub mod read;
 pub mod validate;
 pub mod write;
@@ -90,22 +92,35 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     if params.out.exists() && !params.force {
         return Err(ConvertError::OutputExists(params.out.clone()));
     }
-    let staging = Staging::begin(&params.out).map_err(ConvertError::io(Staging::partial_path(&params.out)))?;
+    let partial = Staging::partial_path(&params.out);
+    let staging = if params.force { Staging::begin(&params.out) } else { Staging::resume(&params.out) }.map_err(ConvertError::io(&partial))?;
     let tmp = staging.tmp.clone();
 
     let mut diags = Vec::new();
     let routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
     progress.set_length(routes.len() as u64);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(params.jobs).build().map_err(|e| ConvertError::Threads(e.to_string()))?;
-    type RouteOut = (Option<RouteRow>, Vec<FileEntry>, Vec<Diagnostic>, [u64; 3]);
-    let results: Vec<Result<RouteOut, ConvertError>> = pool.install(|| {
+    let done_routes = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<Result<progress::RouteDone, ConvertError>> = pool.install(|| {
         routes
             .par_iter()
             .map(|(d, r)| {
-                let data = read::read_route(root, d, r);
-                let out = write_route(&tmp, data);
+                let fp = progress::fingerprint(&root.join("routes").join(d).join(r));
+                let done = match progress::load(&tmp, d, r, &fp) {
+                    Some(done) => done,
+                    None => {
+                        if params.interrupt_after_routes.is_some_and(|n| done_routes.load(std::sync::atomic::Ordering::SeqCst) >= n) {
+                            return Err(ConvertError::Interrupted(done_routes.load(std::sync::atomic::Ordering::SeqCst)));
+                        }
+                        let (row, files, diagnostics, rows) = write_route(&tmp, read::read_route(root, d, r))?;
+                        let done = progress::RouteDone { fingerprint: fp, row, files, diagnostics, rows };
+                        progress::save(&tmp, d, r, &done).map_err(ConvertError::io(progress::marker_path(&tmp, d, r)))?;
+                        done
+                    }
+                };
+                done_routes.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                 progress.inc(1);
-                out
+                Ok(done)
             })
             .collect()
     });
@@ -113,7 +128,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     let mut files = Vec::new();
     let mut counts = Counts::default();
     for res in results {
-        let (row, f, d, [frames, actors, signals]) = res?;
+        let progress::RouteDone { row, files: f, diagnostics: d, rows: [frames, actors, signals], .. } = res?;
         match row {
             Some(row) => route_rows.push(row),
             None => counts.rejected_routes += 1,
@@ -158,6 +173,20 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         }
         return Err(ConvertError::Strict(diags.len()));
     }
+    // A resumed run may find partition files of routes that are gone from the source.
+    let listed: std::collections::BTreeSet<&str> = files.iter().map(|f| f.path.as_str()).collect();
+    for table in ["frames", "actors", "signals"] {
+        for path in walk_files(&tmp.join(table)) {
+            let rel = path.strip_prefix(&tmp).map(|p| p.to_string_lossy().replace('\\', "/")).unwrap_or_default();
+            if !listed.contains(rel.as_str()) {
+                std::fs::remove_file(&path).map_err(ConvertError::io(&path))?;
+            }
+        }
+    }
+    let markers = tmp.join(progress::PROGRESS_DIR);
+    if markers.exists() {
+        std::fs::remove_dir_all(&markers).map_err(ConvertError::io(&markers))?;
+    }
     let mut jsonl = Vec::new();
     for d in &diags {
         serde_json::to_writer(&mut jsonl, d).expect("diagnostics serialize");
@@ -191,6 +220,18 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         first_diagnostics: diags.into_iter().take(10).collect(),
         elapsed_s,
     })
+}
+
+fn walk_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() { stack.push(p) } else { out.push(p) }
+        }
+    }
+    out
 }
 
 /// Writes the three partition files of one route; returns its routes row (None when rejected).

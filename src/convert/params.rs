@@ -24,17 +24,22 @@ pub struct ConvertParams {
     pub jobs: usize,
     /// Fail on any diagnostic instead of reporting it (default false).
     pub strict: bool,
-    /// Replace an existing output folder (default false).
+    /// Replace an existing output folder and redo every route, instead of resuming an
+    /// interrupted run from `<out>.partial` (default false).
     pub force: bool,
     /// Image storage mode (default `ref`).
     pub images: ImageMode,
     /// Questionnaires from a survey CSV export instead of `profiles/*.json` (default none).
     pub profiles_csv: Option<PathBuf>,
+    /// Crash testing only: fail once this many routes are done, as an interrupted run would.
+    #[serde(skip)]
+    #[doc(hidden)]
+    pub interrupt_after_routes: Option<usize>,
 }
 
 impl Default for ConvertParams {
     fn default() -> Self {
-        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, images: ImageMode::Ref, profiles_csv: None }
+        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, images: ImageMode::Ref, profiles_csv: None, interrupt_after_routes: None }
     }
 }
 
