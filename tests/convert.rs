@@ -9,6 +9,9 @@ use pdd::synth::{self, SynthParams};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
+mod common;
+use common::tree_bytes;
+
 fn hidden() -> indicatif::ProgressBar {
     indicatif::ProgressBar::hidden()
 }
@@ -335,23 +338,6 @@ fn validate_finds_tampered_files_and_missing_images() {
     assert_eq!(found.len(), 3, "{found:#?}");
 }
 
-fn tree(root: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![root.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push((p.strip_prefix(root).unwrap().display().to_string(), std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    out.sort();
-    out
-}
-
 #[test]
 fn an_interrupted_run_resumes_to_identical_bytes() {
     let tmp = tempfile::tempdir().unwrap();
@@ -379,7 +365,7 @@ fn an_interrupted_run_resumes_to_identical_bytes() {
     let report = convert::run(&ConvertParams { raw: raw.clone(), out: out.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
     assert_eq!(report.counts.routes, 40);
     assert!(!partial.exists() && !out.join(".progress").exists());
-    let (a, b) = (tree(&again), tree(&out));
+    let (a, b) = (tree_bytes(&again), tree_bytes(&out));
     assert_eq!(a.iter().map(|x| &x.0).collect::<Vec<_>>(), b.iter().map(|x| &x.0).collect::<Vec<_>>());
     for (x, y) in a.iter().zip(&b) {
         assert!(x.1 == y.1 || x.0 == "manifest.json", "{} differs from an uninterrupted run", x.0);
@@ -392,6 +378,6 @@ fn an_interrupted_run_resumes_to_identical_bytes() {
     assert_eq!(ma, mb);
     let changed = read_parquet(&out.join(convert::partition("frames", "D02", "R20")));
     assert_eq!(f64s(&changed, "steer")[1], Some(0.25));
-    assert_ne!(tree(&whole).iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1,
+    assert_ne!(tree_bytes(&whole).iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1,
                b.iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1);
 }

@@ -7,6 +7,9 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+mod common;
+use common::tree_bytes;
+
 fn small(out: &Path, drivers: usize, seed: u64) -> SynthParams {
     SynthParams { out: out.to_path_buf(), drivers, seed, image_width: 48, image_height: 24, duration_scale: 0.5, ..SynthParams::default() }
 }
@@ -238,23 +241,6 @@ fn self_ratings_carry_real_but_imperfect_information() {
     }
     let r = spearman(&agg, &rating);
     assert!(r > 0.35 && r < 0.9, "self-rating rank correlation {r}");
-}
-
-fn tree_bytes(root: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![root.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        for e in std::fs::read_dir(&dir).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push((p.strip_prefix(root).unwrap().display().to_string(), std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    out.sort();
-    out
 }
 
 #[test]
