@@ -57,6 +57,12 @@ struct ConvertArgs {
     /// Read questionnaires from a survey CSV export instead of profiles/*.json.
     #[arg(long)]
     profiles_csv: Option<PathBuf>,
+    /// Image storage: ref (path, size), thumbnails (plus RGB thumbnails), embed (plus JPEG bytes).
+    #[arg(long, value_enum, default_value = "ref")]
+    images: pdd::convert::ImageMode,
+    /// Thumbnail size as WIDTHxHEIGHT (thumbnails mode).
+    #[arg(long, default_value = "64x32")]
+    thumb_size: String,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -111,9 +117,9 @@ struct ProfilesArgs {
     json: bool,
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("--image-size `{s}`: expected WIDTHxHEIGHT"))?;
-    Ok((w.trim().parse().with_context(|| format!("--image-size `{s}`: bad width"))?, h.trim().parse().with_context(|| format!("--image-size `{s}`: bad height"))?))
+fn parse_size(flag: &str, s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("{flag} `{s}`: expected WIDTHxHEIGHT"))?;
+    Ok((w.trim().parse().with_context(|| format!("{flag} `{s}`: bad width"))?, h.trim().parse().with_context(|| format!("{flag} `{s}`: bad height"))?))
 }
 
 fn progress_bar(enabled: bool, what: &str) -> indicatif::ProgressBar {
@@ -131,7 +137,7 @@ fn progress_bar(enabled: bool, what: &str) -> indicatif::ProgressBar {
 }
 
 fn synth_cmd(a: SynthArgs) -> Result<i32> {
-    let (image_width, image_height) = parse_size(&a.image_size)?;
+    let (image_width, image_height) = parse_size("--image-size", &a.image_size)?;
     let params = SynthParams {
         out: a.out,
         drivers: a.drivers,
@@ -166,8 +172,12 @@ fn synth_cmd(a: SynthArgs) -> Result<i32> {
 }
 
 fn convert_cmd(a: ConvertArgs) -> Result<i32> {
+    let (thumb_width, thumb_height) = parse_size("--thumb-size", &a.thumb_size)?;
     let params = pdd::convert::ConvertParams {
         raw: a.raw,
+        images: a.images,
+        thumb_width,
+        thumb_height,
         out: a.out,
         jobs: a.jobs,
         strict: a.strict,

@@ -67,6 +67,10 @@ pub struct FrameRecord {
     pub speed_minus_expert_mps: Option<f64>,
     /// Image path relative to the raw root.
     pub image_path: Option<String>,
+    /// Image size from its JPEG header, and its file size.
+    pub image_width: Option<i64>,
+    pub image_height: Option<i64>,
+    pub image_bytes: Option<i64>,
     /// The frame's unknown keys as JSON text.
     pub extra_json: String,
 }
@@ -203,6 +207,9 @@ impl FrameRecord {
             ttc_s: dist.zip(front_speed).and_then(|(d, v)| ttc_s(d, a.speed - v)),
             speed_minus_expert_mps: (a.expert.target_speed >= 0.0).then(|| a.speed - a.expert.target_speed),
             image_path,
+            image_width: None,
+            image_height: None,
+            image_bytes: None,
             extra_json: serde_json::to_string(&a.extra).unwrap_or_else(|_| "{}".into()),
         }
     }

@@ -381,3 +381,51 @@ fn an_interrupted_run_resumes_to_identical_bytes() {
     assert_ne!(tree_bytes(&whole).iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1,
                b.iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1);
 }
+
+fn bins(b: &RecordBatch, name: &str) -> Vec<Vec<u8>> {
+    let a = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<arrow::array::BinaryArray>().unwrap();
+    (0..a.len()).map(|i| a.value(i).to_vec()).collect()
+}
+
+#[test]
+fn image_modes_store_sizes_thumbnails_and_jpeg_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 1);
+    let (d, r) = ("D01", "R09");
+    let jpegs: Vec<Vec<u8>> = {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(raw.join("routes/D01/R09/rgb")).unwrap().map(|e| e.unwrap().path()).collect();
+        files.sort();
+        files.iter().map(|p| std::fs::read(p).unwrap()).collect()
+    };
+    // ref: width, height and byte size in frames, no images table.
+    let ds = tmp.path().join("ref");
+    convert(&raw, &ds);
+    let fr = read_parquet(&ds.join(convert::partition("frames", d, r)));
+    assert!(i64s(&fr, "image_width").iter().all(|w| *w == Some(32)));
+    assert!(i64s(&fr, "image_height").iter().all(|h| *h == Some(16)));
+    assert_eq!(i64s(&fr, "image_bytes"), jpegs.iter().map(|j| Some(j.len() as i64)).collect::<Vec<_>>());
+    assert!(!ds.join("images").exists());
+
+    // thumbnails: DCT-scaled decode, close to a full decode plus the same resize.
+    let ds = tmp.path().join("thumbs");
+    let p = ConvertParams { raw: raw.clone(), out: ds.clone(), images: convert::ImageMode::Thumbnails, thumb_width: 16, thumb_height: 8, ..ConvertParams::default() };
+    convert::run(&p, &hidden()).unwrap();
+    let im = read_parquet(&ds.join(convert::partition("images", d, r)));
+    assert_eq!(im.num_rows(), jpegs.len());
+    let thumbs = bins(&im, "thumbnail_rgb");
+    for (t, j) in thumbs.iter().zip(&jpegs) {
+        assert_eq!(t.len(), 16 * 8 * 3);
+        let reference = convert::images::thumbnail_full_decode(j, 16, 8).unwrap();
+        let mad = t.iter().zip(&reference).map(|(a, b)| (i32::from(*a) - i32::from(*b)).abs()).sum::<i32>() as f64 / t.len() as f64;
+        assert!(mad < 8.0, "thumbnail differs from the full decode by {mad} on average");
+    }
+    let manifest: Manifest = serde_json::from_slice(&std::fs::read(ds.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest.image_mode, convert::ImageMode::Thumbnails);
+    assert_eq!(convert::validate::run(&ds).unwrap().diagnostics, vec![]);
+
+    // embed: the original bytes.
+    let ds = tmp.path().join("embed");
+    convert::run(&ConvertParams { raw: raw.clone(), out: ds.clone(), images: convert::ImageMode::Embed, ..ConvertParams::default() }, &hidden()).unwrap();
+    let im = read_parquet(&ds.join(convert::partition("images", d, r)));
+    assert_eq!(bins(&im, "jpeg"), jpegs);
+}

@@ -99,6 +99,9 @@ fn frame_cols() -> Vec<Col<FrameRecord>> {
         OptF64("ttc_s", |r| r.ttc_s),
         OptF64("speed_minus_expert_mps", |r| r.speed_minus_expert_mps),
         OptStr("image_path", |r| r.image_path.as_deref()),
+        OptI64("image_width", |r| r.image_width),
+        OptI64("image_height", |r| r.image_height),
+        OptI64("image_bytes", |r| r.image_bytes),
         Str("extra_json", |r| &r.extra_json),
     ]
 }
@@ -190,4 +193,30 @@ pub fn routes_batch(rows: &[RouteRow]) -> Result<RecordBatch, arrow::error::Arro
         Str("source_path", |r| &r.source_path),
     ];
     build(&cols, rows)
+}
+
+/// One row of the `images` table (thumbnails or embedded JPEG bytes).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageRow {
+    pub frame: i64,
+    pub width: i64,
+    pub height: i64,
+    pub data: Vec<u8>,
+}
+
+/// `images/...`: `thumbnail_rgb` (packed RGB, u8) or `jpeg` (the original file).
+pub fn images_batch(rows: &[ImageRow], data_column: &str) -> Result<RecordBatch, arrow::error::ArrowError> {
+    let schema = Arc::new(Schema::new(vec![
+        Field::new("frame", DataType::Int64, false),
+        Field::new("width", DataType::Int64, false),
+        Field::new("height", DataType::Int64, false),
+        Field::new(data_column, DataType::Binary, false),
+    ]));
+    let cols: Vec<ArrayRef> = vec![
+        Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.frame))),
+        Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.width))),
+        Arc::new(Int64Array::from_iter_values(rows.iter().map(|r| r.height))),
+        Arc::new(arrow::array::BinaryArray::from_iter_values(rows.iter().map(|r| r.data.as_slice()))),
+    ];
+    RecordBatch::try_new(schema, cols)
 }

@@ -14,6 +14,7 @@ pub mod columns;
 pub mod diagnostics;
 pub mod drivers;
 pub mod error;
+pub mod images;
 pub mod params;
 pub mod progress;
 pub mod read;
@@ -105,14 +106,16 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         routes
             .par_iter()
             .map(|(d, r)| {
-                let fp = progress::fingerprint(&root.join("routes").join(d).join(r));
+                let settings = format!("images={} thumb={}x{}", params.images.as_str(), params.thumb_width, params.thumb_height);
+                let fp = progress::fingerprint(&root.join("routes").join(d).join(r), &settings);
                 let done = match progress::load(&tmp, d, r, &fp) {
                     Some(done) => done,
                     None => {
                         if params.interrupt_after_routes.is_some_and(|n| done_routes.load(std::sync::atomic::Ordering::SeqCst) >= n) {
                             return Err(ConvertError::Interrupted(done_routes.load(std::sync::atomic::Ordering::SeqCst)));
                         }
-                        let (row, files, diagnostics, rows) = write_route(&tmp, read::read_route(root, d, r))?;
+                        let opts = read::ImageOptions { mode: params.images, thumb_width: params.thumb_width, thumb_height: params.thumb_height };
+                        let (row, files, diagnostics, rows) = write_route(&tmp, read::read_route(root, d, r, opts), params.images)?;
                         let done = progress::RouteDone { fingerprint: fp, row, files, diagnostics, rows };
                         progress::save(&tmp, d, r, &done).map_err(ConvertError::io(progress::marker_path(&tmp, d, r)))?;
                         done
@@ -175,7 +178,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     }
     // A resumed run may find partition files of routes that are gone from the source.
     let listed: std::collections::BTreeSet<&str> = files.iter().map(|f| f.path.as_str()).collect();
-    for table in ["frames", "actors", "signals"] {
+    for table in ["frames", "actors", "signals", "images"] {
         for path in walk_files(&tmp.join(table)) {
             let rel = path.strip_prefix(&tmp).map(|p| p.to_string_lossy().replace('\\', "/")).unwrap_or_default();
             if !listed.contains(rel.as_str()) {
@@ -235,7 +238,7 @@ fn walk_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 }
 
 /// Writes the three partition files of one route; returns its routes row (None when rejected).
-fn write_route(tmp: &std::path::Path, data: read::RouteData) -> Result<(Option<RouteRow>, Vec<FileEntry>, Vec<Diagnostic>, [u64; 3]), ConvertError> {
+fn write_route(tmp: &std::path::Path, data: read::RouteData, mode: ImageMode) -> Result<(Option<RouteRow>, Vec<FileEntry>, Vec<Diagnostic>, [u64; 3]), ConvertError> {
     let (Some(meta), false) = (data.meta.as_ref(), data.frames.is_empty()) else {
         return Ok((None, Vec::new(), data.diagnostics, [0; 3]));
     };
@@ -247,6 +250,11 @@ fn write_route(tmp: &std::path::Path, data: read::RouteData) -> Result<(Option<R
     files.push(write::write_parquet(tmp, &partition("actors", d, r), &ab)?);
     let sb = columns::signals_batch(&data.signals).map_err(|source| ConvertError::Arrow { table: "signals", source })?;
     files.push(write::write_parquet(tmp, &partition("signals", d, r), &sb)?);
+    if mode != ImageMode::Ref {
+        let column = if mode == ImageMode::Thumbnails { "thumbnail_rgb" } else { "jpeg" };
+        let ib = columns::images_batch(&data.images, column).map_err(|source| ConvertError::Arrow { table: "images", source })?;
+        files.push(write::write_parquet(tmp, &partition("images", d, r), &ib)?);
+    }
     let (first, last) = (data.frames.first().expect("non-empty"), data.frames.last().expect("non-empty"));
     let row = RouteRow {
         driver_id: d.clone(),

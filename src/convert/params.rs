@@ -4,12 +4,26 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// How camera frames are stored in the dataset.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum ImageMode {
-    /// The relative path, width, height and byte size (default).
+    /// The relative path, width, height and byte size in `frames` (default).
     #[default]
     Ref,
+    /// Also a small RGB thumbnail per frame in `images/` (DCT-scaled decode).
+    Thumbnails,
+    /// Also the original JPEG bytes per frame in `images/`.
+    Embed,
+}
+
+impl ImageMode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ImageMode::Ref => "ref",
+            ImageMode::Thumbnails => "thumbnails",
+            ImageMode::Embed => "embed",
+        }
+    }
 }
 
 /// What `pdd convert` converts.
@@ -29,6 +43,9 @@ pub struct ConvertParams {
     pub force: bool,
     /// Image storage mode (default `ref`).
     pub images: ImageMode,
+    /// Thumbnail size in the `thumbnails` mode (default 64x32).
+    pub thumb_width: u32,
+    pub thumb_height: u32,
     /// Questionnaires from a survey CSV export instead of `profiles/*.json` (default none).
     pub profiles_csv: Option<PathBuf>,
     /// Crash testing only: fail once this many routes are done, as an interrupted run would.
@@ -39,7 +56,7 @@ pub struct ConvertParams {
 
 impl Default for ConvertParams {
     fn default() -> Self {
-        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, images: ImageMode::Ref, profiles_csv: None, interrupt_after_routes: None }
+        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, images: ImageMode::Ref, thumb_width: 64, thumb_height: 32, profiles_csv: None, interrupt_after_routes: None }
     }
 }
 
@@ -47,6 +64,9 @@ impl ConvertParams {
     pub fn validate(&self) -> Result<(), String> {
         if self.out.as_os_str().is_empty() {
             return Err("out must not be empty".into());
+        }
+        if !(8..=1024).contains(&self.thumb_width) || !(8..=1024).contains(&self.thumb_height) {
+            return Err("thumbnail size must be between 8 and 1024 pixels".into());
         }
         if self.raw == self.out {
             return Err("out must differ from the raw root".into());

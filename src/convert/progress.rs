@@ -29,10 +29,11 @@ pub fn marker_path(staging: &Path, driver_id: &str, route_id: &str) -> PathBuf {
     staging.join(PROGRESS_DIR).join(driver_id).join(format!("{route_id}.json"))
 }
 
-/// Fingerprint of a route's source: names, sizes and modification times of route.json and
-/// every file in `anno/` and `rgb/`.
-pub fn fingerprint(route_dir: &Path) -> String {
+/// Fingerprint of a route's source and of the settings that shape its output: names, sizes
+/// and modification times of route.json and every file in `anno/` and `rgb/`.
+pub fn fingerprint(route_dir: &Path, settings: &str) -> String {
     let mut h = Sha256::new();
+    h.update(settings);
     let mut add = |p: &Path| {
         if let Ok(m) = std::fs::metadata(p) {
             let mtime = m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map_or(0, |d| d.as_nanos());

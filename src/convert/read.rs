@@ -4,6 +4,9 @@
 
 use super::diagnostics::{Action, Diagnostic};
 use crate::raw::{FrameAnno, RouteMeta, RAW_FORMAT};
+use super::columns::ImageRow;
+use super::images;
+use super::params::ImageMode;
 use crate::record::{actors_of, signals_of, ActorRecord, FrameRecord, SignalRecord};
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -22,7 +25,17 @@ pub struct RouteData {
     pub frames: Vec<FrameRecord>,
     pub actors: Vec<ActorRecord>,
     pub signals: Vec<SignalRecord>,
+    /// Thumbnails or JPEG bytes, in the modes that store them.
+    pub images: Vec<ImageRow>,
     pub diagnostics: Vec<Diagnostic>,
+}
+
+/// How images are read.
+#[derive(Debug, Clone, Copy)]
+pub struct ImageOptions {
+    pub mode: ImageMode,
+    pub thumb_width: u32,
+    pub thumb_height: u32,
 }
 
 /// Lists `(driver_id, route_id)` folders under `routes/`, sorted; symlinked folders that
@@ -99,18 +112,16 @@ fn inside(path: &Path, canon_root: Option<&Path>) -> bool {
     }
 }
 
-/// The first two bytes of an image (a JPEG starts with FF D8); symlinks must stay inside the root.
-fn jpeg_magic(path: &Path, canon_root: Option<&Path>) -> std::io::Result<[u8; 2]> {
+/// The bytes of an image; symlinks must stay inside the root.
+fn read_image(path: &Path, canon_root: Option<&Path>) -> std::io::Result<Vec<u8>> {
     if std::fs::symlink_metadata(path)?.file_type().is_symlink() && !inside(path, canon_root) {
         return Err(std::io::Error::other("image resolves outside the raw root"));
     }
-    let mut magic = [0u8; 2];
-    std::fs::File::open(path)?.read_exact(&mut magic)?;
-    Ok(magic)
+    std::fs::read(path)
 }
 
 /// Reads and checks one route folder.
-pub fn read_route(root: &Path, driver_id: &str, route_id: &str) -> RouteData {
+pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptions) -> RouteData {
     let rel_dir = format!("routes/{driver_id}/{route_id}");
     let dir = root.join(&rel_dir);
     let mut data = RouteData {
@@ -121,6 +132,7 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str) -> RouteData {
         frames: Vec::new(),
         actors: Vec::new(),
         signals: Vec::new(),
+        images: Vec::new(),
         diagnostics: Vec::new(),
     };
     let diags = &mut data.diagnostics;
@@ -236,22 +248,33 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str) -> RouteData {
             }
         }
         let img_rel = format!("{rel_dir}/rgb/{}.jpg", &name(&path).split('.').next().unwrap_or_default());
-        let image_path = match jpeg_magic(&root.join(&img_rel), canon_root.as_deref()) {
-            Ok(b) if b == [0xFF, 0xD8] => Some(img_rel),
-            Ok(_) => {
-                diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), "not a JPEG file", Action::ValueSetToNull));
-                None
-            }
-            Err(e) => {
-                diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("missing image: {e}"), Action::ValueSetToNull));
-                None
-            }
-        };
+        let mut image = None;
+        match read_image(&root.join(&img_rel), canon_root.as_deref()) {
+            Err(e) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("missing image: {e}"), Action::ValueSetToNull)),
+            Ok(bytes) => match images::jpeg_size(&bytes) {
+                Err(e) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("not a decodable JPEG: {e}"), Action::ValueSetToNull)),
+                Ok((w, h)) => {
+                    match opts.mode {
+                        ImageMode::Ref => {}
+                        ImageMode::Embed => data.images.push(ImageRow { frame: n, width: w.into(), height: h.into(), data: bytes.clone() }),
+                        ImageMode::Thumbnails => match images::thumbnail(&bytes, opts.thumb_width, opts.thumb_height) {
+                            Ok(px) => data.images.push(ImageRow { frame: n, width: opts.thumb_width.into(), height: opts.thumb_height.into(), data: px }),
+                            Err(e) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("thumbnail"), format!("cannot decode: {e}"), Action::ValueSetToNull)),
+                        },
+                    }
+                    image = Some((img_rel.clone(), w, h, bytes.len()));
+                }
+            },
+        }
         last = Some((n, anno.timestamp));
         first.get_or_insert((n, anno.timestamp));
         data.actors.extend(actors_of(&anno));
         data.signals.extend(signals_of(&anno));
-        data.frames.push(FrameRecord::from_anno(driver_id, route_id, &anno, image_path));
+        let mut rec = FrameRecord::from_anno(driver_id, route_id, &anno, image.as_ref().map(|i| i.0.clone()));
+        if let Some((_, w, h, len)) = image {
+            (rec.image_width, rec.image_height, rec.image_bytes) = (Some(w.into()), Some(h.into()), Some(len as i64));
+        }
+        data.frames.push(rec);
     }
     if data.frames.is_empty() {
         data.diagnostics.push(Diagnostic::new(&rel_dir, None, None, "no valid frames", Action::RouteRejected));

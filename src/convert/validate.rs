@@ -36,7 +36,7 @@ fn validate_raw(root: &Path) -> Result<ValidateReport, ConvertError> {
     let mut diags = Vec::new();
     let routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
     let per_route: Vec<(u64, Vec<Diagnostic>)> = routes.par_iter().map(|(d, r)| {
-        let data = read::read_route(root, d, r);
+        let data = read::read_route(root, d, r, read::ImageOptions { mode: super::ImageMode::Ref, thumb_width: 64, thumb_height: 32 });
         (data.frames.len() as u64, data.diagnostics)
     }).collect();
     let mut frames = 0;
