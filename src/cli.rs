@@ -22,10 +22,28 @@ enum Command {
     Synth(SynthArgs),
     /// Convert a raw PDD into a validated, Hive-partitioned Parquet dataset.
     Convert(ConvertArgs),
+    /// Combine the outputs of `convert --shard K/N` into one dataset.
+    Merge(MergeArgs),
     /// Check a raw PDD (every check convert makes, writing nothing) or a converted dataset.
     Validate(ValidateArgs),
     /// Validate driver questionnaires and print their profile texts.
     Profiles(ProfilesArgs),
+}
+
+#[derive(Args, Debug)]
+struct MergeArgs {
+    /// Shard datasets written by `pdd convert --shard K/N`.
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
+    /// Output dataset folder.
+    #[arg(long, default_value = "pdd-dataset")]
+    out: PathBuf,
+    /// Replace the output folder if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -63,6 +81,10 @@ struct ConvertArgs {
     /// Thumbnail size as WIDTHxHEIGHT (thumbnails mode).
     #[arg(long, default_value = "64x32")]
     thumb_size: String,
+    /// Convert only shard K of N (e.g. 3/8): for a Slurm array or a Kubernetes indexed Job;
+    /// combine the shards with `pdd merge`.
+    #[arg(long)]
+    shard: Option<String>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -173,9 +195,17 @@ fn synth_cmd(a: SynthArgs) -> Result<i32> {
 
 fn convert_cmd(a: ConvertArgs) -> Result<i32> {
     let (thumb_width, thumb_height) = parse_size("--thumb-size", &a.thumb_size)?;
+    let shard = match &a.shard {
+        None => None,
+        Some(s) => {
+            let (k, n) = s.split_once('/').with_context(|| format!("--shard `{s}`: expected K/N"))?;
+            Some((k.trim().parse().with_context(|| format!("--shard `{s}`: bad K"))?, n.trim().parse().with_context(|| format!("--shard `{s}`: bad N"))?))
+        }
+    };
     let params = pdd::convert::ConvertParams {
         raw: a.raw,
         images: a.images,
+        shard,
         thumb_width,
         thumb_height,
         out: a.out,
@@ -202,6 +232,17 @@ fn convert_cmd(a: ConvertArgs) -> Result<i32> {
                 println!("  {}{frame}{field}: {} ({:?})", d.path, d.reason, d.action);
             }
         }
+    }
+    Ok(if report.counts.diagnostics > 0 { 1 } else { 0 })
+}
+
+fn merge_cmd(a: MergeArgs) -> Result<i32> {
+    let report = pdd::convert::merge::run(&a.shards, &a.out, a.force)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let c = &report.counts;
+        println!("merged {} shards: {} drivers, {} routes, {} frames into {}", report.shards, c.drivers, c.routes, c.frames, report.out.display());
     }
     Ok(if report.counts.diagnostics > 0 { 1 } else { 0 })
 }
@@ -292,6 +333,7 @@ pub fn main() -> i32 {
     let result = match cli.command {
         Command::Synth(a) => synth_cmd(a),
         Command::Convert(a) => convert_cmd(a),
+        Command::Merge(a) => merge_cmd(a),
         Command::Validate(a) => validate_cmd(a),
         Command::Profiles(a) => profiles_cmd(a),
     };

@@ -110,3 +110,21 @@ fn convert_and_validate_exit_codes() {
     // Not a raw root.
     assert_eq!(pdd().arg("convert").arg(tmp.path().join("nothing")).output().unwrap().status.code(), Some(2));
 }
+
+#[test]
+fn sharded_convert_and_merge_from_the_command_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = tmp.path().join("raw");
+    assert!(pdd().args(["synth", "--drivers", "1", "--duration-scale", "0.2", "--image-size", "32x16", "--out"]).arg(&raw).status().unwrap().success());
+    for k in 1..=2 {
+        let out = pdd().arg("convert").arg(&raw).arg("--shard").arg(format!("{k}/2")).arg("--out").arg(tmp.path().join(format!("s{k}"))).output().unwrap();
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let merged = pdd().arg("merge").arg(tmp.path().join("s1")).arg(tmp.path().join("s2")).arg("--out").arg(tmp.path().join("m")).arg("--json").output().unwrap();
+    assert_eq!(merged.status.code(), Some(0), "{}", String::from_utf8_lossy(&merged.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&merged.stdout).unwrap();
+    assert_eq!(report["counts"]["routes"], 20);
+    assert_eq!(pdd().arg("validate").arg(tmp.path().join("m")).status().unwrap().code(), Some(0));
+    let bad = pdd().arg("convert").arg(&raw).arg("--shard").arg("3/2").arg("--out").arg(tmp.path().join("x")).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+}

@@ -429,3 +429,34 @@ fn image_modes_store_sizes_thumbnails_and_jpeg_bytes() {
     let im = read_parquet(&ds.join(convert::partition("images", d, r)));
     assert_eq!(bins(&im, "jpeg"), jpegs);
 }
+
+#[test]
+fn shards_plus_merge_equal_a_single_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 2);
+    // A rejected route and a profile problem, so diagnostics take part in the merge too.
+    std::fs::remove_file(raw.join("routes/D02/R04/route.json")).unwrap();
+    std::fs::remove_file(raw.join("profiles/D02.json")).unwrap();
+    let single = tmp.path().join("single");
+    convert(&raw, &single);
+    let mut shard_dirs = Vec::new();
+    for k in [3, 1, 2] {
+        let dir = tmp.path().join(format!("shard{k}"));
+        let p = ConvertParams { raw: raw.clone(), out: dir.clone(), shard: Some((k, 3)), ..ConvertParams::default() };
+        let r = convert::run(&p, &hidden()).unwrap();
+        assert!(r.counts.routes < 20, "a shard holds a part of the routes");
+        shard_dirs.push(dir);
+    }
+    let merged = tmp.path().join("merged");
+    let report = convert::merge::run(&shard_dirs, &merged, false).unwrap();
+    assert_eq!(report.counts.routes, 39);
+    let (a, b) = (tree_bytes(&single), tree_bytes(&merged));
+    assert_eq!(a.iter().map(|x| &x.0).collect::<Vec<_>>(), b.iter().map(|x| &x.0).collect::<Vec<_>>());
+    for (x, y) in a.iter().zip(&b) {
+        assert!(x.1 == y.1, "{} differs between the single run and the merge", x.0);
+    }
+    // Incomplete shard sets are refused.
+    let err = convert::merge::run(&shard_dirs[..2], &tmp.path().join("m2"), false).unwrap_err();
+    assert!(err.to_string().contains("need shards 1..3"), "{err}");
+    assert!(convert::merge::run(&[single], &tmp.path().join("m3"), false).is_err());
+}

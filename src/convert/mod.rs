@@ -7,14 +7,14 @@
 //! complete, so an interrupted run never looks finished, and a rerun resumes it
 //! ([`progress`]).
 //!
-//! Not yet here (open in the issue): thumbnails/embed image modes, the `dmw-metric` and
-//! `pdd-release` sources, `--shard` and `pdd merge`.
+//! Not yet here (open in the issue): the `dmw-metric` and `pdd-release` sources.
 
 pub mod columns;
 pub mod diagnostics;
 pub mod drivers;
 pub mod error;
 pub mod images;
+pub mod merge;
 pub mod params;
 pub mod progress;
 pub mod read;
@@ -63,6 +63,17 @@ pub struct Manifest {
     pub counts: Counts,
     pub files: Vec<FileEntry>,
     pub diagnostics_summary: BTreeMap<Action, usize>,
+    /// Set on the output of `--shard K/N`; `pdd merge` combines the shards.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<ShardInfo>,
+}
+
+/// Which part of a sharded conversion a dataset holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardInfo {
+    /// 1-based shard number.
+    pub index: usize,
+    pub count: usize,
 }
 
 /// What a convert run did.
@@ -98,7 +109,14 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     let tmp = staging.tmp.clone();
 
     let mut diags = Vec::new();
-    let routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
+    let all_routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
+    // Drivers with logs are judged on every route folder, so shards agree on them.
+    let mut driver_ids: Vec<String> = all_routes.iter().map(|(d, _)| d.clone()).collect();
+    driver_ids.dedup();
+    let routes: Vec<(String, String)> = match params.shard {
+        Some((k, n)) => all_routes.into_iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, r)| r).collect(),
+        None => all_routes,
+    };
     progress.set_length(routes.len() as u64);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(params.jobs).build().map_err(|e| ConvertError::Threads(e.to_string()))?;
     let done_routes = std::sync::atomic::AtomicUsize::new(0);
@@ -145,8 +163,6 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
 
     let q = Questionnaire::builtin();
     let profiles = drivers::read_profiles(root, params.profiles_csv.as_deref(), &q, &mut diags);
-    let mut driver_ids: Vec<String> = route_rows.iter().map(|r| r.driver_id.clone()).collect();
-    driver_ids.dedup();
     for d in &driver_ids {
         if !profiles.contains_key(d) {
             diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));
@@ -165,6 +181,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     files.push(write::write_parquet(&tmp, "routes.parquet", &batch)?);
 
     diags.sort();
+    diags.dedup();
     counts.drivers = driver_ids.len() as u64;
     counts.routes = route_rows.len() as u64;
     counts.rejected_frames = diags.iter().filter(|d| d.action == Action::FrameRejected).count() as u64;
@@ -190,15 +207,8 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     if markers.exists() {
         std::fs::remove_dir_all(&markers).map_err(ConvertError::io(&markers))?;
     }
-    let mut jsonl = Vec::new();
-    for d in &diags {
-        serde_json::to_writer(&mut jsonl, d).expect("diagnostics serialize");
-        jsonl.push(b'\n');
-    }
-    files.push(write::write_atomic(&tmp, "diagnostics.jsonl", &jsonl, diags.len() as u64)?);
-    files.sort_by(|a, b| a.path.cmp(&b.path));
     let summary = diagnostics::summary(&diags);
-    let manifest = Manifest {
+    let head = Manifest {
         format: DATASET_FORMAT.into(),
         schema_version: SCHEMA_VERSION,
         pdd_version: env!("CARGO_PKG_VERSION").into(),
@@ -206,12 +216,11 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         source_kind: "pdd-raw".into(),
         image_mode: params.images,
         counts: counts.clone(),
-        files,
-        diagnostics_summary: summary.clone(),
+        files: Vec::new(),
+        diagnostics_summary: BTreeMap::new(),
+        shard: params.shard.map(|(index, count)| ShardInfo { index, count }),
     };
-    let mut bytes = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
-    bytes.push(b'\n');
-    write::write_atomic(&tmp, "manifest.json", &bytes, 0)?;
+    finish_dataset(&tmp, &diags, files, head)?;
     staging.finish().map_err(ConvertError::io(&params.out))?;
     progress.finish_and_clear();
     let elapsed_s = start.elapsed().as_secs_f64();
@@ -235,6 +244,23 @@ fn walk_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
         }
     }
     out
+}
+
+/// Writes a dataset's `diagnostics.jsonl` and `manifest.json` into the staging folder
+/// (the manifest last) and returns the manifest.
+pub(crate) fn finish_dataset(tmp: &std::path::Path, diags: &[Diagnostic], mut files: Vec<FileEntry>, head: Manifest) -> Result<Manifest, ConvertError> {
+    let mut jsonl = Vec::new();
+    for d in diags {
+        serde_json::to_writer(&mut jsonl, d).expect("diagnostics serialize");
+        jsonl.push(b'\n');
+    }
+    files.push(write::write_atomic(tmp, "diagnostics.jsonl", &jsonl, diags.len() as u64)?);
+    files.sort_by(|a, b| a.path.cmp(&b.path));
+    let manifest = Manifest { files, diagnostics_summary: diagnostics::summary(diags), ..head };
+    let mut bytes = serde_json::to_vec_pretty(&manifest).expect("manifest serializes");
+    bytes.push(b'\n');
+    write::write_atomic(tmp, "manifest.json", &bytes, 0)?;
+    Ok(manifest)
 }
 
 /// Writes the three partition files of one route; returns its routes row (None when rejected).

@@ -48,6 +48,9 @@ pub struct ConvertParams {
     pub thumb_height: u32,
     /// Questionnaires from a survey CSV export instead of `profiles/*.json` (default none).
     pub profiles_csv: Option<PathBuf>,
+    /// Convert only shard K of N (1-based): routes whose index in the sorted route list is
+    /// K-1 modulo N; `pdd merge` combines the shards (default none).
+    pub shard: Option<(usize, usize)>,
     /// Crash testing only: fail once this many routes are done, as an interrupted run would.
     #[serde(skip)]
     #[doc(hidden)]
@@ -56,7 +59,7 @@ pub struct ConvertParams {
 
 impl Default for ConvertParams {
     fn default() -> Self {
-        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, images: ImageMode::Ref, thumb_width: 64, thumb_height: 32, profiles_csv: None, interrupt_after_routes: None }
+        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, images: ImageMode::Ref, thumb_width: 64, thumb_height: 32, profiles_csv: None, shard: None, interrupt_after_routes: None }
     }
 }
 
@@ -67,6 +70,11 @@ impl ConvertParams {
         }
         if !(8..=1024).contains(&self.thumb_width) || !(8..=1024).contains(&self.thumb_height) {
             return Err("thumbnail size must be between 8 and 1024 pixels".into());
+        }
+        if let Some((k, n)) = self.shard {
+            if n == 0 || k == 0 || k > n {
+                return Err(format!("shard {k}/{n}: need 1 <= K <= N"));
+            }
         }
         if self.raw == self.out {
             return Err("out must differ from the raw root".into());
