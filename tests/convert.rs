@@ -313,7 +313,7 @@ fn broken_inputs_become_diagnostics_and_valid_frames_survive() {
 
     // --strict fails on the same input and leaves nothing that looks complete.
     let strict = ConvertParams { raw: raw.clone(), out: tmp.path().join("strict"), strict: true, ..ConvertParams::default() };
-    assert!(matches!(convert::run(&strict, &hidden()), Err(convert::ConvertError::Strict(n)) if n == diags.len()));
+    assert!(matches!(convert::run(&strict, &hidden()), Err(convert::ConvertError::Strict(n, _)) if n == diags.len()));
     assert!(!tmp.path().join("strict").exists() && !tmp.path().join("strict.partial").exists());
 }
 

@@ -16,8 +16,8 @@ pub enum ConvertError {
     Parquet { path: PathBuf, source: parquet::errors::ParquetError },
     #[error("building the {table} table failed: {source}")]
     Arrow { table: &'static str, source: arrow::error::ArrowError },
-    #[error("--strict: {0} diagnostics (see the list above); nothing was written")]
-    Strict(usize),
+    #[error("--strict: {0} diagnostics, nothing was written; the first: {1}")]
+    Strict(usize, String),
     #[error("{0}")]
     Questionnaire(#[from] crate::questionnaire::QuestionnaireError),
     #[error("interrupted after {0} routes (crash test); rerun to resume")]

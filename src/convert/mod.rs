@@ -188,10 +188,8 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     counts.diagnostics = diags.len() as u64;
     if params.strict && !diags.is_empty() {
         staging.abandon().map_err(ConvertError::io(&tmp))?;
-        for d in diags.iter().take(20) {
-            eprintln!("{}", serde_json::to_string(d).unwrap_or_default());
-        }
-        return Err(ConvertError::Strict(diags.len()));
+        let first: Vec<String> = diags.iter().take(5).map(|d| format!("{} frame {:?} field {:?}: {}", d.path, d.frame, d.field, d.reason)).collect();
+        return Err(ConvertError::Strict(diags.len(), first.join("; ")));
     }
     // A resumed run may find partition files of routes that are gone from the source.
     let listed: std::collections::BTreeSet<&str> = files.iter().map(|f| f.path.as_str()).collect();
