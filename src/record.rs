@@ -5,7 +5,7 @@
 //! Column names carry units. Headway and TTC use `distance_to_front_vehicle` as logged
 //! (centre to centre, m), the convention of the paper's logger.
 
-use crate::raw::{Actor, FrameAnno};
+use crate::raw::{Actor, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo};
 
 /// Speeds below this count as standing still for headway (m/s).
 pub const MIN_HEADWAY_SPEED_MPS: f64 = 0.5;
@@ -40,23 +40,23 @@ pub struct FrameRecord {
     pub throttle: Option<f64>,
     pub brake: Option<f64>,
     pub steer: Option<f64>,
-    pub gear: i64,
-    pub hand_brake: bool,
-    pub reverse: bool,
-    pub speed_limit_kmh: f64,
-    pub lane_id: i64,
-    pub lane_type: String,
-    pub lane_width_m: f64,
-    pub is_junction: bool,
-    pub lane_change_count: i64,
+    pub gear: Option<i64>,
+    pub hand_brake: Option<bool>,
+    pub reverse: Option<bool>,
+    pub speed_limit_kmh: Option<f64>,
+    pub lane_id: Option<i64>,
+    pub lane_type: Option<String>,
+    pub lane_width_m: Option<f64>,
+    pub is_junction: Option<bool>,
+    pub lane_change_count: Option<i64>,
     pub expert_throttle: Option<f64>,
     pub expert_brake: Option<f64>,
     pub expert_steer: Option<f64>,
     pub expert_target_speed_mps: Option<f64>,
-    pub target_point_x_m: f64,
-    pub target_point_y_m: f64,
-    pub target_point_next_x_m: f64,
-    pub target_point_next_y_m: f64,
+    pub target_point_x_m: Option<f64>,
+    pub target_point_y_m: Option<f64>,
+    pub target_point_next_x_m: Option<f64>,
+    pub target_point_next_y_m: Option<f64>,
     pub front_vehicle_id: Option<i64>,
     pub front_vehicle_distance_m: Option<f64>,
     pub front_vehicle_speed_mps: Option<f64>,
@@ -148,81 +148,132 @@ pub fn ttc_s(distance_m: f64, closing_mps: f64) -> Option<f64> {
     (distance_m >= 0.0 && closing_mps > MIN_CLOSING_SPEED_MPS).then(|| distance_m / closing_mps)
 }
 
+/// Everything a source may know about one frame; what it lacks stays `None` and becomes null.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameParts<'a> {
+    pub frame: i64,
+    pub timestamp_s: f64,
+    pub location: [f64; 3],
+    pub rotation: [f64; 3],
+    pub velocity: [f64; 3],
+    pub acceleration: [f64; 3],
+    pub angular_velocity: [f64; 3],
+    pub speed_mps: f64,
+    pub speed_limit_kmh: Option<f64>,
+    pub lane: Option<&'a LaneInfo>,
+    pub lane_change_count: Option<i64>,
+    pub control: Option<&'a Control>,
+    pub expert: Option<&'a ExpertControl>,
+    pub targets: Option<([f64; 2], [f64; 2])>,
+    pub distance_to_front_vehicle: Option<f64>,
+    pub front_vehicle: Option<&'a FrontVehicleInfo>,
+    pub extra: &'a serde_json::Map<String, serde_json::Value>,
+}
+
 impl FrameRecord {
     /// Normalizes one frame annotation. `image_path` is relative to the raw root.
     pub fn from_anno(driver_id: &str, route_id: &str, a: &FrameAnno, image_path: Option<String>) -> Self {
-        let yaw = a.rotation[2].to_radians();
+        let parts = FrameParts {
+            frame: a.frame,
+            timestamp_s: a.timestamp,
+            location: a.location,
+            rotation: a.rotation,
+            velocity: a.velocity,
+            acceleration: a.acceleration,
+            angular_velocity: a.angular_velocity,
+            speed_mps: a.speed,
+            speed_limit_kmh: Some(a.speed_limit),
+            lane: Some(&a.lane_info),
+            lane_change_count: Some(a.lane_change_count),
+            control: Some(&a.control),
+            expert: Some(&a.expert),
+            targets: Some((a.target_point, a.target_point_next)),
+            distance_to_front_vehicle: Some(a.distance_to_front_vehicle),
+            front_vehicle: a.front_vehicle_info.as_ref(),
+            extra: &a.extra,
+        };
+        Self::from_parts(driver_id, route_id, &parts, image_path)
+    }
+
+    /// Normalizes what a source knows of a frame, deriving ego-frame accelerations,
+    /// headway and time to collision.
+    pub fn from_parts(driver_id: &str, route_id: &str, p: &FrameParts, image_path: Option<String>) -> Self {
+        let yaw = p.rotation[2].to_radians();
         let (fw, rt) = ([yaw.cos(), yaw.sin()], [-yaw.sin(), yaw.cos()]);
-        let acc = a.acceleration;
-        let front = a.front_vehicle_info.as_ref().filter(|_| a.distance_to_front_vehicle >= 0.0);
+        let acc = p.acceleration;
+        let dist = p.distance_to_front_vehicle.filter(|d| *d >= 0.0);
+        let front = p.front_vehicle.filter(|_| dist.is_some());
         let front_speed = front.map(|f| norm3(f.velocity));
-        let dist = front.map(|_| a.distance_to_front_vehicle);
+        let dist = front.and(dist);
         let unit = |x: f64| (0.0..=1.0).contains(&x).then_some(x);
         let signed = |x: f64| (-1.0..=1.0).contains(&x).then_some(x);
+        let target = p.expert.map(|e| e.target_speed).filter(|t| *t >= 0.0);
         FrameRecord {
             driver_id: driver_id.to_string(),
             route_id: route_id.to_string(),
-            frame: a.frame,
-            timestamp_s: a.timestamp,
-            x_m: a.location[0],
-            y_m: a.location[1],
-            z_m: a.location[2],
-            roll_deg: a.rotation[0],
-            pitch_deg: a.rotation[1],
-            yaw_deg: a.rotation[2],
-            vx_mps: a.velocity[0],
-            vy_mps: a.velocity[1],
-            vz_mps: a.velocity[2],
-            speed_mps: a.speed,
+            frame: p.frame,
+            timestamp_s: p.timestamp_s,
+            x_m: p.location[0],
+            y_m: p.location[1],
+            z_m: p.location[2],
+            roll_deg: p.rotation[0],
+            pitch_deg: p.rotation[1],
+            yaw_deg: p.rotation[2],
+            vx_mps: p.velocity[0],
+            vy_mps: p.velocity[1],
+            vz_mps: p.velocity[2],
+            speed_mps: p.speed_mps,
             ax_mps2: acc[0],
             ay_mps2: acc[1],
             az_mps2: acc[2],
             accel_lon_mps2: acc[0] * fw[0] + acc[1] * fw[1],
             accel_lat_mps2: acc[0] * rt[0] + acc[1] * rt[1],
-            yaw_rate_dps: a.angular_velocity[2],
-            throttle: unit(a.control.throttle),
-            brake: unit(a.control.brake),
-            steer: signed(a.control.steer),
-            gear: a.control.gear,
-            hand_brake: a.control.hand_brake,
-            reverse: a.control.reverse,
-            speed_limit_kmh: a.speed_limit,
-            lane_id: a.lane_info.lane_id,
-            lane_type: a.lane_info.lane_type.clone(),
-            lane_width_m: a.lane_info.lane_width,
-            is_junction: a.lane_info.is_junction,
-            lane_change_count: a.lane_change_count,
-            expert_throttle: unit(a.expert.throttle),
-            expert_brake: unit(a.expert.brake),
-            expert_steer: signed(a.expert.steer),
-            expert_target_speed_mps: (a.expert.target_speed >= 0.0).then_some(a.expert.target_speed),
-            target_point_x_m: a.target_point[0],
-            target_point_y_m: a.target_point[1],
-            target_point_next_x_m: a.target_point_next[0],
-            target_point_next_y_m: a.target_point_next[1],
+            yaw_rate_dps: p.angular_velocity[2],
+            throttle: p.control.and_then(|c| unit(c.throttle)),
+            brake: p.control.and_then(|c| unit(c.brake)),
+            steer: p.control.and_then(|c| signed(c.steer)),
+            gear: p.control.map(|c| c.gear),
+            hand_brake: p.control.map(|c| c.hand_brake),
+            reverse: p.control.map(|c| c.reverse),
+            speed_limit_kmh: p.speed_limit_kmh,
+            lane_id: p.lane.map(|l| l.lane_id),
+            lane_type: p.lane.map(|l| l.lane_type.clone()),
+            lane_width_m: p.lane.map(|l| l.lane_width),
+            is_junction: p.lane.map(|l| l.is_junction),
+            lane_change_count: p.lane_change_count,
+            expert_throttle: p.expert.and_then(|e| unit(e.throttle)),
+            expert_brake: p.expert.and_then(|e| unit(e.brake)),
+            expert_steer: p.expert.and_then(|e| signed(e.steer)),
+            expert_target_speed_mps: target,
+            target_point_x_m: p.targets.map(|t| t.0[0]),
+            target_point_y_m: p.targets.map(|t| t.0[1]),
+            target_point_next_x_m: p.targets.map(|t| t.1[0]),
+            target_point_next_y_m: p.targets.map(|t| t.1[1]),
             front_vehicle_id: front.map(|f| f.id),
             front_vehicle_distance_m: dist,
             front_vehicle_speed_mps: front_speed,
-            headway_s: dist.and_then(|d| headway_s(d, a.speed)),
-            ttc_s: dist.zip(front_speed).and_then(|(d, v)| ttc_s(d, a.speed - v)),
-            speed_minus_expert_mps: (a.expert.target_speed >= 0.0).then(|| a.speed - a.expert.target_speed),
+            headway_s: dist.and_then(|d| headway_s(d, p.speed_mps)),
+            ttc_s: dist.zip(front_speed).and_then(|(d, v)| ttc_s(d, p.speed_mps - v)),
+            speed_minus_expert_mps: target.map(|t| p.speed_mps - t),
             image_path,
             image_width: None,
             image_height: None,
             image_bytes: None,
-            extra_json: serde_json::to_string(&a.extra).unwrap_or_else(|_| "{}".into()),
+            extra_json: serde_json::to_string(p.extra).unwrap_or_else(|_| "{}".into()),
         }
     }
 }
 
 impl ActorRecord {
-    pub fn from_actor(a: &Actor, kind: ActorKind, frame: &FrameAnno) -> Self {
+    /// An actor row; `ego` is the ego's `(frame, location, yaw_deg)`.
+    pub fn from_actor(a: &Actor, kind: ActorKind, ego: (i64, [f64; 3], f64)) -> Self {
+        let (frame, loc, yaw_deg) = ego;
         let l = a.transform.location;
         let v = a.velocity;
-        let yaw = frame.rotation[2].to_radians();
-        let (dx, dy) = (l.x - frame.location[0], l.y - frame.location[1]);
+        let yaw = yaw_deg.to_radians();
+        let (dx, dy) = (l.x - loc[0], l.y - loc[1]);
         ActorRecord {
-            frame: frame.frame,
+            frame,
             actor_id: a.id,
             kind,
             type_id: a.type_id.clone(),
@@ -239,17 +290,22 @@ impl ActorRecord {
             extent_z_m: a.bounding_box_extent.z,
             rel_x_m: dx * yaw.cos() + dy * yaw.sin(),
             rel_y_m: -dx * yaw.sin() + dy * yaw.cos(),
-            distance_m: (dx * dx + dy * dy + (l.z - frame.location[2]).powi(2)).sqrt(),
+            distance_m: (dx * dx + dy * dy + (l.z - loc[2]).powi(2)).sqrt(),
         }
     }
 }
 
 /// Every actor row of a frame: vehicles, walkers, and static objects when logged.
 pub fn actors_of(frame: &FrameAnno) -> Vec<ActorRecord> {
-    let mut out: Vec<ActorRecord> = frame.other_vehicles.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Vehicle, frame)).collect();
-    out.extend(frame.walkers.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Walker, frame)));
-    if let Some(list) = frame.extra.get("static_objects").and_then(|v| <Vec<Actor> as serde::Deserialize>::deserialize(v).ok()) {
-        out.extend(list.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Static, frame)));
+    actor_rows((frame.frame, frame.location, frame.rotation[2]), &frame.other_vehicles, &frame.walkers, &frame.extra)
+}
+
+/// Actor rows from the lists a source logs; `static_objects` is read from `extra` when present.
+pub fn actor_rows(ego: (i64, [f64; 3], f64), vehicles: &[Actor], walkers: &[Actor], extra: &serde_json::Map<String, serde_json::Value>) -> Vec<ActorRecord> {
+    let mut out: Vec<ActorRecord> = vehicles.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Vehicle, ego)).collect();
+    out.extend(walkers.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Walker, ego)));
+    if let Some(list) = extra.get("static_objects").and_then(|v| <Vec<Actor> as serde::Deserialize>::deserialize(v).ok()) {
+        out.extend(list.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Static, ego)));
     }
     out
 }
