@@ -57,7 +57,7 @@ struct ValidateArgs {
 
 #[derive(Args, Debug)]
 struct ConvertArgs {
-    /// Raw PDD root (profiles/ and routes/).
+    /// Raw PDD root (profiles/ and routes/), or a folder of roll-out runs with --source dmw-metric.
     raw: PathBuf,
     /// Output dataset folder.
     #[arg(long, default_value = "pdd-dataset")]
@@ -75,6 +75,9 @@ struct ConvertArgs {
     /// Read questionnaires from a survey CSV export instead of profiles/*.json.
     #[arg(long)]
     profiles_csv: Option<PathBuf>,
+    /// Input layout: pdd-raw, or dmw-metric (CARLA roll-out folders with metric/metric_info.json).
+    #[arg(long, value_enum, default_value = "pdd-raw")]
+    source: pdd::convert::SourceKind,
     /// Image storage: ref (path, size), thumbnails (plus RGB thumbnails), embed (plus JPEG bytes).
     #[arg(long, value_enum, default_value = "ref")]
     images: pdd::convert::ImageMode,
@@ -205,6 +208,7 @@ fn convert_cmd(a: ConvertArgs) -> Result<i32> {
     let params = pdd::convert::ConvertParams {
         raw: a.raw,
         images: a.images,
+        source: a.source,
         shard,
         thumb_width,
         thumb_height,

@@ -5,7 +5,7 @@
 //! Column names carry units. Headway and TTC use `distance_to_front_vehicle` as logged
 //! (centre to centre, m), the convention of the paper's logger.
 
-use crate::raw::{Actor, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo};
+use crate::raw::{Actor, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo, StopSign, TrafficLight};
 
 /// Speeds below this count as standing still for headway (m/s).
 pub const MIN_HEADWAY_SPEED_MPS: f64 = 0.5;
@@ -312,11 +312,15 @@ pub fn actor_rows(ego: (i64, [f64; 3], f64), vehicles: &[Actor], walkers: &[Acto
 
 /// Every signal row of a frame.
 pub fn signals_of(frame: &FrameAnno) -> Vec<SignalRecord> {
-    let mut out: Vec<SignalRecord> = frame
-        .traffic_lights
+    signal_rows(frame.frame, &frame.traffic_lights, &frame.stop_signs)
+}
+
+/// Signal rows from the lists a source logs.
+pub fn signal_rows(frame: i64, lights: &[TrafficLight], stops: &[StopSign]) -> Vec<SignalRecord> {
+    let mut out: Vec<SignalRecord> = lights
         .iter()
         .map(|l| SignalRecord {
-            frame: frame.frame,
+            frame,
             signal_id: l.id,
             kind: "traffic_light",
             state: Some(l.state.clone()),
@@ -327,8 +331,8 @@ pub fn signals_of(frame: &FrameAnno) -> Vec<SignalRecord> {
             affects_ego: l.affects_ego,
         })
         .collect();
-    out.extend(frame.stop_signs.iter().map(|s| SignalRecord {
-        frame: frame.frame,
+    out.extend(stops.iter().map(|s| SignalRecord {
+        frame,
         signal_id: s.id,
         kind: "stop_sign",
         state: None,

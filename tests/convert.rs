@@ -460,3 +460,69 @@ fn shards_plus_merge_equal_a_single_run() {
     assert!(err.to_string().contains("need shards 1..3"), "{err}");
     assert!(convert::merge::run(&[single], &tmp.path().join("m3"), false).is_err());
 }
+
+#[test]
+fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 1);
+    let js = raw_frames(&raw, "D01", "R12");
+    let keep = ["location", "rotation", "velocity", "acceleration", "angular_velocity", "forward_vector", "right_vector", "speed", "lane_info", "lane_change_count", "distance_to_front_vehicle", "front_vehicle_info", "other_vehicles"];
+    let mut steps = serde_json::Map::new();
+    for (i, j) in js.iter().enumerate() {
+        let step: serde_json::Map<String, Value> = keep.iter().map(|k| (k.to_string(), j[*k].clone())).collect();
+        steps.insert(i.to_string(), Value::Object(step));
+    }
+    let runs = tmp.path().join("runs");
+    let run = runs.join("policyA/RouteScenario_17752_rep0_Town12_DynamicObjectCrossing_1_0");
+    std::fs::create_dir_all(run.join("metric")).unwrap();
+    std::fs::write(run.join("metric/metric_info.json"), serde_json::to_vec(&Value::Object(steps.clone())).unwrap()).unwrap();
+    // A second run with its own route.json (driver, route and frame rate from there).
+    let run2 = runs.join("other/run7");
+    std::fs::create_dir_all(run2.join("metric")).unwrap();
+    std::fs::write(run2.join("metric/metric_info.json"), serde_json::to_vec(&Value::Object(steps)).unwrap()).unwrap();
+    let mut meta: Value = serde_json::from_slice(&std::fs::read(raw.join("routes/D01/R12/route.json")).unwrap()).unwrap();
+    meta["driver_id"] = "D05".into();
+    meta["route_id"] = "R12".into();
+    meta["fps"] = 10.0.into();
+    write_json(&run2.join("route.json"), &meta);
+
+    let ds = tmp.path().join("ds");
+    let p = ConvertParams { raw: runs.clone(), out: ds.clone(), source: convert::SourceKind::DmwMetric, ..ConvertParams::default() };
+    let report = convert::run(&p, &hidden()).unwrap();
+    assert_eq!(report.counts.routes, 2);
+    let manifest: Manifest = serde_json::from_slice(&std::fs::read(ds.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest.source_kind, "dmw-metric");
+    let route_id = "RouteScenario_17752_rep0_Town12_DynamicObjectCrossing_1_0";
+    let fr = read_parquet(&ds.join(convert::partition("frames", "policyA", route_id)));
+    assert_eq!(fr.num_rows(), js.len());
+    for (name, raw_key, idx) in [("x_m", "location", 0), ("y_m", "location", 1), ("yaw_deg", "rotation", 2), ("vx_mps", "velocity", 0)] {
+        let got = f64s(&fr, name);
+        for (i, j) in js.iter().enumerate() {
+            assert_eq!(got[i], j[raw_key][idx].as_f64(), "{name} step {i}");
+        }
+    }
+    assert!(f64s(&fr, "throttle").iter().all(Option::is_none));
+    assert!(f64s(&fr, "expert_target_speed_mps").iter().all(Option::is_none));
+    assert!(f64s(&fr, "speed_limit_kmh").iter().all(Option::is_none));
+    assert!(f64s(&fr, "target_point_x_m").iter().all(Option::is_none));
+    assert_eq!(i64s(&fr, "lane_id"), js.iter().map(|j| j["lane_info"]["lane_id"].as_i64()).collect::<Vec<_>>());
+    let ts = f64s(&fr, "timestamp_s");
+    assert_eq!(ts[5], Some(1.0), "5 Hz assumed without route.json");
+    let heads = f64s(&fr, "headway_s");
+    for (i, j) in js.iter().enumerate() {
+        let speed = j["speed"].as_f64().unwrap();
+        let want = j["front_vehicle_info"].as_object().filter(|_| speed > 0.5).map(|_| j["distance_to_front_vehicle"].as_f64().unwrap() / speed);
+        assert_eq!(heads[i], want, "headway step {i}");
+    }
+    let actors = read_parquet(&ds.join(convert::partition("actors", "policyA", route_id)));
+    assert_eq!(actors.num_rows(), js.iter().map(|j| j["other_vehicles"].as_array().unwrap().len()).sum::<usize>());
+    let routes = read_parquet(&ds.join("routes.parquet"));
+    assert_eq!(strs(&routes, "scenario_type"), vec![Some("emergency_brake".into()), Some("emergency_brake".into())]);
+    assert_eq!(strs(&routes, "driver_id"), vec![Some("D05".into()), Some("policyA".into())]);
+    let fr2 = read_parquet(&ds.join(convert::partition("frames", "D05", "R12")));
+    assert_eq!(f64s(&fr2, "timestamp_s")[5], Some(0.5), "10 Hz from route.json");
+    let diags: Vec<Diagnostic> = std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(diags.iter().any(|d| d.field.as_deref() == Some("fps") && d.action == Action::Kept && d.path.contains(route_id)));
+    assert!(diags.iter().any(|d| d.field.as_deref() == Some("control") && d.action == Action::ValueSetToNull && d.reason.contains(&format!("absent in {} steps", js.len()))));
+    assert!(!diags.iter().any(|d| d.action == Action::DriverIncomplete), "roll-outs have no questionnaires to miss");
+}

@@ -7,7 +7,8 @@
 //! complete, so an interrupted run never looks finished, and a rerun resumes it
 //! ([`progress`]).
 //!
-//! Not yet here (open in the issue): the `dmw-metric` and `pdd-release` sources.
+//! Sources: `pdd-raw` ([`read`]) and `dmw-metric` roll-outs ([`metric`]). Not yet here
+//! (open in the issue): the `pdd-release` source.
 
 pub mod columns;
 pub mod diagnostics;
@@ -15,6 +16,7 @@ pub mod drivers;
 pub mod error;
 pub mod images;
 pub mod merge;
+pub mod metric;
 pub mod params;
 pub mod progress;
 pub mod read;
@@ -23,7 +25,7 @@ pub mod write;
 
 pub use diagnostics::{Action, Diagnostic};
 pub use error::ConvertError;
-pub use params::{ConvertParams, ImageMode};
+pub use params::{ConvertParams, ImageMode, SourceKind};
 
 use crate::questionnaire::Questionnaire;
 use crate::staging::Staging;
@@ -98,7 +100,10 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     params.validate().map_err(ConvertError::InvalidParams)?;
     let start = std::time::Instant::now();
     let root = &params.raw;
-    if !root.join("routes").is_dir() {
+    if params.source == SourceKind::PddRaw && !root.join("routes").is_dir() {
+        return Err(ConvertError::NotARawRoot(root.clone()));
+    }
+    if !root.is_dir() {
         return Err(ConvertError::NotARawRoot(root.clone()));
     }
     if params.out.exists() && !params.force {
@@ -109,11 +114,15 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     let tmp = staging.tmp.clone();
 
     let mut diags = Vec::new();
-    let all_routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
+    let all_routes = match params.source {
+        SourceKind::PddRaw => read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?,
+        SourceKind::DmwMetric => metric::discover(root).map_err(ConvertError::io(root))?,
+    };
     // Drivers with logs are judged on every route folder, so shards agree on them.
-    let mut driver_ids: Vec<String> = all_routes.iter().map(|(d, _)| d.clone()).collect();
+    let mut driver_ids: Vec<String> = all_routes.iter().map(|r| r.driver_id.clone()).collect();
+    driver_ids.sort();
     driver_ids.dedup();
-    let routes: Vec<(String, String)> = match params.shard {
+    let routes: Vec<read::RouteSource> = match params.shard {
         Some((k, n)) => all_routes.into_iter().enumerate().filter(|(i, _)| i % n == k - 1).map(|(_, r)| r).collect(),
         None => all_routes,
     };
@@ -123,9 +132,10 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     let results: Vec<Result<progress::RouteDone, ConvertError>> = pool.install(|| {
         routes
             .par_iter()
-            .map(|(d, r)| {
+            .map(|src| {
+                let (d, r) = (&src.driver_id, &src.route_id);
                 let settings = format!("images={} thumb={}x{}", params.images.as_str(), params.thumb_width, params.thumb_height);
-                let fp = progress::fingerprint(&root.join("routes").join(d).join(r), &settings);
+                let fp = progress::fingerprint(&root.join(&src.rel_dir), &settings);
                 let done = match progress::load(&tmp, d, r, &fp) {
                     Some(done) => done,
                     None => {
@@ -133,7 +143,11 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
                             return Err(ConvertError::Interrupted(done_routes.load(std::sync::atomic::Ordering::SeqCst)));
                         }
                         let opts = read::ImageOptions { mode: params.images, thumb_width: params.thumb_width, thumb_height: params.thumb_height };
-                        let (row, files, diagnostics, rows) = write_route(&tmp, read::read_route(root, d, r, opts), params.images)?;
+                        let data = match params.source {
+                            SourceKind::PddRaw => read::read_route(root, d, r, opts),
+                            SourceKind::DmwMetric => metric::read_run(root, src),
+                        };
+                        let (row, files, diagnostics, rows) = write_route(&tmp, data, params.images)?;
                         let done = progress::RouteDone { fingerprint: fp, row, files, diagnostics, rows };
                         progress::save(&tmp, d, r, &done).map_err(ConvertError::io(progress::marker_path(&tmp, d, r)))?;
                         done
@@ -162,8 +176,13 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     }
 
     let q = Questionnaire::builtin();
-    let profiles = drivers::read_profiles(root, params.profiles_csv.as_deref(), &q, &mut diags);
-    for d in &driver_ids {
+    // Roll-out logs have no questionnaires of their own (unless a CSV is given).
+    let profiles = if params.source == SourceKind::PddRaw || params.profiles_csv.is_some() {
+        drivers::read_profiles(root, params.profiles_csv.as_deref(), &q, &mut diags)
+    } else {
+        BTreeMap::new()
+    };
+    for d in driver_ids.iter().filter(|_| params.source == SourceKind::PddRaw) {
         if !profiles.contains_key(d) {
             diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));
         }
@@ -211,7 +230,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         schema_version: SCHEMA_VERSION,
         pdd_version: env!("CARGO_PKG_VERSION").into(),
         source_root: root.display().to_string(),
-        source_kind: "pdd-raw".into(),
+        source_kind: params.source.as_str().into(),
         image_mode: params.images,
         counts: counts.clone(),
         files: Vec::new(),
@@ -285,14 +304,14 @@ fn write_route(tmp: &std::path::Path, data: read::RouteData, mode: ImageMode) ->
         route_id: r.clone(),
         scenario: meta.scenario.clone(),
         scenario_type: meta.scenario_type.clone(),
-        town: meta.town.clone(),
-        weather: meta.weather.clone(),
+        town: Some(meta.town.clone()).filter(|t| !t.is_empty()),
+        weather: Some(meta.weather.clone()).filter(|w| !w.is_empty()),
         fps: meta.fps,
         n_frames: data.frames.len() as i64,
         duration_s: last.timestamp_s - first.timestamp_s + 1.0 / meta.fps.max(1e-9),
-        camera_width: meta.camera.width.into(),
-        camera_height: meta.camera.height.into(),
-        camera_fov_deg: meta.camera.fov_deg,
+        camera_width: Some(i64::from(meta.camera.width)).filter(|w| *w > 0),
+        camera_height: Some(i64::from(meta.camera.height)).filter(|h| *h > 0),
+        camera_fov_deg: Some(meta.camera.fov_deg).filter(|f| *f > 0.0),
         source_path: data.rel_dir.clone(),
     };
     let n = [data.frames.len() as u64, data.actors.len() as u64, data.signals.len() as u64];

@@ -26,6 +26,26 @@ impl ImageMode {
     }
 }
 
+/// The layout of the input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum SourceKind {
+    /// `profiles/` and `routes/<driver>/<route>/{route.json,rgb,anno}` (default).
+    #[default]
+    PddRaw,
+    /// Roll-out run folders holding `metric/metric_info.json`.
+    DmwMetric,
+}
+
+impl SourceKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SourceKind::PddRaw => "pdd-raw",
+            SourceKind::DmwMetric => "dmw-metric",
+        }
+    }
+}
+
 /// What `pdd convert` converts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -41,6 +61,8 @@ pub struct ConvertParams {
     /// Replace an existing output folder and redo every route, instead of resuming an
     /// interrupted run from `<out>.partial` (default false).
     pub force: bool,
+    /// Input layout (default `pdd-raw`).
+    pub source: SourceKind,
     /// Image storage mode (default `ref`).
     pub images: ImageMode,
     /// Thumbnail size in the `thumbnails` mode (default 64x32).
@@ -59,7 +81,7 @@ pub struct ConvertParams {
 
 impl Default for ConvertParams {
     fn default() -> Self {
-        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, images: ImageMode::Ref, thumb_width: 64, thumb_height: 32, profiles_csv: None, shard: None, interrupt_after_routes: None }
+        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, source: SourceKind::PddRaw, images: ImageMode::Ref, thumb_width: 64, thumb_height: 32, profiles_csv: None, shard: None, interrupt_after_routes: None }
     }
 }
 

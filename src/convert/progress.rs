@@ -30,7 +30,8 @@ pub fn marker_path(staging: &Path, driver_id: &str, route_id: &str) -> PathBuf {
 }
 
 /// Fingerprint of a route's source and of the settings that shape its output: names, sizes
-/// and modification times of route.json and every file in `anno/` and `rgb/`.
+/// and modification times of route.json, `metric/metric_info.json` and every file in `anno/`
+/// and `rgb/`.
 pub fn fingerprint(route_dir: &Path, settings: &str) -> String {
     let mut h = Sha256::new();
     h.update(settings);
@@ -41,6 +42,7 @@ pub fn fingerprint(route_dir: &Path, settings: &str) -> String {
         }
     };
     add(&route_dir.join("route.json"));
+    add(&route_dir.join(crate::raw::metric::METRIC_FILE));
     for sub in ["anno", "rgb"] {
         let mut entries: Vec<PathBuf> = std::fs::read_dir(route_dir.join(sub)).map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect()).unwrap_or_default();
         entries.sort();

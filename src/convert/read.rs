@@ -38,9 +38,17 @@ pub struct ImageOptions {
     pub thumb_height: u32,
 }
 
-/// Lists `(driver_id, route_id)` folders under `routes/`, sorted; symlinked folders that
-/// leave the root are reported and skipped.
-pub fn discover(root: &Path, diags: &mut Vec<Diagnostic>) -> std::io::Result<Vec<(String, String)>> {
+/// A route to convert: its identity and its folder relative to the source root.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub struct RouteSource {
+    pub driver_id: String,
+    pub route_id: String,
+    pub rel_dir: String,
+}
+
+/// Lists the route folders under `routes/`, sorted; symlinked folders that leave the root
+/// are reported and skipped.
+pub fn discover(root: &Path, diags: &mut Vec<Diagnostic>) -> std::io::Result<Vec<RouteSource>> {
     let canon_root = root.canonicalize()?;
     let mut out = Vec::new();
     for d in sorted_entries(&root.join("routes"))? {
@@ -54,21 +62,21 @@ pub fn discover(root: &Path, diags: &mut Vec<Diagnostic>) -> std::io::Result<Vec
             }
             let rel = format!("routes/{driver}/{}", name(&r));
             match r.canonicalize() {
-                Ok(c) if c.starts_with(&canon_root) => out.push((driver.clone(), name(&r))),
-                _ => diags.push(Diagnostic::new(rel, None, None, "route folder resolves outside the raw root", Action::RouteRejected)),
+                Ok(c) if c.starts_with(&canon_root) => out.push(RouteSource { driver_id: driver.clone(), route_id: name(&r), rel_dir: rel }),
+                _ => diags.push(Diagnostic::new(&rel, None, None, "route folder resolves outside the raw root", Action::RouteRejected)),
             }
         }
     }
     Ok(out)
 }
 
-fn sorted_entries(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+pub(crate) fn sorted_entries(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?.filter_map(|e| e.ok().map(|e| e.path())).collect();
     v.sort();
     Ok(v)
 }
 
-fn name(p: &Path) -> String {
+pub(crate) fn name(p: &Path) -> String {
     p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
 }
 

@@ -35,8 +35,8 @@ pub fn run(dir: &Path) -> Result<ValidateReport, ConvertError> {
 fn validate_raw(root: &Path) -> Result<ValidateReport, ConvertError> {
     let mut diags = Vec::new();
     let routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
-    let per_route: Vec<(u64, Vec<Diagnostic>)> = routes.par_iter().map(|(d, r)| {
-        let data = read::read_route(root, d, r, read::ImageOptions { mode: super::ImageMode::Ref, thumb_width: 64, thumb_height: 32 });
+    let per_route: Vec<(u64, Vec<Diagnostic>)> = routes.par_iter().map(|src| {
+        let data = read::read_route(root, &src.driver_id, &src.route_id, read::ImageOptions { mode: super::ImageMode::Ref, thumb_width: 64, thumb_height: 32 });
         (data.frames.len() as u64, data.diagnostics)
     }).collect();
     let mut frames = 0;
@@ -46,7 +46,7 @@ fn validate_raw(root: &Path) -> Result<ValidateReport, ConvertError> {
     }
     let q = crate::questionnaire::Questionnaire::builtin();
     let profiles = super::drivers::read_profiles(root, None, &q, &mut diags);
-    let with_logs: std::collections::BTreeSet<&String> = routes.iter().map(|(d, _)| d).collect();
+    let with_logs: std::collections::BTreeSet<&String> = routes.iter().map(|r| &r.driver_id).collect();
     for d in &with_logs {
         if !profiles.contains_key(*d) {
             diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));

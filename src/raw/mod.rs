@@ -8,6 +8,7 @@
 
 pub mod frame;
 pub mod layout;
+pub mod metric;
 pub mod profile;
 pub mod route;
 
