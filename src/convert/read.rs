@@ -70,6 +70,16 @@ pub fn discover(root: &Path, diags: &mut Vec<Diagnostic>) -> std::io::Result<Vec
     Ok(out)
 }
 
+/// Entries of a folder, sorted, each with whether it is a symlink (from the listing itself).
+fn list_with_links(dir: &Path) -> std::io::Result<Vec<(PathBuf, bool)>> {
+    let mut v: Vec<(PathBuf, bool)> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok())
+        .map(|e| (e.path(), e.file_type().is_ok_and(|t| t.is_symlink())))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
 pub(crate) fn sorted_entries(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?.filter_map(|e| e.ok().map(|e| e.path())).collect();
     v.sort();
@@ -121,8 +131,11 @@ fn inside(path: &Path, canon_root: Option<&Path>) -> bool {
 }
 
 /// The bytes of an image; symlinks must stay inside the root.
-fn read_image(path: &Path, canon_root: Option<&Path>) -> std::io::Result<Vec<u8>> {
-    if std::fs::symlink_metadata(path)?.file_type().is_symlink() && !inside(path, canon_root) {
+fn read_image(path: &Path, listed_as_link: Option<bool>, canon_root: Option<&Path>) -> std::io::Result<Vec<u8>> {
+    let Some(link) = listed_as_link else {
+        return Err(std::io::Error::new(std::io::ErrorKind::NotFound, "not in rgb/"));
+    };
+    if link && !inside(path, canon_root) {
         return Err(std::io::Error::other("image resolves outside the raw root"));
     }
     std::fs::read(path)
@@ -182,28 +195,30 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
     }
     let fps = meta.fps;
 
-    // Annotation files, by frame number.
-    let mut files: Vec<(i64, bool, PathBuf)> = Vec::new();
-    match sorted_entries(&dir.join("anno")) {
+    // Annotation files, by frame number; the listing tells symlinks apart without a stat per file.
+    let mut files: Vec<(i64, bool, PathBuf, bool)> = Vec::new();
+    match list_with_links(&dir.join("anno")) {
         Err(e) => diags.push(Diagnostic::new(format!("{rel_dir}/anno"), None, None, format!("cannot list annotations: {e}"), Action::RouteRejected)),
         Ok(entries) => {
-            for p in entries {
+            for (p, link) in entries {
                 let file = name(&p);
                 match frame_number(&file) {
-                    Some((n, gz)) => files.push((n, gz, p)),
+                    Some((n, gz)) => files.push((n, gz, p, link)),
                     None => diags.push(Diagnostic::new(format!("{rel_dir}/anno/{file}"), None, None, "not a frame annotation file name", Action::FileSkipped)),
                 }
             }
         }
     }
+    let image_links: std::collections::BTreeMap<String, bool> =
+        list_with_links(&dir.join("rgb")).unwrap_or_default().into_iter().map(|(p, link)| (name(&p), link)).collect();
     files.sort_by_key(|f| f.0);
     let canon_root = root.canonicalize().ok();
     let mut last: Option<(i64, f64)> = None;
     let mut first: Option<(i64, f64)> = None;
-    for (n, gz, path) in files {
+    for (n, gz, path, link) in files {
         let rel = format!("{rel_dir}/anno/{}", name(&path));
         // Only symlinks can lead outside the (already checked) route folder.
-        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink()) && !inside(&path, canon_root.as_deref()) {
+        if link && !inside(&path, canon_root.as_deref()) {
             diags.push(Diagnostic::new(&rel, Some(n), None, "file resolves outside the raw root", Action::FrameRejected));
             continue;
         }
@@ -257,7 +272,9 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
         }
         let img_rel = format!("{rel_dir}/rgb/{}.jpg", &name(&path).split('.').next().unwrap_or_default());
         let mut image = None;
-        match read_image(&root.join(&img_rel), canon_root.as_deref()) {
+        let img_name = img_rel.rsplit('/').next().unwrap_or_default().to_string();
+        let listed = image_links.get(&img_name).copied();
+        match read_image(&root.join(&img_rel), listed, canon_root.as_deref()) {
             Err(e) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("missing image: {e}"), Action::ValueSetToNull)),
             Ok(bytes) => match images::jpeg_size(&bytes) {
                 Err(e) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("not a decodable JPEG: {e}"), Action::ValueSetToNull)),
