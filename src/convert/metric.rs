@@ -48,17 +48,7 @@ pub fn discover(root: &Path) -> std::io::Result<Vec<RouteSource>> {
 pub fn read_run(root: &Path, src: &RouteSource) -> RouteData {
     let dir = root.join(&src.rel_dir);
     let rel_file = format!("{}/{METRIC_FILE}", src.rel_dir);
-    let mut data = RouteData {
-        driver_id: src.driver_id.clone(),
-        route_id: src.route_id.clone(),
-        rel_dir: src.rel_dir.clone(),
-        meta: None,
-        frames: Vec::new(),
-        actors: Vec::new(),
-        signals: Vec::new(),
-        images: Vec::new(),
-        diagnostics: Vec::new(),
-    };
+    let mut data = RouteData::empty(&src.driver_id, &src.route_id, &src.rel_dir);
     let meta = match std::fs::read(dir.join("route.json")).ok().map(|b| serde_json::from_slice::<RouteMeta>(&b)) {
         Some(Ok(m)) => {
             data.driver_id = safe_id(&m.driver_id);

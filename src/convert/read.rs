@@ -30,6 +30,23 @@ pub struct RouteData {
     pub diagnostics: Vec<Diagnostic>,
 }
 
+impl RouteData {
+    /// A route with nothing read yet.
+    pub fn empty(driver_id: &str, route_id: &str, rel_dir: &str) -> Self {
+        RouteData {
+            driver_id: driver_id.into(),
+            route_id: route_id.into(),
+            rel_dir: rel_dir.into(),
+            meta: None,
+            frames: Vec::new(),
+            actors: Vec::new(),
+            signals: Vec::new(),
+            images: Vec::new(),
+            diagnostics: Vec::new(),
+        }
+    }
+}
+
 /// How images are read.
 #[derive(Debug, Clone, Copy)]
 pub struct ImageOptions {
@@ -145,17 +162,7 @@ fn read_image(path: &Path, listed_as_link: Option<bool>, canon_root: Option<&Pat
 pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptions) -> RouteData {
     let rel_dir = format!("routes/{driver_id}/{route_id}");
     let dir = root.join(&rel_dir);
-    let mut data = RouteData {
-        driver_id: driver_id.into(),
-        route_id: route_id.into(),
-        rel_dir: rel_dir.clone(),
-        meta: None,
-        frames: Vec::new(),
-        actors: Vec::new(),
-        signals: Vec::new(),
-        images: Vec::new(),
-        diagnostics: Vec::new(),
-    };
+    let mut data = RouteData::empty(driver_id, route_id, &rel_dir);
     let diags = &mut data.diagnostics;
     let meta_rel = format!("{rel_dir}/route.json");
     let meta: RouteMeta = match std::fs::read(dir.join("route.json")) {
