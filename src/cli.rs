@@ -75,7 +75,8 @@ struct ConvertArgs {
     /// Read questionnaires from a survey CSV export instead of profiles/*.json.
     #[arg(long)]
     profiles_csv: Option<PathBuf>,
-    /// Input layout: pdd-raw, or dmw-metric (CARLA roll-out folders with metric/metric_info.json).
+    /// Input layout: pdd-raw; dmw-metric (CARLA roll-out folders with metric/metric_info.json);
+    /// pdd-release (driver_XX/data/<Scenario>/ with metric/, boxes/, images/).
     #[arg(long, value_enum, default_value = "pdd-raw")]
     source: pdd::convert::SourceKind,
     /// Image storage: ref (path, size), thumbnails (plus RGB thumbnails), embed (plus JPEG bytes).

@@ -526,3 +526,63 @@ fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("control") && d.action == Action::ValueSetToNull && d.reason.contains(&format!("absent in {} steps", js.len()))));
     assert!(!diags.iter().any(|d| d.action == Action::DriverIncomplete), "roll-outs have no questionnaires to miss");
 }
+
+#[test]
+fn pdd_release_layout_converts_with_boxes_and_images_by_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("release");
+    let run = root.join("driver_07/data/ParkingCutIn");
+    for sub in ["metric", "boxes", "images"] {
+        std::fs::create_dir_all(run.join(sub)).unwrap();
+    }
+    let mut steps = serde_json::Map::new();
+    for n in 0..3 {
+        steps.insert(n.to_string(), serde_json::json!({
+            "location": [100.0 + n as f64, 50.0, 0.5], "rotation": [0.0, 0.0, 90.0], "velocity": [0.0, 5.0, 0.0],
+            "acceleration": [0.0, 0.5, 0.0], "angular_velocity": [0.0, 0.0, 0.0], "speed": 5.0,
+            "lane_info": {"lane_id": -1, "lane_type": "Driving", "lane_width": 3.5, "is_junction": false},
+            "lane_change_count": 0, "distance_to_front_vehicle": -1.0, "front_vehicle_info": null, "other_vehicles": [],
+            "future_key": n
+        }));
+    }
+    std::fs::write(run.join("metric/metric_info.json"), serde_json::to_vec(&Value::Object(steps)).unwrap()).unwrap();
+    // Boxes as 6-digit json and gzipped json; a car 10 m ahead and 2 m right, a red light.
+    let boxes = serde_json::json!([
+        {"class": "ego_car", "position": [0.0, 0.0, 0.0], "extent": [2.4, 1.0, 0.8], "yaw": 0.0, "speed": 5.0, "id": 0},
+        {"class": "car", "position": [10.0, 2.0, 0.0], "extent": [2.0, 0.9, 0.7], "yaw": 0.5, "speed": 3.0, "id": 42},
+        {"class": "traffic_light", "position": [30.0, 4.0, 3.0], "extent": [0.3, 0.3, 1.0], "yaw": 0.0, "state": 0, "affects_ego": true, "id": 7}
+    ]);
+    std::fs::write(run.join("boxes/000000.json"), serde_json::to_vec(&boxes).unwrap()).unwrap();
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    std::io::Write::write_all(&mut gz, &serde_json::to_vec(&boxes).unwrap()).unwrap();
+    std::fs::write(run.join("boxes/000001.json.gz"), gz.finish().unwrap()).unwrap();
+    let mut png = Vec::new();
+    image::ImageEncoder::write_image(image::codecs::png::PngEncoder::new(&mut png), &[90u8; 8 * 4 * 3], 8, 4, image::ExtendedColorType::Rgb8).unwrap();
+    std::fs::write(run.join("images/0000.png"), &png).unwrap();
+    std::fs::write(run.join("images/2.png"), &png).unwrap();
+
+    let ds = tmp.path().join("ds");
+    let p = ConvertParams { raw: root.clone(), out: ds.clone(), source: convert::SourceKind::PddRelease, ..ConvertParams::default() };
+    let report = convert::run(&p, &hidden()).unwrap();
+    assert_eq!(report.counts.routes, 1);
+    let fr = read_parquet(&ds.join(convert::partition("frames", "driver_07", "ParkingCutIn")));
+    assert_eq!(i64s(&fr, "frame"), vec![Some(0), Some(1), Some(2)]);
+    assert_eq!(strs(&fr, "image_path")[0].as_deref(), Some("driver_07/data/ParkingCutIn/images/0000.png"));
+    assert_eq!(strs(&fr, "image_path")[1], None);
+    assert_eq!(i64s(&fr, "image_width")[2], Some(8));
+    assert!(f64s(&fr, "throttle").iter().all(Option::is_none), "no human controls in the log");
+    assert!(strs(&fr, "extra_json")[1].as_ref().unwrap().contains("future_key"));
+    let actors = read_parquet(&ds.join(convert::partition("actors", "driver_07", "ParkingCutIn")));
+    assert_eq!(actors.num_rows(), 2, "the car at steps 0 and 1; ego boxes are not actors");
+    // Ego at (100, 50) heading +y (yaw 90): 10 m ahead, 2 m right is (98, 60).
+    let (x, y) = (f64s(&actors, "x_m"), f64s(&actors, "y_m"));
+    assert!((x[0].unwrap() - 98.0).abs() < 1e-9 && (y[0].unwrap() - 60.0).abs() < 1e-9, "{x:?} {y:?}");
+    assert!((f64s(&actors, "speed_mps")[0].unwrap() - 3.0).abs() < 1e-12);
+    let signals = read_parquet(&ds.join(convert::partition("signals", "driver_07", "ParkingCutIn")));
+    assert_eq!(strs(&signals, "state"), vec![Some("Red".into()), Some("Red".into())]);
+    let routes = read_parquet(&ds.join("routes.parquet"));
+    assert_eq!(strs(&routes, "scenario_type"), vec![Some("emergency_brake".into())]);
+    let diags: Vec<Diagnostic> = std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(diags.iter().any(|d| d.field.as_deref() == Some("control") && d.action == Action::ValueSetToNull), "{diags:#?}");
+    assert!(diags.iter().any(|d| d.field.as_deref() == Some("image_path") && d.reason.contains("1 steps without an image")), "{diags:#?}");
+}

@@ -14,7 +14,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 /// Reads every questionnaire; invalid answers are set to null and reported.
-pub fn read_profiles(root: &Path, csv: Option<&Path>, q: &Questionnaire, diags: &mut Vec<Diagnostic>) -> BTreeMap<String, ProfileFile> {
+pub fn read_profiles(root: &Path, folder: &str, csv: Option<&Path>, q: &Questionnaire, diags: &mut Vec<Diagnostic>) -> BTreeMap<String, ProfileFile> {
     let mut found: Vec<(String, ProfileFile)> = Vec::new();
     match csv {
         Some(path) => match std::fs::read_to_string(path) {
@@ -25,11 +25,11 @@ pub fn read_profiles(root: &Path, csv: Option<&Path>, q: &Questionnaire, diags: 
             },
         },
         None => {
-            let dir = root.join("profiles");
+            let dir = root.join(folder);
             let mut paths: Vec<_> = std::fs::read_dir(&dir).map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect()).unwrap_or_default();
             paths.sort();
             for p in paths.into_iter().filter(|p| p.extension().is_some_and(|x| x == "json")) {
-                let rel = format!("profiles/{}", p.file_name().unwrap_or_default().to_string_lossy());
+                let rel = format!("{folder}/{}", p.file_name().unwrap_or_default().to_string_lossy());
                 let parsed = std::fs::read(&p).map_err(|e| e.to_string()).and_then(|b| serde_json::from_slice::<ProfileFile>(&b).map_err(|e| e.to_string()));
                 match parsed {
                     Ok(pf) => found.push((rel, pf)),

@@ -19,7 +19,8 @@ use std::path::Path;
 /// Frame rate assumed when a run has no route.json.
 pub const DEFAULT_FPS: f64 = 5.0;
 
-fn safe_id(s: &str) -> String {
+/// A folder or log name made safe for a Hive partition value.
+pub(crate) fn safe_id(s: &str) -> String {
     s.chars().map(|c| if c.is_ascii_alphanumeric() || "_.-".contains(c) { c } else { '_' }).collect()
 }
 

@@ -7,8 +7,8 @@
 //! complete, so an interrupted run never looks finished, and a rerun resumes it
 //! ([`progress`]).
 //!
-//! Sources: `pdd-raw` ([`read`]) and `dmw-metric` roll-outs ([`metric`]). Not yet here
-//! (open in the issue): the `pdd-release` source.
+//! Sources: `pdd-raw` ([`read`]), `dmw-metric` roll-outs ([`metric`]) and the public
+//! release's layout ([`release`]).
 
 pub mod columns;
 pub mod diagnostics;
@@ -20,6 +20,7 @@ pub mod metric;
 pub mod params;
 pub mod progress;
 pub mod read;
+pub mod release;
 pub mod validate;
 pub mod write;
 
@@ -117,6 +118,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     let all_routes = match params.source {
         SourceKind::PddRaw => read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?,
         SourceKind::DmwMetric => metric::discover(root).map_err(ConvertError::io(root))?,
+        SourceKind::PddRelease => release::discover(root).map_err(ConvertError::io(root))?,
     };
     // Drivers with logs are judged on every route folder, so shards agree on them.
     let mut driver_ids: Vec<String> = all_routes.iter().map(|r| r.driver_id.clone()).collect();
@@ -146,6 +148,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
                         let data = match params.source {
                             SourceKind::PddRaw => read::read_route(root, d, r, opts),
                             SourceKind::DmwMetric => metric::read_run(root, src),
+                            SourceKind::PddRelease => release::read(root, src),
                         };
                         let (row, files, diagnostics, rows) = write_route(&tmp, data, params.images)?;
                         let done = progress::RouteDone { fingerprint: fp, row, files, diagnostics, rows };
@@ -177,8 +180,9 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
 
     let q = Questionnaire::builtin();
     // Roll-out logs have no questionnaires of their own (unless a CSV is given).
-    let profiles = if params.source == SourceKind::PddRaw || params.profiles_csv.is_some() {
-        drivers::read_profiles(root, params.profiles_csv.as_deref(), &q, &mut diags)
+    let profiles = if params.source != SourceKind::DmwMetric || params.profiles_csv.is_some() {
+        let folder = if params.source == SourceKind::PddRelease { "personal_info" } else { "profiles" };
+        drivers::read_profiles(root, folder, params.profiles_csv.as_deref(), &q, &mut diags)
     } else {
         BTreeMap::new()
     };

@@ -35,6 +35,8 @@ pub enum SourceKind {
     PddRaw,
     /// Roll-out run folders holding `metric/metric_info.json`.
     DmwMetric,
+    /// The public release's layout: `driver_XX/data/<Scenario>/{metric,boxes,images}`.
+    PddRelease,
 }
 
 impl SourceKind {
@@ -42,6 +44,7 @@ impl SourceKind {
         match self {
             SourceKind::PddRaw => "pdd-raw",
             SourceKind::DmwMetric => "dmw-metric",
+            SourceKind::PddRelease => "pdd-release",
         }
     }
 }
