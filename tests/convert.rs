@@ -586,3 +586,32 @@ fn pdd_release_layout_converts_with_boxes_and_images_by_step() {
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("control") && d.action == Action::ValueSetToNull), "{diags:#?}");
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("image_path") && d.reason.contains("1 steps without an image")), "{diags:#?}");
 }
+
+#[test]
+fn validate_uses_each_routes_frame_rate() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 1);
+    // Re-time one route to 10 Hz consistently: route.json and every timestamp.
+    let route = raw.join("routes/D01/R08");
+    let mut meta: Value = serde_json::from_slice(&std::fs::read(route.join("route.json")).unwrap()).unwrap();
+    meta["fps"] = 10.0.into();
+    write_json(&route.join("route.json"), &meta);
+    for e in std::fs::read_dir(route.join("anno")).unwrap() {
+        let p = e.unwrap().path();
+        let mut v: Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+        v["timestamp"] = (v["frame"].as_f64().unwrap() / 10.0).into();
+        write_json(&p, &v);
+    }
+    let ds = tmp.path().join("ds");
+    let report = convert(&raw, &ds);
+    assert_eq!(report.counts.diagnostics, 0);
+    assert_eq!(convert::validate::run(&ds).unwrap().diagnostics, vec![]);
+    // A frame off its 10 Hz grid is found.
+    let mut v: Value = serde_json::from_slice(&std::fs::read(route.join("anno/0004.json")).unwrap()).unwrap();
+    v["timestamp"] = 0.47.into();
+    write_json(&route.join("anno/0004.json"), &v);
+    let ds2 = tmp.path().join("ds2");
+    convert(&raw, &ds2);
+    let found = convert::validate::run(&ds2).unwrap().diagnostics;
+    assert!(found.iter().any(|d| d.frame == Some(4) && d.field.as_deref() == Some("timestamp_s") && d.reason.contains("10 Hz")), "{found:#?}");
+}

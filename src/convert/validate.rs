@@ -1,6 +1,7 @@
 //! `pdd validate`: on a raw root, every check `convert` makes, without writing; on a
-//! converted dataset, the manifest's checksums and row counts, the table schemas, frame
-//! continuity, 5 Hz timing within tolerance, and that every referenced image exists.
+//! converted dataset, the manifest's checksums and row counts, the key columns of the frames
+//! table, frame continuity, timing on each route's frame rate within tolerance, and that
+//! every referenced image exists.
 
 use super::diagnostics::{Action, Diagnostic};
 use super::{read, write, ConvertError, Manifest, DATASET_FORMAT};
@@ -77,7 +78,17 @@ fn validate_dataset(dir: &Path) -> Result<ValidateReport, ConvertError> {
         diags.push(Diagnostic::new("manifest.json", None, Some("format"), format!("unknown format `{}`", manifest.format), Action::Kept));
     }
     let raw_root = Path::new(&manifest.source_root);
-    let fps = 5.0;
+    // Each route's frame rate, from routes.parquet (5 Hz where it cannot be read).
+    let mut route_fps: std::collections::BTreeMap<String, f64> = std::collections::BTreeMap::new();
+    if let Ok(file) = std::fs::File::open(dir.join("routes.parquet")) {
+        for b in ParquetRecordBatchReaderBuilder::try_new(file).and_then(|b| b.build()).into_iter().flatten().flatten() {
+            if let (Some(d), Some(r), Some(f)) = (column::<StringArray>(&b, "driver_id"), column::<StringArray>(&b, "route_id"), column::<Float64Array>(&b, "fps")) {
+                for i in 0..b.num_rows() {
+                    route_fps.insert(super::partition("frames", d.value(i), r.value(i)), f.value(i));
+                }
+            }
+        }
+    }
     let results: Vec<(u64, Vec<Diagnostic>)> = manifest.files.par_iter().map(|f| {
         let mut out = Vec::new();
         let path = dir.join(&f.path);
@@ -104,6 +115,7 @@ fn validate_dataset(dir: &Path) -> Result<ValidateReport, ConvertError> {
         if !f.path.starts_with("frames/") {
             return (0, out);
         }
+        let fps = route_fps.get(&f.path).copied().filter(|f| *f > 0.0).unwrap_or(5.0);
         let mut prev: Option<(i64, f64)> = None;
         for b in &batches {
             let (Some(frame), Some(ts), Some(img)) = (column::<Int64Array>(b, "frame"), column::<Float64Array>(b, "timestamp_s"), column::<StringArray>(b, "image_path")) else {
