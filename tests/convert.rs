@@ -354,6 +354,9 @@ fn an_interrupted_run_resumes_to_identical_bytes() {
     let markers = std::fs::read_dir(partial.join(".progress")).unwrap().flat_map(|d| std::fs::read_dir(d.unwrap().path()).unwrap()).count();
     assert!((13..40).contains(&markers), "{markers} routes were done before the interruption");
 
+    // What a kill between writing and renaming leaves behind must not survive the resume.
+    std::fs::write(partial.join("routes.tmp"), b"half a file").unwrap();
+    std::fs::write(partial.join("frames/driver_id=D01/route_id=R01/part-0.tmp"), b"half").ok();
     // Change one route's source while interrupted: it must be converted again, the rest reused.
     let f = raw.join("routes/D02/R20/anno/0001.json");
     let mut v: Value = serde_json::from_slice(&std::fs::read(&f).unwrap()).unwrap();

@@ -131,6 +131,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     progress.set_length(routes.len() as u64);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(params.jobs).build().map_err(|e| ConvertError::Threads(e.to_string()))?;
     let done_routes = std::sync::atomic::AtomicUsize::new(0);
+    let frames_done = std::sync::atomic::AtomicU64::new(0);
     let results: Vec<Result<progress::RouteDone, ConvertError>> = pool.install(|| {
         routes
             .par_iter()
@@ -157,6 +158,8 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
                     }
                 };
                 done_routes.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                let total = frames_done.fetch_add(done.rows[0], std::sync::atomic::Ordering::Relaxed) + done.rows[0];
+                progress.set_message(format!("convert: {total} frames, {:.0} frames/s", total as f64 / start.elapsed().as_secs_f64().max(1e-9)));
                 progress.inc(1);
                 Ok(done)
             })
@@ -222,6 +225,12 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
             if !listed.contains(rel.as_str()) {
                 std::fs::remove_file(&path).map_err(ConvertError::io(&path))?;
             }
+        }
+    }
+    // Temporary files a killed run may have left beside the tables.
+    for entry in std::fs::read_dir(&tmp).map_err(ConvertError::io(&tmp))?.flatten() {
+        if entry.path().extension().is_some_and(|x| x == "tmp") {
+            std::fs::remove_file(entry.path()).map_err(ConvertError::io(entry.path()))?;
         }
     }
     let markers = tmp.join(progress::PROGRESS_DIR);
