@@ -336,6 +336,22 @@ fn validate_finds_tampered_files_and_missing_images() {
     assert!(found.iter().any(|d| d.frame == Some(2) && d.field.as_deref() == Some("image_path") && d.path.contains("route_id=R07")), "{found:#?}");
     assert!(found.iter().any(|d| d.path.ends_with("route_id=R04/part-0.parquet") && d.reason.contains("Corrupt footer")), "{found:#?}");
     assert_eq!(found.len(), 3, "{found:#?}");
+
+    // A file of the wrong table under frames/, with a manifest entry that matches it: only the schema check can tell.
+    let ds2 = tmp.path().join("ds2");
+    convert(&raw, &ds2);
+    let (frames_rel, signals_rel) = (convert::partition("frames", "D01", "R16"), convert::partition("signals", "D01", "R16"));
+    let bytes = std::fs::read(ds2.join(&signals_rel)).unwrap();
+    std::fs::write(ds2.join(&frames_rel), &bytes).unwrap();
+    let mut manifest: Manifest = serde_json::from_slice(&std::fs::read(ds2.join("manifest.json")).unwrap()).unwrap();
+    let signal_rows = manifest.files.iter().find(|f| f.path == signals_rel).unwrap().rows;
+    let entry = manifest.files.iter_mut().find(|f| f.path == frames_rel).unwrap();
+    let old_rows = entry.rows;
+    (entry.sha256, entry.bytes, entry.rows) = (pdd::convert::write::sha256_hex(&bytes), bytes.len() as u64, signal_rows);
+    manifest.counts.frames = manifest.counts.frames - old_rows + signal_rows;
+    std::fs::write(ds2.join("manifest.json"), serde_json::to_vec_pretty(&manifest).unwrap()).unwrap();
+    let found = convert::validate::run(&ds2).unwrap().diagnostics;
+    assert!(found.iter().any(|d| d.path == frames_rel && d.reason.contains("columns differ from the frames schema")), "{found:#?}");
 }
 
 #[test]

@@ -48,7 +48,7 @@ impl<R> Col<R> {
 }
 
 fn build<R>(cols: &[Col<R>], rows: &[R]) -> Result<RecordBatch, arrow::error::ArrowError> {
-    let schema = Arc::new(Schema::new(cols.iter().map(Col::field).collect::<Vec<_>>()));
+    let schema = Arc::new(schema_of(cols));
     RecordBatch::try_new(schema, cols.iter().map(|c| c.array(rows)).collect())
 }
 
@@ -146,6 +146,20 @@ fn signal_cols() -> Vec<Col<SignalRecord>> {
         F64("distance_m", |r| r.distance_m),
         Bool("affects_ego", |r| r.affects_ego),
     ]
+}
+
+fn schema_of<R>(cols: &[Col<R>]) -> Schema {
+    Schema::new(cols.iter().map(Col::field).collect::<Vec<_>>())
+}
+
+/// The schema of a partitioned table's files (`frames`, `actors`, `signals`), for checks.
+pub fn table_schema(table: &str) -> Option<Schema> {
+    match table {
+        "frames" => Some(schema_of(&frame_cols())),
+        "actors" => Some(schema_of(&actor_cols())),
+        "signals" => Some(schema_of(&signal_cols())),
+        _ => None,
+    }
 }
 
 pub fn frames_batch(rows: &[FrameRecord]) -> Result<RecordBatch, arrow::error::ArrowError> {

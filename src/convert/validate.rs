@@ -108,6 +108,14 @@ fn validate_dataset(dir: &Path) -> Result<ValidateReport, ConvertError> {
             Ok(Err(e)) => { out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept)); return (0, out); }
             Err(e) => { out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept)); return (0, out); }
         };
+        let table = f.path.split('/').next().unwrap_or_default();
+        if let (Some(want), Some(b)) = (super::columns::table_schema(table), batches.first()) {
+            let got = b.schema();
+            let fields = |s: &arrow::datatypes::Schema| s.fields().iter().map(|x| (x.name().clone(), x.data_type().clone())).collect::<Vec<_>>();
+            if fields(&got) != fields(&want) {
+                out.push(Diagnostic::new(&f.path, None, None, format!("columns differ from the {table} schema (version {})", super::SCHEMA_VERSION), Action::Kept));
+            }
+        }
         let rows: u64 = batches.iter().map(|b| b.num_rows() as u64).sum();
         if rows != f.rows {
             out.push(Diagnostic::new(&f.path, None, None, format!("{rows} rows, the manifest says {}", f.rows), Action::Kept));
