@@ -1,6 +1,6 @@
 //! The vehicle model shared by `synth` and the simulator: a kinematic bicycle model with
-//! a simple longitudinal powertrain, plus the controllers (IDM car following, pure
-//! pursuit steering) that driver models build on.
+//! a simple longitudinal powertrain, plus IDM car following and the curvature-to-steer
+//! mapping that driver models build on.
 //!
 //! Conventions: CARLA world frame, yaw in radians internally, positive steer turns right
 //! (yaw grows), speeds in m/s, accelerations in m/s².
@@ -154,16 +154,6 @@ impl Idm {
         };
         self.max_accel_mps2 * (free - interact)
     }
-}
-
-/// Pure pursuit: curvature (1/m) that steers the rear axle at `rear` with `yaw_rad` through `target`.
-pub fn pure_pursuit_curvature(rear: P2, yaw_rad: f64, target: P2) -> f64 {
-    let local = crate::geometry::to_local(target, rear, yaw_rad);
-    let l2 = local[0] * local[0] + local[1] * local[1];
-    if l2 < 1e-6 {
-        return 0.0;
-    }
-    2.0 * local[1] / l2
 }
 
 #[cfg(test)]

@@ -1,7 +1,8 @@
 //! Scripted actors of a synthetic scenario: parked obstacles, traffic flows, cut-ins,
-//! crossing pedestrians and bicycles. Each actor moves in the route's `(s, d)` frame as a
-//! closed-form function of the time since its trigger, so the state at any past time (a
-//! driver's delayed perception) is exact and cheap.
+//! crossing pedestrians and bicycles, in the route's `(s, d)` frame. Parked actors and
+//! cut-ins are closed-form functions of the time since their trigger; traffic flows and
+//! crossing actors react to the ego and are stepped by the episode, which keeps a history
+//! of states for the drivers' delayed perception.
 
 use crate::geometry::{forward, right, Path, P2};
 
@@ -79,17 +80,15 @@ impl ActorSpec {
         }
     }
 
-    /// State at time `t`, given the trigger time (if it has fired by then).
+    /// State at time `t`, given the trigger time (if it has fired by then). Lane-following
+    /// and crossing actors react to the ego, so the episode moves them step by step
+    /// ([`ActorSpec::lane_state`], [`ActorSpec::cross_state`]); here they are at their start.
     pub fn state(&self, path: &Path, t: f64, trigger_t: Option<f64>) -> ActorState {
         let since = trigger_t.filter(|&tt| t >= tt).map(|tt| t - tt);
         let (s, d, vs, vd, yaw_rel) = match self.motion {
             Motion::Fixed { s, d, yaw_deg } => (s, d, 0.0, 0.0, yaw_deg.to_radians()),
-            Motion::Lane { s0, d, speed } => {
-                let e = since.unwrap_or(0.0);
-                let v = if since.is_some() { speed } else { 0.0 };
-                let yaw = if speed < 0.0 { std::f64::consts::PI } else { 0.0 };
-                (s0 + speed * e, d, v, 0.0, yaw)
-            }
+            Motion::Lane { s0, .. } => return self.lane_state(path, s0, 0.0, false),
+            Motion::Cross { .. } => return self.cross_state(path, 0.0, 0.0, false),
             Motion::CutIn { s0, d0, d1, speed_before, speed_after, lat_speed } => {
                 let tt = trigger_t.unwrap_or(f64::INFINITY);
                 match since {
@@ -103,13 +102,6 @@ impl ActorSpec {
                         (s, d0 + dir * moved, speed_after, vd, vd.atan2(speed_after.max(0.5)))
                     }
                 }
-            }
-            Motion::Cross { s, d0, d1, speed } => {
-                let span = (d1 - d0).abs();
-                let dir = (d1 - d0).signum();
-                let moved = (speed.abs() * since.unwrap_or(0.0)).min(span);
-                let v = if since.is_some() && moved < span { dir * speed.abs() } else { 0.0 };
-                (s, d0 + dir * moved, 0.0, v, dir * std::f64::consts::FRAC_PI_2)
             }
         };
         Self::place(path, s, d, vs, vd, yaw_rel, since.is_some() || matches!(self.trigger, Trigger::Always))
