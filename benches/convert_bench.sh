@@ -12,17 +12,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 ./target/release/pdd synth --out "$work/raw" --drivers "$drivers" --image-size 64x32 --json > "$work/synth.json"
 frames=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['frames'])" "$work/synth.json")
-median() { sort -n | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
-rust=(); py=()
-for i in $(seq "$runs"); do
-    s=$(date +%s.%N); ./target/release/pdd convert "$work/raw" --out "$work/ds$i" --json > /dev/null; e=$(date +%s.%N)
-    rust+=("$(echo "$e - $s" | bc -l)")
-    s=$(date +%s.%N); python3 benches/convert_reference.py "$work/raw" "$work/py$i" > /dev/null; e=$(date +%s.%N)
-    py+=("$(echo "$e - $s" | bc -l)")
-    rm -rf "$work/ds$i" "$work/py$i"
-done
-rt=$(printf '%s\n' "${rust[@]}" | median); pt=$(printf '%s\n' "${py[@]}" | median)
 printf 'frames: %d (%d drivers)\n' "$frames" "$drivers"
-printf 'pdd convert:      median %.2f s  %8.0f frames/s\n' "$rt" "$(echo "$frames / $rt" | bc -l)"
-printf 'python reference: median %.2f s  %8.0f frames/s\n' "$pt" "$(echo "$frames / $pt" | bc -l)"
-printf 'ratio: %.1fx\n' "$(echo "$pt / $rt" | bc -l)"
+source benches/compare_lib.sh
+compare "$runs" "$frames" "pdd convert" 'rm -rf "$work/ds"; ./target/release/pdd convert "$work/raw" --out "$work/ds" --json' \
+    "python reference" 'rm -rf "$work/py"; python3 benches/convert_reference.py "$work/raw" "$work/py"'

@@ -2,9 +2,11 @@
 //!
 //! Layers, bottom-up (each imports only those below it):
 //! - floor 1: [`raw`] (the raw format), [`record`] (the normalized frame record),
-//!   [`questionnaire`], [`scenarios`], [`geometry`], [`kinematics`], [`rng`], [`staging`]
+//!   [`questionnaire`], [`scenarios`], [`geometry`], [`kinematics`], [`rng`], [`staging`], [`b2d`] (Bench2Drive's metrics)
 //! - floor 2: [`synth`] (the synthetic PDD generator), [`convert`] (raw into Parquet)
+//! - floor 3: [`stats`] (statistics and driving metrics over the dataset)
 
+pub mod b2d;
 pub mod convert;
 pub mod geometry;
 pub mod kinematics;
@@ -14,4 +16,5 @@ pub mod record;
 pub mod rng;
 pub mod scenarios;
 pub mod staging;
+pub mod stats;
 pub mod synth;

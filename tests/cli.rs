@@ -96,6 +96,17 @@ fn convert_and_validate_exit_codes() {
     assert_eq!(pdd().arg("validate").arg(&ds).output().unwrap().status.code(), Some(0));
     assert_eq!(pdd().arg("validate").arg(&raw).output().unwrap().status.code(), Some(0));
 
+    // Statistics of the dataset; the dataset (now with stats.json) still validates.
+    let st = tmp.path().join("st");
+    let stats = pdd().arg("stats").arg(&ds).arg("--out").arg(&st).arg("--json").output().unwrap();
+    assert_eq!(stats.status.code(), Some(0), "{}", String::from_utf8_lossy(&stats.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&stats.stdout).unwrap();
+    assert_eq!((report["drivers"].as_u64(), report["routes"].as_u64()), (Some(1), Some(20)));
+    assert!(st.join("summary.md").exists() && ds.join("stats.json").exists());
+    assert_eq!(pdd().arg("validate").arg(&ds).output().unwrap().status.code(), Some(0));
+    assert_eq!(pdd().arg("stats").arg(&ds).arg("--out").arg(&st).output().unwrap().status.code(), Some(2), "exists without --force");
+    assert_eq!(pdd().arg("stats").arg(&raw).arg("--out").arg(tmp.path().join("st2")).output().unwrap().status.code(), Some(2));
+
     // A broken frame: convert finishes with exit code 1 and names file, frame and field.
     std::fs::write(raw.join("routes/D01/R03/anno/0004.json"), b"{\"frame\": 4, \"timestamp\": ").unwrap();
     let dirty = pdd().arg("convert").arg(&raw).arg("--out").arg(&ds).arg("--force").output().unwrap();
@@ -127,4 +138,18 @@ fn sharded_convert_and_merge_from_the_command_line() {
     assert_eq!(pdd().arg("validate").arg(tmp.path().join("m")).status().unwrap().code(), Some(0));
     let bad = pdd().arg("convert").arg(&raw).arg("--shard").arg("3/2").arg("--out").arg(tmp.path().join("x")).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
+}
+
+#[test]
+fn b2d_score_prints_bench2drive_numbers() {
+    let out = pdd().args(["b2d", "score", "tests/fixtures/bench2drive/pdm_lite/merged.json", "--json"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((s["driving_score"].as_f64().unwrap() - 97.0158).abs() < 5e-5);
+    assert!((s["success_rate"].as_f64().unwrap() - 0.92273).abs() < 5e-6);
+    assert!((s["efficiency_pct"].as_f64().unwrap() - 250.0392).abs() < 5e-5);
+    let text = pdd().args(["b2d", "score", "tests/fixtures/bench2drive/pdm_lite/merged.json"]).output().unwrap();
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(text.contains("Driving Score  97.0158") && text.contains("Overtaking       0.9333"), "{text}");
+    assert_eq!(pdd().args(["b2d", "score", "no/such/file.json"]).output().unwrap().status.code(), Some(2));
 }

@@ -1,58 +1,17 @@
 //! `pdd convert`: round trip of every column against the raw JSON, diagnostics for broken
 //! inputs without losing valid frames, manifest checksums, strict mode, determinism.
 
-use arrow::array::{Array, BooleanArray, Float64Array, Int64Array, StringArray};
+use arrow::array::Array;
 use arrow::record_batch::RecordBatch;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use pdd::convert::{self, Action, ConvertParams, Diagnostic, Manifest};
-use pdd::synth::{self, SynthParams};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::tree_bytes;
-
-fn hidden() -> indicatif::ProgressBar {
-    indicatif::ProgressBar::hidden()
-}
-
-fn make_raw(dir: &Path, drivers: usize) -> PathBuf {
-    let raw = dir.join("raw");
-    let p = SynthParams { out: raw.clone(), drivers, seed: 21, image_width: 32, image_height: 16, duration_scale: 0.3, ..SynthParams::default() };
-    synth::run(&p, &hidden()).unwrap();
-    raw
-}
+use common::{bools, f64s, hidden, i64s, make_raw, read_parquet, strs, tree_bytes};
 
 fn convert(raw: &Path, out: &Path) -> convert::ConvertReport {
     convert::run(&ConvertParams { raw: raw.into(), out: out.into(), ..ConvertParams::default() }, &hidden()).unwrap()
-}
-
-fn read_parquet(path: &Path) -> RecordBatch {
-    let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let builder = ParquetRecordBatchReaderBuilder::try_new(f).unwrap();
-    let schema = builder.schema().clone();
-    let batches: Vec<RecordBatch> = builder.build().unwrap().map(|b| b.unwrap()).collect();
-    arrow::compute::concat_batches(&schema, &batches).unwrap()
-}
-
-fn f64s(b: &RecordBatch, name: &str) -> Vec<Option<f64>> {
-    let a = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<Float64Array>().unwrap();
-    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i))).collect()
-}
-
-fn i64s(b: &RecordBatch, name: &str) -> Vec<Option<i64>> {
-    let a = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<Int64Array>().unwrap();
-    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i))).collect()
-}
-
-fn strs(b: &RecordBatch, name: &str) -> Vec<Option<String>> {
-    let a = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<StringArray>().unwrap();
-    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i).to_string())).collect()
-}
-
-fn bools(b: &RecordBatch, name: &str) -> Vec<bool> {
-    let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
-    (0..a.len()).map(|i| a.value(i)).collect()
 }
 
 fn raw_frames(raw: &Path, d: &str, r: &str) -> Vec<Value> {
@@ -544,6 +503,17 @@ fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("fps") && d.action == Action::Kept && d.path.contains(route_id)));
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("control") && d.action == Action::ValueSetToNull && d.reason.contains(&format!("absent in {} steps", js.len()))));
     assert!(!diags.iter().any(|d| d.action == Action::DriverIncomplete), "roll-outs have no questionnaires to miss");
+
+    // `pdd stats` reads the roll-outs like any log: what they lack is null, Comfort is there.
+    let st = tmp.path().join("st");
+    pdd::stats::run(&pdd::stats::StatsParams { dataset: ds.clone(), out: st.clone(), ..Default::default() }, &hidden()).unwrap();
+    let rs = read_parquet(&st.join("route_stats.parquet"));
+    assert_eq!(rs.num_rows(), 2);
+    assert!(f64s(&rs, "throttle_mean").iter().all(Option::is_none));
+    assert!(f64s(&rs, "speed_over_expert_ratio").iter().all(Option::is_none));
+    assert!(f64s(&rs, "comfort_corrected").iter().all(Option::is_some));
+    assert_eq!(f64s(&rs, "speed_mean_mps")[0], f64s(&rs, "speed_mean_mps")[1], "the same steps at 5 and 10 Hz");
+    assert_eq!(i64s(&rs, "lane_changes")[0], i64s(&rs, "lane_changes")[1]);
 }
 
 #[test]

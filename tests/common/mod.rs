@@ -1,6 +1,12 @@
 //! Helpers shared by the integration tests.
 
-use std::path::Path;
+#![allow(dead_code)]
+
+use arrow::array::{Array, BooleanArray, Float64Array, Int64Array, StringArray, StringViewArray};
+use arrow::record_batch::RecordBatch;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use pdd::synth::{self, SynthParams};
+use std::path::{Path, PathBuf};
 
 /// Every file below `root` with its bytes, sorted by relative path.
 pub fn tree_bytes(root: &Path) -> Vec<(String, Vec<u8>)> {
@@ -18,4 +24,50 @@ pub fn tree_bytes(root: &Path) -> Vec<(String, Vec<u8>)> {
     }
     out.sort();
     out
+}
+
+/// A whole Parquet file as one record batch.
+pub fn read_parquet(path: &Path) -> RecordBatch {
+    let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let builder = ParquetRecordBatchReaderBuilder::try_new(f).unwrap();
+    let schema = builder.schema().clone();
+    let batches: Vec<RecordBatch> = builder.build().unwrap().map(|b| b.unwrap()).collect();
+    arrow::compute::concat_batches(&schema, &batches).unwrap()
+}
+
+pub fn f64s(b: &RecordBatch, name: &str) -> Vec<Option<f64>> {
+    let a = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<Float64Array>().unwrap();
+    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i))).collect()
+}
+
+pub fn i64s(b: &RecordBatch, name: &str) -> Vec<Option<i64>> {
+    let a = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}")).as_any().downcast_ref::<Int64Array>().unwrap();
+    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i))).collect()
+}
+
+/// A string column, whether written as Utf8 (pdd convert) or Utf8View (polars).
+pub fn strs(b: &RecordBatch, name: &str) -> Vec<Option<String>> {
+    let col = b.column_by_name(name).unwrap_or_else(|| panic!("no column {name}"));
+    if let Some(a) = col.as_any().downcast_ref::<StringArray>() {
+        return (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i).to_string())).collect();
+    }
+    let a = col.as_any().downcast_ref::<StringViewArray>().unwrap_or_else(|| panic!("{name} is not a string column"));
+    (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i).to_string())).collect()
+}
+
+pub fn bools(b: &RecordBatch, name: &str) -> Vec<bool> {
+    let a = b.column_by_name(name).unwrap().as_any().downcast_ref::<BooleanArray>().unwrap();
+    (0..a.len()).map(|i| a.value(i)).collect()
+}
+
+pub fn hidden() -> indicatif::ProgressBar {
+    indicatif::ProgressBar::hidden()
+}
+
+/// A small synthetic raw PDD (32x16 images, 30 % route length) under `dir/raw`.
+pub fn make_raw(dir: &Path, drivers: usize) -> PathBuf {
+    let raw = dir.join("raw");
+    let p = SynthParams { out: raw.clone(), drivers, seed: 21, image_width: 32, image_height: 16, duration_scale: 0.3, ..SynthParams::default() };
+    synth::run(&p, &hidden()).unwrap();
+    raw
 }

@@ -2,22 +2,10 @@
 the same values as the raw JSON. Needs the built `pdd` binary (PDD_BIN, default
 target/debug/pdd)."""
 import json
-import os
-import pathlib
-import subprocess
 
 import polars as pl
 import pyarrow.dataset as ds
-
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-PDD = os.environ.get("PDD_BIN", str(ROOT / "target" / "debug" / "pdd"))
-
-
-def make_dataset(tmp):
-    raw, out = tmp / "raw", tmp / "ds"
-    subprocess.run([PDD, "synth", "--drivers", "2", "--duration-scale", "0.2", "--image-size", "32x16", "--out", str(raw)], check=True, capture_output=True)
-    subprocess.run([PDD, "convert", str(raw), "--out", str(out)], check=True, capture_output=True)
-    return raw, out
+from conftest import make_dataset
 
 
 def raw_frames(raw, driver, route):

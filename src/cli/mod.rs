@@ -1,6 +1,8 @@
 //! clap commands, progress bars, `--json` output and exit codes
 //! (0 ok, 1 finished with rejected inputs, 2 failed).
 
+mod analysis;
+
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
 use pdd::questionnaire::{render_profile_text, Questionnaire};
@@ -28,6 +30,10 @@ enum Command {
     Validate(ValidateArgs),
     /// Validate driver questionnaires and print their profile texts.
     Profiles(ProfilesArgs),
+    /// Route-level action statistics, driving metrics, Comfort/Efficiency and feature statistics of a dataset.
+    Stats(analysis::StatsArgs),
+    /// Bench2Drive's metrics on leaderboard result files.
+    B2d(analysis::B2dArgs),
 }
 
 #[derive(Args, Debug)]
@@ -148,7 +154,7 @@ fn parse_size(flag: &str, s: &str) -> Result<(u32, u32)> {
     Ok((w.trim().parse().with_context(|| format!("{flag} `{s}`: bad width"))?, h.trim().parse().with_context(|| format!("{flag} `{s}`: bad height"))?))
 }
 
-fn progress_bar(enabled: bool, what: &str) -> indicatif::ProgressBar {
+pub(crate) fn progress_bar(enabled: bool, what: &str) -> indicatif::ProgressBar {
     if !enabled || !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
     }
@@ -341,6 +347,8 @@ pub fn main() -> i32 {
         Command::Merge(a) => merge_cmd(a),
         Command::Validate(a) => validate_cmd(a),
         Command::Profiles(a) => profiles_cmd(a),
+        Command::Stats(a) => analysis::stats_cmd(a),
+        Command::B2d(a) => analysis::b2d_cmd(a),
     };
     match result {
         Ok(code) => code,

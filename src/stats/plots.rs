@@ -1,0 +1,144 @@
+//! SVG plots of the statistics, written by hand (no plotting dependency, byte-stable):
+//! per-driver speed and acceleration distributions (p5–p95 bars with the median), a driver
+//! × scenario-type heatmap of speed relative to the expert target, and headway against
+//! speed per route, colored by driver.
+
+use super::cells::{f64_col, str_col};
+use super::error::StatsError;
+use polars::prelude::DataFrame;
+use std::fmt::Write as _;
+
+const W: f64 = 760.0;
+const H: f64 = 420.0;
+const M: (f64, f64, f64, f64) = (60.0, 20.0, 30.0, 70.0); // left, right, top, bottom
+
+fn header(title: &str, w: f64, h: f64) -> String {
+    format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"18\" text-anchor=\"middle\" font-size=\"14\">{}</text>\n",
+        w / 2.0,
+        esc(title)
+    )
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+/// A color per index, spread around the hue circle.
+pub fn color(i: usize, n: usize) -> String {
+    let h = 360.0 * i as f64 / n.max(1) as f64;
+    format!("hsl({h:.0},65%,45%)")
+}
+
+fn y_axis(out: &mut String, lo: f64, hi: f64, label: &str) {
+    let (l, _, t, b) = M;
+    for k in 0..=5 {
+        let v = lo + (hi - lo) * k as f64 / 5.0;
+        let y = H - b - (H - t - b) * k as f64 / 5.0;
+        let _ = writeln!(out, "<line x1=\"{l}\" x2=\"{}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"#ddd\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{v:.2}</text>", W - M.1, l - 4.0, y + 4.0);
+    }
+    let _ = writeln!(out, "<text transform=\"translate(14,{}) rotate(-90)\" text-anchor=\"middle\">{}</text>", H / 2.0, esc(label));
+}
+
+fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in vals.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo < 1e-9 {
+        return (lo - 0.5, hi + 0.5);
+    }
+    let pad = 0.05 * (hi - lo);
+    (lo - pad, hi + pad)
+}
+
+/// p5–p95 bars with a median tick, one per driver, from `driver_stats`.
+pub fn distribution_by_driver(ds: &DataFrame, name: &str, unit: &str, title: &str) -> Result<String, StatsError> {
+    let drivers = str_col(ds, "driver_id")?;
+    let col = |s: &str| f64_col(ds, &format!("{name}_{s}{unit}"));
+    let (p5, p50, p95) = (col("p5")?, col("p50")?, col("p95")?);
+    let (lo, hi) = range(p5.iter().chain(&p95).flatten().copied());
+    let mut out = header(title, W, H);
+    y_axis(&mut out, lo, hi, &format!("{name} ({})", unit.trim_start_matches('_')));
+    let (l, r, t, b) = M;
+    let step = (W - l - r) / drivers.len().max(1) as f64;
+    let y = |v: f64| H - b - (H - t - b) * (v - lo) / (hi - lo);
+    for (i, d) in drivers.iter().enumerate() {
+        let x = l + step * (i as f64 + 0.5);
+        if let (Some(a), Some(m), Some(z)) = (p5[i], p50[i], p95[i]) {
+            let _ = writeln!(out, "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{}\" opacity=\"0.6\"><title>{} p5 {a:.2} p50 {m:.2} p95 {z:.2}</title></rect>", x - step * 0.3, y(z), step * 0.6, (y(a) - y(z)).max(0.5), color(i, drivers.len()), esc(d));
+            let _ = writeln!(out, "<line x1=\"{:.1}\" x2=\"{:.1}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"black\" stroke-width=\"2\"/>", x - step * 0.3, x + step * 0.3, y(m), y(m));
+        }
+        let _ = writeln!(out, "<text transform=\"translate({x:.1},{}) rotate(-60)\" text-anchor=\"end\">{}</text>", H - b + 12.0, esc(d));
+    }
+    out.push_str("</svg>\n");
+    Ok(out)
+}
+
+/// Driver × scenario type, colored by speed / expert target (blue below 1, red above).
+pub fn expert_ratio_heatmap(ss: &DataFrame) -> Result<String, StatsError> {
+    let drivers = str_col(ss, "driver_id")?;
+    let types = str_col(ss, "scenario_type")?;
+    let ratio = f64_col(ss, "speed_over_expert_ratio")?;
+    let mut rows: Vec<&String> = drivers.iter().collect();
+    rows.dedup();
+    let mut cols: Vec<&String> = types.iter().collect();
+    cols.sort();
+    cols.dedup();
+    let (cw, ch, left, top) = (120.0, 18.0, 60.0, 50.0);
+    let (w, h) = (left + cw * cols.len() as f64 + 20.0, top + ch * rows.len() as f64 + 20.0);
+    let mut out = header("speed / expert target speed, by driver and scenario type", w, h);
+    for (j, c) in cols.iter().enumerate() {
+        let _ = writeln!(out, "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>", left + cw * (j as f64 + 0.5), top - 6.0, esc(c));
+    }
+    for (i, d) in rows.iter().enumerate() {
+        let _ = writeln!(out, "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>", left - 4.0, top + ch * (i as f64 + 0.7), esc(d));
+    }
+    for k in 0..drivers.len() {
+        let (Some(i), Some(j)) = (rows.iter().position(|d| *d == &drivers[k]), cols.iter().position(|c| *c == &types[k])) else { continue };
+        let Some(v) = ratio[k] else { continue };
+        let t = ((v - 1.0) / 0.3).clamp(-1.0, 1.0);
+        let fill = if t >= 0.0 {
+            format!("rgb(255,{0:.0},{0:.0})", 255.0 * (1.0 - t))
+        } else {
+            format!("rgb({0:.0},{0:.0},255)", 255.0 * (1.0 + t))
+        };
+        let (x, y) = (left + cw * j as f64, top + ch * i as f64);
+        let _ = writeln!(out, "<rect x=\"{x:.1}\" y=\"{y:.1}\" width=\"{cw}\" height=\"{ch}\" fill=\"{fill}\" stroke=\"white\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{v:.2}</text>", x + cw / 2.0, y + ch * 0.7);
+    }
+    out.push_str("</svg>\n");
+    Ok(out)
+}
+
+/// Mean headway against mean speed, one point per route, colored by driver.
+pub fn headway_vs_speed(rs: &DataFrame) -> Result<String, StatsError> {
+    let drivers = str_col(rs, "driver_id")?;
+    let speed = f64_col(rs, "speed_mean_mps")?;
+    let headway = f64_col(rs, "headway_mean_m")?;
+    let mut names: Vec<&String> = drivers.iter().collect();
+    names.dedup();
+    let (xlo, xhi) = range(speed.iter().flatten().copied());
+    let (ylo, yhi) = range(headway.iter().flatten().copied());
+    let mut out = header("mean headway vs mean speed per route, colored by driver", W, H);
+    y_axis(&mut out, ylo, yhi, "headway (m)");
+    let (l, r, t, b) = M;
+    for k in 0..=5 {
+        let v = xlo + (xhi - xlo) * k as f64 / 5.0;
+        let x = l + (W - l - r) * k as f64 / 5.0;
+        let _ = writeln!(out, "<text x=\"{x:.1}\" y=\"{}\" text-anchor=\"middle\">{v:.1}</text>", H - b + 14.0);
+    }
+    let _ = writeln!(out, "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">speed (m/s)</text>", W / 2.0, H - b + 32.0);
+    for k in 0..drivers.len() {
+        let (Some(s), Some(hw)) = (speed[k], headway[k]) else { continue };
+        let i = names.iter().position(|d| *d == &drivers[k]).unwrap_or(0);
+        let x = l + (W - l - r) * (s - xlo) / (xhi - xlo);
+        let y = H - b - (H - t - b) * (hw - ylo) / (yhi - ylo);
+        let _ = writeln!(out, "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"3.5\" fill=\"{}\" opacity=\"0.8\"><title>{}</title></circle>", color(i, names.len()), esc(&drivers[k]));
+    }
+    out.push_str("</svg>\n");
+    Ok(out)
+}
