@@ -24,6 +24,19 @@ fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
+/// `_mps2` -> `m/s²`, for axis labels.
+fn unit_label(suffix: &str) -> &'static str {
+    match suffix {
+        "_mps" => "m/s",
+        "_mps2" => "m/s²",
+        "_mps3" => "m/s³",
+        "_dps" => "deg/s",
+        "_m" => "m",
+        "_s" => "s",
+        _ => "",
+    }
+}
+
 /// A color per index, spread around the hue circle.
 pub fn color(i: usize, n: usize) -> String {
     let h = 360.0 * i as f64 / n.max(1) as f64;
@@ -63,7 +76,7 @@ pub fn distribution_by_driver(ds: &DataFrame, name: &str, unit: &str, title: &st
     let (p5, p50, p95) = (col("p5")?, col("p50")?, col("p95")?);
     let (lo, hi) = range(p5.iter().chain(&p95).flatten().copied());
     let mut out = header(title, W, H);
-    y_axis(&mut out, lo, hi, &format!("{name} ({})", unit.trim_start_matches('_')));
+    y_axis(&mut out, lo, hi, &format!("{name} ({})", unit_label(unit)));
     let (l, r, t, b) = M;
     let step = (W - l - r) / drivers.len().max(1) as f64;
     let y = |v: f64| H - b - (H - t - b) * (v - lo) / (hi - lo);
@@ -89,9 +102,11 @@ pub fn expert_ratio_heatmap(ss: &DataFrame) -> Result<String, StatsError> {
     let mut cols: Vec<&String> = types.iter().collect();
     cols.sort();
     cols.dedup();
+    let (lo, hi) = range(ratio.iter().flatten().copied());
     let (cw, ch, left, top) = (120.0, 18.0, 60.0, 50.0);
-    let (w, h) = (left + cw * cols.len() as f64 + 20.0, top + ch * rows.len() as f64 + 20.0);
+    let (w, h) = (left + cw * cols.len() as f64 + 20.0, top + ch * rows.len() as f64 + 40.0);
     let mut out = header("speed / expert target speed, by driver and scenario type", w, h);
+    let _ = writeln!(out, "<text x=\"{left}\" y=\"{:.1}\">light {lo:.2} to dark {hi:.2}; 1.00 = the expert's target speed</text>", h - 10.0);
     for (j, c) in cols.iter().enumerate() {
         let _ = writeln!(out, "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>", left + cw * (j as f64 + 0.5), top - 6.0, esc(c));
     }
@@ -101,14 +116,13 @@ pub fn expert_ratio_heatmap(ss: &DataFrame) -> Result<String, StatsError> {
     for k in 0..drivers.len() {
         let (Some(i), Some(j)) = (rows.iter().position(|d| *d == &drivers[k]), cols.iter().position(|c| *c == &types[k])) else { continue };
         let Some(v) = ratio[k] else { continue };
-        let t = ((v - 1.0) / 0.3).clamp(-1.0, 1.0);
-        let fill = if t >= 0.0 {
-            format!("rgb(255,{0:.0},{0:.0})", 255.0 * (1.0 - t))
-        } else {
-            format!("rgb({0:.0},{0:.0},255)", 255.0 * (1.0 + t))
-        };
+        // Sequential scale over the data's range: light (lowest) to dark blue (highest).
+        let t = ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
+        let mix = |a: f64, b: f64| a + (b - a) * t;
+        let fill = format!("rgb({:.0},{:.0},{:.0})", mix(247.0, 8.0), mix(251.0, 48.0), mix(255.0, 107.0));
+        let ink = if t > 0.55 { "white" } else { "black" };
         let (x, y) = (left + cw * j as f64, top + ch * i as f64);
-        let _ = writeln!(out, "<rect x=\"{x:.1}\" y=\"{y:.1}\" width=\"{cw}\" height=\"{ch}\" fill=\"{fill}\" stroke=\"white\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{v:.2}</text>", x + cw / 2.0, y + ch * 0.7);
+        let _ = writeln!(out, "<rect x=\"{x:.1}\" y=\"{y:.1}\" width=\"{cw}\" height=\"{ch}\" fill=\"{fill}\" stroke=\"white\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" fill=\"{ink}\">{v:.2}</text>", x + cw / 2.0, y + ch * 0.7);
     }
     out.push_str("</svg>\n");
     Ok(out)
@@ -123,7 +137,8 @@ pub fn headway_vs_speed(rs: &DataFrame) -> Result<String, StatsError> {
     names.dedup();
     let (xlo, xhi) = range(speed.iter().flatten().copied());
     let (ylo, yhi) = range(headway.iter().flatten().copied());
-    let mut out = header("mean headway vs mean speed per route, colored by driver", W, H);
+    let legend_w = 60.0 * names.len().div_ceil(20) as f64 + 20.0;
+    let mut out = header("mean headway vs mean speed per route, colored by driver", W + legend_w, H);
     y_axis(&mut out, ylo, yhi, "headway (m)");
     let (l, r, t, b) = M;
     for k in 0..=5 {
@@ -138,6 +153,11 @@ pub fn headway_vs_speed(rs: &DataFrame) -> Result<String, StatsError> {
         let x = l + (W - l - r) * (s - xlo) / (xhi - xlo);
         let y = H - b - (H - t - b) * (hw - ylo) / (yhi - ylo);
         let _ = writeln!(out, "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"3.5\" fill=\"{}\" opacity=\"0.8\"><title>{}</title></circle>", color(i, names.len()), esc(&drivers[k]));
+    }
+    // Legend: one swatch per driver, in columns along the right edge.
+    for (i, d) in names.iter().enumerate() {
+        let (x, y) = (W + 10.0 + 60.0 * (i / 20) as f64, t + 14.0 * (i % 20) as f64);
+        let _ = writeln!(out, "<circle cx=\"{:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"{}\"/><text x=\"{:.1}\" y=\"{:.1}\">{}</text>", x + 4.0, color(i, names.len()), x + 12.0, y + 4.0, esc(d));
     }
     out.push_str("</svg>\n");
     Ok(out)
