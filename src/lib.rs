@@ -2,11 +2,17 @@
 //!
 //! Layers, bottom-up (each imports only those below it):
 //! - floor 1: [`raw`] (the raw format), [`record`] (the normalized frame record),
-//!   [`questionnaire`], [`scenarios`], [`geometry`], [`kinematics`], [`rng`], [`staging`], [`b2d`] (Bench2Drive's metrics)
+//!   [`questionnaire`], [`scenarios`], [`geometry`], [`kinematics`], [`rng`], [`staging`], [`checksum`], [`artifact`] (splits and artifact metadata),
+//!   [`b2d`] (Bench2Drive's metrics)
 //! - floor 2: [`synth`] (the synthetic PDD generator), [`convert`] (raw into Parquet)
-//! - floor 3: [`stats`] (statistics and driving metrics over the dataset)
+//! - floor 3: [`stats`] (statistics and driving metrics over the dataset), [`split`] (ID/OOD drivers, train/test routes),
+//!   [`cluster`] (drivers clustered by behaviour), [`align`] (Alignment Score of roll-outs)
 
+pub mod align;
+pub mod artifact;
 pub mod b2d;
+pub mod checksum;
+pub mod cluster;
 pub mod convert;
 pub mod geometry;
 pub mod kinematics;
@@ -15,6 +21,7 @@ pub mod raw;
 pub mod record;
 pub mod rng;
 pub mod scenarios;
+pub mod split;
 pub mod staging;
 pub mod stats;
 pub mod synth;

@@ -77,6 +77,14 @@ impl Rng {
         r * c
     }
 
+    /// Fisher–Yates shuffle in place.
+    pub fn shuffle<T>(&mut self, items: &mut [T]) {
+        for i in (1..items.len()).rev() {
+            let j = self.int(0, i as i64) as usize;
+            items.swap(i, j);
+        }
+    }
+
     pub fn choose<'a, T>(&mut self, items: &'a [T]) -> &'a T {
         &items[(self.next_u64() % items.len() as u64) as usize]
     }

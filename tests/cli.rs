@@ -153,3 +153,37 @@ fn b2d_score_prints_bench2drive_numbers() {
     assert!(text.contains("Driving Score  97.0158") && text.contains("Overtaking       0.9333"), "{text}");
     assert_eq!(pdd().args(["b2d", "score", "no/such/file.json"]).output().unwrap().status.code(), Some(2));
 }
+
+#[test]
+fn split_cluster_validate_and_align_from_the_command_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (raw, ds) = (tmp.path().join("raw"), tmp.path().join("ds"));
+    let run = |args: &[&std::ffi::OsStr]| pdd().args(args).output().unwrap();
+    let os = |s: &str| std::ffi::OsString::from(s);
+    assert_eq!(run(&[&os("synth"), &os("--drivers"), &os("5"), &os("--duration-scale"), &os("0.2"), &os("--image-size"), &os("32x16"), &os("--out"), raw.as_os_str()]).status.code(), Some(0));
+    assert_eq!(run(&[&os("convert"), raw.as_os_str(), &os("--out"), ds.as_os_str()]).status.code(), Some(0));
+    let splits = tmp.path().join("splits.json");
+    let s = run(&[&os("split"), ds.as_os_str(), &os("--out"), splits.as_os_str(), &os("--ood-drivers"), &os("D02"), &os("--json")]);
+    assert_eq!(s.status.code(), Some(0), "{}", String::from_utf8_lossy(&s.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&s.stdout).unwrap();
+    assert_eq!(v["ood_drivers"], serde_json::json!(["D02"]));
+    let cl = tmp.path().join("cl");
+    let c = run(&[&os("cluster"), ds.as_os_str(), &os("--splits"), splits.as_os_str(), &os("--out"), cl.as_os_str(), &os("--k-range"), &os("2..3")]);
+    assert_eq!(c.status.code(), Some(0), "{}", String::from_utf8_lossy(&c.stderr));
+    assert!(String::from_utf8_lossy(&c.stdout).contains("5 drivers in"));
+    assert!(cl.join("pca.svg").exists());
+    assert_eq!(run(&[&os("validate"), cl.as_os_str()]).status.code(), Some(0));
+    // An artifact that names a split it was not made with: exit code 1.
+    let mut meta: serde_json::Value = serde_json::from_slice(&std::fs::read(cl.join("artifact.json")).unwrap()).unwrap();
+    meta["trained_routes"].as_array_mut().unwrap().push(v["test_routes"][0].clone());
+    std::fs::write(cl.join("artifact.json"), serde_json::to_vec(&meta).unwrap()).unwrap();
+    let bad = run(&[&os("validate"), cl.as_os_str()]);
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stdout).contains("trained on test routes"));
+    let al = tmp.path().join("al");
+    let a = run(&[&os("align-score"), &os("--clusters"), cl.as_os_str(), &os("--out"), al.as_os_str()]);
+    assert_eq!(a.status.code(), Some(0), "{}", String::from_utf8_lossy(&a.stderr));
+    assert!(String::from_utf8_lossy(&a.stdout).contains("human replay"));
+    assert!(al.join("align_score.html").exists());
+    assert_eq!(run(&[&os("cluster"), ds.as_os_str(), &os("--splits"), splits.as_os_str(), &os("--out"), tmp.path().join("x").as_os_str(), &os("--k-range"), &os("3..9x")]).status.code(), Some(2));
+}

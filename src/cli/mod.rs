@@ -2,6 +2,7 @@
 //! (0 ok, 1 finished with rejected inputs, 2 failed).
 
 mod analysis;
+mod eval;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -34,6 +35,12 @@ enum Command {
     Stats(analysis::StatsArgs),
     /// Bench2Drive's metrics on leaderboard result files.
     B2d(analysis::B2dArgs),
+    /// Split drivers into in- and out-of-distribution and routes into train and test (splits.json).
+    Split(eval::SplitArgs),
+    /// Cluster drivers by behaviour features from their training-route logs (k-means).
+    Cluster(eval::ClusterArgs),
+    /// Alignment Score of roll-outs (and of the human replay) against the driver clusters.
+    AlignScore(eval::AlignArgs),
 }
 
 #[derive(Args, Debug)]
@@ -54,7 +61,8 @@ struct MergeArgs {
 
 #[derive(Args, Debug)]
 struct ValidateArgs {
-    /// A raw PDD root or a converted dataset folder.
+    /// A raw PDD root, a converted dataset folder, or an artifact folder (with artifact.json:
+    /// checked for leakage of test routes and out-of-distribution drivers).
     dir: PathBuf,
     /// Print the report as JSON.
     #[arg(long)]
@@ -259,6 +267,9 @@ fn merge_cmd(a: MergeArgs) -> Result<i32> {
 }
 
 fn validate_cmd(a: ValidateArgs) -> Result<i32> {
+    if a.dir.join(pdd::artifact::ARTIFACT_FILE).exists() {
+        return eval::validate_artifact_cmd(&a.dir, a.json);
+    }
     let report = pdd::convert::validate::run(&a.dir)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -349,6 +360,9 @@ pub fn main() -> i32 {
         Command::Profiles(a) => profiles_cmd(a),
         Command::Stats(a) => analysis::stats_cmd(a),
         Command::B2d(a) => analysis::b2d_cmd(a),
+        Command::Split(a) => eval::split_cmd(a),
+        Command::Cluster(a) => eval::cluster_cmd(a),
+        Command::AlignScore(a) => eval::align_cmd(a),
     };
     match result {
         Ok(code) => code,

@@ -7,7 +7,6 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 use std::path::Path;
 
 /// Rows per Parquet row group.
@@ -23,9 +22,7 @@ pub struct FileEntry {
     pub bytes: u64,
 }
 
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
-}
+pub use crate::checksum::sha256_hex;
 
 /// Writes `bytes` to `root/rel` through a temporary file and a rename.
 pub fn write_atomic(root: &Path, rel: &str, bytes: &[u8], rows: u64) -> Result<FileEntry, ConvertError> {

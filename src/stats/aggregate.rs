@@ -72,17 +72,25 @@ pub fn tables(
     Ok(Tables { route_stats, scenario_stats, driver_stats, driving_metrics })
 }
 
-/// Route-weighted means of the per-route quantities.
-fn route_means() -> Vec<Expr> {
+/// Route-weighted means of the per-route quantities of [`route_only_aggs`].
+pub fn route_count_means() -> Vec<Expr> {
     vec![
         col("route_id").count().cast(DataType::Int64).alias("n_routes"),
         col("travel_time_s").mean().alias("travel_time_mean_s"),
         col("lane_changes").cast(DataType::Float64).mean().alias("lane_changes_per_route"),
         col("n_stops").cast(DataType::Float64).mean().alias("stops_per_route"),
+    ]
+}
+
+/// Route-weighted means of every per-route quantity, Comfort and Efficiency included.
+fn route_means() -> Vec<Expr> {
+    let mut out = route_count_means();
+    out.extend([
         col("comfort_corrected").mean().alias("comfort_corrected_mean"),
         col("comfort_b2d").mean().alias("comfort_b2d_mean"),
         col("efficiency_pct").mean().alias("efficiency_mean_pct"),
-    ]
+    ]);
+    out
 }
 
 /// The paper's driving metrics (its Tables 1–3): Speed = mean speed, Acceleration = mean

@@ -12,7 +12,7 @@ const W: f64 = 760.0;
 const H: f64 = 420.0;
 const M: (f64, f64, f64, f64) = (60.0, 20.0, 30.0, 70.0); // left, right, top, bottom
 
-fn header(title: &str, w: f64, h: f64) -> String {
+pub fn header(title: &str, w: f64, h: f64) -> String {
     format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"18\" text-anchor=\"middle\" font-size=\"14\">{}</text>\n",
         w / 2.0,
@@ -20,7 +20,7 @@ fn header(title: &str, w: f64, h: f64) -> String {
     )
 }
 
-fn esc(s: &str) -> String {
+pub fn esc(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 

@@ -1,0 +1,23 @@
+//! Errors of `pdd cluster` and of the feature extraction `pdd align-score` shares.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ClusterError {
+    #[error(transparent)]
+    Dataset(#[from] crate::stats::StatsError),
+    #[error(transparent)]
+    Artifact(#[from] crate::artifact::ArtifactError),
+    #[error("invalid parameter `{field}`: {reason}")]
+    Params { field: &'static str, reason: String },
+    #[error("unknown feature `{name}`; available: {available}")]
+    UnknownFeature { name: String, available: String },
+    #[error("k-means: {0}")]
+    KMeans(String),
+    #[error("{0} exists; pass --force to replace it")]
+    OutputExists(PathBuf),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Json(#[from] serde_json::Error),
+}

@@ -1,0 +1,202 @@
+//! `pdd split`: the paper's evaluation split. Drivers: in-distribution and
+//! out-of-distribution (5 of 30 by default, seeded, or named). Routes: a fixed number of
+//! test routes per scenario type (3, so 12 of 20), the rest training routes, the same for
+//! every driver. Deterministic for a dataset and seed; written as `splits.json`.
+
+use crate::artifact::{Splits, SPLITS_FORMAT};
+use crate::rng::Rng;
+use crate::stats::cells::str_col;
+use crate::stats::error::{PolarsContext, StatsError};
+use crate::stats::scan::Dataset;
+use polars::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SplitParams {
+    pub dataset: PathBuf,
+    /// Output file. Default `splits.json`.
+    pub out: PathBuf,
+    /// Number of out-of-distribution drivers drawn with the seed. Default 5.
+    pub ood: usize,
+    /// Name the out-of-distribution drivers instead of drawing them.
+    pub ood_drivers: Option<Vec<String>>,
+    /// Test routes per scenario type. Default 3.
+    pub test_routes_per_type: usize,
+    /// Default 7.
+    pub seed: u64,
+    /// Replace an existing output file.
+    pub force: bool,
+}
+
+impl Default for SplitParams {
+    fn default() -> Self {
+        SplitParams {
+            dataset: PathBuf::from("pdd-dataset"),
+            out: PathBuf::from("splits.json"),
+            ood: 5,
+            ood_drivers: None,
+            test_routes_per_type: 3,
+            seed: 7,
+            force: false,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SplitError {
+    #[error(transparent)]
+    Dataset(#[from] StatsError),
+    #[error("invalid split: {0}")]
+    Invalid(String),
+    #[error("{0} exists; pass --force to replace it")]
+    OutputExists(PathBuf),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+/// Stream part of the split's random draws.
+const STREAM: &str = "split";
+
+pub fn run(p: &SplitParams) -> Result<Splits, SplitError> {
+    if p.out.exists() && !p.force {
+        return Err(SplitError::OutputExists(p.out.clone()));
+    }
+    let ds = Dataset::open(&p.dataset)?;
+    let routes = ds
+        .routes()?
+        .select([col("driver_id"), col("route_id"), col("scenario_type")])
+        .sort(["driver_id", "route_id"], SortMultipleOptions::default())
+        .collect()
+        .at(&ds.root)?;
+    let (drivers_col, routes_col, types_col) =
+        (str_col(&routes, "driver_id")?, str_col(&routes, "route_id")?, str_col(&routes, "scenario_type")?);
+    let splits = make_splits(p, &drivers_col, &routes_col, &types_col, &ds.root.display().to_string())?;
+    let bytes = serde_json::to_vec_pretty(&splits).expect("splits serialize");
+    let tmp = p.out.with_extension("json.tmp");
+    std::fs::write(&tmp, &bytes).map_err(|e| SplitError::Io { path: tmp.clone(), source: e })?;
+    std::fs::rename(&tmp, &p.out).map_err(|e| SplitError::Io { path: p.out.clone(), source: e })?;
+    Ok(splits)
+}
+
+/// The split of the given (driver, route, scenario type) rows.
+pub fn make_splits(p: &SplitParams, drivers: &[String], routes: &[String], types: &[String], dataset: &str) -> Result<Splits, SplitError> {
+    let mut all_drivers: Vec<String> = drivers.to_vec();
+    all_drivers.sort();
+    all_drivers.dedup();
+    let mut type_of: BTreeMap<&str, &str> = BTreeMap::new();
+    for (r, t) in routes.iter().zip(types) {
+        if let Some(prev) = type_of.insert(r, t) {
+            if prev != t {
+                return Err(SplitError::Invalid(format!("route {r} has scenario type {prev} for one driver and {t} for another")));
+            }
+        }
+    }
+
+    let ood: Vec<String> = match &p.ood_drivers {
+        Some(named) => {
+            for d in named {
+                if !all_drivers.contains(d) {
+                    return Err(SplitError::Invalid(format!("--ood-drivers: no driver {d} in the dataset")));
+                }
+            }
+            named.clone()
+        }
+        None => {
+            let mut shuffled = all_drivers.clone();
+            Rng::stream(p.seed, &[Rng::label(STREAM), Rng::label("drivers")]).shuffle(&mut shuffled);
+            shuffled.into_iter().take(p.ood).collect()
+        }
+    };
+    if ood.len() >= all_drivers.len() {
+        return Err(SplitError::Invalid(format!(
+            "{} out-of-distribution drivers leave none of the {} in distribution",
+            ood.len(),
+            all_drivers.len()
+        )));
+    }
+    let mut ood_sorted = ood;
+    ood_sorted.sort();
+    ood_sorted.dedup();
+    let id: Vec<String> = all_drivers.iter().filter(|d| !ood_sorted.contains(d)).cloned().collect();
+
+    let mut by_type: BTreeMap<&str, Vec<String>> = BTreeMap::new();
+    for (r, t) in &type_of {
+        by_type.entry(t).or_default().push(r.to_string());
+    }
+    let mut test_by_type = BTreeMap::new();
+    let (mut train, mut test) = (Vec::new(), Vec::new());
+    for (t, mut rs) in by_type {
+        if rs.len() <= p.test_routes_per_type {
+            return Err(SplitError::Invalid(format!(
+                "scenario type {t} has {} routes: {} test routes would leave none to train on (--test-routes-per-type)",
+                rs.len(),
+                p.test_routes_per_type
+            )));
+        }
+        Rng::stream(p.seed, &[Rng::label(STREAM), Rng::label(t)]).shuffle(&mut rs);
+        let mut t_routes: Vec<String> = rs[..p.test_routes_per_type].to_vec();
+        t_routes.sort();
+        train.extend(rs[p.test_routes_per_type..].iter().cloned());
+        test.extend(t_routes.iter().cloned());
+        test_by_type.insert(t.to_string(), t_routes);
+    }
+    train.sort();
+    test.sort();
+    Ok(Splits {
+        format: SPLITS_FORMAT.into(),
+        seed: p.seed,
+        dataset: dataset.into(),
+        id_drivers: id,
+        ood_drivers: ood_sorted,
+        train_routes: train,
+        test_routes: test,
+        test_routes_by_type: test_by_type,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table(n_drivers: usize) -> (Vec<String>, Vec<String>, Vec<String>) {
+        let (mut d, mut r, mut t) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 1..=n_drivers {
+            for route in crate::scenarios::ROUTES.iter() {
+                d.push(format!("D{i:02}"));
+                r.push(route.route_id.to_string());
+                t.push(route.scenario_type.as_str().to_string());
+            }
+        }
+        (d, r, t)
+    }
+
+    #[test]
+    fn paper_split_has_25_5_drivers_and_3_test_routes_per_type() {
+        let (d, r, t) = table(30);
+        let s = make_splits(&SplitParams::default(), &d, &r, &t, "x").unwrap();
+        assert_eq!((s.id_drivers.len(), s.ood_drivers.len()), (25, 5));
+        assert_eq!((s.train_routes.len(), s.test_routes.len()), (8, 12));
+        assert!(s.test_routes_by_type.values().all(|v| v.len() == 3));
+        assert!(s.train_routes.iter().all(|r| !s.test_routes.contains(r)));
+        assert_eq!(s, make_splits(&SplitParams::default(), &d, &r, &t, "x").unwrap(), "deterministic");
+        let other = make_splits(&SplitParams { seed: 8, ..SplitParams::default() }, &d, &r, &t, "x").unwrap();
+        assert_ne!((s.ood_drivers.clone(), s.test_routes.clone()), (other.ood_drivers, other.test_routes));
+    }
+
+    #[test]
+    fn named_drivers_and_impossible_splits() {
+        let (d, r, t) = table(6);
+        let named = SplitParams { ood_drivers: Some(vec!["D06".into(), "D02".into()]), ..SplitParams::default() };
+        let s = make_splits(&named, &d, &r, &t, "x").unwrap();
+        assert_eq!(s.ood_drivers, vec!["D02", "D06"]);
+        assert_eq!(s.id_drivers, vec!["D01", "D03", "D04", "D05"]);
+        let missing = SplitParams { ood_drivers: Some(vec!["D99".into()]), ..SplitParams::default() };
+        assert!(make_splits(&missing, &d, &r, &t, "x").unwrap_err().to_string().contains("D99"));
+        assert!(make_splits(&SplitParams { ood: 6, ..SplitParams::default() }, &d, &r, &t, "x").is_err());
+        let too_many = SplitParams { test_routes_per_type: 5, ..SplitParams::default() };
+        assert!(make_splits(&too_many, &d, &r, &t, "x").unwrap_err().to_string().contains("none to train on"));
+    }
+}
