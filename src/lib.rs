@@ -6,7 +6,8 @@
 //!   [`b2d`] (Bench2Drive's metrics)
 //! - floor 2: [`synth`] (the synthetic PDD generator), [`convert`] (raw into Parquet)
 //! - floor 3: [`stats`] (statistics and driving metrics over the dataset), [`split`] (ID/OOD drivers, train/test routes),
-//!   [`cluster`] (drivers clustered by behaviour), [`align`] (Alignment Score of roll-outs)
+//!   [`cluster`] (drivers clustered by behaviour), [`align`] (Alignment Score of roll-outs),
+//!   [`export`] (training shards for PyTorch)
 
 pub mod align;
 pub mod artifact;
@@ -14,6 +15,7 @@ pub mod b2d;
 pub mod checksum;
 pub mod cluster;
 pub mod convert;
+pub mod export;
 pub mod geometry;
 pub mod kinematics;
 pub mod questionnaire;

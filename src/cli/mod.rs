@@ -3,6 +3,7 @@
 
 mod analysis;
 mod eval;
+mod export;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -41,6 +42,8 @@ enum Command {
     Cluster(eval::ClusterArgs),
     /// Alignment Score of roll-outs (and of the human replay) against the driver clusters.
     AlignScore(eval::AlignArgs),
+    /// Write training shards (WebDataset tar) of windows of frames, grouped by split.
+    Export(export::ExportArgs),
 }
 
 #[derive(Args, Debug)]
@@ -363,6 +366,7 @@ pub fn main() -> i32 {
         Command::Split(a) => eval::split_cmd(a),
         Command::Cluster(a) => eval::cluster_cmd(a),
         Command::AlignScore(a) => eval::align_cmd(a),
+        Command::Export(a) => export::export_cmd(a),
     };
     match result {
         Ok(code) => code,

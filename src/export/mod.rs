@@ -1,0 +1,351 @@
+//! `pdd export`: training shards for PyTorch. A sample is a window of K frames of one
+//! route: camera images, ego state, human and expert actions, target points, and the
+//! driver's id and profile text. Samples are grouped by split (train: in-distribution
+//! drivers on training routes; id_test and ood_test: test routes), shuffled
+//! deterministically for a seed within a bounded buffer of routes, and written as
+//! WebDataset tar shards of bounded size ([`tar`]), with `index.json` listing every shard
+//! (samples, bytes, sha256) and describing every feature ([`features`]).
+
+pub mod features;
+pub mod source;
+pub mod tar;
+
+use crate::artifact::Splits;
+use crate::checksum::sha256_hex;
+use crate::rng::Rng;
+use crate::staging::Staging;
+use crate::stats::cells::str_col;
+use crate::stats::error::PolarsContext;
+use crate::stats::scan::Dataset;
+use features::{FeatureDoc, GROUPS};
+use polars::prelude::*;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use source::{ImageSource, RouteData};
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub const SHARDS_FORMAT: &str = "pdd-shards/1";
+pub const SPLIT_NAMES: [&str; 3] = ["train", "id_test", "ood_test"];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExportImages {
+    /// The original JPEG bytes, one `.jpg` per frame.
+    #[default]
+    Jpeg,
+    /// The dataset's thumbnails (convert --images thumbnails), as a uint8 (K, H, W, 3) array.
+    Thumbnails,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExportParams {
+    pub dataset: PathBuf,
+    pub splits: PathBuf,
+    pub out: PathBuf,
+    /// Frames per sample. Default 4.
+    pub window: usize,
+    /// Frames between the starts of consecutive windows of a route. Default 4.
+    pub stride: usize,
+    /// Upper bound of a shard's size in bytes (a single larger sample gets a shard of its
+    /// own). Default 256 MiB.
+    pub shard_size_bytes: u64,
+    pub images: ExportImages,
+    /// Default 7.
+    pub seed: u64,
+    /// Routes held in memory and shuffled together. Default 16.
+    pub buffer_routes: usize,
+    pub force: bool,
+}
+
+impl Default for ExportParams {
+    fn default() -> Self {
+        ExportParams {
+            dataset: PathBuf::from("pdd-dataset"),
+            splits: PathBuf::from("splits.json"),
+            out: PathBuf::from("pdd-shards"),
+            window: 4,
+            stride: 4,
+            shard_size_bytes: 256 << 20,
+            images: ExportImages::Jpeg,
+            seed: 7,
+            buffer_routes: 16,
+            force: false,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error(transparent)]
+    Dataset(#[from] crate::stats::StatsError),
+    #[error(transparent)]
+    Artifact(#[from] crate::artifact::ArtifactError),
+    #[error("invalid parameter `{field}`: {reason}")]
+    Params { field: &'static str, reason: String },
+    #[error("{path}: {reason}")]
+    Data { path: PathBuf, reason: String },
+    #[error("{0} exists; pass --force to replace it")]
+    OutputExists(PathBuf),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Json(#[from] serde_json::Error),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ExportError + '_ {
+    move |e| ExportError::Io { path: path.to_path_buf(), source: e }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShardEntry {
+    pub file: String,
+    pub split: String,
+    pub samples: u64,
+    pub bytes: u64,
+    pub sha256: String,
+}
+
+/// `index.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShardIndex {
+    pub format: String,
+    pub shard_format: String,
+    pub dataset: String,
+    pub splits_file: String,
+    pub splits_sha256: String,
+    pub window: usize,
+    pub stride: usize,
+    pub seed: u64,
+    pub images: ExportImages,
+    pub samples: BTreeMap<String, u64>,
+    pub features: Vec<FeatureDoc>,
+    pub shards: Vec<ShardEntry>,
+}
+
+/// A tar shard being written, hashed as it goes.
+struct Shard {
+    file: String,
+    out: std::io::BufWriter<std::fs::File>,
+    hasher: Sha256,
+    bytes: u64,
+    samples: u64,
+}
+
+impl Shard {
+    fn write(&mut self, name: &str, data: &[u8]) -> std::io::Result<()> {
+        let mut buf = Vec::with_capacity(tar::entry_size(data.len()) as usize);
+        self.bytes += tar::append(&mut buf, name, data)?;
+        self.hasher.update(&buf);
+        self.out.write_all(&buf)
+    }
+
+    fn close(mut self, split: &str) -> std::io::Result<ShardEntry> {
+        let mut end = Vec::new();
+        self.bytes += tar::finish(&mut end)?;
+        self.hasher.update(&end);
+        self.out.write_all(&end)?;
+        self.out.flush()?;
+        let sha256 = self.hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
+        Ok(ShardEntry { file: self.file, split: split.into(), samples: self.samples, bytes: self.bytes, sha256 })
+    }
+}
+
+/// Route rows of the dataset: (driver, route) -> (scenario, scenario type).
+type RouteMeta = BTreeMap<(String, String), (String, String)>;
+
+fn route_meta(ds: &Dataset) -> Result<RouteMeta, ExportError> {
+    let df = ds.routes()?.collect().at(&ds.root)?;
+    let (d, r, s, t) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?, str_col(&df, "scenario")?, str_col(&df, "scenario_type")?);
+    Ok((0..df.height()).map(|i| ((d[i].clone(), r[i].clone()), (s[i].clone(), t[i].clone()))).collect())
+}
+
+fn profile_texts(ds: &Dataset) -> Result<BTreeMap<String, Option<String>>, ExportError> {
+    let path = ds.root.join("drivers.parquet");
+    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default())
+        .at(&path)?
+        .select([col("driver_id"), col("profile_text")])
+        .collect()
+        .at(&path)?;
+    let ids = str_col(&df, "driver_id")?;
+    let texts = df.column("profile_text").at(&path)?.str().at(&path)?.iter().map(|t| t.map(String::from)).collect::<Vec<_>>();
+    Ok(ids.into_iter().zip(texts).collect())
+}
+
+/// The (driver, route) pairs of each split group.
+pub fn groups(splits: &Splits, routes: &RouteMeta) -> BTreeMap<&'static str, Vec<(String, String)>> {
+    let mut out: BTreeMap<&'static str, Vec<(String, String)>> = SPLIT_NAMES.iter().map(|s| (*s, Vec::new())).collect();
+    for (d, r) in routes.keys() {
+        let group = match (splits.is_ood(d), splits.is_test_route(r)) {
+            (false, false) if splits.id_drivers.contains(d) => "train",
+            (false, true) if splits.id_drivers.contains(d) => "id_test",
+            (true, true) => "ood_test",
+            _ => continue,
+        };
+        out.get_mut(group).expect("known group").push((d.clone(), r.clone()));
+    }
+    out
+}
+
+fn sample_key(d: &str, r: &str, start: i64) -> String {
+    format!("{d}_{r}_{start:06}").replace('.', "-")
+}
+
+pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardIndex, ExportError> {
+    if p.window == 0 || p.stride == 0 || p.buffer_routes == 0 {
+        return Err(ExportError::Params { field: "window", reason: "window, stride and buffer must be positive".into() });
+    }
+    if p.shard_size_bytes < 4096 {
+        return Err(ExportError::Params { field: "shard_size_bytes", reason: "at least 4096 bytes".into() });
+    }
+    if p.out.exists() && !p.force {
+        return Err(ExportError::OutputExists(p.out.clone()));
+    }
+    let ds = Dataset::open(&p.dataset)?;
+    let splits_bytes = std::fs::read(&p.splits).map_err(io(&p.splits))?;
+    let splits = Splits::read(&p.splits)?;
+    let image_source = match (p.images, ds.manifest.image_mode) {
+        (ExportImages::Thumbnails, crate::convert::ImageMode::Thumbnails) => ImageSource::Thumbnails,
+        (ExportImages::Thumbnails, m) => {
+            return Err(ExportError::Params { field: "images", reason: format!("thumbnails need a dataset converted with --images thumbnails (this one: {})", m.as_str()) })
+        }
+        (ExportImages::Jpeg, crate::convert::ImageMode::Embed) => ImageSource::EmbeddedJpeg,
+        (ExportImages::Jpeg, _) => ImageSource::SourceJpeg,
+    };
+    let source_root = PathBuf::from(&ds.manifest.source_root);
+    let routes = route_meta(&ds)?;
+    let texts = profile_texts(&ds)?;
+    let groups = groups(&splits, &routes);
+    progress.set_length(groups.values().map(|v| v.len() as u64).sum());
+
+    let staging = Staging::begin(&p.out).map_err(io(&p.out))?;
+    let mut shards = Vec::new();
+    let mut samples = BTreeMap::new();
+    let mut thumb_size = None;
+    for (split, mut pairs) in groups {
+        Rng::stream(p.seed, &[Rng::label("export"), Rng::label(split)]).shuffle(&mut pairs);
+        let mut current: Option<Shard> = None;
+        let mut n_shards = 0;
+        let mut n_samples = 0u64;
+        for (chunk_no, chunk) in pairs.chunks(p.buffer_routes).enumerate() {
+            let loaded: Vec<RouteData> = chunk.iter().map(|(d, r)| source::load(&ds.root, &source_root, d, r, image_source)).collect::<Result<_, _>>()?;
+            let mut windows: Vec<(usize, usize)> = Vec::new();
+            for (i, rd) in loaded.iter().enumerate() {
+                let n = rd.frames.len();
+                let mut s = 0;
+                while s + p.window <= n {
+                    windows.push((i, s));
+                    s += p.stride;
+                }
+            }
+            Rng::stream(p.seed, &[Rng::label("export"), Rng::label(split), chunk_no as u64]).shuffle(&mut windows);
+            for (i, s) in windows {
+                let (d, r) = &chunk[i];
+                let rd = &loaded[i];
+                thumb_size = thumb_size.or(rd.thumb_size);
+                let files = sample_files(p, split, d, r, rd, s, &routes, &texts)?;
+                let size: u64 = files.iter().map(|(_, b)| tar::entry_size(b.len())).sum();
+                let full = current.as_ref().is_some_and(|c| c.samples > 0 && c.bytes + size + 1024 > p.shard_size_bytes);
+                if full {
+                    shards.push(current.take().expect("open shard").close(split).map_err(io(&staging.tmp))?);
+                }
+                let shard = match current.as_mut() {
+                    Some(s) => s,
+                    None => {
+                        let file = format!("{split}-{n_shards:06}.tar");
+                        n_shards += 1;
+                        let path = staging.tmp.join(&file);
+                        let f = std::fs::File::create(&path).map_err(io(&path))?;
+                        current.insert(Shard { file, out: std::io::BufWriter::new(f), hasher: Sha256::new(), bytes: 0, samples: 0 })
+                    }
+                };
+                for (name, bytes) in &files {
+                    shard.write(name, bytes).map_err(io(&staging.tmp))?;
+                }
+                shard.samples += 1;
+                n_samples += 1;
+            }
+            progress.inc(chunk.len() as u64);
+        }
+        if let Some(s) = current.take() {
+            shards.push(s.close(split).map_err(io(&staging.tmp))?);
+        }
+        samples.insert(split.to_string(), n_samples);
+    }
+
+    let (image_file, image_dtype, image_shape, image_doc) = match p.images {
+        ExportImages::Jpeg => ("{i}.jpg", "jpeg", vec![p.window.to_string()], "the original front-camera JPEG of frame i of the window"),
+        ExportImages::Thumbnails => {
+            let (w, h) = thumb_size.unwrap_or((0, 0));
+            ("thumbs.npy", "uint8", vec![p.window.to_string(), h.to_string(), w.to_string(), "3".into()], "RGB thumbnails of the window's frames")
+        }
+    };
+    let index = ShardIndex {
+        format: SHARDS_FORMAT.into(),
+        shard_format: "webdataset".into(),
+        dataset: ds.root.display().to_string(),
+        splits_file: std::fs::canonicalize(&p.splits).unwrap_or_else(|_| p.splits.clone()).display().to_string(),
+        splits_sha256: sha256_hex(&splits_bytes),
+        window: p.window,
+        stride: p.stride,
+        seed: p.seed,
+        images: p.images,
+        samples,
+        features: features::docs(p.window, image_file, image_dtype, image_shape, image_doc),
+        shards,
+    };
+    let path = staging.tmp.join("index.json");
+    std::fs::write(&path, serde_json::to_vec_pretty(&index)?).map_err(io(&path))?;
+    staging.finish().map_err(io(&p.out))?;
+    Ok(index)
+}
+
+/// The files of one sample: (name in the tar, bytes).
+#[allow(clippy::too_many_arguments)]
+fn sample_files(
+    p: &ExportParams,
+    split: &str,
+    d: &str,
+    r: &str,
+    rd: &RouteData,
+    s: usize,
+    routes: &RouteMeta,
+    texts: &BTreeMap<String, Option<String>>,
+) -> Result<Vec<(String, Vec<u8>)>, ExportError> {
+    let k = p.window;
+    let key = sample_key(d, r, rd.frames[s]);
+    let (scenario, scenario_type) = routes.get(&(d.to_string(), r.to_string())).cloned().unwrap_or_default();
+    let meta = serde_json::json!({
+        "driver_id": d,
+        "route_id": r,
+        "split": split,
+        "scenario": scenario,
+        "scenario_type": scenario_type,
+        "frames": &rd.frames[s..s + k],
+        "timestamps_s": &rd.timestamps[s..s + k],
+        "profile_text": texts.get(d).cloned().flatten(),
+    });
+    let mut files = vec![(format!("{key}.json"), serde_json::to_vec(&meta)?)];
+    for (g, vals) in GROUPS.iter().zip(&rd.groups) {
+        let c = g.columns.len();
+        files.push((format!("{key}.{}.npy", g.name), tar::npy_f32(&[k, c], &vals[s * c..(s + k) * c])));
+    }
+    match p.images {
+        ExportImages::Jpeg => {
+            for i in 0..k {
+                files.push((format!("{key}.{i}.jpg"), rd.images[s + i].clone()));
+            }
+        }
+        ExportImages::Thumbnails => {
+            let (w, h) = rd.thumb_size.unwrap_or((0, 0));
+            let data: Vec<u8> = rd.images[s..s + k].concat();
+            if data.len() != k * w * h * 3 {
+                return Err(ExportError::Data { path: PathBuf::from(format!("{d}/{r}")), reason: "thumbnails of unequal size".into() });
+            }
+            files.push((format!("{key}.thumbs.npy"), tar::npy("|u1", &[k, h, w, 3], &data)));
+        }
+    }
+    Ok(files)
+}

@@ -1,0 +1,58 @@
+//! `pdd export`: deterministic shards for a seed, bounded shard sizes, split grouping,
+//! thumbnails, and index.json agreeing with the files.
+
+use pdd::convert::{self, ConvertParams, ImageMode};
+use pdd::export::{self, ExportImages, ExportParams};
+use pdd::split::{self, SplitParams};
+
+mod common;
+use common::{hidden, make_raw, tree_bytes};
+
+#[test]
+fn shards_are_deterministic_bounded_and_grouped_by_split() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 3);
+    let ds = tmp.path().join("ds");
+    convert::run(&ConvertParams { raw, out: ds.clone(), images: ImageMode::Thumbnails, ..ConvertParams::default() }, &hidden()).unwrap();
+    let splits = tmp.path().join("splits.json");
+    split::run(&SplitParams { dataset: ds.clone(), out: splits.clone(), ood: 1, ..SplitParams::default() }).unwrap();
+    let base = ExportParams { dataset: ds.clone(), splits: splits.clone(), shard_size_bytes: 64 << 10, window: 3, stride: 2, images: ExportImages::Thumbnails, ..ExportParams::default() };
+
+    let a = tmp.path().join("a");
+    let ia = export::run(&ExportParams { out: a.clone(), ..base.clone() }, &hidden()).unwrap();
+    let b = tmp.path().join("b");
+    export::run(&ExportParams { out: b.clone(), ..base.clone() }, &hidden()).unwrap();
+    let (ta, tb) = (tree_bytes(&a), tree_bytes(&b));
+    assert_eq!(ta.len(), tb.len());
+    for ((na, ba), (nb, bb)) in ta.iter().zip(&tb) {
+        assert_eq!(na, nb);
+        assert_eq!(ba, bb, "{na} differs between runs with the same seed");
+    }
+    let c = tmp.path().join("c");
+    export::run(&ExportParams { out: c.clone(), seed: 8, ..base.clone() }, &hidden()).unwrap();
+    assert_ne!(std::fs::read(a.join("train-000000.tar")).unwrap(), std::fs::read(c.join("train-000000.tar")).unwrap(), "another seed, another order");
+
+    // Every shard is listed with its true size and checksum, and stays under the bound.
+    for s in &ia.shards {
+        let bytes = std::fs::read(a.join(&s.file)).unwrap();
+        assert_eq!(bytes.len() as u64, s.bytes);
+        assert_eq!(pdd::checksum::sha256_hex(&bytes), s.sha256);
+        assert!(s.bytes <= 64 << 10, "{} is {} bytes", s.file, s.bytes);
+        assert!(s.file.starts_with(&s.split));
+    }
+    assert!(ia.shards.len() > 3, "small shards: several per split");
+    // Windows: 3 drivers x their routes, starts every 2 frames while 3 fit.
+    let total: u64 = ia.samples.values().sum();
+    assert_eq!(total, ia.shards.iter().map(|s| s.samples).sum::<u64>());
+    let img = ia.features.iter().find(|f| f.name == "image").unwrap();
+    assert_eq!((img.dtype.as_str(), img.shape.len()), ("uint8", 4));
+
+    // Thumbnails need a dataset that has them; JPEGs are read from the source.
+    let ref_ds = tmp.path().join("ref");
+    convert::run(&ConvertParams { raw: tmp.path().join("raw"), out: ref_ds.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
+    let e = export::run(&ExportParams { dataset: ref_ds.clone(), out: tmp.path().join("x"), images: ExportImages::Thumbnails, ..base.clone() }, &hidden()).unwrap_err();
+    assert!(e.to_string().contains("--images thumbnails"), "{e}");
+    assert!(!tmp.path().join("x").exists() && !tmp.path().join("x.partial").exists());
+    let j = export::run(&ExportParams { dataset: ref_ds, out: tmp.path().join("j"), images: ExportImages::Jpeg, ..base }, &hidden()).unwrap();
+    assert_eq!(j.samples, ia.samples, "same windows whatever the images");
+}
