@@ -2,8 +2,9 @@
 
 WebDataset tar shards are plain tar files: the files of one sample share a key
 (`<key>.json`, `<key>.ego.npy`, `<key>.action.npy`, `<key>.expert.npy`, `<key>.target.npy`,
-and `<key>.<i>.jpg` or `<key>.thumbs.npy`). This script needs only the standard library and
-NumPy to read them; torch (and Pillow, to decode JPEGs) only for the DataLoader part.
+and `<key>.<i>.jpg` or `<key>.thumbs.npy`). Parquet shards (`--format parquet`) hold one row
+per sample, the arrays flattened (their shapes are in index.json). Reading needs NumPy (and
+pyarrow for Parquet); torch (and Pillow, to decode JPEGs) only for the DataLoader part.
 
 usage: python examples/pytorch_loader.py SHARDS_DIR [SPLIT=train]
 """
@@ -49,6 +50,28 @@ def finish(sample):
     return sample
 
 
+GROUPS = ("ego", "action", "expert", "target")
+
+
+def iter_parquet_samples(path, index):
+    """The same dicts as iter_samples, from a Parquet shard."""
+    import pyarrow.parquet as pq
+
+    shapes = {f["name"]: [int(d) for d in f["shape"]] for f in index["features"] if f["dtype"] in ("float32", "uint8")}
+    for batch in pq.ParquetFile(path).iter_batches():
+        for row in batch.to_pylist():
+            s = {"key": row["key"], "meta": {k: row[k] for k in ("driver_id", "route_id", "split", "scenario", "scenario_type", "frames", "timestamps_s", "profile_text")}}
+            for g in GROUPS:
+                s[g] = np.asarray(row[g], dtype=np.float32).reshape(shapes[g])
+            s["images"] = row["images"] if "images" in row else np.frombuffer(row["thumbs"], dtype=np.uint8).reshape(shapes["image"])
+            yield s
+
+
+def iter_shard(shards_dir, shard, index):
+    path = os.path.join(shards_dir, shard["file"])
+    return iter_parquet_samples(path, index) if index["shard_format"] == "parquet" else iter_samples(path)
+
+
 def shard_paths(shards_dir, split):
     index = read_index(shards_dir)
     return [os.path.join(shards_dir, s["file"]) for s in index["shards"] if s["split"] == split]
@@ -59,15 +82,17 @@ def make_loader(shards_dir, split="train", batch_size=8):
     import torch
     from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
+    index = read_index(shards_dir)
+
     class Shards(IterableDataset):
-        def __init__(self, paths):
-            self.paths = paths
+        def __init__(self, shards):
+            self.shards = shards
 
         def __iter__(self):
             info = get_worker_info()
-            mine = self.paths if info is None else self.paths[info.id :: info.num_workers]
-            for p in mine:
-                for s in iter_samples(p):
+            mine = self.shards if info is None else self.shards[info.id :: info.num_workers]
+            for shard in mine:
+                for s in iter_shard(shards_dir, shard, index):
                     x = {k: torch.from_numpy(s[k]) for k in ("ego", "action", "expert", "target")}
                     if isinstance(s["images"], np.ndarray):
                         x["images"] = torch.from_numpy(s["images"])
@@ -77,7 +102,7 @@ def make_loader(shards_dir, split="train", batch_size=8):
                     x["driver_id"] = s["meta"]["driver_id"]
                     yield x
 
-    return DataLoader(Shards(shard_paths(shards_dir, split)), batch_size=batch_size)
+    return DataLoader(Shards([s for s in index["shards"] if s["split"] == split]), batch_size=batch_size)
 
 
 if __name__ == "__main__":
@@ -87,5 +112,6 @@ if __name__ == "__main__":
         batch = next(iter(loader))
         print({k: tuple(v.shape) if hasattr(v, "shape") else v[:2] for k, v in batch.items()})
     except ImportError:
-        first = next(iter_samples(shard_paths(shards, split)[0]))
+        index = read_index(shards)
+        first = next(iter_shard(shards, [s for s in index["shards"] if s["split"] == split][0], index))
         print("torch not installed; first sample:", first["key"], {k: v.shape for k, v in first.items() if hasattr(v, "shape")})

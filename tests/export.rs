@@ -2,7 +2,7 @@
 //! thumbnails, and index.json agreeing with the files.
 
 use pdd::convert::{self, ConvertParams, ImageMode};
-use pdd::export::{self, ExportImages, ExportParams};
+use pdd::export::{self, ExportImages, ExportParams, ShardFormat};
 use pdd::split::{self, SplitParams};
 
 mod common;
@@ -46,6 +46,21 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     assert_eq!(total, ia.shards.iter().map(|s| s.samples).sum::<u64>());
     let img = ia.features.iter().find(|f| f.name == "image").unwrap();
     assert_eq!((img.dtype.as_str(), img.shape.len()), ("uint8", 4));
+
+    // Parquet shards: the same samples, named {split}-{i}-of-{n}, each closed once it passes
+    // the bound (so at most one row group of 64 samples over it).
+    let pq = tmp.path().join("pq");
+    let ip = export::run(&ExportParams { out: pq.clone(), format: ShardFormat::Parquet, ..base.clone() }, &hidden()).unwrap();
+    assert_eq!(ip.samples, ia.samples);
+    for split in ["train", "id_test", "ood_test"] {
+        let mine: Vec<_> = ip.shards.iter().filter(|s| s.split == split).collect();
+        for (i, s) in mine.iter().enumerate() {
+            assert_eq!(s.file, format!("data/{split}-{i:05}-of-{:05}.parquet", mine.len()));
+            assert_eq!(pdd::checksum::sha256_hex(&std::fs::read(pq.join(&s.file)).unwrap()), s.sha256);
+            assert!(s.samples <= 64 || mine.len() == 1 || s.samples % 64 == 0);
+        }
+    }
+    assert!(ip.shards.len() > 3);
 
     // Thumbnails need a dataset that has them; JPEGs are read from the source.
     let ref_ds = tmp.path().join("ref");

@@ -3,7 +3,7 @@
 use super::progress_bar;
 use anyhow::{Context, Result};
 use clap::Args;
-use pdd::export::{self, ExportImages, ExportParams};
+use pdd::export::{self, ExportImages, ExportParams, ShardFormat};
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -16,9 +16,9 @@ pub struct ExportArgs {
     /// Output folder (tar shards and index.json).
     #[arg(long, default_value = "pdd-shards")]
     out: PathBuf,
-    /// Shard format (WebDataset tar shards).
-    #[arg(long, default_value = "webdataset", value_parser = ["webdataset"])]
-    format: String,
+    /// Shard format: WebDataset tar shards, or Hugging Face style Parquet shards.
+    #[arg(long, value_enum, default_value = "webdataset")]
+    format: ShardFormat,
     /// Frames per sample.
     #[arg(long, default_value_t = 4)]
     window: usize,
@@ -65,6 +65,7 @@ pub fn export_cmd(a: ExportArgs) -> Result<i32> {
         dataset: a.dataset,
         splits: a.splits,
         out: a.out.clone(),
+        format: a.format,
         window: a.window,
         stride: a.stride,
         shard_size_bytes: parse_bytes(&a.shard_size)?,

@@ -3,12 +3,16 @@
 //! driver's id and profile text. Samples are grouped by split (train: in-distribution
 //! drivers on training routes; id_test and ood_test: test routes), shuffled
 //! deterministically for a seed within a bounded buffer of routes, and written as
-//! WebDataset tar shards of bounded size ([`tar`]), with `index.json` listing every shard
-//! (samples, bytes, sha256) and describing every feature ([`features`]).
+//! WebDataset tar shards ([`webdataset`]) or Hugging Face style Parquet shards
+//! ([`hf_parquet`]) of bounded size, with `index.json` listing every shard (samples, bytes,
+//! sha256) and describing every feature ([`features`]).
 
 pub mod features;
+pub mod hf_parquet;
+pub mod sample;
 pub mod source;
 pub mod tar;
+pub mod webdataset;
 
 use crate::artifact::Splits;
 use crate::checksum::sha256_hex;
@@ -20,10 +24,8 @@ use crate::stats::scan::Dataset;
 use features::{FeatureDoc, GROUPS};
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 use source::{ImageSource, RouteData};
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub const SHARDS_FORMAT: &str = "pdd-shards/1";
@@ -39,12 +41,24 @@ pub enum ExportImages {
     Thumbnails,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShardFormat {
+    /// `{split}-{000000..}.tar`, the files of a sample sharing a key.
+    #[default]
+    Webdataset,
+    /// `data/{split}-00000-of-000NN.parquet`, one row per sample.
+    Parquet,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ExportParams {
     pub dataset: PathBuf,
     pub splits: PathBuf,
     pub out: PathBuf,
+    /// Default webdataset.
+    pub format: ShardFormat,
     /// Frames per sample. Default 4.
     pub window: usize,
     /// Frames between the starts of consecutive windows of a route. Default 4.
@@ -66,6 +80,7 @@ impl Default for ExportParams {
             dataset: PathBuf::from("pdd-dataset"),
             splits: PathBuf::from("splits.json"),
             out: PathBuf::from("pdd-shards"),
+            format: ShardFormat::Webdataset,
             window: 4,
             stride: 4,
             shard_size_bytes: 256 << 20,
@@ -112,7 +127,7 @@ pub struct ShardEntry {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ShardIndex {
     pub format: String,
-    pub shard_format: String,
+    pub shard_format: ShardFormat,
     pub dataset: String,
     pub splits_file: String,
     pub splits_sha256: String,
@@ -125,31 +140,24 @@ pub struct ShardIndex {
     pub shards: Vec<ShardEntry>,
 }
 
-/// A tar shard being written, hashed as it goes.
-struct Shard {
-    file: String,
-    out: std::io::BufWriter<std::fs::File>,
-    hasher: Sha256,
-    bytes: u64,
-    samples: u64,
+enum Sink {
+    Tar(webdataset::TarSink),
+    Parquet(hf_parquet::ParquetSink),
 }
 
-impl Shard {
-    fn write(&mut self, name: &str, data: &[u8]) -> std::io::Result<()> {
-        let mut buf = Vec::with_capacity(tar::entry_size(data.len()) as usize);
-        self.bytes += tar::append(&mut buf, name, data)?;
-        self.hasher.update(&buf);
-        self.out.write_all(&buf)
+impl Sink {
+    fn add(&mut self, s: &sample::Sample) -> std::io::Result<()> {
+        match self {
+            Sink::Tar(t) => t.add(s),
+            Sink::Parquet(p) => p.add(s),
+        }
     }
 
-    fn close(mut self, split: &str) -> std::io::Result<ShardEntry> {
-        let mut end = Vec::new();
-        self.bytes += tar::finish(&mut end)?;
-        self.hasher.update(&end);
-        self.out.write_all(&end)?;
-        self.out.flush()?;
-        let sha256 = self.hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
-        Ok(ShardEntry { file: self.file, split: split.into(), samples: self.samples, bytes: self.bytes, sha256 })
+    fn finish(self) -> std::io::Result<Vec<ShardEntry>> {
+        match self {
+            Sink::Tar(t) => t.finish(),
+            Sink::Parquet(p) => p.finish(),
+        }
     }
 }
 
@@ -226,8 +234,13 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     let mut thumb_size = None;
     for (split, mut pairs) in groups {
         Rng::stream(p.seed, &[Rng::label("export"), Rng::label(split)]).shuffle(&mut pairs);
-        let mut current: Option<Shard> = None;
-        let mut n_shards = 0;
+        let mut sink = match p.format {
+            ShardFormat::Webdataset => Sink::Tar(webdataset::TarSink::new(staging.tmp.clone(), split, p.shard_size_bytes, p.window)),
+            ShardFormat::Parquet => {
+                std::fs::create_dir_all(staging.tmp.join("data")).map_err(io(&staging.tmp))?;
+                Sink::Parquet(hf_parquet::ParquetSink::new(staging.tmp.clone(), split, p.shard_size_bytes, p.images == ExportImages::Jpeg))
+            }
+        };
         let mut n_samples = 0u64;
         for (chunk_no, chunk) in pairs.chunks(p.buffer_routes).enumerate() {
             let loaded: Vec<RouteData> = chunk.iter().map(|(d, r)| source::load(&ds.root, &source_root, d, r, image_source)).collect::<Result<_, _>>()?;
@@ -245,46 +258,36 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
                 let (d, r) = &chunk[i];
                 let rd = &loaded[i];
                 thumb_size = thumb_size.or(rd.thumb_size);
-                let files = sample_files(p, split, d, r, rd, s, &routes, &texts)?;
-                let size: u64 = files.iter().map(|(_, b)| tar::entry_size(b.len())).sum();
-                let full = current.as_ref().is_some_and(|c| c.samples > 0 && c.bytes + size + 1024 > p.shard_size_bytes);
-                if full {
-                    shards.push(current.take().expect("open shard").close(split).map_err(io(&staging.tmp))?);
-                }
-                let shard = match current.as_mut() {
-                    Some(s) => s,
-                    None => {
-                        let file = format!("{split}-{n_shards:06}.tar");
-                        n_shards += 1;
-                        let path = staging.tmp.join(&file);
-                        let f = std::fs::File::create(&path).map_err(io(&path))?;
-                        current.insert(Shard { file, out: std::io::BufWriter::new(f), hasher: Sha256::new(), bytes: 0, samples: 0 })
-                    }
-                };
-                for (name, bytes) in &files {
-                    shard.write(name, bytes).map_err(io(&staging.tmp))?;
-                }
-                shard.samples += 1;
+                let sample = make_sample(p, split, d, r, rd, s, &routes, &texts)?;
+                sink.add(&sample).map_err(io(&staging.tmp))?;
                 n_samples += 1;
             }
             progress.inc(chunk.len() as u64);
         }
-        if let Some(s) = current.take() {
-            shards.push(s.close(split).map_err(io(&staging.tmp))?);
-        }
+        shards.extend(sink.finish().map_err(io(&staging.tmp))?);
         samples.insert(split.to_string(), n_samples);
     }
 
     let (image_file, image_dtype, image_shape, image_doc) = match p.images {
-        ExportImages::Jpeg => ("{i}.jpg", "jpeg", vec![p.window.to_string()], "the original front-camera JPEG of frame i of the window"),
+        ExportImages::Jpeg => (
+            if p.format == ShardFormat::Webdataset { "{i}.jpg" } else { "images" },
+            "jpeg",
+            vec![p.window.to_string()],
+            "the original front-camera JPEG of each frame of the window",
+        ),
         ExportImages::Thumbnails => {
             let (w, h) = thumb_size.unwrap_or((0, 0));
-            ("thumbs.npy", "uint8", vec![p.window.to_string(), h.to_string(), w.to_string(), "3".into()], "RGB thumbnails of the window's frames")
+            (
+                if p.format == ShardFormat::Webdataset { "thumbs.npy" } else { "thumbs" },
+                "uint8",
+                vec![p.window.to_string(), h.to_string(), w.to_string(), "3".into()],
+                "RGB thumbnails of the window's frames",
+            )
         }
     };
     let index = ShardIndex {
         format: SHARDS_FORMAT.into(),
-        shard_format: "webdataset".into(),
+        shard_format: p.format,
         dataset: ds.root.display().to_string(),
         splits_file: std::fs::canonicalize(&p.splits).unwrap_or_else(|_| p.splits.clone()).display().to_string(),
         splits_sha256: sha256_hex(&splits_bytes),
@@ -302,9 +305,9 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     Ok(index)
 }
 
-/// The files of one sample: (name in the tar, bytes).
+/// The sample of the window starting at index `s` of a route.
 #[allow(clippy::too_many_arguments)]
-fn sample_files(
+fn make_sample(
     p: &ExportParams,
     split: &str,
     d: &str,
@@ -313,39 +316,30 @@ fn sample_files(
     s: usize,
     routes: &RouteMeta,
     texts: &BTreeMap<String, Option<String>>,
-) -> Result<Vec<(String, Vec<u8>)>, ExportError> {
+) -> Result<sample::Sample, ExportError> {
     let k = p.window;
-    let key = sample_key(d, r, rd.frames[s]);
     let (scenario, scenario_type) = routes.get(&(d.to_string(), r.to_string())).cloned().unwrap_or_default();
-    let meta = serde_json::json!({
-        "driver_id": d,
-        "route_id": r,
-        "split": split,
-        "scenario": scenario,
-        "scenario_type": scenario_type,
-        "frames": &rd.frames[s..s + k],
-        "timestamps_s": &rd.timestamps[s..s + k],
-        "profile_text": texts.get(d).cloned().flatten(),
-    });
-    let mut files = vec![(format!("{key}.json"), serde_json::to_vec(&meta)?)];
-    for (g, vals) in GROUPS.iter().zip(&rd.groups) {
-        let c = g.columns.len();
-        files.push((format!("{key}.{}.npy", g.name), tar::npy_f32(&[k, c], &vals[s * c..(s + k) * c])));
-    }
-    match p.images {
-        ExportImages::Jpeg => {
-            for i in 0..k {
-                files.push((format!("{key}.{i}.jpg"), rd.images[s + i].clone()));
-            }
-        }
+    let meta = sample::Meta {
+        driver_id: d.into(),
+        route_id: r.into(),
+        split: split.into(),
+        scenario,
+        scenario_type,
+        frames: rd.frames[s..s + k].to_vec(),
+        timestamps_s: rd.timestamps[s..s + k].to_vec(),
+        profile_text: texts.get(d).cloned().flatten(),
+    };
+    let groups = GROUPS.iter().zip(&rd.groups).map(|(g, vals)| vals[s * g.columns.len()..(s + k) * g.columns.len()].to_vec()).collect();
+    let images = match p.images {
+        ExportImages::Jpeg => sample::Images::Jpeg(rd.images[s..s + k].to_vec()),
         ExportImages::Thumbnails => {
-            let (w, h) = rd.thumb_size.unwrap_or((0, 0));
+            let (width, height) = rd.thumb_size.unwrap_or((0, 0));
             let data: Vec<u8> = rd.images[s..s + k].concat();
-            if data.len() != k * w * h * 3 {
+            if data.len() != k * width * height * 3 {
                 return Err(ExportError::Data { path: PathBuf::from(format!("{d}/{r}")), reason: "thumbnails of unequal size".into() });
             }
-            files.push((format!("{key}.thumbs.npy"), tar::npy("|u1", &[k, h, w, 3], &data)));
+            sample::Images::Thumbs { width, height, data }
         }
-    }
-    Ok(files)
+    };
+    Ok(sample::Sample { key: sample_key(d, r, rd.frames[s]), meta, groups, images })
 }

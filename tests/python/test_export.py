@@ -26,12 +26,16 @@ GROUPS = {
 }
 
 
-def test_shards_round_trip_through_the_example_loader(tmp_path):
+import pytest
+
+
+@pytest.mark.parametrize("fmt", ["webdataset", "parquet"])
+def test_shards_round_trip_through_the_example_loader(tmp_path, fmt):
     raw, ds = make_dataset(tmp_path, drivers=3)
     splits = tmp_path / "splits.json"
     subprocess.run([PDD, "split", str(ds), "--out", str(splits), "--ood", "1"], check=True, capture_output=True)
     shards = tmp_path / "shards"
-    subprocess.run([PDD, "export", str(ds), "--splits", str(splits), "--out", str(shards), "--window", "3", "--stride", "2", "--shard-size", "200kB"], check=True, capture_output=True)
+    subprocess.run([PDD, "export", str(ds), "--splits", str(splits), "--out", str(shards), "--window", "3", "--stride", "2", "--shard-size", "200kB", "--format", fmt], check=True, capture_output=True)
     split = json.loads(splits.read_text())
     index = json.loads((shards / "index.json").read_text())
     frames = pads.dataset(str(ds / "frames"), format="parquet", partitioning="hive").to_table().to_pandas()
@@ -45,8 +49,10 @@ def test_shards_round_trip_through_the_example_loader(tmp_path):
         path = shards / shard["file"]
         data = path.read_bytes()
         assert hashlib.sha256(data).hexdigest() == shard["sha256"]
-        assert len(data) == shard["bytes"] and len(data) <= 200 * 1024
-        samples = list(L.iter_samples(str(path)))
+        assert len(data) == shard["bytes"]
+        if fmt == "webdataset":
+            assert len(data) <= 200 * 1024
+        samples = list(L.iter_shard(str(shards), shard, index))
         assert len(samples) == shard["samples"]
         total[shard["split"]] = total.get(shard["split"], 0) + len(samples)
         for s in samples:
