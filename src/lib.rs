@@ -8,6 +8,7 @@
 //! - floor 3: [`stats`] (statistics and driving metrics over the dataset), [`split`] (ID/OOD drivers, train/test routes),
 //!   [`cluster`] (drivers clustered by behaviour), [`align`] (Alignment Score of roll-outs),
 //!   [`export`] (training shards for PyTorch)
+//! - floor 4: [`pipeline`] (every stage from one config, and the report)
 
 pub mod align;
 pub mod artifact;
@@ -18,6 +19,7 @@ pub mod convert;
 pub mod export;
 pub mod geometry;
 pub mod kinematics;
+pub mod pipeline;
 pub mod questionnaire;
 pub mod raw;
 pub mod record;

@@ -68,7 +68,7 @@ pub enum AlignError {
     Json(#[from] serde_json::Error),
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AlignReport {
     pub clusters: String,
     pub splits: String,

@@ -72,10 +72,9 @@ pub fn markdown(r: &AlignReport) -> String {
     out
 }
 
-pub fn html(r: &AlignReport) -> String {
-    let mut out = String::from(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>Alignment Score</title>\n<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;margin-bottom:2em}td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}td:first-child,th:first-child{text-align:left}tr.mean{font-weight:bold;background:#f4f4f4}</style></head><body>\n<h1>Alignment Score</h1>\n",
-    );
+/// The report's body (summary line and one table per source), for embedding in a page.
+pub fn html_body(r: &AlignReport) -> String {
+    let mut out = String::new();
     let _ = writeln!(
         out,
         "<p>{} clusters over the features {}. Chance level: <b>{:.2}</b> (clusters drawn by size), {:.2} (uniform).</p>",
@@ -86,7 +85,7 @@ pub fn html(r: &AlignReport) -> String {
     );
     for s in &r.sources {
         let t = types(s);
-        let _ = writeln!(out, "<h2>{}</h2>\n<table><tr>{}</tr>", esc(&s.source), header(&t).iter().map(|h| format!("<th>{}</th>", esc(h))).collect::<String>());
+        let _ = writeln!(out, "<h3>{}</h3>\n<table><tr>{}</tr>", esc(&s.source), header(&t).iter().map(|h| format!("<th>{}</th>", esc(h))).collect::<String>());
         for row in rows(s, &t) {
             let class = if row[0].starts_with("mean") { " class=\"mean\"" } else { "" };
             let _ = writeln!(out, "<tr{class}>{}</tr>", row.iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>());
@@ -96,6 +95,15 @@ pub fn html(r: &AlignReport) -> String {
             let _ = writeln!(out, "<p>{} roll-outs left out: {}</p>", s.excluded.len(), esc(&s.excluded.join("; ")));
         }
     }
-    out.push_str("</body></html>\n");
     out
+}
+
+/// Page style shared with the pipeline report.
+pub const CSS: &str = "body{font-family:sans-serif;margin:2em;max-width:1100px}table{border-collapse:collapse;margin-bottom:1.5em}td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}td:first-child,th:first-child{text-align:left}tr.mean{font-weight:bold;background:#f4f4f4}svg{max-width:100%;height:auto}";
+
+pub fn html(r: &AlignReport) -> String {
+    format!(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>Alignment Score</title>\n<style>{CSS}</style></head><body>\n<h1>Alignment Score</h1>\n{}</body></html>\n",
+        html_body(r)
+    )
 }

@@ -3,11 +3,11 @@
 //! Reported per driver, per scenario type, and as means over in- and out-of-distribution
 //! drivers (each driver weighted equally).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// One scored roll-out.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Assigned {
     pub driver_id: String,
     pub route_id: String,
@@ -23,7 +23,7 @@ impl Assigned {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DriverScore {
     pub driver_id: String,
     /// `id` or `ood`.
@@ -37,14 +37,14 @@ pub struct DriverScore {
 }
 
 /// Means over the drivers of one split.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GroupScore {
     pub drivers: usize,
     pub score: Option<f64>,
     pub by_type: BTreeMap<String, f64>,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SourceScore {
     /// `human replay` or the roll-outs' name.
     pub source: String,

@@ -4,6 +4,7 @@
 mod analysis;
 mod eval;
 mod export;
+mod pipeline;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -28,7 +29,7 @@ enum Command {
     Convert(ConvertArgs),
     /// Combine the outputs of `convert --shard K/N` into one dataset.
     Merge(MergeArgs),
-    /// Check a raw PDD (every check convert makes, writing nothing) or a converted dataset.
+    /// Check a raw PDD (every check convert makes, writing nothing), a converted dataset, or an artifact for leakage.
     Validate(ValidateArgs),
     /// Validate driver questionnaires and print their profile texts.
     Profiles(ProfilesArgs),
@@ -42,8 +43,14 @@ enum Command {
     Cluster(eval::ClusterArgs),
     /// Alignment Score of roll-outs (and of the human replay) against the driver clusters.
     AlignScore(eval::AlignArgs),
-    /// Write training shards (WebDataset tar) of windows of frames, grouped by split.
+    /// Write training shards (WebDataset tar or Parquet) of windows of frames, grouped by split.
     Export(export::ExportArgs),
+    /// Run every stage from one config (pdd.toml), skipping unchanged ones.
+    Pipeline(pipeline::PipelineArgs),
+    /// The whole pipeline on a 30-driver synthetic PDD with the default config; prints the report's path.
+    Demo(pipeline::DemoArgs),
+    /// Write the HTML and Markdown report of a pipeline run directory.
+    Report(pipeline::ReportArgs),
 }
 
 #[derive(Args, Debug)]
@@ -367,6 +374,9 @@ pub fn main() -> i32 {
         Command::Cluster(a) => eval::cluster_cmd(a),
         Command::AlignScore(a) => eval::align_cmd(a),
         Command::Export(a) => export::export_cmd(a),
+        Command::Pipeline(a) => pipeline::pipeline_cmd(a),
+        Command::Demo(a) => pipeline::demo_cmd(a),
+        Command::Report(a) => pipeline::report_cmd(a),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,103 @@
+//! `pdd pipeline init|run`, `pdd demo` and `pdd report`.
+
+use super::progress_bar;
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use pdd::pipeline::{self, config::TEMPLATE, PipelineConfig, Selection};
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct PipelineArgs {
+    #[command(subcommand)]
+    command: PipelineCommand,
+}
+
+#[derive(Subcommand, Debug)]
+enum PipelineCommand {
+    /// Write a config documenting every parameter with its default.
+    Init {
+        /// The config file to write.
+        #[arg(long, default_value = "pdd.toml")]
+        out: PathBuf,
+        /// Replace the file if it exists.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Run the stages (synth, convert, validate, stats, split, cluster, align-score, export, report),
+    /// skipping those whose inputs and parameters are unchanged.
+    Run {
+        /// The config file.
+        #[arg(long, default_value = "pdd.toml")]
+        config: PathBuf,
+        /// Rerun this stage and every later one.
+        #[arg(long, conflicts_with = "only")]
+        from: Option<String>,
+        /// Run only this stage.
+        #[arg(long)]
+        only: Option<String>,
+        /// Print the outcome as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    /// Run directory.
+    #[arg(long, default_value = "pdd-demo")]
+    out: PathBuf,
+    /// Print the outcome as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// A pipeline run directory.
+    run_dir: PathBuf,
+}
+
+fn run_and_print(cfg: &PipelineConfig, sel: &Selection, json: bool) -> Result<i32> {
+    let bar = progress_bar(!json, "pipeline");
+    let r = pipeline::run(cfg, sel, &bar)?;
+    bar.finish_and_clear();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        for s in &r.stages {
+            let t = if s.status == "ran" { format!(" ({:.1} s)", s.seconds) } else { String::new() };
+            println!("{:<12} {:<12} {}{t}", s.stage, s.status, s.summary);
+        }
+        println!("report: {}", r.report);
+    }
+    Ok(0)
+}
+
+pub fn pipeline_cmd(a: PipelineArgs) -> Result<i32> {
+    match a.command {
+        PipelineCommand::Init { out, force } => {
+            if out.exists() && !force {
+                bail!("{} exists; pass --force to replace it", out.display());
+            }
+            std::fs::write(&out, TEMPLATE).with_context(|| format!("writing {}", out.display()))?;
+            println!("wrote {}; edit it, then: pdd pipeline run --config {}", out.display(), out.display());
+            Ok(0)
+        }
+        PipelineCommand::Run { config, from, only, json } => {
+            let text = std::fs::read_to_string(&config).with_context(|| format!("reading {}", config.display()))?;
+            let cfg: PipelineConfig = toml::from_str(&text).with_context(|| format!("{}", config.display()))?;
+            run_and_print(&cfg, &Selection { from, only }, json)
+        }
+    }
+}
+
+pub fn demo_cmd(a: DemoArgs) -> Result<i32> {
+    let cfg = PipelineConfig { run_dir: a.out, ..PipelineConfig::default() };
+    run_and_print(&cfg, &Selection::default(), a.json)
+}
+
+pub fn report_cmd(a: ReportArgs) -> Result<i32> {
+    let path = pipeline::report::write(&a.run_dir)?;
+    println!("{}", path.display());
+    Ok(0)
+}

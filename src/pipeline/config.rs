@@ -1,0 +1,252 @@
+//! `pdd.toml`: one section per stage with the stage's own parameters (paths between stages
+//! are the pipeline's business and not in the file). Every field has a default; `pdd
+//! pipeline init` writes [`TEMPLATE`], which documents each one and parses to the defaults.
+
+use crate::b2d::comfort::ComfortMode;
+use crate::convert::{ImageMode, SourceKind};
+use crate::export::{ExportImages, ShardFormat};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PipelineConfig {
+    /// Folder of the run: one sub-folder per stage, and the fingerprints.
+    pub run_dir: PathBuf,
+    pub synth: SynthSection,
+    pub convert: ConvertSection,
+    pub stats: StatsSection,
+    pub split: SplitSection,
+    pub cluster: ClusterSection,
+    pub align: AlignSection,
+    pub export: ExportSection,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        PipelineConfig {
+            run_dir: PathBuf::from("pdd-run"),
+            synth: SynthSection::default(),
+            convert: ConvertSection::default(),
+            stats: StatsSection::default(),
+            split: SplitSection::default(),
+            cluster: ClusterSection::default(),
+            align: AlignSection::default(),
+            export: ExportSection::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SynthSection {
+    pub enabled: bool,
+    pub drivers: usize,
+    pub seed: u64,
+    pub image_width: u32,
+    pub image_height: u32,
+    pub duration_scale: f64,
+}
+
+impl Default for SynthSection {
+    fn default() -> Self {
+        SynthSection { enabled: true, drivers: 30, seed: 7, image_width: 256, image_height: 128, duration_scale: 1.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConvertSection {
+    /// The raw PDD when synth is off (a real download).
+    pub raw: Option<PathBuf>,
+    pub source: SourceKind,
+    pub images: ImageMode,
+    pub profiles_csv: Option<PathBuf>,
+    pub jobs: usize,
+}
+
+impl Default for ConvertSection {
+    fn default() -> Self {
+        ConvertSection { raw: None, source: SourceKind::PddRaw, images: ImageMode::Ref, profiles_csv: None, jobs: 0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StatsSection {
+    pub ttc_thresholds_s: Vec<f64>,
+    pub stop_speed_mps: f64,
+    pub traffic_radius_m: f64,
+    pub comfort_mode: ComfortMode,
+}
+
+impl Default for StatsSection {
+    fn default() -> Self {
+        let s = crate::stats::StatsParams::default();
+        StatsSection { ttc_thresholds_s: s.ttc_thresholds_s, stop_speed_mps: s.stop_speed_mps, traffic_radius_m: s.traffic_radius_m, comfort_mode: s.comfort_mode }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SplitSection {
+    pub ood: usize,
+    pub ood_drivers: Option<Vec<String>>,
+    pub test_routes_per_type: usize,
+    pub seed: u64,
+}
+
+impl Default for SplitSection {
+    fn default() -> Self {
+        SplitSection { ood: 5, ood_drivers: None, test_routes_per_type: 3, seed: 7 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ClusterSection {
+    pub k: Option<usize>,
+    pub k_min: usize,
+    pub k_max: usize,
+    pub restarts: usize,
+    pub seed: u64,
+    pub features: Vec<String>,
+    pub route_normalization: bool,
+}
+
+impl Default for ClusterSection {
+    fn default() -> Self {
+        let c = crate::cluster::ClusterParams::default();
+        ClusterSection { k: c.k, k_min: c.k_min, k_max: c.k_max, restarts: c.restarts, seed: c.seed, features: c.features, route_normalization: c.route_normalization }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AlignSection {
+    /// Policy roll-outs to score beside the human replay (a converted dataset or raw folders).
+    pub rollouts: Option<PathBuf>,
+    pub rollout_source: SourceKind,
+    pub rollout_name: String,
+}
+
+impl Default for AlignSection {
+    fn default() -> Self {
+        AlignSection { rollouts: None, rollout_source: SourceKind::PddRaw, rollout_name: "policy".into() }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExportSection {
+    pub enabled: bool,
+    pub format: ShardFormat,
+    pub window: usize,
+    pub stride: usize,
+    pub shard_size_bytes: u64,
+    pub images: ExportImages,
+    pub seed: u64,
+}
+
+impl Default for ExportSection {
+    fn default() -> Self {
+        let e = crate::export::ExportParams::default();
+        ExportSection { enabled: false, format: e.format, window: e.window, stride: e.stride, shard_size_bytes: e.shard_size_bytes, images: e.images, seed: e.seed }
+    }
+}
+
+/// The documented default config that `pdd pipeline init` writes.
+pub const TEMPLATE: &str = r#"# pdd pipeline configuration. Every value below is the default; delete what you do not change.
+# Run it with: pdd pipeline run --config pdd.toml
+
+# Folder of the run: one sub-folder per stage (raw, dataset, validate, stats, split, clusters,
+# align, export, report) and the stage fingerprints (.fingerprints/).
+run_dir = "pdd-run"
+
+[synth]
+# Write a synthetic PDD first. Turn off and set convert.raw to run on a real PDD download.
+enabled = true
+drivers = 30
+seed = 7
+# Camera resolution (PDD records 1024x512).
+image_width = 256
+image_height = 128
+# Scales route lengths (1.0: the full routes).
+duration_scale = 1.0
+
+[convert]
+# The raw PDD root when synth is off, e.g. raw = "/data/pdd-raw".
+# raw = "/data/pdd-raw"
+# Input layout: "pdd-raw", "dmw-metric" or "pdd-release".
+source = "pdd-raw"
+# Images in the dataset: "ref" (paths only), "thumbnails" (export can use them) or "embed".
+images = "ref"
+# Questionnaires from a survey CSV instead of profiles/*.json, e.g. profiles_csv = "survey.csv".
+# profiles_csv = "survey.csv"
+# Worker threads (0: every core).
+jobs = 0
+
+[stats]
+# TTC exposure thresholds (s).
+ttc_thresholds_s = [1.5, 3.0]
+# A stop: speed falls below this (m/s).
+stop_speed_mps = 0.3
+# Surrounding traffic for Efficiency: vehicles within this distance (m).
+traffic_radius_m = 50.0
+# Comfort as reported: "corrected" or "b2d-compatible" (Bench2Drive's tool, quirks included).
+comfort_mode = "corrected"
+
+[split]
+# Out-of-distribution drivers drawn with the seed, or named: ood_drivers = ["D26", "D27"].
+ood = 5
+# ood_drivers = ["D26", "D27", "D28", "D29", "D30"]
+# Test routes per scenario type; the rest are training routes.
+test_routes_per_type = 3
+seed = 7
+
+[cluster]
+# A fixed number of clusters, or leave unset to choose k by silhouette in k_min..=k_max.
+# k = 3
+k_min = 2
+k_max = 6
+# k-means restarts (k-means++ seeding).
+restarts = 10
+seed = 7
+# Behaviour features: columns of the statistics tables (schema/README.md).
+features = ["speed_over_expert_ratio", "accel_lon_p95_mps2", "accel_lon_p5_mps2", "headway_mean_s", "ttc_under_3s_frac", "abs_steer_p95"]
+# Standardize each route's features against how the in-distribution drivers drive it.
+route_normalization = true
+
+[align]
+# Policy roll-outs to score beside the human replay: a converted dataset or raw folders.
+# rollouts = "my-rollouts"
+# Layout of raw roll-outs: "pdd-raw" or "dmw-metric".
+rollout_source = "pdd-raw"
+rollout_name = "policy"
+
+[export]
+# Write training shards (off by default: they are large).
+enabled = false
+# "webdataset" (tar) or "parquet".
+format = "webdataset"
+# Frames per sample, and frames between window starts.
+window = 4
+stride = 4
+# Bound on a shard's size in bytes (256 MiB).
+shard_size_bytes = 268435456
+# "jpeg" (original images) or "thumbnails" (needs convert.images = "thumbnails").
+images = "jpeg"
+seed = 7
+"#;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_template_parses_to_the_defaults() {
+        let parsed: PipelineConfig = toml::from_str(TEMPLATE).unwrap();
+        assert_eq!(parsed, PipelineConfig::default());
+        assert!(toml::from_str::<PipelineConfig>("[synth]\ndriverz = 3\n").is_err(), "unknown keys are refused");
+    }
+}

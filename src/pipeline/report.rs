@@ -1,0 +1,172 @@
+//! `pdd report RUN_DIR`: one self-contained HTML page (styles and SVG plots inline) and a
+//! Markdown twin, from the outputs of a pipeline run: the dataset summary, the driving
+//! statistics and their plots, the split, the clusters, the Alignment Score tables and the
+//! export. Stages that did not run (or do not exist yet) are said to be missing, never
+//! filled in.
+
+use super::PipelineError;
+use crate::align::{report as align_report, AlignReport};
+use crate::artifact::Splits;
+use crate::cluster::Clusters;
+use crate::convert::Manifest;
+use crate::stats::cells::{f64_col, str_col};
+use crate::stats::plots::esc;
+use polars::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
+    serde_json::from_slice(&std::fs::read(path).ok()?).ok()
+}
+
+const METRICS: [(&str, &str, usize); 7] = [
+    ("speed_mps", "Speed (m/s)", 2),
+    ("acceleration_mps2", "Acceleration (m/s²)", 2),
+    ("headway_m", "Headway (m)", 1),
+    ("lane_changes", "LC", 2),
+    ("travel_time_s", "TT (s)", 1),
+    ("efficiency_pct", "Efficiency (%)", 1),
+    ("comfort", "Comfort", 3),
+];
+
+/// Rows of driving_metrics.parquet with scenario_type "all": (driver, values).
+fn driver_metrics(run_dir: &Path) -> Option<Vec<(String, Vec<Option<f64>>)>> {
+    let path = run_dir.join("stats/driving_metrics.parquet");
+    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).ok()?.collect().ok()?;
+    let (d, t) = (str_col(&df, "driver_id").ok()?, str_col(&df, "scenario_type").ok()?);
+    let cols: Vec<Vec<Option<f64>>> = METRICS.iter().map(|(c, _, _)| f64_col(&df, c)).collect::<Result<_, _>>().ok()?;
+    Some((0..df.height()).filter(|&i| t[i] == "all").map(|i| (d[i].clone(), cols.iter().map(|c| c[i]).collect())).collect())
+}
+
+fn fmt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "–".into(), |v| format!("{v:.digits$}"))
+}
+
+fn svg(path: &Path) -> Option<String> {
+    std::fs::read_to_string(path).ok()
+}
+
+/// Writes `report/report.html` and `report/report.md`; returns the HTML's path.
+pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
+    let (mut h, mut md) = (String::new(), String::new());
+    let _ = writeln!(h, "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>pdd run report</title>\n<style>{}</style></head><body>\n<h1>pdd run report</h1>", align_report::CSS);
+    let _ = writeln!(md, "# pdd run report\n");
+    let missing = |h: &mut String, md: &mut String, what: &str| {
+        let _ = writeln!(h, "<p><i>{} did not run.</i></p>", esc(what));
+        let _ = writeln!(md, "_{what} did not run._\n");
+    };
+
+    // Dataset.
+    let _ = writeln!(h, "<h2>Dataset</h2>");
+    let _ = writeln!(md, "## Dataset\n");
+    match read_json::<Manifest>(&run_dir.join("dataset/manifest.json")) {
+        Some(m) => {
+            let c = &m.counts;
+            let problems = read_json::<serde_json::Value>(&run_dir.join("validate/report.json")).and_then(|v| v["diagnostics"].as_array().map(Vec::len));
+            let line = format!(
+                "{} drivers, {} routes, {} frames, {} actor rows, {} signal rows; {} diagnostics ({} frames and {} routes rejected); validation: {} problems. Source: {} ({}).",
+                c.drivers, c.routes, c.frames, c.actors, c.signals, c.diagnostics, c.rejected_frames, c.rejected_routes,
+                problems.map_or("not run".to_string(), |p| p.to_string()), m.source_root, m.source_kind
+            );
+            let _ = writeln!(h, "<p id=\"dataset\">{}</p>", esc(&line));
+            let _ = writeln!(md, "{line}\n");
+        }
+        None => missing(&mut h, &mut md, "convert"),
+    }
+
+    // Driving statistics.
+    let _ = writeln!(h, "<h2>Driving statistics</h2>");
+    let _ = writeln!(md, "## Driving statistics\n");
+    match driver_metrics(run_dir) {
+        Some(rows) => {
+            let _ = writeln!(h, "<table id=\"driving-metrics\"><tr><th>Driver</th>{}</tr>", METRICS.iter().map(|m| format!("<th>{}</th>", esc(m.1))).collect::<String>());
+            let _ = writeln!(md, "| Driver | {} |\n|---|{}", METRICS.iter().map(|m| m.1).collect::<Vec<_>>().join(" | "), "---:|".repeat(METRICS.len()));
+            for (d, vals) in &rows {
+                let cells: Vec<String> = vals.iter().zip(&METRICS).map(|(v, m)| fmt(*v, m.2)).collect();
+                let _ = writeln!(h, "<tr><td>{}</td>{}</tr>", esc(d), cells.iter().map(|c| format!("<td>{c}</td>")).collect::<String>());
+                let _ = writeln!(md, "| {d} | {} |", cells.join(" | "));
+            }
+            h.push_str("</table>\n");
+            md.push('\n');
+            for name in ["speed_by_driver", "accel_lon_by_driver", "speed_vs_expert_heatmap", "headway_vs_speed"] {
+                if let Some(s) = svg(&run_dir.join(format!("stats/plots/{name}.svg"))) {
+                    let _ = writeln!(h, "<figure>{s}</figure>");
+                    let _ = writeln!(md, "![{name}](../stats/plots/{name}.svg)\n");
+                }
+            }
+        }
+        None => missing(&mut h, &mut md, "stats"),
+    }
+
+    // Split.
+    let _ = writeln!(h, "<h2>Split</h2>");
+    let _ = writeln!(md, "## Split\n");
+    match read_json::<Splits>(&run_dir.join("split/splits.json")) {
+        Some(s) => {
+            let line = format!(
+                "{} in-distribution drivers, {} out-of-distribution ({}); {} training routes, {} test routes ({}).",
+                s.id_drivers.len(), s.ood_drivers.len(), s.ood_drivers.join(", "), s.train_routes.len(), s.test_routes.len(),
+                s.test_routes_by_type.iter().map(|(t, r)| format!("{t}: {}", r.join(" "))).collect::<Vec<_>>().join("; ")
+            );
+            let _ = writeln!(h, "<p>{}</p>", esc(&line));
+            let _ = writeln!(md, "{line}\n");
+        }
+        None => missing(&mut h, &mut md, "split"),
+    }
+
+    // User embeddings and augmentation: stages still to come.
+    let _ = writeln!(h, "<h2>User embeddings and augmentation</h2>\n<p><i>The encoder and augmentation stages are not part of this version of pdd; no training curves or retrieval accuracy are reported.</i></p>");
+    let _ = writeln!(md, "## User embeddings and augmentation\n\n_The encoder and augmentation stages are not part of this version of pdd; no training curves or retrieval accuracy are reported._\n");
+
+    // Clusters.
+    let _ = writeln!(h, "<h2>Driver clusters</h2>");
+    let _ = writeln!(md, "## Driver clusters\n");
+    match read_json::<Clusters>(&run_dir.join("clusters/clusters.json")) {
+        Some(c) => {
+            let line = format!(
+                "k = {} ({}{}), cluster sizes {:?}, features: {}.",
+                c.k, c.k_selection.method, c.silhouette.map(|s| format!(", silhouette {s:.3}")).unwrap_or_default(), c.cluster_sizes, c.features.join(", ")
+            );
+            let _ = writeln!(h, "<p id=\"clusters\">{}</p>", esc(&line));
+            let _ = writeln!(md, "{line}\n\n![clusters](../clusters/pca.svg)\n");
+            if let Some(s) = svg(&run_dir.join("clusters/pca.svg")) {
+                let _ = writeln!(h, "<figure>{s}</figure>");
+            }
+        }
+        None => missing(&mut h, &mut md, "cluster"),
+    }
+
+    // Alignment Score.
+    let _ = writeln!(h, "<h2>Alignment Score</h2>");
+    let _ = writeln!(md, "## Alignment Score\n");
+    match read_json::<AlignReport>(&run_dir.join("align/align_score.json")) {
+        Some(a) => {
+            h.push_str(&align_report::html_body(&a));
+            let body = align_report::markdown(&a);
+            md.push_str(body.trim_start_matches("# Alignment Score\n").trim_start());
+            md.push('\n');
+        }
+        None => missing(&mut h, &mut md, "align-score"),
+    }
+
+    // Export.
+    let _ = writeln!(h, "<h2>Training shards</h2>");
+    let _ = writeln!(md, "## Training shards\n");
+    match read_json::<serde_json::Value>(&run_dir.join("export/index.json")) {
+        Some(i) => {
+            let line = format!("{} shards ({}), samples: {}.", i["shards"].as_array().map_or(0, Vec::len), i["shard_format"].as_str().unwrap_or(""), i["samples"]);
+            let _ = writeln!(h, "<p>{}</p>", esc(&line));
+            let _ = writeln!(md, "{line}\n");
+        }
+        None => missing(&mut h, &mut md, "export"),
+    }
+    h.push_str("</body></html>\n");
+
+    let dir = run_dir.join("report");
+    std::fs::create_dir_all(&dir).map_err(|e| PipelineError::Io { path: dir.clone(), source: e })?;
+    let html = dir.join("report.html");
+    std::fs::write(&html, h).map_err(|e| PipelineError::Io { path: html.clone(), source: e })?;
+    let mdp = dir.join("report.md");
+    std::fs::write(&mdp, md).map_err(|e| PipelineError::Io { path: mdp, source: e })?;
+    Ok(html)
+}

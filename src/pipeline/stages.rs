@@ -1,0 +1,250 @@
+//! The stages, in order, as a table: name, the stages whose outputs it reads, the part of
+//! the config it depends on, whether it is enabled, and how it runs. A stage still to come
+//! (encoders train / embed after split, augment after cluster, policy-train and
+//! policy-eval before align-score's policy roll-outs) is one more row here.
+
+use super::config::PipelineConfig;
+use super::{report, PipelineError};
+use crate::{align, cluster, convert, export, split, stats, synth};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+pub struct StageDef {
+    pub name: &'static str,
+    pub deps: &'static [&'static str],
+    /// The config this stage's output depends on.
+    pub params: fn(&PipelineConfig) -> Value,
+    pub enabled: fn(&PipelineConfig) -> bool,
+    /// Output folder (or file) under the run directory.
+    pub output: &'static str,
+    pub run: fn(&Ctx<'_>) -> Result<String, PipelineError>,
+}
+
+/// What a stage sees: the config and the run directory's stage paths.
+pub struct Ctx<'a> {
+    pub cfg: &'a PipelineConfig,
+    pub run_dir: PathBuf,
+}
+
+impl Ctx<'_> {
+    pub fn path(&self, output: &str) -> PathBuf {
+        self.run_dir.join(output)
+    }
+
+    /// The raw PDD: synth's output, or the configured download.
+    pub fn raw(&self) -> Result<PathBuf, PipelineError> {
+        if self.cfg.synth.enabled {
+            Ok(self.path("raw"))
+        } else {
+            self.cfg.convert.raw.clone().ok_or_else(|| PipelineError::Config("synth is off: set convert.raw to the raw PDD".into()))
+        }
+    }
+}
+
+fn always(_: &PipelineConfig) -> bool {
+    true
+}
+
+fn hidden() -> indicatif::ProgressBar {
+    indicatif::ProgressBar::hidden()
+}
+
+pub const STAGES: [StageDef; 9] = [
+    StageDef {
+        name: "synth",
+        deps: &[],
+        params: |c| json!(c.synth),
+        enabled: |c| c.synth.enabled,
+        output: "raw",
+        run: |x| {
+            let s = &x.cfg.synth;
+            let p = synth::SynthParams {
+                out: x.path("raw"),
+                drivers: s.drivers,
+                seed: s.seed,
+                image_width: s.image_width,
+                image_height: s.image_height,
+                duration_scale: s.duration_scale,
+                force: true,
+                ..synth::SynthParams::default()
+            };
+            let r = synth::run(&p, &hidden())?;
+            Ok(format!("{} drivers, {} episodes, {} frames", r.drivers, r.episodes, r.frames))
+        },
+    },
+    StageDef {
+        name: "convert",
+        deps: &["synth"],
+        params: |c| json!({"convert": c.convert}),
+        enabled: always,
+        output: "dataset",
+        run: |x| {
+            let c = &x.cfg.convert;
+            let p = convert::ConvertParams {
+                raw: x.raw()?,
+                out: x.path("dataset"),
+                source: c.source,
+                images: c.images,
+                profiles_csv: c.profiles_csv.clone(),
+                jobs: c.jobs,
+                force: true,
+                ..convert::ConvertParams::default()
+            };
+            let r = convert::run(&p, &hidden())?;
+            Ok(format!("{} routes, {} frames, {} diagnostics", r.counts.routes, r.counts.frames, r.counts.diagnostics))
+        },
+    },
+    StageDef {
+        name: "validate",
+        deps: &["convert"],
+        params: |_| json!({}),
+        enabled: always,
+        output: "validate",
+        run: |x| {
+            let r = convert::validate::run(&x.path("dataset"))?;
+            let dir = x.path("validate");
+            std::fs::create_dir_all(&dir).map_err(|e| PipelineError::Io { path: dir.clone(), source: e })?;
+            let path = dir.join("report.json");
+            std::fs::write(&path, serde_json::to_vec_pretty(&r)?).map_err(|e| PipelineError::Io { path, source: e })?;
+            Ok(format!("{} files checked, {} problems", r.files_checked, r.diagnostics.len()))
+        },
+    },
+    StageDef {
+        name: "stats",
+        deps: &["convert"],
+        params: |c| json!(c.stats),
+        enabled: always,
+        output: "stats",
+        run: |x| {
+            let s = &x.cfg.stats;
+            let p = stats::StatsParams {
+                dataset: x.path("dataset"),
+                out: x.path("stats"),
+                force: true,
+                ttc_thresholds_s: s.ttc_thresholds_s.clone(),
+                stop_speed_mps: s.stop_speed_mps,
+                traffic_radius_m: s.traffic_radius_m,
+                comfort_mode: s.comfort_mode,
+                ..stats::StatsParams::default()
+            };
+            let r = stats::run(&p, &hidden())?;
+            Ok(format!("{} drivers, {} routes", r.drivers, r.routes))
+        },
+    },
+    StageDef {
+        name: "split",
+        deps: &["convert"],
+        params: |c| json!(c.split),
+        enabled: always,
+        output: "split",
+        run: |x| {
+            let s = &x.cfg.split;
+            let dir = x.path("split");
+            std::fs::create_dir_all(&dir).map_err(|e| PipelineError::Io { path: dir.clone(), source: e })?;
+            let p = split::SplitParams {
+                dataset: x.path("dataset"),
+                out: dir.join("splits.json"),
+                ood: s.ood,
+                ood_drivers: s.ood_drivers.clone(),
+                test_routes_per_type: s.test_routes_per_type,
+                seed: s.seed,
+                force: true,
+            };
+            let r = split::run(&p)?;
+            Ok(format!("{} ID / {} OOD drivers, {} test routes", r.id_drivers.len(), r.ood_drivers.len(), r.test_routes.len()))
+        },
+    },
+    StageDef {
+        name: "cluster",
+        deps: &["convert", "split"],
+        params: |c| json!(c.cluster),
+        enabled: always,
+        output: "clusters",
+        run: |x| {
+            let c = &x.cfg.cluster;
+            let p = cluster::ClusterParams {
+                dataset: x.path("dataset"),
+                splits: x.path("split").join("splits.json"),
+                out: x.path("clusters"),
+                k: c.k,
+                k_min: c.k_min,
+                k_max: c.k_max,
+                restarts: c.restarts,
+                seed: c.seed,
+                features: c.features.clone(),
+                route_normalization: c.route_normalization,
+                force: true,
+                ..cluster::ClusterParams::default()
+            };
+            let r = cluster::run(p)?;
+            Ok(format!("k = {}, sizes {:?}", r.k, r.cluster_sizes))
+        },
+    },
+    StageDef {
+        name: "align-score",
+        deps: &["convert", "cluster"],
+        params: |c| json!(c.align),
+        enabled: always,
+        output: "align",
+        run: |x| {
+            let a = &x.cfg.align;
+            let p = align::AlignParams {
+                clusters: x.path("clusters"),
+                rollouts: a.rollouts.clone(),
+                rollout_source: a.rollout_source,
+                rollout_name: a.rollout_name.clone(),
+                dataset: Some(x.path("dataset")),
+                out: x.path("align"),
+                force: true,
+            };
+            let r = align::run(&p)?;
+            let h = &r.sources[0];
+            Ok(format!("human replay AS {:.2} ID / {:.2} OOD, chance {:.2}", h.id.score.unwrap_or(f64::NAN), h.ood.score.unwrap_or(f64::NAN), r.chance_by_size))
+        },
+    },
+    StageDef {
+        name: "export",
+        deps: &["convert", "split"],
+        params: |c| json!(c.export),
+        enabled: |c| c.export.enabled,
+        output: "export",
+        run: |x| {
+            let e = &x.cfg.export;
+            let p = export::ExportParams {
+                dataset: x.path("dataset"),
+                splits: x.path("split").join("splits.json"),
+                out: x.path("export"),
+                format: e.format,
+                window: e.window,
+                stride: e.stride,
+                shard_size_bytes: e.shard_size_bytes,
+                images: e.images,
+                seed: e.seed,
+                force: true,
+                ..export::ExportParams::default()
+            };
+            let r = export::run(&p, &hidden())?;
+            Ok(format!("{} samples in {} shards", r.samples.values().sum::<u64>(), r.shards.len()))
+        },
+    },
+    StageDef {
+        name: "report",
+        deps: &["validate", "stats", "split", "cluster", "align-score", "export"],
+        params: |_| json!({}),
+        enabled: always,
+        output: "report",
+        run: |x| {
+            let path = report::write(&x.run_dir)?;
+            Ok(path.display().to_string())
+        },
+    },
+];
+
+pub fn find(name: &str) -> Option<usize> {
+    STAGES.iter().position(|s| s.name == name)
+}
+
+/// Whether a stage's output is there.
+pub fn output_exists(run_dir: &Path, s: &StageDef) -> bool {
+    run_dir.join(s.output).exists()
+}

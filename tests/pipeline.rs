@@ -1,0 +1,85 @@
+//! `pdd pipeline`: every stage end to end on a tiny synthetic PDD, outputs that agree with
+//! each other, unchanged stages skipped, a changed parameter rerunning exactly the stages
+//! downstream of it, and `--from` / `--only`.
+
+use pdd::align::AlignReport;
+use pdd::artifact::Splits;
+use pdd::cluster::Clusters;
+use pdd::pipeline::{self, PipelineConfig, Selection};
+
+mod common;
+use common::{hidden, read_parquet};
+
+fn config(run_dir: &std::path::Path) -> PipelineConfig {
+    let mut c = PipelineConfig { run_dir: run_dir.to_path_buf(), ..PipelineConfig::default() };
+    c.synth.drivers = 4;
+    c.synth.duration_scale = 0.2;
+    c.synth.image_width = 32;
+    c.synth.image_height = 16;
+    c.split.ood = 1;
+    c.cluster.k = Some(2);
+    c.export.enabled = true;
+    c
+}
+
+fn statuses(r: &pipeline::PipelineReport) -> Vec<(String, String)> {
+    r.stages.iter().map(|s| (s.stage.clone(), s.status.clone())).collect()
+}
+
+fn ran(r: &pipeline::PipelineReport) -> Vec<String> {
+    r.stages.iter().filter(|s| s.status == "ran").map(|s| s.stage.clone()).collect()
+}
+
+#[test]
+fn the_pipeline_runs_caches_and_reruns_what_changed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let mut cfg = config(&run);
+    let first = pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap();
+    assert!(first.stages.iter().all(|s| s.status == "ran"), "{:?}", statuses(&first));
+
+    // The stages' outputs agree with each other.
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("dataset/manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["counts"]["routes"], 80);
+    let rs = read_parquet(&run.join("stats/route_stats.parquet"));
+    assert_eq!(rs.num_rows(), 80);
+    let splits = Splits::read(&run.join("split/splits.json")).unwrap();
+    assert_eq!((splits.id_drivers.len(), splits.ood_drivers.len()), (3, 1));
+    let clusters = Clusters::read(&run.join("clusters")).unwrap();
+    assert_eq!(clusters.drivers.len(), 4);
+    assert_eq!(clusters.trained_routes, splits.train_routes);
+    let align: AlignReport = serde_json::from_slice(&std::fs::read(run.join("align/align_score.json")).unwrap()).unwrap();
+    assert_eq!(align.sources[0].drivers.len(), 4);
+    assert!(align.sources[0].drivers.iter().all(|d| d.rollouts == splits.test_routes.len()));
+    let index: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("export/index.json")).unwrap()).unwrap();
+    for s in index["shards"].as_array().unwrap() {
+        assert!(["train", "id_test", "ood_test"].contains(&s["split"].as_str().unwrap()));
+    }
+    let html = std::fs::read_to_string(run.join("report/report.html")).unwrap();
+    let md = std::fs::read_to_string(run.join("report/report.md")).unwrap();
+    for text in [&html, &md] {
+        assert!(text.contains("4 drivers, 80 routes"), "dataset summary");
+        assert!(text.contains(&format!("{} frames", manifest["counts"]["frames"])));
+        assert!(text.contains("k = 2"));
+        assert!(text.contains(&format!("{:.2}", align.chance_by_size)));
+        assert!(text.contains(&format!("{:.2}", align.sources[0].id.score.unwrap())));
+    }
+    assert!(html.contains("<svg") && !html.contains("src=\"http"), "self-contained, plots inline");
+
+    // Unchanged: everything skipped.
+    let again = pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap();
+    assert!(ran(&again).is_empty(), "{:?}", statuses(&again));
+    // A stats parameter: stats and the report only.
+    cfg.stats.stop_speed_mps = 0.5;
+    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["stats", "report"]);
+    // The split's seed: everything downstream of the split.
+    cfg.split.seed = 8;
+    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["split", "cluster", "align-score", "export", "report"]);
+    // --only and --from.
+    let only = Selection { only: Some("stats".into()), from: None };
+    assert_eq!(ran(&pipeline::run(&cfg, &only, &hidden()).unwrap()), ["stats"]);
+    let from = Selection { from: Some("cluster".into()), only: None };
+    assert_eq!(ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()), ["cluster", "align-score", "export", "report"]);
+    let bad = Selection { from: Some("nope".into()), only: None };
+    assert!(pipeline::run(&cfg, &bad, &hidden()).unwrap_err().to_string().contains("stages: synth, convert"));
+}
