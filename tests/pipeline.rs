@@ -8,16 +8,10 @@ use pdd::cluster::Clusters;
 use pdd::pipeline::{self, PipelineConfig, Selection};
 
 mod common;
-use common::{hidden, read_parquet};
+use common::{hidden, read_parquet, tiny_pipeline_config};
 
 fn config(run_dir: &std::path::Path) -> PipelineConfig {
-    let mut c = PipelineConfig { run_dir: run_dir.to_path_buf(), ..PipelineConfig::default() };
-    c.synth.drivers = 4;
-    c.synth.duration_scale = 0.2;
-    c.synth.image_width = 32;
-    c.synth.image_height = 16;
-    c.split.ood = 1;
-    c.cluster.k = Some(2);
+    let mut c = tiny_pipeline_config(run_dir);
     c.export.enabled = true;
     c
 }

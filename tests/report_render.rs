@@ -4,11 +4,11 @@
 //! says it was skipped.
 
 use pdd::align::AlignReport;
-use pdd::pipeline::{self, PipelineConfig, Selection};
+use pdd::pipeline::{self, Selection};
 use std::process::Command;
 
 mod common;
-use common::hidden;
+use common::{hidden, tiny_pipeline_config};
 
 const FLAGS: [&str; 8] = [
     "--headless",
@@ -35,13 +35,7 @@ fn the_report_renders_in_headless_chromium_with_its_numbers() {
     };
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
-    let mut cfg = PipelineConfig { run_dir: run.clone(), ..PipelineConfig::default() };
-    cfg.synth.drivers = 4;
-    cfg.synth.duration_scale = 0.2;
-    cfg.synth.image_width = 32;
-    cfg.synth.image_height = 16;
-    cfg.split.ood = 1;
-    cfg.cluster.k = Some(2);
+    let cfg = tiny_pipeline_config(&run);
     pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap();
     let url = format!("file://{}", run.join("report/report.html").display());
 

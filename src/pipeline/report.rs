@@ -11,6 +11,7 @@ use crate::cluster::Clusters;
 use crate::convert::Manifest;
 use crate::stats::cells::{f64_col, str_col};
 use crate::stats::plots::esc;
+use crate::stats::summary::METRICS;
 use polars::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -19,15 +20,6 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
     serde_json::from_slice(&std::fs::read(path).ok()?).ok()
 }
 
-const METRICS: [(&str, &str, usize); 7] = [
-    ("speed_mps", "Speed (m/s)", 2),
-    ("acceleration_mps2", "Acceleration (m/s²)", 2),
-    ("headway_m", "Headway (m)", 1),
-    ("lane_changes", "LC", 2),
-    ("travel_time_s", "TT (s)", 1),
-    ("efficiency_pct", "Efficiency (%)", 1),
-    ("comfort", "Comfort", 3),
-];
 
 /// Rows of driving_metrics.parquet with scenario_type "all": (driver, values).
 fn driver_metrics(run_dir: &Path) -> Option<Vec<(String, Vec<Option<f64>>)>> {

@@ -11,7 +11,8 @@ fn cell(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "–".to_string(), |v| format!("{v:.digits$}"))
 }
 
-const METRICS: [(&str, &str, usize); 7] = [
+/// The paper's driving metrics: (driving_metrics column, label, decimals).
+pub const METRICS: [(&str, &str, usize); 7] = [
     ("speed_mps", "Speed (m/s)", 2),
     ("acceleration_mps2", "Acceleration (m/s²)", 2),
     ("headway_m", "Headway (m)", 1),

@@ -71,3 +71,16 @@ pub fn make_raw(dir: &Path, drivers: usize) -> PathBuf {
     synth::run(&p, &hidden()).unwrap();
     raw
 }
+
+/// A small pipeline config under `run_dir`: 4 drivers, short routes, tiny images, 1 OOD
+/// driver, k = 2.
+pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
+    let mut c = pdd::pipeline::PipelineConfig { run_dir: run_dir.to_path_buf(), ..Default::default() };
+    c.synth.drivers = 4;
+    c.synth.duration_scale = 0.2;
+    c.synth.image_width = 32;
+    c.synth.image_height = 16;
+    c.split.ood = 1;
+    c.cluster.k = Some(2);
+    c
+}
