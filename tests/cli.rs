@@ -187,3 +187,36 @@ fn split_cluster_validate_and_align_from_the_command_line() {
     assert!(al.join("align_score.html").exists());
     assert_eq!(run(&[&os("cluster"), ds.as_os_str(), &os("--splits"), splits.as_os_str(), &os("--out"), tmp.path().join("x").as_os_str(), &os("--k-range"), &os("3..9x")]).status.code(), Some(2));
 }
+
+#[test]
+fn pipeline_init_writes_a_config_that_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("pdd.toml");
+    assert_eq!(pdd().args(["pipeline", "init", "--out"]).arg(&cfg).output().unwrap().status.code(), Some(0));
+    assert_eq!(pdd().args(["pipeline", "init", "--out"]).arg(&cfg).output().unwrap().status.code(), Some(2), "exists");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    let run = tmp.path().join("run");
+    let small = text
+        .replace("run_dir = \"pdd-run\"", &format!("run_dir = {:?}", run.display().to_string()))
+        .replace("drivers = 30", "drivers = 3")
+        .replace("duration_scale = 1.0", "duration_scale = 0.2")
+        .replace("image_width = 256", "image_width = 32")
+        .replace("image_height = 128", "image_height = 16")
+        .replace("ood = 5", "ood = 1")
+        .replace("k_max = 6", "k_max = 2");
+    std::fs::write(&cfg, small).unwrap();
+    let out = pdd().args(["pipeline", "run", "--json", "--config"]).arg(&cfg).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let st: Vec<(&str, &str)> = r["stages"].as_array().unwrap().iter().map(|s| (s["stage"].as_str().unwrap(), s["status"].as_str().unwrap())).collect();
+    assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 8, "{st:?}");
+    assert!(st.contains(&("export", "disabled")));
+    let rep = pdd().arg("report").arg(&run).arg("--json").output().unwrap();
+    assert_eq!(rep.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&rep.stdout).unwrap();
+    assert!(std::path::Path::new(v["report"].as_str().unwrap()).exists());
+    std::fs::write(&cfg, "[synth]\ndriverz = 3\n").unwrap();
+    let bad = pdd().args(["pipeline", "run", "--config"]).arg(&cfg).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("driverz"));
+}

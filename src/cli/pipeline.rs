@@ -22,6 +22,9 @@ enum PipelineCommand {
         /// Replace the file if it exists.
         #[arg(long)]
         force: bool,
+        /// Print the result as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Run the stages (synth, convert, validate, stats, split, cluster, align-score, export, report),
     /// skipping those whose inputs and parameters are unchanged.
@@ -55,6 +58,9 @@ pub struct DemoArgs {
 pub struct ReportArgs {
     /// A pipeline run directory.
     run_dir: PathBuf,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 fn run_and_print(cfg: &PipelineConfig, sel: &Selection, json: bool) -> Result<i32> {
@@ -75,12 +81,16 @@ fn run_and_print(cfg: &PipelineConfig, sel: &Selection, json: bool) -> Result<i3
 
 pub fn pipeline_cmd(a: PipelineArgs) -> Result<i32> {
     match a.command {
-        PipelineCommand::Init { out, force } => {
+        PipelineCommand::Init { out, force, json } => {
             if out.exists() && !force {
                 bail!("{} exists; pass --force to replace it", out.display());
             }
             std::fs::write(&out, TEMPLATE).with_context(|| format!("writing {}", out.display()))?;
-            println!("wrote {}; edit it, then: pdd pipeline run --config {}", out.display(), out.display());
+            if json {
+                println!("{}", serde_json::json!({ "config": out }));
+            } else {
+                println!("wrote {}; edit it, then: pdd pipeline run --config {}", out.display(), out.display());
+            }
             Ok(0)
         }
         PipelineCommand::Run { config, from, only, json } => {
@@ -98,6 +108,10 @@ pub fn demo_cmd(a: DemoArgs) -> Result<i32> {
 
 pub fn report_cmd(a: ReportArgs) -> Result<i32> {
     let path = pipeline::report::write(&a.run_dir)?;
-    println!("{}", path.display());
+    if a.json {
+        println!("{}", serde_json::json!({ "report": path, "markdown": path.with_extension("md") }));
+    } else {
+        println!("{}", path.display());
+    }
     Ok(0)
 }
