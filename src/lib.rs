@@ -7,11 +7,12 @@
 //! - floor 2: [`synth`] (the synthetic PDD generator), [`convert`] (raw into Parquet)
 //! - floor 3: [`stats`] (statistics and driving metrics over the dataset), [`split`] (ID/OOD drivers, train/test routes),
 //!   [`cluster`] (drivers clustered by behaviour), [`align`] (Alignment Score of roll-outs),
-//!   [`export`] (training shards for PyTorch)
+//!   [`export`] (training shards for PyTorch), [`augment`] (counter-driver augmentation)
 //! - floor 4: [`pipeline`] (every stage from one config, and the report)
 
 pub mod align;
 pub mod artifact;
+pub mod augment;
 pub mod b2d;
 pub mod checksum;
 pub mod cluster;

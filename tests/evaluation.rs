@@ -131,3 +131,115 @@ fn alignment_score_of_human_replay_beats_chance() {
     let md = std::fs::read_to_string(out.join("align_score.md")).unwrap();
     assert!(md.contains("## human replay") && md.contains("mean ID") && md.contains("mean OOD"));
 }
+
+/// Writes user_embeddings.parquet with the given vectors.
+fn write_embeddings(dir: &std::path::Path, z: &[(String, Vec<f32>)]) {
+    use arrow::array::{Float32Builder, ListBuilder, StringArray};
+    std::fs::create_dir_all(dir).unwrap();
+    let ids: StringArray = z.iter().map(|(d, _)| Some(d.as_str())).collect();
+    let mut zs = ListBuilder::new(Float32Builder::new());
+    for (_, v) in z {
+        zs.append_value(v.iter().map(|x| Some(*x)));
+    }
+    let batch = arrow::record_batch::RecordBatch::try_from_iter([
+        ("driver_id", std::sync::Arc::new(ids) as arrow::array::ArrayRef),
+        ("z_p", std::sync::Arc::new(zs.finish()) as arrow::array::ArrayRef),
+    ])
+    .unwrap();
+    let f = std::fs::File::create(dir.join(pdd::augment::EMBEDDINGS_FILE)).unwrap();
+    let mut w = parquet::arrow::ArrowWriter::try_new(f, batch.schema(), None).unwrap();
+    w.write(&batch).unwrap();
+    w.close().unwrap();
+}
+
+#[test]
+fn augmentation_scales_towards_the_counter_driver() {
+    use common::{f64s, i64s, read_parquet, strs};
+    use pdd::augment::{self, AugmentParams, Ratio};
+    let f = fixture();
+    let stats = f.dir.path().join("aug-stats");
+    pdd::stats::run(&pdd::stats::StatsParams { dataset: f.dataset.clone(), out: stats.clone(), write_dataset_stats: false, ..Default::default() }, &hidden()).unwrap();
+    // Embeddings on a circle: each driver's least similar one is known.
+    let s = Splits::read(&f.splits).unwrap();
+    let z: Vec<(String, Vec<f32>)> = s
+        .id_drivers
+        .iter()
+        .chain(&s.ood_drivers)
+        .enumerate()
+        .map(|(i, d)| {
+            let a = i as f32 * 0.7;
+            (d.clone(), vec![a.cos(), a.sin(), 0.1])
+        })
+        .collect();
+    let emb = f.dir.path().join("emb");
+    write_embeddings(&emb, &z);
+    let out = f.dir.path().join("aug");
+    let p = AugmentParams { dataset: f.dataset.clone(), embeddings: emb, stats: stats.clone(), out: out.clone(), splits: Some(f.splits.clone()), ..Default::default() };
+    let r = augment::run(&p).unwrap();
+    assert_eq!(r.counter_drivers.len(), s.id_drivers.len(), "in-distribution drivers only");
+    let zmap: std::collections::BTreeMap<&str, &Vec<f32>> = z.iter().map(|(d, v)| (d.as_str(), v)).collect();
+    let cos = |a: &[f32], b: &[f32]| {
+        let dot: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
+        dot / (a.iter().map(|x| x * x).sum::<f32>().sqrt() * b.iter().map(|x| x * x).sum::<f32>().sqrt())
+    };
+    for c in &r.counter_drivers {
+        assert_ne!(c.driver_id, c.counter_driver_id);
+        assert!(s.id_drivers.contains(&c.counter_driver_id));
+        let mine = zmap[c.driver_id.as_str()];
+        let best = s.id_drivers.iter().filter(|d| **d != c.driver_id).map(|d| cos(mine, zmap[d.as_str()])).fold(f32::INFINITY, f32::min);
+        assert!((cos(mine, zmap[c.counter_driver_id.as_str()]) - best).abs() < 1e-6);
+    }
+
+    let aug = read_parquet(&out.join("augmented.parquet"));
+    let rs = read_parquet(&stats.join("route_stats.parquet"));
+    let (rd, rr) = (strs(&rs, "driver_id"), strs(&rs, "route_id"));
+    let mean_of = |d: &str, route: &str, col: &str| {
+        let i = (0..rs.num_rows()).find(|&i| rd[i].as_deref() == Some(d) && rr[i].as_deref() == Some(route)).unwrap();
+        f64s(&rs, col)[i].unwrap()
+    };
+    let (ad, au, ar) = (strs(&aug, "driver_id"), strs(&aug, "counter_driver_id"), strs(&aug, "route_id"));
+    let cols = ["throttle", "brake", "steer"];
+    let (orig, augd, scale) = (
+        cols.map(|c| f64s(&aug, c)),
+        cols.map(|c| f64s(&aug, &format!("aug_{c}"))),
+        cols.map(|c| f64s(&aug, &format!("scale_{c}"))),
+    );
+    assert_eq!(aug.num_rows(), r.frames);
+    assert!(i64s(&aug, "frame").iter().all(Option::is_some));
+    let mut groups: std::collections::BTreeMap<(String, String), Vec<usize>> = std::collections::BTreeMap::new();
+    for i in 0..aug.num_rows() {
+        let (d, route) = (ad[i].clone().unwrap(), ar[i].clone().unwrap());
+        assert!(!s.is_test_route(&route) && !s.is_ood(&d), "training data only");
+        groups.entry((d, route)).or_default().push(i);
+        for c in 0..3 {
+            let (a, x, k) = (orig[c][i].unwrap(), augd[c][i].unwrap(), scale[c][i].unwrap());
+            let (lo, hi) = if c == 2 { (-1.0, 1.0) } else { (0.0, 1.0) };
+            assert_eq!(x, (k * a).clamp(lo, hi), "clip(scale * a)");
+        }
+    }
+    // Before clipping, m's route means become u's: mean(s * a) = ā^u (|steer| for steering).
+    let mut checked = 0;
+    for ((d, route), idx) in &groups {
+        let u = au[idx[0]].clone().unwrap();
+        for (c, stat) in [(0, "throttle_mean"), (1, "brake_mean"), (2, "abs_steer_mean")] {
+            if mean_of(d, route, stat) < pdd::augment::MIN_AVERAGE {
+                continue;
+            }
+            let m: f64 = idx.iter().map(|&i| (scale[c][i].unwrap() * orig[c][i].unwrap()).abs()).sum::<f64>() / idx.len() as f64;
+            let want = mean_of(&u, route, stat);
+            assert!((m - want).abs() < 1e-9 * (1.0 + want), "{d}/{route} {stat}: {m} vs {want}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 50, "{checked}");
+    // The paper's literal ratio is the reciprocal.
+    let paper = augment::run(&AugmentParams { out: f.dir.path().join("aug-paper"), ratio: Ratio::Paper, ..p }).unwrap();
+    assert_eq!(paper.frames, r.frames);
+    let sp = f64s(&read_parquet(&f.dir.path().join("aug-paper/augmented.parquet")), "scale_throttle");
+    for i in 0..aug.num_rows() {
+        let (a, b) = (scale[0][i].unwrap(), sp[i].unwrap());
+        if a != 1.0 || b != 1.0 {
+            assert!((a * b - 1.0).abs() < 1e-9, "{a} {b}");
+        }
+    }
+}

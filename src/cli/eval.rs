@@ -4,6 +4,7 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use pdd::align::{self, AlignParams};
+use pdd::augment::{self, AugmentParams, Ratio};
 use pdd::cluster::{self, ClusterParams};
 use pdd::convert::SourceKind;
 use pdd::split::{self, SplitParams};
@@ -119,6 +120,47 @@ pub fn align_cmd(a: AlignArgs) -> Result<i32> {
             println!("{:<14} AS: ID {} ({} drivers), OOD {} ({} drivers)", s.source, f(s.id.score), s.id.drivers, f(s.ood.score), s.ood.drivers);
         }
         println!("chance {:.2} (by cluster size), {:.2} (uniform); report in {}", r.chance_by_size, r.chance_uniform, a.out.join("align_score.html").display());
+    }
+    Ok(0)
+}
+
+#[derive(Args, Debug)]
+pub struct AugmentArgs {
+    /// A converted dataset.
+    dataset: PathBuf,
+    /// Folder with user_embeddings.parquet (driver_id, z_p).
+    #[arg(long)]
+    embeddings: PathBuf,
+    /// `pdd stats` output (route_stats.parquet).
+    #[arg(long)]
+    stats: PathBuf,
+    /// Output folder (augmented.parquet, summary.json).
+    #[arg(long, default_value = "pdd-augment")]
+    out: PathBuf,
+    /// Only in-distribution drivers and training routes of this split.
+    #[arg(long)]
+    splits: Option<PathBuf>,
+    /// Scale: `target` = ā^u/ā^m (m's route means become u's), `paper` = ā^m/ā^u as printed.
+    #[arg(long, value_enum, default_value = "target")]
+    ratio: Ratio,
+    /// Replace the output folder if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn augment_cmd(a: AugmentArgs) -> Result<i32> {
+    let p = AugmentParams { dataset: a.dataset, embeddings: a.embeddings, stats: a.stats, out: a.out.clone(), splits: a.splits, ratio: a.ratio, force: a.force };
+    let r = augment::run(&p)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        println!(
+            "{} frames of {} routes augmented ({} drivers with counter-drivers; {} guarded scales, {} clipped values, {} skipped) written to {}",
+            r.frames, r.routes, r.counter_drivers.len(), r.guarded_scales, r.clipped_values, r.skipped.len(), a.out.display()
+        );
     }
     Ok(0)
 }

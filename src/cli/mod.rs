@@ -43,6 +43,8 @@ enum Command {
     Cluster(eval::ClusterArgs),
     /// Alignment Score of roll-outs (and of the human replay) against the driver clusters.
     AlignScore(eval::AlignArgs),
+    /// Counter-driver augmentation: scale each driver's actions towards the least similar driver's route averages.
+    Augment(eval::AugmentArgs),
     /// Write training shards (WebDataset tar or Parquet) of windows of frames, grouped by split.
     Export(export::ExportArgs),
     /// Run every stage from one config (pdd.toml), skipping unchanged ones.
@@ -373,6 +375,7 @@ pub fn main() -> i32 {
         Command::Split(a) => eval::split_cmd(a),
         Command::Cluster(a) => eval::cluster_cmd(a),
         Command::AlignScore(a) => eval::align_cmd(a),
+        Command::Augment(a) => eval::augment_cmd(a),
         Command::Export(a) => export::export_cmd(a),
         Command::Pipeline(a) => pipeline::pipeline_cmd(a),
         Command::Demo(a) => pipeline::demo_cmd(a),
