@@ -47,3 +47,27 @@ impl Staging {
         std::fs::remove_dir_all(&self.tmp)
     }
 }
+
+/// The output errors every stage shares: an output that exists without `--force`, and a
+/// failed read or write, with the path.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("{0} exists; pass --force to replace it")]
+    Exists(PathBuf),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+/// Maps an I/O error to [`OutputError::Io`] at `path`.
+pub fn io_at(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError {
+    let path = path.to_path_buf();
+    move |source| OutputError::Io { path, source }
+}
+
+/// Refuses an existing output unless it may be replaced.
+pub fn refuse_existing(out: &Path, force: bool) -> Result<(), OutputError> {
+    if out.exists() && !force {
+        return Err(OutputError::Exists(out.to_path_buf()));
+    }
+    Ok(())
+}

@@ -48,7 +48,7 @@ fn split_is_deterministic_and_disjoint() {
     assert_eq!(std::fs::read(&again).unwrap(), std::fs::read(&f.splits).unwrap());
     assert!(matches!(
         split::run(&SplitParams { dataset: f.dataset.clone(), out: again, ..SplitParams::default() }),
-        Err(split::SplitError::OutputExists(_))
+        Err(split::SplitError::Output(pdd::staging::OutputError::Exists(_)))
     ));
 }
 

@@ -266,7 +266,7 @@ fn reruns_give_identical_bytes_and_outputs_are_guarded() {
     stats::run(&p, &hidden()).unwrap();
     assert_eq!(tree_bytes(&again), tree_bytes(&f.stats));
     // An existing output is kept unless forced; bad parameters and non-datasets are refused.
-    assert!(matches!(stats::run(&p, &hidden()), Err(stats::StatsError::OutputExists { .. })));
+    assert!(matches!(stats::run(&p, &hidden()), Err(stats::StatsError::Output(pdd::staging::OutputError::Exists(_)))));
     stats::run(&StatsParams { force: true, ..p.clone() }, &hidden()).unwrap();
     let bad = StatsParams { ttc_thresholds_s: vec![-1.0], force: true, ..p.clone() };
     assert!(matches!(stats::run(&bad, &hidden()), Err(stats::StatsError::Params { field: "ttc_thresholds_s", .. })));

@@ -60,10 +60,8 @@ pub enum AlignError {
     Dataset(#[from] crate::stats::StatsError),
     #[error("converting the roll-outs: {0}")]
     Convert(#[from] convert::ConvertError),
-    #[error("{0} exists; pass --force to replace it")]
-    OutputExists(PathBuf),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Output(#[from] crate::staging::OutputError),
     #[error("{0}")]
     Json(#[from] serde_json::Error),
 }
@@ -82,13 +80,13 @@ pub struct AlignReport {
     pub rollouts: BTreeMap<String, Vec<Assigned>>,
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> AlignError + '_ {
-    move |e| AlignError::Io { path: path.to_path_buf(), source: e }
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> crate::staging::OutputError {
+    crate::staging::io_at(path)
 }
 
 pub fn run(p: &AlignParams) -> Result<AlignReport, AlignError> {
     if p.out.exists() && !p.force {
-        return Err(AlignError::OutputExists(p.out.clone()));
+        return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
     }
     let clusters = Clusters::read(&p.clusters)?;
     let splits = Splits::read(Path::new(&clusters.splits))?;

@@ -74,10 +74,8 @@ pub enum AugmentError {
     Write(#[from] crate::convert::ConvertError),
     #[error("{path}: {reason}")]
     Data { path: PathBuf, reason: String },
-    #[error("{0} exists; pass --force to replace it")]
-    OutputExists(PathBuf),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Output(#[from] crate::staging::OutputError),
     #[error("{0}")]
     Json(#[from] serde_json::Error),
 }
@@ -107,7 +105,7 @@ pub struct AugmentReport {
 pub fn read_embeddings(dir: &Path) -> Result<BTreeMap<String, Vec<f64>>, AugmentError> {
     let path = dir.join(EMBEDDINGS_FILE);
     let bad = |reason: String| AugmentError::Data { path: path.clone(), reason };
-    let f = std::fs::File::open(&path).map_err(|e| AugmentError::Io { path: path.clone(), source: e })?;
+    let f = std::fs::File::open(&path).map_err(crate::staging::io_at(&path))?;
     let reader = ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| bad(e.to_string()))?.build().map_err(|e| bad(e.to_string()))?;
     let mut out = BTreeMap::new();
     for b in reader {
@@ -176,7 +174,7 @@ fn route_averages(stats: &Path) -> Result<BTreeMap<(String, String), [f64; 3]>, 
 
 pub fn run(p: &AugmentParams) -> Result<AugmentReport, AugmentError> {
     if p.out.exists() && !p.force {
-        return Err(AugmentError::OutputExists(p.out.clone()));
+        return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
     }
     let ds = Dataset::open(&p.dataset)?;
     let splits = p.splits.as_deref().map(Splits::read).transpose()?;
@@ -224,39 +222,35 @@ pub fn run(p: &AugmentParams) -> Result<AugmentReport, AugmentError> {
     skipped.sort();
     skipped.dedup();
 
+    // Columns: keys, then per action component the original, augmented and scale values.
+    const ACTIONS: [(&str, f64, f64); 3] = [("throttle", 0.0, 1.0), ("brake", 0.0, 1.0), ("steer", -1.0, 1.0)];
     let mut clipped = 0;
-    let clip = |v: f64, lo: f64, hi: f64, n: &mut usize| {
-        let c = v.clamp(lo, hi);
-        if c != v {
-            *n += 1;
+    let text = |f: &dyn Fn(usize) -> String| -> ArrayRef { Arc::new(rows.iter().map(|r| Some(f(r.0))).collect::<StringArray>()) };
+    let mut owned: Vec<(String, ArrayRef)> = vec![
+        ("driver_id".into(), text(&|i| fd[i].clone())),
+        ("counter_driver_id".into(), Arc::new(rows.iter().map(|r| Some(r.1.as_str())).collect::<StringArray>())),
+        ("route_id".into(), text(&|i| fr[i].clone())),
+        ("frame".into(), Arc::new(rows.iter().map(|r| fno[r.0]).collect::<Int64Array>())),
+    ];
+    let (mut originals, mut augmented, mut scales) = (Vec::new(), Vec::new(), Vec::new());
+    for (c, (name, lo, hi)) in ACTIONS.iter().enumerate() {
+        let mut aug = Vec::with_capacity(rows.len());
+        for (i, _, s) in &rows {
+            aug.push(acts[c][*i].map(|a| {
+                let v = (s[c] * a).clamp(*lo, *hi);
+                clipped += usize::from(v != s[c] * a);
+                v
+            }));
         }
-        c
-    };
-    let opt = |c: usize, i: usize| acts[c][i];
-    let mut aug: [Vec<Option<f64>>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-    for (i, _, s) in &rows {
-        aug[0].push(opt(0, *i).map(|a| clip(s[0] * a, 0.0, 1.0, &mut clipped)));
-        aug[1].push(opt(1, *i).map(|a| clip(s[1] * a, 0.0, 1.0, &mut clipped)));
-        aug[2].push(opt(2, *i).map(|a| clip(s[2] * a, -1.0, 1.0, &mut clipped)));
+        let col = |v: Vec<Option<f64>>| -> ArrayRef { Arc::new(v.into_iter().collect::<Float64Array>()) };
+        originals.push((name.to_string(), col(rows.iter().map(|r| acts[c][r.0]).collect())));
+        augmented.push((format!("aug_{name}"), col(aug)));
+        scales.push((format!("scale_{name}"), col(rows.iter().map(|r| Some(r.2[c])).collect())));
     }
-    let strs = |f: &dyn Fn(&(usize, String, [f64; 3])) -> String| -> ArrayRef { Arc::new(rows.iter().map(|r| Some(f(r))).collect::<StringArray>()) };
-    let f64s = |v: Vec<Option<f64>>| -> ArrayRef { Arc::new(v.into_iter().collect::<Float64Array>()) };
-    let names = ["throttle", "brake", "steer"];
-    let mut fields = vec![("driver_id", strs(&|r| fd[r.0].clone())), ("counter_driver_id", strs(&|r| r.1.clone())), ("route_id", strs(&|r| fr[r.0].clone()))];
-    fields.push(("frame", Arc::new(rows.iter().map(|r| fno[r.0]).collect::<Int64Array>())));
-    let mut owned: Vec<(String, ArrayRef)> = fields.into_iter().map(|(n, a)| (n.to_string(), a)).collect();
-    for c in 0..3 {
-        owned.push((names[c].to_string(), f64s(rows.iter().map(|r| opt(c, r.0)).collect())));
-    }
-    for c in 0..3 {
-        owned.push((format!("aug_{}", names[c]), f64s(aug[c].clone())));
-    }
-    for c in 0..3 {
-        owned.push((format!("scale_{}", names[c]), f64s(rows.iter().map(|r| Some(r.2[c])).collect())));
-    }
+    owned.extend(originals.into_iter().chain(augmented).chain(scales));
     let batch = RecordBatch::try_from_iter(owned).map_err(|e| AugmentError::Data { path: p.out.clone(), reason: e.to_string() })?;
 
-    let staging = crate::staging::Staging::begin(&p.out).map_err(|e| AugmentError::Io { path: p.out.clone(), source: e })?;
+    let staging = crate::staging::Staging::begin(&p.out).map_err(crate::staging::io_at(&p.out))?;
     write_parquet(&staging.tmp, "augmented.parquet", &batch)?;
     let report = AugmentReport {
         ratio: p.ratio,
@@ -268,8 +262,8 @@ pub fn run(p: &AugmentParams) -> Result<AugmentReport, AugmentError> {
         skipped,
     };
     let path = staging.tmp.join("summary.json");
-    std::fs::write(&path, serde_json::to_vec_pretty(&report)?).map_err(|e| AugmentError::Io { path, source: e })?;
-    staging.finish().map_err(|e| AugmentError::Io { path: p.out.clone(), source: e })?;
+    std::fs::write(&path, serde_json::to_vec_pretty(&report)?).map_err(crate::staging::io_at(&path))?;
+    staging.finish().map_err(crate::staging::io_at(&p.out))?;
     Ok(report)
 }
 

@@ -1,7 +1,5 @@
 //! Errors of `pdd cluster` and of the feature extraction `pdd align-score` shares.
 
-use std::path::PathBuf;
-
 #[derive(Debug, thiserror::Error)]
 pub enum ClusterError {
     #[error(transparent)]
@@ -14,10 +12,8 @@ pub enum ClusterError {
     UnknownFeature { name: String, available: String },
     #[error("k-means: {0}")]
     KMeans(String),
-    #[error("{0} exists; pass --force to replace it")]
-    OutputExists(PathBuf),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Output(#[from] crate::staging::OutputError),
     #[error("{0}")]
     Json(#[from] serde_json::Error),
 }

@@ -83,7 +83,7 @@ pub struct Clusters {
 impl Clusters {
     pub fn read(dir: &Path) -> Result<Self, ClusterError> {
         let path = dir.join(CLUSTERS_FILE);
-        let bytes = std::fs::read(&path).map_err(|e| ClusterError::Io { path: path.clone(), source: e })?;
+        let bytes = std::fs::read(&path).map_err(crate::staging::io_at(&path))?;
         Ok(serde_json::from_slice(&bytes)?)
     }
 
@@ -105,13 +105,13 @@ impl Clusters {
     }
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ClusterError + '_ {
-    move |e| ClusterError::Io { path: path.to_path_buf(), source: e }
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> crate::staging::OutputError {
+    crate::staging::io_at(path)
 }
 
 pub fn run(params: ClusterParams) -> Result<Clusters, ClusterError> {
     if params.out.exists() && !params.force {
-        return Err(ClusterError::OutputExists(params.out.clone()));
+        return Err(crate::staging::OutputError::Exists(params.out.clone()).into());
     }
     let splits_bytes = std::fs::read(&params.splits).map_err(io(&params.splits))?;
     let splits = Splits::read(&params.splits)?;

@@ -102,16 +102,14 @@ pub enum ExportError {
     Params { field: &'static str, reason: String },
     #[error("{path}: {reason}")]
     Data { path: PathBuf, reason: String },
-    #[error("{0} exists; pass --force to replace it")]
-    OutputExists(PathBuf),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Output(#[from] crate::staging::OutputError),
     #[error("{0}")]
     Json(#[from] serde_json::Error),
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ExportError + '_ {
-    move |e| ExportError::Io { path: path.to_path_buf(), source: e }
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> crate::staging::OutputError {
+    crate::staging::io_at(path)
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -209,7 +207,7 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
         return Err(ExportError::Params { field: "shard_size_bytes", reason: "at least 4096 bytes".into() });
     }
     if p.out.exists() && !p.force {
-        return Err(ExportError::OutputExists(p.out.clone()));
+        return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
     }
     let ds = Dataset::open(&p.dataset)?;
     let splits_bytes = std::fs::read(&p.splits).map_err(io(&p.splits))?;

@@ -23,7 +23,7 @@ pub struct RouteData {
 }
 
 fn read(path: &Path) -> Result<RecordBatch, ExportError> {
-    let f = std::fs::File::open(path).map_err(|e| ExportError::Io { path: path.to_path_buf(), source: e })?;
+    let f = std::fs::File::open(path).map_err(crate::staging::io_at(path))?;
     let bad = |e: String| ExportError::Data { path: path.to_path_buf(), reason: e };
     let builder = ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| bad(e.to_string()))?;
     let schema = builder.schema().clone();
@@ -72,7 +72,7 @@ pub fn load(root: &Path, source_root: &Path, d: &str, r: &str, images: ImageSour
                     return Err(ExportError::Data { path: path.clone(), reason: format!("frame {f}: no image_path") });
                 }
                 let p = source_root.join(paths.value(i));
-                out.push(std::fs::read(&p).map_err(|e| ExportError::Io { path: p.clone(), source: e })?);
+                out.push(std::fs::read(&p).map_err(crate::staging::io_at(&p))?);
             }
             (out, None)
         }

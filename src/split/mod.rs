@@ -51,10 +51,8 @@ pub enum SplitError {
     Dataset(#[from] StatsError),
     #[error("invalid split: {0}")]
     Invalid(String),
-    #[error("{0} exists; pass --force to replace it")]
-    OutputExists(PathBuf),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Output(#[from] crate::staging::OutputError),
 }
 
 /// Stream part of the split's random draws.
@@ -62,7 +60,7 @@ const STREAM: &str = "split";
 
 pub fn run(p: &SplitParams) -> Result<Splits, SplitError> {
     if p.out.exists() && !p.force {
-        return Err(SplitError::OutputExists(p.out.clone()));
+        return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
     }
     let ds = Dataset::open(&p.dataset)?;
     let routes = ds
@@ -76,8 +74,8 @@ pub fn run(p: &SplitParams) -> Result<Splits, SplitError> {
     let splits = make_splits(p, &drivers_col, &routes_col, &types_col, &ds.root.display().to_string())?;
     let bytes = serde_json::to_vec_pretty(&splits).expect("splits serialize");
     let tmp = p.out.with_extension("json.tmp");
-    std::fs::write(&tmp, &bytes).map_err(|e| SplitError::Io { path: tmp.clone(), source: e })?;
-    std::fs::rename(&tmp, &p.out).map_err(|e| SplitError::Io { path: p.out.clone(), source: e })?;
+    std::fs::write(&tmp, &bytes).map_err(crate::staging::io_at(&tmp))?;
+    std::fs::rename(&tmp, &p.out).map_err(crate::staging::io_at(&p.out))?;
     Ok(splits)
 }
 

@@ -16,6 +16,6 @@ pub fn str_col(df: &DataFrame, name: &str) -> Result<Vec<String>, StatsError> {
 }
 
 pub fn write_parquet(df: &mut DataFrame, path: &Path) -> Result<u64, StatsError> {
-    let file = std::fs::File::create(path).map_err(|e| StatsError::Io { path: path.to_path_buf(), source: e })?;
+    let file = std::fs::File::create(path).map_err(crate::staging::io_at(path))?;
     ParquetWriter::new(file).with_compression(ParquetCompression::Uncompressed).finish(df).at(path)
 }

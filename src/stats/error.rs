@@ -4,16 +4,14 @@ use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum StatsError {
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Output(#[from] crate::staging::OutputError),
     #[error("{path}: not a pdd dataset: {reason}")]
     NotADataset { path: PathBuf, reason: String },
     #[error("query over {path}: {source}")]
     Polars { path: PathBuf, source: polars::error::PolarsError },
     #[error("invalid parameter `{field}`: {reason}")]
     Params { field: &'static str, reason: String },
-    #[error("{path} exists; pass --force to replace it")]
-    OutputExists { path: PathBuf },
     #[error("{0}")]
     Json(#[from] serde_json::Error),
 }

@@ -45,18 +45,18 @@ pub struct StatsReport {
     pub files: Vec<String>,
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StatsError + '_ {
-    move |e| StatsError::Io { path: path.to_path_buf(), source: e }
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> crate::staging::OutputError {
+    crate::staging::io_at(path)
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), StatsError> {
-    std::fs::write(path, bytes).map_err(io(path))
+    Ok(std::fs::write(path, bytes).map_err(io(path))?)
 }
 
 pub fn run(p: &StatsParams, progress: &indicatif::ProgressBar) -> Result<StatsReport, StatsError> {
     p.validate()?;
     if p.out.exists() && !p.force {
-        return Err(StatsError::OutputExists { path: p.out.clone() });
+        return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
     }
     let ds = scan::Dataset::open(&p.dataset)?;
     progress.set_message("reading frames");
