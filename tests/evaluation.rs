@@ -232,6 +232,49 @@ fn augmentation_scales_towards_the_counter_driver() {
         }
     }
     assert!(checked > 50, "{checked}");
+    // Export carries the embedding and the augmented actions into the samples.
+    let shards = f.dir.path().join("shards-aug");
+    let ep = pdd::export::ExportParams {
+        dataset: f.dataset.clone(),
+        splits: f.splits.clone(),
+        out: shards.clone(),
+        format: pdd::export::ShardFormat::Parquet,
+        embeddings: Some(f.dir.path().join("emb")),
+        augment: Some(out.clone()),
+        ..Default::default()
+    };
+    let index = pdd::export::run(&ep, &hidden()).unwrap();
+    assert!(index.features.iter().any(|x| x.name == "z_p") && index.features.iter().any(|x| x.name == "aug_action"));
+    let aug_of: std::collections::BTreeMap<(String, String, i64), f64> =
+        (0..aug.num_rows()).map(|i| ((ad[i].clone().unwrap(), ar[i].clone().unwrap(), i64s(&aug, "frame")[i].unwrap()), augd[0][i].unwrap())).collect();
+    let mut seen = 0;
+    for sh in &index.shards {
+        let b = read_parquet(&shards.join(&sh.file));
+        let (sd, sr) = (strs(&b, "driver_id"), strs(&b, "route_id"));
+        let lists = |name: &str| b.column_by_name(name).unwrap().as_any().downcast_ref::<arrow::array::ListArray>().unwrap().clone();
+        let (zl, al, fl) = (lists("z_p"), lists("aug_action"), lists("frames"));
+        for i in 0..b.num_rows() {
+            let d = sd[i].clone().unwrap();
+            let zv = zl.value(i);
+            let zv = zv.as_any().downcast_ref::<arrow::array::Float32Array>().unwrap();
+            assert_eq!(zv.values().to_vec(), *zmap[d.as_str()]);
+            let av = al.value(i);
+            let av = av.as_any().downcast_ref::<arrow::array::Float32Array>().unwrap();
+            let fv = fl.value(i);
+            let fv = fv.as_any().downcast_ref::<arrow::array::Int64Array>().unwrap();
+            for (k, fr) in fv.values().iter().enumerate() {
+                match aug_of.get(&(d.clone(), sr[i].clone().unwrap(), *fr)) {
+                    Some(v) => {
+                        assert_eq!(av.value(3 * k), *v as f32);
+                        seen += 1;
+                    }
+                    None => assert!(av.value(3 * k).is_nan(), "test routes are not augmented"),
+                }
+            }
+        }
+    }
+    assert!(seen > 0);
+
     // The paper's literal ratio is the reciprocal.
     let paper = augment::run(&AugmentParams { out: f.dir.path().join("aug-paper"), ratio: Ratio::Paper, ..p }).unwrap();
     assert_eq!(paper.frames, r.frames);

@@ -37,6 +37,12 @@ pub struct ExportArgs {
     /// Routes held in memory and shuffled together.
     #[arg(long, default_value_t = 16)]
     buffer_routes: usize,
+    /// A folder with user_embeddings.parquet: samples get their driver's z_p.
+    #[arg(long)]
+    embeddings: Option<PathBuf>,
+    /// `pdd augment`'s output folder: samples get their frames' augmented actions.
+    #[arg(long)]
+    augment: Option<PathBuf>,
     /// Replace the output folder if it exists.
     #[arg(long)]
     force: bool,
@@ -72,6 +78,8 @@ pub fn export_cmd(a: ExportArgs) -> Result<i32> {
         images: a.images,
         seed: a.seed,
         buffer_routes: a.buffer_routes,
+        embeddings: a.embeddings,
+        augment: a.augment,
         force: a.force,
     };
     let bar = progress_bar(!a.json, "export");

@@ -83,3 +83,31 @@ pub fn docs(window: usize, image_file: &str, image_dtype: &str, image_shape: Vec
     });
     out
 }
+
+/// Descriptions of the optional inputs: the user embedding and the augmented actions.
+pub fn extra_docs(window: usize, z_dim: Option<usize>, augmented: bool) -> Vec<FeatureDoc> {
+    let mut out = Vec::new();
+    if let Some(d) = z_dim {
+        out.push(FeatureDoc {
+            name: "z_p".into(),
+            file: "z_p.npy".into(),
+            dtype: "float32".into(),
+            shape: vec![d.to_string()],
+            names: vec![],
+            units: vec![],
+            doc: "the driver's user embedding (profile encoder)".into(),
+        });
+    }
+    if augmented {
+        out.push(FeatureDoc {
+            name: "aug_action".into(),
+            file: "aug_action.npy".into(),
+            dtype: "float32".into(),
+            shape: vec![window.to_string(), "3".into()],
+            names: vec!["aug_throttle".into(), "aug_brake".into(), "aug_steer".into()],
+            units: vec!["1".into(), "1".into(), "1".into()],
+            doc: "counter-driver augmented actions (pdd augment; NaN where a frame has none)".into(),
+        });
+    }
+    out
+}

@@ -27,7 +27,7 @@ fn list(item: DataType) -> DataType {
     DataType::List(Arc::new(Field::new("item", item, true)))
 }
 
-fn schema(jpeg: bool) -> Arc<Schema> {
+fn schema(jpeg: bool, z: bool, aug: bool) -> Arc<Schema> {
     let mut f = vec![
         Field::new("key", DataType::Utf8, false),
         Field::new("driver_id", DataType::Utf8, false),
@@ -43,10 +43,17 @@ fn schema(jpeg: bool) -> Arc<Schema> {
         f.push(Field::new(g.name, list(DataType::Float32), false));
     }
     f.push(if jpeg { Field::new("images", list(DataType::Binary), false) } else { Field::new("thumbs", DataType::Binary, false) });
+    if z {
+        f.push(Field::new("z_p", list(DataType::Float32), false));
+    }
+    if aug {
+        f.push(Field::new("aug_action", list(DataType::Float32), false));
+    }
     Arc::new(Schema::new(f))
 }
 
 fn batch(rows: &[Sample], jpeg: bool) -> std::io::Result<RecordBatch> {
+    let (z, aug) = (rows.first().is_some_and(|s| s.z_p.is_some()), rows.first().is_some_and(|s| s.aug_action.is_some()));
     let strs = |f: &dyn Fn(&Sample) -> &str| -> ArrayRef {
         let mut b = StringBuilder::new();
         for s in rows {
@@ -101,7 +108,16 @@ fn batch(rows: &[Sample], jpeg: bool) -> std::io::Result<RecordBatch> {
         }
         cols.push(Arc::new(b.finish()));
     }
-    RecordBatch::try_new(schema(jpeg), cols).map_err(err)
+    for (on, get) in [(z, (|s: &Sample| s.z_p.clone()) as fn(&Sample) -> Option<Vec<f32>>), (aug, |s: &Sample| s.aug_action.clone())] {
+        if on {
+            let mut b = ListBuilder::new(Float32Builder::new());
+            for s in rows {
+                b.append_value(get(s).unwrap_or_default().into_iter().map(Some));
+            }
+            cols.push(Arc::new(b.finish()));
+        }
+    }
+    RecordBatch::try_new(schema(jpeg, z, aug), cols).map_err(err)
 }
 
 /// The shards of one split.
@@ -135,7 +151,8 @@ impl ParquetSink {
         if self.writer.is_none() {
             let path = self.dir.join(format!("data/.{}-{:05}.parquet.tmp", self.split, self.written.len()));
             let props = WriterProperties::builder().set_compression(Compression::SNAPPY).set_max_row_group_row_count(Some(ROWS_PER_GROUP)).build();
-            let w = ArrowWriter::try_new(std::fs::File::create(&path)?, schema(self.jpeg), Some(props)).map_err(err)?;
+            let first = &self.pending[0];
+            let w = ArrowWriter::try_new(std::fs::File::create(&path)?, schema(self.jpeg, first.z_p.is_some(), first.aug_action.is_some()), Some(props)).map_err(err)?;
             self.writer = Some((w, path, 0));
         }
         let b = batch(&self.pending, self.jpeg)?;

@@ -18,7 +18,7 @@ use crate::artifact::Splits;
 use crate::checksum::sha256_hex;
 use crate::rng::Rng;
 use crate::staging::Staging;
-use crate::stats::cells::str_col;
+use crate::stats::cells::{f64_col, str_col};
 use crate::stats::error::PolarsContext;
 use crate::stats::scan::Dataset;
 use features::{FeatureDoc, GROUPS};
@@ -71,6 +71,10 @@ pub struct ExportParams {
     pub seed: u64,
     /// Routes held in memory and shuffled together. Default 16.
     pub buffer_routes: usize,
+    /// A folder with user_embeddings.parquet: each sample gets its driver's z_p.
+    pub embeddings: Option<PathBuf>,
+    /// `pdd augment`'s output: each sample gets the augmented actions of its frames.
+    pub augment: Option<PathBuf>,
     pub force: bool,
 }
 
@@ -87,6 +91,8 @@ impl Default for ExportParams {
             images: ExportImages::Jpeg,
             seed: 7,
             buffer_routes: 16,
+            embeddings: None,
+            augment: None,
             force: false,
         }
     }
@@ -224,6 +230,11 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     let routes = route_meta(&ds)?;
     let texts = profile_texts(&ds)?;
     let groups = groups(&splits, &routes);
+    let extras = Extras {
+        z: p.embeddings.as_deref().map(crate::augment::read_embeddings).transpose().map_err(|e| ExportError::Data { path: p.embeddings.clone().unwrap_or_default(), reason: e.to_string() })?,
+        aug: p.augment.as_deref().map(read_augmented).transpose()?,
+    };
+    let z_dim = extras.z.as_ref().and_then(|z| z.values().next().map(Vec::len));
     progress.set_length(groups.values().map(|v| v.len() as u64).sum());
 
     let staging = Staging::begin(&p.out).map_err(io(&p.out))?;
@@ -256,7 +267,7 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
                 let (d, r) = &chunk[i];
                 let rd = &loaded[i];
                 thumb_size = thumb_size.or(rd.thumb_size);
-                let sample = make_sample(p, split, d, r, rd, s, &routes, &texts)?;
+                let sample = make_sample(p, split, d, r, rd, s, &routes, &texts, &extras)?;
                 sink.add(&sample).map_err(io(&staging.tmp))?;
                 n_samples += 1;
             }
@@ -294,13 +305,39 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
         seed: p.seed,
         images: p.images,
         samples,
-        features: features::docs(p.window, image_file, image_dtype, image_shape, image_doc),
+        features: {
+            let mut f = features::docs(p.window, image_file, image_dtype, image_shape, image_doc);
+            f.extend(features::extra_docs(p.window, z_dim, extras.aug.is_some()));
+            f
+        },
         shards,
     };
     let path = staging.tmp.join("index.json");
     std::fs::write(&path, serde_json::to_vec_pretty(&index)?).map_err(io(&path))?;
     staging.finish().map_err(io(&p.out))?;
     Ok(index)
+}
+
+/// Optional per-sample inputs from other stages.
+pub struct Extras {
+    pub z: Option<BTreeMap<String, Vec<f64>>>,
+    /// (driver, route) -> frame -> augmented (throttle, brake, steer).
+    pub aug: Option<BTreeMap<(String, String), BTreeMap<i64, [f32; 3]>>>,
+}
+
+/// Reads `augmented.parquet` of `pdd augment`.
+fn read_augmented(dir: &Path) -> Result<BTreeMap<(String, String), BTreeMap<i64, [f32; 3]>>, ExportError> {
+    let path = dir.join("augmented.parquet");
+    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.collect().at(&path)?;
+    let (d, r) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?);
+    let frames: Vec<i64> = df.column("frame").at(&path)?.i64().at(&path)?.iter().map(|v| v.unwrap_or(-1)).collect();
+    let cols = [f64_col(&df, "aug_throttle")?, f64_col(&df, "aug_brake")?, f64_col(&df, "aug_steer")?];
+    let mut out: BTreeMap<(String, String), BTreeMap<i64, [f32; 3]>> = BTreeMap::new();
+    for i in 0..df.height() {
+        let v = [0, 1, 2].map(|c| cols[c][i].map_or(f32::NAN, |x| x as f32));
+        out.entry((d[i].clone(), r[i].clone())).or_default().insert(frames[i], v);
+    }
+    Ok(out)
 }
 
 /// The sample of the window starting at index `s` of a route.
@@ -314,6 +351,7 @@ fn make_sample(
     s: usize,
     routes: &RouteMeta,
     texts: &BTreeMap<String, Option<String>>,
+    extras: &Extras,
 ) -> Result<sample::Sample, ExportError> {
     let k = p.window;
     let (scenario, scenario_type) = routes.get(&(d.to_string(), r.to_string())).cloned().unwrap_or_default();
@@ -339,5 +377,13 @@ fn make_sample(
             sample::Images::Thumbs { width, height, data }
         }
     };
-    Ok(sample::Sample { key: sample_key(d, r, rd.frames[s]), meta, groups, images })
+    let z_p = match &extras.z {
+        None => None,
+        Some(z) => Some(z.get(d).ok_or_else(|| ExportError::Data { path: PathBuf::from(d), reason: format!("no user embedding for driver {d}") })?.iter().map(|v| *v as f32).collect()),
+    };
+    let aug_action = extras.aug.as_ref().map(|a| {
+        let route = a.get(&(d.to_string(), r.to_string()));
+        rd.frames[s..s + k].iter().flat_map(|f| route.and_then(|m| m.get(f)).copied().unwrap_or([f32::NAN; 3])).collect()
+    });
+    Ok(sample::Sample { key: sample_key(d, r, rd.frames[s]), meta, groups, images, z_p, aug_action })
 }

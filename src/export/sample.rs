@@ -30,6 +30,10 @@ pub struct Sample {
     /// Per feature group ([`super::features::GROUPS`]), row-major (K, columns) values.
     pub groups: Vec<Vec<f32>>,
     pub images: Images,
+    /// The driver's user embedding, when export is given one.
+    pub z_p: Option<Vec<f32>>,
+    /// Augmented (throttle, brake, steer) per frame, (K, 3), NaN where a frame has none.
+    pub aug_action: Option<Vec<f32>>,
 }
 
 impl Sample {

@@ -14,6 +14,12 @@ pub fn files(s: &Sample, window: usize) -> Result<Vec<(String, Vec<u8>)>, serde_
     for (g, vals) in GROUPS.iter().zip(&s.groups) {
         files.push((format!("{key}.{}.npy", g.name), tar::npy_f32(&[window, g.columns.len()], vals)));
     }
+    if let Some(z) = &s.z_p {
+        files.push((format!("{key}.z_p.npy"), tar::npy_f32(&[z.len()], z)));
+    }
+    if let Some(a) = &s.aug_action {
+        files.push((format!("{key}.aug_action.npy"), tar::npy_f32(&[window, 3], a)));
+    }
     match &s.images {
         Images::Jpeg(v) => files.extend(v.iter().enumerate().map(|(i, b)| (format!("{key}.{i}.jpg"), b.clone()))),
         Images::Thumbs { width, height, data } => files.push((format!("{key}.thumbs.npy"), tar::npy("|u1", &[window, *height, *width, 3], data))),
