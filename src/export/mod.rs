@@ -318,21 +318,23 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     Ok(index)
 }
 
+/// (driver, route) -> frame -> augmented (throttle, brake, steer).
+pub type AugmentedActions = BTreeMap<(String, String), BTreeMap<i64, [f32; 3]>>;
+
 /// Optional per-sample inputs from other stages.
 pub struct Extras {
     pub z: Option<BTreeMap<String, Vec<f64>>>,
-    /// (driver, route) -> frame -> augmented (throttle, brake, steer).
-    pub aug: Option<BTreeMap<(String, String), BTreeMap<i64, [f32; 3]>>>,
+    pub aug: Option<AugmentedActions>,
 }
 
 /// Reads `augmented.parquet` of `pdd augment`.
-fn read_augmented(dir: &Path) -> Result<BTreeMap<(String, String), BTreeMap<i64, [f32; 3]>>, ExportError> {
+fn read_augmented(dir: &Path) -> Result<AugmentedActions, ExportError> {
     let path = dir.join("augmented.parquet");
     let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.collect().at(&path)?;
     let (d, r) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?);
     let frames: Vec<i64> = df.column("frame").at(&path)?.i64().at(&path)?.iter().map(|v| v.unwrap_or(-1)).collect();
     let cols = [f64_col(&df, "aug_throttle")?, f64_col(&df, "aug_brake")?, f64_col(&df, "aug_steer")?];
-    let mut out: BTreeMap<(String, String), BTreeMap<i64, [f32; 3]>> = BTreeMap::new();
+    let mut out = AugmentedActions::new();
     for i in 0..df.height() {
         let v = [0, 1, 2].map(|c| cols[c][i].map_or(f32::NAN, |x| x as f32));
         out.entry((d[i].clone(), r[i].clone())).or_default().insert(frames[i], v);
