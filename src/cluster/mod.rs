@@ -181,7 +181,7 @@ pub fn run(params: ClusterParams) -> Result<Clusters, ClusterError> {
     let clusters = Clusters {
         format: CLUSTERS_FORMAT.into(),
         dataset: ds.root.display().to_string(),
-        splits: params_path(&p.splits),
+        splits: crate::checksum::absolute_display(&p.splits),
         k,
         k_selection: KSelection { method: if p.k.is_some() { "fixed".into() } else { "silhouette".into() }, silhouette_by_k: tried },
         features: p.features.clone(),
@@ -229,10 +229,4 @@ fn only_routes(t: features::FeatureTable, routes: &[String]) -> features::Featur
         names: t.names.clone(),
         values: t.values.select(ndarray::Axis(0), &keep),
     }
-}
-
-/// The split file as the artifact names it: absolute, so the artifact can be checked from
-/// anywhere.
-fn params_path(p: &Path) -> String {
-    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string()
 }

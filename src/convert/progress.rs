@@ -50,7 +50,7 @@ pub fn fingerprint(route_dir: &Path, settings: &str) -> String {
             add(&e);
         }
     }
-    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    crate::checksum::hex(&h.finalize())
 }
 
 /// A usable marker for the route: same fingerprint, and every file still there with its size.

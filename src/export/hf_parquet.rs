@@ -13,7 +13,6 @@ use arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
-use sha2::{Digest, Sha256};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -186,7 +185,7 @@ impl ParquetSink {
             let path = self.dir.join(&file);
             std::fs::rename(tmp, &path)?;
             let bytes = std::fs::read(&path)?;
-            let sha256 = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
+            let sha256 = crate::checksum::sha256_hex(&bytes);
             out.push(ShardEntry { file, split: self.split.clone(), samples: *samples, bytes: bytes.len() as u64, sha256 });
         }
         Ok(out)

@@ -298,7 +298,7 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
         format: SHARDS_FORMAT.into(),
         shard_format: p.format,
         dataset: ds.root.display().to_string(),
-        splits_file: std::fs::canonicalize(&p.splits).unwrap_or_else(|_| p.splits.clone()).display().to_string(),
+        splits_file: crate::checksum::absolute_display(&p.splits),
         splits_sha256: sha256_hex(&splits_bytes),
         window: p.window,
         stride: p.stride,

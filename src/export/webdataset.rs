@@ -81,7 +81,7 @@ impl TarSink {
         c.hasher.update(&end);
         c.out.write_all(&end)?;
         c.out.flush()?;
-        let sha256 = c.hasher.finalize().iter().map(|b| format!("{b:02x}")).collect();
+        let sha256 = crate::checksum::hex(&c.hasher.finalize());
         self.done.push(ShardEntry { file: c.file, split: self.split.clone(), samples: c.samples, bytes: c.bytes, sha256 });
         Ok(())
     }

@@ -3,6 +3,7 @@
 //! ego's mean speed as a percentage of the surrounding traffic's, Bench2Drive's notion,
 //! from the logged actors).
 
+use super::cells::{f64_col, str_col};
 use super::error::{PolarsContext, StatsError};
 use super::params::StatsParams;
 use super::scan::{keys, Dataset};
@@ -12,12 +13,11 @@ use polars::prelude::*;
 /// One row per route: `comfort_corrected`, `comfort_b2d` (null for routes under 3 frames)
 /// and `comfort_chunks`.
 pub fn comfort_table(frames: &DataFrame, ds: &Dataset) -> Result<DataFrame, StatsError> {
-    let at = |r: PolarsResult<_>| r.at(&ds.root);
     let f64s = |name: &str| -> Result<Vec<f64>, StatsError> {
-        Ok(at(frames.column(name))?.f64().at(&ds.root)?.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+        Ok(f64_col(frames, name)?.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect())
     };
-    let drivers: Vec<String> = str_values(frames, "driver_id", ds)?;
-    let routes: Vec<String> = str_values(frames, "route_id", ds)?;
+    let drivers = str_col(frames, "driver_id")?;
+    let routes = str_col(frames, "route_id")?;
     let fps = f64s("fps")?;
     let (ax, ay) = (f64s("ax_mps2")?, f64s("ay_mps2")?);
     let (lon, lat) = (f64s("accel_lon_mps2")?, f64s("accel_lat_mps2")?);
@@ -57,11 +57,6 @@ pub fn comfort_table(frames: &DataFrame, ds: &Dataset) -> Result<DataFrame, Stat
         Column::new("comfort_chunks".into(), chunks),
     ])
     .at(&ds.root)
-}
-
-fn str_values(df: &DataFrame, name: &str, ds: &Dataset) -> Result<Vec<String>, StatsError> {
-    let c = df.column(name).at(&ds.root)?;
-    Ok(c.str().at(&ds.root)?.iter().map(|v| v.unwrap_or_default().to_string()).collect())
 }
 
 /// Vehicles slower than this are parked or queued, not traffic to keep up with (m/s).
