@@ -17,6 +17,7 @@ pub mod b2d;
 pub mod checksum;
 pub mod cluster;
 pub mod convert;
+pub mod encoders;
 pub mod export;
 pub mod geometry;
 pub mod kinematics;

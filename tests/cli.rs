@@ -203,13 +203,14 @@ fn pipeline_init_writes_a_config_that_runs() {
         .replace("image_width = 256", "image_width = 32")
         .replace("image_height = 128", "image_height = 16")
         .replace("ood = 5", "ood = 1")
-        .replace("k_max = 6", "k_max = 2");
+        .replace("k_max = 6", "k_max = 2")
+        .replace("epochs = 20", "epochs = 1");
     std::fs::write(&cfg, small).unwrap();
     let out = pdd().args(["pipeline", "run", "--json", "--config"]).arg(&cfg).output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let st: Vec<(&str, &str)> = r["stages"].as_array().unwrap().iter().map(|s| (s["stage"].as_str().unwrap(), s["status"].as_str().unwrap())).collect();
-    assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 8, "{st:?}");
+    assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 11, "{st:?}");
     assert!(st.contains(&("export", "disabled")));
     let rep = pdd().arg("report").arg(&run).arg("--json").output().unwrap();
     assert_eq!(rep.status.code(), Some(0));

@@ -49,6 +49,17 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     for s in index["shards"].as_array().unwrap() {
         assert!(["train", "id_test", "ood_test"].contains(&s["split"].as_str().unwrap()));
     }
+    // The encoders trained on the split's in-distribution drivers; every driver has a z_p,
+    // augmentation paired the ID drivers, and the shards carry both.
+    let meta = pdd::artifact::ArtifactMeta::read(&run.join("encoders")).unwrap();
+    assert_eq!(meta.trained_drivers, splits.id_drivers);
+    assert_eq!(pdd::augment::read_embeddings(&run.join("embeddings")).unwrap().len(), 4);
+    let aug: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("augment/summary.json")).unwrap()).unwrap();
+    assert_eq!(aug["counter_drivers"].as_array().unwrap().len(), 3);
+    let names: Vec<&str> = index["features"].as_array().unwrap().iter().map(|f| f["name"].as_str().unwrap()).collect();
+    assert!(names.contains(&"z_p") && names.contains(&"aug_action"), "{names:?}");
+    let history: Vec<pdd::encoders::EpochMetrics> = serde_json::from_slice(&std::fs::read(run.join("encoders/metrics.json")).unwrap()).unwrap();
+    let held = history.last().unwrap().heldout.clone().unwrap();
     let html = std::fs::read_to_string(run.join("report/report.html")).unwrap();
     let md = std::fs::read_to_string(run.join("report/report.md")).unwrap();
     for text in [&html, &md] {
@@ -57,6 +68,8 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
         assert!(text.contains("k = 2"));
         assert!(text.contains(&format!("{:.2}", align.chance_by_size)));
         assert!(text.contains(&format!("{:.2}", align.sources[0].id.score.unwrap())));
+        assert!(text.contains(&held.line()), "encoders' retrieval in the report");
+        assert!(text.contains("counter-driver") || text.contains("Counter-drivers"));
     }
     assert!(html.contains("<svg") && !html.contains("src=\"http"), "self-contained, plots inline");
 
@@ -65,15 +78,15 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     assert!(ran(&again).is_empty(), "{:?}", statuses(&again));
     // A stats parameter: stats and the report only.
     cfg.stats.stop_speed_mps = 0.5;
-    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["stats", "report"]);
+    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["stats", "augment", "export", "report"]);
     // The split's seed: everything downstream of the split.
     cfg.split.seed = 8;
-    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["split", "cluster", "align-score", "export", "report"]);
+    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["split", "cluster", "encoders", "embed", "augment", "align-score", "export", "report"]);
     // --only and --from.
     let only = Selection { only: Some("stats".into()), from: None };
     assert_eq!(ran(&pipeline::run(&cfg, &only, &hidden()).unwrap()), ["stats"]);
     let from = Selection { from: Some("cluster".into()), only: None };
-    assert_eq!(ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()), ["cluster", "align-score", "export", "report"]);
+    assert_eq!(ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()), ["cluster", "encoders", "embed", "augment", "align-score", "export", "report"]);
     let bad = Selection { from: Some("nope".into()), only: None };
     assert!(pipeline::run(&cfg, &bad, &hidden()).unwrap_err().to_string().contains("stages: synth, convert"));
 }

@@ -2,6 +2,7 @@
 //! (0 ok, 1 finished with rejected inputs, 2 failed).
 
 mod analysis;
+mod encoders;
 mod eval;
 mod export;
 mod pipeline;
@@ -45,6 +46,8 @@ enum Command {
     AlignScore(eval::AlignArgs),
     /// Counter-driver augmentation: scale each driver's actions towards the least similar driver's route averages.
     Augment(eval::AugmentArgs),
+    /// User embeddings: train the profile encoder and route processor (InfoNCE), evaluate retrieval, export z_p.
+    Encoders(encoders::EncodersArgs),
     /// Write training shards (WebDataset tar or Parquet) of windows of frames, grouped by split.
     Export(export::ExportArgs),
     /// Run every stage from one config (pdd.toml), skipping unchanged ones.
@@ -376,6 +379,7 @@ pub fn main() -> i32 {
         Command::Cluster(a) => eval::cluster_cmd(a),
         Command::AlignScore(a) => eval::align_cmd(a),
         Command::Augment(a) => eval::augment_cmd(a),
+        Command::Encoders(a) => encoders::encoders_cmd(a),
         Command::Export(a) => export::export_cmd(a),
         Command::Pipeline(a) => pipeline::pipeline_cmd(a),
         Command::Demo(a) => pipeline::demo_cmd(a),

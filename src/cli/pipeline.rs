@@ -49,6 +49,9 @@ pub struct DemoArgs {
     /// Run directory.
     #[arg(long, default_value = "pdd-demo")]
     out: PathBuf,
+    /// Epochs of the encoders' training (the pipeline's default config trains 20, about 10 min).
+    #[arg(long, default_value_t = 4)]
+    encoder_epochs: usize,
     /// Print the outcome as JSON.
     #[arg(long)]
     json: bool,
@@ -102,7 +105,8 @@ pub fn pipeline_cmd(a: PipelineArgs) -> Result<i32> {
 }
 
 pub fn demo_cmd(a: DemoArgs) -> Result<i32> {
-    let cfg = PipelineConfig { run_dir: a.out, ..PipelineConfig::default() };
+    let mut cfg = PipelineConfig { run_dir: a.out, ..PipelineConfig::default() };
+    cfg.encoders.model.train.epochs = a.encoder_epochs;
     run_and_print(&cfg, &Selection::default(), a.json)
 }
 

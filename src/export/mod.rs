@@ -174,18 +174,6 @@ fn route_meta(ds: &Dataset) -> Result<RouteMeta, ExportError> {
     Ok((0..df.height()).map(|i| ((d[i].clone(), r[i].clone()), (s[i].clone(), t[i].clone()))).collect())
 }
 
-fn profile_texts(ds: &Dataset) -> Result<BTreeMap<String, Option<String>>, ExportError> {
-    let path = ds.root.join("drivers.parquet");
-    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default())
-        .at(&path)?
-        .select([col("driver_id"), col("profile_text")])
-        .collect()
-        .at(&path)?;
-    let ids = str_col(&df, "driver_id")?;
-    let texts = df.column("profile_text").at(&path)?.str().at(&path)?.iter().map(|t| t.map(String::from)).collect::<Vec<_>>();
-    Ok(ids.into_iter().zip(texts).collect())
-}
-
 /// The (driver, route) pairs of each split group.
 pub fn groups(splits: &Splits, routes: &RouteMeta) -> BTreeMap<&'static str, Vec<(String, String)>> {
     let mut out: BTreeMap<&'static str, Vec<(String, String)>> = SPLIT_NAMES.iter().map(|s| (*s, Vec::new())).collect();
@@ -228,7 +216,7 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     };
     let source_root = PathBuf::from(&ds.manifest.source_root);
     let routes = route_meta(&ds)?;
-    let texts = profile_texts(&ds)?;
+    let texts = ds.profile_texts()?;
     let groups = groups(&splits, &routes);
     let extras = Extras {
         z: p.embeddings.as_deref().map(crate::augment::read_embeddings).transpose().map_err(|e| ExportError::Data { path: p.embeddings.clone().unwrap_or_default(), reason: e.to_string() })?,

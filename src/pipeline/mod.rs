@@ -36,6 +36,10 @@ pub enum PipelineError {
     Cluster(#[from] crate::cluster::ClusterError),
     #[error("align-score: {0}")]
     Align(#[from] crate::align::AlignError),
+    #[error("encoders: {0}")]
+    Encoders(#[from] crate::encoders::EncodersError),
+    #[error("augment: {0}")]
+    Augment(#[from] crate::augment::AugmentError),
     #[error("export: {0}")]
     Export(#[from] crate::export::ExportError),
     #[error("stage {stage}: output of {dep} is missing; run it first")]

@@ -1,7 +1,7 @@
 //! `pdd report RUN_DIR`: one self-contained HTML page (styles and SVG plots inline) and a
 //! Markdown twin, from the outputs of a pipeline run: the dataset summary, the driving
-//! statistics and their plots, the split, the clusters, the Alignment Score tables and the
-//! export. Stages that did not run (or do not exist yet) are said to be missing, never
+//! statistics and their plots, the split, the user embeddings' retrieval and loss curves,
+//! the augmentation, the clusters, the Alignment Score tables and the export. Stages that did not run (or do not exist yet) are said to be missing, never
 //! filled in.
 
 use super::PipelineError;
@@ -106,9 +106,46 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
         None => missing(&mut h, &mut md, "split"),
     }
 
-    // User embeddings and augmentation: stages still to come.
-    let _ = writeln!(h, "<h2>User embeddings and augmentation</h2>\n<p><i>The encoder and augmentation stages are not part of this version of pdd; no training curves or retrieval accuracy are reported.</i></p>");
-    let _ = writeln!(md, "## User embeddings and augmentation\n\n_The encoder and augmentation stages are not part of this version of pdd; no training curves or retrieval accuracy are reported._\n");
+    // User embeddings and augmentation.
+    let _ = writeln!(h, "<h2>User embeddings</h2>");
+    let _ = writeln!(md, "## User embeddings\n");
+    match read_json::<Vec<crate::encoders::EpochMetrics>>(&run_dir.join("encoders/metrics.json")) {
+        Some(history) if !history.is_empty() => {
+            let last = &history[history.len() - 1];
+            let line = |what: &str, r: &Option<crate::encoders::Retrieval>| match r {
+                Some(r) => format!("{what}: {}.", r.line()),
+                None => format!("{what}: no windows."),
+            };
+            let lines = [
+                format!("{} epochs, final training InfoNCE {:.3}, τ {:.3}, {:.1} steps/s.", history.len(), last.train_info_nce, last.temperature, last.steps_per_s),
+                line("Held-out routes of the training drivers", &last.heldout),
+                line("Zero-shot retrieval of the out-of-distribution drivers", &last.ood),
+            ];
+            let _ = writeln!(h, "<ul id=\"encoders\">{}</ul>", lines.iter().map(|l| format!("<li>{}</li>", esc(l))).collect::<String>());
+            let _ = writeln!(md, "{}\n\n![loss](../encoders/loss.svg)\n", lines.iter().map(|l| format!("- {l}")).collect::<Vec<_>>().join("\n"));
+            if let Some(s) = svg(&run_dir.join("encoders/loss.svg")) {
+                let _ = writeln!(h, "<figure>{s}</figure>");
+            }
+        }
+        _ => missing(&mut h, &mut md, "encoders"),
+    }
+    let _ = writeln!(h, "<h2>Counter-driver augmentation</h2>");
+    let _ = writeln!(md, "## Counter-driver augmentation\n");
+    match read_json::<serde_json::Value>(&run_dir.join("augment/summary.json")) {
+        Some(v) => {
+            let pairs: Vec<String> = v["counter_drivers"]
+                .as_array()
+                .map(|a| a.iter().map(|c| format!("{} → {}", c["driver_id"].as_str().unwrap_or("?"), c["counter_driver_id"].as_str().unwrap_or("?"))).collect())
+                .unwrap_or_default();
+            let line = format!(
+                "Ratio {}; {} frames of {} routes augmented; {} guarded scales, {} clipped values. Counter-drivers: {}.",
+                v["ratio"].as_str().unwrap_or("?"), v["frames"], v["routes"], v["guarded_scales"], v["clipped_values"], pairs.join(", ")
+            );
+            let _ = writeln!(h, "<p id=\"augment\">{}</p>", esc(&line));
+            let _ = writeln!(md, "{line}\n");
+        }
+        None => missing(&mut h, &mut md, "augment"),
+    }
 
     // Clusters.
     let _ = writeln!(h, "<h2>Driver clusters</h2>");

@@ -1,11 +1,10 @@
 //! The stages, in order, as a table: name, the stages whose outputs it reads, the part of
 //! the config it depends on, whether it is enabled, and how it runs. A stage still to come
-//! (encoders train / embed after split, augment after cluster, policy-train and
-//! policy-eval before align-score's policy roll-outs) is one more row here.
+//! (policy-train and policy-eval before align-score's policy roll-outs) is one more row here.
 
 use super::config::PipelineConfig;
 use super::{report, PipelineError};
-use crate::{align, cluster, convert, export, split, stats, synth};
+use crate::{align, augment, cluster, convert, encoders, export, split, stats, synth};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -49,7 +48,7 @@ fn hidden() -> indicatif::ProgressBar {
     indicatif::ProgressBar::hidden()
 }
 
-pub const STAGES: [StageDef; 9] = [
+pub const STAGES: [StageDef; 12] = [
     StageDef {
         name: "synth",
         deps: &[],
@@ -181,6 +180,71 @@ pub const STAGES: [StageDef; 9] = [
         },
     },
     StageDef {
+        name: "encoders",
+        deps: &["convert", "split"],
+        params: |c| json!(c.encoders.model),
+        enabled: |c| c.encoders.enabled,
+        output: "encoders",
+        run: |x| {
+            let p = encoders::TrainParams {
+                dataset: x.path("dataset"),
+                out: x.path("encoders"),
+                config: x.cfg.encoders.model.clone(),
+                splits: Some(x.path("split").join("splits.json")),
+                resume: false,
+                stop_after: None,
+                force: true,
+            };
+            let r = encoders::run_train(&p, &hidden(), &mut |_| {})?;
+            let last = r.history.last();
+            let show = |v: Option<&encoders::Retrieval>| v.map_or("-".to_string(), |h| format!("{:.2} (chance {:.2})", h.top1, h.chance_top1));
+            Ok(format!(
+                "{} epochs; held-out top-1 {}, zero-shot OOD top-1 {}",
+                r.history.len(),
+                show(last.and_then(|m| m.heldout.as_ref())),
+                show(last.and_then(|m| m.ood.as_ref()))
+            ))
+        },
+    },
+    StageDef {
+        name: "embed",
+        deps: &["convert", "encoders"],
+        params: |c| json!({"windows": c.encoders.embed_windows}),
+        enabled: |c| c.encoders.enabled,
+        output: "embeddings",
+        run: |x| {
+            let p = encoders::EmbedParams {
+                model: x.path("encoders"),
+                dataset: x.path("dataset"),
+                out: x.path("embeddings"),
+                windows: x.cfg.encoders.embed_windows,
+                force: true,
+            };
+            let r = encoders::run_embed(&p)?;
+            Ok(format!("z_p of {} drivers ({} ID, {} OOD)", r.drivers, r.id_drivers, r.ood_drivers))
+        },
+    },
+    StageDef {
+        name: "augment",
+        deps: &["convert", "stats", "split", "embed"],
+        params: |c| json!(c.augment),
+        enabled: |c| c.augment.enabled && c.encoders.enabled,
+        output: "augment",
+        run: |x| {
+            let p = augment::AugmentParams {
+                dataset: x.path("dataset"),
+                embeddings: x.path("embeddings"),
+                stats: x.path("stats"),
+                out: x.path("augment"),
+                splits: Some(x.path("split").join("splits.json")),
+                ratio: x.cfg.augment.ratio,
+                force: true,
+            };
+            let r = augment::run(&p)?;
+            Ok(format!("{} frames of {} routes augmented, {} counter-driver pairs", r.frames, r.routes, r.counter_drivers.len()))
+        },
+    },
+    StageDef {
         name: "align-score",
         deps: &["convert", "cluster"],
         params: |c| json!(c.align),
@@ -204,7 +268,7 @@ pub const STAGES: [StageDef; 9] = [
     },
     StageDef {
         name: "export",
-        deps: &["convert", "split"],
+        deps: &["convert", "split", "embed", "augment"],
         params: |c| json!(c.export),
         enabled: |c| c.export.enabled,
         output: "export",
@@ -220,6 +284,8 @@ pub const STAGES: [StageDef; 9] = [
                 shard_size_bytes: e.shard_size_bytes,
                 images: e.images,
                 seed: e.seed,
+                embeddings: x.cfg.encoders.enabled.then(|| x.path("embeddings")),
+                augment: (x.cfg.encoders.enabled && x.cfg.augment.enabled).then(|| x.path("augment")),
                 force: true,
                 ..export::ExportParams::default()
             };
@@ -229,7 +295,7 @@ pub const STAGES: [StageDef; 9] = [
     },
     StageDef {
         name: "report",
-        deps: &["validate", "stats", "split", "cluster", "align-score", "export"],
+        deps: &["validate", "stats", "split", "cluster", "encoders", "embed", "augment", "align-score", "export"],
         params: |_| json!({}),
         enabled: always,
         output: "report",

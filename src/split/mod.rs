@@ -62,6 +62,21 @@ pub fn run(p: &SplitParams) -> Result<Splits, SplitError> {
     if p.out.exists() && !p.force {
         return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
     }
+    let splits = compute(p)?;
+    let bytes = to_bytes(&splits);
+    let tmp = p.out.with_extension("json.tmp");
+    std::fs::write(&tmp, &bytes).map_err(crate::staging::io_at(&tmp))?;
+    std::fs::rename(&tmp, &p.out).map_err(crate::staging::io_at(&p.out))?;
+    Ok(splits)
+}
+
+/// The bytes of `splits.json`.
+pub fn to_bytes(s: &Splits) -> Vec<u8> {
+    serde_json::to_vec_pretty(s).expect("splits serialize")
+}
+
+/// The split of the dataset `p.dataset`, without writing it.
+pub fn compute(p: &SplitParams) -> Result<Splits, SplitError> {
     let ds = Dataset::open(&p.dataset)?;
     let routes = ds
         .routes()?
@@ -71,12 +86,7 @@ pub fn run(p: &SplitParams) -> Result<Splits, SplitError> {
         .at(&ds.root)?;
     let (drivers_col, routes_col, types_col) =
         (str_col(&routes, "driver_id")?, str_col(&routes, "route_id")?, str_col(&routes, "scenario_type")?);
-    let splits = make_splits(p, &drivers_col, &routes_col, &types_col, &ds.root.display().to_string())?;
-    let bytes = serde_json::to_vec_pretty(&splits).expect("splits serialize");
-    let tmp = p.out.with_extension("json.tmp");
-    std::fs::write(&tmp, &bytes).map_err(crate::staging::io_at(&tmp))?;
-    std::fs::rename(&tmp, &p.out).map_err(crate::staging::io_at(&p.out))?;
-    Ok(splits)
+    make_splits(p, &drivers_col, &routes_col, &types_col, &ds.root.display().to_string())
 }
 
 /// The split of the given (driver, route, scenario type) rows.

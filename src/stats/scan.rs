@@ -63,6 +63,19 @@ impl Dataset {
         LazyFrame::scan_parquet(PlRefPath::from(pattern.as_str()), args).at(&dir)
     }
 
+    /// Each driver's profile text P^m (None where drivers.parquet has none).
+    pub fn profile_texts(&self) -> Result<std::collections::BTreeMap<String, Option<String>>, StatsError> {
+        let path = self.root.join("drivers.parquet");
+        let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default())
+            .at(&path)?
+            .select([col("driver_id"), col("profile_text")])
+            .collect()
+            .at(&path)?;
+        let ids = super::cells::str_col(&df, "driver_id")?;
+        let texts = df.column("profile_text").at(&path)?.str().at(&path)?.iter().map(|t| t.map(String::from));
+        Ok(ids.into_iter().zip(texts).collect())
+    }
+
     pub fn routes(&self) -> Result<LazyFrame, StatsError> {
         let path = self.root.join("routes.parquet");
         LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)

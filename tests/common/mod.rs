@@ -73,7 +73,7 @@ pub fn make_raw(dir: &Path, drivers: usize) -> PathBuf {
 }
 
 /// A small pipeline config under `run_dir`: 4 drivers, short routes, tiny images, 1 OOD
-/// driver, k = 2.
+/// driver, k = 2, small encoders trained for 2 epochs.
 pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
     let mut c = pdd::pipeline::PipelineConfig { run_dir: run_dir.to_path_buf(), ..Default::default() };
     c.synth.drivers = 4;
@@ -82,5 +82,9 @@ pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
     c.synth.image_height = 16;
     c.split.ood = 1;
     c.cluster.k = Some(2);
+    let m = &mut c.encoders.model;
+    (m.text.d_model, m.text.layers, m.text.heads, m.text.ff) = (16, 1, 2, 32);
+    (m.route.d_model, m.route.layers, m.route.heads, m.route.ff, m.route.window, m.route.stride) = (16, 1, 2, 32, 4, 2);
+    (m.embedding_dim, m.train.epochs, m.train.warmup_steps) = (16, 2, 5);
     c
 }

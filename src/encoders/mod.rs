@@ -1,0 +1,321 @@
+//! `pdd encoders`: the paper's user-embedding learning (section 5.3, details from 6.1). A
+//! profile encoder f_p (trained WordPiece tokenizer + small Transformer, or a pretrained
+//! BERT from a local folder, frozen or fine-tuned; masked AAP; projection head) and a route
+//! processor f_b (windows of k frames of ego state, action and optionally a thumbnail CNN,
+//! through self-attention) are trained with InfoNCE on the in-distribution drivers' training
+//! routes, with AdamW, on candle (CPU by default; the `cuda` feature for GPUs).
+//!
+//! `train` writes MODEL_DIR (config.json, tokenizer.json, normalization.json,
+//! model.safetensors, metrics.json/csv, loss.svg, splits.json, artifact.json); `eval`
+//! recomputes the retrieval metrics; `embed` writes `user_embeddings.parquet` (z_p of every
+//! driver with a profile, out-of-distribution drivers included) and optionally
+//! `window_embeddings.parquet` (z_b per window).
+
+pub mod batch;
+pub mod bert;
+pub mod data;
+pub mod errors;
+pub mod evaluate;
+pub mod hyperparams;
+pub mod loss;
+pub mod model;
+pub mod optim;
+pub mod output;
+pub mod pooling;
+pub mod tokenizer;
+pub mod train;
+pub mod transformer;
+pub mod weights;
+
+pub use errors::EncodersError;
+pub use evaluate::Retrieval;
+pub use hyperparams::{EncoderConfig, Input, Pooling};
+
+use crate::artifact::{ArtifactMeta, Splits, ARTIFACT_FILE};
+use crate::staging::{io_at, Staging};
+use crate::stats::scan::Dataset;
+use batch::Corpus;
+use candle_core::Device;
+use model::{Model, TextSource};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// File names inside MODEL_DIR.
+pub mod files {
+    pub const CONFIG: &str = "config.json";
+    pub const TOKENIZER: &str = "tokenizer.json";
+    pub const BACKBONE_CONFIG: &str = "backbone_config.json";
+    pub const NORMALIZATION: &str = "normalization.json";
+    pub const MODEL: &str = "model.safetensors";
+    pub const CHECKPOINT: &str = "checkpoint.safetensors";
+    pub const OPTIMIZER: &str = "optimizer.safetensors";
+    pub const STATE: &str = "state.json";
+    pub const METRICS: &str = "metrics.json";
+    pub const METRICS_CSV: &str = "metrics.csv";
+    pub const LOSS_PLOT: &str = "loss.svg";
+    pub const SPLITS: &str = "splits.json";
+    pub const WINDOW_EMBEDDINGS: &str = "window_embeddings.parquet";
+}
+
+#[derive(Debug, Clone)]
+pub struct TrainParams {
+    pub dataset: PathBuf,
+    pub out: PathBuf,
+    pub config: EncoderConfig,
+    /// `splits.json`; without it the default split of `pdd split` (seed 7, 5 OOD drivers,
+    /// 3 test routes per type) is made and kept in MODEL_DIR.
+    pub splits: Option<PathBuf>,
+    /// Continue the interrupted run in `MODEL_DIR.partial`.
+    pub resume: bool,
+    /// Train at most this many epochs now and leave `MODEL_DIR.partial` for `--resume`.
+    pub stop_after: Option<usize>,
+    pub force: bool,
+}
+
+/// Metrics of one epoch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochMetrics {
+    pub epoch: usize,
+    pub step: usize,
+    pub lr: f64,
+    pub train_info_nce: f64,
+    pub temperature: f64,
+    pub heldout: Option<Retrieval>,
+    pub ood: Option<Retrieval>,
+    pub train_seconds: f64,
+    pub steps_per_s: f64,
+    pub windows_per_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainReport {
+    pub out: PathBuf,
+    /// False when `--stop-after` left the run unfinished in `MODEL_DIR.partial`.
+    pub finished: bool,
+    pub parameters: usize,
+    pub trainable_parameters: usize,
+    pub train_windows: usize,
+    pub heldout_windows: usize,
+    pub ood_windows: usize,
+    pub missing_images: usize,
+    pub history: Vec<EpochMetrics>,
+}
+
+fn device() -> Result<Device, EncodersError> {
+    #[cfg(feature = "cuda")]
+    {
+        Ok(Device::cuda_if_available(0)?)
+    }
+    #[cfg(not(feature = "cuda"))]
+    {
+        Ok(Device::Cpu)
+    }
+}
+
+fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), EncodersError> {
+    std::fs::write(path, serde_json::to_vec_pretty(v)?).map_err(io_at(path))?;
+    Ok(())
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, name: &str) -> Result<T, EncodersError> {
+    let path = dir.join(name);
+    let text = std::fs::read_to_string(&path).map_err(|e| EncodersError::NotAModel { path: dir.into(), reason: format!("{name}: {e}") })?;
+    serde_json::from_str(&text).map_err(|e| EncodersError::NotAModel { path: path.clone(), reason: e.to_string() })
+}
+
+/// The split of a training run: the given file, or the documented default.
+fn split_for(ds: &Dataset, given: Option<&Path>) -> Result<(Splits, Vec<u8>), EncodersError> {
+    match given {
+        Some(p) => {
+            let bytes = std::fs::read(p).map_err(io_at(p))?;
+            Ok((Splits::read(p)?, bytes))
+        }
+        None => {
+            let s = crate::split::compute(&crate::split::SplitParams { dataset: ds.root.clone(), ..Default::default() })?;
+            let bytes = crate::split::to_bytes(&s);
+            Ok((s, bytes))
+        }
+    }
+}
+
+/// `pdd encoders train`.
+/// `on_epoch` sees each epoch's metrics as soon as they are computed.
+pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &mut dyn FnMut(&EpochMetrics)) -> Result<TrainReport, EncodersError> {
+    p.config.check()?;
+    let ds = Dataset::open(&p.dataset)?;
+    let partial = Staging::partial_path(&p.out);
+    let staging = if p.resume {
+        if !partial.join(files::STATE).is_file() {
+            return Err(EncodersError::NotAModel { path: partial, reason: "no interrupted run to resume (state.json missing)".into() });
+        }
+        let saved: EncoderConfig = read_json(&partial, files::CONFIG)?;
+        if saved != p.config {
+            return Err(EncodersError::Params { field: "config", reason: format!("differs from the interrupted run's {}", partial.join(files::CONFIG).display()) });
+        }
+        Staging::resume(&p.out).map_err(io_at(&partial))?
+    } else {
+        crate::staging::refuse_existing(&p.out, p.force)?;
+        Staging::begin(&p.out).map_err(io_at(&partial))?
+    };
+    let dir = staging.tmp.clone();
+    let cfg = &p.config;
+    let (splits, split_bytes) = split_for(&ds, p.splits.as_deref())?;
+    let dev = device()?;
+    // Tokenizer and backbone.
+    let (tok, source) = match &cfg.text.pretrained {
+        Some(folder) => {
+            let f = bert::files(folder)?;
+            let config = bert::read_config(&f.config)?;
+            std::fs::copy(&f.config, dir.join(files::BACKBONE_CONFIG)).map_err(io_at(&f.config))?;
+            let tensors = bert::read_tensors(&f.weights, None, &dev)?;
+            (tokenizer::load(&f.tokenizer)?, TextSource::Pretrained { config, tensors, origin: folder.clone() })
+        }
+        None => {
+            let tok = match &cfg.text.tokenizer {
+                Some(path) => tokenizer::load(path)?,
+                None => {
+                    let drivers: Vec<String> = splits.id_drivers.clone();
+                    let in_data = ds.profile_texts()?;
+                    let present: Vec<String> = drivers.into_iter().filter(|d| in_data.contains_key(d)).collect();
+                    tokenizer::train(&batch::texts_of(&ds, &present)?, cfg.text.vocab_size)?
+                }
+            };
+            (tok, TextSource::Scratch)
+        }
+    };
+    let corpus = Corpus::load(&ds, &splits, cfg, &tok, None)?;
+    let model = Model::new(cfg, source, tok.get_vocab_size(true), corpus.names.len(), &dev)?;
+    if !p.resume {
+        tokenizer::save(&tok, &dir.join(files::TOKENIZER))?;
+        write_json(&dir.join(files::CONFIG), cfg)?;
+        write_json(&dir.join(files::NORMALIZATION), &corpus.norm)?;
+        std::fs::write(dir.join(files::SPLITS), &split_bytes).map_err(io_at(&dir.join(files::SPLITS)))?;
+    }
+    let history = train::run_epochs(p, &dir, &model, &corpus, progress, on_epoch)?;
+    let trainable: usize = model.trainable().iter().map(|(_, v)| v.elem_count()).sum();
+    let finished = history.len() == cfg.train.epochs;
+    let report = TrainReport {
+        out: p.out.clone(),
+        finished,
+        parameters: model.weights.count(),
+        trainable_parameters: trainable,
+        train_windows: corpus.train.len(),
+        heldout_windows: corpus.heldout.len(),
+        ood_windows: corpus.ood.len(),
+        missing_images: corpus.missing_images(),
+        history,
+    };
+    if finished {
+        model.save(&dir.join(files::MODEL))?;
+        output::write_metrics(&dir, &report.history)?;
+        let splits_ref = match &p.splits {
+            Some(s) => crate::checksum::absolute_display(s),
+            None => crate::checksum::absolute_display(&p.out.join(files::SPLITS)),
+        };
+        let meta = ArtifactMeta {
+            kind: "encoders".into(),
+            pdd_version: env!("CARGO_PKG_VERSION").into(),
+            splits: splits_ref,
+            splits_sha256: crate::checksum::sha256_hex(&split_bytes),
+            trained_drivers: corpus.id_drivers.clone(),
+            trained_routes: corpus.train_routes.clone(),
+            ood_drivers_allowed: false,
+        };
+        write_json(&dir.join(ARTIFACT_FILE), &meta)?;
+        for name in [files::CHECKPOINT, files::OPTIMIZER, files::STATE] {
+            let _ = std::fs::remove_file(dir.join(name));
+        }
+        staging.finish().map_err(io_at(&p.out))?;
+    }
+    Ok(report)
+}
+
+/// A trained model read back from MODEL_DIR.
+pub struct Loaded {
+    pub config: EncoderConfig,
+    pub tokenizer: tokenizers::Tokenizer,
+    pub model: Model,
+    pub norm: data::Normalization,
+    pub splits: Splits,
+}
+
+pub fn load_model(dir: &Path) -> Result<Loaded, EncodersError> {
+    if !dir.join(files::MODEL).is_file() {
+        let hint = if Staging::partial_path(dir).exists() { "; an unfinished run is in the .partial folder (use --resume)" } else { "" };
+        return Err(EncodersError::NotAModel { path: dir.into(), reason: format!("no {}{hint}", files::MODEL) });
+    }
+    let config: EncoderConfig = read_json(dir, files::CONFIG)?;
+    config.check()?;
+    let norm: data::Normalization = read_json(dir, files::NORMALIZATION)?;
+    let tok = tokenizer::load(&dir.join(files::TOKENIZER))?;
+    let splits = Splits::read(&dir.join(files::SPLITS))?;
+    let dev = device()?;
+    let source = match config.text.pretrained {
+        Some(_) => TextSource::Pretrained {
+            config: bert::read_config(&dir.join(files::BACKBONE_CONFIG))?,
+            tensors: bert::read_tensors(&dir.join(files::MODEL), Some(bert::PREFIX), &dev)?,
+            origin: dir.join(files::MODEL),
+        },
+        None => TextSource::Scratch,
+    };
+    let model = Model::new(&config, source, tok.get_vocab_size(true), norm.names.len(), &dev)?;
+    model.load(&dir.join(files::MODEL))?;
+    Ok(Loaded { config, tokenizer: tok, model, norm, splits })
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    pub model: PathBuf,
+    pub dataset: PathBuf,
+    pub heldout: Option<Retrieval>,
+    pub ood: Option<Retrieval>,
+}
+
+/// `pdd encoders eval MODEL_DIR DATASET`: retrieval on the model's split.
+pub fn run_eval(model_dir: &Path, dataset: &Path) -> Result<EvalReport, EncodersError> {
+    let l = load_model(model_dir)?;
+    let ds = Dataset::open(dataset)?;
+    let corpus = Corpus::load(&ds, &l.splits, &l.config, &l.tokenizer, Some(l.norm.clone()))?;
+    let (heldout, ood) = evaluate::both(&l.model, &corpus, &l.config)?;
+    Ok(EvalReport { model: model_dir.into(), dataset: dataset.into(), heldout, ood })
+}
+
+#[derive(Debug, Clone)]
+pub struct EmbedParams {
+    pub model: PathBuf,
+    pub dataset: PathBuf,
+    pub out: PathBuf,
+    /// Also z_b of every window (at the evaluation stride) of every driver.
+    pub windows: bool,
+    pub force: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct EmbedReport {
+    pub out: PathBuf,
+    pub drivers: usize,
+    pub id_drivers: usize,
+    pub ood_drivers: usize,
+    pub windows: usize,
+    pub embedding_dim: usize,
+}
+
+/// `pdd encoders embed`.
+pub fn run_embed(p: &EmbedParams) -> Result<EmbedReport, EncodersError> {
+    crate::staging::refuse_existing(&p.out, p.force)?;
+    let l = load_model(&p.model)?;
+    let ds = Dataset::open(&p.dataset)?;
+    let staging = Staging::begin(&p.out).map_err(io_at(&p.out))?;
+    let result = output::embed(&l, &ds, &staging.tmp, p.windows);
+    match result {
+        Ok(mut r) => {
+            staging.finish().map_err(io_at(&p.out))?;
+            r.out = p.out.clone();
+            Ok(r)
+        }
+        Err(e) => {
+            let _ = staging.abandon();
+            Err(e)
+        }
+    }
+}

@@ -1,0 +1,86 @@
+//! A small pre-LayerNorm Transformer encoder (multi-head self-attention with an optional
+//! key-padding mask, GELU feed-forward), shared by the scratch profile encoder and the
+//! route processor.
+
+use super::errors::EncodersError;
+use super::weights::Weights;
+use candle_core::{Module, Tensor, D};
+use super::weights::Norm;
+use candle_nn::Linear;
+
+struct Block {
+    ln1: Norm,
+    qkv: Linear,
+    out: Linear,
+    ln2: Norm,
+    ff1: Linear,
+    ff2: Linear,
+    heads: usize,
+}
+
+pub struct Encoder {
+    blocks: Vec<Block>,
+    ln_final: Norm,
+}
+
+impl Encoder {
+    pub fn new(w: &mut Weights, prefix: &str, d: usize, layers: usize, heads: usize, ff: usize) -> Result<Self, EncodersError> {
+        let mut blocks = Vec::new();
+        for l in 0..layers {
+            let p = format!("{prefix}.layer{l}");
+            blocks.push(Block {
+                ln1: w.layer_norm(&format!("{p}.ln1"), d, 1e-5)?,
+                qkv: w.linear(&format!("{p}.qkv"), d, 3 * d)?,
+                out: w.linear(&format!("{p}.out"), d, d)?,
+                ln2: w.layer_norm(&format!("{p}.ln2"), d, 1e-5)?,
+                ff1: w.linear(&format!("{p}.ff1"), d, ff)?,
+                ff2: w.linear(&format!("{p}.ff2"), ff, d)?,
+                heads,
+            });
+        }
+        Ok(Encoder { blocks, ln_final: w.layer_norm(&format!("{prefix}.ln_final"), d, 1e-5)? })
+    }
+
+    /// `x`: (batch, time, d). `key_bias`: (batch, 1, 1, time), 0 for real positions and a
+    /// large negative number for padding, or None when nothing is padded.
+    pub fn forward(&self, x: &Tensor, key_bias: Option<&Tensor>) -> Result<Tensor, EncodersError> {
+        let mut h = x.clone();
+        for b in &self.blocks {
+            h = (&h + b.attention(&b.ln1.forward(&h)?, key_bias)?)?;
+            let f = b.ff2.forward(&b.ff1.forward(&b.ln2.forward(&h)?)?.gelu_erf()?)?;
+            h = (&h + f)?;
+        }
+        Ok(self.ln_final.forward(&h)?)
+    }
+}
+
+impl Block {
+    fn attention(&self, x: &Tensor, key_bias: Option<&Tensor>) -> Result<Tensor, EncodersError> {
+        let (b, t, d) = x.dims3()?;
+        let hd = d / self.heads;
+        let qkv = self.qkv.forward(x)?.reshape((b, t, 3, self.heads, hd))?.permute((2, 0, 3, 1, 4))?;
+        let (q, k, v) = (qkv.get(0)?.contiguous()?, qkv.get(1)?.contiguous()?, qkv.get(2)?.contiguous()?);
+        let mut scores = (q.matmul(&k.t()?)? / (hd as f64).sqrt())?;
+        if let Some(bias) = key_bias {
+            scores = scores.broadcast_add(bias)?;
+        }
+        let att = candle_nn::ops::softmax(&scores, D::Minus1)?;
+        let y = att.matmul(&v)?.permute((0, 2, 1, 3))?.reshape((b, t, d))?;
+        Ok(self.out.forward(&y)?)
+    }
+}
+
+/// The additive key mask of `lengths` real positions out of `t`: (batch, 1, 1, t).
+pub fn key_bias(lengths: &[usize], t: usize, device: &candle_core::Device) -> Result<Tensor, EncodersError> {
+    let mut v = Vec::with_capacity(lengths.len() * t);
+    for &n in lengths {
+        v.extend((0..t).map(|i| if i < n { 0f32 } else { -1e9 }));
+    }
+    Ok(Tensor::from_vec(v, (lengths.len(), 1, 1, t), device)?)
+}
+
+/// Row-wise L2 normalisation (for cosine similarities).
+pub fn l2_normalize(x: &Tensor) -> Result<Tensor, EncodersError> {
+    let n = x.sqr()?.sum_keepdim(D::Minus1)?.affine(1.0, 1e-12)?.sqrt()?;
+    Ok(x.broadcast_div(&n)?)
+}
