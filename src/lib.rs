@@ -7,7 +7,8 @@
 //! - floor 2: [`synth`] (the synthetic PDD generator), [`convert`] (raw into Parquet)
 //! - floor 3: [`stats`] (statistics and driving metrics over the dataset), [`split`] (ID/OOD drivers, train/test routes),
 //!   [`cluster`] (drivers clustered by behaviour), [`align`] (Alignment Score of roll-outs),
-//!   [`export`] (training shards for PyTorch), [`augment`] (counter-driver augmentation)
+//!   [`export`] (training shards for PyTorch), [`augment`] (counter-driver augmentation),
+//!   [`encoders`] (the contrastive profile encoder and route processor, user embeddings)
 //! - floor 4: [`pipeline`] (every stage from one config, and the report)
 
 pub mod align;

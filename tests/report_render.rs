@@ -53,7 +53,12 @@ fn the_report_renders_in_headless_chromium_with_its_numbers() {
         assert!(text.contains(needle), "rendered page lacks {needle:?}");
     }
     assert!(text.contains(&format!("{:.2}", align.sources[0].id.score.unwrap())));
-    assert!(text.matches("<svg").count() >= 5, "the plots are inline");
+    // The encoders' retrieval against chance and the augmentation summary.
+    let history: Vec<pdd::encoders::EpochMetrics> = serde_json::from_slice(&std::fs::read(run.join("encoders/metrics.json")).unwrap()).unwrap();
+    let held = history.last().unwrap().heldout.clone().unwrap();
+    assert!(text.contains(&format!("top-1 {:.3} (chance {:.3})", held.top1, held.chance_top1)), "retrieval in the rendered page");
+    assert!(text.contains("Counter-drivers"));
+    assert!(text.matches("<svg").count() >= 6, "the plots (the loss curve too) are inline");
 
     let png = tmp.path().join("report.png");
     let shot = Command::new(&browser)

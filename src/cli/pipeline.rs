@@ -49,9 +49,9 @@ pub struct DemoArgs {
     /// Run directory.
     #[arg(long, default_value = "pdd-demo")]
     out: PathBuf,
-    /// Epochs of the encoders' training (the pipeline's default config trains 20, about 10 min).
-    #[arg(long, default_value_t = 4)]
-    encoder_epochs: usize,
+    /// Epochs of the encoders' training, for a quicker look [default: the default config's 20].
+    #[arg(long)]
+    encoder_epochs: Option<usize>,
     /// Print the outcome as JSON.
     #[arg(long)]
     json: bool,
@@ -106,7 +106,9 @@ pub fn pipeline_cmd(a: PipelineArgs) -> Result<i32> {
 
 pub fn demo_cmd(a: DemoArgs) -> Result<i32> {
     let mut cfg = PipelineConfig { run_dir: a.out, ..PipelineConfig::default() };
-    cfg.encoders.model.train.epochs = a.encoder_epochs;
+    if let Some(e) = a.encoder_epochs {
+        cfg.encoders.model.train.epochs = e;
+    }
     run_and_print(&cfg, &Selection::default(), a.json)
 }
 

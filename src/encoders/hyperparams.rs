@@ -117,7 +117,8 @@ pub struct TrainConfig {
     pub beta2: f64,
     /// Default 1e-8.
     pub eps: f64,
-    /// Windows per step. Default 64.
+    /// Windows per step. Default 128 (each step also runs the profile encoder over every
+    /// training driver's profile, most of a step's cost, so larger batches train faster).
     pub batch_size: usize,
     /// Default 20.
     pub epochs: usize,
@@ -148,7 +149,7 @@ impl Default for TrainConfig {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
-            batch_size: 64,
+            batch_size: 128,
             epochs: 20,
             warmup_steps: 100,
             schedule: Schedule::Cosine,

@@ -44,6 +44,8 @@ struct ImageCnn {
 }
 
 pub const CNN_FEATURES: usize = 16;
+/// Profiles per forward pass of a frozen backbone.
+const FROZEN_CHUNK: usize = 4;
 
 impl ImageCnn {
     fn new(w: &mut Weights) -> Result<Self, EncodersError> {
@@ -78,6 +80,8 @@ pub struct Model {
     /// log τ when learned.
     log_tau: Option<Tensor>,
     tau: f64,
+    /// A frozen backbone's token features of the batches seen (they cannot change).
+    frozen_cache: std::cell::RefCell<Vec<(Vec<u32>, Vec<usize>, Tensor)>>,
 }
 
 /// Where the profile encoder's backbone comes from.
@@ -127,7 +131,21 @@ impl Model {
         let route_enc = Encoder::new(&mut w, "route.encoder", r.d_model, r.layers, r.heads, r.ff)?;
         let route_head = Head::new(&mut w, "route.head", l * r.d_model, cfg.embedding_dim)?;
         let log_tau = if cfg.learn_temperature { Some(w.constant("log_tau", &[1], cfg.temperature.ln() as f32)?) } else { None };
-        Ok(Model { weights: w, text, text_head, pooling: cfg.pooling, segments: l, route_in, route_pos, route_enc, route_head, cnn, log_tau, tau: cfg.temperature })
+        Ok(Model {
+            weights: w,
+            text,
+            text_head,
+            pooling: cfg.pooling,
+            segments: l,
+            route_in,
+            route_pos,
+            route_enc,
+            route_head,
+            cnn,
+            log_tau,
+            tau: cfg.temperature,
+            frozen_cache: Default::default(),
+        })
     }
 
     /// Variables the optimizer updates (a frozen backbone's are left out).
@@ -153,12 +171,23 @@ impl Model {
                 let x = x.broadcast_add(&positions.narrow(0, 0, batch.t)?)?;
                 encoder.forward(&x, Some(&bias))?
             }
-            TextBackbone::Pretrained { bert, fine_tune } => {
-                let y = bert.forward(&ids, &bias)?;
-                if *fine_tune {
-                    y
-                } else {
-                    y.detach()
+            TextBackbone::Pretrained { bert, fine_tune: true } => bert.forward(&ids, &bias)?,
+            TextBackbone::Pretrained { bert, fine_tune: false } => {
+                let mut cache = self.frozen_cache.borrow_mut();
+                match cache.iter().find(|(i, l, _)| *i == batch.ids && *l == batch.lengths) {
+                    Some((_, _, t)) => t.clone(),
+                    None => {
+                        // A few profiles at a time: the forward pass through tracked weights
+                        // keeps every layer's activations until it returns.
+                        let mut parts = Vec::new();
+                        for start in (0..n).step_by(FROZEN_CHUNK) {
+                            let len = FROZEN_CHUNK.min(n - start);
+                            parts.push(bert.forward(&ids.narrow(0, start, len)?, &bias.narrow(0, start, len)?)?.detach());
+                        }
+                        let y = Tensor::cat(&parts, 0)?;
+                        cache.push((batch.ids.clone(), batch.lengths.clone(), y.clone()));
+                        y
+                    }
                 }
             }
         };

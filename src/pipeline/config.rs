@@ -253,7 +253,7 @@ features = ["speed_over_expert_ratio", "accel_lon_p95_mps2", "accel_lon_p5_mps2"
 route_normalization = true
 
 [encoders]
-# Train the profile encoder and route processor with InfoNCE (stage "encoders", about 10 min on
+# Train the profile encoder and route processor with InfoNCE (stage "encoders", about 5 min on
 # 2 cores for the default dataset) and write every driver's user embedding z_p (stage "embed").
 enabled = true
 # Also write z_b of every window (embeddings/window_embeddings.parquet).
@@ -274,7 +274,7 @@ inputs = ["state", "action"]
 [encoders.model.train]
 lr = 1e-4
 weight_decay = 1e-3
-batch_size = 64
+batch_size = 128
 epochs = 20
 seed = 7
 
