@@ -6,7 +6,7 @@
 //! minute); `PDD_BENCH_DATASET=DIR` uses a converted dataset instead, `PDD_BENCH_STEPS`
 //! (default 30) sets the number of timed steps.
 
-use pdd::encoders::batch::{texts_of, Corpus};
+use pdd::encoders::batch::{Corpus, Profiles};
 use pdd::encoders::model::{Model, TextSource};
 use pdd::encoders::optim::AdamW;
 use pdd::encoders::{loss, tokenizer, EncoderConfig};
@@ -38,9 +38,10 @@ fn main() {
     let cfg = EncoderConfig::default();
     let ds = Dataset::open(&root).expect("dataset");
     let splits = pdd::split::compute(&pdd::split::SplitParams { dataset: root.clone(), ..Default::default() }).expect("split");
-    let tok = tokenizer::train(&texts_of(&ds, &splits.id_drivers).expect("profiles"), cfg.text.vocab_size).expect("tokenizer");
+    let profiles = Profiles::read(&ds).expect("profiles");
+    let tok = tokenizer::train(&profiles.texts(&splits.id_drivers).expect("profiles"), cfg.text.vocab_size).expect("tokenizer");
     let t = Instant::now();
-    let corpus = Corpus::load(&ds, &splits, &cfg, &tok, None).expect("corpus");
+    let corpus = Corpus::load(&ds, &profiles, &splits, &cfg, &tok, None).expect("corpus");
     let load_s = t.elapsed().as_secs_f64();
     let dev = candle_core::Device::Cpu;
     let model = Model::new(&cfg, TextSource::Scratch, tok.get_vocab_size(true), corpus.names.len(), &dev).expect("model");

@@ -118,7 +118,7 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     let loaded = encoders::load_model(&a.out).unwrap();
     let ds = pdd::stats::scan::Dataset::open(&fixture().dataset).unwrap();
     let drivers: Vec<String> = z.keys().cloned().collect();
-    let texts = encoders::batch::texts_of(&ds, &drivers).unwrap();
+    let texts = encoders::batch::Profiles::read(&ds).unwrap().texts(&drivers).unwrap();
     let again = loaded.model.profiles(&tokenizer::encode(&loaded.tokenizer, &texts, loaded.config.text.max_tokens).unwrap()).unwrap().to_vec2::<f32>().unwrap();
     for (d, row) in drivers.iter().zip(&again) {
         let got: Vec<f64> = row.iter().map(|x| *x as f64).collect();

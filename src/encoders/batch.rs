@@ -32,27 +32,46 @@ pub struct Corpus {
     pub train_routes: Vec<String>,
 }
 
-/// Profile texts of `drivers`; a driver without one is an error naming it.
-pub fn texts_of(ds: &Dataset, drivers: &[String]) -> Result<Vec<String>, EncodersError> {
-    let all = ds.profile_texts()?;
-    drivers
-        .iter()
-        .map(|d| {
-            all.get(d).cloned().flatten().filter(|t| !t.trim().is_empty()).ok_or_else(|| EncodersError::Data {
-                path: ds.root.join("drivers.parquet"),
-                reason: format!("driver {d}: no profile_text (the questionnaire is needed for the profile encoder)"),
+/// The dataset's profile texts, read once.
+pub struct Profiles {
+    path: std::path::PathBuf,
+    texts: BTreeMap<String, Option<String>>,
+}
+
+impl Profiles {
+    pub fn read(ds: &Dataset) -> Result<Self, EncodersError> {
+        Ok(Profiles { path: ds.root.join("drivers.parquet"), texts: ds.profile_texts()? })
+    }
+
+    /// Drivers with a non-empty profile text.
+    pub fn drivers(&self) -> Vec<String> {
+        self.texts.iter().filter(|(_, t)| t.as_deref().is_some_and(|t| !t.trim().is_empty())).map(|(d, _)| d.clone()).collect()
+    }
+
+    pub fn contains(&self, driver: &str) -> bool {
+        self.texts.contains_key(driver)
+    }
+
+    /// Profile texts of `drivers`; a driver without one is an error naming it.
+    pub fn texts(&self, drivers: &[String]) -> Result<Vec<String>, EncodersError> {
+        drivers
+            .iter()
+            .map(|d| {
+                self.texts.get(d).cloned().flatten().filter(|t| !t.trim().is_empty()).ok_or_else(|| EncodersError::Data {
+                    path: self.path.clone(),
+                    reason: format!("driver {d}: no profile_text (the questionnaire is needed for the profile encoder)"),
+                })
             })
-        })
-        .collect()
+            .collect()
+    }
 }
 
 impl Corpus {
     /// Loads the dataset for `cfg`; `norm` is reused when given (a trained model's), else
     /// fitted on the training routes of the in-distribution drivers.
-    pub fn load(ds: &Dataset, splits: &Splits, cfg: &EncoderConfig, tok: &Tokenizer, norm: Option<Normalization>) -> Result<Self, EncodersError> {
-        let in_data: std::collections::BTreeSet<String> = ds.profile_texts()?.into_keys().collect();
-        let id_drivers: Vec<String> = splits.id_drivers.iter().filter(|d| in_data.contains(*d)).cloned().collect();
-        let ood_drivers: Vec<String> = splits.ood_drivers.iter().filter(|d| in_data.contains(*d)).cloned().collect();
+    pub fn load(ds: &Dataset, profiles: &Profiles, splits: &Splits, cfg: &EncoderConfig, tok: &Tokenizer, norm: Option<Normalization>) -> Result<Self, EncodersError> {
+        let id_drivers: Vec<String> = splits.id_drivers.iter().filter(|d| profiles.contains(d)).cloned().collect();
+        let ood_drivers: Vec<String> = splits.ood_drivers.iter().filter(|d| profiles.contains(d)).cloned().collect();
         if id_drivers.len() < 2 {
             return Err(EncodersError::Data { path: ds.root.clone(), reason: format!("{} in-distribution drivers of the split are in the dataset; contrastive training needs at least 2", id_drivers.len()) });
         }
@@ -83,8 +102,8 @@ impl Corpus {
         let mut train_routes: Vec<String> = train_idx.iter().map(|&i| routes[i].route.clone()).collect();
         train_routes.sort();
         train_routes.dedup();
-        let id_profiles = tokenizer::encode(tok, &texts_of(ds, &id_drivers)?, cfg.text.max_tokens)?;
-        let ood_profiles = if ood_drivers.is_empty() { None } else { Some(tokenizer::encode(tok, &texts_of(ds, &ood_drivers)?, cfg.text.max_tokens)?) };
+        let id_profiles = tokenizer::encode(tok, &profiles.texts(&id_drivers)?, cfg.text.max_tokens)?;
+        let ood_profiles = if ood_drivers.is_empty() { None } else { Some(tokenizer::encode(tok, &profiles.texts(&ood_drivers)?, cfg.text.max_tokens)?) };
         Ok(Corpus {
             train: data::windows(&routes, &train_idx, k, s),
             heldout: data::windows(&routes, &heldout_idx, k, es),

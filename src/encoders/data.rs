@@ -10,7 +10,7 @@ use crate::stats::scan::Dataset;
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// State features (in this order): speed also relative to the speed limit and to the
 /// expert's target speed; target points turned into the ego frame.
@@ -292,9 +292,4 @@ pub fn windows(routes: &[Route], selected: &[usize], k: usize, stride: usize) ->
         }
     }
     out
-}
-
-/// Path of a route for error messages.
-pub fn route_path(root: &Path, d: &str, r: &str) -> PathBuf {
-    root.join(crate::convert::partition("frames", d, r))
 }

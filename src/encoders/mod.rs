@@ -160,6 +160,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &
     let dir = staging.tmp.clone();
     let cfg = &p.config;
     let (splits, split_bytes) = split_for(&ds, p.splits.as_deref())?;
+    let profiles = batch::Profiles::read(&ds)?;
     let dev = device()?;
     // Tokenizer and backbone.
     let (tok, source) = match &cfg.text.pretrained {
@@ -172,18 +173,20 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &
         }
         None => {
             let tok = match &cfg.text.tokenizer {
+                // An interrupted run continues with the tokenizer it started with.
+                _ if p.resume => tokenizer::load(&dir.join(files::TOKENIZER))?,
                 Some(path) => tokenizer::load(path)?,
                 None => {
-                    let drivers: Vec<String> = splits.id_drivers.clone();
-                    let in_data = ds.profile_texts()?;
-                    let present: Vec<String> = drivers.into_iter().filter(|d| in_data.contains_key(d)).collect();
-                    tokenizer::train(&batch::texts_of(&ds, &present)?, cfg.text.vocab_size)?
+                    let present: Vec<String> = splits.id_drivers.iter().filter(|d| profiles.contains(d)).cloned().collect();
+                    tokenizer::train(&profiles.texts(&present)?, cfg.text.vocab_size)?
                 }
             };
             (tok, TextSource::Scratch)
         }
     };
-    let corpus = Corpus::load(&ds, &splits, cfg, &tok, None)?;
+    // An interrupted run continues with the normalisation it started with.
+    let norm = if p.resume { Some(read_json(&dir, files::NORMALIZATION)?) } else { None };
+    let corpus = Corpus::load(&ds, &profiles, &splits, cfg, &tok, norm)?;
     let model = Model::new(cfg, source, tok.get_vocab_size(true), corpus.names.len(), &dev)?;
     if !p.resume {
         tokenizer::save(&tok, &dir.join(files::TOKENIZER))?;
@@ -275,7 +278,7 @@ pub struct EvalReport {
 pub fn run_eval(model_dir: &Path, dataset: &Path) -> Result<EvalReport, EncodersError> {
     let l = load_model(model_dir)?;
     let ds = Dataset::open(dataset)?;
-    let corpus = Corpus::load(&ds, &l.splits, &l.config, &l.tokenizer, Some(l.norm.clone()))?;
+    let corpus = Corpus::load(&ds, &batch::Profiles::read(&ds)?, &l.splits, &l.config, &l.tokenizer, Some(l.norm.clone()))?;
     let (heldout, ood) = evaluate::both(&l.model, &corpus, &l.config)?;
     Ok(EvalReport { model: model_dir.into(), dataset: dataset.into(), heldout, ood })
 }

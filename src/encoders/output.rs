@@ -2,7 +2,7 @@
 //! in SVG) and the embeddings (`user_embeddings.parquet`: driver_id, split, z_p as
 //! list<float32>; `window_embeddings.parquet`: driver_id, route_id, frame_end, split, z_b).
 
-use super::batch::{texts_of, Corpus};
+use super::batch::{Corpus, Profiles};
 use super::errors::EncodersError;
 use super::{files, EmbedReport, EpochMetrics, Loaded};
 use crate::artifact::Splits;
@@ -134,9 +134,9 @@ fn write_batch(path: &Path, cols: Vec<(&str, ArrayRef)>) -> Result<(), EncodersE
 
 /// Writes the embeddings into `dir`.
 pub fn embed(l: &Loaded, ds: &Dataset, dir: &Path, windows: bool) -> Result<EmbedReport, EncodersError> {
-    let texts = ds.profile_texts()?;
-    let drivers: Vec<String> = texts.iter().filter(|(_, t)| t.as_deref().is_some_and(|t| !t.trim().is_empty())).map(|(d, _)| d.clone()).collect();
-    let batch = super::tokenizer::encode(&l.tokenizer, &texts_of(ds, &drivers)?, l.config.text.max_tokens)?;
+    let profiles = Profiles::read(ds)?;
+    let drivers = profiles.drivers();
+    let batch = super::tokenizer::encode(&l.tokenizer, &profiles.texts(&drivers)?, l.config.text.max_tokens)?;
     let z: Vec<Vec<f32>> = l.model.profiles(&batch)?.to_vec2()?;
     let splits: Vec<&str> = drivers.iter().map(|d| split_of(&l.splits, d)).collect();
     write_batch(
@@ -154,7 +154,7 @@ pub fn embed(l: &Loaded, ds: &Dataset, dir: &Path, windows: bool) -> Result<Embe
         s.id_drivers = drivers.clone();
         s.ood_drivers.clear();
         s.test_routes.clear();
-        let corpus = Corpus::load(ds, &s, &l.config, &l.tokenizer, Some(l.norm.clone()))?;
+        let corpus = Corpus::load(ds, &profiles, &s, &l.config, &l.tokenizer, Some(l.norm.clone()))?;
         let all: Vec<usize> = (0..corpus.routes.len()).collect();
         let ws = super::data::windows(&corpus.routes, &all, l.config.route.window, l.config.route.eval_stride);
         let zb: Vec<Vec<f32>> = super::evaluate::window_embeddings(&l.model, &corpus, &ws, &l.config)?.to_vec2()?;
