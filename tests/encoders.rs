@@ -104,6 +104,12 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     d.resume = true;
     d.config.train.lr = 1e-3;
     assert!(encoders::run_train(&d, &hidden(), &mut |_| {}).unwrap_err().to_string().contains("config"));
+    // And with another split.
+    d.config.train.lr = small().train.lr;
+    let other = fixture().dir.path().join("other-splits.json");
+    split::run(&SplitParams { dataset: fixture().dataset.clone(), out: other.clone(), ood: 2, force: true, ..SplitParams::default() }).unwrap();
+    d.splits = Some(other);
+    assert!(encoders::run_train(&d, &hidden(), &mut |_| {}).unwrap_err().to_string().contains("splits"));
 
     // eval recomputes the last epoch's metrics from the saved model.
     let e = encoders::run_eval(&a.out, &fixture().dataset).unwrap();

@@ -160,6 +160,9 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &
     let dir = staging.tmp.clone();
     let cfg = &p.config;
     let (splits, split_bytes) = split_for(&ds, p.splits.as_deref())?;
+    if p.resume && std::fs::read(dir.join(files::SPLITS)).ok().as_deref() != Some(split_bytes.as_slice()) {
+        return Err(EncodersError::Params { field: "splits", reason: format!("differs from the interrupted run's {}", dir.join(files::SPLITS).display()) });
+    }
     let profiles = batch::Profiles::read(&ds)?;
     let dev = device()?;
     // Tokenizer and backbone.
