@@ -186,6 +186,28 @@ fn split_cluster_validate_and_align_from_the_command_line() {
     assert!(String::from_utf8_lossy(&a.stdout).contains("human replay"));
     assert!(al.join("align_score.html").exists());
     assert_eq!(run(&[&os("cluster"), ds.as_os_str(), &os("--splits"), splits.as_os_str(), &os("--out"), tmp.path().join("x").as_os_str(), &os("--k-range"), &os("3..9x")]).status.code(), Some(2));
+
+    // The encoders: a small config file, train, validate the artifact, eval, embed; a bad field fails with its name.
+    let cfg = tmp.path().join("enc.toml");
+    std::fs::write(&cfg, "embedding_dim = 8\n[text]\nd_model = 8\nlayers = 1\nheads = 2\nff = 16\n[route]\nd_model = 8\nlayers = 1\nheads = 2\nff = 16\nwindow = 4\n[train]\nepochs = 1\n").unwrap();
+    let enc = tmp.path().join("enc");
+    let t = run(&[&os("encoders"), &os("train"), ds.as_os_str(), &os("--splits"), splits.as_os_str(), &os("--config"), cfg.as_os_str(), &os("--out"), enc.as_os_str(), &os("--json")]);
+    assert_eq!(t.status.code(), Some(0), "{}", String::from_utf8_lossy(&t.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&t.stdout).unwrap();
+    assert_eq!((v["finished"].as_bool(), v["history"].as_array().unwrap().len()), (Some(true), 1));
+    assert_eq!(v["history"][0]["heldout"]["candidates"], 4);
+    assert_eq!(run(&[&os("validate"), enc.as_os_str()]).status.code(), Some(0));
+    let e = run(&[&os("encoders"), &os("eval"), enc.as_os_str(), ds.as_os_str()]);
+    assert_eq!(e.status.code(), Some(0), "{}", String::from_utf8_lossy(&e.stderr));
+    assert!(String::from_utf8_lossy(&e.stdout).contains("chance 0.250"));
+    let emb = tmp.path().join("emb");
+    let m = run(&[&os("encoders"), &os("embed"), enc.as_os_str(), ds.as_os_str(), &os("--out"), emb.as_os_str()]);
+    assert_eq!(m.status.code(), Some(0), "{}", String::from_utf8_lossy(&m.stderr));
+    assert!(String::from_utf8_lossy(&m.stdout).contains("of 5 drivers (4 ID, 1 OOD)"));
+    std::fs::write(&cfg, "[route]\nwindoww = 4\n").unwrap();
+    let bad = run(&[&os("encoders"), &os("train"), ds.as_os_str(), &os("--config"), cfg.as_os_str(), &os("--out"), tmp.path().join("enc2").as_os_str()]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("windoww"));
 }
 
 #[test]
