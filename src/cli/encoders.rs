@@ -61,9 +61,9 @@ struct TrainArgs {
     /// Overrides the config: a local pretrained BERT folder (config.json, model.safetensors, tokenizer.json).
     #[arg(long)]
     pretrained: Option<PathBuf>,
-    /// With --pretrained: frozen or fine-tuned backbone.
-    #[arg(long, value_enum, default_value = "frozen")]
-    backbone: Backbone,
+    /// Overrides the config: a frozen or fine-tuned pretrained backbone [config default: frozen].
+    #[arg(long, value_enum)]
+    backbone: Option<Backbone>,
     /// Replace the output folder if it exists.
     #[arg(long)]
     force: bool,
@@ -127,7 +127,10 @@ fn train(a: TrainArgs) -> Result<i32> {
     }
     if let Some(p) = a.pretrained {
         config.text.pretrained = Some(p);
-        config.text.fine_tune = matches!(a.backbone, Backbone::FineTune);
+    }
+    if let Some(b) = a.backbone {
+        anyhow::ensure!(config.text.pretrained.is_some(), "--backbone needs a pretrained backbone (--pretrained DIR or text.pretrained)");
+        config.text.fine_tune = matches!(b, Backbone::FineTune);
     }
     let p = TrainParams { dataset: a.dataset, out: a.out.clone(), config, splits: a.splits, resume: a.resume, stop_after: a.stop_after, force: a.force };
     let bar = progress_bar(!a.json, "encoders");
