@@ -30,6 +30,11 @@ impl Ctx<'_> {
         self.run_dir.join(output)
     }
 
+    /// The split stage's `splits.json`, which every later stage reads.
+    pub fn splits(&self) -> PathBuf {
+        self.path("split").join("splits.json")
+    }
+
     /// The raw PDD: synth's output, or the configured download.
     pub fn raw(&self) -> Result<PathBuf, PipelineError> {
         if self.cfg.synth.enabled {
@@ -142,7 +147,7 @@ pub const STAGES: [StageDef; 12] = [
             std::fs::create_dir_all(&dir).map_err(|e| PipelineError::Io { path: dir.clone(), source: e })?;
             let p = split::SplitParams {
                 dataset: x.path("dataset"),
-                out: dir.join("splits.json"),
+                out: x.splits(),
                 ood: s.ood,
                 ood_drivers: s.ood_drivers.clone(),
                 test_routes_per_type: s.test_routes_per_type,
@@ -163,7 +168,7 @@ pub const STAGES: [StageDef; 12] = [
             let c = &x.cfg.cluster;
             let p = cluster::ClusterParams {
                 dataset: x.path("dataset"),
-                splits: x.path("split").join("splits.json"),
+                splits: x.splits(),
                 out: x.path("clusters"),
                 k: c.k,
                 k_min: c.k_min,
@@ -190,7 +195,7 @@ pub const STAGES: [StageDef; 12] = [
                 dataset: x.path("dataset"),
                 out: x.path("encoders"),
                 config: x.cfg.encoders.model.clone(),
-                splits: Some(x.path("split").join("splits.json")),
+                splits: Some(x.splits()),
                 resume: false,
                 stop_after: None,
                 force: true,
@@ -236,7 +241,7 @@ pub const STAGES: [StageDef; 12] = [
                 embeddings: x.path("embeddings"),
                 stats: x.path("stats"),
                 out: x.path("augment"),
-                splits: Some(x.path("split").join("splits.json")),
+                splits: Some(x.splits()),
                 ratio: x.cfg.augment.ratio,
                 force: true,
             };
@@ -276,7 +281,7 @@ pub const STAGES: [StageDef; 12] = [
             let e = &x.cfg.export;
             let p = export::ExportParams {
                 dataset: x.path("dataset"),
-                splits: x.path("split").join("splits.json"),
+                splits: x.splits(),
                 out: x.path("export"),
                 format: e.format,
                 window: e.window,
