@@ -386,7 +386,7 @@ fn a_tiny_pretrained_bert_loads_matches_a_reference_forward_and_trains_frozen_or
     let dev = candle_core::Device::Cpu;
     let config = bert::read_config(&dir.join("config.json")).unwrap();
     let mut w = pdd::encoders::weights::Weights::new(1, dev.clone());
-    let model = Bert::new(config, bert::read_tensors(&dir.join("model.safetensors"), None, &dev).unwrap(), &mut w, &dir).unwrap();
+    let model = Bert::new(config, bert::read_tensors(&dir.join("model.safetensors"), &dev).unwrap(), &mut w, &dir).unwrap();
     let batch = tokenizer::encode(&tok, &[texts[0].clone(), texts[1].clone() + " " + &texts[2]], 64).unwrap();
     let ids = candle_core::Tensor::from_vec(batch.ids.clone(), (2, batch.t), &dev).unwrap();
     let bias = pdd::encoders::transformer::key_bias(&batch.lengths, batch.t, &dev).unwrap();
@@ -410,7 +410,7 @@ fn a_tiny_pretrained_bert_loads_matches_a_reference_forward_and_trains_frozen_or
     let mut t = candle_core::safetensors::load(dir.join("model.safetensors"), &dev).unwrap();
     t.remove("bert.encoder.layer.1.output.dense.weight");
     candle_core::safetensors::save(&t, broken.join("model.safetensors")).unwrap();
-    let err = Bert::new(bert::read_config(&broken.join("config.json")).unwrap(), bert::read_tensors(&broken.join("model.safetensors"), None, &dev).unwrap(), &mut pdd::encoders::weights::Weights::new(1, dev.clone()), &broken)
+    let err = Bert::new(bert::read_config(&broken.join("config.json")).unwrap(), bert::read_tensors(&broken.join("model.safetensors"), &dev).unwrap(), &mut pdd::encoders::weights::Weights::new(1, dev.clone()), &broken)
         .err()
         .unwrap()
         .to_string();

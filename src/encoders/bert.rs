@@ -109,17 +109,10 @@ pub fn read_config(path: &Path) -> Result<BertConfig, EncodersError> {
     Ok(config)
 }
 
-/// Tensors of a safetensors file under Hugging Face names; with `prefix`, only those under
-/// `prefix.`, with it removed (a trained model's own file).
-pub fn read_tensors(path: &Path, prefix: Option<&str>, device: &candle_core::Device) -> Result<HashMap<String, Tensor>, EncodersError> {
+/// Tensors of a pretrained model's safetensors file under Hugging Face names.
+pub fn read_tensors(path: &Path, device: &candle_core::Device) -> Result<HashMap<String, Tensor>, EncodersError> {
     let raw = candle_core::safetensors::load(path, device).map_err(|e| EncodersError::Backbone { path: path.into(), reason: e.to_string() })?;
-    Ok(raw
-        .into_iter()
-        .filter_map(|(k, v)| match prefix {
-            Some(p) => k.strip_prefix(&format!("{p}.")).map(|rest| (rest.to_string(), v)),
-            None => Some((normalize_name(&k), v)),
-        })
-        .collect())
+    Ok(raw.into_iter().map(|(k, v)| (normalize_name(&k), v)).collect())
 }
 
 impl Bert {

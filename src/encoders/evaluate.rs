@@ -49,7 +49,7 @@ pub fn retrieval(model: &Model, corpus: &Corpus, ws: &[Window], profiles: &Batch
     let labels = corpus.labels(ws);
     let tau = model.temperature()?.detach();
     let lg = loss::logits(&z_b, &z_p, &tau)?;
-    let nce = loss::info_nce(&z_b, &z_p, &labels, &tau)?.to_scalar::<f32>()? as f64;
+    let nce = loss::info_nce_of_logits(&lg, &labels)?.to_scalar::<f32>()? as f64;
     let rows: Vec<Vec<f32>> = lg.to_vec2()?;
     let n = profiles.lengths.len();
     let (route_rows, route_labels) = per_route(ws, &rows, &labels);

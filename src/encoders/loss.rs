@@ -15,9 +15,13 @@ pub fn logits(z_b: &Tensor, z_p: &Tensor, tau: &Tensor) -> Result<Tensor, Encode
 
 /// Mean InfoNCE over the batch; `labels` index the candidates.
 pub fn info_nce(z_b: &Tensor, z_p: &Tensor, labels: &[u32], tau: &Tensor) -> Result<Tensor, EncodersError> {
-    let lg = logits(z_b, z_p, tau)?;
+    info_nce_of_logits(&logits(z_b, z_p, tau)?, labels)
+}
+
+/// Mean InfoNCE of already computed [`logits`].
+pub fn info_nce_of_logits(lg: &Tensor, labels: &[u32]) -> Result<Tensor, EncodersError> {
     let targets = Tensor::from_vec(labels.to_vec(), labels.len(), lg.device())?;
-    Ok(candle_nn::loss::cross_entropy(&lg, &targets)?)
+    Ok(candle_nn::loss::cross_entropy(lg, &targets)?)
 }
 
 /// Share of rows whose label is among the `k` largest logits (ties count against).

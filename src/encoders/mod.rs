@@ -171,7 +171,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &
             let f = bert::files(folder)?;
             let config = bert::read_config(&f.config)?;
             std::fs::copy(&f.config, dir.join(files::BACKBONE_CONFIG)).map_err(io_at(&f.config))?;
-            let tensors = bert::read_tensors(&f.weights, None, &dev)?;
+            let tensors = bert::read_tensors(&f.weights, &dev)?;
             (tokenizer::load(&f.tokenizer)?, TextSource::Pretrained { config, tensors, origin: folder.clone() })
         }
         None => {
@@ -256,16 +256,20 @@ pub fn load_model(dir: &Path) -> Result<Loaded, EncodersError> {
     let tok = tokenizer::load(&dir.join(files::TOKENIZER))?;
     let splits = Splits::read(&dir.join(files::SPLITS))?;
     let dev = device()?;
+    // model.safetensors is read once: the backbone is built from its `backbone.` tensors, then
+    // every weight is set from it.
+    let path = dir.join(files::MODEL);
+    let data = candle_core::safetensors::load(&path, &dev).map_err(|e| EncodersError::NotAModel { path: path.clone(), reason: e.to_string() })?;
     let source = match config.text.pretrained {
-        Some(_) => TextSource::Pretrained {
-            config: bert::read_config(&dir.join(files::BACKBONE_CONFIG))?,
-            tensors: bert::read_tensors(&dir.join(files::MODEL), Some(bert::PREFIX), &dev)?,
-            origin: dir.join(files::MODEL),
-        },
+        Some(_) => {
+            let prefix = format!("{}.", bert::PREFIX);
+            let tensors = data.iter().filter_map(|(k, v)| k.strip_prefix(&prefix).map(|rest| (rest.to_string(), v.clone()))).collect();
+            TextSource::Pretrained { config: bert::read_config(&dir.join(files::BACKBONE_CONFIG))?, tensors, origin: path.clone() }
+        }
         None => TextSource::Scratch,
     };
     let model = Model::new(&config, source, tok.get_vocab_size(true), norm.names.len(), &dev)?;
-    model.load(&dir.join(files::MODEL))?;
+    model.load_tensors(data, &path)?;
     Ok(Loaded { config, tokenizer: tok, model, norm, splits })
 }
 

@@ -228,4 +228,9 @@ impl Model {
     pub fn load(&self, path: &Path) -> Result<(), EncodersError> {
         self.weights.load(path)
     }
+
+    /// [`Model::load`] from the tensors of a file already read.
+    pub fn load_tensors(&self, data: HashMap<String, Tensor>, path: &Path) -> Result<(), EncodersError> {
+        self.weights.set_all(data, path)
+    }
 }

@@ -85,8 +85,13 @@ impl Weights {
 
     /// Overwrites every variable from a safetensors file written by [`Weights::save`].
     pub fn load(&self, path: &Path) -> Result<(), EncodersError> {
-        let mut data = candle_core::safetensors::load(path, &self.device)
+        let data = candle_core::safetensors::load(path, &self.device)
             .map_err(|e| EncodersError::NotAModel { path: path.into(), reason: e.to_string() })?;
+        self.set_all(data, path)
+    }
+
+    /// Overwrites every variable from the tensors of a file already read (`path` names it in errors).
+    pub fn set_all(&self, mut data: HashMap<String, Tensor>, path: &Path) -> Result<(), EncodersError> {
         for (name, var) in &self.vars {
             let t = data.remove(name).ok_or_else(|| EncodersError::NotAModel { path: path.into(), reason: format!("no tensor `{name}`") })?;
             if t.dims() != var.dims() {
