@@ -32,6 +32,18 @@ pub enum ArtifactError {
     Invalid { path: PathBuf, reason: String },
 }
 
+/// A configuration file: TOML when it ends in `.toml`, else JSON (a JSON error names the
+/// field). The error is the reason, for the caller to attach to the path.
+pub fn read_config_file<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+    if path.extension().is_some_and(|e| e == "toml") {
+        toml::from_str(&text).map_err(|e| e.to_string())
+    } else {
+        let mut de = serde_json::Deserializer::from_str(&text);
+        serde_path_to_error::deserialize(&mut de).map_err(|e| format!("field `{}`: {}", e.path(), e.inner()))
+    }
+}
+
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ArtifactError> {
     let bytes = std::fs::read(path).map_err(|e| ArtifactError::Io { path: path.to_path_buf(), source: e })?;
     let mut de = serde_json::Deserializer::from_slice(&bytes);

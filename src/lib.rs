@@ -9,7 +9,9 @@
 //!   [`cluster`] (drivers clustered by behaviour), [`align`] (Alignment Score of roll-outs),
 //!   [`export`] (training shards for PyTorch), [`augment`] (counter-driver augmentation),
 //!   [`encoders`] (the contrastive profile encoder and route processor, user embeddings)
-//! - floor 4: [`pipeline`] (every stage from one config, and the report)
+//! - floor 4: [`policy`] (the downstream personalized policy: instructions, style-aware
+//!   rewards, behaviour cloning and GRPO)
+//! - floor 5: [`pipeline`] (every stage from one config, and the report)
 
 pub mod align;
 pub mod artifact;
@@ -23,6 +25,7 @@ pub mod export;
 pub mod geometry;
 pub mod kinematics;
 pub mod pipeline;
+pub mod policy;
 pub mod questionnaire;
 pub mod raw;
 pub mod record;

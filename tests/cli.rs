@@ -226,13 +226,17 @@ fn pipeline_init_writes_a_config_that_runs() {
         .replace("image_height = 128", "image_height = 16")
         .replace("ood = 5", "ood = 1")
         .replace("k_max = 6", "k_max = 2")
-        .replace("epochs = 20", "epochs = 1");
+        .replace("epochs = 20", "epochs = 1")
+        .replace("epochs = 6", "epochs = 1")
+        .replace("steps = 1500", "steps = 10")
+        .replace("eval_every = 250", "eval_every = 5")
+        .replace("variants = [\"dmw\", \"vanilla\", \"no-profile\", \"style-label\", \"pref-vector\"]", "variants = [\"dmw\"]");
     std::fs::write(&cfg, small).unwrap();
     let out = pdd().args(["pipeline", "run", "--json", "--config"]).arg(&cfg).output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let st: Vec<(&str, &str)> = r["stages"].as_array().unwrap().iter().map(|s| (s["stage"].as_str().unwrap(), s["status"].as_str().unwrap())).collect();
-    assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 11, "{st:?}");
+    assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 12, "{st:?}");
     assert!(st.contains(&("export", "disabled")));
     let rep = pdd().arg("report").arg(&run).arg("--json").output().unwrap();
     assert_eq!(rep.status.code(), Some(0));
@@ -242,4 +246,26 @@ fn pipeline_init_writes_a_config_that_runs() {
     let bad = pdd().args(["pipeline", "run", "--config"]).arg(&cfg).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("driverz"));
+}
+
+#[test]
+fn policy_instructions_and_train_config_errors_from_the_command_line() {
+    let out = pdd().args(["policy", "instructions", "--json"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["instructions"], 180);
+    let confusion: u64 = v["confusion"].as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_u64().unwrap())).sum();
+    assert_eq!(confusion, 180);
+    assert!(v["accuracy"].as_f64().unwrap() > 0.6);
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("policy.toml");
+    std::fs::write(&cfg, "[grpo]\nstepz = 3\n").unwrap();
+    let bad = pdd().args(["policy", "train", "nowhere", "--embeddings", "e", "--augment", "a", "--config"]).arg(&cfg).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("stepz") && err.contains("policy.toml"), "{err}");
+    std::fs::write(&cfg, "[grpo]\ngroup = 1\n").unwrap();
+    let bad = pdd().args(["policy", "train", "nowhere", "--embeddings", "e", "--augment", "a", "--config"]).arg(&cfg).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("grpo.group"), "{}", String::from_utf8_lossy(&bad.stderr));
 }

@@ -58,6 +58,13 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     assert_eq!(aug["counter_drivers"].as_array().unwrap().len(), 3);
     let names: Vec<&str> = index["features"].as_array().unwrap().iter().map(|f| f["name"].as_str().unwrap()).collect();
     assert!(names.contains(&"z_p") && names.contains(&"aug_action"), "{names:?}");
+    // The policy trained its variants on the same in-distribution drivers.
+    let pmeta = pdd::artifact::ArtifactMeta::read(&run.join("policy")).unwrap();
+    assert_eq!((pmeta.kind.as_str(), &pmeta.trained_drivers), ("policy", &splits.id_drivers));
+    assert_eq!(pmeta.trained_routes, splits.train_routes);
+    assert!(run.join("policy/dmw/model.safetensors").is_file() && run.join("policy/no-profile/model.safetensors").is_file());
+    let preport: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("policy/report.json")).unwrap()).unwrap();
+    let accuracy = format!("{:.3}", preport["classifier"]["accuracy"].as_f64().unwrap());
     let history: Vec<pdd::encoders::EpochMetrics> = serde_json::from_slice(&std::fs::read(run.join("encoders/metrics.json")).unwrap()).unwrap();
     let held = history.last().unwrap().heldout.clone().unwrap();
     let html = std::fs::read_to_string(run.join("report/report.html")).unwrap();
@@ -70,6 +77,7 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
         assert!(text.contains(&format!("{:.2}", align.sources[0].id.score.unwrap())));
         assert!(text.contains(&held.line()), "encoders' retrieval in the report");
         assert!(text.contains("counter-driver") || text.contains("Counter-drivers"));
+        assert!(text.contains("Personalized policy") && text.contains(&format!("held-out accuracy {accuracy}")), "policy section");
     }
     assert!(html.contains("<svg") && !html.contains("src=\"http"), "self-contained, plots inline");
 
@@ -78,15 +86,15 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     assert!(ran(&again).is_empty(), "{:?}", statuses(&again));
     // A stats parameter: stats and the report only.
     cfg.stats.stop_speed_mps = 0.5;
-    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["stats", "augment", "export", "report"]);
+    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["stats", "augment", "policy-train", "export", "report"]);
     // The split's seed: everything downstream of the split.
     cfg.split.seed = 8;
-    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["split", "cluster", "encoders", "embed", "augment", "align-score", "export", "report"]);
+    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["split", "cluster", "encoders", "embed", "augment", "policy-train", "align-score", "export", "report"]);
     // --only and --from.
     let only = Selection { only: Some("stats".into()), from: None };
     assert_eq!(ran(&pipeline::run(&cfg, &only, &hidden()).unwrap()), ["stats"]);
     let from = Selection { from: Some("cluster".into()), only: None };
-    assert_eq!(ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()), ["cluster", "encoders", "embed", "augment", "align-score", "export", "report"]);
+    assert_eq!(ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()), ["cluster", "encoders", "embed", "augment", "policy-train", "align-score", "export", "report"]);
     let bad = Selection { from: Some("nope".into()), only: None };
     assert!(pipeline::run(&cfg, &bad, &hidden()).unwrap_err().to_string().contains("stages: synth, convert"));
 }

@@ -58,7 +58,8 @@ fn the_report_renders_in_headless_chromium_with_its_numbers() {
     let held = history.last().unwrap().heldout.clone().unwrap();
     assert!(text.contains(&format!("top-1 {:.3} (chance {:.3})", held.top1, held.chance_top1)), "retrieval in the rendered page");
     assert!(text.contains("Counter-drivers"));
-    assert!(text.matches("<svg").count() >= 6, "the plots (the loss curve too) are inline");
+    assert!(text.contains("Personalized policy") && text.contains("Instruction → style classifier"), "policy section in the rendered page");
+    assert!(text.matches("<svg").count() >= 7, "the plots (the loss and policy curves too) are inline");
 
     let png = tmp.path().join("report.png");
     let shot = Command::new(&browser)

@@ -3,6 +3,7 @@
 
 mod analysis;
 mod encoders;
+mod policy;
 mod eval;
 mod export;
 mod pipeline;
@@ -48,6 +49,8 @@ enum Command {
     Augment(eval::AugmentArgs),
     /// User embeddings: train the profile encoder and route processor (InfoNCE), evaluate retrieval, export z_p.
     Encoders(encoders::EncodersArgs),
+    /// The downstream personalized policy: behaviour cloning and GRPO (train), the instruction classifier (instructions).
+    Policy(policy::PolicyArgs),
     /// Write training shards (WebDataset tar or Parquet) of windows of frames, grouped by split.
     Export(export::ExportArgs),
     /// Run every stage from one config (pdd.toml), skipping unchanged ones.
@@ -380,6 +383,7 @@ pub fn main() -> i32 {
         Command::AlignScore(a) => eval::align_cmd(a),
         Command::Augment(a) => eval::augment_cmd(a),
         Command::Encoders(a) => encoders::encoders_cmd(a),
+        Command::Policy(a) => policy::policy_cmd(a),
         Command::Export(a) => export::export_cmd(a),
         Command::Pipeline(a) => pipeline::pipeline_cmd(a),
         Command::Demo(a) => pipeline::demo_cmd(a),

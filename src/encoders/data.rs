@@ -37,16 +37,13 @@ pub const FRONT_CAP_M: f64 = 100.0;
 pub const HEADWAY_CAP_S: f64 = 10.0;
 pub const INVERSE_TTC_CAP: f64 = 5.0;
 
-const FRAME_COLUMNS: [&str; 18] = [
+const FRAME_COLUMNS: [&str; 15] = [
     "frame",
     "speed_mps",
     "accel_lon_mps2",
     "accel_lat_mps2",
     "yaw_rate_dps",
     "speed_limit_kmh",
-    "x_m",
-    "y_m",
-    "yaw_deg",
     "target_point_x_m",
     "target_point_y_m",
     "expert_target_speed_mps",
@@ -161,11 +158,8 @@ pub fn load(ds: &Dataset, drivers: &[String], cfg: &RouteConfig) -> Result<Vec<R
         let r = routes.last_mut().expect("pushed");
         r.frames.push(frame.get(i).unwrap_or(i as i64));
         if state {
-            let yaw = g("yaw_deg", i).to_radians();
-            let (dx, dy) = (g("target_point_x_m", i) - g("x_m", i), g("target_point_y_m", i) - g("y_m", i));
-            // CARLA's frame is left-handed (y to the right of x): left = -(right).
-            let fwd = dx * yaw.cos() + dy * yaw.sin();
-            let left = dx * yaw.sin() - dy * yaw.cos();
+            // The logged target point is already in the ego frame: x forward, y to the right.
+            let (fwd, left) = (g("target_point_x_m", i), -g("target_point_y_m", i));
             let dist = g("front_vehicle_distance_m", i);
             let present = dist.is_finite();
             let hw = g("headway_s", i);

@@ -201,15 +201,7 @@ fn bad(field: &'static str, reason: impl Into<String>) -> EncodersError {
 impl EncoderConfig {
     /// Reads a TOML (`.toml`) or JSON config; absent fields keep their defaults.
     pub fn read(path: &Path) -> Result<Self, EncodersError> {
-        let text = std::fs::read_to_string(path).map_err(|e| EncodersError::Config { path: path.into(), reason: e.to_string() })?;
-        let cfg: EncoderConfig = if path.extension().is_some_and(|e| e == "toml") {
-            toml::from_str(&text).map_err(|e| EncodersError::Config { path: path.into(), reason: e.to_string() })?
-        } else {
-            let mut de = serde_json::Deserializer::from_str(&text);
-            serde_path_to_error::deserialize(&mut de)
-                .map_err(|e| EncodersError::Config { path: path.into(), reason: format!("field `{}`: {}", e.path(), e.inner()) })?
-        };
-        Ok(cfg)
+        crate::artifact::read_config_file(path).map_err(|reason| EncodersError::Config { path: path.into(), reason })
     }
 
     pub fn segments(&self) -> usize {

@@ -101,7 +101,7 @@ pub struct TrainReport {
     pub history: Vec<EpochMetrics>,
 }
 
-fn device() -> Result<Device, EncodersError> {
+pub(crate) fn device() -> Result<Device, EncodersError> {
     #[cfg(feature = "cuda")]
     {
         Ok(Device::cuda_if_available(0)?)
@@ -124,7 +124,7 @@ fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, name: &str) -> Result<T
 }
 
 /// The split of a training run: the given file, or the documented default.
-fn split_for(ds: &Dataset, given: Option<&Path>) -> Result<(Splits, Vec<u8>), EncodersError> {
+pub(crate) fn split_for(ds: &Dataset, given: Option<&Path>) -> Result<(Splits, Vec<u8>), EncodersError> {
     match given {
         Some(p) => {
             let bytes = std::fs::read(p).map_err(io_at(p))?;

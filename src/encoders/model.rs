@@ -36,7 +36,9 @@ enum TextBackbone {
     Pretrained { bert: Box<Bert>, fine_tune: bool },
 }
 
-struct ImageCnn {
+/// Two strided 3x3 convolutions and a global mean: a thumbnail's features (shared with
+/// the policy, which builds its own under another weight prefix).
+pub struct ImageCnn {
     c1: Tensor,
     b1: Tensor,
     c2: Tensor,
@@ -48,18 +50,18 @@ pub const CNN_FEATURES: usize = 16;
 const FROZEN_CHUNK: usize = 4;
 
 impl ImageCnn {
-    fn new(w: &mut Weights) -> Result<Self, EncodersError> {
+    pub fn new(w: &mut Weights, prefix: &str) -> Result<Self, EncodersError> {
         let b1 = 1.0 / (3.0f64 * 9.0).sqrt();
         let b2 = 1.0 / (8.0f64 * 9.0).sqrt();
         Ok(ImageCnn {
-            c1: w.uniform("route.cnn.conv1.weight", &[8, 3, 3, 3], b1)?,
-            b1: w.uniform("route.cnn.conv1.bias", &[8], b1)?,
-            c2: w.uniform("route.cnn.conv2.weight", &[CNN_FEATURES, 8, 3, 3], b2)?,
-            b2: w.uniform("route.cnn.conv2.bias", &[CNN_FEATURES], b2)?,
+            c1: w.uniform(&format!("{prefix}.conv1.weight"), &[8, 3, 3, 3], b1)?,
+            b1: w.uniform(&format!("{prefix}.conv1.bias"), &[8], b1)?,
+            c2: w.uniform(&format!("{prefix}.conv2.weight"), &[CNN_FEATURES, 8, 3, 3], b2)?,
+            b2: w.uniform(&format!("{prefix}.conv2.bias"), &[CNN_FEATURES], b2)?,
         })
     }
     /// (n, 3, h, w) in [0, 1] -> (n, CNN_FEATURES).
-    fn forward(&self, x: &Tensor) -> Result<Tensor, EncodersError> {
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor, EncodersError> {
         let y = x.conv2d(&self.c1, 1, 2, 1, 1)?.broadcast_add(&self.b1.reshape((1, 8, 1, 1))?)?.relu()?;
         let y = y.conv2d(&self.c2, 1, 2, 1, 1)?.broadcast_add(&self.b2.reshape((1, CNN_FEATURES, 1, 1))?)?.relu()?;
         Ok(y.mean(3)?.mean(2)?)
@@ -124,7 +126,7 @@ impl Model {
         };
         let text_head = Head::new(&mut w, "text.head", head_in, cfg.embedding_dim)?;
         let r = &cfg.route;
-        let cnn = if r.inputs.contains(&super::hyperparams::Input::Image) { Some(ImageCnn::new(&mut w)?) } else { None };
+        let cnn = if r.inputs.contains(&super::hyperparams::Input::Image) { Some(ImageCnn::new(&mut w, "route.cnn")?) } else { None };
         let f_in = n_features + if cnn.is_some() { CNN_FEATURES } else { 0 };
         let route_in = w.linear("route.input", f_in, r.d_model)?;
         let route_pos = w.normal("route.positions", &[r.window, r.d_model], 0.02)?;

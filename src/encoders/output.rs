@@ -7,7 +7,7 @@ use super::errors::EncodersError;
 use super::{files, EmbedReport, EpochMetrics, Loaded};
 use crate::artifact::Splits;
 use crate::staging::io_at;
-use crate::stats::plots::{color, esc, header};
+use crate::stats::plots::{header, line_panel as panel};
 use crate::stats::scan::Dataset;
 use arrow::array::{ArrayRef, Float32Builder, Int64Array, ListBuilder, StringArray};
 use arrow::record_batch::RecordBatch;
@@ -53,38 +53,12 @@ pub fn write_metrics(dir: &Path, history: &[EpochMetrics]) -> Result<(), Encoder
 pub fn plot(history: &[EpochMetrics]) -> String {
     let (w, h) = (760.0, 360.0);
     let mut s = header("Encoders: InfoNCE and top-1 retrieval per epoch", w, h);
-    let n = history.len().max(2) as f64;
-    let panel = |s: &mut String, x0: f64, title: &str, series: &[(&str, Vec<Option<f64>>)], chance: &[(&str, Option<f64>)]| {
-        let (pw, ph, top) = (320.0, 250.0, 50.0);
-        let all: Vec<f64> = series.iter().flat_map(|(_, v)| v.iter().flatten().copied()).chain(chance.iter().filter_map(|c| c.1)).filter(|v| v.is_finite()).collect();
-        let lo = all.iter().cloned().fold(f64::INFINITY, f64::min).min(0.0);
-        let hi = all.iter().cloned().fold(f64::NEG_INFINITY, f64::max).max(lo + 1e-9);
-        let px = |i: usize| x0 + pw * i as f64 / (n - 1.0);
-        let py = |v: f64| top + ph - ph * (v - lo) / (hi - lo);
-        let _ = writeln!(s, "<text x=\"{}\" y=\"40\" text-anchor=\"middle\">{}</text>", x0 + pw / 2.0, esc(title));
-        let _ = writeln!(s, "<rect x=\"{x0}\" y=\"{top}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"#999\"/>");
-        for k in 0..=4 {
-            let v = lo + (hi - lo) * k as f64 / 4.0;
-            let _ = writeln!(s, "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{v:.2}</text>", x0 - 4.0, py(v) + 4.0);
-        }
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">epoch (1..{})</text>", x0 + pw / 2.0, top + ph + 20.0, history.len());
-        for (ci, (name, vals)) in series.iter().enumerate() {
-            let pts: Vec<String> = vals.iter().enumerate().filter_map(|(i, v)| v.filter(|x| x.is_finite()).map(|v| format!("{:.1},{:.1}", px(i), py(v)))).collect();
-            let c = color(ci, series.len() + 1);
-            let _ = writeln!(s, "<polyline fill=\"none\" stroke=\"{c}\" stroke-width=\"2\" points=\"{}\"/>", pts.join(" "));
-            let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" fill=\"{c}\">— {}</text>", x0 + 6.0, top + ph + 36.0 + 13.0 * ci as f64, esc(name));
-        }
-        for (ci, (name, v)) in chance.iter().enumerate() {
-            if let Some(v) = v {
-                let _ = writeln!(s, "<line x1=\"{x0}\" x2=\"{}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#777\" stroke-dasharray=\"4 3\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\" fill=\"#777\">{}</text>", x0 + pw, py(*v), py(*v), x0 + pw - 4.0, py(*v) - 3.0 - 12.0 * ci as f64, esc(name));
-            }
-        }
-    };
     let get = |f: &dyn Fn(&EpochMetrics) -> Option<f64>| history.iter().map(f).collect::<Vec<_>>();
     panel(
         &mut s,
         60.0,
         "InfoNCE",
+        "epoch",
         &[("train", get(&|m| Some(m.train_info_nce))), ("held-out routes", get(&|m| m.heldout.as_ref().map(|r| r.info_nce)))],
         &[],
     );
@@ -93,6 +67,7 @@ pub fn plot(history: &[EpochMetrics]) -> String {
         &mut s,
         420.0,
         "top-1 retrieval",
+        "epoch",
         &[("held-out routes", get(&|m| m.heldout.as_ref().map(|r| r.top1))), ("zero-shot OOD", get(&|m| m.ood.as_ref().map(|r| r.top1)))],
         &[
             ("chance (held-out)", last.and_then(|m| m.heldout.as_ref().map(|r| r.chance_top1))),

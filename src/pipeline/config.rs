@@ -20,6 +20,7 @@ pub struct PipelineConfig {
     pub cluster: ClusterSection,
     pub encoders: EncodersSection,
     pub augment: AugmentSection,
+    pub policy: PolicySection,
     pub align: AlignSection,
     pub export: ExportSection,
 }
@@ -35,6 +36,7 @@ impl Default for PipelineConfig {
             cluster: ClusterSection::default(),
             encoders: EncodersSection::default(),
             augment: AugmentSection::default(),
+            policy: PolicySection::default(),
             align: AlignSection::default(),
             export: ExportSection::default(),
         }
@@ -144,6 +146,21 @@ impl Default for EncodersSection {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
+pub struct PolicySection {
+    /// Train the downstream policy's variants (stage `policy-train`; needs encoders and augment).
+    pub enabled: bool,
+    /// The policy's configuration (the same fields as `pdd policy train --config`).
+    pub model: crate::policy::PolicyConfig,
+}
+
+impl Default for PolicySection {
+    fn default() -> Self {
+        PolicySection { enabled: true, model: crate::policy::PolicyConfig::default() }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct AugmentSection {
     /// Counter-driver augmentation (needs the encoders' embeddings).
     pub enabled: bool,
@@ -195,7 +212,8 @@ pub const TEMPLATE: &str = r#"# pdd pipeline configuration. Every value below is
 # Run it with: pdd pipeline run --config pdd.toml
 
 # Folder of the run: one sub-folder per stage (raw, dataset, validate, stats, split, clusters,
-# encoders, embeddings, augment, align, export, report) and the stage fingerprints (.fingerprints/).
+# encoders, embeddings, augment, policy, align, export, report) and the stage fingerprints
+# (.fingerprints/).
 run_dir = "pdd-run"
 
 [synth]
@@ -283,6 +301,48 @@ seed = 7
 enabled = true
 # "target" (scale towards the counter-driver's route means) or "paper" (the formula as printed).
 ratio = "target"
+
+[policy]
+# Train the downstream personalized policy (stage "policy-train"; needs encoders and augment):
+# behaviour cloning, then GRPO of the residual decoder, for every variant below.
+enabled = true
+# The policy's configuration: any field of `pdd policy train --config` (README).
+[policy.model]
+# "dmw", "vanilla" (fixed reward weights), "no-profile", "style-label", "pref-vector".
+variants = ["dmw", "vanilla", "no-profile", "style-label", "pref-vector"]
+# "state" (ego state and target point); add "image" for a CNN over the thumbnails.
+inputs = ["state"]
+hidden = 128
+# Speed controller time constant (s), control interval (s), style-reward roll-out horizon (s).
+controller_time_constant_s = 1.0
+dt_s = 0.2
+reward_horizon_s = 1.0
+# A reward table of the shape of src/policy/data/rewards.toml (default: that table).
+# rewards = "my-rewards.toml"
+seed = 7
+[policy.model.bc]
+epochs = 6
+batch_size = 256
+lr = 1e-3
+weight_decay = 1e-3
+label_smoothing = 0.1
+[policy.model.grpo]
+steps = 1500
+batch_states = 128
+# Residual actions sampled per state (G).
+group = 4
+clip_eps = 0.2
+kl_beta = 0.05
+inner_epochs = 2
+lr = 1e-3
+weight_decay = 1e-3
+advantage_eps = 1e-6
+# Probability of conditioning on the counter-driver, and of an instruction per state.
+p_counter = 0.5
+p_instruction = 0.75
+align_weight = 0.25
+style_weight = 1.0
+eval_every = 250
 
 [align]
 # Policy roll-outs to score beside the human replay: a converted dataset or raw folders.

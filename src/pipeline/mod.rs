@@ -40,6 +40,8 @@ pub enum PipelineError {
     Encoders(#[from] crate::encoders::EncodersError),
     #[error("augment: {0}")]
     Augment(#[from] crate::augment::AugmentError),
+    #[error("policy: {0}")]
+    Policy(#[from] crate::policy::PolicyError),
     #[error("export: {0}")]
     Export(#[from] crate::export::ExportError),
     #[error("stage {stage}: output of {dep} is missing; run it first")]

@@ -1,7 +1,7 @@
 //! `pdd report RUN_DIR`: one self-contained HTML page (styles and SVG plots inline) and a
 //! Markdown twin, from the outputs of a pipeline run: the dataset summary, the driving
 //! statistics and their plots, the split, the user embeddings' retrieval and loss curves,
-//! the augmentation, the clusters, the Alignment Score tables and the export. Stages that did not run (or do not exist yet) are said to be missing, never
+//! the augmentation, the personalized policy, the clusters, the Alignment Score tables and the export. Stages that did not run (or do not exist yet) are said to be missing, never
 //! filled in.
 
 use super::PipelineError;
@@ -145,6 +145,57 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
             let _ = writeln!(md, "{line}\n");
         }
         None => missing(&mut h, &mut md, "augment"),
+    }
+
+    // The downstream policy.
+    let _ = writeln!(h, "<h2>Personalized policy</h2>");
+    let _ = writeln!(md, "## Personalized policy\n");
+    match read_json::<serde_json::Value>(&run_dir.join("policy/report.json")) {
+        Some(r) => {
+            let c = &r["classifier"];
+            let line = format!(
+                "Instruction → style classifier: held-out accuracy {:.3} (chance {:.3}, {}). {} training frames, {} held-out frames.",
+                c["accuracy"].as_f64().unwrap_or(f64::NAN), c["chance"].as_f64().unwrap_or(f64::NAN), c["protocol"].as_str().unwrap_or(""), r["train_frames"], r["heldout_frames"]
+            );
+            let _ = writeln!(h, "<p id=\"policy-classifier\">{}</p>", esc(&line));
+            let _ = writeln!(md, "{line}\n");
+            let header = ["variant", "speed RMSE m/s (constant)", "steer RMSE (constant)", "residual accuracy", "distance to driver's action", "style reward after BC → end (cons / neutral / aggr)", "speed scale at the end (cons / neutral / aggr)"];
+            let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+            let styles = |x: &serde_json::Value, k: &str| ["conservative", "neutral", "aggressive"].map(|s| format!("{:.3}", f(&x["style"][s][k]))).join(" / ");
+            let rows: Vec<Vec<String>> = r["variants"]
+                .as_array()
+                .map(|a| {
+                    a.iter()
+                        .map(|v| {
+                            let (b, l) = (&v["after_bc"], &v["last"]);
+                            vec![
+                                v["variant"].as_str().unwrap_or("?").to_string(),
+                                format!("{:.2} ({:.2})", f(&b["speed_rmse_mps"]), f(&b["baseline_speed_rmse_mps"])),
+                                format!("{:.3} ({:.3})", f(&b["steer_rmse"]), f(&b["baseline_steer_rmse"])),
+                                format!("{:.3} → {:.3}", f(&b["residual_accuracy"]), f(&l["residual_accuracy"])),
+                                format!("{:.3} → {:.3} (base alone {:.3})", f(&b["own_action_distance"]), f(&l["own_action_distance"]), f(&l["base_action_distance"])),
+                                format!("{} → {}", styles(b, "reward"), styles(l, "reward")),
+                                styles(l, "speed_scale"),
+                            ]
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            let _ = writeln!(h, "<table id=\"policy\"><tr>{}</tr>", header.iter().map(|c| format!("<th>{}</th>", esc(c))).collect::<String>());
+            for row in &rows {
+                let _ = writeln!(h, "<tr>{}</tr>", row.iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>());
+            }
+            let _ = writeln!(h, "</table>");
+            let _ = writeln!(md, "| {} |\n|{}|", header.join(" | "), vec!["---"; header.len()].join("|"));
+            for row in &rows {
+                let _ = writeln!(md, "| {} |", row.join(" | "));
+            }
+            let _ = writeln!(md, "\n![dmw curves](../policy/dmw/curves.svg)\n");
+            if let Some(s) = svg(&run_dir.join("policy/dmw/curves.svg")) {
+                let _ = writeln!(h, "<figure>{s}</figure>");
+            }
+        }
+        None => missing(&mut h, &mut md, "policy-train"),
     }
 
     // Clusters.

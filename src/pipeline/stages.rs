@@ -1,10 +1,10 @@
 //! The stages, in order, as a table: name, the stages whose outputs it reads, the part of
 //! the config it depends on, whether it is enabled, and how it runs. A stage still to come
-//! (policy-train and policy-eval before align-score's policy roll-outs) is one more row here.
+//! (policy-eval before align-score's policy roll-outs) is one more row here.
 
 use super::config::PipelineConfig;
 use super::{report, PipelineError};
-use crate::{align, augment, cluster, convert, encoders, export, split, stats, synth};
+use crate::{align, augment, cluster, convert, encoders, export, policy, split, stats, synth};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -53,7 +53,7 @@ fn hidden() -> indicatif::ProgressBar {
     indicatif::ProgressBar::hidden()
 }
 
-pub const STAGES: [StageDef; 12] = [
+pub const STAGES: [StageDef; 13] = [
     StageDef {
         name: "synth",
         deps: &[],
@@ -250,6 +250,33 @@ pub const STAGES: [StageDef; 12] = [
         },
     },
     StageDef {
+        name: "policy-train",
+        deps: &["convert", "split", "embed", "augment"],
+        params: |c| json!(c.policy.model),
+        enabled: |c| c.policy.enabled && c.encoders.enabled && c.augment.enabled,
+        output: "policy",
+        run: |x| {
+            let p = policy::TrainParams {
+                dataset: x.path("dataset"),
+                embeddings: x.path("embeddings"),
+                augment: x.path("augment"),
+                out: x.path("policy"),
+                config: x.cfg.policy.model.clone(),
+                splits: Some(x.splits()),
+                resume: false,
+                stop_after: None,
+                force: true,
+            };
+            let r = policy::run_train(&p, &hidden())?;
+            let dmw = r.variants.iter().find(|v| v.variant == policy::Variant::Dmw).and_then(|v| v.last.as_ref());
+            let scales = dmw.map_or(String::new(), |h| {
+                let s = |st: policy::Style| h.style.get(&st).map_or(f64::NAN, |e| e.speed_scale);
+                format!("; dmw speed scale conservative x{:.2}, aggressive x{:.2}", s(policy::Style::Conservative), s(policy::Style::Aggressive))
+            });
+            Ok(format!("{} variants trained on {} frames{scales}", r.variants.len(), r.train_frames))
+        },
+    },
+    StageDef {
         name: "align-score",
         deps: &["convert", "cluster"],
         params: |c| json!(c.align),
@@ -300,7 +327,7 @@ pub const STAGES: [StageDef; 12] = [
     },
     StageDef {
         name: "report",
-        deps: &["validate", "stats", "split", "cluster", "encoders", "embed", "augment", "align-score", "export"],
+        deps: &["validate", "stats", "split", "cluster", "encoders", "embed", "augment", "policy-train", "align-score", "export"],
         params: |_| json!({}),
         enabled: always,
         output: "report",

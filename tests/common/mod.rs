@@ -73,7 +73,8 @@ pub fn make_raw(dir: &Path, drivers: usize) -> PathBuf {
 }
 
 /// A small pipeline config under `run_dir`: 4 drivers, short routes, tiny images, 1 OOD
-/// driver, k = 2, small encoders trained for 2 epochs.
+/// driver, k = 2, small encoders trained for 2 epochs, a small policy (dmw and no-profile,
+/// 1 BC epoch, 20 GRPO steps).
 pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
     let mut c = pdd::pipeline::PipelineConfig { run_dir: run_dir.to_path_buf(), ..Default::default() };
     c.synth.drivers = 4;
@@ -86,5 +87,8 @@ pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
     (m.text.d_model, m.text.layers, m.text.heads, m.text.ff) = (16, 1, 2, 32);
     (m.route.d_model, m.route.layers, m.route.heads, m.route.ff, m.route.window, m.route.stride) = (16, 1, 2, 32, 4, 2);
     (m.embedding_dim, m.train.epochs, m.train.warmup_steps) = (16, 2, 5);
+    let p = &mut c.policy.model;
+    p.variants = vec![pdd::policy::Variant::Dmw, pdd::policy::Variant::NoProfile];
+    (p.hidden, p.bc.epochs, p.grpo.steps, p.grpo.eval_every, p.grpo.batch_states) = (16, 1, 20, 10, 32);
     c
 }

@@ -1,0 +1,143 @@
+//! `pdd policy train|instructions`.
+
+use super::progress_bar;
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use pdd::policy::{self, PolicyConfig, TrainParams, Variant};
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct PolicyArgs {
+    #[command(subcommand)]
+    cmd: PolicyCmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum PolicyCmd {
+    /// Behaviour cloning then GRPO of the personalized policy and its baselines (CPU).
+    Train(TrainArgs),
+    /// Held-out accuracy of the instruction -> style classifier on the instruction set.
+    Instructions(InstructionsArgs),
+}
+
+#[derive(Args, Debug)]
+struct TrainArgs {
+    /// A converted dataset.
+    dataset: PathBuf,
+    /// EMB_DIR of `pdd encoders embed` (user_embeddings.parquet).
+    #[arg(long)]
+    embeddings: PathBuf,
+    /// The output folder of `pdd augment` (augmented.parquet).
+    #[arg(long)]
+    augment: PathBuf,
+    /// Output policy folder.
+    #[arg(long, default_value = "pdd-policy")]
+    out: PathBuf,
+    /// A TOML or JSON configuration (absent fields keep their defaults; see the README).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Overrides the config: train only these variants (repeatable) [config default: all five].
+    #[arg(long, value_enum)]
+    variant: Vec<Variant>,
+    /// splits.json of `pdd split` [default: the default split of `pdd split`].
+    #[arg(long)]
+    splits: Option<PathBuf>,
+    /// Continue the interrupted run in OUT.partial.
+    #[arg(long)]
+    resume: bool,
+    /// Run at most this many checkpoints (BC epochs or GRPO chunks) now, leaving OUT.partial.
+    #[arg(long)]
+    stop_after: Option<usize>,
+    /// Overrides the config: seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Replace the output folder if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct InstructionsArgs {
+    /// Print the evaluation as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn policy_cmd(a: PolicyArgs) -> Result<i32> {
+    match a.cmd {
+        PolicyCmd::Train(a) => train(a),
+        PolicyCmd::Instructions(a) => instructions(a),
+    }
+}
+
+fn train(a: TrainArgs) -> Result<i32> {
+    let mut config = match &a.config {
+        Some(p) => PolicyConfig::read(p)?,
+        None => PolicyConfig::default(),
+    };
+    if !a.variant.is_empty() {
+        config.variants = a.variant.clone();
+    }
+    if let Some(s) = a.seed {
+        config.seed = s;
+    }
+    let p = TrainParams { dataset: a.dataset, embeddings: a.embeddings, augment: a.augment, out: a.out.clone(), config, splits: a.splits, resume: a.resume, stop_after: a.stop_after, force: a.force };
+    let bar = progress_bar(!a.json, "policy");
+    let report = policy::run_train(&p, &bar).context("policy train")?;
+    bar.finish_and_clear();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(0);
+    }
+    let c = &report.classifier;
+    println!("instruction classifier: held-out accuracy {:.3} (chance {:.3}), {}", c.accuracy, c.chance, c.protocol);
+    println!("{} training frames, {} held-out frames", report.train_frames, report.heldout_frames);
+    for v in &report.variants {
+        let (Some(b), Some(l)) = (&v.after_bc, &v.last) else { continue };
+        println!(
+            "{:<12} BC {:.0} s ({:.1} steps/s): speed RMSE {:.2} m/s (constant {:.2}), steer RMSE {:.3} (constant {:.3}); GRPO {:.0} s ({:.1} steps/s)",
+            v.variant.as_str(),
+            v.bc_seconds,
+            v.bc_steps_per_s,
+            b.speed_rmse_mps,
+            b.baseline_speed_rmse_mps,
+            b.steer_rmse,
+            b.baseline_steer_rmse,
+            v.grpo_seconds,
+            v.grpo_steps_per_s
+        );
+        let style = |h: &policy::evaluate::HeldOut| {
+            h.style.iter().map(|(s, e)| format!("{s} {:.3}/x{:.2}", e.reward, e.speed_scale)).collect::<Vec<_>>().join(", ")
+        };
+        println!("{:<12} style reward/speed scale after BC: {}", "", style(b));
+        println!("{:<12}                         at the end: {}", "", style(l));
+        println!("{:<12} residual accuracy {:.3} -> {:.3}, distance to the driver's action {:.3} -> {:.3} (base alone {:.3})", "", b.residual_accuracy, l.residual_accuracy, b.own_action_distance, l.own_action_distance, l.base_action_distance);
+    }
+    if report.finished {
+        println!("policy written to {}", a.out.display());
+    } else {
+        println!("stopped; continue with --resume ({}.partial)", a.out.display());
+    }
+    Ok(0)
+}
+
+fn instructions(a: InstructionsArgs) -> Result<i32> {
+    let e = policy::run_instructions();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&e)?);
+        return Ok(0);
+    }
+    println!("{} instructions, {}", e.instructions, e.protocol);
+    println!("accuracy {:.3} (chance {:.3})", e.accuracy, e.chance);
+    for (d, acc) in &e.by_directness {
+        println!("  {d:<14} {acc:.3}");
+    }
+    println!("confusion (rows: true conservative, neutral, aggressive; columns: predicted)");
+    for row in e.confusion {
+        println!("  {:>4} {:>4} {:>4}", row[0], row[1], row[2]);
+    }
+    Ok(0)
+}

@@ -1,0 +1,123 @@
+//! Everything a variant's training and evaluation read: the frames and their index sets,
+//! normalisations, the conditioning sources (user embeddings, instruction classifier,
+//! preference vectors, counter-driver actions), the reward table and the controller; and
+//! the conditioning vector and batch tensors built from them.
+
+use super::data::{Augmented, Frames, Preferences, N_STATE};
+use super::errors::PolicyError;
+use super::hyperparams::{PolicyConfig, Variant};
+use super::instructions::{InstructionSet, StyleClassifier};
+use super::network::{Obs, PolicyNet};
+use super::residual::Controller;
+use super::reward::RewardTable;
+use super::style::Style;
+use crate::encoders::data::Normalization;
+use candle_core::{Device, Tensor};
+use std::collections::BTreeMap;
+
+pub struct Ctx<'a> {
+    pub cfg: &'a PolicyConfig,
+    pub frames: &'a Frames,
+    pub norm: &'a Normalization,
+    /// Mean and std of the expert's target speed on the training frames.
+    pub speed_norm: (f64, f64),
+    /// Mean and std of the expert's steer on the training frames.
+    pub steer_norm: (f64, f64),
+    /// Training frames: in-distribution drivers, training routes, with expert labels.
+    pub train: Vec<usize>,
+    /// Held-out frames: in-distribution drivers' test routes, with expert labels.
+    pub heldout: Vec<usize>,
+    pub z_p: &'a BTreeMap<String, Vec<f64>>,
+    pub embedding_dim: usize,
+    pub augmented: &'a Augmented,
+    pub prefs: &'a Preferences,
+    pub instructions: &'a InstructionSet,
+    pub classifier: &'a StyleClassifier,
+    pub rewards: &'a RewardTable,
+    pub controller: Controller,
+    pub device: Device,
+}
+
+/// Whose profile a state is conditioned on, and the instruction it carries.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Condition {
+    pub driver: String,
+    pub instruction: Option<(Style, String)>,
+}
+
+impl Ctx<'_> {
+    pub fn cond_dim(&self, v: Variant) -> usize {
+        match v {
+            Variant::Dmw | Variant::Vanilla => self.embedding_dim + 3,
+            Variant::NoProfile => 0,
+            Variant::StyleLabel => 3,
+            Variant::PrefVector => 2,
+        }
+    }
+
+    /// The conditioning vector of variant `v`.
+    pub fn cond_vec(&self, v: Variant, c: &Condition) -> Result<Vec<f32>, PolicyError> {
+        let instr = |out: &mut Vec<f32>, label: bool| match &c.instruction {
+            Some((s, _)) if label => out.extend((0..3).map(|k| f32::from(u8::from(k == s.index())))),
+            Some((_, text)) => out.extend(self.classifier.posterior(text).map(|p| p as f32)),
+            None => out.extend([0.0; 3]),
+        };
+        let mut out = Vec::with_capacity(self.cond_dim(v));
+        match v {
+            Variant::Dmw | Variant::Vanilla => {
+                let z = self.z_p.get(&c.driver).ok_or_else(|| PolicyError::Data { path: "user_embeddings.parquet".into(), reason: format!("no z_p for driver {}", c.driver) })?;
+                out.extend(z.iter().map(|x| *x as f32));
+                instr(&mut out, false);
+            }
+            Variant::NoProfile => {}
+            Variant::StyleLabel => instr(&mut out, true),
+            Variant::PrefVector => {
+                let p = self.prefs.vector(&c.driver).ok_or_else(|| PolicyError::Data { path: "preferences".into(), reason: format!("no preference vector for driver {}", c.driver) })?;
+                out.extend(p.map(|x| x as f32));
+            }
+        }
+        debug_assert_eq!(out.len(), self.cond_dim(v));
+        Ok(out)
+    }
+
+    /// The batch of frames `idx` with conditioning rows `cond` (row-major, cond_dim wide).
+    pub fn obs(&self, idx: &[usize], cond: Vec<f32>, cond_dim: usize) -> Result<Obs, PolicyError> {
+        let mut state = Vec::with_capacity(idx.len() * N_STATE);
+        for &i in idx {
+            state.extend(self.frames.state(self.norm, i));
+        }
+        let images = match (&self.frames.thumbs, self.cfg.inputs.contains(&super::hyperparams::ObsInput::Image)) {
+            (Some(t), true) => {
+                let [w, h] = self.cfg.image_size;
+                let px = w * h * 3;
+                let mut v = Vec::with_capacity(idx.len() * px);
+                for &i in idx {
+                    v.extend(t[i * px..(i + 1) * px].iter().map(|&b| b as f32 / 255.0));
+                }
+                Some(Tensor::from_vec(v, (idx.len(), h, w, 3), &self.device)?.permute((0, 3, 1, 2))?.contiguous()?)
+            }
+            _ => None,
+        };
+        Ok(Obs { state: Tensor::from_vec(state, (idx.len(), N_STATE), &self.device)?, images, cond: Tensor::from_vec(cond, (idx.len(), cond_dim), &self.device)? })
+    }
+
+    /// The base actions (target speed in m/s, steer) of the motion head's standardised output rows.
+    pub fn decode_base(&self, motion: &Tensor) -> Result<Vec<(f64, f64)>, PolicyError> {
+        let ((m, s), (sm, ss)) = (self.speed_norm, self.steer_norm);
+        Ok(motion.to_vec2::<f32>()?.into_iter().map(|r| ((m + s * r[0] as f64).max(0.0), (sm + ss * r[1] as f64).clamp(-1.0, 1.0))).collect())
+    }
+
+    /// The base actions of frames `idx`.
+    pub fn base_of(&self, net: &PolicyNet, idx: &[usize], obs: &Obs) -> Result<(Tensor, Vec<(f64, f64)>), PolicyError> {
+        debug_assert_eq!(obs.state.dim(0)?, idx.len());
+        let h = net.hidden(obs)?.detach();
+        let base = self.decode_base(&net.motion(&h)?)?;
+        Ok((h, base))
+    }
+
+    /// The instruction of `style` at directness `k` (0..3) for frame `i`'s scenario.
+    pub fn instruction(&self, i: usize, style: Style, k: usize) -> Option<(Style, String)> {
+        let scenario = &self.frames.routes[self.frames.route_of[i]].scenario;
+        self.instructions.of(scenario, style).get(k % 3).map(|x| (style, x.text.clone()))
+    }
+}

@@ -1,0 +1,232 @@
+//! The policy's frames, read from the converted dataset: per frame the standardised ego
+//! state (the route processor's 15 state features), the raw quantities the controller and
+//! the reward need (speed, reference speed, front vehicle), the expert's target speed and
+//! steer (behaviour-cloning labels), the driver's action, and optionally a thumbnail; plus
+//! each route's scenario. Also the counter-driver actions of `pdd augment` and the MORL-PD
+//! preference vectors derived from the drivers' statistics.
+
+use super::errors::PolicyError;
+use super::residual::Action;
+use super::reward::Scene;
+use crate::encoders::data::{self as edata, Normalization, ACTION, STATE};
+use crate::encoders::hyperparams::{Input, RouteConfig};
+use crate::scenarios::ScenarioType;
+use crate::stats::cells::{f64_col, str_col};
+use crate::stats::error::PolarsContext;
+use crate::stats::scan::Dataset;
+use polars::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+pub const N_STATE: usize = STATE.len();
+/// Feature indices inside the route processor's state features.
+const SPEED: usize = 0;
+const LIMIT_KMH: usize = 6;
+const EXPERT_SPEED: usize = 9;
+const FRONT_DIST: usize = 10;
+const FRONT_PRESENT: usize = 11;
+
+#[derive(Debug, Clone)]
+pub struct RouteInfo {
+    pub driver: String,
+    pub route: String,
+    pub scenario: String,
+    pub scenario_type: ScenarioType,
+}
+
+/// Frames of a set of drivers, routes in (driver, route) order.
+pub struct Frames {
+    pub routes: Vec<RouteInfo>,
+    pub route_of: Vec<usize>,
+    pub frame: Vec<i64>,
+    /// (frame, N_STATE) unnormalised; NaN where unknown.
+    pub raw_state: Vec<f32>,
+    pub scene: Vec<Scene>,
+    /// Expert target speed (m/s) and steer; NaN where the log has none.
+    pub expert: Vec<[f64; 2]>,
+    pub human: Vec<Action>,
+    pub thumbs: Option<Vec<u8>>,
+    pub missing_images: usize,
+}
+
+impl Frames {
+    pub fn len(&self) -> usize {
+        self.frame.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.frame.is_empty()
+    }
+
+    pub fn driver(&self, i: usize) -> &str {
+        &self.routes[self.route_of[i]].driver
+    }
+
+    pub fn has_expert(&self, i: usize) -> bool {
+        self.expert[i].iter().all(|v| v.is_finite())
+    }
+
+    /// The standardised state of frame `i`.
+    pub fn state(&self, norm: &Normalization, i: usize) -> impl Iterator<Item = f32> + '_ {
+        let row = &self.raw_state[i * N_STATE..(i + 1) * N_STATE];
+        let norm = norm.clone();
+        row.iter().enumerate().map(move |(j, &v)| norm.apply(j, v))
+    }
+
+    /// Standardisation fitted on the frames `idx`.
+    pub fn fit_normalization(&self, idx: &[usize]) -> Normalization {
+        let mut n = Normalization { names: STATE.iter().map(|s| s.to_string()).collect(), mean: vec![0.0; N_STATE], std: vec![1.0; N_STATE] };
+        for j in 0..N_STATE {
+            let v: Vec<f64> = idx.iter().map(|&i| self.raw_state[i * N_STATE + j] as f64).filter(|v| v.is_finite()).collect();
+            if v.len() > 1 {
+                let m = v.iter().sum::<f64>() / v.len() as f64;
+                let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64;
+                n.mean[j] = m;
+                n.std[j] = var.sqrt().max(1e-6);
+            }
+        }
+        n
+    }
+}
+
+fn finite_or(v: f64, f: f64) -> f64 {
+    if v.is_finite() { v } else { f }
+}
+
+/// Reads the frames of `drivers`.
+pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Result<Frames, PolicyError> {
+    let mut inputs = vec![Input::State, Input::Action];
+    if image.is_some() {
+        inputs.push(Input::Image);
+    }
+    let cfg = RouteConfig { inputs, image_size: image.unwrap_or([32, 16]), ..RouteConfig::default() };
+    let routes = edata::load(ds, drivers, &cfg)?;
+    let width = STATE.len() + ACTION.len();
+    // The columns the route processor does not read, in the same (driver, route, frame) order.
+    let dl: Vec<&str> = drivers.iter().map(String::as_str).collect();
+    let path = ds.root.join("frames");
+    let extra = ds
+        .table("frames")?
+        .filter(col("driver_id").is_in(lit(Series::new("d".into(), dl)).implode(false), false))
+        .select([col("driver_id"), col("route_id"), col("frame"), col("expert_steer").cast(DataType::Float64), col("front_vehicle_speed_mps").cast(DataType::Float64)])
+        .sort(["driver_id", "route_id", "frame"], SortMultipleOptions::default())
+        .collect()
+        .at(&path)?;
+    let (expert_steer, front_speed) = (f64_col(&extra, "expert_steer")?, f64_col(&extra, "front_vehicle_speed_mps")?);
+    let n: usize = routes.iter().map(|r| r.frames.len()).sum();
+    if extra.height() != n {
+        return Err(PolicyError::Data { path, reason: format!("{} frames read for the state, {} for the expert's steer", n, extra.height()) });
+    }
+    let info = route_info(ds, drivers)?;
+    let mut f = Frames { routes: Vec::new(), route_of: Vec::new(), frame: Vec::new(), raw_state: Vec::new(), scene: Vec::new(), expert: Vec::new(), human: Vec::new(), thumbs: image.map(|_| Vec::new()), missing_images: 0 };
+    let mut row = 0;
+    for r in routes {
+        let Some(ri) = info.get(&(r.driver.clone(), r.route.clone())) else {
+            return Err(PolicyError::Data { path: ds.root.join("routes.parquet"), reason: format!("{}/{}: no route row with a known scenario type", r.driver, r.route) });
+        };
+        let k = f.routes.len();
+        f.routes.push(ri.clone());
+        for (t, frame) in r.frames.iter().enumerate() {
+            let x = &r.features[t * width..(t + 1) * width];
+            let g = |j: usize| x[j] as f64;
+            let speed = finite_or(g(SPEED), 0.0);
+            let limit = g(LIMIT_KMH) / 3.6;
+            let reference = if g(EXPERT_SPEED).is_finite() { g(EXPERT_SPEED) } else { finite_or(limit, speed) };
+            let vf = front_speed[row];
+            let front = (g(FRONT_PRESENT) > 0.5).then_some((g(FRONT_DIST), finite_or(vf.unwrap_or(f64::NAN), 0.0)));
+            f.route_of.push(k);
+            f.frame.push(*frame);
+            f.raw_state.extend_from_slice(&x[..N_STATE]);
+            f.scene.push(Scene { speed_mps: speed, reference_speed_mps: reference.max(0.0), front });
+            f.expert.push([g(EXPERT_SPEED), expert_steer[row].unwrap_or(f64::NAN)]);
+            f.human.push(Action { throttle: finite_or(g(N_STATE), 0.0), brake: finite_or(g(N_STATE + 1), 0.0), steer: finite_or(g(N_STATE + 2), 0.0) });
+            row += 1;
+        }
+        if let (Some(all), Some(t)) = (f.thumbs.as_mut(), r.thumbs.as_ref()) {
+            all.extend_from_slice(t);
+        }
+        f.missing_images += r.missing_images;
+    }
+    Ok(f)
+}
+
+fn route_info(ds: &Dataset, drivers: &[String]) -> Result<BTreeMap<(String, String), RouteInfo>, PolicyError> {
+    let path = ds.root.join("routes.parquet");
+    let df = ds.routes()?.select([col("driver_id"), col("route_id"), col("scenario"), col("scenario_type")]).collect().at(&path)?;
+    let (d, r, s, t) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?, str_col(&df, "scenario")?, str_col(&df, "scenario_type")?);
+    Ok((0..df.height())
+        .filter(|&i| drivers.contains(&d[i]))
+        .filter_map(|i| {
+            let ty = ScenarioType::parse(&t[i]).or_else(|| crate::scenarios::scenario_type_of(&s[i]))?;
+            Some(((d[i].clone(), r[i].clone()), RouteInfo { driver: d[i].clone(), route: r[i].clone(), scenario: s[i].clone(), scenario_type: ty }))
+        })
+        .collect())
+}
+
+/// `pdd augment`'s output: (driver, route, frame) -> (counter-driver, augmented action).
+pub type Augmented = BTreeMap<(String, String, i64), (String, Action)>;
+
+pub fn read_augmented(dir: &Path) -> Result<Augmented, PolicyError> {
+    let path = dir.join("augmented.parquet");
+    if !path.is_file() {
+        return Err(PolicyError::Data { path, reason: "missing (the output folder of `pdd augment` is expected)".into() });
+    }
+    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.collect().at(&path)?;
+    let (d, u, r) = (str_col(&df, "driver_id")?, str_col(&df, "counter_driver_id")?, str_col(&df, "route_id")?);
+    let fr = df.column("frame").at(&path)?.cast(&DataType::Int64).at(&path)?;
+    let fr = fr.i64().at(&path)?;
+    let (t, b, s) = (f64_col(&df, "aug_throttle")?, f64_col(&df, "aug_brake")?, f64_col(&df, "aug_steer")?);
+    let mut out = BTreeMap::new();
+    for i in 0..df.height() {
+        if let (Some(f), Some(t), Some(b), Some(s)) = (fr.get(i), t[i], b[i], s[i]) {
+            out.insert((d[i].clone(), r[i].clone(), f), (u[i].clone(), Action { throttle: t, brake: b, steer: s }));
+        }
+    }
+    Ok(out)
+}
+
+/// MORL-PD-like preference vectors: per driver (speed preference = mean speed over mean
+/// expert target speed, comfort preference = minus the mean |longitudinal acceleration|),
+/// from the given frames, standardised across these drivers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Preferences {
+    pub names: [String; 2],
+    /// Before standardisation.
+    pub raw: BTreeMap<String, [f64; 2]>,
+    pub mean: [f64; 2],
+    pub std: [f64; 2],
+}
+
+impl Preferences {
+    pub fn fit(frames: &Frames, idx: &[usize]) -> Self {
+        let mut acc: BTreeMap<String, [f64; 4]> = BTreeMap::new();
+        for &i in idx {
+            let a = acc.entry(frames.driver(i).to_string()).or_default();
+            let s = frames.scene[i];
+            let accel = frames.raw_state[i * N_STATE + 3] as f64;
+            if frames.expert[i][0].is_finite() {
+                a[0] += s.speed_mps;
+                a[1] += frames.expert[i][0];
+            }
+            if accel.is_finite() {
+                a[2] += accel.abs();
+                a[3] += 1.0;
+            }
+        }
+        let raw: BTreeMap<String, [f64; 2]> = acc.into_iter().map(|(d, a)| (d, [if a[1] > 0.0 { a[0] / a[1] } else { 1.0 }, -a[2] / a[3].max(1.0)])).collect();
+        let n = raw.len().max(1) as f64;
+        let mut mean = [0.0; 2];
+        let mut std = [1.0; 2];
+        for c in 0..2 {
+            mean[c] = raw.values().map(|v| v[c]).sum::<f64>() / n;
+            let var = raw.values().map(|v| (v[c] - mean[c]).powi(2)).sum::<f64>() / n;
+            std[c] = var.sqrt().max(1e-9);
+        }
+        Preferences { names: ["speed_over_expert".into(), "minus_abs_accel_lon_mps2".into()], raw, mean, std }
+    }
+
+    pub fn vector(&self, driver: &str) -> Option<[f64; 2]> {
+        self.raw.get(driver).map(|v| [(v[0] - self.mean[0]) / self.std[0], (v[1] - self.mean[1]) / self.std[1]])
+    }
+}

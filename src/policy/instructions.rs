@@ -1,0 +1,234 @@
+//! The style instruction set (`data/instructions.toml`, compiled in) and the instruction →
+//! style classifier: multinomial naive Bayes over lower-cased word unigrams and bigrams
+//! with add-one smoothing and uniform priors. Its class posterior is the instruction
+//! embedding the policy is conditioned on. Accuracy is measured leave-one-scenario-out: the
+//! nine instructions of each scenario are classified by a model trained on the other 171.
+
+use super::errors::PolicyError;
+use super::style::{Directness, Style};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+
+const SOURCE: &str = include_str!("data/instructions.toml");
+pub const SOURCE_NAME: &str = "src/policy/data/instructions.toml";
+
+/// One instruction of the set.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Instruction {
+    pub scenario: String,
+    pub style: Style,
+    pub directness: Directness,
+    pub text: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    scenario: Vec<RawScenario>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    scenario: String,
+    conservative: Vec<String>,
+    neutral: Vec<String>,
+    aggressive: Vec<String>,
+}
+
+/// The instruction set, checked: every PDD scenario once, 3 x 3 non-empty instructions each.
+#[derive(Debug, Clone)]
+pub struct InstructionSet {
+    pub items: Vec<Instruction>,
+}
+
+impl InstructionSet {
+    pub fn builtin() -> Self {
+        Self::parse(SOURCE, SOURCE_NAME).expect("the compiled-in instruction set is checked by its tests")
+    }
+
+    pub fn parse(text: &str, origin: &str) -> Result<Self, PolicyError> {
+        let bad = |reason: String| PolicyError::Table { path: origin.into(), reason };
+        let raw: Raw = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
+        let mut items = Vec::new();
+        let mut seen = BTreeSet::new();
+        for s in raw.scenario {
+            if crate::scenarios::scenario_type_of(&s.scenario).is_none() {
+                return Err(bad(format!("scenario `{}` is not a PDD scenario", s.scenario)));
+            }
+            if !seen.insert(s.scenario.clone()) {
+                return Err(bad(format!("scenario `{}` appears twice", s.scenario)));
+            }
+            for (style, list) in [(Style::Conservative, &s.conservative), (Style::Neutral, &s.neutral), (Style::Aggressive, &s.aggressive)] {
+                if list.len() != 3 || list.iter().any(|t| t.trim().is_empty()) {
+                    return Err(bad(format!("scenario `{}`, {style}: needs exactly 3 non-empty instructions (explicit, implicit, very implicit)", s.scenario)));
+                }
+                for (d, t) in Directness::ALL.into_iter().zip(list) {
+                    items.push(Instruction { scenario: s.scenario.clone(), style, directness: d, text: t.trim().to_string() });
+                }
+            }
+        }
+        if let Some(missing) = crate::scenarios::ROUTES.iter().find(|r| !seen.contains(r.scenario)) {
+            return Err(bad(format!("scenario `{}` has no instructions", missing.scenario)));
+        }
+        Ok(InstructionSet { items })
+    }
+
+    /// The instructions of a scenario (accepts Bench2Drive's `Name_N` form) in a style.
+    pub fn of(&self, scenario: &str, style: Style) -> Vec<&Instruction> {
+        let base = scenario.rsplit_once('_').filter(|(_, n)| n.chars().all(|c| c.is_ascii_digit())).map_or(scenario, |(b, _)| b);
+        self.items.iter().filter(|i| i.scenario == base && i.style == style).collect()
+    }
+}
+
+/// Lower-cased words (letters, digits, apostrophes) and their bigrams.
+pub fn features(text: &str) -> Vec<String> {
+    let words: Vec<String> = text
+        .to_lowercase()
+        .split(|c: char| !(c.is_alphanumeric() || c == '\''))
+        .filter(|w| !w.is_empty())
+        .map(|w| w.trim_matches('\'').to_string())
+        .filter(|w| !w.is_empty())
+        .collect();
+    let mut f = words.clone();
+    f.extend(words.windows(2).map(|p| format!("{} {}", p[0], p[1])));
+    f
+}
+
+/// Multinomial naive Bayes over [`features`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StyleClassifier {
+    /// Feature -> count per style.
+    counts: BTreeMap<String, [u32; 3]>,
+    totals: [u64; 3],
+}
+
+impl StyleClassifier {
+    pub fn train<'a>(examples: impl IntoIterator<Item = (&'a str, Style)>) -> Self {
+        let mut counts: BTreeMap<String, [u32; 3]> = BTreeMap::new();
+        let mut totals = [0u64; 3];
+        for (text, style) in examples {
+            for f in features(text) {
+                counts.entry(f).or_default()[style.index()] += 1;
+                totals[style.index()] += 1;
+            }
+        }
+        StyleClassifier { counts, totals }
+    }
+
+    /// Posterior over (conservative, neutral, aggressive). Features never seen in training
+    /// are ignored; a text with none gives the uniform posterior.
+    pub fn posterior(&self, text: &str) -> [f64; 3] {
+        let v = self.counts.len() as f64;
+        let mut logp = [0f64; 3];
+        for f in features(text) {
+            let Some(c) = self.counts.get(&f) else { continue };
+            for s in 0..3 {
+                logp[s] += ((c[s] as f64 + 1.0) / (self.totals[s] as f64 + v)).ln();
+            }
+        }
+        let m = logp.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let e = logp.map(|l| (l - m).exp());
+        let z: f64 = e.iter().sum();
+        e.map(|x| x / z)
+    }
+
+    pub fn predict(&self, text: &str) -> Style {
+        let p = self.posterior(text);
+        // Ties go to the lower index, so they are deterministic.
+        let best = (0..3).fold(0, |b, s| if p[s] > p[b] { s } else { b });
+        Style::ALL[best]
+    }
+}
+
+/// Held-out accuracy of the classifier on the instruction set.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClassifierEval {
+    pub protocol: String,
+    pub instructions: usize,
+    pub accuracy: f64,
+    pub chance: f64,
+    /// Accuracy per directness level.
+    pub by_directness: BTreeMap<String, f64>,
+    /// confusion[true style][predicted style], in Style::ALL order.
+    pub confusion: [[usize; 3]; 3],
+}
+
+/// Leave-one-scenario-out evaluation.
+pub fn evaluate(set: &InstructionSet) -> ClassifierEval {
+    let scenarios: BTreeSet<&str> = set.items.iter().map(|i| i.scenario.as_str()).collect();
+    let mut confusion = [[0usize; 3]; 3];
+    let mut per: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+    for held in &scenarios {
+        let model = StyleClassifier::train(set.items.iter().filter(|i| i.scenario != *held).map(|i| (i.text.as_str(), i.style)));
+        for i in set.items.iter().filter(|i| i.scenario == *held) {
+            let got = model.predict(&i.text);
+            confusion[i.style.index()][got.index()] += 1;
+            let e = per.entry(i.directness.as_str().to_string()).or_default();
+            e.0 += usize::from(got == i.style);
+            e.1 += 1;
+        }
+    }
+    let correct: usize = (0..3).map(|s| confusion[s][s]).sum();
+    ClassifierEval {
+        protocol: "leave-one-scenario-out (20 folds, 171 training / 9 test instructions each)".into(),
+        instructions: set.items.len(),
+        accuracy: correct as f64 / set.items.len().max(1) as f64,
+        chance: 1.0 / 3.0,
+        by_directness: per.into_iter().map(|(k, (c, n))| (k, c as f64 / n.max(1) as f64)).collect(),
+        confusion,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_set_has_nine_instructions_for_every_scenario() {
+        let set = InstructionSet::builtin();
+        assert_eq!(set.items.len(), 180);
+        for r in crate::scenarios::ROUTES {
+            for s in Style::ALL {
+                let v = set.of(r.scenario, s);
+                assert_eq!(v.iter().map(|i| i.directness).collect::<Vec<_>>(), Directness::ALL.to_vec(), "{} {s}", r.scenario);
+            }
+        }
+        let texts: BTreeSet<&str> = set.items.iter().map(|i| i.text.as_str()).collect();
+        assert_eq!(texts.len(), 180, "instructions repeat");
+        assert_eq!(set.of("Accident_3", Style::Aggressive).len(), 3);
+    }
+
+    #[test]
+    fn bad_sets_are_refused_with_the_reason() {
+        let one = |extra: &str| format!("[[scenario]]\nscenario = \"Accident\"\nconservative = [\"a\", \"b\", \"c\"]\nneutral = [\"a\", \"b\", \"c\"]\naggressive = [\"a\", \"b\"{extra}]\n");
+        let e = InstructionSet::parse(&one(""), "x.toml").unwrap_err().to_string();
+        assert!(e.contains("x.toml") && e.contains("aggressive") && e.contains("exactly 3"), "{e}");
+        let e = InstructionSet::parse(&one(", \"c\""), "x.toml").unwrap_err().to_string();
+        assert!(e.contains("has no instructions"), "{e}");
+        let e = InstructionSet::parse("[[scenario]]\nscenario = \"Nope\"\nconservative=[]\nneutral=[]\naggressive=[]", "x.toml").unwrap_err().to_string();
+        assert!(e.contains("not a PDD scenario"), "{e}");
+    }
+
+    #[test]
+    fn naive_bayes_matches_a_hand_computation() {
+        let m = StyleClassifier::train([("slow down", Style::Conservative), ("hurry up", Style::Aggressive), ("normal pace", Style::Neutral)]);
+        // Vocabulary: slow, down, slow down, hurry, up, hurry up, normal, pace, normal pace = 9;
+        // 3 feature tokens per class. "slow": conservative (1+1)/(3+9), others 1/12.
+        let p = m.posterior("slow");
+        let (c, o) = (2.0 / 12.0, 1.0 / 12.0);
+        let z = c + 2.0 * o;
+        assert!((p[0] - c / z).abs() < 1e-12 && (p[1] - o / z).abs() < 1e-12 && (p[2] - o / z).abs() < 1e-12, "{p:?}");
+        assert_eq!(m.predict("please hurry up"), Style::Aggressive);
+        assert_eq!(m.posterior("unseen words"), [1.0 / 3.0; 3]);
+    }
+
+    #[test]
+    fn held_out_accuracy_is_well_above_chance() {
+        let e = evaluate(&InstructionSet::builtin());
+        assert_eq!(e.instructions, 180);
+        assert_eq!(e.confusion.iter().flatten().sum::<usize>(), 180);
+        assert!(e.accuracy > 0.6, "{e:?}");
+        assert!(e.by_directness["explicit"] >= e.by_directness["very_implicit"], "{e:?}");
+    }
+}

@@ -1,0 +1,278 @@
+//! `pdd policy`: the downstream personalized policy (the paper's sections 5.1, 5.2, 5.4
+//! and the recipe of 6.1, at a scale that trains on CPU). A small candle network stands in
+//! for the VLA backbone: its motion head gives the base action (target speed, steer),
+//! behaviour-cloned on the expert; its residual decoder picks one of 7x7 (speed scale,
+//! steer delta) cells, conditioned by variant on the frozen user embedding z_p and the
+//! instruction embedding (DMW, DMW-Vanilla), a style label (StyleDrive-like), a preference
+//! vector (MORL-PD-like) or nothing (the backbone alone), and is fine-tuned by GRPO with
+//! the alignment reward (the driver's own or the counter-driver's augmented action) and the
+//! style-aware reward. Also the instruction set and its classifier, and the reward table.
+//!
+//! `train` writes POLICY_DIR: config.json, normalization.json, preferences.json,
+//! instruction_classifier.json, rewards.json, splits.json, artifact.json, report.json and
+//! per variant VARIANT/{model.safetensors, bc.safetensors, metrics.json, curves.svg}.
+
+pub mod check;
+pub mod context;
+pub mod data;
+pub mod errors;
+pub mod evaluate;
+pub mod grpo;
+pub mod hyperparams;
+pub mod instructions;
+pub mod network;
+pub mod output;
+pub mod residual;
+pub mod reward;
+pub mod style;
+pub mod train;
+
+pub use errors::PolicyError;
+pub use hyperparams::{PolicyConfig, Variant};
+pub use style::Style;
+
+use crate::artifact::{ArtifactMeta, ARTIFACT_FILE};
+use crate::encoders::data::Normalization;
+use crate::staging::{io_at, Staging};
+use crate::stats::scan::Dataset;
+use context::Ctx;
+use data::Preferences;
+use instructions::{ClassifierEval, InstructionSet, StyleClassifier};
+use network::PolicyNet;
+use residual::Controller;
+use reward::RewardTable;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// File names inside POLICY_DIR.
+pub mod files {
+    pub const CONFIG: &str = "config.json";
+    pub const NORMALIZATION: &str = "normalization.json";
+    pub const PREFERENCES: &str = "preferences.json";
+    pub const CLASSIFIER: &str = "instruction_classifier.json";
+    pub const REWARDS: &str = "rewards.json";
+    pub const SPLITS: &str = "splits.json";
+    pub const REPORT: &str = "report.json";
+    pub const METRICS: &str = "metrics.json";
+    pub const CURVES: &str = "curves.svg";
+}
+
+#[derive(Debug, Clone)]
+pub struct TrainParams {
+    pub dataset: PathBuf,
+    /// EMB_DIR of `pdd encoders embed` (user_embeddings.parquet).
+    pub embeddings: PathBuf,
+    /// The output folder of `pdd augment` (augmented.parquet).
+    pub augment: PathBuf,
+    pub out: PathBuf,
+    pub config: PolicyConfig,
+    /// `splits.json`; without it the default split of `pdd split`.
+    pub splits: Option<PathBuf>,
+    pub resume: bool,
+    /// Run at most this many checkpoints (BC epochs or GRPO chunks) now, leaving OUT.partial.
+    pub stop_after: Option<usize>,
+    pub force: bool,
+}
+
+/// The state standardisation and the expert target speed's mean and std.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyNormalization {
+    pub state: Normalization,
+    pub expert_speed_mean_mps: f64,
+    pub expert_speed_std_mps: f64,
+    pub expert_steer_mean: f64,
+    pub expert_steer_std: f64,
+}
+
+fn mean_std(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let v: Vec<f64> = v.collect();
+    let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    (m, (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len().max(1) as f64).sqrt())
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct VariantReport {
+    pub variant: Variant,
+    pub parameters: usize,
+    pub bc_seconds: f64,
+    pub bc_steps_per_s: f64,
+    pub grpo_seconds: f64,
+    pub grpo_steps_per_s: f64,
+    /// Held-out metrics after behaviour cloning and at the end.
+    pub after_bc: Option<evaluate::HeldOut>,
+    pub last: Option<evaluate::HeldOut>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainReport {
+    pub out: PathBuf,
+    pub finished: bool,
+    pub train_frames: usize,
+    pub heldout_frames: usize,
+    pub classifier: ClassifierEval,
+    pub reward_check: Vec<check::RewardCheck>,
+    pub variants: Vec<VariantReport>,
+}
+
+fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), PolicyError> {
+    std::fs::write(path, serde_json::to_vec_pretty(v)?).map_err(io_at(path))?;
+    Ok(())
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, PolicyError> {
+    let text = std::fs::read_to_string(path).map_err(|e| PolicyError::NotAPolicy { path: path.into(), reason: e.to_string() })?;
+    serde_json::from_str(&text).map_err(|e| PolicyError::NotAPolicy { path: path.into(), reason: e.to_string() })
+}
+
+/// The weight-init seed of a variant.
+fn variant_seed(seed: u64, v: Variant) -> u64 {
+    crate::rng::Rng::stream(seed, &[crate::rng::Rng::label("policy-init"), crate::rng::Rng::label(v.as_str())]).next_u64()
+}
+
+/// `pdd policy train`.
+pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<TrainReport, PolicyError> {
+    let cfg = &p.config;
+    cfg.check()?;
+    let table = match &cfg.rewards {
+        Some(path) => RewardTable::read(path)?,
+        None => RewardTable::builtin(),
+    };
+    let ds = Dataset::open(&p.dataset)?;
+    let partial = Staging::partial_path(&p.out);
+    let staging = if p.resume {
+        if !partial.join(files::CONFIG).is_file() {
+            return Err(PolicyError::NotAPolicy { path: partial, reason: "no interrupted run to resume (config.json missing)".into() });
+        }
+        let saved: PolicyConfig = read_json(&partial.join(files::CONFIG))?;
+        if saved != *cfg {
+            return Err(PolicyError::Params { field: "config", reason: format!("differs from the interrupted run's {}", partial.join(files::CONFIG).display()) });
+        }
+        Staging::resume(&p.out).map_err(io_at(&partial))?
+    } else {
+        crate::staging::refuse_existing(&p.out, p.force)?;
+        Staging::begin(&p.out).map_err(io_at(&partial))?
+    };
+    let dir = staging.tmp.clone();
+    let (splits, split_bytes) = crate::encoders::split_for(&ds, p.splits.as_deref())?;
+    if p.resume && std::fs::read(dir.join(files::SPLITS)).ok().as_deref() != Some(split_bytes.as_slice()) {
+        return Err(PolicyError::Params { field: "splits", reason: format!("differs from the interrupted run's {}", dir.join(files::SPLITS).display()) });
+    }
+    let z_p = crate::augment::read_embeddings(&p.embeddings)?;
+    let embedding_dim = z_p.values().next().map_or(0, Vec::len);
+    if let Some((d, z)) = z_p.iter().find(|(_, z)| z.len() != embedding_dim) {
+        return Err(PolicyError::Data { path: p.embeddings.join(crate::augment::EMBEDDINGS_FILE), reason: format!("z_p of {d} has {} values, others {embedding_dim}", z.len()) });
+    }
+    let augmented = data::read_augmented(&p.augment)?;
+    let image = cfg.inputs.contains(&hyperparams::ObsInput::Image).then_some(cfg.image_size);
+    let frames = data::load(&ds, &splits.id_drivers, image)?;
+    let needs_z = cfg.variants.iter().any(|v| matches!(v, Variant::Dmw | Variant::Vanilla));
+    if needs_z {
+        let missing: Vec<&str> = frames.routes.iter().map(|r| r.driver.as_str()).filter(|d| !z_p.contains_key(*d)).collect();
+        if let Some(d) = missing.first() {
+            return Err(PolicyError::Data { path: p.embeddings.join(crate::augment::EMBEDDINGS_FILE), reason: format!("no z_p for in-distribution driver {d} (the dmw and vanilla variants need every training driver's embedding)") });
+        }
+    }
+    let pick = |test: bool| -> Vec<usize> { (0..frames.len()).filter(|&i| splits.is_test_route(&frames.routes[frames.route_of[i]].route) == test && frames.has_expert(i)).collect() };
+    let (train_idx, heldout_idx) = (pick(false), pick(true));
+    if train_idx.is_empty() {
+        return Err(PolicyError::Data { path: ds.root.clone(), reason: "no training frames with expert labels for the in-distribution drivers".into() });
+    }
+    let norm: PolicyNormalization = if p.resume {
+        read_json(&dir.join(files::NORMALIZATION))?
+    } else {
+        let (m, s) = mean_std(train_idx.iter().map(|&i| frames.expert[i][0]));
+        let (sm, ss) = mean_std(train_idx.iter().map(|&i| frames.expert[i][1]));
+        PolicyNormalization { state: frames.fit_normalization(&train_idx), expert_speed_mean_mps: m, expert_speed_std_mps: s.max(1e-3), expert_steer_mean: sm, expert_steer_std: ss.max(1e-3) }
+    };
+    let prefs = Preferences::fit(&frames, &train_idx);
+    let set = InstructionSet::builtin();
+    let classifier = StyleClassifier::train(set.items.iter().map(|i| (i.text.as_str(), i.style)));
+    let ctx = Ctx {
+        cfg,
+        frames: &frames,
+        norm: &norm.state,
+        speed_norm: (norm.expert_speed_mean_mps, norm.expert_speed_std_mps),
+        steer_norm: (norm.expert_steer_mean, norm.expert_steer_std),
+        train: train_idx,
+        heldout: heldout_idx,
+        z_p: &z_p,
+        embedding_dim,
+        augmented: &augmented,
+        prefs: &prefs,
+        instructions: &set,
+        classifier: &classifier,
+        rewards: &table,
+        controller: Controller { vehicle: crate::kinematics::VehicleParams::default(), time_constant_s: cfg.controller_time_constant_s },
+        device: crate::encoders::device()?,
+    };
+    if !p.resume {
+        write_json(&dir.join(files::CONFIG), cfg)?;
+        write_json(&dir.join(files::NORMALIZATION), &norm)?;
+        std::fs::write(dir.join(files::SPLITS), &split_bytes).map_err(io_at(&dir.join(files::SPLITS)))?;
+    }
+    let per_bc = ctx.train.len().div_ceil(cfg.bc.batch_size) * cfg.bc.epochs;
+    progress.set_length(cfg.variants.iter().map(|v| per_bc + if v.grpo() { cfg.grpo.steps } else { 0 }).sum::<usize>() as u64);
+    let mut budget = p.stop_after;
+    let mut reports = Vec::new();
+    let mut finished = true;
+    for &v in &cfg.variants {
+        let vdir = dir.join(v.as_str());
+        if vdir.join(train::MODEL).is_file() {
+            let h: train::History = read_json(&vdir.join(files::METRICS))?;
+            progress.inc((per_bc + if v.grpo() { cfg.grpo.steps } else { 0 }) as u64);
+            reports.push(output::variant_report(v, &h, 0));
+            continue;
+        }
+        std::fs::create_dir_all(&vdir).map_err(io_at(&vdir))?;
+        let net = PolicyNet::new(data::N_STATE, image.is_some(), cfg.hidden, ctx.cond_dim(v), variant_seed(cfg.seed, v), &ctx.device)?;
+        let h = train::run(&ctx, v, &net, &vdir, p.resume, &mut budget, progress)?;
+        reports.push(output::variant_report(v, &h, net.weights.count()));
+        if h.done(&ctx, v) {
+            output::finish_variant(&vdir, &net, &h)?;
+        } else {
+            finished = false;
+            break;
+        }
+    }
+    let report = TrainReport {
+        out: p.out.clone(),
+        finished,
+        train_frames: ctx.train.len(),
+        heldout_frames: ctx.heldout.len(),
+        classifier: instructions::evaluate(&set),
+        reward_check: check::reward_check(&ctx),
+        variants: reports,
+    };
+    if finished {
+        write_json(&dir.join(files::PREFERENCES), &prefs)?;
+        write_json(&dir.join(files::CLASSIFIER), &classifier)?;
+        write_json(&dir.join(files::REWARDS), &table)?;
+        write_json(&dir.join(files::REPORT), &report)?;
+        let splits_ref = match &p.splits {
+            Some(s) => crate::checksum::absolute_display(s),
+            None => crate::checksum::absolute_display(&p.out.join(files::SPLITS)),
+        };
+        let mut routes: Vec<String> = ctx.train.iter().map(|&i| frames.routes[frames.route_of[i]].route.clone()).collect();
+        routes.sort();
+        routes.dedup();
+        let mut drivers: Vec<String> = frames.routes.iter().map(|r| r.driver.clone()).collect();
+        drivers.dedup();
+        let meta = ArtifactMeta {
+            kind: "policy".into(),
+            pdd_version: env!("CARGO_PKG_VERSION").into(),
+            splits: splits_ref,
+            splits_sha256: crate::checksum::sha256_hex(&split_bytes),
+            trained_drivers: drivers,
+            trained_routes: routes,
+            ood_drivers_allowed: false,
+        };
+        write_json(&dir.join(ARTIFACT_FILE), &meta)?;
+        staging.finish().map_err(io_at(&p.out))?;
+    }
+    Ok(report)
+}
+
+/// `pdd policy instructions`: the instruction set's held-out classifier accuracy.
+pub fn run_instructions() -> ClassifierEval {
+    instructions::evaluate(&InstructionSet::builtin())
+}

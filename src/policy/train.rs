@@ -1,0 +1,268 @@
+//! Training of one variant: behaviour cloning (the motion head on the expert's target
+//! speed and steer, MSE; the residual head on the cell nearest the driver's own action,
+//! label-smoothed cross-entropy), then GRPO on the residual decoder only. A checkpoint
+//! (weights, optimizer moments, state) is written after every BC epoch and every
+//! `eval_every` GRPO steps, so `--resume` continues exactly where a run stopped.
+
+use super::context::{Condition, Ctx};
+use super::errors::PolicyError;
+use super::evaluate::{self, HeldOut};
+use super::grpo;
+use super::hyperparams::Variant;
+use super::network::{log_softmax, PolicyNet};
+use super::residual::{Action, CELLS};
+use super::style::Style;
+use crate::encoders::hyperparams::TrainConfig;
+use crate::encoders::optim::AdamW;
+use crate::rng::Rng;
+use candle_core::{Tensor, D};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::time::Instant;
+
+pub const MODEL: &str = "model.safetensors";
+pub const BC_MODEL: &str = "bc.safetensors";
+const CHECKPOINT: &str = "checkpoint.safetensors";
+const OPTIMIZER: &str = "optimizer.safetensors";
+const STATE: &str = "state.json";
+/// Held-out frames evaluated per measurement.
+pub const HELDOUT_FRAMES: usize = 1500;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BcEpoch {
+    pub epoch: usize,
+    pub motion_loss: f64,
+    pub residual_loss: f64,
+    pub heldout: HeldOut,
+    pub seconds: f64,
+    pub steps_per_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GrpoChunk {
+    /// GRPO steps done at the end of this chunk.
+    pub step: usize,
+    pub mean_reward: f64,
+    pub kl: f64,
+    pub clip_fraction: f64,
+    pub heldout: HeldOut,
+    pub seconds: f64,
+    pub steps_per_s: f64,
+}
+
+/// What a variant's training did, in order (also the state of an interrupted run).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct History {
+    pub bc: Vec<BcEpoch>,
+    pub grpo: Vec<GrpoChunk>,
+}
+
+impl History {
+    pub fn done(&self, ctx: &Ctx, v: Variant) -> bool {
+        self.bc.len() == ctx.cfg.bc.epochs && (!v.grpo() || self.grpo.last().is_some_and(|c| c.step == ctx.cfg.grpo.steps))
+    }
+}
+
+fn adamw(lr: f64, wd: f64) -> TrainConfig {
+    TrainConfig { lr, weight_decay: wd, warmup_steps: 0, schedule: crate::encoders::hyperparams::Schedule::Constant, ..TrainConfig::default() }
+}
+
+fn save_state(dir: &Path, h: &History) -> Result<(), PolicyError> {
+    let path = dir.join(STATE);
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_vec_pretty(h)?).map_err(crate::staging::io_at(&tmp))?;
+    std::fs::rename(&tmp, &path).map_err(crate::staging::io_at(&path))?;
+    Ok(())
+}
+
+/// Trains variant `v` in `dir` for at most `budget` more checkpoints; returns the history
+/// (complete when [`History::done`]).
+pub fn run(ctx: &Ctx, v: Variant, net: &PolicyNet, dir: &Path, resume: bool, budget: &mut Option<usize>, progress: &indicatif::ProgressBar) -> Result<History, PolicyError> {
+    let mut h = History::default();
+    if resume && dir.join(STATE).is_file() {
+        let text = std::fs::read_to_string(dir.join(STATE)).map_err(crate::staging::io_at(&dir.join(STATE)))?;
+        h = serde_json::from_str(&text).map_err(|e| PolicyError::NotAPolicy { path: dir.join(STATE), reason: e.to_string() })?;
+        net.weights.load(&dir.join(CHECKPOINT))?;
+    }
+    let cfg = ctx.cfg;
+    let heldout = evaluate::subsample(&ctx.heldout, HELDOUT_FRAMES);
+    let spend = |b: &mut Option<usize>| -> bool {
+        match b {
+            Some(0) => false,
+            Some(n) => {
+                *n -= 1;
+                true
+            }
+            None => true,
+        }
+    };
+    // Behaviour cloning.
+    if h.bc.len() < cfg.bc.epochs {
+        let mut opt = AdamW::new(net.weights.trainable(None), &adamw(cfg.bc.lr, cfg.bc.weight_decay))?;
+        let per_epoch = ctx.train.len().div_ceil(cfg.bc.batch_size);
+        if !h.bc.is_empty() {
+            opt.load(&dir.join(OPTIMIZER), h.bc.len() * per_epoch)?;
+        }
+        let labels = bc_labels(ctx);
+        while h.bc.len() < cfg.bc.epochs && spend(budget) {
+            let epoch = h.bc.len();
+            let started = Instant::now();
+            let mut order: Vec<usize> = (0..ctx.train.len()).collect();
+            Rng::stream(cfg.seed, &[Rng::label("policy-bc"), Rng::label(v.as_str()), epoch as u64]).shuffle(&mut order);
+            let (mut lm, mut lr_, mut n) = (0.0, 0.0, 0usize);
+            for chunk in order.chunks(cfg.bc.batch_size) {
+                let idx: Vec<usize> = chunk.iter().map(|&k| ctx.train[k]).collect();
+                let (m, r) = bc_step(ctx, v, net, &idx, &chunk.iter().map(|&k| labels[k]).collect::<Vec<_>>(), &mut opt)?;
+                lm += m * idx.len() as f64;
+                lr_ += r * idx.len() as f64;
+                n += idx.len();
+                progress.inc(1);
+                progress.set_message(format!("{} BC epoch {}/{} loss {:.3}", v.as_str(), epoch + 1, cfg.bc.epochs, m + r));
+            }
+            let seconds = started.elapsed().as_secs_f64();
+            let ho = evaluate::heldout(ctx, v, net, &heldout, 0)?;
+            h.bc.push(BcEpoch { epoch: epoch + 1, motion_loss: lm / n.max(1) as f64, residual_loss: lr_ / n.max(1) as f64, heldout: ho, seconds, steps_per_s: per_epoch as f64 / seconds });
+            net.weights.save(&dir.join(CHECKPOINT))?;
+            opt.save(&dir.join(OPTIMIZER))?;
+            if h.bc.len() == cfg.bc.epochs {
+                net.weights.save(&dir.join(BC_MODEL))?;
+            }
+            save_state(dir, &h)?;
+        }
+    }
+    if h.bc.len() < cfg.bc.epochs || !v.grpo() {
+        return Ok(h);
+    }
+    // GRPO on the residual decoder, against the behaviour-cloned reference.
+    let reference = PolicyNet::new(crate::policy::data::N_STATE, net.has_image(), cfg.hidden, net.cond_dim, cfg.seed, &ctx.device)?;
+    reference.weights.load(&dir.join(BC_MODEL))?;
+    let reference = reference.residual.frozen_copy()?;
+    let g = &cfg.grpo;
+    let mut opt = AdamW::new(net.weights.trainable(Some("base.")), &adamw(g.lr, g.weight_decay))?;
+    let done = h.grpo.last().map_or(0, |c| c.step);
+    if done > 0 {
+        opt.load(&dir.join(OPTIMIZER), done * g.inner_epochs)?;
+    }
+    let mut step = done;
+    while step < g.steps && spend(budget) {
+        let started = Instant::now();
+        let end = (step + g.eval_every).min(g.steps);
+        let (mut rs, mut kl, mut clip, mut k) = (0.0, 0.0, 0.0, 0usize);
+        while step < end {
+            let s = grpo_step(ctx, v, net, &reference, step, &mut opt)?;
+            rs += s.0;
+            kl += s.1;
+            clip += s.2;
+            k += 1;
+            step += 1;
+            progress.inc(1);
+            progress.set_message(format!("{} GRPO step {step}/{} reward {:.3}", v.as_str(), g.steps, s.0));
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        let ho = evaluate::heldout(ctx, v, net, &heldout, step)?;
+        let kf = k.max(1) as f64;
+        h.grpo.push(GrpoChunk { step, mean_reward: rs / kf, kl: kl / kf, clip_fraction: clip / kf, heldout: ho, seconds, steps_per_s: kf / seconds });
+        net.weights.save(&dir.join(CHECKPOINT))?;
+        opt.save(&dir.join(OPTIMIZER))?;
+        save_state(dir, &h)?;
+    }
+    Ok(h)
+}
+
+/// Per training frame: the cell nearest the driver's action around the expert's base.
+fn bc_labels(ctx: &Ctx) -> Vec<u32> {
+    let f = ctx.frames;
+    ctx.train.iter().map(|&i| ctx.controller.best_cell(f.scene[i].speed_mps, f.expert[i][0], f.expert[i][1], &f.human[i]) as u32).collect()
+}
+
+fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], labels: &[u32], opt: &mut AdamW) -> Result<(f64, f64), PolicyError> {
+    let f = ctx.frames;
+    let mut flat = Vec::new();
+    for &i in idx {
+        flat.extend(ctx.cond_vec(v, &Condition { driver: f.driver(i).to_string(), instruction: None })?);
+    }
+    let obs = ctx.obs(idx, flat, ctx.cond_dim(v))?;
+    let hidden = net.hidden(&obs)?;
+    let ((m, s), (sm, ss)) = (ctx.speed_norm, ctx.steer_norm);
+    let y: Vec<f32> = idx.iter().flat_map(|&i| [((f.expert[i][0] - m) / s) as f32, ((f.expert[i][1] - sm) / ss) as f32]).collect();
+    let y = Tensor::from_vec(y, (idx.len(), 2), &ctx.device)?;
+    let motion = (net.motion(&hidden)? - y)?.sqr()?.mean_all()?;
+    let ls = ctx.cfg.bc.label_smoothing;
+    let mut q = vec![(ls / CELLS as f64) as f32; idx.len() * CELLS];
+    for (k, &l) in labels.iter().enumerate() {
+        q[k * CELLS + l as usize] += (1.0 - ls) as f32;
+    }
+    let q = Tensor::from_vec(q, (idx.len(), CELLS), &ctx.device)?;
+    let logp = log_softmax(&net.residual_logits(&hidden, &obs.cond)?)?;
+    let residual = (q * logp)?.sum(D::Minus1)?.mean_all()?.neg()?;
+    let loss = (&motion + &residual)?;
+    let grads = loss.backward()?;
+    opt.step(&grads, ctx.cfg.bc.lr)?;
+    Ok((motion.to_scalar::<f32>()? as f64, residual.to_scalar::<f32>()? as f64))
+}
+
+/// One GRPO step: sample states, conditions and G cells each; rewards; group advantages;
+/// `inner_epochs` updates of the clipped objective with the KL penalty. Returns (mean
+/// reward, KL, clip fraction).
+fn grpo_step(ctx: &Ctx, v: Variant, net: &PolicyNet, reference: &super::network::ResidualHead, step: usize, opt: &mut AdamW) -> Result<(f64, f64, f64), PolicyError> {
+    let (cfg, g, f) = (ctx.cfg, &ctx.cfg.grpo, ctx.frames);
+    let mut rng = Rng::stream(cfg.seed, &[Rng::label("policy-grpo"), Rng::label(v.as_str()), step as u64]);
+    let idx: Vec<usize> = (0..g.batch_states).map(|_| ctx.train[rng.int(0, ctx.train.len() as i64 - 1) as usize]).collect();
+    // Conditioning and the alignment target of each state.
+    let mut conds = Vec::with_capacity(idx.len());
+    let mut targets: Vec<Option<Action>> = Vec::with_capacity(idx.len());
+    for &i in &idx {
+        let own = f.driver(i).to_string();
+        let route = &f.routes[f.route_of[i]].route;
+        let counter = if v.driver_conditioned() && rng.bool(g.p_counter) { ctx.augmented.get(&(own.clone(), route.clone(), f.frame[i])) } else { None };
+        let (driver, target) = match counter {
+            Some((u, a)) => (u.clone(), Some(*a)),
+            None => (own, if v.driver_conditioned() || v == Variant::StyleLabel { Some(f.human[i]) } else { None }),
+        };
+        let instruction = if v.instructed() && rng.bool(g.p_instruction) {
+            let s = Style::ALL[rng.int(0, 2) as usize];
+            ctx.instruction(i, s, rng.int(0, 2) as usize)
+        } else {
+            None
+        };
+        conds.push(Condition { driver, instruction });
+        targets.push(target);
+    }
+    let mut flat = Vec::new();
+    for c in &conds {
+        flat.extend(ctx.cond_vec(v, c)?);
+    }
+    let obs = ctx.obs(&idx, flat, ctx.cond_dim(v))?;
+    let (hidden, base) = ctx.base_of(net, &idx, &obs)?;
+    let logp_old = log_softmax(&net.residual_logits(&hidden, &obs.cond)?)?.detach();
+    let logp_ref = log_softmax(&reference.forward(&hidden, &obs.cond)?)?.detach();
+    let p_old = logp_old.exp()?.to_vec2::<f32>()?;
+    let gs = g.group;
+    let mut cells = Vec::with_capacity(idx.len() * gs);
+    let mut rewards = Vec::with_capacity(idx.len() * gs);
+    for (k, &i) in idx.iter().enumerate() {
+        let (bv, bs) = base[k];
+        for _ in 0..gs {
+            let c = grpo::sample(&p_old[k], &mut rng);
+            rewards.push(evaluate::sample_reward(ctx, v, i, targets[k].as_ref(), conds[k].instruction.as_ref().map(|x| x.0), (bv, bs), c));
+            cells.push((k * CELLS + c) as u32);
+        }
+    }
+    let adv = grpo::group_advantages(&rewards, gs, g.advantage_eps);
+    let adv = Tensor::from_vec(adv.iter().map(|a| *a as f32).collect::<Vec<_>>(), adv.len(), &ctx.device)?;
+    let cells = Tensor::from_vec(cells, rewards.len(), &ctx.device)?;
+    let old = logp_old.flatten_all()?.index_select(&cells, 0)?;
+    let (mut kl_last, mut clip_last) = (0.0, 0.0);
+    for _ in 0..g.inner_epochs {
+        let logp = log_softmax(&net.residual_logits(&hidden, &obs.cond)?)?;
+        let new = logp.flatten_all()?.index_select(&cells, 0)?;
+        let (obj, clip) = grpo::clipped_objective(&new, &old, &adv, g.clip_eps)?;
+        let kl = grpo::categorical_kl(&logp, &logp_ref)?;
+        let loss = ((kl.clone() * g.kl_beta)? - obj)?;
+        let grads = loss.backward()?;
+        opt.step(&grads, g.lr)?;
+        kl_last = kl.to_scalar::<f32>()? as f64;
+        clip_last = clip;
+    }
+    Ok((rewards.iter().sum::<f64>() / rewards.len() as f64, kl_last, clip_last))
+}

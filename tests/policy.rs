@@ -1,0 +1,143 @@
+//! The downstream policy on a small synthetic PDD: behaviour cloning beats a constant
+//! action, GRPO raises every style's reward on held-out states and aggressive instructions
+//! choose larger speed scales than conservative ones, every variant trains, and training is
+//! deterministic and resumes exactly.
+
+mod common;
+
+use common::{hidden, make_raw};
+use pdd::augment::{self, AugmentParams};
+use pdd::convert::{self, ConvertParams};
+use pdd::encoders::{self, EmbedParams, EncoderConfig};
+use pdd::policy::{self, PolicyConfig, Style, TrainParams, Variant};
+use pdd::split::{self, SplitParams};
+use pdd::stats::{self, StatsParams};
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+struct Fixture {
+    dir: tempfile::TempDir,
+    dataset: PathBuf,
+    splits: PathBuf,
+    embeddings: PathBuf,
+    augment: PathBuf,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let d = |s: &str| dir.path().join(s);
+        let raw = make_raw(dir.path(), 5);
+        convert::run(&ConvertParams { raw, out: d("ds"), ..ConvertParams::default() }, &hidden()).unwrap();
+        split::run(&SplitParams { dataset: d("ds"), out: d("splits.json"), ood: 1, ..SplitParams::default() }).unwrap();
+        let mut e = EncoderConfig::default();
+        (e.text.d_model, e.text.layers, e.text.heads, e.text.ff, e.text.vocab_size) = (16, 1, 2, 32, 300);
+        (e.route.d_model, e.route.layers, e.route.heads, e.route.ff, e.route.window, e.route.stride) = (16, 1, 2, 32, 4, 4);
+        (e.embedding_dim, e.train.epochs, e.train.warmup_steps) = (16, 1, 2);
+        let tp = encoders::TrainParams { dataset: d("ds"), out: d("enc"), config: e, splits: Some(d("splits.json")), resume: false, stop_after: None, force: false };
+        encoders::run_train(&tp, &hidden(), &mut |_| {}).unwrap();
+        encoders::run_embed(&EmbedParams { model: d("enc"), dataset: d("ds"), out: d("emb"), windows: false, force: false }).unwrap();
+        stats::run(&StatsParams { dataset: d("ds"), out: d("stats"), ..StatsParams::default() }, &hidden()).unwrap();
+        augment::run(&AugmentParams { dataset: d("ds"), embeddings: d("emb"), stats: d("stats"), out: d("aug"), splits: Some(d("splits.json")), ..AugmentParams::default() }).unwrap();
+        Fixture { dataset: d("ds"), splits: d("splits.json"), embeddings: d("emb"), augment: d("aug"), dir }
+    })
+}
+
+fn small(variants: &[Variant]) -> PolicyConfig {
+    let mut c = PolicyConfig { variants: variants.to_vec(), hidden: 64, ..PolicyConfig::default() };
+    c.grpo.align_weight = 0.1;
+    (c.bc.epochs, c.bc.batch_size) = (4, 128);
+    (c.grpo.steps, c.grpo.eval_every, c.grpo.batch_states) = (1000, 250, 64);
+    c
+}
+
+fn params(out: &str, config: PolicyConfig) -> TrainParams {
+    let f = fixture();
+    TrainParams {
+        dataset: f.dataset.clone(),
+        embeddings: f.embeddings.clone(),
+        augment: f.augment.clone(),
+        out: f.dir.path().join(out),
+        config,
+        splits: Some(f.splits.clone()),
+        resume: false,
+        stop_after: None,
+        force: true,
+    }
+}
+
+#[test]
+fn bc_beats_a_constant_action_and_grpo_follows_the_style_instructions() {
+    let p = params("pol-dmw", small(&[Variant::Dmw]));
+    let r = policy::run_train(&p, &hidden()).unwrap();
+    assert!(r.finished);
+    let v = &r.variants[0];
+    let (bc, last) = (v.after_bc.as_ref().unwrap(), v.last.as_ref().unwrap());
+    assert!(bc.speed_rmse_mps < 0.5 * bc.baseline_speed_rmse_mps, "BC speed RMSE {} vs constant {}", bc.speed_rmse_mps, bc.baseline_speed_rmse_mps);
+    assert!(bc.frames > 100 && last.step == 1000);
+    for s in Style::ALL {
+        assert!(last.style[&s].reward > bc.style[&s].reward, "{s}: reward {} after GRPO vs {} after BC", last.style[&s].reward, bc.style[&s].reward);
+    }
+    let (agg, cons) = (last.style[&Style::Aggressive].speed_scale, last.style[&Style::Conservative].speed_scale);
+    assert!(agg > cons + 0.05, "aggressive speed scale {agg} vs conservative {cons}");
+    // After BC alone the instruction has not been trained on: the scales barely differ.
+    assert!((bc.style[&Style::Aggressive].speed_scale - bc.style[&Style::Conservative].speed_scale).abs() < agg - cons);
+    // The residual head learned the drivers' own actions better than the base action alone.
+    assert!(bc.own_action_distance < bc.base_action_distance);
+    for f in ["config.json", "normalization.json", "preferences.json", "instruction_classifier.json", "rewards.json", "splits.json", "artifact.json", "report.json", "dmw/model.safetensors", "dmw/bc.safetensors", "dmw/metrics.json", "dmw/curves.svg"] {
+        assert!(p.out.join(f).is_file(), "{f}");
+    }
+    assert!(!p.out.join("dmw/optimizer.safetensors").exists());
+    let (meta, leaks) = pdd::artifact::validate_artifact(&p.out).unwrap();
+    assert_eq!(meta.kind, "policy");
+    assert!(leaks.is_empty(), "{leaks:?}");
+    let ood: Vec<String> = pdd::artifact::Splits::read(&fixture().splits).unwrap().ood_drivers;
+    assert!(meta.trained_drivers.iter().all(|d| !ood.contains(d)));
+}
+
+#[test]
+fn every_variant_trains_deterministically_and_resumes_exactly() {
+    let mut cfg = small(&Variant::ALL);
+    (cfg.bc.epochs, cfg.grpo.steps, cfg.grpo.eval_every) = (2, 60, 30);
+    let a = params("pol-all-a", cfg.clone());
+    let ra = policy::run_train(&a, &hidden()).unwrap();
+    assert_eq!(ra.variants.iter().map(|v| v.variant).collect::<Vec<_>>(), Variant::ALL.to_vec());
+    for v in &ra.variants {
+        let h: serde_json::Value = serde_json::from_slice(&std::fs::read(a.out.join(v.variant.as_str()).join("metrics.json")).unwrap()).unwrap();
+        let grpo = h["grpo"].as_array().unwrap().len();
+        assert_eq!(grpo, if v.variant == Variant::NoProfile { 0 } else { 2 }, "{:?}", v.variant);
+        assert_eq!(h["bc"].as_array().unwrap().len(), 2);
+    }
+    // Interrupted after 5 checkpoints (dmw's 2 BC epochs and 2 GRPO chunks, vanilla's first
+    // epoch), then resumed: the same weights as the uninterrupted run.
+    let mut b = params("pol-all-b", cfg);
+    b.stop_after = Some(5);
+    assert!(!policy::run_train(&b, &hidden()).unwrap().finished);
+    assert!(!b.out.exists());
+    b.stop_after = None;
+    b.resume = true;
+    assert!(policy::run_train(&b, &hidden()).unwrap().finished);
+    for v in Variant::ALL {
+        let m = |dir: &PathBuf| std::fs::read(dir.join(v.as_str()).join("model.safetensors")).unwrap();
+        assert!(m(&a.out) == m(&b.out), "{} differs after resume", v.as_str());
+    }
+    // A second uninterrupted run gives the same bytes.
+    let c = params("pol-all-c", a.config.clone());
+    policy::run_train(&c, &hidden()).unwrap();
+    assert_eq!(std::fs::read(a.out.join("dmw/model.safetensors")).unwrap(), std::fs::read(c.out.join("dmw/model.safetensors")).unwrap());
+}
+
+#[test]
+fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
+    let mut cfg = small(&[Variant::Dmw]);
+    cfg.inputs = vec![policy::hyperparams::ObsInput::State, policy::hyperparams::ObsInput::Image];
+    (cfg.bc.epochs, cfg.grpo.steps, cfg.grpo.eval_every) = (1, 10, 10);
+    let p = params("pol-image", cfg);
+    let r = policy::run_train(&p, &hidden()).unwrap();
+    assert!(r.finished);
+    let w = candle_core::safetensors::load(p.out.join("dmw/model.safetensors"), &candle_core::Device::Cpu).unwrap();
+    assert!(w.contains_key("base.cnn.conv1.weight") && w.contains_key("residual.l2.weight"), "{:?}", w.keys().collect::<Vec<_>>());
+    // The CNN's features feed the trunk: its first layer is 15 state + 16 image features wide.
+    assert_eq!(w["base.trunk1.weight"].dims(), &[64, 15 + 16]);
+}
