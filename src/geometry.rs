@@ -92,6 +92,52 @@ impl Path {
         Self { pts, heading: headings, curvature, step }
     }
 
+    /// Resamples a polyline (a logged trajectory, say) every `step` metres; points closer
+    /// than 1 mm to the previous kept one are dropped (a stopped car logs the same place).
+    /// Fewer than two distinct points give a straight stub of one step along `yaw_deg`.
+    pub fn from_points(points: &[P2], yaw_deg: f64, step: f64) -> Self {
+        let mut pts: Vec<P2> = Vec::with_capacity(points.len());
+        for &p in points {
+            if pts.last().is_none_or(|q: &P2| dot(sub(p, *q), sub(p, *q)) > 1e-6) {
+                pts.push(p);
+            }
+        }
+        if pts.len() < 2 {
+            let start = pts.first().copied().unwrap_or([0.0, 0.0]);
+            return Self::from_segments(start, yaw_deg, &[Segment::Straight { length_m: step }], step);
+        }
+        let mut cum = vec![0.0];
+        for w in pts.windows(2) {
+            let d = sub(w[1], w[0]);
+            cum.push(cum.last().copied().unwrap_or(0.0) + dot(d, d).sqrt());
+        }
+        let total = *cum.last().unwrap_or(&0.0);
+        let n = (total / step).floor().max(1.0) as usize;
+        let mut out = Vec::with_capacity(n + 1);
+        let mut j = 0;
+        for i in 0..=n {
+            let s = (i as f64 * step).min(total);
+            while j + 2 < cum.len() && cum[j + 1] < s {
+                j += 1;
+            }
+            let f = if cum[j + 1] > cum[j] { ((s - cum[j]) / (cum[j + 1] - cum[j])).clamp(0.0, 1.0) } else { 0.0 };
+            out.push([pts[j][0] + f * (pts[j + 1][0] - pts[j][0]), pts[j][1] + f * (pts[j + 1][1] - pts[j][1])]);
+        }
+        let heading: Vec<f64> = (0..out.len())
+            .map(|i| {
+                let (a, b) = if i + 1 < out.len() { (out[i], out[i + 1]) } else { (out[i - 1], out[i]) };
+                (b[1] - a[1]).atan2(b[0] - a[0])
+            })
+            .collect();
+        let mut curvature = vec![0.0];
+        curvature.extend(heading.windows(2).map(|h| wrap_pi(h[1] - h[0]) / step));
+        let mut unwrapped = heading.clone();
+        for i in 1..unwrapped.len() {
+            unwrapped[i] = unwrapped[i - 1] + wrap_pi(heading[i] - heading[i - 1]);
+        }
+        Self { pts: out, heading: unwrapped, curvature, step }
+    }
+
     pub fn length(&self) -> f64 {
         (self.pts.len() - 1) as f64 * self.step
     }
@@ -187,6 +233,24 @@ mod tests {
             let (s2, d2) = path.project(path.world(s, d), s, 10.0);
             assert!((s2 - s).abs() < 0.05 && (d2 - d).abs() < 0.05, "{s},{d} -> {s2},{d2}");
         }
+    }
+
+    #[test]
+    fn a_resampled_polyline_keeps_its_shape() {
+        let arc = Path::from_segments([3.0, -2.0], 30.0, &[Segment::Straight { length_m: 15.0 }, Segment::Arc { angle_deg: -60.0, radius_m: 20.0 }], 0.1);
+        // A coarse log of the same path, with a stop (repeated points).
+        let mut pts: Vec<P2> = (0..=60).map(|i| arc.world(i as f64 * arc.length() / 60.0, 0.0)).collect();
+        pts.insert(10, pts[10]);
+        let p = Path::from_points(&pts, 0.0, 0.5);
+        assert!((p.length() - arc.length()).abs() < 0.6, "{} vs {}", p.length(), arc.length());
+        for s in [2.0, 14.0, 25.0, 30.0] {
+            let (a, b) = (p.world(s, 0.0), arc.world(s, 0.0));
+            assert!(dot(sub(a, b), sub(a, b)).sqrt() < 0.05, "{s}: {a:?} vs {b:?}");
+            assert!(wrap_pi(p.heading_at(s) - arc.heading_at(s)).abs() < 0.03);
+        }
+        assert!((p.curvature_at(25.0) + 1.0 / 20.0).abs() < 0.01, "{}", p.curvature_at(25.0));
+        let stub = Path::from_points(&[[1.0, 1.0], [1.0, 1.0]], 90.0, 0.5);
+        assert!((stub.length() - 0.5).abs() < 1e-12 && (stub.heading_at(0.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
     }
 
     #[test]

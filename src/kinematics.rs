@@ -7,6 +7,9 @@
 
 use crate::geometry::{forward, right, P2};
 
+/// Physics substeps per 5 Hz frame, in `pdd synth` and `pdd sim` alike.
+pub const SUBSTEPS_PER_FRAME: usize = 4;
+
 /// Physical parameters of the ego vehicle (defaults: a mid-size sedan like CARLA's Lincoln MKZ).
 #[derive(Debug, Clone, Copy)]
 pub struct VehicleParams {

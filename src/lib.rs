@@ -11,7 +11,8 @@
 //!   [`encoders`] (the contrastive profile encoder and route processor, user embeddings)
 //! - floor 4: [`policy`] (the downstream personalized policy: instructions, style-aware
 //!   rewards, behaviour cloning and GRPO)
-//! - floor 5: [`pipeline`] (every stage from one config, and the report)
+//! - floor 5: [`sim`] (closed-loop log replay: collisions, infractions, Driving Score)
+//! - floor 6: [`pipeline`] (every stage from one config, and the report)
 
 pub mod align;
 pub mod artifact;
@@ -31,6 +32,7 @@ pub mod raw;
 pub mod record;
 pub mod rng;
 pub mod scenarios;
+pub mod sim;
 pub mod split;
 pub mod staging;
 pub mod stats;

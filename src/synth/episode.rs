@@ -13,8 +13,7 @@ use crate::raw::{Actor, ActorTransform, Control, ExpertControl, FrameAnno, Front
 use crate::rng::Rng;
 use serde_json::{Map, Value};
 
-/// Physics substeps per logged frame.
-const SUBSTEPS: usize = 4;
+use crate::kinematics::SUBSTEPS_PER_FRAME as SUBSTEPS;
 /// Actors farther than this from the ego are not logged (m).
 const LOG_RADIUS_M: f64 = 50.0;
 /// Spacing of the route's target points (m).

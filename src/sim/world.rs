@@ -1,0 +1,202 @@
+//! One logged route as the simulator replays it, read from the converted dataset (its
+//! `frames`, `actors` and `signals` partitions): the ego's logged path (resampled every
+//! 0.5 m) and states, every other actor's box per frame, the traffic lights that govern
+//! the ego with their state per frame, and the stop signs, each placed on the path.
+
+use super::errors::SimError;
+use super::obb::Obb;
+use crate::geometry::{Path, P2};
+use crate::kinematics::Pedals;
+use crate::stats::cells::{f64_col, str_col};
+use crate::stats::error::PolarsContext;
+use crate::stats::scan::Dataset;
+use polars::prelude::*;
+use std::collections::BTreeMap;
+
+/// Path resolution (m).
+pub const PATH_STEP_M: f64 = 0.5;
+/// Lights and stop signs farther than this from the path are not the ego's.
+const SIGNAL_MAX_OFFSET_M: f64 = 15.0;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoggedFrame {
+    pub frame: i64,
+    pub t_s: f64,
+    pub pos: P2,
+    pub yaw_rad: f64,
+    pub speed_mps: f64,
+    /// The driver's logged controls (unknown values read as 0).
+    pub pedals: Pedals,
+    /// Arc length of the logged position along the path.
+    pub s_m: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Category {
+    Vehicle,
+    Pedestrian,
+    Static,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActorState {
+    pub id: i64,
+    pub category: Category,
+    pub obb: Obb,
+    pub speed_mps: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Light {
+    pub id: i64,
+    pub s_stop_m: f64,
+    /// Red at each logged frame (index-aligned with `frames`).
+    pub red: Vec<bool>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopSign {
+    pub id: i64,
+    pub s_stop_m: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct LoggedRoute {
+    pub driver: String,
+    pub route: String,
+    pub scenario: String,
+    pub dt_s: f64,
+    pub path: Path,
+    pub frames: Vec<LoggedFrame>,
+    /// Other actors per logged frame (index-aligned with `frames`).
+    pub actors: Vec<Vec<ActorState>>,
+    pub lights: Vec<Light>,
+    pub stop_signs: Vec<StopSign>,
+}
+
+impl LoggedRoute {
+    /// The logged frame nearest to arc length `s` (frames are in driving order).
+    pub fn frame_near(&self, s: f64, hint: usize) -> usize {
+        let mut i = hint.min(self.frames.len().saturating_sub(1));
+        while i + 1 < self.frames.len() && (self.frames[i + 1].s_m - s).abs() <= (self.frames[i].s_m - s).abs() {
+            i += 1;
+        }
+        while i > 0 && (self.frames[i - 1].s_m - s).abs() < (self.frames[i].s_m - s).abs() {
+            i -= 1;
+        }
+        i
+    }
+}
+
+fn partition(ds: &Dataset, table: &str, driver: &str, route: &str) -> Result<Option<DataFrame>, SimError> {
+    let path = ds.root.join(crate::convert::partition(table, driver, route));
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.sort(["frame"], SortMultipleOptions::default()).collect().at(&path)?;
+    Ok(Some(df))
+}
+
+fn i64s(df: &DataFrame, name: &str, at: &std::path::Path) -> Result<Vec<Option<i64>>, SimError> {
+    let c = df.column(name).at(at)?.cast(&DataType::Int64).at(at)?;
+    Ok(c.i64().at(at)?.iter().collect())
+}
+
+/// Reads the logged route of `driver` on `route`.
+pub fn load(ds: &Dataset, driver: &str, route: &str) -> Result<LoggedRoute, SimError> {
+    let where_ = ds.root.join(crate::convert::partition("frames", driver, route));
+    let bad = |reason: String| SimError::Data { path: where_.clone(), reason };
+    let f = partition(ds, "frames", driver, route)?.ok_or_else(|| bad("no frames for this driver and route".into()))?;
+    if f.height() < 2 {
+        return Err(bad(format!("{} frames: a route needs at least 2", f.height())));
+    }
+    let (fr, t) = (i64s(&f, "frame", &where_)?, f64_col(&f, "timestamp_s")?);
+    let (x, y, yaw, v) = (f64_col(&f, "x_m")?, f64_col(&f, "y_m")?, f64_col(&f, "yaw_deg")?, f64_col(&f, "speed_mps")?);
+    let (th, br, st) = (f64_col(&f, "throttle")?, f64_col(&f, "brake")?, f64_col(&f, "steer")?);
+    let mut frames = Vec::with_capacity(f.height());
+    for i in 0..f.height() {
+        let (Some(frame), Some(px), Some(py), Some(yw)) = (fr[i], x[i], y[i], yaw[i]) else {
+            return Err(bad(format!("frame row {i}: frame, x_m, y_m and yaw_deg are required")));
+        };
+        let pedals = Pedals { throttle: th[i].unwrap_or(0.0), brake: br[i].unwrap_or(0.0), steer: st[i].unwrap_or(0.0) };
+        frames.push(LoggedFrame { frame, t_s: t[i].unwrap_or(f64::NAN), pos: [px, py], yaw_rad: yw.to_radians(), speed_mps: v[i].unwrap_or(0.0), pedals, s_m: 0.0 });
+    }
+    let dt_s = {
+        let span = frames.last().map_or(0.0, |l| l.t_s) - frames[0].t_s;
+        if span.is_finite() && span > 0.0 { span / (frames.len() - 1) as f64 } else { 0.2 }
+    };
+    let pts: Vec<P2> = frames.iter().map(|f| f.pos).collect();
+    let path = Path::from_points(&pts, frames[0].yaw_rad.to_degrees(), PATH_STEP_M);
+    let mut s_hint = 0.0;
+    for lf in frames.iter_mut() {
+        let (s, _) = path.project(lf.pos, s_hint, 20.0);
+        lf.s_m = s;
+        s_hint = s;
+    }
+    let index: BTreeMap<i64, usize> = frames.iter().enumerate().map(|(i, f)| (f.frame, i)).collect();
+    let actors = load_actors(ds, driver, route, &index, frames.len())?;
+    let (lights, stop_signs) = load_signals(ds, driver, route, &index, &frames, &path)?;
+    let info = ds.routes()?.filter(col("driver_id").eq(lit(driver)).and(col("route_id").eq(lit(route)))).select([col("scenario")]).collect().at(&ds.root.join("routes.parquet"))?;
+    let scenario = str_col(&info, "scenario")?.into_iter().next().unwrap_or_default();
+    Ok(LoggedRoute { driver: driver.into(), route: route.into(), scenario, dt_s, path, frames, actors, lights, stop_signs })
+}
+
+fn load_actors(ds: &Dataset, driver: &str, route: &str, index: &BTreeMap<i64, usize>, n: usize) -> Result<Vec<Vec<ActorState>>, SimError> {
+    let mut out = vec![Vec::new(); n];
+    let Some(a) = partition(ds, "actors", driver, route)? else { return Ok(out) };
+    let at = ds.root.join(crate::convert::partition("actors", driver, route));
+    let (fr, id) = (i64s(&a, "frame", &at)?, i64s(&a, "actor_id", &at)?);
+    let (kind, ty) = (str_col(&a, "kind")?, str_col(&a, "type")?);
+    let (x, y, yaw, v) = (f64_col(&a, "x_m")?, f64_col(&a, "y_m")?, f64_col(&a, "yaw_deg")?, f64_col(&a, "speed_mps")?);
+    let (ex, ey) = (f64_col(&a, "extent_x_m")?, f64_col(&a, "extent_y_m")?);
+    for i in 0..a.height() {
+        let (Some(f), Some(id), Some(x), Some(y)) = (fr[i], id[i], x[i], y[i]) else { continue };
+        let Some(&k) = index.get(&f) else { continue };
+        let category = if kind[i] == "walker" {
+            Category::Pedestrian
+        } else if ty[i].starts_with("static.") {
+            Category::Static
+        } else {
+            Category::Vehicle
+        };
+        let obb = Obb { center: [x, y], yaw_rad: yaw[i].unwrap_or(0.0).to_radians(), half: [ex[i].unwrap_or(0.5).abs(), ey[i].unwrap_or(0.5).abs()] };
+        out[k].push(ActorState { id, category, obb, speed_mps: v[i].unwrap_or(0.0) });
+    }
+    Ok(out)
+}
+
+fn load_signals(ds: &Dataset, driver: &str, route: &str, index: &BTreeMap<i64, usize>, frames: &[LoggedFrame], path: &Path) -> Result<(Vec<Light>, Vec<StopSign>), SimError> {
+    let Some(s) = partition(ds, "signals", driver, route)? else { return Ok((Vec::new(), Vec::new())) };
+    let at = ds.root.join(crate::convert::partition("signals", driver, route));
+    let (fr, id) = (i64s(&s, "frame", &at)?, i64s(&s, "signal_id", &at)?);
+    let (kind, state) = (str_col(&s, "kind")?, str_col(&s, "state")?);
+    let (x, y) = (f64_col(&s, "x_m")?, f64_col(&s, "y_m")?);
+    let affects = s.column("affects_ego").at(&at)?.bool().at(&at)?.iter().collect::<Vec<_>>();
+    // id -> (kind, position, governs the ego at some frame, red per frame)
+    let mut seen: BTreeMap<i64, (bool, P2, bool, Vec<bool>)> = BTreeMap::new();
+    for i in 0..s.height() {
+        let (Some(f), Some(id), Some(x), Some(y)) = (fr[i], id[i], x[i], y[i]) else { continue };
+        let Some(&k) = index.get(&f) else { continue };
+        let e = seen.entry(id).or_insert_with(|| (kind[i] == "traffic_light", [x, y], false, vec![false; frames.len()]));
+        e.2 |= affects[i].unwrap_or(false);
+        e.3[k] = state[i].eq_ignore_ascii_case("red");
+    }
+    let (mut lights, mut stops) = (Vec::new(), Vec::new());
+    for (id, (is_light, p, governs, red)) in seen {
+        let s_hint = frames.iter().min_by(|a, b| dist2(a.pos, p).total_cmp(&dist2(b.pos, p))).map_or(0.0, |f| f.s_m);
+        let (s, d) = path.project(p, s_hint, 40.0);
+        if !governs || d.abs() > SIGNAL_MAX_OFFSET_M || s <= 0.0 || s >= path.length() {
+            continue;
+        }
+        if is_light {
+            lights.push(Light { id, s_stop_m: s, red });
+        } else {
+            stops.push(StopSign { id, s_stop_m: s });
+        }
+    }
+    Ok((lights, stops))
+}
+
+fn dist2(a: P2, b: P2) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
+}

@@ -1,0 +1,157 @@
+//! The closed-loop simulator on hand-made routes (kinematics against analytic cases, a
+//! scripted crash into a stopped car, red lights and stop signs, the timeout) and on a
+//! synthetic PDD (replaying the logged controls reproduces the logged trajectory).
+
+mod common;
+
+use common::{hidden, make_raw};
+use pdd::convert::{self, ConvertParams};
+use pdd::geometry::Path;
+use pdd::kinematics::{Pedals, VehicleParams};
+use pdd::sim::obb::Obb;
+use pdd::sim::score::InfractionKind;
+use pdd::sim::world::{self, ActorState, Category, Light, LoggedFrame, LoggedRoute, StopSign};
+use pdd::sim::{simulate, Driver, End, Observation, ReplayDriver, SimParams};
+use pdd::stats::scan::Dataset;
+
+/// A straight route along +x of `length` m logged at 5 Hz for `seconds`, optionally with a
+/// parked car ahead.
+fn straight(length: f64, seconds: f64, parked_at: Option<f64>) -> LoggedRoute {
+    let n = (seconds / 0.2) as usize + 1;
+    let frames: Vec<LoggedFrame> = (0..n)
+        .map(|i| {
+            let x = length * i as f64 / (n - 1) as f64;
+            LoggedFrame { frame: i as i64, t_s: i as f64 * 0.2, pos: [x, 0.0], yaw_rad: 0.0, speed_mps: 10.0, pedals: Pedals::default(), s_m: x }
+        })
+        .collect();
+    let car = parked_at.map(|x| ActorState { id: 7, category: Category::Vehicle, obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] }, speed_mps: 0.0 });
+    LoggedRoute {
+        driver: "D01".into(),
+        route: "R01".into(),
+        scenario: "Accident".into(),
+        dt_s: 0.2,
+        path: Path::from_points(&frames.iter().map(|f| f.pos).collect::<Vec<_>>(), 0.0, 0.5),
+        actors: vec![car.into_iter().collect(); n],
+        frames,
+        lights: Vec::new(),
+        stop_signs: Vec::new(),
+    }
+}
+
+/// Holds a speed with the inverse powertrain, a fixed steer, and optionally stops before `stop_at`.
+struct Scripted {
+    speed: f64,
+    steer: f64,
+    stop_at: Option<f64>,
+}
+
+impl Driver for Scripted {
+    fn act(&mut self, o: &Observation<'_>) -> Pedals {
+        let v = VehicleParams::default();
+        let target = match self.stop_at {
+            Some(x) if o.s_m + v.half_length_m > x - 8.0 && o.s_m + v.half_length_m < x && o.t_s < 20.0 => 0.0,
+            _ => self.speed,
+        };
+        let (throttle, brake) = v.pedals_for_accel(((target - o.state.speed_mps) / 0.5).clamp(-8.0, 3.0), o.state.speed_mps);
+        Pedals { throttle, brake, steer: self.steer }
+    }
+}
+
+#[test]
+fn kinematics_follow_analytic_cases() {
+    let veh = VehicleParams::default();
+    // Holding 10 m/s straight: x grows by 10 m/s, completion when the path ends.
+    let r = straight(200.0, 40.0, None);
+    let e = simulate(&r, &mut Scripted { speed: 10.0, steer: 0.0, stop_at: None }, &SimParams::default(), &veh);
+    assert_eq!(e.end, End::Completed);
+    assert!(e.infractions.is_empty() && e.success && e.driving_score == 1.0);
+    let at = |t: f64| e.trace.iter().find(|row| (row.t_s - t).abs() < 1e-9).unwrap();
+    assert!((at(10.0).x_m - 100.0).abs() < 0.05 && at(10.0).y_m.abs() < 1e-9, "{:?}", at(10.0));
+    // A constant steer at constant speed: yaw rate v / L * tan(δ), radius v / ω.
+    let steer = 0.05;
+    let e = simulate(&r, &mut Scripted { speed: 10.0, steer, stop_at: None }, &SimParams { timeout_margin_s: 0.0, timeout_factor: 0.25, ..SimParams::default() }, &veh);
+    let w = 10.0 / veh.wheelbase_m * veh.wheel_angle(steer).tan();
+    let row = *e.trace.iter().find(|row| (row.t_s - 6.0).abs() < 1e-9).unwrap();
+    assert!((row.yaw_rad - w * 6.0).abs() < 0.01, "yaw {} vs {}", row.yaw_rad, w * 6.0);
+    let radius = 10.0 / w;
+    let (cx, cy) = (0.0, radius);
+    assert!((((row.x_m - cx).powi(2) + (row.y_m - cy).powi(2)).sqrt() - radius).abs() < 0.1, "off the circle: {row:?}");
+    assert_eq!(e.end, End::Timeout);
+    assert!(e.infractions.iter().any(|i| i.kind == InfractionKind::Timeout));
+    assert!((e.driving_score - e.route_completion * 0.7).abs() < 1e-12);
+}
+
+#[test]
+fn driving_into_a_stopped_car_ends_the_episode_with_the_vehicle_penalty() {
+    let r = straight(200.0, 30.0, Some(60.0));
+    let e = simulate(&r, &mut Scripted { speed: 12.0, steer: 0.0, stop_at: None }, &SimParams::default(), &VehicleParams::default());
+    assert_eq!(e.end, End::Collision);
+    assert_eq!(e.infractions.len(), 1);
+    assert_eq!((e.infractions[0].kind, e.infractions[0].with_id), (InfractionKind::CollisionVehicle, Some(7)));
+    // Bumper to bumper at about 60 - 2.3 - 2.45 m from the start.
+    let last = e.trace.last().unwrap();
+    assert!(last.x_m > 60.0 - 2.3 - 2.45 - 0.5 && last.x_m < 60.0 - 2.3 - 2.45 + 2.5, "{last:?}");
+    assert!((e.route_completion - last.s_m / r.path.length()).abs() < 0.01);
+    assert!((e.driving_score - e.route_completion * 0.6).abs() < 1e-12 && !e.success);
+    // The car was the front vehicle on the way, at its centre distance.
+    let seen = e.trace.iter().find(|row| row.front.is_some()).unwrap();
+    assert_eq!(seen.front.unwrap().0, 7);
+    // A pedestrian or a cone there gives their penalties.
+    for (cat, kind, pen) in [(Category::Pedestrian, InfractionKind::CollisionPedestrian, 0.5), (Category::Static, InfractionKind::CollisionStatic, 0.65)] {
+        let mut r2 = r.clone();
+        r2.actors.iter_mut().for_each(|a| a[0].category = cat);
+        let e = simulate(&r2, &mut Scripted { speed: 12.0, steer: 0.0, stop_at: None }, &SimParams::default(), &VehicleParams::default());
+        assert_eq!(e.infractions[0].kind, kind);
+        assert!((e.driving_score - e.route_completion * pen).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn red_lights_and_unstopped_stop_signs_are_infractions() {
+    let mut r = straight(150.0, 30.0, None);
+    let n = r.frames.len();
+    // Red for the first 20 s at 50 m; a stop sign at 100 m.
+    r.lights.push(Light { id: 3, s_stop_m: 50.0, red: (0..n).map(|i| (i as f64) * 0.2 < 20.0).collect() });
+    r.stop_signs.push(StopSign { id: 4, s_stop_m: 100.0 });
+    let e = simulate(&r, &mut Scripted { speed: 10.0, steer: 0.0, stop_at: None }, &SimParams::default(), &VehicleParams::default());
+    let kinds: Vec<_> = e.infractions.iter().map(|i| (i.kind, i.with_id)).collect();
+    assert_eq!(kinds, [(InfractionKind::RedLight, Some(3)), (InfractionKind::StopSign, Some(4))]);
+    assert_eq!(e.end, End::Completed);
+    assert!((e.driving_score - 0.7 * 0.8).abs() < 1e-12 && !e.success);
+    // Stopping at the sign clears it; the light crossed after it turned green is fine.
+    let mut r2 = r.clone();
+    r2.lights[0].red = vec![false; n];
+    let e = simulate(&r2, &mut Scripted { speed: 10.0, steer: 0.0, stop_at: Some(100.0) }, &SimParams::default(), &VehicleParams::default());
+    assert!(e.infractions.is_empty(), "{:?}", e.infractions);
+    assert!(e.success);
+}
+
+#[test]
+fn replaying_the_logged_controls_reproduces_the_logged_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = make_raw(dir.path(), 1);
+    let ds_dir = dir.path().join("ds");
+    convert::run(&ConvertParams { raw, out: ds_dir.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
+    let ds = Dataset::open(&ds_dir).unwrap();
+    let mut worst = Vec::new();
+    for route in ["R01", "R06", "R12", "R16", "R18"] {
+        let r = world::load(&ds, "D01", route).unwrap();
+        assert!(r.path.length() > 20.0 && (r.dt_s - 0.2).abs() < 1e-6);
+        let e = simulate(&r, &mut ReplayDriver, &SimParams::default(), &VehicleParams::default());
+        // Compare the first 10 s (or the episode) with the log, frame by frame.
+        let n = e.trace.len().min(r.frames.len() - 1).min(50);
+        let err = (0..n)
+            .map(|k| {
+                let (row, lf) = (e.trace[k], r.frames[k + 1]);
+                ((row.x_m - lf.pos[0]).powi(2) + (row.y_m - lf.pos[1]).powi(2)).sqrt()
+            })
+            .fold(0.0f64, f64::max);
+        worst.push((route, err, e.end));
+    }
+    // The same vehicle model and substeps as synth: only the logged controls' rounding to
+    // 4 decimals separates the replay from the log (measured: 1 to 4 mm).
+    for (route, err, end) in &worst {
+        assert!(*err < 0.05, "{route}: the replay drifted {err:.3} m from the log within 10 s ({worst:?})");
+        assert_eq!(*end, End::Completed, "{route}");
+    }
+}
