@@ -269,3 +269,27 @@ fn policy_instructions_and_train_config_errors_from_the_command_line() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("grpo.group"), "{}", String::from_utf8_lossy(&bad.stderr));
 }
+
+#[test]
+fn sim_replays_a_route_from_the_command_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = tmp.path().join("raw");
+    assert_eq!(pdd().args(["synth", "--drivers", "1", "--duration-scale", "0.2", "--image-size", "32x16", "--out"]).arg(&raw).output().unwrap().status.code(), Some(0));
+    let ds = tmp.path().join("ds");
+    assert_eq!(pdd().arg("convert").arg(&raw).arg("--out").arg(&ds).output().unwrap().status.code(), Some(0));
+    let ep = tmp.path().join("episode.json");
+    let out = pdd().arg("sim").arg(&ds).args(["--driver", "D01", "--route", "R06", "--json", "--out"]).arg(&ep).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((v["driven_by"].as_str(), v["end"].as_str(), v["scenario"].as_str()), (Some("human replay"), Some("completed"), Some("CrossingBicycleFlow")));
+    let e: serde_json::Value = serde_json::from_slice(&std::fs::read(&ep).unwrap()).unwrap();
+    let n = e["trace"].as_array().unwrap().len();
+    assert!((e["sim_time_s"].as_f64().unwrap() - 0.2 * n as f64).abs() < 1e-9);
+    // A route the dataset lacks, or a policy folder that is none: exit 2, named.
+    let bad = pdd().arg("sim").arg(&ds).args(["--driver", "D09", "--route", "R06"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("D09/R06"));
+    let bad = pdd().arg("sim").arg(&ds).args(["--driver", "D01", "--route", "R06", "--policy"]).arg(tmp.path()).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("config.json"), "{}", String::from_utf8_lossy(&bad.stderr));
+}

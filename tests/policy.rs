@@ -141,3 +141,54 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     // The CNN's features feed the trunk: its first layer is 15 state + 16 image features wide.
     assert_eq!(w["base.trunk1.weight"].dims(), &[64, 15 + 16]);
 }
+
+#[test]
+fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
+    use pdd::policy::context::Condition;
+    use pdd::policy::load::LoadedPolicy;
+    use pdd::sim::policy_driver::{state_of, PolicyDriver};
+    use pdd::sim::{simulate, world, Observation, SimParams};
+    let f = fixture();
+    let mut cfg = small(&[Variant::Dmw]);
+    (cfg.bc.epochs, cfg.grpo.steps, cfg.grpo.eval_every) = (2, 200, 100);
+    let p = params("pol-sim", cfg);
+    policy::run_train(&p, &hidden()).unwrap();
+    let pol = LoadedPolicy::load(&p.out, Variant::Dmw).unwrap();
+    assert_eq!(pol.embedding_dim, 16);
+    let ds = pdd::stats::scan::Dataset::open(&f.dataset).unwrap();
+    let splits = pdd::artifact::Splits::read(&f.splits).unwrap();
+    // A junction route of the test split (no obstacle to pass on the way).
+    let (driver, route) = (splits.id_drivers[0].clone(), splits.test_routes_by_type["traffic_sign"][0].clone());
+    let r = world::load(&ds, &driver, &route).unwrap();
+    // At the first frame the simulated ego stands where the log does: the features the
+    // driver builds equal the dataset's (accelerations and yaw rate start at 0; the front
+    // vehicle comes from the replayed boxes).
+    let frames = policy::data::load(&ds, std::slice::from_ref(&driver), None).unwrap();
+    let i0 = (0..frames.len()).find(|&i| frames.routes[frames.route_of[i]].route == route).unwrap();
+    let logged = &frames.raw_state[i0 * 15..(i0 + 1) * 15];
+    let (s0, d0) = r.path.project(r.frames[0].pos, 0.0, 5.0);
+    let obs = Observation { step: 0, t_s: 0.0, state: pdd::kinematics::VehicleState { pos: r.frames[0].pos, yaw_rad: r.frames[0].yaw_rad, speed_mps: r.frames[0].speed_mps }, s_m: s0, d_m: d0, log_frame: 0, route: &r, front: None };
+    let built = state_of(&obs, None);
+    // The target point is taken on the logged path rather than the route: centimetres apart.
+    for (j, tol) in [(0, 1e-3), (1, 1e-3), (2, 1e-3), (6, 1e-3), (7, 0.05), (8, 0.05), (9, 1e-3), (14, 1e-3)] {
+        assert!((built[j] - logged[j] as f64).abs() < tol || (built[j].is_nan() && logged[j].is_nan()), "feature {j}: {} vs {}", built[j], logged[j]);
+    }
+    let z = pdd::augment::read_embeddings(&f.embeddings).unwrap();
+    let run = |style: Option<Style>| {
+        let instruction = style.and_then(|s| pdd::policy::instructions::InstructionSet::builtin().of(&r.scenario, s).first().map(|i| (s, i.text.clone())));
+        let cond = pol.condition(&z, &Condition { driver: driver.clone(), instruction }).unwrap();
+        let mut d = PolicyDriver::new(&pol, cond);
+        let e = simulate(&r, &mut d, &SimParams::default(), &pdd::kinematics::VehicleParams::default());
+        assert!(d.error.is_none(), "{:?}", d.error);
+        assert_eq!(d.cells.len(), e.trace.len());
+        e
+    };
+    let e = run(None);
+    assert!(e.sim_time_s >= 5.0, "{:?} after {} s at {:.2} of the route", e.end, e.sim_time_s, e.route_completion);
+    // The instruction reaches the wheel: over the frames both episodes drove, the aggressive
+    // one is faster.
+    let (agg, cons) = (run(Some(Style::Aggressive)), run(Some(Style::Conservative)));
+    let n = agg.trace.len().min(cons.trace.len());
+    let mean = |e: &pdd::sim::Episode| e.trace[..n].iter().map(|r| r.speed_mps).sum::<f64>() / n as f64;
+    assert!(mean(&agg) > mean(&cons), "aggressive {} vs conservative {} m/s over {n} frames", mean(&agg), mean(&cons));
+}

@@ -21,7 +21,20 @@ fn straight(length: f64, seconds: f64, parked_at: Option<f64>) -> LoggedRoute {
     let frames: Vec<LoggedFrame> = (0..n)
         .map(|i| {
             let x = length * i as f64 / (n - 1) as f64;
-            LoggedFrame { frame: i as i64, t_s: i as f64 * 0.2, pos: [x, 0.0], yaw_rad: 0.0, speed_mps: 10.0, pedals: Pedals::default(), s_m: x }
+            LoggedFrame {
+                frame: i as i64,
+                t_s: i as f64 * 0.2,
+                pos: [x, 0.0],
+                yaw_rad: 0.0,
+                speed_mps: 10.0,
+                pedals: Pedals::default(),
+                s_m: x,
+                speed_limit_kmh: 50.0,
+                expert_target_mps: 10.0,
+                target_point: [10.0, 0.0],
+                target_point_next: [20.0, 0.0],
+                is_junction: 0.0,
+            }
         })
         .collect();
     let car = parked_at.map(|x| ActorState { id: 7, category: Category::Vehicle, obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] }, speed_mps: 0.0 });

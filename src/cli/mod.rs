@@ -4,6 +4,7 @@
 mod analysis;
 mod encoders;
 mod policy;
+mod sim;
 mod eval;
 mod export;
 mod pipeline;
@@ -51,6 +52,8 @@ enum Command {
     Encoders(encoders::EncodersArgs),
     /// The downstream personalized policy: behaviour cloning and GRPO (train), the instruction classifier (instructions).
     Policy(policy::PolicyArgs),
+    /// One closed-loop episode on a logged route: the replayed human controls or a trained policy at the wheel.
+    Sim(sim::SimArgs),
     /// Write training shards (WebDataset tar or Parquet) of windows of frames, grouped by split.
     Export(export::ExportArgs),
     /// Run every stage from one config (pdd.toml), skipping unchanged ones.
@@ -384,6 +387,7 @@ pub fn main() -> i32 {
         Command::Augment(a) => eval::augment_cmd(a),
         Command::Encoders(a) => encoders::encoders_cmd(a),
         Command::Policy(a) => policy::policy_cmd(a),
+        Command::Sim(a) => sim::sim_cmd(a),
         Command::Export(a) => export::export_cmd(a),
         Command::Pipeline(a) => pipeline::pipeline_cmd(a),
         Command::Demo(a) => pipeline::demo_cmd(a),

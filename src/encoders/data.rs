@@ -55,6 +55,51 @@ const FRAME_COLUMNS: [&str; 15] = [
     "steer",
 ];
 
+/// What the state features of one frame are computed from (NaN where unknown); the
+/// dataset loader and the simulator's policy driver both build them here.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateInputs {
+    pub speed_mps: f64,
+    pub speed_limit_kmh: f64,
+    pub expert_target_mps: f64,
+    pub accel_lon_mps2: f64,
+    pub accel_lat_mps2: f64,
+    pub yaw_rate_dps: f64,
+    /// The next route target point in the ego frame (x forward, y to the right).
+    pub target_point: [f64; 2],
+    /// To the front vehicle (NaN: none).
+    pub front_distance_m: f64,
+    pub headway_s: f64,
+    pub ttc_s: f64,
+    /// 1 in a junction, 0 outside.
+    pub is_junction: f64,
+}
+
+impl StateInputs {
+    /// The [`STATE`] features, in order.
+    pub fn row(&self) -> [f64; 15] {
+        let present = self.front_distance_m.is_finite();
+        let limit_mps = self.speed_limit_kmh / 3.6;
+        [
+            self.speed_mps,
+            if limit_mps > 0.5 { self.speed_mps / limit_mps } else { f64::NAN },
+            self.speed_mps - self.expert_target_mps,
+            self.accel_lon_mps2,
+            self.accel_lat_mps2,
+            self.yaw_rate_dps,
+            self.speed_limit_kmh,
+            self.target_point[0],
+            -self.target_point[1],
+            self.expert_target_mps,
+            if present { self.front_distance_m.min(FRONT_CAP_M) } else { FRONT_CAP_M },
+            if present { 1.0 } else { 0.0 },
+            if self.headway_s.is_finite() { self.headway_s.min(HEADWAY_CAP_S) } else { HEADWAY_CAP_S },
+            if self.ttc_s.is_finite() && self.ttc_s > 0.0 { (1.0 / self.ttc_s).min(INVERSE_TTC_CAP) } else { 0.0 },
+            self.is_junction,
+        ]
+    }
+}
+
 /// The per-frame feature names of a configuration.
 pub fn feature_names(inputs: &[Input]) -> Vec<&'static str> {
     let mut v = Vec::new();
@@ -159,31 +204,20 @@ pub fn load(ds: &Dataset, drivers: &[String], cfg: &RouteConfig) -> Result<Vec<R
         r.frames.push(frame.get(i).unwrap_or(i as i64));
         if state {
             // The logged target point is already in the ego frame: x forward, y to the right.
-            let (fwd, left) = (g("target_point_x_m", i), -g("target_point_y_m", i));
-            let dist = g("front_vehicle_distance_m", i);
-            let present = dist.is_finite();
-            let hw = g("headway_s", i);
-            let ttc = g("ttc_s", i);
-            let limit_mps = g("speed_limit_kmh", i) / 3.6;
-            let speed = g("speed_mps", i);
-            let row = [
-                speed,
-                if limit_mps > 0.5 { speed / limit_mps } else { f64::NAN },
-                speed - g("expert_target_speed_mps", i),
-                g("accel_lon_mps2", i),
-                g("accel_lat_mps2", i),
-                g("yaw_rate_dps", i),
-                g("speed_limit_kmh", i),
-                fwd,
-                left,
-                g("expert_target_speed_mps", i),
-                if present { dist.min(FRONT_CAP_M) } else { FRONT_CAP_M },
-                if present { 1.0 } else { 0.0 },
-                if hw.is_finite() { hw.min(HEADWAY_CAP_S) } else { HEADWAY_CAP_S },
-                if ttc.is_finite() && ttc > 0.0 { (1.0 / ttc).min(INVERSE_TTC_CAP) } else { 0.0 },
-                g("is_junction", i),
-            ];
-            r.features.extend(row.iter().map(|&v| v as f32));
+            let q = StateInputs {
+                speed_mps: g("speed_mps", i),
+                speed_limit_kmh: g("speed_limit_kmh", i),
+                expert_target_mps: g("expert_target_speed_mps", i),
+                accel_lon_mps2: g("accel_lon_mps2", i),
+                accel_lat_mps2: g("accel_lat_mps2", i),
+                yaw_rate_dps: g("yaw_rate_dps", i),
+                target_point: [g("target_point_x_m", i), g("target_point_y_m", i)],
+                front_distance_m: g("front_vehicle_distance_m", i),
+                headway_s: g("headway_s", i),
+                ttc_s: g("ttc_s", i),
+                is_junction: g("is_junction", i),
+            };
+            r.features.extend(q.row().iter().map(|&v| v as f32));
         }
         if action {
             r.features.extend(ACTION.iter().map(|n| g(n, i) as f32));

@@ -21,8 +21,6 @@ pub struct Ctx<'a> {
     pub norm: &'a Normalization,
     /// Mean and std of the expert's target speed on the training frames.
     pub speed_norm: (f64, f64),
-    /// Mean and std of the expert's steer on the training frames.
-    pub steer_norm: (f64, f64),
     /// Training frames: in-distribution drivers, training routes, with expert labels.
     pub train: Vec<usize>,
     /// Held-out frames: in-distribution drivers' test routes, with expert labels.
@@ -45,7 +43,17 @@ pub struct Condition {
     pub instruction: Option<(Style, String)>,
 }
 
-impl Ctx<'_> {
+/// Where conditioning vectors come from: user embeddings, the instruction classifier and
+/// the preference vectors.
+#[derive(Clone, Copy)]
+pub struct CondSources<'a> {
+    pub z_p: &'a BTreeMap<String, Vec<f64>>,
+    pub embedding_dim: usize,
+    pub prefs: &'a Preferences,
+    pub classifier: &'a StyleClassifier,
+}
+
+impl CondSources<'_> {
     pub fn cond_dim(&self, v: Variant) -> usize {
         match v {
             Variant::Dmw | Variant::Vanilla => self.embedding_dim + 3,
@@ -55,8 +63,10 @@ impl Ctx<'_> {
         }
     }
 
-    /// The conditioning vector of variant `v`.
-    pub fn cond_vec(&self, v: Variant, c: &Condition) -> Result<Vec<f32>, PolicyError> {
+    /// The conditioning vector of variant `v`: z_p and the instruction's class posterior
+    /// (dmw, vanilla), nothing (no-profile), the one-hot style (style-label), the
+    /// preference vector (pref-vector). No instruction reads as zeros.
+    pub fn vector(&self, v: Variant, c: &Condition) -> Result<Vec<f32>, PolicyError> {
         let instr = |out: &mut Vec<f32>, label: bool| match &c.instruction {
             Some((s, _)) if label => out.extend((0..3).map(|k| f32::from(u8::from(k == s.index())))),
             Some((_, text)) => out.extend(self.classifier.posterior(text).map(|p| p as f32)),
@@ -66,6 +76,9 @@ impl Ctx<'_> {
         match v {
             Variant::Dmw | Variant::Vanilla => {
                 let z = self.z_p.get(&c.driver).ok_or_else(|| PolicyError::Data { path: "user_embeddings.parquet".into(), reason: format!("no z_p for driver {}", c.driver) })?;
+                if z.len() != self.embedding_dim {
+                    return Err(PolicyError::Data { path: "user_embeddings.parquet".into(), reason: format!("z_p of {} has {} values, the policy {}", c.driver, z.len(), self.embedding_dim) });
+                }
                 out.extend(z.iter().map(|x| *x as f32));
                 instr(&mut out, false);
             }
@@ -76,8 +89,28 @@ impl Ctx<'_> {
                 out.extend(p.map(|x| x as f32));
             }
         }
-        debug_assert_eq!(out.len(), self.cond_dim(v));
         Ok(out)
+    }
+}
+
+/// Base actions (target speed in m/s, steer) of the motion head's standardised target
+/// speeds and each row's pure-pursuit steer.
+pub fn decode_base(motion: &Tensor, pursuit: &[f64], speed_norm: (f64, f64)) -> Result<Vec<(f64, f64)>, PolicyError> {
+    let (m, s) = speed_norm;
+    Ok(motion.to_vec2::<f32>()?.into_iter().zip(pursuit).map(|(r, p)| ((m + s * r[0] as f64).max(0.0), p.clamp(-1.0, 1.0))).collect())
+}
+
+impl Ctx<'_> {
+    pub fn sources(&self) -> CondSources<'_> {
+        CondSources { z_p: self.z_p, embedding_dim: self.embedding_dim, prefs: self.prefs, classifier: self.classifier }
+    }
+
+    pub fn cond_dim(&self, v: Variant) -> usize {
+        self.sources().cond_dim(v)
+    }
+
+    pub fn cond_vec(&self, v: Variant, c: &Condition) -> Result<Vec<f32>, PolicyError> {
+        self.sources().vector(v, c)
     }
 
     /// The batch of frames `idx` with conditioning rows `cond` (row-major, cond_dim wide).
@@ -101,17 +134,16 @@ impl Ctx<'_> {
         Ok(Obs { state: Tensor::from_vec(state, (idx.len(), N_STATE), &self.device)?, images, cond: Tensor::from_vec(cond, (idx.len(), cond_dim), &self.device)? })
     }
 
-    /// The base actions (target speed in m/s, steer) of the motion head's standardised output rows.
-    pub fn decode_base(&self, motion: &Tensor) -> Result<Vec<(f64, f64)>, PolicyError> {
-        let ((m, s), (sm, ss)) = (self.speed_norm, self.steer_norm);
-        Ok(motion.to_vec2::<f32>()?.into_iter().map(|r| ((m + s * r[0] as f64).max(0.0), (sm + ss * r[1] as f64).clamp(-1.0, 1.0))).collect())
+    pub fn decode_base(&self, motion: &Tensor, idx: &[usize]) -> Result<Vec<(f64, f64)>, PolicyError> {
+        let pursuit: Vec<f64> = idx.iter().map(|&i| self.frames.pursuit[i]).collect();
+        decode_base(motion, &pursuit, self.speed_norm)
     }
 
     /// The base actions of frames `idx`.
     pub fn base_of(&self, net: &PolicyNet, idx: &[usize], obs: &Obs) -> Result<(Tensor, Vec<(f64, f64)>), PolicyError> {
         debug_assert_eq!(obs.state.dim(0)?, idx.len());
         let h = net.hidden(obs)?.detach();
-        let base = self.decode_base(&net.motion(&h)?)?;
+        let base = self.decode_base(&net.motion(&h)?, idx)?;
         Ok((h, base))
     }
 

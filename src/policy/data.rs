@@ -45,6 +45,8 @@ pub struct Frames {
     pub scene: Vec<Scene>,
     /// Expert target speed (m/s) and steer; NaN where the log has none.
     pub expert: Vec<[f64; 2]>,
+    /// The pure-pursuit steer towards the logged target points (the base steer's geometric part).
+    pub pursuit: Vec<f64>,
     pub human: Vec<Action>,
     pub thumbs: Option<Vec<u8>>,
     pub missing_images: usize,
@@ -109,17 +111,31 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
     let extra = ds
         .table("frames")?
         .filter(col("driver_id").is_in(lit(Series::new("d".into(), dl)).implode(false), false))
-        .select([col("driver_id"), col("route_id"), col("frame"), col("expert_steer").cast(DataType::Float64), col("front_vehicle_speed_mps").cast(DataType::Float64)])
+        .select([
+            col("driver_id"),
+            col("route_id"),
+            col("frame"),
+            col("expert_steer").cast(DataType::Float64),
+            col("front_vehicle_speed_mps").cast(DataType::Float64),
+            col("target_point_x_m").cast(DataType::Float64),
+            col("target_point_y_m").cast(DataType::Float64),
+            col("target_point_next_x_m").cast(DataType::Float64),
+            col("target_point_next_y_m").cast(DataType::Float64),
+        ])
         .sort(["driver_id", "route_id", "frame"], SortMultipleOptions::default())
         .collect()
         .at(&path)?;
     let (expert_steer, front_speed) = (f64_col(&extra, "expert_steer")?, f64_col(&extra, "front_vehicle_speed_mps")?);
+    let tps = ["target_point_x_m", "target_point_y_m", "target_point_next_x_m", "target_point_next_y_m"].map(|c| f64_col(&extra, c));
+    let [tx, ty, nx, ny] = tps;
+    let (tx, ty, nx, ny) = (tx?, ty?, nx?, ny?);
+    let vehicle = crate::kinematics::VehicleParams::default();
     let n: usize = routes.iter().map(|r| r.frames.len()).sum();
     if extra.height() != n {
         return Err(PolicyError::Data { path, reason: format!("{} frames read for the state, {} for the expert's steer", n, extra.height()) });
     }
     let info = route_info(ds, drivers)?;
-    let mut f = Frames { routes: Vec::new(), route_of: Vec::new(), frame: Vec::new(), raw_state: Vec::new(), scene: Vec::new(), expert: Vec::new(), human: Vec::new(), thumbs: image.map(|_| Vec::new()), missing_images: 0 };
+    let mut f = Frames { routes: Vec::new(), route_of: Vec::new(), frame: Vec::new(), raw_state: Vec::new(), scene: Vec::new(), expert: Vec::new(), human: Vec::new(), pursuit: Vec::new(), thumbs: image.map(|_| Vec::new()), missing_images: 0 };
     let mut row = 0;
     for r in routes {
         let Some(ri) = info.get(&(r.driver.clone(), r.route.clone())) else {
@@ -140,6 +156,8 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
             f.raw_state.extend_from_slice(&x[..N_STATE]);
             f.scene.push(Scene { speed_mps: speed, reference_speed_mps: reference.max(0.0), front });
             f.expert.push([g(EXPERT_SPEED), expert_steer[row].unwrap_or(f64::NAN)]);
+            let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+            f.pursuit.push(super::residual::pursuit_steer(&vehicle, [nan(tx[row]), nan(ty[row])], [nan(nx[row]), nan(ny[row])]));
             f.human.push(Action { throttle: finite_or(g(N_STATE), 0.0), brake: finite_or(g(N_STATE + 1), 0.0), steer: finite_or(g(N_STATE + 2), 0.0) });
             row += 1;
         }

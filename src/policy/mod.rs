@@ -20,6 +20,7 @@ pub mod evaluate;
 pub mod grpo;
 pub mod hyperparams;
 pub mod instructions;
+pub mod load;
 pub mod network;
 pub mod output;
 pub mod residual;
@@ -80,8 +81,6 @@ pub struct PolicyNormalization {
     pub state: Normalization,
     pub expert_speed_mean_mps: f64,
     pub expert_speed_std_mps: f64,
-    pub expert_steer_mean: f64,
-    pub expert_steer_std: f64,
 }
 
 fn mean_std(v: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -119,7 +118,7 @@ fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), PolicyError> {
     Ok(())
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, PolicyError> {
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, PolicyError> {
     let text = std::fs::read_to_string(path).map_err(|e| PolicyError::NotAPolicy { path: path.into(), reason: e.to_string() })?;
     serde_json::from_str(&text).map_err(|e| PolicyError::NotAPolicy { path: path.into(), reason: e.to_string() })
 }
@@ -181,8 +180,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         read_json(&dir.join(files::NORMALIZATION))?
     } else {
         let (m, s) = mean_std(train_idx.iter().map(|&i| frames.expert[i][0]));
-        let (sm, ss) = mean_std(train_idx.iter().map(|&i| frames.expert[i][1]));
-        PolicyNormalization { state: frames.fit_normalization(&train_idx), expert_speed_mean_mps: m, expert_speed_std_mps: s.max(1e-3), expert_steer_mean: sm, expert_steer_std: ss.max(1e-3) }
+        PolicyNormalization { state: frames.fit_normalization(&train_idx), expert_speed_mean_mps: m, expert_speed_std_mps: s.max(1e-3) }
     };
     let prefs = Preferences::fit(&frames, &train_idx);
     let set = InstructionSet::builtin();
@@ -192,7 +190,6 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         frames: &frames,
         norm: &norm.state,
         speed_norm: (norm.expert_speed_mean_mps, norm.expert_speed_std_mps),
-        steer_norm: (norm.expert_steer_mean, norm.expert_steer_std),
         train: train_idx,
         heldout: heldout_idx,
         z_p: &z_p,

@@ -1,7 +1,8 @@
 //! The policy network (candle). The base ("motion") part sees the standardised ego state
-//! and target point, optionally CNN features of the frame's thumbnail, and predicts the
-//! base action: a target speed (standardised with the expert target's mean and std) and a
-//! steer. The residual decoder sees the base part's hidden features and the conditioning
+//! and target point, optionally CNN features of the frame's thumbnail; its motion head
+//! predicts the base target speed (standardised with the expert's mean and std on the
+//! training frames), and the base steer is geometric (pure pursuit towards the route target
+//! point, [`super::residual::pursuit_steer`]). The residual decoder sees the base part's hidden features and the conditioning
 //! vector (user embedding, instruction embedding, style label or preference vector, by
 //! variant) and gives logits over the 49 residual cells. Weights are named `base.*` and
 //! `residual.*`; GRPO trains only `residual.*`.
@@ -59,7 +60,7 @@ impl PolicyNet {
         let d_in = n_state + if image { CNN_FEATURES } else { 0 };
         let trunk1 = w.linear("base.trunk1", d_in, hidden)?;
         let trunk2 = w.linear("base.trunk2", hidden, hidden)?;
-        let motion = w.linear("base.motion", hidden, 2)?;
+        let motion = w.linear("base.motion", hidden, 1)?;
         let l1 = w.linear("residual.l1", hidden + cond_dim, hidden)?;
         // The last layer starts at zero: the untrained decoder is uniform over the cells.
         let l2w = w.constant("residual.l2.weight", &[CELLS, hidden], 0.0)?;
@@ -80,7 +81,7 @@ impl PolicyNet {
         Ok(self.trunk2.forward(&self.trunk1.forward(&x)?.relu()?)?.relu()?)
     }
 
-    /// (B, 2): standardised target speed and steer.
+    /// (B, 1): the standardised target speed.
     pub fn motion(&self, h: &Tensor) -> Result<Tensor, PolicyError> {
         Ok(self.motion.forward(h)?)
     }

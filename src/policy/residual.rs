@@ -1,7 +1,7 @@
-//! The residual action space and the controller. The motion head's base action is a target
-//! speed and a steer; the residual decoder picks one cell of a 7x7 grid of (speed scale in
-//! {0.7, 0.8, ..., 1.3}) x (steer delta in {-0.3, -0.2, ..., 0.3}), as in the paper's public
-//! code. The final action scales the target speed, adds the delta to the steer (clipped to
+//! The residual action space and the controllers. The base action is the motion head's
+//! target speed and a geometric steer (pure pursuit towards the route target point); the
+//! residual decoder picks one cell of a 7x7 grid of (speed scale in {0.7, 0.8, ..., 1.3}) x
+//! (steer delta in {-0.3, -0.2, ..., 0.3}), as in the paper's public code. The final action scales the target speed, adds the delta to the steer (clipped to
 //! [-1, 1]) and turns the target speed into pedals with a first-order speed controller:
 //! a = clamp((v_target - v) / time_constant, -max decel, max accel), then the vehicle
 //! model's inverse powertrain (`pedals_for_accel`), clipped to [0, 1].
@@ -18,6 +18,31 @@ pub fn decode(cell: usize) -> (f64, f64) {
     assert!(cell < CELLS, "residual cell {cell} out of range");
     let (i, j) = (cell / SIDE, cell % SIDE);
     ((7 + i) as f64 / 10.0, (j as f64 - 3.0) / 10.0)
+}
+
+/// Target points nearer than this are passed over for the next one (m).
+pub const MIN_LOOKAHEAD_M: f64 = 4.0;
+
+/// The geometric part of the base steer: pure pursuit towards the route target point (the
+/// next one when the first is nearer than [`MIN_LOOKAHEAD_M`]), both in the ego frame (x
+/// forward, y to the right): curvature 2y / (x² + y²), through the vehicle model's
+/// curvature-to-steer map. Unknown targets give 0.
+pub fn pursuit_steer(vehicle: &VehicleParams, target: [f64; 2], next: [f64; 2]) -> f64 {
+    let ok = |t: [f64; 2]| t.iter().all(|v| v.is_finite());
+    let d2 = |t: [f64; 2]| t[0] * t[0] + t[1] * t[1];
+    let t = if ok(target) && d2(target) >= MIN_LOOKAHEAD_M * MIN_LOOKAHEAD_M {
+        target
+    } else if ok(next) {
+        next
+    } else if ok(target) {
+        target
+    } else {
+        return 0.0;
+    };
+    if d2(t) < 1e-6 {
+        return 0.0;
+    }
+    vehicle.steer_for_curvature(2.0 * t[1] / d2(t))
 }
 
 /// A (throttle, brake, steer) command.
@@ -80,6 +105,18 @@ mod tests {
         }
         assert_eq!(decode(IDENTITY), (1.0, 0.0));
         assert_eq!(CELLS, 49);
+    }
+
+    #[test]
+    fn pursuit_steers_towards_the_target_point() {
+        let v = VehicleParams::default();
+        assert_eq!(pursuit_steer(&v, [10.0, 0.0], [20.0, 0.0]), 0.0);
+        // 10 m ahead, 1 m to the right: curvature 2 / 101, a right turn.
+        let s = pursuit_steer(&v, [10.0, 1.0], [20.0, 3.0]);
+        assert!((s - v.steer_for_curvature(2.0 / 101.0)).abs() < 1e-12 && s > 0.0);
+        // Too near: the next point is used; unknown: 0.
+        assert_eq!(pursuit_steer(&v, [1.0, 1.0], [10.0, -1.0]), v.steer_for_curvature(-2.0 / 101.0));
+        assert_eq!(pursuit_steer(&v, [f64::NAN, 0.0], [f64::NAN, 0.0]), 0.0);
     }
 
     #[test]

@@ -1,5 +1,5 @@
 //! Training of one variant: behaviour cloning (the motion head on the expert's target
-//! speed and steer, MSE; the residual head on the cell nearest the driver's own action,
+//! speed, MSE; the residual head on the cell nearest the driver's own action,
 //! label-smoothed cross-entropy), then GRPO on the residual decoder only. A checkpoint
 //! (weights, optimizer moments, state) is written after every BC epoch and every
 //! `eval_every` GRPO steps, so `--resume` continues exactly where a run stopped.
@@ -183,9 +183,9 @@ fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], labels: &[u32]
     }
     let obs = ctx.obs(idx, flat, ctx.cond_dim(v))?;
     let hidden = net.hidden(&obs)?;
-    let ((m, s), (sm, ss)) = (ctx.speed_norm, ctx.steer_norm);
-    let y: Vec<f32> = idx.iter().flat_map(|&i| [((f.expert[i][0] - m) / s) as f32, ((f.expert[i][1] - sm) / ss) as f32]).collect();
-    let y = Tensor::from_vec(y, (idx.len(), 2), &ctx.device)?;
+    let (m, s) = ctx.speed_norm;
+    let y: Vec<f32> = idx.iter().map(|&i| ((f.expert[i][0] - m) / s) as f32).collect();
+    let y = Tensor::from_vec(y, (idx.len(), 1), &ctx.device)?;
     let motion = (net.motion(&hidden)? - y)?.sqr()?.mean_all()?;
     let ls = ctx.cfg.bc.label_smoothing;
     let mut q = vec![(ls / CELLS as f64) as f32; idx.len() * CELLS];

@@ -144,7 +144,7 @@ pub fn simulate(route: &LoggedRoute, driver: &mut dyn Driver, p: &SimParams, veh
         let front_before = s + vehicle.half_length_m;
         (s, d) = route.path.project(st.pos, s, 10.0);
         best_s = best_s.max(s);
-        log_frame = route.frame_near(s, log_frame);
+        log_frame = route.frame_near(s, t + dt, log_frame, 1.0);
         let front_now = s + vehicle.half_length_m;
         trace.push(Row {
             t_s: t + dt,

@@ -4,11 +4,13 @@
 //! the ego with a [`engine::Driver`] through the vehicle model of `pdd synth` while the
 //! other actors replay their logs, and records collisions (oriented boxes, [`obb`]), red
 //! lights, stop signs, route completion and the timeout; [`score`] turns an episode into
-//! Bench2Drive's Driving Score and success.
+//! Bench2Drive's Driving Score and success; [`policy_driver`] puts a trained `pdd policy`
+//! variant at the wheel.
 
 pub mod engine;
 pub mod errors;
 pub mod obb;
+pub mod policy_driver;
 pub mod score;
 pub mod world;
 

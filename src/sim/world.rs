@@ -29,6 +29,14 @@ pub struct LoggedFrame {
     pub pedals: Pedals,
     /// Arc length of the logged position along the path.
     pub s_m: f64,
+    /// What a policy reads from the log at this place (NaN where unknown).
+    pub speed_limit_kmh: f64,
+    pub expert_target_mps: f64,
+    /// The logged route target points (next and the one after), in the logged pose's ego frame.
+    pub target_point: [f64; 2],
+    pub target_point_next: [f64; 2],
+    /// 1 in a junction, 0 outside, NaN unknown.
+    pub is_junction: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -75,16 +83,31 @@ pub struct LoggedRoute {
 }
 
 impl LoggedRoute {
-    /// The logged frame nearest to arc length `s` (frames are in driving order).
-    pub fn frame_near(&self, s: f64, hint: usize) -> usize {
-        let mut i = hint.min(self.frames.len().saturating_sub(1));
-        while i + 1 < self.frames.len() && (self.frames[i + 1].s_m - s).abs() <= (self.frames[i].s_m - s).abs() {
+    /// The logged frame for the simulated ego at arc length `s` and time `t_s` (from the
+    /// start): among the frames within `tolerance_m` of `s` along the path, the one logged
+    /// nearest in time (a driver waiting at a light logs many frames at one place), else the
+    /// nearest along the path. `hint` is the previous answer.
+    pub fn frame_near(&self, s: f64, t_s: f64, hint: usize, tolerance_m: f64) -> usize {
+        let f = &self.frames;
+        let mut i = hint.min(f.len().saturating_sub(1));
+        while i + 1 < f.len() && (f[i + 1].s_m - s).abs() <= (f[i].s_m - s).abs() {
             i += 1;
         }
-        while i > 0 && (self.frames[i - 1].s_m - s).abs() < (self.frames[i].s_m - s).abs() {
+        while i > 0 && (f[i - 1].s_m - s).abs() < (f[i].s_m - s).abs() {
             i -= 1;
         }
-        i
+        if (f[i].s_m - s).abs() > tolerance_m {
+            return i;
+        }
+        let (mut lo, mut hi) = (i, i);
+        while lo > 0 && (f[lo - 1].s_m - s).abs() <= tolerance_m {
+            lo -= 1;
+        }
+        while hi + 1 < f.len() && (f[hi + 1].s_m - s).abs() <= tolerance_m {
+            hi += 1;
+        }
+        let t0 = f[0].t_s;
+        (lo..=hi).min_by(|&a, &b| (f[a].t_s - t0 - t_s).abs().total_cmp(&(f[b].t_s - t0 - t_s).abs())).unwrap_or(i)
     }
 }
 
@@ -113,13 +136,30 @@ pub fn load(ds: &Dataset, driver: &str, route: &str) -> Result<LoggedRoute, SimE
     let (fr, t) = (i64s(&f, "frame", &where_)?, f64_col(&f, "timestamp_s")?);
     let (x, y, yaw, v) = (f64_col(&f, "x_m")?, f64_col(&f, "y_m")?, f64_col(&f, "yaw_deg")?, f64_col(&f, "speed_mps")?);
     let (th, br, st) = (f64_col(&f, "throttle")?, f64_col(&f, "brake")?, f64_col(&f, "steer")?);
+    let (lim, exp, tx, ty) = (f64_col(&f, "speed_limit_kmh")?, f64_col(&f, "expert_target_speed_mps")?, f64_col(&f, "target_point_x_m")?, f64_col(&f, "target_point_y_m")?);
+    let (nx, ny) = (f64_col(&f, "target_point_next_x_m")?, f64_col(&f, "target_point_next_y_m")?);
+    let junction: Vec<Option<bool>> = f.column("is_junction").at(&where_)?.bool().at(&where_)?.iter().collect();
+    let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let mut frames = Vec::with_capacity(f.height());
     for i in 0..f.height() {
         let (Some(frame), Some(px), Some(py), Some(yw)) = (fr[i], x[i], y[i], yaw[i]) else {
             return Err(bad(format!("frame row {i}: frame, x_m, y_m and yaw_deg are required")));
         };
         let pedals = Pedals { throttle: th[i].unwrap_or(0.0), brake: br[i].unwrap_or(0.0), steer: st[i].unwrap_or(0.0) };
-        frames.push(LoggedFrame { frame, t_s: t[i].unwrap_or(f64::NAN), pos: [px, py], yaw_rad: yw.to_radians(), speed_mps: v[i].unwrap_or(0.0), pedals, s_m: 0.0 });
+        frames.push(LoggedFrame {
+            frame,
+            t_s: t[i].unwrap_or(f64::NAN),
+            pos: [px, py],
+            yaw_rad: yw.to_radians(),
+            speed_mps: v[i].unwrap_or(0.0),
+            pedals,
+            s_m: 0.0,
+            speed_limit_kmh: nan(lim[i]),
+            expert_target_mps: nan(exp[i]),
+            target_point: [nan(tx[i]), nan(ty[i])],
+            target_point_next: [nan(nx[i]), nan(ny[i])],
+            is_junction: junction[i].map_or(f64::NAN, f64::from),
+        });
     }
     let dt_s = {
         let span = frames.last().map_or(0.0, |l| l.t_s) - frames[0].t_s;
@@ -199,4 +239,35 @@ fn load_signals(ds: &Dataset, driver: &str, route: &str, index: &BTreeMap<i64, u
 
 fn dist2(a: P2, b: P2) -> f64 {
     (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_place_logged_many_times_is_matched_by_time() {
+        // At 0, 5, then waiting at 10 m from t = 2 s to 6 s, then 15 m.
+        let at = |t: f64, s: f64| LoggedFrame {
+            frame: (t * 5.0) as i64,
+            t_s: 100.0 + t,
+            pos: [s, 0.0],
+            yaw_rad: 0.0,
+            speed_mps: 0.0,
+            pedals: Pedals::default(),
+            s_m: s,
+            speed_limit_kmh: 30.0,
+            expert_target_mps: 0.0,
+            target_point: [0.0; 2],
+            target_point_next: [0.0; 2],
+            is_junction: 0.0,
+        };
+        let frames = vec![at(0.0, 0.0), at(1.0, 5.0), at(2.0, 10.0), at(4.0, 10.0), at(6.0, 10.0), at(7.0, 15.0)];
+        let r = LoggedRoute { driver: "D".into(), route: "R".into(), scenario: "S".into(), dt_s: 0.2, path: Path::from_points(&[[0.0, 0.0], [15.0, 0.0]], 0.0, 0.5), actors: vec![Vec::new(); 6], frames, lights: Vec::new(), stop_signs: Vec::new() };
+        assert_eq!(r.frame_near(4.0, 1.0, 0, 1.0), 1);
+        assert_eq!(r.frame_near(10.0, 2.5, 1, 1.0), 2);
+        assert_eq!(r.frame_near(10.0, 4.2, 2, 1.0), 3);
+        assert_eq!(r.frame_near(10.2, 9.0, 0, 1.0), 4);
+        assert_eq!(r.frame_near(14.0, 3.0, 4, 1.0), 5);
+    }
 }

@@ -1,0 +1,84 @@
+//! A trained variant read back from POLICY_DIR, and one decision of it: the base action,
+//! the residual cell the decoder ranks first, and the final action. The simulator's policy
+//! driver calls this every frame.
+
+use super::context::{decode_base, CondSources, Condition};
+use super::data::{Preferences, N_STATE};
+use super::errors::PolicyError;
+use super::evaluate::argmax;
+use super::hyperparams::{ObsInput, PolicyConfig, Variant};
+use super::instructions::StyleClassifier;
+use super::network::{Obs, PolicyNet};
+use super::residual::{Action, Controller};
+use super::{files, read_json, PolicyNormalization};
+use candle_core::{Device, Tensor};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+pub struct LoadedPolicy {
+    pub variant: Variant,
+    pub config: PolicyConfig,
+    pub norm: PolicyNormalization,
+    pub prefs: Preferences,
+    pub classifier: StyleClassifier,
+    pub net: PolicyNet,
+    pub controller: Controller,
+    /// Width of z_p the variant was trained with (0 when it reads none).
+    pub embedding_dim: usize,
+    device: Device,
+}
+
+/// One decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    pub base_speed_mps: f64,
+    pub base_steer: f64,
+    pub cell: usize,
+    pub action: Action,
+}
+
+impl LoadedPolicy {
+    pub fn load(dir: &Path, variant: Variant) -> Result<Self, PolicyError> {
+        let config: PolicyConfig = read_json(&dir.join(files::CONFIG))?;
+        let norm: PolicyNormalization = read_json(&dir.join(files::NORMALIZATION))?;
+        let prefs: Preferences = read_json(&dir.join(files::PREFERENCES))?;
+        let classifier: StyleClassifier = read_json(&dir.join(files::CLASSIFIER))?;
+        let weights = dir.join(variant.as_str()).join(super::train::MODEL);
+        if !weights.is_file() {
+            return Err(PolicyError::NotAPolicy { path: dir.into(), reason: format!("no trained variant {} ({} missing)", variant.as_str(), weights.display()) });
+        }
+        let device = crate::encoders::device()?;
+        let tensors = candle_core::safetensors::load(&weights, &device).map_err(|e| PolicyError::NotAPolicy { path: weights.clone(), reason: e.to_string() })?;
+        let l1 = tensors.get("residual.l1.weight").ok_or_else(|| PolicyError::NotAPolicy { path: weights.clone(), reason: "no tensor residual.l1.weight".into() })?;
+        let cond_dim = l1.dims().get(1).copied().unwrap_or(0).saturating_sub(config.hidden);
+        let embedding_dim = match variant {
+            Variant::Dmw | Variant::Vanilla => cond_dim.saturating_sub(3),
+            _ => 0,
+        };
+        let net = PolicyNet::new(N_STATE, config.inputs.contains(&ObsInput::Image), config.hidden, cond_dim, 0, &device)?;
+        net.weights.set_all(tensors, &weights)?;
+        let controller = Controller { vehicle: crate::kinematics::VehicleParams::default(), time_constant_s: config.controller_time_constant_s };
+        Ok(LoadedPolicy { variant, config, norm, prefs, classifier, net, controller, embedding_dim, device })
+    }
+
+    /// The conditioning vector for `c`; `z_p` holds the user embeddings (dmw, vanilla).
+    pub fn condition(&self, z_p: &BTreeMap<String, Vec<f64>>, c: &Condition) -> Result<Vec<f32>, PolicyError> {
+        CondSources { z_p, embedding_dim: self.embedding_dim, prefs: &self.prefs, classifier: &self.classifier }.vector(self.variant, c)
+    }
+
+    /// The decision for the raw state features `state` (encoders' STATE order, NaN where
+    /// unknown), the pure-pursuit steer towards the route target and conditioning `cond`.
+    pub fn decide(&self, state: &[f64; N_STATE], pursuit: f64, cond: &[f32]) -> Result<Decision, PolicyError> {
+        if self.net.has_image() {
+            return Err(PolicyError::Params { field: "inputs", reason: "policies with the image input cannot drive the simulator yet".into() });
+        }
+        let row: Vec<f32> = state.iter().enumerate().map(|(j, &v)| self.norm.state.apply(j, v as f32)).collect();
+        let obs = Obs { state: Tensor::from_vec(row, (1, N_STATE), &self.device)?, images: None, cond: Tensor::from_vec(cond.to_vec(), (1, cond.len()), &self.device)? };
+        let h = self.net.hidden(&obs)?;
+        let (v, s) = decode_base(&self.net.motion(&h)?, &[pursuit], (self.norm.expert_speed_mean_mps, self.norm.expert_speed_std_mps))?[0];
+        let logits = self.net.residual_logits(&h, &obs.cond)?.to_vec2::<f32>()?;
+        let cell = argmax(&logits[0]);
+        let speed = if state[0].is_finite() { state[0] } else { 0.0 };
+        Ok(Decision { base_speed_mps: v, base_steer: s, cell, action: self.controller.apply(speed, v, s, cell) })
+    }
+}

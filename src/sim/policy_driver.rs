@@ -1,0 +1,84 @@
+//! A trained policy at the wheel: each frame its state features are built from the
+//! simulated ego (speed, accelerations and yaw rate from the last frame, the front vehicle
+//! among the replayed actors, headway and TTC from them) and from the log at the nearest
+//! place along the path (speed limit, the expert's target speed, junction); route target
+//! points are taken on the logged path (see [`targets_of`]). The same features `pdd policy
+//! train` learned from.
+
+use super::engine::{Driver, Observation};
+use crate::encoders::data::StateInputs;
+use crate::geometry::to_local;
+use crate::kinematics::Pedals;
+use crate::policy::load::LoadedPolicy;
+
+pub struct PolicyDriver<'a> {
+    policy: &'a LoadedPolicy,
+    cond: Vec<f32>,
+    prev: Option<(f64, f64)>,
+    /// The residual cell chosen at every frame.
+    pub cells: Vec<usize>,
+    /// The first error, if a decision failed (the driver then brakes).
+    pub error: Option<String>,
+}
+
+impl<'a> PolicyDriver<'a> {
+    pub fn new(policy: &'a LoadedPolicy, cond: Vec<f32>) -> Self {
+        PolicyDriver { policy, cond, prev: None, cells: Vec::new(), error: None }
+    }
+}
+
+/// Spacing of route target points (m), as in PDD's logs.
+pub const TARGET_SPACING_M: f64 = 10.0;
+
+/// The route target points of `o` in the simulated ego's frame, taken on the logged path:
+/// the first waypoint of the 10 m grid at least 5 m ahead and the one after (the spacing
+/// PDD's logs use). The simulated ego is thus guided along the path the driver drove, lane
+/// changes and overtakes included.
+pub fn targets_of(o: &Observation<'_>) -> ([f64; 2], [f64; 2]) {
+    let first = ((o.s_m + 5.0) / TARGET_SPACING_M).ceil() * TARGET_SPACING_M;
+    let at = |s: f64| to_local(o.route.path.world(s, 0.0), o.state.pos, o.state.yaw_rad);
+    (at(first), at(first + TARGET_SPACING_M))
+}
+
+/// The state features of `o` (in `encoders::data::STATE` order).
+pub fn state_of(o: &Observation<'_>, prev: Option<(f64, f64)>) -> [f64; 15] {
+    let lf = &o.route.frames[o.log_frame];
+    let dt = o.route.dt_s;
+    let (v, yaw) = (o.state.speed_mps, o.state.yaw_rad);
+    let (accel, yaw_rate) = prev.map_or((0.0, 0.0), |(pv, py)| ((v - pv) / dt, (yaw - py) / dt));
+    let tp = targets_of(o).0;
+    let (dist, closing) = o.front.map_or((f64::NAN, f64::NAN), |(_, d, vf)| (d, v - vf));
+    StateInputs {
+        speed_mps: v,
+        speed_limit_kmh: lf.speed_limit_kmh,
+        expert_target_mps: lf.expert_target_mps,
+        accel_lon_mps2: accel,
+        accel_lat_mps2: v * yaw_rate,
+        yaw_rate_dps: yaw_rate.to_degrees(),
+        target_point: tp,
+        front_distance_m: dist,
+        headway_s: crate::record::headway_s(dist, v).unwrap_or(f64::NAN),
+        ttc_s: crate::record::ttc_s(dist, closing).unwrap_or(f64::NAN),
+        is_junction: lf.is_junction,
+    }
+    .row()
+}
+
+impl Driver for PolicyDriver<'_> {
+    fn act(&mut self, o: &Observation<'_>) -> Pedals {
+        let state = state_of(o, self.prev);
+        self.prev = Some((o.state.speed_mps, o.state.yaw_rad));
+        let (t, n) = targets_of(o);
+        let pursuit = crate::policy::residual::pursuit_steer(&self.policy.controller.vehicle, t, n);
+        match self.policy.decide(&state, pursuit, &self.cond) {
+            Ok(d) => {
+                self.cells.push(d.cell);
+                Pedals { throttle: d.action.throttle, brake: d.action.brake, steer: d.action.steer }
+            }
+            Err(e) => {
+                self.error.get_or_insert_with(|| e.to_string());
+                Pedals { throttle: 0.0, brake: 1.0, steer: 0.0 }
+            }
+        }
+    }
+}
