@@ -113,6 +113,20 @@ impl Ctx<'_> {
         self.sources().vector(v, c)
     }
 
+    /// The conditioning rows of `conds`, row-major.
+    pub fn cond_rows(&self, v: Variant, conds: &[Condition]) -> Result<Vec<f32>, PolicyError> {
+        let mut flat = Vec::with_capacity(conds.len() * self.cond_dim(v));
+        for c in conds {
+            flat.extend(self.cond_vec(v, c)?);
+        }
+        Ok(flat)
+    }
+
+    /// Each frame conditioned on its own driver, without an instruction.
+    pub fn own_conditions(&self, idx: &[usize]) -> Vec<Condition> {
+        idx.iter().map(|&i| Condition { driver: self.frames.driver(i).to_string(), instruction: None }).collect()
+    }
+
     /// The batch of frames `idx` with conditioning rows `cond` (row-major, cond_dim wide).
     pub fn obs(&self, idx: &[usize], cond: Vec<f32>, cond_dim: usize) -> Result<Obs, PolicyError> {
         let mut state = Vec::with_capacity(idx.len() * N_STATE);

@@ -82,10 +82,9 @@ impl Frames {
         for j in 0..N_STATE {
             let v: Vec<f64> = idx.iter().map(|&i| self.raw_state[i * N_STATE + j] as f64).filter(|v| v.is_finite()).collect();
             if v.len() > 1 {
-                let m = v.iter().sum::<f64>() / v.len() as f64;
-                let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64;
+                let (m, sd) = super::mean_std(v.into_iter());
                 n.mean[j] = m;
-                n.std[j] = var.sqrt().max(1e-6);
+                n.std[j] = sd.max(1e-6);
             }
         }
         n
@@ -233,13 +232,11 @@ impl Preferences {
             }
         }
         let raw: BTreeMap<String, [f64; 2]> = acc.into_iter().map(|(d, a)| (d, [if a[1] > 0.0 { a[0] / a[1] } else { 1.0 }, -a[2] / a[3].max(1.0)])).collect();
-        let n = raw.len().max(1) as f64;
         let mut mean = [0.0; 2];
         let mut std = [1.0; 2];
         for c in 0..2 {
-            mean[c] = raw.values().map(|v| v[c]).sum::<f64>() / n;
-            let var = raw.values().map(|v| (v[c] - mean[c]).powi(2)).sum::<f64>() / n;
-            std[c] = var.sqrt().max(1e-9);
+            let (m, sd) = super::mean_std(raw.values().map(|v| v[c]));
+            (mean[c], std[c]) = (m, sd.max(1e-9));
         }
         Preferences { names: ["speed_over_expert".into(), "minus_abs_accel_lon_mps2".into()], raw, mean, std }
     }

@@ -84,23 +84,15 @@ pub fn subsample(idx: &[usize], max: usize) -> Vec<usize> {
 }
 
 fn probs(net: &PolicyNet, h: &Tensor, ctx: &Ctx, v: Variant, idx: &[usize], conds: &[Condition]) -> Result<Vec<Vec<f32>>, PolicyError> {
-    let mut flat = Vec::new();
-    for c in conds {
-        flat.extend(ctx.cond_vec(v, c)?);
-    }
-    let cond = Tensor::from_vec(flat, (idx.len(), ctx.cond_dim(v)), &ctx.device)?;
+    let cond = Tensor::from_vec(ctx.cond_rows(v, conds)?, (idx.len(), ctx.cond_dim(v)), &ctx.device)?;
     Ok(candle_nn::ops::softmax_last_dim(&net.residual_logits(h, &cond)?)?.to_vec2::<f32>()?)
 }
 
 pub fn heldout(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], step: usize) -> Result<HeldOut, PolicyError> {
     let f = ctx.frames;
     let n = idx.len().max(1) as f64;
-    let own: Vec<Condition> = idx.iter().map(|&i| Condition { driver: f.driver(i).to_string(), instruction: None }).collect();
-    let mut flat = Vec::new();
-    for c in &own {
-        flat.extend(ctx.cond_vec(v, c)?);
-    }
-    let obs = ctx.obs(idx, flat, ctx.cond_dim(v))?;
+    let own = ctx.own_conditions(idx);
+    let obs = ctx.obs(idx, ctx.cond_rows(v, &own)?, ctx.cond_dim(v))?;
     let (h, base) = ctx.base_of(net, idx, &obs)?;
     let p_own = probs(net, &h, ctx, v, idx, &own)?;
     let ms = ctx.speed_norm.0;

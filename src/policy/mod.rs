@@ -83,7 +83,8 @@ pub struct PolicyNormalization {
     pub expert_speed_std_mps: f64,
 }
 
-fn mean_std(v: impl Iterator<Item = f64>) -> (f64, f64) {
+/// Mean and population standard deviation.
+pub(crate) fn mean_std(v: impl Iterator<Item = f64>) -> (f64, f64) {
     let v: Vec<f64> = v.collect();
     let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
     (m, (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len().max(1) as f64).sqrt())

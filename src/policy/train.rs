@@ -177,11 +177,7 @@ fn bc_labels(ctx: &Ctx) -> Vec<u32> {
 
 fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], labels: &[u32], opt: &mut AdamW) -> Result<(f64, f64), PolicyError> {
     let f = ctx.frames;
-    let mut flat = Vec::new();
-    for &i in idx {
-        flat.extend(ctx.cond_vec(v, &Condition { driver: f.driver(i).to_string(), instruction: None })?);
-    }
-    let obs = ctx.obs(idx, flat, ctx.cond_dim(v))?;
+    let obs = ctx.obs(idx, ctx.cond_rows(v, &ctx.own_conditions(idx))?, ctx.cond_dim(v))?;
     let hidden = net.hidden(&obs)?;
     let (m, s) = ctx.speed_norm;
     let y: Vec<f32> = idx.iter().map(|&i| ((f.expert[i][0] - m) / s) as f32).collect();
@@ -228,11 +224,7 @@ fn grpo_step(ctx: &Ctx, v: Variant, net: &PolicyNet, reference: &super::network:
         conds.push(Condition { driver, instruction });
         targets.push(target);
     }
-    let mut flat = Vec::new();
-    for c in &conds {
-        flat.extend(ctx.cond_vec(v, c)?);
-    }
-    let obs = ctx.obs(&idx, flat, ctx.cond_dim(v))?;
+    let obs = ctx.obs(&idx, ctx.cond_rows(v, &conds)?, ctx.cond_dim(v))?;
     let (hidden, base) = ctx.base_of(net, &idx, &obs)?;
     let logp_old = log_softmax(&net.residual_logits(&hidden, &obs.cond)?)?.detach();
     let logp_ref = log_softmax(&reference.forward(&hidden, &obs.cond)?)?.detach();
