@@ -135,16 +135,19 @@ pub struct Normalization {
 impl Normalization {
     /// From every frame of `routes`, ignoring unknown values.
     pub fn fit(routes: &[&Route], names: &[&str]) -> Self {
+        Self::fit_rows(routes.iter().flat_map(|r| r.features.chunks(names.len())), names)
+    }
+
+    /// From feature rows (one per frame, `names` wide), ignoring unknown values.
+    pub fn fit_rows<'a>(rows: impl Iterator<Item = &'a [f32]>, names: &[&str]) -> Self {
         let n = names.len();
         let (mut sum, mut sq, mut cnt) = (vec![0f64; n], vec![0f64; n], vec![0usize; n]);
-        for r in routes {
-            for row in r.features.chunks(n) {
-                for (j, &v) in row.iter().enumerate() {
-                    if v.is_finite() {
-                        sum[j] += v as f64;
-                        sq[j] += (v as f64) * (v as f64);
-                        cnt[j] += 1;
-                    }
+        for row in rows {
+            for (j, &v) in row.iter().enumerate() {
+                if v.is_finite() {
+                    sum[j] += v as f64;
+                    sq[j] += (v as f64) * (v as f64);
+                    cnt[j] += 1;
                 }
             }
         }

@@ -70,24 +70,14 @@ impl Frames {
     }
 
     /// The standardised state of frame `i`.
-    pub fn state(&self, norm: &Normalization, i: usize) -> impl Iterator<Item = f32> + '_ {
+    pub fn state<'a>(&'a self, norm: &'a Normalization, i: usize) -> impl Iterator<Item = f32> + 'a {
         let row = &self.raw_state[i * N_STATE..(i + 1) * N_STATE];
-        let norm = norm.clone();
         row.iter().enumerate().map(move |(j, &v)| norm.apply(j, v))
     }
 
-    /// Standardisation fitted on the frames `idx`.
+    /// Standardisation fitted on the frames `idx` (the route processor's fit).
     pub fn fit_normalization(&self, idx: &[usize]) -> Normalization {
-        let mut n = Normalization { names: STATE.iter().map(|s| s.to_string()).collect(), mean: vec![0.0; N_STATE], std: vec![1.0; N_STATE] };
-        for j in 0..N_STATE {
-            let v: Vec<f64> = idx.iter().map(|&i| self.raw_state[i * N_STATE + j] as f64).filter(|v| v.is_finite()).collect();
-            if v.len() > 1 {
-                let (m, sd) = super::mean_std(v.into_iter());
-                n.mean[j] = m;
-                n.std[j] = sd.max(1e-6);
-            }
-        }
-        n
+        Normalization::fit_rows(idx.iter().map(|&i| &self.raw_state[i * N_STATE..(i + 1) * N_STATE]), &STATE)
     }
 }
 
