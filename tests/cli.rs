@@ -236,7 +236,7 @@ fn pipeline_init_writes_a_config_that_runs() {
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let st: Vec<(&str, &str)> = r["stages"].as_array().unwrap().iter().map(|s| (s["stage"].as_str().unwrap(), s["status"].as_str().unwrap())).collect();
-    assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 12, "{st:?}");
+    assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 13, "{st:?}");
     assert!(st.contains(&("export", "disabled")));
     let rep = pdd().arg("report").arg(&run).arg("--json").output().unwrap();
     assert_eq!(rep.status.code(), Some(0));
@@ -284,7 +284,8 @@ fn sim_replays_a_route_from_the_command_line() {
     assert_eq!((v["driven_by"].as_str(), v["end"].as_str(), v["scenario"].as_str()), (Some("human replay"), Some("completed"), Some("CrossingBicycleFlow")));
     let e: serde_json::Value = serde_json::from_slice(&std::fs::read(&ep).unwrap()).unwrap();
     let n = e["trace"].as_array().unwrap().len();
-    assert!((e["sim_time_s"].as_f64().unwrap() - 0.2 * n as f64).abs() < 1e-9);
+    // The trace holds the initial state and every simulated frame.
+    assert!((e["sim_time_s"].as_f64().unwrap() - 0.2 * (n - 1) as f64).abs() < 1e-9);
     // A route the dataset lacks, or a policy folder that is none: exit 2, named.
     let bad = pdd().arg("sim").arg(&ds).args(["--driver", "D09", "--route", "R06"]).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));

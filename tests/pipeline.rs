@@ -80,21 +80,32 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
         assert!(text.contains("Personalized policy") && text.contains(&format!("held-out accuracy {accuracy}")), "policy section");
     }
     assert!(html.contains("<svg") && !html.contains("src=\"http"), "self-contained, plots inline");
+    // The policy evaluation: every variant and style on every driver's test routes, its
+    // tables in the report, and align-score scoring its roll-outs beside the human replay.
+    let eval: pdd::policy::eval::EvalReport = serde_json::from_slice(&std::fs::read(run.join("policy-eval/eval.json")).unwrap()).unwrap();
+    let sources: Vec<&str> = eval.sources.iter().map(|s| s.source.as_str()).collect();
+    assert_eq!(sources, ["human-replay", "dmw/none", "dmw/conservative", "dmw/neutral", "dmw/aggressive", "no-profile/none"]);
+    assert!(eval.sources.iter().all(|s| s.episodes == 4 * splits.test_routes.len()));
+    assert_eq!(align.sources.iter().map(|s| s.source.as_str()).collect::<Vec<_>>(), ["human replay", "dmw", "no-profile"]);
+    for text in [&html, &md] {
+        assert!(text.contains("Table 2") && text.contains("Table 1") && text.contains("Table 3"), "policy-eval tables in the report");
+    }
+    assert!(html.contains("id=\"policy-eval\"") && html.contains("Speed profiles"));
 
     // Unchanged: everything skipped.
     let again = pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap();
     assert!(ran(&again).is_empty(), "{:?}", statuses(&again));
     // A stats parameter: stats and the report only.
     cfg.stats.stop_speed_mps = 0.5;
-    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["stats", "augment", "policy-train", "export", "report"]);
+    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["stats", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]);
     // The split's seed: everything downstream of the split.
     cfg.split.seed = 8;
-    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["split", "cluster", "encoders", "embed", "augment", "policy-train", "align-score", "export", "report"]);
+    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["split", "cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]);
     // --only and --from.
     let only = Selection { only: Some("stats".into()), from: None };
     assert_eq!(ran(&pipeline::run(&cfg, &only, &hidden()).unwrap()), ["stats"]);
     let from = Selection { from: Some("cluster".into()), only: None };
-    assert_eq!(ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()), ["cluster", "encoders", "embed", "augment", "policy-train", "align-score", "export", "report"]);
+    assert_eq!(ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()), ["cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]);
     let bad = Selection { from: Some("nope".into()), only: None };
     assert!(pipeline::run(&cfg, &bad, &hidden()).unwrap_err().to_string().contains("stages: synth, convert"));
 }

@@ -174,13 +174,17 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
         assert!((built[j] - logged[j] as f64).abs() < tol || (built[j].is_nan() && logged[j].is_nan()), "feature {j}: {} vs {}", built[j], logged[j]);
     }
     let z = pdd::augment::read_embeddings(&f.embeddings).unwrap();
-    let run = |style: Option<Style>| {
+    let cond_of = |style: Option<Style>| {
         let instruction = style.and_then(|s| pdd::policy::instructions::InstructionSet::builtin().of(&r.scenario, s).first().map(|i| (s, i.text.clone())));
-        let cond = pol.condition(&z, &Condition { driver: driver.clone(), instruction }).unwrap();
-        let mut d = PolicyDriver::new(&pol, cond);
+        pol.condition(&z, &Condition { driver: driver.clone(), instruction }).unwrap()
+    };
+    let mut singles = Vec::new();
+    let mut run = |style: Option<Style>| {
+        let mut d = PolicyDriver::new(&pol, cond_of(style));
         let e = simulate(&r, &mut d, &SimParams::default(), &pdd::kinematics::VehicleParams::default());
         assert!(d.error.is_none(), "{:?}", d.error);
-        assert_eq!(d.cells.len(), e.trace.len());
+        assert_eq!(d.cells.len() + 1, e.trace.len());
+        singles.push((e.clone(), d.cells.clone()));
         e
     };
     let e = run(None);
@@ -191,4 +195,104 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     let n = agg.trace.len().min(cons.trace.len());
     let mean = |e: &pdd::sim::Episode| e.trace[..n].iter().map(|r| r.speed_mps).sum::<f64>() / n as f64;
     assert!(mean(&agg) > mean(&cons), "aggressive {} vs conservative {} m/s over {n} frames", mean(&agg), mean(&cons));
+    // Batched in lock step (one network call per frame for all three), each episode makes
+    // the decisions it makes alone.
+    let jobs = vec![(&r, cond_of(None)), (&r, cond_of(Some(Style::Aggressive))), (&r, cond_of(Some(Style::Conservative)))];
+    let batched = pdd::sim::policy_driver::drive_many(&pol, &jobs, &SimParams::default(), &pdd::kinematics::VehicleParams::default()).unwrap();
+    for ((e1, c1), (e2, c2)) in singles.iter().zip(&batched) {
+        assert_eq!(c1, c2);
+        assert_eq!((e1.end, e1.trace.len()), (e2.end, e2.trace.len()));
+        assert!(e1.trace.iter().zip(&e2.trace).all(|(a, b)| (a.x_m - b.x_m).abs() < 1e-6 && (a.speed_mps - b.speed_mps).abs() < 1e-6));
+    }
+}
+
+#[test]
+fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
+    use pdd::align::{self, AlignParams};
+    use pdd::cluster::{self, ClusterParams};
+    use pdd::policy::eval::{self, EvalParams};
+    let f = fixture();
+    let d = |s: &str| f.dir.path().join(s);
+    let mut cfg = small(&[Variant::Dmw, Variant::NoProfile, Variant::PrefVector]);
+    (cfg.bc.epochs, cfg.grpo.steps, cfg.grpo.eval_every) = (2, 200, 100);
+    let p = params("pol-eval", cfg);
+    policy::run_train(&p, &hidden()).unwrap();
+    cluster::run(ClusterParams { dataset: f.dataset.clone(), splits: f.splits.clone(), out: d("eval-clusters"), k: Some(2), ..ClusterParams::default() }).unwrap();
+    let splits = pdd::artifact::Splits::read(&f.splits).unwrap();
+    let drivers = vec![splits.id_drivers[0].clone(), splits.ood_drivers[0].clone()];
+    let ep = EvalParams {
+        policy: p.out.clone(),
+        dataset: f.dataset.clone(),
+        embeddings: Some(f.embeddings.clone()),
+        clusters: Some(d("eval-clusters")),
+        out: d("eval"),
+        drivers: drivers.clone(),
+        styles: vec![Style::Aggressive, Style::Conservative],
+        keep_raw: true,
+        force: true,
+        ..EvalParams::default()
+    };
+    let r = eval::run(&ep, &hidden()).unwrap();
+    let names: Vec<&str> = r.sources.iter().map(|s| s.source.as_str()).collect();
+    assert_eq!(names, ["human-replay", "dmw/none", "dmw/aggressive", "dmw/conservative", "no-profile/none", "pref-vector/none"]);
+    let n_routes = splits.test_routes.len();
+    assert!(r.missing.is_empty(), "{:?}", r.missing);
+    assert!(r.sources.iter().all(|s| s.episodes == 2 * n_routes && s.convert_diagnostics == 0), "{:?}", r.sources);
+
+    // Every episode is a line of episodes.jsonl; Table 2's DS and SR are their means.
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(d("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 6 * 2 * n_routes);
+    for row in &r.tables.table2 {
+        let mine: Vec<&serde_json::Value> = lines.iter().filter(|l| l["source"] == row.source.as_str()).collect();
+        let ds = 100.0 * mine.iter().map(|l| l["driving_score"].as_f64().unwrap()).sum::<f64>() / mine.len() as f64;
+        let sr = 100.0 * mine.iter().filter(|l| l["success"].as_bool().unwrap()).count() as f64 / mine.len() as f64;
+        assert!((row.summary.driving_score.unwrap() - ds).abs() < 1e-9 && (row.summary.success_rate_pct.unwrap() - sr).abs() < 1e-9, "{}", row.source);
+        // Speed: the mean over routes of each converted roll-out's mean speed.
+        let mut per_route = Vec::new();
+        for l in &mine {
+            let part = d(&format!("eval/rollouts/{}/dataset/frames/driver_id={}/route_id={}/part-0.parquet", row.source, l["driver_id"].as_str().unwrap(), l["route_id"].as_str().unwrap()));
+            let v: Vec<f64> = common::f64s(&common::read_parquet(&part), "speed_mps").into_iter().flatten().collect();
+            per_route.push(v.iter().sum::<f64>() / v.len() as f64);
+        }
+        let speed = per_route.iter().sum::<f64>() / per_route.len() as f64;
+        assert!((row.summary.metrics["speed_mps"].unwrap() - speed).abs() < 1e-6, "{}: {:?} vs {speed}", row.source, row.summary.metrics["speed_mps"]);
+    }
+    // The aggressive instruction drives faster than the conservative one.
+    let speed = |src: &str| r.tables.table2.iter().find(|t| t.source == src).unwrap().summary.metrics["speed_mps"].unwrap();
+    assert!(speed("dmw/aggressive") > speed("dmw/conservative"), "{} vs {}", speed("dmw/aggressive"), speed("dmw/conservative"));
+
+    // The raw roll-outs carry their tags; the instruction is the instruction set's.
+    let (d0, r0) = (&drivers[0], &splits.test_routes[0]);
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(d(&format!("eval/rollouts/dmw/aggressive/raw/routes/{d0}/{r0}/route.json"))).unwrap()).unwrap();
+    assert_eq!((meta["driver_id"].as_str(), meta["has_images"].as_bool()), (Some(d0.as_str()), Some(false)));
+    let tag = &meta["rollout"];
+    assert_eq!((tag["variant"].as_str(), tag["style"].as_str(), tag["conditioning_driver"].as_str()), (Some("dmw"), Some("aggressive"), Some(d0.as_str())));
+    let scenario = meta["scenario"].as_str().unwrap();
+    assert_eq!(tag["instruction"].as_str(), Some(pdd::policy::instructions::InstructionSet::builtin().of(scenario, Style::Aggressive)[0].text.as_str()));
+
+    // The human replay through simulate -> raw -> convert lands where the logs do (the
+    // simulator's front-vehicle rule follows the logged path, the logger's the lanes: a
+    // route's headway can differ, so agreement, not identity).
+    let logs = align::run(&AlignParams { clusters: d("eval-clusters"), dataset: Some(f.dataset.clone()), policy_eval: Some(d("eval")), out: d("eval-align"), force: true, ..AlignParams::default() }).unwrap();
+    let clusters = pdd::cluster::Clusters::read(&d("eval-clusters")).unwrap();
+    let replay = pdd::stats::scan::Dataset::open(&d("eval/rollouts/human-replay/dataset")).unwrap();
+    let (_, replayed) = align::score_dataset(&replay, "replay", &clusters, &splits, None).unwrap();
+    let logged: std::collections::BTreeMap<(String, String), usize> = logs.rollouts["human replay"].iter().map(|a| ((a.driver_id.clone(), a.route_id.clone()), a.assigned_cluster)).collect();
+    let agree = replayed.iter().filter(|a| logged.get(&(a.driver_id.clone(), a.route_id.clone())) == Some(&a.assigned_cluster)).count();
+    assert_eq!(replayed.len(), 2 * n_routes);
+    assert!(agree as f64 >= 0.75 * replayed.len() as f64, "{agree} of {} replayed routes in the logs' cluster", replayed.len());
+    let t3 = r.tables.table3.as_ref().unwrap();
+    assert_eq!(t3.columns, ["human-replay", "dmw/none", "no-profile/none", "pref-vector/none"]);
+    // align-score reads the evaluation's roll-outs and gives the same scores.
+    let dmw = logs.sources.iter().find(|s| s.source == "dmw").unwrap();
+    assert_eq!(dmw.id.score, t3.id_mean["dmw/none"]);
+    assert_eq!(logs.sources.len(), 4);
+
+    // The same inputs give the same outputs.
+    let again = eval::run(&EvalParams { out: d("eval2"), keep_raw: false, ..ep.clone() }, &hidden()).unwrap();
+    for file in ["eval.json", "eval.md", "eval.html", "episodes.jsonl", "plots/speed_profiles.svg", "plots/alignment_by_driver.svg"] {
+        assert_eq!(std::fs::read(d("eval").join(file)).unwrap(), std::fs::read(d("eval2").join(file)).unwrap(), "{file}");
+    }
+    assert!(!d("eval2/rollouts/dmw/none/raw").exists() && d("eval2/rollouts/dmw/none/dataset/manifest.json").is_file());
+    assert_eq!(again.tables, r.tables);
 }

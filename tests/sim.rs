@@ -12,6 +12,7 @@ use pdd::sim::obb::Obb;
 use pdd::sim::score::InfractionKind;
 use pdd::sim::world::{self, ActorState, Category, Light, LoggedFrame, LoggedRoute, StopSign};
 use pdd::sim::{simulate, Driver, End, Observation, ReplayDriver, SimParams};
+use pdd::sim::reactive::IdmParams;
 use pdd::stats::scan::Dataset;
 
 /// A straight route along +x of `length` m logged at 5 Hz for `seconds`, optionally with a
@@ -155,7 +156,7 @@ fn replaying_the_logged_controls_reproduces_the_logged_trajectory() {
         let n = e.trace.len().min(r.frames.len() - 1).min(50);
         let err = (0..n)
             .map(|k| {
-                let (row, lf) = (e.trace[k], r.frames[k + 1]);
+                let (row, lf) = (e.trace[k + 1], r.frames[k + 1]);
                 ((row.x_m - lf.pos[0]).powi(2) + (row.y_m - lf.pos[1]).powi(2)).sqrt()
             })
             .fold(0.0f64, f64::max);
@@ -167,4 +168,100 @@ fn replaying_the_logged_controls_reproduces_the_logged_trajectory() {
         assert!(*err < 0.05, "{route}: the replay drifted {err:.3} m from the log within 10 s ({worst:?})");
         assert_eq!(*end, End::Completed, "{route}");
     }
+}
+
+#[test]
+fn reactive_vehicles_follow_a_slow_ego_instead_of_driving_through_it() {
+    // A car logged 30 m behind the start at 12 m/s; the ego holds 6 m/s.
+    let mut r = straight(300.0, 40.0, None);
+    let n = r.frames.len();
+    for (k, actors) in r.actors.iter_mut().enumerate() {
+        let x = -30.0 + 12.0 * 0.2 * k as f64;
+        actors.push(ActorState { id: 9, category: Category::Vehicle, obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] }, speed_mps: 12.0 });
+    }
+    // And one in the next lane that never meets the ego.
+    for (k, actors) in r.actors.iter_mut().enumerate() {
+        actors.push(ActorState { id: 11, category: Category::Vehicle, obb: Obb { center: [-10.0 + 8.0 * 0.2 * k as f64, 3.5], yaw_rad: 0.0, half: [2.3, 1.0] }, speed_mps: 8.0 });
+    }
+    let veh = VehicleParams::default();
+    let e = simulate(&r, &mut Scripted { speed: 6.0, steer: 0.0, stop_at: None }, &SimParams::default(), &veh);
+    assert_eq!((e.end, e.infractions[0].kind, e.infractions[0].with_id), (End::Collision, InfractionKind::CollisionVehicle, Some(9)));
+    let p = SimParams { reactive: true, ..SimParams::default() };
+    let e = simulate(&r, &mut Scripted { speed: 6.0, steer: 0.0, stop_at: None }, &p, &veh);
+    assert_eq!(e.end, End::Completed, "{:?}", e.infractions);
+    let actors = e.reactive_actors.as_ref().unwrap();
+    assert_eq!(actors.len(), e.trace.len());
+    let idm = IdmParams::default();
+    let mut min_gap = f64::INFINITY;
+    for (row, now) in e.trace.iter().zip(actors) {
+        let car = now.iter().find(|a| a.id == 9).unwrap();
+        let gap = row.x_m - car.obb.center[0] - 2.3 - veh.half_length_m;
+        if car.obb.center[0] > -30.0 + 1.0 {
+            min_gap = min_gap.min(gap);
+        }
+        // The unblocked car is exactly where its log puts it.
+        let k = ((row.t_s / 0.2).round() as usize).min(n - 1);
+        let other = now.iter().find(|a| a.id == 11).unwrap();
+        assert!((other.obb.center[0] - (-10.0 + 8.0 * 0.2 * k as f64)).abs() < 1e-9);
+    }
+    // It settles behind the ego at about IDM's spacing s0 + v T for 6 m/s.
+    assert!(min_gap > 0.5 && min_gap < idm.min_gap_m + 6.0 * idm.time_headway_s + 2.0, "min gap {min_gap}");
+}
+
+#[test]
+fn a_rollout_written_in_the_raw_layout_converts_back_to_the_simulated_frames() {
+    use pdd::sim::rollout::{self, RolloutTag};
+    let dir = tempfile::tempdir().unwrap();
+    let raw = make_raw(dir.path(), 1);
+    let ds_dir = dir.path().join("ds");
+    convert::run(&ConvertParams { raw, out: ds_dir.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
+    let ds = Dataset::open(&ds_dir).unwrap();
+    let r = world::load(&ds, "D01", "R06").unwrap();
+    let detail = rollout::load_detail(&ds, &r).unwrap();
+    let veh = VehicleParams::default();
+    // Slower than the log: the ego falls behind, so its surroundings are the log's at the
+    // same time, not at the same place.
+    let e = simulate(&r, &mut Scripted { speed: 4.0, steer: 0.0, stop_at: None }, &SimParams { timeout_factor: 0.5, timeout_margin_s: 0.0, ..SimParams::default() }, &veh);
+    let tag = RolloutTag {
+        policy: "scripted".into(),
+        variant: "scripted".into(),
+        conditioning_driver: "D07".into(),
+        logged_driver: "D01".into(),
+        style: "none".into(),
+        instruction: None,
+        reactive: false,
+        end: e.end,
+        route_completion: e.route_completion,
+        driving_score: e.driving_score,
+        success: e.success,
+        infractions: e.infractions.clone(),
+    };
+    let out = dir.path().join("rollouts");
+    rollout::write(&out, &r, &detail, &e, &tag, veh.half_length_m).unwrap();
+    let conv = dir.path().join("rollouts-ds");
+    let report = convert::run(&ConvertParams { raw: out, out: conv.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
+    // Only the missing questionnaire of the conditioning driver; no image diagnostics.
+    assert_eq!(report.diagnostics_summary.iter().filter(|(a, _)| **a != convert::diagnostics::Action::DriverIncomplete).count(), 0, "{:?}", report.first_diagnostics);
+    let b = common::read_parquet(&conv.join(convert::partition("frames", "D07", "R06")));
+    let (x, y, v) = (common::f64s(&b, "x_m"), common::f64s(&b, "y_m"), common::f64s(&b, "speed_mps"));
+    assert_eq!(x.len(), e.trace.len());
+    for (k, row) in e.trace.iter().enumerate() {
+        assert!((x[k].unwrap() - row.x_m).abs() < 1e-4 && (y[k].unwrap() - row.y_m).abs() < 1e-4 && (v[k].unwrap() - row.speed_mps).abs() < 1e-4, "frame {k}");
+    }
+    assert!(common::strs(&b, "image_path").iter().all(Option::is_none));
+    // The front vehicle is the simulation's; the actors are the log's at the same time.
+    let fd = common::f64s(&b, "front_vehicle_distance_m");
+    for (k, row) in e.trace.iter().enumerate() {
+        assert_eq!(fd[k].map(|d| (d * 1e4).round() / 1e4), row.front.map(|f| (f.1 * 1e4).round() / 1e4), "frame {k}");
+    }
+    let a = common::read_parquet(&conv.join(convert::partition("actors", "D07", "R06")));
+    let frames = common::i64s(&a, "frame");
+    for k in [0usize, e.trace.len() / 2, e.trace.len() - 1] {
+        let logged = r.actors[k.min(r.frames.len() - 1)].len();
+        assert_eq!(frames.iter().filter(|f| **f == Some(k as i64)).count(), logged, "actors at frame {k}");
+    }
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("rollouts/routes/D07/R06/route.json")).unwrap()).unwrap();
+    assert_eq!((meta["rollout"]["logged_driver"].as_str(), meta["scenario"].as_str()), (Some("D01"), Some(r.scenario.as_str())));
+    // pdd stats reads it like any log.
+    pdd::stats::run(&pdd::stats::StatsParams { dataset: conv.clone(), out: dir.path().join("st"), write_dataset_stats: false, ..Default::default() }, &hidden()).unwrap();
 }

@@ -32,6 +32,9 @@ pub struct AlignParams {
     pub rollout_name: String,
     /// The dataset of the human replay. Default: the one the clusters were made from.
     pub dataset: Option<PathBuf>,
+    /// EVAL_DIR of `pdd policy eval`: also score each variant's roll-outs without an
+    /// instruction (its converted `rollouts/VARIANT/none/dataset`).
+    pub policy_eval: Option<PathBuf>,
     pub out: PathBuf,
     pub force: bool,
 }
@@ -44,6 +47,7 @@ impl Default for AlignParams {
             rollout_source: SourceKind::PddRaw,
             rollout_name: "policy".into(),
             dataset: None,
+            policy_eval: None,
             out: PathBuf::from("pdd-align"),
             force: false,
         }
@@ -93,9 +97,8 @@ pub fn run(p: &AlignParams) -> Result<AlignReport, AlignError> {
     let staging = Staging::begin(&p.out).map_err(io(&p.out))?;
 
     let human_ds = Dataset::open(p.dataset.as_deref().unwrap_or(Path::new(&clusters.dataset)))?;
-    let (rows, excluded) = assign(&human_ds, &clusters, &splits, Some(&splits.test_routes))?;
-    let split_of = |d: &str| if splits.is_ood(d) { "ood".to_string() } else { "id".to_string() };
-    let mut sources = vec![score::score("human replay", &rows, &split_of, excluded)];
+    let (human, rows) = score_dataset(&human_ds, "human replay", &clusters, &splits, Some(&splits.test_routes))?;
+    let mut sources = vec![human];
     let mut all_rows = BTreeMap::from([("human replay".to_string(), rows)]);
 
     if let Some(r) = &p.rollouts {
@@ -107,10 +110,21 @@ pub fn run(p: &AlignParams) -> Result<AlignReport, AlignError> {
             convert::run(&cp, &indicatif::ProgressBar::hidden())?;
             out
         };
-        let ds = Dataset::open(&root)?;
-        let (rows, excluded) = assign(&ds, &clusters, &splits, None)?;
-        sources.push(score::score(&p.rollout_name, &rows, &split_of, excluded));
+        let (scored, rows) = score_dataset(&Dataset::open(&root)?, &p.rollout_name, &clusters, &splits, None)?;
+        sources.push(scored);
         all_rows.insert(p.rollout_name.clone(), rows);
+    }
+
+    if let Some(eval) = &p.policy_eval {
+        let path = eval.join("eval.json");
+        let r: crate::policy::eval::EvalReport = serde_json::from_slice(&std::fs::read(&path).map_err(io(&path))?)?;
+        for s in r.sources.iter().filter(|s| s.style == "none" && s.variant.is_some()) {
+            let ds = Dataset::open(&crate::policy::eval::source_dir(eval, &s.source).join("dataset"))?;
+            let name = s.variant.map_or(s.source.clone(), |v| v.as_str().to_string());
+            let (scored, rows) = score_dataset(&ds, &name, &clusters, &splits, None)?;
+            sources.push(scored);
+            all_rows.insert(name, rows);
+        }
     }
 
     let report = AlignReport {
@@ -129,6 +143,14 @@ pub fn run(p: &AlignParams) -> Result<AlignReport, AlignError> {
     write("align_score.html", report::html(&report).as_bytes())?;
     staging.finish().map_err(io(&p.out))?;
     Ok(report)
+}
+
+/// The Alignment Score of the recordings of `ds` (restricted to `routes`) as source `name`,
+/// and each scored recording.
+pub fn score_dataset(ds: &Dataset, name: &str, clusters: &Clusters, splits: &Splits, routes: Option<&[String]>) -> Result<(SourceScore, Vec<Assigned>), AlignError> {
+    let (rows, excluded) = assign(ds, clusters, splits, routes)?;
+    let split_of = |d: &str| if splits.is_ood(d) { "ood".to_string() } else { "id".to_string() };
+    Ok((score::score(name, &rows, &split_of, excluded), rows))
 }
 
 /// Features and nearest centroid of every (driver, route) of `ds` (restricted to `routes`);

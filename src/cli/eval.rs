@@ -90,6 +90,9 @@ pub struct AlignArgs {
     /// Dataset of the human replay (default: the one the clusters were made from).
     #[arg(long)]
     dataset: Option<PathBuf>,
+    /// EVAL_DIR of `pdd policy eval`: also score every variant's roll-outs (no instruction).
+    #[arg(long)]
+    policy_eval: Option<PathBuf>,
     /// Output folder (align_score.json, .md, .html).
     #[arg(long, default_value = "pdd-align")]
     out: PathBuf,
@@ -108,6 +111,7 @@ pub fn align_cmd(a: AlignArgs) -> Result<i32> {
         rollout_source: a.source,
         rollout_name: a.name,
         dataset: a.dataset,
+        policy_eval: a.policy_eval,
         out: a.out.clone(),
         force: a.force,
     };

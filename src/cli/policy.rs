@@ -1,4 +1,4 @@
-//! `pdd policy train|instructions`.
+//! `pdd policy train|eval|instructions`.
 
 use super::progress_bar;
 use anyhow::{Context, Result};
@@ -16,8 +16,61 @@ pub struct PolicyArgs {
 enum PolicyCmd {
     /// Behaviour cloning then GRPO of the personalized policy and its baselines (CPU).
     Train(TrainArgs),
+    /// Closed-loop evaluation of the trained variants in the log-replay simulator: roll-outs
+    /// on every test route for every driver and style, converted, measured and scored (AS).
+    Eval(EvalArgs),
     /// Held-out accuracy of the instruction -> style classifier on the instruction set.
     Instructions(InstructionsArgs),
+}
+
+#[derive(Args, Debug)]
+struct EvalArgs {
+    /// POLICY_DIR of `pdd policy train`.
+    policy: PathBuf,
+    /// The converted dataset whose test routes are replayed.
+    dataset: PathBuf,
+    /// splits.json [default: the one POLICY_DIR was trained with].
+    #[arg(long)]
+    splits: Option<PathBuf>,
+    /// EMB_DIR of `pdd encoders embed` (z_p for dmw and vanilla).
+    #[arg(long)]
+    embeddings: Option<PathBuf>,
+    /// `pdd cluster`'s output; with it every roll-out gets its Alignment Score (Table 3).
+    #[arg(long)]
+    clusters: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "pdd-policy-eval")]
+    out: PathBuf,
+    /// Evaluate only these variants (repeatable) [default: every trained variant].
+    #[arg(long, value_enum)]
+    variant: Vec<Variant>,
+    /// Instruction styles for the variants that read them (repeatable) [default: all three].
+    #[arg(long, value_enum)]
+    style: Vec<policy::Style>,
+    /// Which of a style's instructions: 0 explicit, 1 implicit, 2 very implicit.
+    #[arg(long, default_value_t = 0)]
+    directness: usize,
+    /// Conditioning drivers (repeatable) [default: every ID and OOD driver of the split].
+    #[arg(long)]
+    driver: Vec<String>,
+    /// Vehicles behind the ego follow it (IDM) instead of replaying their logs.
+    #[arg(long)]
+    reactive: bool,
+    /// Skip the human replay (the ceiling row).
+    #[arg(long)]
+    no_human_replay: bool,
+    /// Episodes advanced in lock step through one network call.
+    #[arg(long, default_value_t = 64)]
+    batch: usize,
+    /// Keep the raw roll-outs (pdd-raw layout) beside their converted datasets.
+    #[arg(long)]
+    keep_raw: bool,
+    /// Replace the output folder if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -69,8 +122,72 @@ struct InstructionsArgs {
 pub fn policy_cmd(a: PolicyArgs) -> Result<i32> {
     match a.cmd {
         PolicyCmd::Train(a) => train(a),
+        PolicyCmd::Eval(a) => eval(a),
         PolicyCmd::Instructions(a) => instructions(a),
     }
+}
+
+fn eval(a: EvalArgs) -> Result<i32> {
+    let mut p = policy::eval::EvalParams {
+        policy: a.policy,
+        dataset: a.dataset,
+        splits: a.splits,
+        embeddings: a.embeddings,
+        clusters: a.clusters,
+        out: a.out.clone(),
+        variants: a.variant,
+        directness: a.directness,
+        drivers: a.driver,
+        human_replay: !a.no_human_replay,
+        batch: a.batch,
+        keep_raw: a.keep_raw,
+        force: a.force,
+        ..policy::eval::EvalParams::default()
+    };
+    if !a.style.is_empty() {
+        p.styles = a.style;
+    }
+    p.sim.reactive = a.reactive;
+    let bar = progress_bar(!a.json, "episodes");
+    let r = policy::eval::run(&p, &bar).context("policy eval")?;
+    bar.finish_and_clear();
+    let code = i32::from(!r.missing.is_empty() || r.sources.iter().any(|s| s.convert_diagnostics > 0));
+    if a.json {
+        let mut v = serde_json::to_value(&r)?;
+        v["timing"] = serde_json::to_value(&r.timing)?;
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(code);
+    }
+    for t in &r.tables.table2 {
+        let s = &t.summary;
+        let m = |k: &str| s.metrics.get(k).copied().flatten().map_or("–".to_string(), |v| format!("{v:.2}"));
+        println!(
+            "{:<22} {:<12} {:>4} episodes  DS {:>5.1}  SR {:>5.1} %  speed {} m/s  accel {} m/s²  collisions {}{}",
+            t.method,
+            t.style,
+            s.episodes,
+            s.driving_score.unwrap_or(f64::NAN),
+            s.success_rate_pct.unwrap_or(f64::NAN),
+            m("speed_mps"),
+            m("acceleration_mps2"),
+            s.collisions,
+            s.aligned_share.map_or(String::new(), |a| format!("  in own cluster {a:.2}"))
+        );
+    }
+    if let Some(t3) = &r.tables.table3 {
+        for c in &t3.columns {
+            let g = |m: &std::collections::BTreeMap<String, Option<f64>>| m.get(c).copied().flatten().map_or("–".to_string(), |v| format!("{v:.2}"));
+            println!("AS {:<28} ID {}  OOD {}", policy::eval::tables::method_name(c), g(&t3.id_mean), g(&t3.ood_mean));
+        }
+        println!("AS chance level {:.2}", r.chance.unwrap_or(f64::NAN));
+    }
+    let t = &r.timing;
+    println!("{:.0} simulated s in {:.1} s of simulation ({:.0}x real time); {:.1} s in all", r.sim_time_s, t.sim_wall_s, t.real_time_factor, t.wall_s);
+    if !r.missing.is_empty() {
+        println!("missing from the dataset: {}", r.missing.join(", "));
+    }
+    println!("report: {}", a.out.join("eval.md").display());
+    Ok(code)
 }
 
 fn train(a: TrainArgs) -> Result<i32> {

@@ -201,6 +201,8 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
         return data;
     }
     let fps = meta.fps;
+    // Recordings without a camera (policy roll-outs) say so; their frames have no image.
+    let has_images = meta.extra.get(crate::raw::HAS_IMAGES_KEY).and_then(serde_json::Value::as_bool).unwrap_or(true);
 
     // Annotation files, by frame number; the listing tells symlinks apart without a stat per file.
     let mut files: Vec<(i64, bool, PathBuf, bool)> = Vec::new();
@@ -281,9 +283,10 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
         let mut image = None;
         let img_name = img_rel.rsplit('/').next().unwrap_or_default().to_string();
         let listed = image_links.get(&img_name).copied();
-        match read_image(&root.join(&img_rel), listed, canon_root.as_deref()) {
+        match if has_images { read_image(&root.join(&img_rel), listed, canon_root.as_deref()).map(Some) } else { Ok(None) } {
+            Ok(None) => {}
             Err(e) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("missing image: {e}"), Action::ValueSetToNull)),
-            Ok(bytes) => match images::jpeg_size(&bytes) {
+            Ok(Some(bytes)) => match images::jpeg_size(&bytes) {
                 Err(e) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("not a decodable JPEG: {e}"), Action::ValueSetToNull)),
                 Ok((w, h)) => {
                     match opts.mode {

@@ -21,6 +21,7 @@ pub struct PipelineConfig {
     pub encoders: EncodersSection,
     pub augment: AugmentSection,
     pub policy: PolicySection,
+    pub policy_eval: PolicyEvalSection,
     pub align: AlignSection,
     pub export: ExportSection,
 }
@@ -37,6 +38,7 @@ impl Default for PipelineConfig {
             encoders: EncodersSection::default(),
             augment: AugmentSection::default(),
             policy: PolicySection::default(),
+            policy_eval: PolicyEvalSection::default(),
             align: AlignSection::default(),
             export: ExportSection::default(),
         }
@@ -156,6 +158,31 @@ pub struct PolicySection {
 impl Default for PolicySection {
     fn default() -> Self {
         PolicySection { enabled: true, model: crate::policy::PolicyConfig::default() }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolicyEvalSection {
+    /// Evaluate the trained variants closed loop (stage `policy-eval`; needs policy-train
+    /// and cluster).
+    pub enabled: bool,
+    /// Instruction styles for the variants that read them.
+    pub styles: Vec<crate::policy::Style>,
+    /// 0 explicit, 1 implicit, 2 very implicit instructions.
+    pub directness: usize,
+    /// Vehicles behind the ego follow it (IDM) instead of replaying their logs.
+    pub reactive: bool,
+    /// Also replay the logged controls (the ceiling row).
+    pub human_replay: bool,
+    /// Episodes advanced in lock step through one network call.
+    pub batch: usize,
+}
+
+impl Default for PolicyEvalSection {
+    fn default() -> Self {
+        let e = crate::policy::eval::EvalParams::default();
+        PolicyEvalSection { enabled: true, styles: e.styles, directness: e.directness, reactive: e.sim.reactive, human_replay: e.human_replay, batch: e.batch }
     }
 }
 
@@ -344,7 +371,22 @@ align_weight = 0.25
 style_weight = 1.0
 eval_every = 250
 
+[policy_eval]
+# Closed-loop evaluation of every trained variant in the log-replay simulator (stage
+# "policy-eval"): every test route, every ID and OOD driver, no instruction then each style.
+enabled = true
+styles = ["conservative", "neutral", "aggressive"]
+# Which instruction of each style: 0 explicit, 1 implicit, 2 very implicit.
+directness = 0
+# Vehicles behind the ego follow it with IDM instead of replaying their logs.
+reactive = false
+# Also replay the logged controls (the human ceiling).
+human_replay = true
+# Episodes advanced in lock step through one batched network call.
+batch = 64
+
 [align]
+# The stage also scores the policy-eval roll-outs (no instruction) when that stage ran.
 # Policy roll-outs to score beside the human replay: a converted dataset or raw folders.
 # rollouts = "my-rollouts"
 # Layout of raw roll-outs: "pdd-raw" or "dmw-metric".

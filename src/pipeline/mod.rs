@@ -44,6 +44,8 @@ pub enum PipelineError {
     Policy(#[from] crate::policy::PolicyError),
     #[error("export: {0}")]
     Export(#[from] crate::export::ExportError),
+    #[error("policy-eval: {0}")]
+    PolicyEval(#[from] crate::policy::eval::EvalError),
     #[error("stage {stage}: output of {dep} is missing; run it first")]
     MissingInput { stage: String, dep: String },
 }

@@ -1,7 +1,7 @@
 //! `pdd report RUN_DIR`: one self-contained HTML page (styles and SVG plots inline) and a
 //! Markdown twin, from the outputs of a pipeline run: the dataset summary, the driving
 //! statistics and their plots, the split, the user embeddings' retrieval and loss curves,
-//! the augmentation, the personalized policy, the clusters, the Alignment Score tables and the export. Stages that did not run (or do not exist yet) are said to be missing, never
+//! the augmentation, the personalized policy and its closed-loop evaluation, the clusters, the Alignment Score tables and the export. Stages that did not run (or do not exist yet) are said to be missing, never
 //! filled in.
 
 use super::PipelineError;
@@ -196,6 +196,23 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
             }
         }
         None => missing(&mut h, &mut md, "policy-train"),
+    }
+
+    // Policy evaluation.
+    let _ = writeln!(h, "<h2>Policy evaluation</h2>");
+    let _ = writeln!(md, "## Policy evaluation\n");
+    match read_json::<crate::policy::eval::EvalReport>(&run_dir.join("policy-eval/eval.json")) {
+        Some(r) => {
+            let names = ["speed_profiles", "alignment_by_driver"];
+            let plots: Vec<String> = names.iter().filter_map(|n| svg(&run_dir.join(format!("policy-eval/plots/{n}.svg")))).map(|s| format!("<figure>{s}</figure>")).collect();
+            let _ = writeln!(h, "<div id=\"policy-eval\">{}</div>", crate::policy::eval::report::html_body(&r, &plots));
+            let body = crate::policy::eval::report::markdown(&r);
+            md.push_str(body.trim_start_matches("# Policy evaluation\n").trim_start().replace("\n## ", "\n### ").as_str());
+            for n in names.iter().filter(|n| run_dir.join(format!("policy-eval/plots/{n}.svg")).is_file()) {
+                let _ = writeln!(md, "![{n}](../policy-eval/plots/{n}.svg)\n");
+            }
+        }
+        None => missing(&mut h, &mut md, "policy-eval"),
     }
 
     // Clusters.

@@ -1,6 +1,6 @@
 //! The stages, in order, as a table: name, the stages whose outputs it reads, the part of
-//! the config it depends on, whether it is enabled, and how it runs. A stage still to come
-//! (policy-eval before align-score's policy roll-outs) is one more row here.
+//! the config it depends on, whether it is enabled, and how it runs. A new stage is one
+//! more row here.
 
 use super::config::PipelineConfig;
 use super::{report, PipelineError};
@@ -53,7 +53,7 @@ fn hidden() -> indicatif::ProgressBar {
     indicatif::ProgressBar::hidden()
 }
 
-pub const STAGES: [StageDef; 13] = [
+pub const STAGES: [StageDef; 14] = [
     StageDef {
         name: "synth",
         deps: &[],
@@ -277,8 +277,43 @@ pub const STAGES: [StageDef; 13] = [
         },
     },
     StageDef {
+        name: "policy-eval",
+        deps: &["convert", "split", "embed", "cluster", "policy-train"],
+        params: |c| json!(c.policy_eval),
+        enabled: |c| c.policy_eval.enabled && c.policy.enabled && c.encoders.enabled && c.augment.enabled,
+        output: "policy-eval",
+        run: |x| {
+            let e = &x.cfg.policy_eval;
+            let mut p = policy::eval::EvalParams {
+                policy: x.path("policy"),
+                dataset: x.path("dataset"),
+                splits: Some(x.splits()),
+                embeddings: Some(x.path("embeddings")),
+                clusters: Some(x.path("clusters")),
+                out: x.path("policy-eval"),
+                styles: e.styles.clone(),
+                directness: e.directness,
+                human_replay: e.human_replay,
+                batch: e.batch,
+                force: true,
+                ..policy::eval::EvalParams::default()
+            };
+            p.sim.reactive = e.reactive;
+            let r = policy::eval::run(&p, &hidden())?;
+            let dmw = r.tables.table3.as_ref().and_then(|t| t.id_mean.get("dmw/none").copied().flatten().zip(t.ood_mean.get("dmw/none").copied().flatten()));
+            let ds = r.tables.table2.iter().find(|t| t.source == "dmw/none").and_then(|t| t.summary.driving_score);
+            Ok(format!(
+                "{} episodes, {:.0}x real time{}{}",
+                r.sources.iter().map(|s| s.episodes).sum::<usize>(),
+                r.timing.real_time_factor,
+                ds.map_or(String::new(), |d| format!("; dmw DS {d:.1}")),
+                dmw.map_or(String::new(), |(i, o)| format!(", AS {i:.2} ID / {o:.2} OOD"))
+            ))
+        },
+    },
+    StageDef {
         name: "align-score",
-        deps: &["convert", "cluster"],
+        deps: &["convert", "cluster", "policy-eval"],
         params: |c| json!(c.align),
         enabled: always,
         output: "align",
@@ -290,6 +325,7 @@ pub const STAGES: [StageDef; 13] = [
                 rollout_source: a.rollout_source,
                 rollout_name: a.rollout_name.clone(),
                 dataset: Some(x.path("dataset")),
+                policy_eval: (x.path("policy-eval").join("eval.json").is_file() && x.cfg.policy_eval.enabled).then(|| x.path("policy-eval")),
                 out: x.path("align"),
                 force: true,
             };
@@ -327,7 +363,7 @@ pub const STAGES: [StageDef; 13] = [
     },
     StageDef {
         name: "report",
-        deps: &["validate", "stats", "split", "cluster", "encoders", "embed", "augment", "policy-train", "align-score", "export"],
+        deps: &["validate", "stats", "split", "cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export"],
         params: |_| json!({}),
         enabled: always,
         output: "report",

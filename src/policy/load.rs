@@ -69,16 +69,34 @@ impl LoadedPolicy {
     /// The decision for the raw state features `state` (encoders' STATE order, NaN where
     /// unknown), the pure-pursuit steer towards the route target and conditioning `cond`.
     pub fn decide(&self, state: &[f64; N_STATE], pursuit: f64, cond: &[f32]) -> Result<Decision, PolicyError> {
+        Ok(self.decide_batch(std::slice::from_ref(state), &[pursuit], cond)?[0])
+    }
+
+    /// The decisions for many states at once (one network call): `conds` holds one
+    /// conditioning row per state, row-major.
+    pub fn decide_batch(&self, states: &[[f64; N_STATE]], pursuits: &[f64], conds: &[f32]) -> Result<Vec<Decision>, PolicyError> {
         if self.net.has_image() {
             return Err(PolicyError::Params { field: "inputs", reason: "policies with the image input cannot drive the simulator yet".into() });
         }
-        let row: Vec<f32> = state.iter().enumerate().map(|(j, &v)| self.norm.state.apply(j, v as f32)).collect();
-        let obs = Obs { state: Tensor::from_vec(row, (1, N_STATE), &self.device)?, images: None, cond: Tensor::from_vec(cond.to_vec(), (1, cond.len()), &self.device)? };
+        let n = states.len();
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let cond_dim = conds.len() / n;
+        let rows: Vec<f32> = states.iter().flat_map(|st| st.iter().enumerate().map(|(j, &v)| self.norm.state.apply(j, v as f32))).collect();
+        let obs = Obs { state: Tensor::from_vec(rows, (n, N_STATE), &self.device)?, images: None, cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)? };
         let h = self.net.hidden(&obs)?;
-        let (v, s) = decode_base(&self.net.motion(&h)?, &[pursuit], (self.norm.expert_speed_mean_mps, self.norm.expert_speed_std_mps))?[0];
+        let base = decode_base(&self.net.motion(&h)?, pursuits, (self.norm.expert_speed_mean_mps, self.norm.expert_speed_std_mps))?;
         let logits = self.net.residual_logits(&h, &obs.cond)?.to_vec2::<f32>()?;
-        let cell = argmax(&logits[0]);
-        let speed = if state[0].is_finite() { state[0] } else { 0.0 };
-        Ok(Decision { base_speed_mps: v, base_steer: s, cell, action: self.controller.apply(speed, v, s, cell) })
+        Ok(states
+            .iter()
+            .zip(base)
+            .zip(&logits)
+            .map(|((st, (v, s)), l)| {
+                let cell = argmax(l);
+                let speed = if st[0].is_finite() { st[0] } else { 0.0 };
+                Decision { base_speed_mps: v, base_steer: s, cell, action: self.controller.apply(speed, v, s, cell) }
+            })
+            .collect())
     }
 }

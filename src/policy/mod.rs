@@ -16,6 +16,7 @@ pub mod check;
 pub mod context;
 pub mod data;
 pub mod errors;
+pub mod eval;
 pub mod evaluate;
 pub mod grpo;
 pub mod hyperparams;

@@ -18,4 +18,4 @@ pub use frame::{
 };
 pub use layout::RawLayout;
 pub use profile::ProfileFile;
-pub use route::{Camera, RouteMeta, RAW_FORMAT};
+pub use route::{Camera, RouteMeta, HAS_IMAGES_KEY, RAW_FORMAT};

@@ -6,6 +6,11 @@ use serde_json::{Map, Value};
 /// The format tag every `route.json` carries.
 pub const RAW_FORMAT: &str = "pdd-raw/1";
 
+/// The optional `route.json` key that says whether the recording has camera images
+/// (`rgb/NNNN.jpg`); `false` for recordings without a camera, such as policy roll-outs.
+/// Absent means true.
+pub const HAS_IMAGES_KEY: &str = "has_images";
+
 /// Front camera intrinsics of a recording.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Camera {

@@ -1,4 +1,4 @@
-//! `pdd sim` (in progress, issue 10): closed-loop log-replay simulation of a logged route.
+//! `pdd sim`: closed-loop log-replay simulation of a logged route.
 //! [`world`] reads a route of the converted dataset (the ego's path and states, every
 //! actor's box per frame, the lights and stop signs that govern the ego); [`engine`] drives
 //! the ego with a [`engine::Driver`] through the vehicle model of `pdd synth` while the
@@ -11,8 +11,10 @@ pub mod engine;
 pub mod errors;
 pub mod obb;
 pub mod policy_driver;
+pub mod reactive;
+pub mod rollout;
 pub mod score;
 pub mod world;
 
-pub use engine::{simulate, Driver, End, Episode, Observation, ReplayDriver, SimParams};
+pub use engine::{simulate, Driver, End, Episode, Observation, ReplayDriver, Runner, SimParams};
 pub use errors::SimError;

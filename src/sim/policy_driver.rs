@@ -5,7 +5,10 @@
 //! points are taken on the logged path (see [`targets_of`]). The same features `pdd policy
 //! train` learned from.
 
-use super::engine::{Driver, Observation};
+use super::engine::{Driver, Episode, Observation, Runner, SimParams};
+use super::world::LoggedRoute;
+use crate::kinematics::VehicleParams;
+use crate::policy::errors::PolicyError;
 use crate::encoders::data::StateInputs;
 use crate::geometry::to_local;
 use crate::kinematics::Pedals;
@@ -35,8 +38,14 @@ pub const TARGET_SPACING_M: f64 = 10.0;
 /// PDD's logs use). The simulated ego is thus guided along the path the driver drove, lane
 /// changes and overtakes included.
 pub fn targets_of(o: &Observation<'_>) -> ([f64; 2], [f64; 2]) {
-    let first = ((o.s_m + 5.0) / TARGET_SPACING_M).ceil() * TARGET_SPACING_M;
-    let at = |s: f64| to_local(o.route.path.world(s, 0.0), o.state.pos, o.state.yaw_rad);
+    targets_at(o.route, o.s_m, o.state.pos, o.state.yaw_rad)
+}
+
+/// The route target points of an ego at `pos`, heading `yaw_rad`, at arc length `s_m` on
+/// `route`'s path (see [`targets_of`]).
+pub fn targets_at(route: &LoggedRoute, s_m: f64, pos: crate::geometry::P2, yaw_rad: f64) -> ([f64; 2], [f64; 2]) {
+    let first = ((s_m + 5.0) / TARGET_SPACING_M).ceil() * TARGET_SPACING_M;
+    let at = |s: f64| to_local(route.path.world(s, 0.0), pos, yaw_rad);
     (at(first), at(first + TARGET_SPACING_M))
 }
 
@@ -64,12 +73,18 @@ pub fn state_of(o: &Observation<'_>, prev: Option<(f64, f64)>) -> [f64; 15] {
     .row()
 }
 
+/// The features and pursuit steer of observation `o`; `prev` carries the last frame's
+/// speed and yaw (for accelerations and the yaw rate) and is updated.
+fn features(policy: &LoadedPolicy, o: &Observation<'_>, prev: &mut Option<(f64, f64)>) -> ([f64; 15], f64) {
+    let state = state_of(o, *prev);
+    *prev = Some((o.state.speed_mps, o.state.yaw_rad));
+    let (t, n) = targets_of(o);
+    (state, crate::policy::residual::pursuit_steer(&policy.controller.vehicle, t, n))
+}
+
 impl Driver for PolicyDriver<'_> {
     fn act(&mut self, o: &Observation<'_>) -> Pedals {
-        let state = state_of(o, self.prev);
-        self.prev = Some((o.state.speed_mps, o.state.yaw_rad));
-        let (t, n) = targets_of(o);
-        let pursuit = crate::policy::residual::pursuit_steer(&self.policy.controller.vehicle, t, n);
+        let (state, pursuit) = features(self.policy, o, &mut self.prev);
         match self.policy.decide(&state, pursuit, &self.cond) {
             Ok(d) => {
                 self.cells.push(d.cell);
@@ -81,4 +96,33 @@ impl Driver for PolicyDriver<'_> {
             }
         }
     }
+}
+
+/// Many episodes of one policy in lock step: every frame, the episodes still running share
+/// one network call. `jobs` are (route, conditioning row) pairs; the result holds each
+/// episode and the residual cell chosen at each of its frames, in the jobs' order. The same
+/// decisions as driving each episode alone with [`PolicyDriver`].
+pub fn drive_many(policy: &LoadedPolicy, jobs: &[(&LoggedRoute, Vec<f32>)], p: &SimParams, vehicle: &VehicleParams) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
+    let mut runners: Vec<Runner<'_>> = jobs.iter().map(|(r, _)| Runner::new(r, p, vehicle)).collect();
+    let mut prev = vec![None; jobs.len()];
+    let mut cells = vec![Vec::new(); jobs.len()];
+    loop {
+        let (mut who, mut states, mut pursuits, mut conds) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (j, r) in runners.iter().enumerate() {
+            let Some(o) = r.observation() else { continue };
+            let (st, pu) = features(policy, &o, &mut prev[j]);
+            who.push(j);
+            states.push(st);
+            pursuits.push(pu);
+            conds.extend_from_slice(&jobs[j].1);
+        }
+        if who.is_empty() {
+            break;
+        }
+        for (j, d) in who.into_iter().zip(policy.decide_batch(&states, &pursuits, &conds)?) {
+            cells[j].push(d.cell);
+            runners[j].advance(Pedals { throttle: d.action.throttle, brake: d.action.brake, steer: d.action.steer });
+        }
+    }
+    Ok(runners.into_iter().map(Runner::finish).zip(cells).collect())
 }

@@ -111,7 +111,7 @@ impl LoggedRoute {
     }
 }
 
-fn partition(ds: &Dataset, table: &str, driver: &str, route: &str) -> Result<Option<DataFrame>, SimError> {
+pub(crate) fn partition(ds: &Dataset, table: &str, driver: &str, route: &str) -> Result<Option<DataFrame>, SimError> {
     let path = ds.root.join(crate::convert::partition(table, driver, route));
     if !path.is_file() {
         return Ok(None);
@@ -120,7 +120,7 @@ fn partition(ds: &Dataset, table: &str, driver: &str, route: &str) -> Result<Opt
     Ok(Some(df))
 }
 
-fn i64s(df: &DataFrame, name: &str, at: &std::path::Path) -> Result<Vec<Option<i64>>, SimError> {
+pub(crate) fn i64s(df: &DataFrame, name: &str, at: &std::path::Path) -> Result<Vec<Option<i64>>, SimError> {
     let c = df.column(name).at(at)?.cast(&DataType::Int64).at(at)?;
     Ok(c.i64().at(at)?.iter().collect())
 }

@@ -1,0 +1,130 @@
+//! The episodes of an evaluation: each conditioning driver's own logs of the test routes
+//! (with what roll-outs copy from them), the human replay of their controls, a policy
+//! variant at the wheel under one style (episodes batched in lock step, chunks on all
+//! cores), and the roll-outs written in the pdd-raw layout.
+
+use super::params::EvalStyle;
+use crate::artifact::Splits;
+use crate::kinematics::VehicleParams;
+use crate::policy::context::Condition;
+use crate::policy::instructions::InstructionSet;
+use crate::policy::load::LoadedPolicy;
+use crate::policy::{PolicyError, Style, Variant};
+use crate::sim::rollout::{self, LogDetail, RolloutTag};
+use crate::sim::{simulate, world, End, Episode, ReplayDriver, SimError, SimParams};
+use crate::stats::scan::Dataset;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One driver's log of one test route.
+pub struct Replayed {
+    pub route: world::LoggedRoute,
+    pub detail: LogDetail,
+    pub scenario_type: String,
+}
+
+/// The logs of `drivers` on the split's test routes, in (driver, route) order, and the
+/// pairs the dataset lacks.
+pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits) -> Result<(Vec<Replayed>, Vec<String>), SimError> {
+    let present: std::collections::BTreeSet<(String, String)> = {
+        let df = ds.routes()?.select([polars::prelude::col("driver_id"), polars::prelude::col("route_id")]).collect().map_err(|e| SimError::Data { path: ds.root.join("routes.parquet"), reason: e.to_string() })?;
+        let (d, r) = (crate::stats::cells::str_col(&df, "driver_id")?, crate::stats::cells::str_col(&df, "route_id")?);
+        d.into_iter().zip(r).collect()
+    };
+    let type_of: BTreeMap<&str, &str> = splits.test_routes_by_type.iter().flat_map(|(t, rs)| rs.iter().map(move |r| (r.as_str(), t.as_str()))).collect();
+    let pairs: Vec<(String, String)> = drivers.iter().flat_map(|d| splits.test_routes.iter().map(move |r| (d.clone(), r.clone()))).collect();
+    let missing = pairs.iter().filter(|k| !present.contains(*k)).map(|(d, r)| format!("{d}/{r}")).collect();
+    let loaded: Result<Vec<Replayed>, SimError> = pairs
+        .par_iter()
+        .filter(|k| present.contains(*k))
+        .map(|(d, r)| {
+            let route = world::load(ds, d, r)?;
+            let detail = rollout::load_detail(ds, &route)?;
+            Ok(Replayed { scenario_type: type_of.get(r.as_str()).copied().unwrap_or(detail.meta.scenario_type.as_str()).to_string(), route, detail })
+        })
+        .collect();
+    Ok((loaded?, missing))
+}
+
+/// The instruction of `style` for `scenario` at `directness`.
+pub fn instruction(scenario: &str, style: EvalStyle, directness: usize) -> Option<(Style, String)> {
+    let s = style?;
+    InstructionSet::builtin().of(scenario, s).get(directness).map(|i| (s, i.text.clone()))
+}
+
+/// The logged controls replayed on every route.
+pub fn replay_human(routes: &[Replayed], p: &SimParams) -> Vec<(Episode, Vec<usize>)> {
+    let veh = VehicleParams::default();
+    routes.par_iter().map(|r| (simulate(&r.route, &mut ReplayDriver, p, &veh), Vec::new())).collect()
+}
+
+/// `policy` under `style` on every route, each conditioned on the route's own driver.
+pub fn drive_policy(policy: &LoadedPolicy, routes: &[Replayed], z_p: &BTreeMap<String, Vec<f64>>, style: EvalStyle, directness: usize, p: &SimParams, batch: usize) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
+    let style = if policy.variant.instructed() { style } else { None };
+    let jobs: Vec<(&world::LoggedRoute, Vec<f32>)> = routes
+        .iter()
+        .map(|r| {
+            let c = Condition { driver: r.route.driver.clone(), instruction: instruction(&r.route.scenario, style, directness) };
+            Ok((&r.route, policy.condition(z_p, &c)?))
+        })
+        .collect::<Result<_, PolicyError>>()?;
+    let veh = VehicleParams::default();
+    let chunks: Result<Vec<Vec<(Episode, Vec<usize>)>>, PolicyError> = jobs.par_chunks(batch).map(|c| crate::sim::policy_driver::drive_many(policy, c, p, &veh)).collect();
+    Ok(chunks?.into_iter().flatten().collect())
+}
+
+/// Writes every episode as a roll-out under `raw` (in parallel).
+pub fn write_rollouts(raw: &Path, routes: &[Replayed], eps: &[(Episode, Vec<usize>)], tag: &(dyn Fn(&Episode, &Replayed) -> RolloutTag + Sync)) -> Result<(), SimError> {
+    let half = VehicleParams::default().half_length_m;
+    routes.par_iter().zip(eps.par_iter()).try_for_each(|(r, (e, _))| rollout::write(raw, &r.route, &r.detail, e, &tag(e, r), half).map(|_| ()))
+}
+
+/// One line of episodes.jsonl.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeSummary {
+    pub source: String,
+    pub variant: Option<Variant>,
+    pub style: String,
+    pub driver_id: String,
+    /// `id` or `ood`.
+    pub split: String,
+    pub route_id: String,
+    pub scenario: String,
+    pub scenario_type: String,
+    pub end: End,
+    pub route_completion: f64,
+    pub driving_score: f64,
+    pub success: bool,
+    pub infractions: Vec<crate::sim::score::Infraction>,
+    pub sim_time_s: f64,
+    /// How often each residual cell was chosen (policies only; cell 24 is the base action).
+    pub cells: BTreeMap<usize, usize>,
+}
+
+impl EpisodeSummary {
+    pub fn of(source: &str, variant: Option<Variant>, style: EvalStyle, e: &Episode, cells: &[usize], r: &Replayed, splits: &Splits) -> Self {
+        let mut hist = BTreeMap::new();
+        for &c in cells {
+            *hist.entry(c).or_insert(0) += 1;
+        }
+        EpisodeSummary {
+            source: source.into(),
+            variant,
+            style: super::style_name(style).into(),
+            driver_id: e.driver.clone(),
+            split: if splits.is_ood(&e.driver) { "ood".into() } else { "id".into() },
+            route_id: e.route.clone(),
+            scenario: r.route.scenario.clone(),
+            scenario_type: r.scenario_type.clone(),
+            end: e.end,
+            route_completion: e.route_completion,
+            driving_score: e.driving_score,
+            success: e.success,
+            infractions: e.infractions.clone(),
+            sim_time_s: e.sim_time_s,
+            cells: hist,
+        }
+    }
+}

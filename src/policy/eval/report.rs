@@ -1,0 +1,255 @@
+//! The evaluation written out: `eval.json` (everything), `episodes.jsonl`, `eval.md` and a
+//! self-contained `eval.html` with the three tables, and the plots: speed profiles of one
+//! route under each style (the paper's Fig. 5 kind) and the Alignment Score per driver.
+
+use super::episodes::EpisodeSummary;
+use super::tables::{method_name, Summary, METRICS, TABLE1_METRICS};
+use super::{EvalError, EvalReport};
+use crate::staging::io_at;
+use crate::stats::plots::{esc, header, line_panel};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// A table as header and rows (`true`: a row of means, shown in bold).
+pub struct Grid {
+    pub title: String,
+    pub note: String,
+    pub header: Vec<String>,
+    pub rows: Vec<(bool, Vec<String>)>,
+}
+
+impl Grid {
+    pub fn markdown(&self, out: &mut String) {
+        let _ = writeln!(out, "## {}\n", self.title);
+        if !self.note.is_empty() {
+            let _ = writeln!(out, "{}\n", self.note);
+        }
+        let _ = writeln!(out, "| {} |", self.header.join(" | "));
+        let _ = writeln!(out, "|{}", "---|".repeat(self.header.len()));
+        for (mean, r) in &self.rows {
+            let cells: Vec<String> = if *mean { r.iter().map(|c| if c.is_empty() { c.clone() } else { format!("**{c}**") }).collect() } else { r.clone() };
+            let _ = writeln!(out, "| {} |", cells.join(" | "));
+        }
+        out.push('\n');
+    }
+
+    pub fn html(&self, out: &mut String) {
+        let _ = writeln!(out, "<h3>{}</h3>", esc(&self.title));
+        if !self.note.is_empty() {
+            let _ = writeln!(out, "<p>{}</p>", esc(&self.note));
+        }
+        let _ = writeln!(out, "<table><tr>{}</tr>", self.header.iter().map(|h| format!("<th>{}</th>", esc(h))).collect::<String>());
+        for (mean, r) in &self.rows {
+            let class = if *mean { " class=\"mean\"" } else { "" };
+            let _ = writeln!(out, "<tr{class}>{}</tr>", r.iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>());
+        }
+        out.push_str("</table>\n");
+    }
+}
+
+fn f(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "–".into(), |v| format!("{v:.digits$}"))
+}
+
+fn summary_cells(s: &Summary) -> Vec<String> {
+    let mut c = vec![s.episodes.to_string(), f(s.driving_score, 1), f(s.success_rate_pct, 1)];
+    c.extend(METRICS.iter().map(|(_, k, _)| f(s.metrics.get(*k).copied().flatten(), 2)));
+    c.push(f(s.aligned_share, 2));
+    c
+}
+
+/// Table 2: per method and style.
+pub fn table2(r: &EvalReport) -> Grid {
+    let mut header = vec!["Method".to_string(), "Style".into(), "Episodes".into(), "DS".into(), "SR (%)".into()];
+    header.extend(METRICS.iter().map(|(_, _, l)| l.to_string()));
+    header.push("In own cluster".into());
+    let rows = r
+        .tables
+        .table2
+        .iter()
+        .map(|t| {
+            let mut c = vec![t.method.clone(), t.style.clone()];
+            c.extend(summary_cells(&t.summary));
+            (false, c)
+        })
+        .collect();
+    Grid {
+        title: "Table 2 — closed-loop driving per method and instruction style".into(),
+        note: "Means over every conditioning driver and test route. DS: Bench2Drive Driving Score (0–100); SR: routes completed without infraction. Efficiency, Comfort, Speed, Acceleration (mean |a_lon|), LC (lane changes per route), Headway (mean distance to the front vehicle) and TT (travel time) are pdd stats' route statistics of the converted roll-outs.".into(),
+        header,
+        rows,
+    }
+}
+
+/// Table 1: per conditioning driver and scenario type, no instruction -> each style.
+pub fn table1(r: &EvalReport) -> Grid {
+    let styles = ["none", "conservative", "neutral", "aggressive"];
+    let mut header = vec!["Driver".to_string(), "Split".into(), "Scenario type".into(), "DS".into()];
+    let label = |k: &str| METRICS.iter().find(|m| m.1 == k).map_or(k.to_string(), |m| m.2.to_string());
+    header.extend(TABLE1_METRICS.iter().map(|k| label(k)));
+    header.push("AS".into());
+    let arrow = |by: &BTreeMap<String, Summary>, get: &dyn Fn(&Summary) -> Option<f64>, digits: usize| {
+        let vals: Vec<String> = styles.iter().filter_map(|s| by.get(*s)).map(|s| f(get(s), digits)).collect();
+        match vals.split_first() {
+            Some((first, rest)) if !rest.is_empty() => format!("{first} → {}", rest.join(" / ")),
+            Some((first, _)) => first.clone(),
+            None => "–".into(),
+        }
+    };
+    let rows = r
+        .tables
+        .table1
+        .iter()
+        .map(|t| {
+            let mut c = vec![t.driver_id.clone(), t.split.to_uppercase(), t.scenario_type.clone(), arrow(&t.by_style, &|s| s.driving_score, 1)];
+            for k in TABLE1_METRICS {
+                c.push(arrow(&t.by_style, &|s| s.metrics.get(k).copied().flatten(), 2));
+            }
+            c.push(arrow(&t.by_style, &|s| s.aligned_share, 2));
+            (false, c)
+        })
+        .collect();
+    Grid {
+        title: format!("Table 1 — {} per driver and scenario type: without instruction → conservative / neutral / aggressive", r.tables.table1_variant.as_deref().map_or("the policy".into(), method_name)),
+        note: "Means over the driver's test routes of the type. AS: the share of those roll-outs whose behaviour features land in the driver's own cluster.".into(),
+        header,
+        rows,
+    }
+}
+
+/// Table 3: AS per driver, ID then OOD, with the means and the chance level.
+pub fn table3(r: &EvalReport) -> Option<Grid> {
+    let t = r.tables.table3.as_ref()?;
+    let mut header = vec!["Driver".to_string(), "Split".into()];
+    header.extend(t.columns.iter().map(|c| method_name(c)));
+    let mut rows: Vec<(bool, Vec<String>)> = Vec::new();
+    for split in ["id", "ood"] {
+        for row in t.rows.iter().filter(|x| x.split == split) {
+            let mut c = vec![row.driver_id.clone(), split.to_uppercase()];
+            c.extend(t.columns.iter().map(|col| f(row.scores.get(col).copied().flatten(), 2)));
+            rows.push((false, c));
+        }
+        let means = if split == "id" { &t.id_mean } else { &t.ood_mean };
+        let mut c = vec![format!("mean {}", split.to_uppercase()), String::new()];
+        c.extend(t.columns.iter().map(|col| f(means.get(col).copied().flatten(), 2)));
+        rows.push((true, c));
+    }
+    Some(Grid {
+        title: "Table 3 — Alignment Score per driver (no instruction)".into(),
+        note: format!(
+            "AS(m): the share of driver m's test-route roll-outs whose behaviour features land in m's cluster. Means weigh drivers equally. Human (log replay) is the ceiling the features allow; chance level (clusters drawn by size): {}.",
+            f(r.chance, 2)
+        ),
+        header,
+        rows,
+    })
+}
+
+fn speed_plot(profiles: &BTreeMap<String, Vec<f64>>, title: &str) -> String {
+    let mut s = header(&format!("Speed profiles (m/s), {title}"), 420.0, 390.0);
+    let order = [super::HUMAN, "none", "conservative", "neutral", "aggressive"];
+    let series: Vec<(&str, Vec<Option<f64>>)> = order.iter().filter_map(|k| profiles.get(*k).map(|v| (*k, v.iter().map(|x| Some(*x)).collect()))).collect();
+    line_panel(&mut s, 60.0, "speed by instruction style", "frame at 5 Hz", &series, &[]);
+    s.push_str("</svg>\n");
+    s
+}
+
+fn alignment_plot(r: &EvalReport) -> Option<String> {
+    let t = r.tables.table3.as_ref()?;
+    let mut s = header("Alignment Score per driver (ID, then OOD)", 420.0, 430.0);
+    let mut rows: Vec<_> = t.rows.iter().collect();
+    rows.sort_by_key(|x| (x.split != "id", x.driver_id.clone()));
+    let names: Vec<String> = t.columns.iter().map(|c| method_name(c)).collect();
+    let series: Vec<(&str, Vec<Option<f64>>)> = t.columns.iter().zip(&names).map(|(c, n)| (n.as_str(), rows.iter().map(|x| x.scores.get(c).copied().flatten()).collect())).collect();
+    line_panel(&mut s, 60.0, "AS by driver", "driver", &series, &[("chance", r.chance)]);
+    s.push_str("</svg>\n");
+    Some(s)
+}
+
+/// The Markdown report (also the HTML body's content).
+pub fn markdown(r: &EvalReport) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "# Policy evaluation\n\n{}\n", intro(r));
+    for g in grids(r) {
+        g.markdown(&mut out);
+    }
+    out
+}
+
+fn intro(r: &EvalReport) -> String {
+    let ood = r.drivers.iter().filter(|d| r.tables.table3.as_ref().is_some_and(|t| t.rows.iter().any(|x| &x.driver_id == *d && x.split == "ood"))).count();
+    format!(
+        "Policy `{}` on `{}`: {} conditioning drivers ({} scored as out-of-distribution) × {} test routes, each on the driver's own log, {} log replay, instructions of directness {}; {:.0} simulated seconds in all.{}",
+        r.policy,
+        r.dataset,
+        r.drivers.len(),
+        ood,
+        r.test_routes.len(),
+        if r.reactive { "reactive (IDM)" } else { "non-reactive" },
+        r.directness,
+        r.sim_time_s,
+        if r.missing.is_empty() { String::new() } else { format!(" Missing from the dataset: {}.", r.missing.join(", ")) }
+    )
+}
+
+fn grids(r: &EvalReport) -> Vec<Grid> {
+    let mut g = vec![table2(r), table1(r)];
+    g.extend(table3(r));
+    g
+}
+
+/// The HTML body (intro, tables and plots), for the pipeline report.
+pub fn html_body(r: &EvalReport, plots: &[String]) -> String {
+    let mut out = format!("<p>{}</p>\n", esc(&intro(r)));
+    for g in grids(r) {
+        g.html(&mut out);
+    }
+    for p in plots {
+        out.push_str(p);
+    }
+    out
+}
+
+/// Writes every file into `dir` and records them in `r.files`; eval.json last.
+pub fn write(dir: &Path, r: &mut EvalReport, episodes: &[EpisodeSummary], profiles: &BTreeMap<String, Vec<f64>>, profile_title: Option<&str>) -> Result<(), EvalError> {
+    let put = |name: &str, bytes: &[u8]| -> Result<(), EvalError> {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).map_err(io_at(&path))?;
+        Ok(())
+    };
+    std::fs::create_dir_all(dir.join("plots")).map_err(io_at(dir))?;
+    let mut files = Vec::new();
+    let mut lines = String::new();
+    for e in episodes {
+        lines.push_str(&serde_json::to_string(e)?);
+        lines.push('\n');
+    }
+    put("episodes.jsonl", lines.as_bytes())?;
+    files.push("episodes.jsonl".to_string());
+    let mut plots = Vec::new();
+    if let Some(t) = profile_title.filter(|_| !profiles.is_empty()) {
+        let svg = speed_plot(profiles, t);
+        put("plots/speed_profiles.svg", svg.as_bytes())?;
+        files.push("plots/speed_profiles.svg".into());
+        plots.push(svg);
+    }
+    if let Some(svg) = alignment_plot(r) {
+        put("plots/alignment_by_driver.svg", svg.as_bytes())?;
+        files.push("plots/alignment_by_driver.svg".into());
+        plots.push(svg);
+    }
+    put("timing.json", &serde_json::to_vec_pretty(&r.timing)?)?;
+    files.push("timing.json".into());
+    files.extend(["eval.md".to_string(), "eval.html".into(), "eval.json".into()]);
+    r.files = files;
+    put("eval.md", markdown(r).as_bytes())?;
+    let page = format!(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>Policy evaluation</title>\n<style>{}</style></head><body>\n<h1>Policy evaluation</h1>\n{}</body></html>\n",
+        crate::align::report::CSS,
+        html_body(r, &plots)
+    );
+    put("eval.html", page.as_bytes())?;
+    put("eval.json", &serde_json::to_vec_pretty(r)?)?;
+    Ok(())
+}
