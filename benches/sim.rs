@@ -2,7 +2,8 @@
 //! (or the first `PDD_BENCH_DRIVERS`), driven once by the replayed human controls and once by
 //! a trained policy conditioned on the driver's own profile; prints the simulated seconds per
 //! wall second of each (the median over `PDD_BENCH_RUNS` runs, default 3), with the routes'
-//! mean Driving Score and success rate.
+//! mean Driving Score and success rate; then the same policy episodes batched in lock step
+//! (`pdd policy eval`'s way: 64 episodes per network call), one chunk at a time and chunks on all cores.
 //!
 //! Needs a pipeline run directory (`pdd demo` writes one): `PDD_BENCH_RUN=DIR cargo bench
 //! --profile dev --bench sim` (dataset/, split/splits.json, embeddings/, policy/);
@@ -49,6 +50,25 @@ fn main() {
         let cond = policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition");
         BaseOnly { policy: &policy, cond, prev: None }
     });
+    let jobs: Vec<(&world::LoggedRoute, Vec<f32>)> = routes.iter().map(|r| (r, policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition"))).collect();
+    for parallel in [false, true] {
+        let (p, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
+        let mut rates = Vec::new();
+        let mut sim = 0.0;
+        for _ in 0..runs {
+            let start = Instant::now();
+            let eps: Vec<Episode> = if parallel {
+                use rayon::prelude::*;
+                jobs.par_chunks(64).flat_map_iter(|c| pdd::sim::policy_driver::drive_many(&policy, c, &p, &veh).expect("drive")).map(|(e, _)| e).collect()
+            } else {
+                jobs.chunks(64).flat_map(|c| pdd::sim::policy_driver::drive_many(&policy, c, &p, &veh).expect("drive")).map(|(e, _)| e).collect()
+            };
+            sim = eps.iter().map(|e| e.sim_time_s).sum();
+            rates.push(sim / start.elapsed().as_secs_f64());
+        }
+        let how = if parallel { "batched, all cores" } else { "batched, in turn" };
+        println!("policy {} {how:<18} {} routes, {sim:.0} simulated s: median {:.0}x real time", variant.as_str(), jobs.len(), median(rates));
+    }
 }
 
 /// The motion head's base action alone (the identity residual): what the residual decoder adds.
@@ -65,7 +85,7 @@ impl Driver for BaseOnly<'_> {
         let (t, n) = pdd::sim::policy_driver::targets_of(o);
         let pursuit = pdd::policy::residual::pursuit_steer(&self.policy.controller.vehicle, t, n);
         let d = self.policy.decide(&state, pursuit, &self.cond).expect("decision");
-        let a = self.policy.controller.apply(o.state.speed_mps, d.base_speed_mps, if std::env::var("PP_ONLY").is_ok() { pursuit } else { d.base_steer }, pdd::policy::residual::IDENTITY);
+        let a = self.policy.controller.apply(o.state.speed_mps, d.base_speed_mps, d.base_steer, pdd::policy::residual::IDENTITY);
         pdd::kinematics::Pedals { throttle: a.throttle, brake: a.brake, steer: a.steer }
     }
 }

@@ -268,6 +268,14 @@ fn policy_instructions_and_train_config_errors_from_the_command_line() {
     let bad = pdd().args(["policy", "train", "nowhere", "--embeddings", "e", "--augment", "a", "--config"]).arg(&cfg).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("grpo.group"), "{}", String::from_utf8_lossy(&bad.stderr));
+    // policy eval: a bad parameter and a folder that is no policy fail with exit 2, named.
+    let bad = pdd().args(["policy", "eval", "nowhere", "nowhere", "--directness", "5", "--out"]).arg(tmp.path().join("ev")).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("directness"), "{}", String::from_utf8_lossy(&bad.stderr));
+    let bad = pdd().args(["policy", "eval"]).arg(tmp.path()).arg("nowhere").arg("--out").arg(tmp.path().join("ev")).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("splits.json"), "{}", String::from_utf8_lossy(&bad.stderr));
+    assert!(!tmp.path().join("ev").exists() && !tmp.path().join("ev.partial").exists(), "no output left behind");
 }
 
 #[test]

@@ -340,6 +340,8 @@ variants = ["dmw", "vanilla", "no-profile", "style-label", "pref-vector"]
 # "state" (ego state and target point); add "image" for a CNN over the thumbnails.
 inputs = ["state"]
 hidden = 128
+# Feed the logged expert target speed to the network (privileged; see the README).
+expert_target_input = true
 # Speed controller time constant (s), control interval (s), style-reward roll-out horizon (s).
 controller_time_constant_s = 1.0
 dt_s = 0.2

@@ -131,7 +131,7 @@ impl Ctx<'_> {
     pub fn obs(&self, idx: &[usize], cond: Vec<f32>, cond_dim: usize) -> Result<Obs, PolicyError> {
         let mut state = Vec::with_capacity(idx.len() * N_STATE);
         for &i in idx {
-            state.extend(self.frames.state(self.norm, i));
+            state.extend(self.frames.state(self.norm, i, self.cfg.expert_target_input));
         }
         let images = match (&self.frames.thumbs, self.cfg.inputs.contains(&super::hyperparams::ObsInput::Image)) {
             (Some(t), true) => {

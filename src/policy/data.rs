@@ -35,6 +35,21 @@ pub struct RouteInfo {
     pub scenario_type: ScenarioType,
 }
 
+/// The state features that read the logged expert target speed (`speed_minus_expert_mps`,
+/// `expert_target_speed_mps`): privileged, left out of the network's input when the config's
+/// `expert_target_input` is off.
+pub const EXPERT_FEATURES: [usize; 2] = [2, 9];
+
+/// Feature `j` of value `v` as the network reads it: standardised, or 0 (its mean) when it
+/// is an expert feature and `expert_input` is off.
+pub fn network_input(norm: &Normalization, j: usize, v: f32, expert_input: bool) -> f32 {
+    if !expert_input && EXPERT_FEATURES.contains(&j) {
+        0.0
+    } else {
+        norm.apply(j, v)
+    }
+}
+
 /// Frames of a set of drivers, routes in (driver, route) order.
 pub struct Frames {
     pub routes: Vec<RouteInfo>,
@@ -70,9 +85,9 @@ impl Frames {
     }
 
     /// The standardised state of frame `i`.
-    pub fn state<'a>(&'a self, norm: &'a Normalization, i: usize) -> impl Iterator<Item = f32> + 'a {
+    pub fn state<'a>(&'a self, norm: &'a Normalization, i: usize, expert_input: bool) -> impl Iterator<Item = f32> + 'a {
         let row = &self.raw_state[i * N_STATE..(i + 1) * N_STATE];
-        row.iter().enumerate().map(move |(j, &v)| norm.apply(j, v))
+        row.iter().enumerate().map(move |(j, &v)| network_input(norm, j, v, expert_input))
     }
 
     /// Standardisation fitted on the frames `idx` (the route processor's fit).
@@ -233,5 +248,21 @@ impl Preferences {
 
     pub fn vector(&self, driver: &str) -> Option<[f64; 2]> {
         self.raw.get(driver).map(|v| [(v[0] - self.mean[0]) / self.std[0], (v[1] - self.mean[1]) / self.std[1]])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_expert_features_read_as_their_mean_when_left_out() {
+        let norm = Normalization { names: crate::encoders::data::STATE.iter().map(|s| s.to_string()).collect(), mean: vec![1.0; N_STATE], std: vec![2.0; N_STATE] };
+        assert_eq!(crate::encoders::data::STATE[EXPERT_FEATURES[0]], "speed_minus_expert_mps");
+        assert_eq!(crate::encoders::data::STATE[EXPERT_FEATURES[1]], "expert_target_speed_mps");
+        for j in 0..N_STATE {
+            assert_eq!(network_input(&norm, j, 5.0, true), 2.0);
+            assert_eq!(network_input(&norm, j, 5.0, false), if EXPERT_FEATURES.contains(&j) { 0.0 } else { 2.0 });
+        }
     }
 }

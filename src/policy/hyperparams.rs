@@ -152,6 +152,11 @@ pub struct PolicyConfig {
     pub image_size: [usize; 2],
     /// Width of the hidden layers. Default 128.
     pub hidden: usize,
+    /// Feed the logged expert target speed (and the speed's difference to it) to the network.
+    /// Default true. It is privileged: the expert's plan for the logged situation, which in
+    /// closed loop is read at the nearest logged place, not for the simulated one. Without it
+    /// the motion head barely beats a constant on the synthetic PDD (README).
+    pub expert_target_input: bool,
     /// Speed controller time constant (s). Default 1.0.
     pub controller_time_constant_s: f64,
     /// Control interval (s; 5 Hz). Default 0.2.
@@ -175,6 +180,7 @@ impl Default for PolicyConfig {
             inputs: vec![ObsInput::State],
             image_size: [32, 16],
             hidden: 128,
+            expert_target_input: true,
             controller_time_constant_s: 1.0,
             dt_s: 0.2,
             reward_horizon_s: 1.0,

@@ -83,7 +83,7 @@ impl LoadedPolicy {
             return Ok(Vec::new());
         }
         let cond_dim = conds.len() / n;
-        let rows: Vec<f32> = states.iter().flat_map(|st| st.iter().enumerate().map(|(j, &v)| self.norm.state.apply(j, v as f32))).collect();
+        let rows: Vec<f32> = states.iter().flat_map(|st| st.iter().enumerate().map(|(j, &v)| super::data::network_input(&self.norm.state, j, v as f32, self.config.expert_target_input))).collect();
         let obs = Obs { state: Tensor::from_vec(rows, (n, N_STATE), &self.device)?, images: None, cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)? };
         let h = self.net.hidden(&obs)?;
         let base = decode_base(&self.net.motion(&h)?, pursuits, (self.norm.expert_speed_mean_mps, self.norm.expert_speed_std_mps))?;

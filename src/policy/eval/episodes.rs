@@ -36,8 +36,10 @@ pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits) -> Result<
     let type_of: BTreeMap<&str, &str> = splits.test_routes_by_type.iter().flat_map(|(t, rs)| rs.iter().map(move |r| (r.as_str(), t.as_str()))).collect();
     let pairs: Vec<(String, String)> = drivers.iter().flat_map(|d| splits.test_routes.iter().map(move |r| (d.clone(), r.clone()))).collect();
     let missing = pairs.iter().filter(|k| !present.contains(*k)).map(|(d, r)| format!("{d}/{r}")).collect();
+    // Sequential: polars runs each scan on its own thread pool (called from rayon's
+    // workers, the nested pools overflowed a worker's stack).
     let loaded: Result<Vec<Replayed>, SimError> = pairs
-        .par_iter()
+        .iter()
         .filter(|k| present.contains(*k))
         .map(|(d, r)| {
             let route = world::load(ds, d, r)?;

@@ -153,6 +153,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         }
     }
     progress.set_length((plan.len() * replayed.len()) as u64);
+    let profile_variant = [Variant::Dmw, Variant::Vanilla, Variant::StyleLabel].into_iter().find(|v| variants.contains(v)).or_else(|| variants.first().copied());
     let mut loaded: Option<(Variant, LoadedPolicy)> = None;
     let mut timing = Timing::default();
     for (variant, style) in plan {
@@ -170,13 +171,14 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         let eps = match variant {
             None => episodes::replay_human(&replayed, &p.sim),
             Some(_) => {
-                let policy = &loaded.as_ref().map(|l| &l.1).ok_or_else(|| PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() })?;
+                let policy = loaded.as_ref().map(|l| &l.1).ok_or_else(|| PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() })?;
                 episodes::drive_policy(policy, &replayed, &z_p, style, p.directness, &p.sim, p.batch)?
             }
         };
         let sim_wall_s = t.elapsed().as_secs_f64();
         progress.inc(replayed.len() as u64);
-        if variant == Some(Variant::Dmw) || (variant.is_none() && !variants.contains(&Variant::Dmw)) {
+        // The speed profiles: the human replay and the first instructed variant (dmw when evaluated).
+        if variant.is_none() || variant == profile_variant {
             if let Some((d, r)) = &profile_key {
                 if let Some((e, _)) = eps.iter().find(|(e, _)| &e.driver == d && &e.route == r) {
                     profiles.insert(if variant.is_none() { HUMAN.into() } else { style_name(style).into() }, e.trace.iter().map(|row| row.speed_mps).collect());
@@ -239,7 +241,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
 
     progress.set_message("tables and report");
     let chance = clusters.as_ref().map(|c| crate::align::score::chance_by_size(&c.cluster_sizes));
-    let tables = tables::build(&results, &sources, &splits);
+    let tables = tables::build(&results, &sources);
     let mut report = EvalReport {
         policy: p.policy.display().to_string(),
         dataset: p.dataset.display().to_string(),

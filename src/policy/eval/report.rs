@@ -76,7 +76,7 @@ pub fn table2(r: &EvalReport) -> Grid {
         .collect();
     Grid {
         title: "Table 2 — closed-loop driving per method and instruction style".into(),
-        note: "Means over every conditioning driver and test route. DS: Bench2Drive Driving Score (0–100); SR: routes completed without infraction. Efficiency, Comfort, Speed, Acceleration (mean |a_lon|), LC (lane changes per route), Headway (mean distance to the front vehicle) and TT (travel time) are pdd stats' route statistics of the converted roll-outs.".into(),
+        note: "Means over every conditioning driver and test route. DS: Bench2Drive Driving Score (0–100); SR: routes completed without infraction. Efficiency, Comfort, Speed, Acceleration (mean |a_lon|), LC (lane changes per route), Headway (mean distance to the front vehicle) and TT (travel time, over the completed routes only) are pdd stats' route statistics of the converted roll-outs.".into(),
         header,
         rows,
     }
@@ -148,21 +148,51 @@ pub fn table3(r: &EvalReport) -> Option<Grid> {
 
 fn speed_plot(profiles: &BTreeMap<String, Vec<f64>>, title: &str) -> String {
     let mut s = header(&format!("Speed profiles (m/s), {title}"), 420.0, 390.0);
-    let order = [super::HUMAN, "none", "conservative", "neutral", "aggressive"];
-    let series: Vec<(&str, Vec<Option<f64>>)> = order.iter().filter_map(|k| profiles.get(*k).map(|v| (*k, v.iter().map(|x| Some(*x)).collect()))).collect();
+    let order = [(super::HUMAN, "human (log replay)"), ("none", "no instruction"), ("conservative", "conservative"), ("neutral", "neutral"), ("aggressive", "aggressive")];
+    let series: Vec<(&str, Vec<Option<f64>>)> = order.iter().filter_map(|(k, label)| profiles.get(*k).map(|v| (*label, v.iter().map(|x| Some(*x)).collect()))).collect();
     line_panel(&mut s, 60.0, "speed by instruction style", "frame at 5 Hz", &series, &[]);
     s.push_str("</svg>\n");
     s
 }
 
+/// AS per driver as dots, one column per driver (ID, then OOD after the dashed line), one
+/// color per source, the chance level as a dashed line.
 fn alignment_plot(r: &EvalReport) -> Option<String> {
     let t = r.tables.table3.as_ref()?;
-    let mut s = header("Alignment Score per driver (ID, then OOD)", 420.0, 430.0);
     let mut rows: Vec<_> = t.rows.iter().collect();
     rows.sort_by_key(|x| (x.split != "id", x.driver_id.clone()));
-    let names: Vec<String> = t.columns.iter().map(|c| method_name(c)).collect();
-    let series: Vec<(&str, Vec<Option<f64>>)> = t.columns.iter().zip(&names).map(|(c, n)| (n.as_str(), rows.iter().map(|x| x.scores.get(c).copied().flatten()).collect())).collect();
-    line_panel(&mut s, 60.0, "AS by driver", "driver", &series, &[("chance", r.chance)]);
+    let (x0, top, ph) = (60.0, 50.0, 250.0);
+    let col_w = 22.0;
+    let w = x0 + col_w * rows.len() as f64 + 30.0;
+    let mut s = header("Alignment Score per driver (ID, then OOD; no instruction)", w.max(480.0), 420.0 + 14.0 * t.columns.len() as f64);
+    let py = |v: f64| top + ph - ph * v.clamp(0.0, 1.0);
+    let _ = writeln!(s, "<rect x=\"{x0}\" y=\"{top}\" width=\"{}\" height=\"{ph}\" fill=\"none\" stroke=\"#999\"/>", col_w * rows.len() as f64);
+    for k in 0..=4 {
+        let v = k as f64 / 4.0;
+        let _ = writeln!(s, "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{v:.2}</text>", x0 - 4.0, py(v) + 4.0);
+    }
+    let n = t.columns.len();
+    for (ci, c) in t.columns.iter().enumerate() {
+        let color = crate::stats::plots::color(ci, n + 1);
+        for (i, row) in rows.iter().enumerate() {
+            if let Some(v) = row.scores.get(c).copied().flatten() {
+                let cx = x0 + col_w * (i as f64 + 0.2 + 0.6 * ci as f64 / n.max(1) as f64);
+                let _ = writeln!(s, "<circle cx=\"{cx:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{color}\"/>", py(v));
+            }
+        }
+        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" fill=\"{color}\">● {}</text>", x0 + 6.0, top + ph + 50.0 + 14.0 * ci as f64, esc(&method_name(c)));
+    }
+    for (i, row) in rows.iter().enumerate() {
+        let cx = x0 + col_w * (i as f64 + 0.5);
+        let _ = writeln!(s, "<text x=\"{cx:.1}\" y=\"{}\" text-anchor=\"end\" transform=\"rotate(-60 {cx:.1} {})\" font-size=\"9\">{}</text>", top + ph + 12.0, top + ph + 12.0, esc(&row.driver_id));
+        if i > 0 && row.split != rows[i - 1].split {
+            let x = x0 + col_w * i as f64;
+            let _ = writeln!(s, "<line x1=\"{x:.1}\" x2=\"{x:.1}\" y1=\"{top}\" y2=\"{}\" stroke=\"#555\" stroke-dasharray=\"4 3\"/>", top + ph);
+        }
+    }
+    if let Some(c) = r.chance {
+        let _ = writeln!(s, "<line x1=\"{x0}\" x2=\"{}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"#777\" stroke-dasharray=\"4 3\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\" fill=\"#777\">chance {c:.2}</text>", x0 + col_w * rows.len() as f64, py(c), py(c), x0 + col_w * rows.len() as f64 - 4.0, py(c) - 3.0);
+    }
     s.push_str("</svg>\n");
     Some(s)
 }

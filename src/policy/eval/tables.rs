@@ -114,7 +114,11 @@ fn summary(rs: &[&RouteResult]) -> Summary {
         success_rate_pct: mean(rs.iter().map(|r| Some(if r.success { 100.0 } else { 0.0 }))),
         route_completion_pct: mean(rs.iter().map(|r| Some(100.0 * r.route_completion))),
         collisions: rs.iter().filter(|r| r.end == End::Collision).count(),
-        metrics: METRICS.iter().map(|(_, k, _)| (k.to_string(), mean(rs.iter().map(|r| r.metrics.get(*k).copied().flatten())))).collect(),
+        // Travel time only means something for a route driven to its end.
+        metrics: METRICS
+            .iter()
+            .map(|(_, k, _)| (k.to_string(), mean(rs.iter().filter(|r| *k != "travel_time_s" || r.end == End::Completed).map(|r| r.metrics.get(*k).copied().flatten()))))
+            .collect(),
         aligned_share: mean(rs.iter().map(|r| r.aligned.map(|a| if a { 1.0 } else { 0.0 }))),
     }
 }
@@ -178,7 +182,7 @@ pub fn method_name(source: &str) -> String {
     }
 }
 
-pub fn build(results: &[RouteResult], sources: &[SourceRun], _splits: &Splits) -> Tables {
+pub fn build(results: &[RouteResult], sources: &[SourceRun]) -> Tables {
     let of = |src: &str| -> Vec<&RouteResult> { results.iter().filter(|r| r.source == src).collect() };
     let table2 = sources.iter().map(|s| Table2Row { source: s.source.clone(), method: method_name(&s.source), style: s.style.clone(), summary: summary(&of(&s.source)) }).collect();
 
