@@ -84,7 +84,7 @@ impl Driver for BaseOnly<'_> {
         self.prev = Some((o.state.speed_mps, o.state.yaw_rad));
         let (t, n) = pdd::sim::policy_driver::targets_of(o);
         let pursuit = pdd::policy::residual::pursuit_steer(&self.policy.controller.vehicle, t, n);
-        let d = self.policy.decide(&state, pursuit, &self.cond).expect("decision");
+        let d = self.policy.decide(&state, pursuit, &self.cond, None).expect("decision");
         let a = self.policy.controller.apply(o.state.speed_mps, d.base_speed_mps, d.base_steer, pdd::policy::residual::IDENTITY);
         pdd::kinematics::Pedals { throttle: a.throttle, brake: a.brake, steer: a.steer }
     }

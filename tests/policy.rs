@@ -140,6 +140,45 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     assert!(w.contains_key("base.cnn.conv1.weight") && w.contains_key("residual.l2.weight"), "{:?}", w.keys().collect::<Vec<_>>());
     // The CNN's features feed the trunk: its first layer is 15 state + 16 image features wide.
     assert_eq!(w["base.trunk1.weight"].dims(), &[64, 15 + 16]);
+    // In the simulator it sees the logged frame nearest along the path.
+    use pdd::sim::{policy_driver::PolicyDriver, simulate, world, SimParams};
+    let f = fixture();
+    let pol = pdd::policy::load::LoadedPolicy::load(&p.out, Variant::Dmw).unwrap();
+    assert_eq!(pol.image_size(), Some([32, 16]));
+    let ds = pdd::stats::scan::Dataset::open(&f.dataset).unwrap();
+    let splits = pdd::artifact::Splits::read(&f.splits).unwrap();
+    let driver = splits.id_drivers[0].clone();
+    let r = world::load(&ds, &driver, &splits.test_routes[0]).unwrap().with_thumbnails(&ds, [32, 16]).unwrap();
+    let t = r.thumbs.as_ref().unwrap();
+    assert_eq!((t.pixels.len(), t.missing), (r.frames.len() * 32 * 16 * 3, 0));
+    assert!(t.frame(0).iter().any(|&b| b > 0), "a rendered frame is not black");
+    let z = pdd::augment::read_embeddings(&f.embeddings).unwrap();
+    let cond = pol.condition(&z, &pdd::policy::context::Condition { driver, instruction: None }).unwrap();
+    let mut d = PolicyDriver::new(&pol, cond.clone());
+    let e = simulate(&r, &mut d, &SimParams::default(), &pdd::kinematics::VehicleParams::default());
+    assert!(d.error.is_none() && e.trace.len() > 1, "{:?}", d.error);
+    // The image reaches the network: a black frame gives another base speed.
+    let state = [10.0, 0.3, 0.0, 0.0, 0.0, 0.0, 30.0, 10.0, 0.0, 10.0, 100.0, 0.0, 10.0, 0.0, 0.0];
+    let logged = pol.decide(&state, 0.0, &cond, Some(t.frame(0))).unwrap();
+    let black = pol.decide(&state, 0.0, &cond, Some(&vec![0u8; 32 * 16 * 3])).unwrap();
+    assert_ne!(logged.base_speed_mps, black.base_speed_mps);
+    // Without a camera frame it refuses, naming the input.
+    let err = pol.decide(&state, 0.0, &cond, None).unwrap_err().to_string();
+    assert!(err.contains("thumbnails"), "{err}");
+    // pdd policy eval gives it the logged camera too.
+    let ep = pdd::policy::eval::EvalParams {
+        policy: p.out.clone(),
+        dataset: f.dataset.clone(),
+        embeddings: Some(f.embeddings.clone()),
+        out: f.dir.path().join("eval-image"),
+        drivers: vec![splits.id_drivers[0].clone()],
+        styles: vec![Style::Aggressive],
+        human_replay: false,
+        force: true,
+        ..Default::default()
+    };
+    let r = pdd::policy::eval::run(&ep, &hidden()).unwrap();
+    assert_eq!(r.sources.iter().map(|s| s.episodes).collect::<Vec<_>>(), [splits.test_routes.len(); 2]);
 }
 
 #[test]

@@ -50,13 +50,16 @@ pub struct SimArgs {
 
 pub fn sim_cmd(a: SimArgs) -> Result<i32> {
     let ds = Dataset::open(&a.dataset)?;
-    let route = world::load(&ds, &a.driver, &a.route).with_context(|| format!("{}/{}", a.driver, a.route))?;
+    let mut route = world::load(&ds, &a.driver, &a.route).with_context(|| format!("{}/{}", a.driver, a.route))?;
     let (p, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
     let mut instruction_text = None;
-    let episode = match &a.policy {
+    let policy = a.policy.as_ref().map(|dir| LoadedPolicy::load(dir, a.variant).context("policy")).transpose()?;
+    if let Some(size) = policy.as_ref().and_then(LoadedPolicy::image_size) {
+        route = route.with_thumbnails(&ds, size).context("the policy reads the camera")?;
+    }
+    let episode = match &policy {
         None => simulate(&route, &mut ReplayDriver, &p, &veh),
-        Some(dir) => {
-            let policy = LoadedPolicy::load(dir, a.variant).context("policy")?;
+        Some(policy) => {
             let z = match &a.embeddings {
                 Some(e) => pdd::augment::read_embeddings(e)?,
                 None => Default::default(),
@@ -70,7 +73,7 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
             let instruction = instruction.transpose()?;
             instruction_text = instruction.as_ref().map(|i| i.1.clone());
             let cond = policy.condition(&z, &Condition { driver: a.condition.clone().unwrap_or_else(|| a.driver.clone()), instruction }).context("conditioning (dmw and vanilla need --embeddings)")?;
-            let mut d = PolicyDriver::new(&policy, cond);
+            let mut d = PolicyDriver::new(policy, cond);
             let e = simulate(&route, &mut d, &p, &veh);
             if let Some(err) = d.error {
                 anyhow::bail!("the policy failed to decide: {err}");

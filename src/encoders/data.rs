@@ -234,6 +234,25 @@ pub fn load(ds: &Dataset, drivers: &[String], cfg: &RouteConfig) -> Result<Vec<R
     Ok(routes)
 }
 
+/// The thumbnails of one route's frames (in frame order, `size` = [width, height], RGB
+/// row-major), and how many frames had no readable image (black thumbnails).
+pub fn route_thumbnails(ds: &Dataset, driver: &str, route: &str, size: [usize; 2]) -> Result<(Vec<i64>, Vec<u8>, usize), EncodersError> {
+    let path = ds.root.join(crate::convert::partition("frames", driver, route));
+    let df = ds
+        .table("frames")?
+        .filter(col("driver_id").eq(lit(driver)).and(col("route_id").eq(lit(route))))
+        .select([col("frame").cast(DataType::Int64), col("image_path")])
+        .sort(["frame"], SortMultipleOptions::default())
+        .collect()
+        .at(&path)?;
+    let frames: Vec<i64> = df.column("frame").at(&path)?.i64().at(&path)?.iter().map(|v| v.unwrap_or(-1)).collect();
+    let paths: Vec<Option<String>> = df.column("image_path").at(&path)?.str().at(&path)?.iter().map(|v| v.map(String::from)).collect();
+    let mut routes = [Route { driver: driver.into(), route: route.into(), frames: frames.clone(), features: Vec::new(), thumbs: None, missing_images: 0 }];
+    load_images(ds, &mut routes, &paths, size)?;
+    let [r] = routes;
+    Ok((frames, r.thumbs.unwrap_or_default(), r.missing_images))
+}
+
 /// Thumbnails of every frame: from the images table (`--images thumbnails` or `embed`) or
 /// the source JPEGs. A frame without a readable image gets a black thumbnail (counted).
 fn load_images(ds: &Dataset, routes: &mut [Route], paths: &[Option<String>], size: [usize; 2]) -> Result<(), EncodersError> {

@@ -68,23 +68,36 @@ impl LoadedPolicy {
 
     /// The decision for the raw state features `state` (encoders' STATE order, NaN where
     /// unknown), the pure-pursuit steer towards the route target and conditioning `cond`.
-    pub fn decide(&self, state: &[f64; N_STATE], pursuit: f64, cond: &[f32]) -> Result<Decision, PolicyError> {
-        Ok(self.decide_batch(std::slice::from_ref(state), &[pursuit], cond)?[0])
+    pub fn decide(&self, state: &[f64; N_STATE], pursuit: f64, cond: &[f32], image: Option<&[u8]>) -> Result<Decision, PolicyError> {
+        Ok(self.decide_batch(std::slice::from_ref(state), &[pursuit], cond, image)?[0])
+    }
+
+    /// The thumbnail size a policy with the image input reads ([width, height]).
+    pub fn image_size(&self) -> Option<[usize; 2]> {
+        self.net.has_image().then_some(self.config.image_size)
     }
 
     /// The decisions for many states at once (one network call): `conds` holds one
-    /// conditioning row per state, row-major.
-    pub fn decide_batch(&self, states: &[[f64; N_STATE]], pursuits: &[f64], conds: &[f32]) -> Result<Vec<Decision>, PolicyError> {
-        if self.net.has_image() {
-            return Err(PolicyError::Params { field: "inputs", reason: "policies with the image input cannot drive the simulator yet".into() });
-        }
+    /// conditioning row per state, row-major; `images` one RGB thumbnail of
+    /// [`Self::image_size`] per state (policies with the image input only).
+    pub fn decide_batch(&self, states: &[[f64; N_STATE]], pursuits: &[f64], conds: &[f32], images: Option<&[u8]>) -> Result<Vec<Decision>, PolicyError> {
         let n = states.len();
         if n == 0 {
             return Ok(Vec::new());
         }
+        let images = match (self.image_size(), images) {
+            (None, _) => None,
+            (Some([w, h]), Some(px)) if px.len() == n * w * h * 3 => {
+                let v: Vec<f32> = px.iter().map(|&b| b as f32 / 255.0).collect();
+                Some(Tensor::from_vec(v, (n, h, w, 3), &self.device)?.permute((0, 3, 1, 2))?.contiguous()?)
+            }
+            (Some([w, h]), got) => {
+                return Err(PolicyError::Params { field: "inputs", reason: format!("the policy reads {w}x{h} thumbnails: {} bytes given for {n} states", got.map_or(0, <[u8]>::len)) });
+            }
+        };
         let cond_dim = conds.len() / n;
         let rows: Vec<f32> = states.iter().flat_map(|st| st.iter().enumerate().map(|(j, &v)| super::data::network_input(&self.norm.state, j, v as f32, self.config.expert_target_input))).collect();
-        let obs = Obs { state: Tensor::from_vec(rows, (n, N_STATE), &self.device)?, images: None, cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)? };
+        let obs = Obs { state: Tensor::from_vec(rows, (n, N_STATE), &self.device)?, images, cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)? };
         let h = self.net.hidden(&obs)?;
         let base = decode_base(&self.net.motion(&h)?, pursuits, (self.norm.expert_speed_mean_mps, self.norm.expert_speed_std_mps))?;
         let logits = self.net.residual_logits(&h, &obs.cond)?.to_vec2::<f32>()?;

@@ -3,7 +3,8 @@
 //! among the replayed actors, headway and TTC from them) and from the log at the nearest
 //! place along the path (speed limit, the expert's target speed, junction); route target
 //! points are taken on the logged path (see [`targets_of`]). The same features `pdd policy
-//! train` learned from.
+//! train` learned from; a policy with the image input sees the logged camera frame nearest
+//! along the path (`LoggedRoute::thumbs`).
 
 use super::engine::{Driver, Episode, Observation, Runner, SimParams};
 use super::world::LoggedRoute;
@@ -85,7 +86,8 @@ fn features(policy: &LoadedPolicy, o: &Observation<'_>, prev: &mut Option<(f64, 
 impl Driver for PolicyDriver<'_> {
     fn act(&mut self, o: &Observation<'_>) -> Pedals {
         let (state, pursuit) = features(self.policy, o, &mut self.prev);
-        match self.policy.decide(&state, pursuit, &self.cond) {
+        let image = o.route.thumbs.as_ref().map(|t| t.frame(o.log_frame));
+        match self.policy.decide(&state, pursuit, &self.cond, image) {
             Ok(d) => {
                 self.cells.push(d.cell);
                 Pedals { throttle: d.action.throttle, brake: d.action.brake, steer: d.action.steer }
@@ -107,7 +109,7 @@ pub fn drive_many(policy: &LoadedPolicy, jobs: &[(&LoggedRoute, Vec<f32>)], p: &
     let mut prev = vec![None; jobs.len()];
     let mut cells = vec![Vec::new(); jobs.len()];
     loop {
-        let (mut who, mut states, mut pursuits, mut conds) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut who, mut states, mut pursuits, mut conds, mut images) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (j, r) in runners.iter().enumerate() {
             let Some(o) = r.observation() else { continue };
             let (st, pu) = features(policy, &o, &mut prev[j]);
@@ -115,11 +117,15 @@ pub fn drive_many(policy: &LoadedPolicy, jobs: &[(&LoggedRoute, Vec<f32>)], p: &
             states.push(st);
             pursuits.push(pu);
             conds.extend_from_slice(&jobs[j].1);
+            if let Some(t) = &o.route.thumbs {
+                images.extend_from_slice(t.frame(o.log_frame));
+            }
         }
         if who.is_empty() {
             break;
         }
-        for (j, d) in who.into_iter().zip(policy.decide_batch(&states, &pursuits, &conds)?) {
+        let images = (!images.is_empty()).then_some(images.as_slice());
+        for (j, d) in who.into_iter().zip(policy.decide_batch(&states, &pursuits, &conds, images)?) {
             cells[j].push(d.cell);
             runners[j].advance(Pedals { throttle: d.action.throttle, brake: d.action.brake, steer: d.action.steer });
         }

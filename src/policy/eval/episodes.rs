@@ -26,8 +26,8 @@ pub struct Replayed {
 }
 
 /// The logs of `drivers` on the split's test routes, in (driver, route) order, and the
-/// pairs the dataset lacks.
-pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits) -> Result<(Vec<Replayed>, Vec<String>), SimError> {
+/// pairs the dataset lacks; with `image`, each with its thumbnails of that size.
+pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits, image: Option<[usize; 2]>) -> Result<(Vec<Replayed>, Vec<String>), SimError> {
     let present: std::collections::BTreeSet<(String, String)> = {
         let df = ds.routes()?.select([polars::prelude::col("driver_id"), polars::prelude::col("route_id")]).collect().map_err(|e| SimError::Data { path: ds.root.join("routes.parquet"), reason: e.to_string() })?;
         let (d, r) = (crate::stats::cells::str_col(&df, "driver_id")?, crate::stats::cells::str_col(&df, "route_id")?);
@@ -43,6 +43,10 @@ pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits) -> Result<
         .filter(|k| present.contains(*k))
         .map(|(d, r)| {
             let route = world::load(ds, d, r)?;
+            let route = match image {
+                Some(size) => route.with_thumbnails(ds, size)?,
+                None => route,
+            };
             let detail = rollout::load_detail(ds, &route)?;
             Ok(Replayed { scenario_type: type_of.get(r.as_str()).copied().unwrap_or(detail.meta.scenario_type.as_str()).to_string(), route, detail })
         })

@@ -133,7 +133,13 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     };
 
     progress.set_message("reading the logged test routes");
-    let (replayed, missing) = episodes::load_routes(&ds, &drivers, &splits)?;
+    let image = if variants.is_empty() {
+        None
+    } else {
+        let cfg: crate::policy::PolicyConfig = crate::policy::read_json(&p.policy.join(files::CONFIG))?;
+        cfg.inputs.contains(&crate::policy::hyperparams::ObsInput::Image).then_some(cfg.image_size)
+    };
+    let (replayed, missing) = episodes::load_routes(&ds, &drivers, &splits, image)?;
     let staging = Staging::begin(&p.out).map_err(io_at(&p.out))?;
     let dir = staging.tmp.clone();
     let mut sources = Vec::new();
