@@ -148,10 +148,22 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     let ds = pdd::stats::scan::Dataset::open(&f.dataset).unwrap();
     let splits = pdd::artifact::Splits::read(&f.splits).unwrap();
     let driver = splits.id_drivers[0].clone();
-    let r = world::load(&ds, &driver, &splits.test_routes[0]).unwrap().with_thumbnails(&ds, [32, 16]).unwrap();
-    let t = r.thumbs.as_ref().unwrap();
+    let r = world::load(&ds, &driver, &splits.test_routes[0]).unwrap().with_camera(&ds, [32, 16]).unwrap();
+    let t = r.logged_thumbnails(&ds, [32, 16]).unwrap();
     assert_eq!((t.pixels.len(), t.missing), (r.frames.len() * 32 * 16 * 3, 0));
     assert!(t.frame(0).iter().any(|&b| b > 0), "a rendered frame is not black");
+    // On a synthetic PDD the scene is re-rendered: from the logged pose with the logged
+    // actors, it looks like the logged frame (JPEG and downscaling apart).
+    let cam = r.camera.as_ref().unwrap();
+    assert!(matches!(cam, pdd::sim::camera::Camera::Synth(_)));
+    for k in [0, r.frames.len() / 2, r.frames.len() - 1] {
+        let lf = r.frames[k];
+        let o = pdd::sim::Observation { step: k, t_s: lf.t_s - r.frames[0].t_s, state: pdd::kinematics::VehicleState { pos: lf.pos, yaw_rad: lf.yaw_rad, speed_mps: lf.speed_mps }, s_m: lf.s_m, d_m: 0.0, log_frame: k, route: &r, front: None };
+        let img = cam.image(&o);
+        let diff = img.iter().zip(t.frame(k)).map(|(a, b)| (*a as f64 - *b as f64).abs()).sum::<f64>() / img.len() as f64;
+        // Measured: 3.3 to 3.4 (JPEG and downscaling apart).
+        assert!(diff < 6.0, "frame {k}: re-rendered differs from the log by {diff:.1} / 255 on average");
+    }
     let z = pdd::augment::read_embeddings(&f.embeddings).unwrap();
     let cond = pol.condition(&z, &pdd::policy::context::Condition { driver, instruction: None }).unwrap();
     let mut d = PolicyDriver::new(&pol, cond.clone());

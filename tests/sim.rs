@@ -49,7 +49,7 @@ fn straight(length: f64, seconds: f64, parked_at: Option<f64>) -> LoggedRoute {
         frames,
         lights: Vec::new(),
         stop_signs: Vec::new(),
-        thumbs: None,
+        camera: None,
     }
 }
 

@@ -55,7 +55,7 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
     let mut instruction_text = None;
     let policy = a.policy.as_ref().map(|dir| LoadedPolicy::load(dir, a.variant).context("policy")).transpose()?;
     if let Some(size) = policy.as_ref().and_then(LoadedPolicy::image_size) {
-        route = route.with_thumbnails(&ds, size).context("the policy reads the camera")?;
+        route = route.with_camera(&ds, size).context("the policy reads the camera")?;
     }
     let episode = match &policy {
         None => simulate(&route, &mut ReplayDriver, &p, &veh),

@@ -7,6 +7,7 @@
 //! Bench2Drive's Driving Score and success; [`policy_driver`] puts a trained `pdd policy`
 //! variant at the wheel.
 
+pub mod camera;
 pub mod engine;
 pub mod errors;
 pub mod obb;

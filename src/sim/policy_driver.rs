@@ -3,8 +3,8 @@
 //! among the replayed actors, headway and TTC from them) and from the log at the nearest
 //! place along the path (speed limit, the expert's target speed, junction); route target
 //! points are taken on the logged path (see [`targets_of`]). The same features `pdd policy
-//! train` learned from; a policy with the image input sees the logged camera frame nearest
-//! along the path (`LoggedRoute::thumbs`).
+//! train` learned from; a policy with the image input sees the route's camera
+//! ([`super::camera`]).
 
 use super::engine::{Driver, Episode, Observation, Runner, SimParams};
 use super::world::LoggedRoute;
@@ -86,8 +86,8 @@ fn features(policy: &LoadedPolicy, o: &Observation<'_>, prev: &mut Option<(f64, 
 impl Driver for PolicyDriver<'_> {
     fn act(&mut self, o: &Observation<'_>) -> Pedals {
         let (state, pursuit) = features(self.policy, o, &mut self.prev);
-        let image = o.route.thumbs.as_ref().map(|t| t.frame(o.log_frame));
-        match self.policy.decide(&state, pursuit, &self.cond, image) {
+        let image = o.route.camera.as_ref().map(|c| c.image(o));
+        match self.policy.decide(&state, pursuit, &self.cond, image.as_deref()) {
             Ok(d) => {
                 self.cells.push(d.cell);
                 Pedals { throttle: d.action.throttle, brake: d.action.brake, steer: d.action.steer }
@@ -117,8 +117,8 @@ pub fn drive_many(policy: &LoadedPolicy, jobs: &[(&LoggedRoute, Vec<f32>)], p: &
             states.push(st);
             pursuits.push(pu);
             conds.extend_from_slice(&jobs[j].1);
-            if let Some(t) = &o.route.thumbs {
-                images.extend_from_slice(t.frame(o.log_frame));
+            if let Some(c) = &o.route.camera {
+                images.extend(c.image(&o));
             }
         }
         if who.is_empty() {

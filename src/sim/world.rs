@@ -80,40 +80,30 @@ pub struct LoggedRoute {
     pub actors: Vec<Vec<ActorState>>,
     pub lights: Vec<Light>,
     pub stop_signs: Vec<StopSign>,
-    /// The logged camera as thumbnails (index-aligned with `frames`), for policies with the
-    /// image input: what the simulated ego sees is the logged frame nearest along the path
-    /// (the documented approximation; nothing is re-rendered). See [`LoggedRoute::with_thumbnails`].
-    pub thumbs: Option<Thumbnails>,
-}
-
-/// Per-frame RGB thumbnails, row-major, `size` = [width, height].
-#[derive(Debug, Clone, PartialEq)]
-pub struct Thumbnails {
-    pub size: [usize; 2],
-    pub pixels: Vec<u8>,
-    /// Frames without a readable image (black thumbnails).
-    pub missing: usize,
-}
-
-impl Thumbnails {
-    /// The thumbnail of frame index `k`.
-    pub fn frame(&self, k: usize) -> &[u8] {
-        let px = self.size[0] * self.size[1] * 3;
-        &self.pixels[k * px..(k + 1) * px]
-    }
+    /// The camera a policy with the image input sees ([`LoggedRoute::with_camera`]).
+    pub camera: Option<super::camera::Camera>,
 }
 
 impl LoggedRoute {
-    /// Reads the route's thumbnails of `size` from the dataset (its images table, or the
-    /// source JPEGs).
-    pub fn with_thumbnails(mut self, ds: &Dataset, size: [usize; 2]) -> Result<Self, SimError> {
+    /// Gives the route its camera for a policy reading `size` thumbnails: re-rendered on a
+    /// synthetic PDD, else the logged frames (the dataset's images table or source JPEGs).
+    pub fn with_camera(mut self, ds: &Dataset, size: [usize; 2]) -> Result<Self, SimError> {
+        if let Some(c) = super::camera::SynthCamera::for_route(ds, &self, size)? {
+            self.camera = Some(super::camera::Camera::Synth(Box::new(c)));
+            return Ok(self);
+        }
+        self.camera = Some(super::camera::Camera::Logged(self.logged_thumbnails(ds, size)?));
+        Ok(self)
+    }
+
+    /// The logged frames' thumbnails of `size`.
+    pub fn logged_thumbnails(&self, ds: &Dataset, size: [usize; 2]) -> Result<super::camera::Thumbnails, SimError> {
         let at = ds.root.join(crate::convert::partition("frames", &self.driver, &self.route));
         let (frames, pixels, missing) = crate::encoders::data::route_thumbnails(ds, &self.driver, &self.route, size).map_err(|e| SimError::Data { path: at.clone(), reason: e.to_string() })?;
         if frames.len() != self.frames.len() || frames.iter().zip(&self.frames).any(|(a, b)| *a != b.frame) {
             return Err(SimError::Data { path: at, reason: format!("{} frames with images, {} simulated", frames.len(), self.frames.len()) });
         }
-        self.thumbs = Some(Thumbnails { size, pixels, missing });
-        Ok(self)
+        Ok(super::camera::Thumbnails { size, pixels, missing })
     }
 
     /// The logged frame for the simulated ego at arc length `s` and time `t_s` (from the
@@ -211,7 +201,7 @@ pub fn load(ds: &Dataset, driver: &str, route: &str) -> Result<LoggedRoute, SimE
     let (lights, stop_signs) = load_signals(ds, driver, route, &index, &frames, &path)?;
     let info = ds.routes()?.filter(col("driver_id").eq(lit(driver)).and(col("route_id").eq(lit(route)))).select([col("scenario")]).collect().at(&ds.root.join("routes.parquet"))?;
     let scenario = str_col(&info, "scenario")?.into_iter().next().unwrap_or_default();
-    Ok(LoggedRoute { driver: driver.into(), route: route.into(), scenario, dt_s, path, frames, actors, lights, stop_signs, thumbs: None })
+    Ok(LoggedRoute { driver: driver.into(), route: route.into(), scenario, dt_s, path, frames, actors, lights, stop_signs, camera: None })
 }
 
 fn load_actors(ds: &Dataset, driver: &str, route: &str, index: &BTreeMap<i64, usize>, n: usize) -> Result<Vec<Vec<ActorState>>, SimError> {
@@ -296,7 +286,7 @@ mod tests {
             is_junction: 0.0,
         };
         let frames = vec![at(0.0, 0.0), at(1.0, 5.0), at(2.0, 10.0), at(4.0, 10.0), at(6.0, 10.0), at(7.0, 15.0)];
-        let r = LoggedRoute { driver: "D".into(), route: "R".into(), scenario: "S".into(), dt_s: 0.2, path: Path::from_points(&[[0.0, 0.0], [15.0, 0.0]], 0.0, 0.5), actors: vec![Vec::new(); 6], frames, lights: Vec::new(), stop_signs: Vec::new(), thumbs: None };
+        let r = LoggedRoute { driver: "D".into(), route: "R".into(), scenario: "S".into(), dt_s: 0.2, path: Path::from_points(&[[0.0, 0.0], [15.0, 0.0]], 0.0, 0.5), actors: vec![Vec::new(); 6], frames, lights: Vec::new(), stop_signs: Vec::new(), camera: None };
         assert_eq!(r.frame_near(4.0, 1.0, 0, 1.0), 1);
         assert_eq!(r.frame_near(10.0, 2.5, 1, 1.0), 2);
         assert_eq!(r.frame_near(10.0, 4.2, 2, 1.0), 3);

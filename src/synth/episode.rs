@@ -384,14 +384,18 @@ fn annotate(
 
 /// The boxes the camera sees: actors, traffic light heads and stop signs.
 fn shapes_of<'a>(world: &'a World, actors: &'a [ActorState], lights: &'a [LightState]) -> impl Iterator<Item = Shape> + 'a {
+    let actor_shapes = world.actors.iter().zip(actors).map(|(spec, st)| actor_shape(spec, st.pos, st.yaw_rad));
+    actor_shapes.chain(signal_shapes(world, lights))
+}
+
+/// The box of actor `spec` at `pos` heading `yaw_rad`.
+pub fn actor_shape(spec: &super::actors::ActorSpec, pos: crate::geometry::P2, yaw_rad: f64) -> Shape {
+    Shape { center: pos, base_z: 0.0, extent: spec.extent, yaw_rad, color: spec.color }
+}
+
+/// The boxes of the traffic lights (in `lights`' states) and stop signs.
+pub fn signal_shapes<'a>(world: &'a World, lights: &'a [LightState]) -> impl Iterator<Item = Shape> + 'a {
     let path = &world.path;
-    let actor_shapes = world.actors.iter().zip(actors).map(|(spec, st)| Shape {
-        center: st.pos,
-        base_z: 0.0,
-        extent: spec.extent,
-        yaw_rad: st.yaw_rad,
-        color: spec.color,
-    });
     let light_shapes = world.lights.iter().zip(lights).flat_map(move |(l, state)| {
         let p = path.world(l.stop_s, l.d);
         let yaw = path.heading_at(l.stop_s);
@@ -413,5 +417,5 @@ fn shapes_of<'a>(world: &'a World, actors: &'a [ActorState], lights: &'a [LightS
             Shape { center: p, base_z: 2.0, extent: [0.05, 0.38, 0.38], yaw_rad: yaw, color: [200, 20, 20] },
         ]
     });
-    actor_shapes.chain(light_shapes).chain(stop_shapes)
+    light_shapes.chain(stop_shapes)
 }

@@ -44,7 +44,7 @@ pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits, image: Opt
         .map(|(d, r)| {
             let route = world::load(ds, d, r)?;
             let route = match image {
-                Some(size) => route.with_thumbnails(ds, size)?,
+                Some(size) => route.with_camera(ds, size)?,
                 None => route,
             };
             let detail = rollout::load_detail(ds, &route)?;
