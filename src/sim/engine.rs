@@ -166,6 +166,8 @@ pub struct Runner<'a> {
     step: usize,
     timeout_s: f64,
     reactive: Option<(ReactiveActors, Vec<Vec<ActorState>>)>,
+    /// The front vehicle now.
+    front: Option<(i64, f64, f64)>,
 }
 
 impl<'a> Runner<'a> {
@@ -195,8 +197,10 @@ impl<'a> Runner<'a> {
             step: 0,
             timeout_s: p.timeout_factor * logged.max(0.0) + p.timeout_margin_s,
             reactive,
+            front: None,
         };
-        let front = me.front();
+        me.front = me.find_front();
+        let front = me.front;
         me.trace.push(Row { t_s: 0.0, x_m: st.pos[0], y_m: st.pos[1], yaw_rad: st.yaw_rad, speed_mps: st.speed_mps, accel_lon_mps2: 0.0, yaw_rate_rps: 0.0, pedals: [f0.pedals.throttle, f0.pedals.brake, f0.pedals.steer], s_m: s, log_frame: 0, front });
         me
     }
@@ -214,7 +218,7 @@ impl<'a> Runner<'a> {
         }
     }
 
-    fn front(&self) -> Option<(i64, f64, f64)> {
+    fn find_front(&self) -> Option<(i64, f64, f64)> {
         front_of(self.actors().iter(), &self.st, self.s, self.d, &self.route.path, self.p.front_lateral_m)
     }
 
@@ -228,7 +232,7 @@ impl<'a> Runner<'a> {
             d_m: self.d,
             log_frame: self.log_frame,
             route: self.route,
-            front: self.front(),
+            front: self.front,
         })
     }
 
@@ -257,7 +261,8 @@ impl<'a> Runner<'a> {
             trace.push(r.now.clone());
         }
         let front_now = self.s + vehicle.half_length_m;
-        let front = self.front();
+        self.front = self.find_front();
+        let front = self.front;
         self.trace.push(Row {
             t_s: now,
             x_m: st.pos[0],

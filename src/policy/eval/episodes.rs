@@ -54,10 +54,10 @@ pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits, image: Opt
     Ok((loaded?, missing))
 }
 
-/// The instruction of `style` for `scenario` at `directness`.
-pub fn instruction(scenario: &str, style: EvalStyle, directness: usize) -> Option<(Style, String)> {
+/// The instruction of `style` for `scenario` at `directness`, from `set`.
+pub fn instruction(set: &InstructionSet, scenario: &str, style: EvalStyle, directness: usize) -> Option<(Style, String)> {
     let s = style?;
-    InstructionSet::builtin().of(scenario, s).get(directness).map(|i| (s, i.text.clone()))
+    set.of(scenario, s).get(directness).map(|i| (s, i.text.clone()))
 }
 
 /// The logged controls replayed on every route.
@@ -67,12 +67,13 @@ pub fn replay_human(routes: &[Replayed], p: &SimParams) -> Vec<(Episode, Vec<usi
 }
 
 /// `policy` under `style` on every route, each conditioned on the route's own driver.
-pub fn drive_policy(policy: &LoadedPolicy, routes: &[Replayed], z_p: &BTreeMap<String, Vec<f64>>, style: EvalStyle, directness: usize, p: &SimParams, batch: usize) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
+#[allow(clippy::too_many_arguments)]
+pub fn drive_policy(policy: &LoadedPolicy, routes: &[Replayed], z_p: &BTreeMap<String, Vec<f64>>, set: &InstructionSet, style: EvalStyle, directness: usize, p: &SimParams, batch: usize) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
     let style = if policy.variant.instructed() { style } else { None };
     let jobs: Vec<(&world::LoggedRoute, Vec<f32>)> = routes
         .iter()
         .map(|r| {
-            let c = Condition { driver: r.route.driver.clone(), instruction: instruction(&r.route.scenario, style, directness) };
+            let c = Condition { driver: r.route.driver.clone(), instruction: instruction(set, &r.route.scenario, style, directness) };
             Ok((&r.route, policy.condition(z_p, &c)?))
         })
         .collect::<Result<_, PolicyError>>()?;

@@ -85,8 +85,17 @@ pub struct Timing {
     /// The simulation alone, and simulated seconds per wall-clock second of it.
     pub sim_wall_s: f64,
     pub real_time_factor: f64,
-    /// Per source: (source, simulation wall s, real-time factor, wall s in all).
-    pub sources: Vec<(String, f64, f64, f64)>,
+    pub sources: Vec<SourceTiming>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SourceTiming {
+    pub source: String,
+    /// The simulation, and simulated seconds per wall-clock second of it.
+    pub sim_wall_s: f64,
+    pub real_time_factor: f64,
+    /// Simulation, writing, converting, measuring and scoring.
+    pub wall_s: f64,
 }
 
 /// The folder of a source's roll-outs under EVAL_DIR.
@@ -162,6 +171,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     let profile_variant = [Variant::Dmw, Variant::Vanilla, Variant::StyleLabel].into_iter().find(|v| variants.contains(v)).or_else(|| variants.first().copied());
     let mut loaded: Option<(Variant, LoadedPolicy)> = None;
     let mut timing = Timing::default();
+    let instructions = crate::policy::instructions::InstructionSet::builtin();
     for (variant, style) in plan {
         let source = variant.map_or(HUMAN.to_string(), |v| format!("{}/{}", v.as_str(), style_name(style)));
         progress.set_message(format!("simulating {source}"));
@@ -178,7 +188,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
             None => episodes::replay_human(&replayed, &p.sim),
             Some(_) => {
                 let policy = loaded.as_ref().map(|l| &l.1).ok_or_else(|| PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() })?;
-                episodes::drive_policy(policy, &replayed, &z_p, style, p.directness, &p.sim, p.batch)?
+                episodes::drive_policy(policy, &replayed, &z_p, &instructions, style, p.directness, &p.sim, p.batch)?
             }
         };
         let sim_wall_s = t.elapsed().as_secs_f64();
@@ -202,7 +212,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
             conditioning_driver: r.route.driver.clone(),
             logged_driver: r.route.driver.clone(),
             style: style_name(style).into(),
-            instruction: episodes::instruction(&r.route.scenario, style, p.directness).map(|i| i.1),
+            instruction: episodes::instruction(&instructions, &r.route.scenario, style, p.directness).map(|i| i.1),
             reactive: p.sim.reactive,
             end: e.end,
             route_completion: e.route_completion,
@@ -232,7 +242,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         summaries.extend(eps.iter().zip(&replayed).map(|((e, cells), r)| EpisodeSummary::of(&source, variant, style, e, cells, r, &splits)));
         results.extend(rs);
         let sim_time_s: f64 = eps.iter().map(|(e, _)| e.sim_time_s).sum();
-        timing.sources.push((source.clone(), sim_wall_s, sim_time_s / sim_wall_s.max(1e-9), source_start.elapsed().as_secs_f64()));
+        timing.sources.push(SourceTiming { source: source.clone(), sim_wall_s, real_time_factor: sim_time_s / sim_wall_s.max(1e-9), wall_s: source_start.elapsed().as_secs_f64() });
         sources.push(SourceRun {
             source,
             variant,
@@ -265,7 +275,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         files: Vec::new(),
         timing,
     };
-    report.timing.sim_wall_s = report.timing.sources.iter().map(|s| s.1).sum();
+    report.timing.sim_wall_s = report.timing.sources.iter().map(|s| s.sim_wall_s).sum();
     report.timing.real_time_factor = report.sim_time_s / report.timing.sim_wall_s.max(1e-9);
     let profile_title = profile_key.map(|(d, r)| format!("{d} on {r}"));
     report.timing.wall_s = start.elapsed().as_secs_f64();
