@@ -288,6 +288,7 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     assert_eq!(names, ["human-replay", "dmw/none", "dmw/aggressive", "dmw/conservative", "no-profile/none", "pref-vector/none"]);
     let n_routes = splits.test_routes.len();
     assert!(r.missing.is_empty(), "{:?}", r.missing);
+    assert_eq!(r.ood_drivers, [splits.ood_drivers[0].clone()]);
     assert!(r.sources.iter().all(|s| s.episodes == 2 * n_routes && s.convert_diagnostics == 0), "{:?}", r.sources);
 
     // Every episode is a line of episodes.jsonl; Table 2's DS and SR are their means.

@@ -137,11 +137,7 @@ impl Ctx<'_> {
             (Some(t), true) => {
                 let [w, h] = self.cfg.image_size;
                 let px = w * h * 3;
-                let mut v = Vec::with_capacity(idx.len() * px);
-                for &i in idx {
-                    v.extend(t[i * px..(i + 1) * px].iter().map(|&b| b as f32 / 255.0));
-                }
-                Some(Tensor::from_vec(v, (idx.len(), h, w, 3), &self.device)?.permute((0, 3, 1, 2))?.contiguous()?)
+                Some(super::network::image_tensor(idx.iter().flat_map(|&i| t[i * px..(i + 1) * px].iter().copied()), idx.len(), self.cfg.image_size, &self.device)?)
             }
             _ => None,
         };

@@ -87,10 +87,7 @@ impl LoadedPolicy {
         }
         let images = match (self.image_size(), images) {
             (None, _) => None,
-            (Some([w, h]), Some(px)) if px.len() == n * w * h * 3 => {
-                let v: Vec<f32> = px.iter().map(|&b| b as f32 / 255.0).collect();
-                Some(Tensor::from_vec(v, (n, h, w, 3), &self.device)?.permute((0, 3, 1, 2))?.contiguous()?)
-            }
+            (Some(size), Some(px)) if px.len() == n * size[0] * size[1] * 3 => Some(super::network::image_tensor(px.iter().copied(), n, size, &self.device)?),
             (Some([w, h]), got) => {
                 return Err(PolicyError::Params { field: "inputs", reason: format!("the policy reads {w}x{h} thumbnails: {} bytes given for {n} states", got.map_or(0, <[u8]>::len)) });
             }

@@ -93,6 +93,15 @@ impl PolicyNet {
 }
 
 /// Log-softmax over the last dimension.
+/// The image input of `n` RGB thumbnails of `size` ([width, height], u8, row-major, one after
+/// another) as the network reads it: (n, 3, height, width), scaled to [0, 1]. Training and the
+/// simulator both build it here.
+pub fn image_tensor(pixels: impl Iterator<Item = u8>, n: usize, size: [usize; 2], device: &Device) -> Result<Tensor, PolicyError> {
+    let [w, h] = size;
+    let v: Vec<f32> = pixels.map(|b| b as f32 / 255.0).collect();
+    Ok(Tensor::from_vec(v, (n, h, w, 3), device)?.permute((0, 3, 1, 2))?.contiguous()?)
+}
+
 pub fn log_softmax(x: &Tensor) -> Result<Tensor, PolicyError> {
     Ok(candle_nn::ops::log_softmax(x, D::Minus1)?)
 }

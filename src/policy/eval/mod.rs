@@ -63,6 +63,8 @@ pub struct EvalReport {
     pub reactive: bool,
     pub directness: usize,
     pub drivers: Vec<String>,
+    /// Those of them out of distribution.
+    pub ood_drivers: Vec<String>,
     pub test_routes: Vec<String>,
     /// Recordings of the split that the dataset lacks, left out.
     pub missing: Vec<String>,
@@ -265,6 +267,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         clusters: p.clusters.as_ref().map(|c| c.display().to_string()),
         reactive: p.sim.reactive,
         directness: p.directness,
+        ood_drivers: drivers.iter().filter(|d| splits.is_ood(d)).cloned().collect(),
         drivers,
         test_routes: splits.test_routes.clone(),
         missing,

@@ -208,13 +208,12 @@ pub fn markdown(r: &EvalReport) -> String {
 }
 
 fn intro(r: &EvalReport) -> String {
-    let ood = r.drivers.iter().filter(|d| r.tables.table3.as_ref().is_some_and(|t| t.rows.iter().any(|x| &x.driver_id == *d && x.split == "ood"))).count();
     format!(
-        "Policy `{}` on `{}`: {} conditioning drivers ({} scored as out-of-distribution) × {} test routes, each on the driver's own log, {} log replay, instructions of directness {}; {:.0} simulated seconds in all.{}",
+        "Policy `{}` on `{}`: {} conditioning drivers ({} out of distribution) × {} test routes, each on the driver's own log, {} log replay, instructions of directness {}; {:.0} simulated seconds in all.{}",
         r.policy,
         r.dataset,
         r.drivers.len(),
-        ood,
+        r.ood_drivers.len(),
         r.test_routes.len(),
         if r.reactive { "reactive (IDM)" } else { "non-reactive" },
         r.directness,
