@@ -12,11 +12,9 @@ pub const MIN_HEADWAY_SPEED_MPS: f64 = 0.5;
 /// Closing speeds below this mean "not closing in" for TTC (m/s).
 pub const MIN_CLOSING_SPEED_MPS: f64 = 0.1;
 
-/// One row of the `frames` table.
+/// One row of the `frames` table (its driver and route are the partition it is written to).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameRecord {
-    pub driver_id: String,
-    pub route_id: String,
     pub frame: i64,
     pub timestamp_s: f64,
     pub x_m: f64,
@@ -172,7 +170,7 @@ pub struct FrameParts<'a> {
 
 impl FrameRecord {
     /// Normalizes one frame annotation. `image_path` is relative to the raw root.
-    pub fn from_anno(driver_id: &str, route_id: &str, a: &FrameAnno, image_path: Option<String>) -> Self {
+    pub fn from_anno(a: &FrameAnno, image_path: Option<String>) -> Self {
         let parts = FrameParts {
             frame: a.frame,
             timestamp_s: a.timestamp,
@@ -192,12 +190,12 @@ impl FrameRecord {
             front_vehicle: a.front_vehicle_info.as_ref(),
             extra: &a.extra,
         };
-        Self::from_parts(driver_id, route_id, &parts, image_path)
+        Self::from_parts(&parts, image_path)
     }
 
     /// Normalizes what a source knows of a frame, deriving ego-frame accelerations,
     /// headway and time to collision.
-    pub fn from_parts(driver_id: &str, route_id: &str, p: &FrameParts, image_path: Option<String>) -> Self {
+    pub fn from_parts(p: &FrameParts, image_path: Option<String>) -> Self {
         let yaw = p.rotation[2].to_radians();
         let (fw, rt) = ([yaw.cos(), yaw.sin()], [-yaw.sin(), yaw.cos()]);
         let acc = p.acceleration;
@@ -209,8 +207,6 @@ impl FrameRecord {
         let signed = |x: f64| (-1.0..=1.0).contains(&x).then_some(x);
         let target = p.expert.map(|e| e.target_speed).filter(|t| *t >= 0.0);
         FrameRecord {
-            driver_id: driver_id.to_string(),
-            route_id: route_id.to_string(),
             frame: p.frame,
             timestamp_s: p.timestamp_s,
             x_m: p.location[0],

@@ -604,3 +604,57 @@ fn validate_uses_each_routes_frame_rate() {
     let found = convert::validate::run(&ds2).unwrap().diagnostics;
     assert!(found.iter().any(|d| d.frame == Some(4) && d.field.as_deref() == Some("timestamp_s") && d.reason.contains("10 Hz")), "{found:#?}");
 }
+
+#[test]
+fn the_fingerprint_taken_while_reading_equals_the_one_from_stat_ing_the_folder() {
+    use convert::progress::{fingerprint, fingerprint_of};
+    use convert::read::{read_route, ImageOptions};
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 1);
+    let route = raw.join("routes/D01/R03");
+    // Files the reader skips, rejects or cannot open must still count, as when stat-ed.
+    std::fs::write(route.join("anno/notes.txt"), b"x").unwrap();
+    std::fs::write(route.join("anno/0004.json.gz"), b"a duplicate frame, never opened").unwrap();
+    std::fs::write(route.join("rgb/9999.jpg"), b"an image without a frame").unwrap();
+    std::fs::write(route.join("rgb/0005.jpg"), b"not a jpeg").unwrap();
+    std::fs::remove_file(route.join("rgb/0006.jpg")).unwrap();
+    for mode in [convert::ImageMode::Ref, convert::ImageMode::Thumbnails] {
+        let data = read_route(&raw, "D01", "R03", ImageOptions { mode, thumb_width: 8, thumb_height: 4 });
+        let seen = data.source_files.as_ref().expect("pdd-raw routes report their files");
+        let opened = seen.anno_stamps.iter().flatten().count();
+        assert_eq!(opened, data.frames.len(), "every converted frame's file was stamped when read");
+        assert_eq!(seen.rgb_stamps.iter().flatten().count(), data.frames.len() - 1, "all images but the missing one");
+        for settings in ["images=ref", "images=thumbnails"] {
+            assert_eq!(fingerprint_of(&route, settings, seen), fingerprint(&route, settings));
+        }
+    }
+    // A changed file changes it.
+    let before = fingerprint(&route, "s");
+    std::fs::write(route.join("anno/notes.txt"), b"longer now").unwrap();
+    assert_ne!(fingerprint(&route, "s"), before);
+}
+
+#[test]
+fn ref_mode_reads_jpeg_headers_that_run_past_the_first_64_kib() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 1);
+    let img = raw.join("routes/D01/R01/rgb/0002.jpg");
+    let jpeg = std::fs::read(&img).unwrap();
+    // Two 40 kB APP15 segments between SOI and the frame header, as a large ICC profile would sit.
+    let mut big = jpeg[..2].to_vec();
+    for _ in 0..2 {
+        let len: u16 = 40_000;
+        big.extend_from_slice(&[0xFF, 0xEF]);
+        big.extend_from_slice(&len.to_be_bytes());
+        big.extend(std::iter::repeat_n(0u8, usize::from(len) - 2));
+    }
+    big.extend_from_slice(&jpeg[2..]);
+    std::fs::write(&img, &big).unwrap();
+    let out = tmp.path().join("ds");
+    let report = convert(&raw, &out);
+    assert!(report.first_diagnostics.iter().all(|d| !d.path.ends_with("0002.jpg")), "{:?}", report.first_diagnostics);
+    let fr = read_parquet(&out.join(convert::partition("frames", "D01", "R01")));
+    assert_eq!((i64s(&fr, "image_width")[2], i64s(&fr, "image_height")[2]), (Some(32), Some(16)));
+    assert_eq!(i64s(&fr, "image_bytes")[2], Some(big.len() as i64));
+    assert_eq!(i64s(&fr, "image_bytes")[1], Some(std::fs::metadata(raw.join("routes/D01/R01/rgb/0001.jpg")).unwrap().len() as i64));
+}

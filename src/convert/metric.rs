@@ -140,7 +140,7 @@ pub fn read_run(root: &Path, src: &RouteSource) -> RouteData {
         };
         data.actors.extend(actor_rows((n, step.location, step.rotation[2]), &step.other_vehicles, &step.walkers, &step.extra));
         data.signals.extend(signal_rows(n, &step.traffic_lights, &step.stop_signs));
-        data.frames.push(FrameRecord::from_parts(&data.driver_id, &data.route_id, &parts, None));
+        data.frames.push(FrameRecord::from_parts(&parts, None));
     }
     for (key, count) in missing {
         data.diagnostics.push(Diagnostic::new(&rel_file, None, Some(key), format!("absent in {count} steps; the columns are null there"), Action::ValueSetToNull));

@@ -21,6 +21,7 @@ pub mod params;
 pub mod progress;
 pub mod read;
 pub mod release;
+pub mod source_file;
 pub mod validate;
 pub mod write;
 
@@ -138,8 +139,8 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
             .map(|src| {
                 let (d, r) = (&src.driver_id, &src.route_id);
                 let settings = format!("images={} thumb={}x{}", params.images.as_str(), params.thumb_width, params.thumb_height);
-                let fp = progress::fingerprint(&root.join(&src.rel_dir), &settings);
-                let done = match progress::load(&tmp, d, r, &fp) {
+                let route_dir = root.join(&src.rel_dir);
+                let done = match progress::load(&tmp, d, r, || progress::fingerprint(&route_dir, &settings)) {
                     Some(done) => done,
                     None => {
                         if params.interrupt_after_routes.is_some_and(|n| done_routes.load(std::sync::atomic::Ordering::SeqCst) >= n) {
@@ -151,8 +152,13 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
                             SourceKind::DmwMetric => metric::read_run(root, src),
                             SourceKind::PddRelease => release::read(root, src),
                         };
+                        // A fresh route's fingerprint comes from the stamps its reader took.
+                        let fingerprint = match &data.source_files {
+                            Some(seen) => progress::fingerprint_of(&route_dir, &settings, seen),
+                            None => progress::fingerprint(&route_dir, &settings),
+                        };
                         let (row, files, diagnostics, rows) = write_route(&tmp, data, params.images)?;
-                        let done = progress::RouteDone { fingerprint: fp, row, files, diagnostics, rows };
+                        let done = progress::RouteDone { fingerprint, row, files, diagnostics, rows };
                         progress::save(&tmp, d, r, &done).map_err(ConvertError::io(progress::marker_path(&tmp, d, r)))?;
                         done
                     }

@@ -6,6 +6,7 @@
 
 use super::columns::RouteRow;
 use super::diagnostics::Diagnostic;
+use super::source_file::{self, SourceFiles, Stamp};
 use super::write::FileEntry;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -33,32 +34,51 @@ pub fn marker_path(staging: &Path, driver_id: &str, route_id: &str) -> PathBuf {
 /// and modification times of route.json, `metric/metric_info.json` and every file in `anno/`
 /// and `rgb/`.
 pub fn fingerprint(route_dir: &Path, settings: &str) -> String {
+    let listing = |sub: &str| {
+        let mut names: Vec<String> = std::fs::read_dir(route_dir.join(sub)).map(|rd| rd.filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned())).collect()).unwrap_or_default();
+        names.sort();
+        names
+    };
+    let files = SourceFiles { anno: listing("anno"), rgb: listing("rgb"), ..SourceFiles::default() };
+    fingerprint_of(route_dir, settings, &files)
+}
+
+/// The same fingerprint as [`fingerprint`], from what a reader already knows of the folder:
+/// only the files it did not open are stat-ed.
+pub fn fingerprint_of(route_dir: &Path, settings: &str, files: &SourceFiles) -> String {
+    use std::fmt::Write as _;
     let mut h = Sha256::new();
     h.update(settings);
-    let mut add = |p: &Path| {
-        if let Ok(m) = std::fs::metadata(p) {
-            let mtime = m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map_or(0, |d| d.as_nanos());
-            h.update(format!("{}\0{}\0{}\n", p.display(), m.len(), mtime));
+    let mut line = String::new();
+    let mut add = |shown: &dyn std::fmt::Display, path: &dyn Fn() -> std::path::PathBuf, known: Option<Stamp>| {
+        if let Some(s) = known.or_else(|| source_file::stat(&path())) {
+            line.clear();
+            let _ = write!(line, "{shown}\0{}\0{}\n", s.len, s.mtime_ns);
+            h.update(&line);
         }
     };
-    add(&route_dir.join("route.json"));
-    add(&route_dir.join(crate::raw::metric::METRIC_FILE));
-    for sub in ["anno", "rgb"] {
-        let mut entries: Vec<PathBuf> = std::fs::read_dir(route_dir.join(sub)).map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect()).unwrap_or_default();
-        entries.sort();
-        for e in entries {
-            add(&e);
+    for rel in ["route.json", crate::raw::metric::METRIC_FILE] {
+        let p = route_dir.join(rel);
+        add(&p.display(), &|| p.clone(), if rel == "route.json" { files.route_json } else { None });
+    }
+    for (sub, names, stamps) in [("anno", &files.anno, &files.anno_stamps), ("rgb", &files.rgb, &files.rgb_stamps)] {
+        let dir = route_dir.join(sub);
+        let shown_dir = dir.display().to_string();
+        let sep = std::path::MAIN_SEPARATOR;
+        for (i, name) in names.iter().enumerate() {
+            add(&format_args!("{shown_dir}{sep}{name}"), &|| dir.join(name), stamps.get(i).copied().flatten());
         }
     }
     crate::checksum::hex(&h.finalize())
 }
 
 /// A usable marker for the route: same fingerprint, and every file still there with its size.
-pub fn load(staging: &Path, driver_id: &str, route_id: &str, fingerprint: &str) -> Option<RouteDone> {
+/// The source is fingerprinted (`fingerprint`) only when a marker exists.
+pub fn load(staging: &Path, driver_id: &str, route_id: &str, fingerprint: impl FnOnce() -> String) -> Option<RouteDone> {
     let bytes = std::fs::read(marker_path(staging, driver_id, route_id)).ok()?;
     let done: RouteDone = serde_json::from_slice(&bytes).ok()?;
     let intact = done.files.iter().all(|f| std::fs::metadata(staging.join(&f.path)).is_ok_and(|m| m.len() == f.bytes));
-    (done.fingerprint == fingerprint && intact).then_some(done)
+    (intact && done.fingerprint == fingerprint()).then_some(done)
 }
 
 /// Records a finished route (written after its files are in place).

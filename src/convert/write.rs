@@ -5,7 +5,8 @@ use super::error::ConvertError;
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
-use parquet::file::properties::WriterProperties;
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use parquet::schema::types::ColumnPath;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -38,11 +39,18 @@ pub fn write_atomic(root: &Path, rel: &str, bytes: &[u8], rows: u64) -> Result<F
 
 /// Encodes one batch as a Parquet file (snappy: per-route files are small, and zstd's
 /// per-column context setup cost more than it saved) and writes it to `root/rel`.
+/// Floating-point columns are stored plain: measured values rarely repeat, so a dictionary
+/// only cost time before the writer fell back from it.
 pub fn write_parquet(root: &Path, rel: &str, batch: &RecordBatch) -> Result<FileEntry, ConvertError> {
-    let props = WriterProperties::builder()
+    let mut props = WriterProperties::builder()
         .set_compression(Compression::SNAPPY)
         .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
-        .build();
+        // Min/max per column chunk; a per-page index buys nothing in files of one route.
+        .set_statistics_enabled(EnabledStatistics::Chunk);
+    for field in batch.schema().fields().iter().filter(|f| f.data_type().is_floating()) {
+        props = props.set_column_dictionary_enabled(ColumnPath::from(field.name().as_str()), false);
+    }
+    let props = props.build();
     let err = |source| ConvertError::Parquet { path: root.join(rel), source };
     let mut buf = Vec::new();
     let mut w = ArrowWriter::try_new(&mut buf, batch.schema(), Some(props)).map_err(err)?;

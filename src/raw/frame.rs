@@ -4,6 +4,7 @@
 //! (`{"x","y","z"}`), as the original logger writes them.
 
 use serde::{Deserialize, Serialize};
+use super::extra::deserialize_with_extra;
 use serde_json::{Map, Value};
 
 /// A CARLA `Vector3D` / `Location` in dict form.
@@ -29,7 +30,7 @@ pub struct ActorTransform {
 }
 
 /// One entry of `other_vehicles`, `walkers` (and the pdd extension `static_objects`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Actor {
     pub id: i64,
     /// CARLA blueprint id, e.g. `vehicle.lincoln.mkz_2020`, `walker.pedestrian.0012`.
@@ -43,9 +44,12 @@ pub struct Actor {
     pub velocity: Xyz,
     /// Half sizes of the bounding box (m).
     pub bounding_box_extent: Xyz,
+    /// Keys this version does not know; kept verbatim.
     #[serde(flatten)]
     pub extra: Map<String, Value>,
 }
+
+deserialize_with_extra!(Actor, "an actor object", required { id, speed_kmh, transform, velocity, bounding_box_extent }, defaulted {}, renamed { type_id = "type" });
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrontVehicleInfo {
@@ -113,7 +117,7 @@ pub struct StopSign {
 }
 
 /// One frame's annotation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FrameAnno {
     pub frame: i64,
     /// Seconds since the start of the route.
@@ -154,3 +158,14 @@ pub struct FrameAnno {
     #[serde(flatten)]
     pub extra: Map<String, Value>,
 }
+
+deserialize_with_extra!(
+    FrameAnno,
+    "a frame annotation object",
+    required {
+        frame, timestamp, location, rotation, velocity, acceleration, angular_velocity, forward_vector, right_vector, speed,
+        speed_limit, lane_info, lane_change_count, control, expert, target_point, target_point_next, distance_to_front_vehicle,
+        other_vehicles, walkers, traffic_lights, stop_signs,
+    },
+    defaulted { front_vehicle_info }
+);

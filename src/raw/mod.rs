@@ -6,6 +6,7 @@
 //! frame (left-handed: x forward, y right, z up; yaw grows clockwise seen from above).
 //! Unknown keys are kept in `extra` maps, so newer recordings round-trip.
 
+pub mod extra;
 pub mod frame;
 pub mod layout;
 pub mod metric;
