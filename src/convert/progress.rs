@@ -34,12 +34,8 @@ pub fn marker_path(staging: &Path, driver_id: &str, route_id: &str) -> PathBuf {
 /// and modification times of route.json, `metric/metric_info.json` and every file in `anno/`
 /// and `rgb/`.
 pub fn fingerprint(route_dir: &Path, settings: &str) -> String {
-    let listing = |sub: &str| {
-        let mut names: Vec<String> = std::fs::read_dir(route_dir.join(sub)).map(|rd| rd.filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned())).collect()).unwrap_or_default();
-        names.sort();
-        names
-    };
-    let files = SourceFiles { anno: listing("anno"), rgb: listing("rgb"), ..SourceFiles::default() };
+    let names = |sub: &str| source_file::list_with_links(&route_dir.join(sub)).unwrap_or_default().into_iter().map(|(name, _)| name).collect();
+    let files = SourceFiles { anno: names("anno"), rgb: names("rgb"), ..SourceFiles::default() };
     fingerprint_of(route_dir, settings, &files)
 }
 
@@ -50,23 +46,21 @@ pub fn fingerprint_of(route_dir: &Path, settings: &str, files: &SourceFiles) -> 
     let mut h = Sha256::new();
     h.update(settings);
     let mut line = String::new();
-    let mut add = |shown: &dyn std::fmt::Display, path: &dyn Fn() -> std::path::PathBuf, known: Option<Stamp>| {
-        if let Some(s) = known.or_else(|| source_file::stat(&path())) {
+    let mut add = |path: &Path, known: Option<Stamp>| {
+        if let Some(s) = known.or_else(|| source_file::stat(path)) {
             line.clear();
-            let _ = write!(line, "{shown}\0{}\0{}\n", s.len, s.mtime_ns);
+            let _ = write!(line, "{}\0{}\0{}\n", path.display(), s.len, s.mtime_ns);
             h.update(&line);
         }
     };
-    for rel in ["route.json", crate::raw::metric::METRIC_FILE] {
-        let p = route_dir.join(rel);
-        add(&p.display(), &|| p.clone(), if rel == "route.json" { files.route_json } else { None });
-    }
+    add(&route_dir.join("route.json"), files.route_json);
+    add(&route_dir.join(crate::raw::metric::METRIC_FILE), None);
     for (sub, names, stamps) in [("anno", &files.anno, &files.anno_stamps), ("rgb", &files.rgb, &files.rgb_stamps)] {
-        let dir = route_dir.join(sub);
-        let shown_dir = dir.display().to_string();
-        let sep = std::path::MAIN_SEPARATOR;
+        let mut path = route_dir.join(sub);
         for (i, name) in names.iter().enumerate() {
-            add(&format_args!("{shown_dir}{sep}{name}"), &|| dir.join(name), stamps.get(i).copied().flatten());
+            path.push(name);
+            add(&path, stamps.get(i).copied().flatten());
+            path.pop();
         }
     }
     crate::checksum::hex(&h.finalize())

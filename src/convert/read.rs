@@ -7,7 +7,7 @@ use crate::raw::{FrameAnno, RouteMeta, RAW_FORMAT};
 use super::columns::ImageRow;
 use super::images;
 use super::params::ImageMode;
-use super::source_file::{self, SourceFiles, Stamp};
+use super::source_file::{self, list_with_links, SourceFiles, Stamp};
 use crate::record::{actors_of, signals_of, ActorRecord, FrameRecord, SignalRecord};
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -90,16 +90,6 @@ pub fn discover(root: &Path, diags: &mut Vec<Diagnostic>) -> std::io::Result<Vec
         }
     }
     Ok(out)
-}
-
-/// Names in a folder, sorted, each with whether it is a symlink (from the listing itself).
-fn list_with_links(dir: &Path) -> std::io::Result<Vec<(String, bool)>> {
-    let mut v: Vec<(String, bool)> = std::fs::read_dir(dir)?
-        .filter_map(|e| e.ok())
-        .map(|e| (e.file_name().to_string_lossy().into_owned(), e.file_type().is_ok_and(|t| t.is_symlink())))
-        .collect();
-    v.sort();
-    Ok(v)
 }
 
 pub(crate) fn sorted_entries(dir: &Path) -> std::io::Result<Vec<PathBuf>> {

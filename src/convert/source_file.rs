@@ -46,6 +46,17 @@ pub fn read_all(path: &Path) -> std::io::Result<(Vec<u8>, Stamp)> {
     Ok((buf, stamp))
 }
 
+/// Names in a folder, sorted, each with whether it is a symlink (from the listing itself,
+/// without a stat per file).
+pub fn list_with_links(dir: &Path) -> std::io::Result<Vec<(String, bool)>> {
+    let mut v: Vec<(String, bool)> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok())
+        .map(|e| (e.file_name().to_string_lossy().into_owned(), e.file_type().is_ok_and(|t| t.is_symlink())))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
 /// What a reader learnt about a route folder's files while reading it: the names in
 /// `anno/` and `rgb/` (sorted) and, at the same index, the stamps of the files it opened.
 #[derive(Debug, Clone, Default)]
