@@ -63,7 +63,13 @@ fn main() {
         let _ = model.profiles(&corpus.id_profiles).expect("z_p").sqr().and_then(|x| x.sum_all()).and_then(|x| x.backward()).expect("text backward");
         let dt_text = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let _ = model.windows(&corpus.tensors(batch, &cfg, &dev).expect("batch")).expect("z_b").sqr().and_then(|x| x.sum_all()).and_then(|x| x.backward()).expect("route backward");
+        let _ = model
+            .windows(&corpus.tensors(batch, &cfg, &dev).expect("batch"))
+            .expect("z_b")
+            .sqr()
+            .and_then(|x| x.sum_all())
+            .and_then(|x| x.backward())
+            .expect("route backward");
         let dt_route = t.elapsed().as_secs_f64();
         if i >= 3 {
             full.push(dt);
@@ -73,9 +79,19 @@ fn main() {
     }
     let step = median(full);
     let per_epoch = corpus.train.len().div_ceil(b);
-    println!("encoders, default config: {} training windows ({} per epoch in steps of {b}), {} profile tokens per step", corpus.train.len(), per_epoch, corpus.id_profiles.ids.len());
+    println!(
+        "encoders, default config: {} training windows ({} per epoch in steps of {b}), {} profile tokens per step",
+        corpus.train.len(),
+        per_epoch,
+        corpus.id_profiles.ids.len()
+    );
     println!("  data load: {load_s:.2} s");
     println!("  step (median of {steps}): {:.1} ms -> {:.2} steps/s, {:.0} windows/s", step * 1e3, 1.0 / step, b as f64 / step);
     println!("  profile encoder fwd+bwd: {:.1} ms, route processor fwd+bwd: {:.1} ms (medians)", median(text) * 1e3, median(route) * 1e3);
-    println!("  an epoch of training: about {:.0} s; {} epochs: about {:.0} s (evaluation not included)", step * per_epoch as f64, cfg.train.epochs, step * (per_epoch * cfg.train.epochs) as f64);
+    println!(
+        "  an epoch of training: about {:.0} s; {} epochs: about {:.0} s (evaluation not included)",
+        step * per_epoch as f64,
+        cfg.train.epochs,
+        step * (per_epoch * cfg.train.epochs) as f64
+    );
 }

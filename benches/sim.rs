@@ -50,7 +50,8 @@ fn main() {
         let cond = policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition");
         BaseOnly { policy: &policy, cond, prev: None }
     });
-    let jobs: Vec<(&world::LoggedRoute, Vec<f32>)> = routes.iter().map(|r| (r, policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition"))).collect();
+    let jobs: Vec<(&world::LoggedRoute, Vec<f32>)> =
+        routes.iter().map(|r| (r, policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition"))).collect();
     for parallel in [false, true] {
         let (p, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
         let mut rates = Vec::new();
@@ -59,7 +60,10 @@ fn main() {
             let start = Instant::now();
             let eps: Vec<Episode> = if parallel {
                 use rayon::prelude::*;
-                jobs.par_chunks(64).flat_map_iter(|c| pdd::sim::policy_driver::drive_many(&policy, c, &p, &veh).expect("drive")).map(|(e, _)| e).collect()
+                jobs.par_chunks(64)
+                    .flat_map_iter(|c| pdd::sim::policy_driver::drive_many(&policy, c, &p, &veh).expect("drive"))
+                    .map(|(e, _)| e)
+                    .collect()
             } else {
                 jobs.chunks(64).flat_map(|c| pdd::sim::policy_driver::drive_many(&policy, c, &p, &veh).expect("drive")).map(|(e, _)| e).collect()
             };
@@ -104,7 +108,13 @@ fn measure<D: Driver>(name: &str, routes: &[world::LoggedRoute], runs: usize, ma
     let ds_mean = last.iter().map(|e| e.driving_score).sum::<f64>() / n;
     let sr = last.iter().filter(|e| e.success).count() as f64 / n;
     let sim: f64 = last.iter().map(|e| e.sim_time_s).sum();
-    println!("{name:<24} {} routes, {sim:.0} simulated s: median {:.0}x real time; DS {:.1}, SR {:.1} %", last.len(), median(rates), 100.0 * ds_mean, 100.0 * sr);
+    println!(
+        "{name:<24} {} routes, {sim:.0} simulated s: median {:.0}x real time; DS {:.1}, SR {:.1} %",
+        last.len(),
+        median(rates),
+        100.0 * ds_mean,
+        100.0 * sr
+    );
     let mut kinds: std::collections::BTreeMap<String, usize> = Default::default();
     for e in &last {
         *kinds.entry(format!("end {:?}", e.end)).or_default() += 1;

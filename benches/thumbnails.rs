@@ -36,6 +36,10 @@ fn main() {
             slow.push(t.elapsed().as_secs_f64() * 1e3);
         }
         let (f, s) = (median(fast), median(slow));
-        println!("{} images 1024x512 -> {w}x{h}: DCT-scaled {f:.2} ms, full decode + resize {s:.2} ms per image (median), {:.1}x faster", jpegs.len(), s / f);
+        println!(
+            "{} images 1024x512 -> {w}x{h}: DCT-scaled {f:.2} ms, full decode + resize {s:.2} ms per image (median), {:.1}x faster",
+            jpegs.len(),
+            s / f
+        );
     }
 }

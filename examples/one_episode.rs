@@ -19,7 +19,10 @@ fn main() {
     };
     let route = &ROUTES[ri];
     let (style, _) = synth::driver(seed, driver);
-    println!("driver {driver}: aggressiveness {:.2}, speed factor {:.2}, time headway {:.2} s", style.aggressiveness, style.speed_factor, style.time_headway_s);
+    println!(
+        "driver {driver}: aggressiveness {:.2}, speed factor {:.2}, time headway {:.2} s",
+        style.aggressiveness, style.speed_factor, style.time_headway_s
+    );
     println!("route {} ({}, {})", route.route_id, route.scenario, route.scenario_type);
     let world = scene::build(route, ri, seed, 1.0);
     let rng = Rng::stream(seed, &[Rng::label("episode"), driver as u64, ri as u64]);
@@ -29,7 +32,14 @@ fn main() {
         if f.frame % 5 == 0 {
             println!(
                 "{:>6.1} {:>7.2} {:>7.2} {:>6.2} {:>6.2} {:>7.3} {:>9.1} {:>8}",
-                f.timestamp, f.speed, f.expert.target_speed, f.control.throttle, f.control.brake, f.control.steer, f.distance_to_front_vehicle, f.lane_change_count
+                f.timestamp,
+                f.speed,
+                f.expert.target_speed,
+                f.control.throttle,
+                f.control.brake,
+                f.control.steer,
+                f.distance_to_front_vehicle,
+                f.lane_change_count
             );
         }
         Ok(())

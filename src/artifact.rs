@@ -47,20 +47,15 @@ pub fn read_config_file<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ArtifactError> {
     let bytes = std::fs::read(path).map_err(|e| ArtifactError::Io { path: path.to_path_buf(), source: e })?;
     let mut de = serde_json::Deserializer::from_slice(&bytes);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| ArtifactError::Invalid {
-        path: path.to_path_buf(),
-        reason: format!("field `{}`: {}", e.path(), e.inner()),
-    })
+    serde_path_to_error::deserialize(&mut de)
+        .map_err(|e| ArtifactError::Invalid { path: path.to_path_buf(), reason: format!("field `{}`: {}", e.path(), e.inner()) })
 }
 
 impl Splits {
     pub fn read(path: &Path) -> Result<Self, ArtifactError> {
         let s: Splits = read_json(path)?;
         if s.format != SPLITS_FORMAT {
-            return Err(ArtifactError::Invalid {
-                path: path.to_path_buf(),
-                reason: format!("format `{}`, expected `{SPLITS_FORMAT}`", s.format),
-            });
+            return Err(ArtifactError::Invalid { path: path.to_path_buf(), reason: format!("format `{}`, expected `{SPLITS_FORMAT}`", s.format) });
         }
         Ok(s)
     }

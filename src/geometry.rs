@@ -44,9 +44,14 @@ pub fn to_local(p: P2, origin: P2, yaw_rad: f64) -> P2 {
 /// One piece of a reference path.
 #[derive(Debug, Clone, Copy)]
 pub enum Segment {
-    Straight { length_m: f64 },
+    Straight {
+        length_m: f64,
+    },
     /// A circular arc; positive `angle_deg` turns right (yaw grows), as in CARLA.
-    Arc { angle_deg: f64, radius_m: f64 },
+    Arc {
+        angle_deg: f64,
+        radius_m: f64,
+    },
 }
 
 /// A densely sampled reference path.
@@ -168,21 +173,22 @@ impl Path {
     pub fn max_curvature(&self, s0: f64, s1: f64) -> f64 {
         let (i0, _) = self.index(s0);
         let (i1, _) = self.index(s1);
-        self.curvature[i0..=(i1 + 1).min(self.curvature.len() - 1)]
-            .iter()
-            .fold(0.0f64, |m, k| m.max(k.abs()))
+        self.curvature[i0..=(i1 + 1).min(self.curvature.len() - 1)].iter().fold(0.0f64, |m, k| m.max(k.abs()))
     }
 
     /// World point at `(s, d)`; beyond the ends the path is extended straight.
     pub fn world(&self, s: f64, d: f64) -> P2 {
         let len = self.length();
-        let (base_s, extra) = if s < 0.0 { (0.0, s) } else if s > len { (len, s - len) } else { (s, 0.0) };
+        let (base_s, extra) = if s < 0.0 {
+            (0.0, s)
+        } else if s > len {
+            (len, s - len)
+        } else {
+            (s, 0.0)
+        };
         let (i, f) = self.index(base_s);
         let j = (i + 1).min(self.pts.len() - 1);
-        let c = [
-            self.pts[i][0] + f * (self.pts[j][0] - self.pts[i][0]),
-            self.pts[i][1] + f * (self.pts[j][1] - self.pts[i][1]),
-        ];
+        let c = [self.pts[i][0] + f * (self.pts[j][0] - self.pts[i][0]), self.pts[i][1] + f * (self.pts[j][1] - self.pts[i][1])];
         let h = self.heading_at(base_s);
         let (fw, r) = (forward(h), right(h));
         [c[0] + extra * fw[0] + d * r[0], c[1] + extra * fw[1] + d * r[1]]
@@ -237,7 +243,8 @@ mod tests {
 
     #[test]
     fn a_resampled_polyline_keeps_its_shape() {
-        let arc = Path::from_segments([3.0, -2.0], 30.0, &[Segment::Straight { length_m: 15.0 }, Segment::Arc { angle_deg: -60.0, radius_m: 20.0 }], 0.1);
+        let arc =
+            Path::from_segments([3.0, -2.0], 30.0, &[Segment::Straight { length_m: 15.0 }, Segment::Arc { angle_deg: -60.0, radius_m: 20.0 }], 0.1);
         // A coarse log of the same path, with a stop (repeated points).
         let mut pts: Vec<P2> = (0..=60).map(|i| arc.world(i as f64 * arc.length() / 60.0, 0.0)).collect();
         pts.insert(10, pts[10]);

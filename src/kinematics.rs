@@ -75,7 +75,11 @@ impl VehicleParams {
     /// Longitudinal acceleration that the pedals produce at speed `v` (before the v >= 0 clamp).
     pub fn accel_from_pedals(&self, throttle: f64, brake: f64, v: f64) -> f64 {
         let a = throttle * self.throttle_gain(v) - brake * self.max_decel_mps2 - self.resistance(v);
-        if v <= 0.0 { a.max(0.0) } else { a }
+        if v <= 0.0 {
+            a.max(0.0)
+        } else {
+            a
+        }
     }
 
     /// Pedals (throttle, brake) that produce acceleration `a` at speed `v`, clamped to [0, 1].
@@ -111,11 +115,7 @@ impl VehicleParams {
         let vm = 0.5 * (s.speed_mps + v1);
         let w = self.yaw_rate(p.steer, vm) + yaw_disturbance * (vm / (vm + 1.0));
         let ym = s.yaw_rad + 0.5 * w * dt;
-        VehicleState {
-            pos: [s.pos[0] + vm * dt * ym.cos(), s.pos[1] + vm * dt * ym.sin()],
-            yaw_rad: s.yaw_rad + w * dt,
-            speed_mps: v1,
-        }
+        VehicleState { pos: [s.pos[0] + vm * dt * ym.cos(), s.pos[1] + vm * dt * ym.sin()], yaw_rad: s.yaw_rad + w * dt, speed_mps: v1 }
     }
 
     /// World-frame velocity vector.
@@ -150,8 +150,8 @@ impl Idm {
         let interact = match leader {
             None => 0.0,
             Some((gap, dv)) => {
-                let s_star = self.min_gap_m
-                    + (v * self.time_headway_s + v * dv / (2.0 * (self.max_accel_mps2 * self.comfort_decel_mps2).sqrt())).max(0.0);
+                let s_star =
+                    self.min_gap_m + (v * self.time_headway_s + v * dv / (2.0 * (self.max_accel_mps2 * self.comfort_decel_mps2).sqrt())).max(0.0);
                 (s_star / gap.max(0.1)).powi(2)
             }
         };

@@ -77,8 +77,7 @@ impl Questionnaire {
 
     /// Loads a definition from a TOML file.
     pub fn load(path: &Path) -> Result<Self, QuestionnaireError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| QuestionnaireError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| QuestionnaireError::Io { path: path.display().to_string(), source })?;
         Self::parse(&text, &path.display().to_string())
     }
 
@@ -155,9 +154,7 @@ impl Questionnaire {
                         Ok(n) => Value::from(n),
                         Err(_) => return Err(err(line, format!("column `{col}`: `{cell}` is not an integer"))),
                     },
-                    Some(AnswerType::Multiple) => {
-                        Value::Array(cell.split(';').map(|s| Value::from(s.trim())).filter(|v| v != "").collect())
-                    }
+                    Some(AnswerType::Multiple) => Value::Array(cell.split(';').map(|s| Value::from(s.trim())).filter(|v| v != "").collect()),
                     _ => Value::from(cell),
                 };
                 answers.insert(col.clone(), value);
@@ -197,10 +194,18 @@ impl Questionnaire {
 fn check_answer(q: &Question, v: &Value) -> Result<(), String> {
     let in_range = |n: i64| {
         let (lo, hi) = (q.min.unwrap_or(i64::MIN), q.max.unwrap_or(i64::MAX));
-        if n < lo || n > hi { Err(format!("{n} is outside [{lo}, {hi}]")) } else { Ok(()) }
+        if n < lo || n > hi {
+            Err(format!("{n} is outside [{lo}, {hi}]"))
+        } else {
+            Ok(())
+        }
     };
     let option = |s: &str| {
-        if q.options.iter().any(|o| o == s) { Ok(()) } else { Err(format!("`{s}` is not one of {:?}", q.options)) }
+        if q.options.iter().any(|o| o == s) {
+            Ok(())
+        } else {
+            Err(format!("`{s}` is not one of {:?}", q.options))
+        }
     };
     match q.answer_type {
         AnswerType::Integer | AnswerType::Likert => match v.as_i64() {
@@ -242,7 +247,11 @@ fn article(word: &str) -> &'static str {
     let lower = word.to_ascii_lowercase();
     let vowel = lower.starts_with(['a', 'e', 'i', 'o', 'u']);
     let eighty = lower.starts_with('8') || lower.starts_with("11-") || lower.starts_with("18-");
-    if vowel || eighty { "an" } else { "a" }
+    if vowel || eighty {
+        "an"
+    } else {
+        "a"
+    }
 }
 
 /// Renders the profile text P^m, in the shape of the paper's release: an opening line with
@@ -338,11 +347,8 @@ pub fn render_profile_text(answers: &BTreeMap<String, Value>) -> String {
     if let Some(other) = text(answers, "driving_purposes_other") {
         purposes.push(other.to_string());
     }
-    let roads: Vec<String> = answers
-        .get("road_types")
-        .and_then(Value::as_array)
-        .map(|v| v.iter().filter_map(Value::as_str).map(human).collect())
-        .unwrap_or_default();
+    let roads: Vec<String> =
+        answers.get("road_types").and_then(Value::as_array).map(|v| v.iter().filter_map(Value::as_str).map(human).collect()).unwrap_or_default();
     if !purposes.is_empty() || !roads.is_empty() {
         let mut line = format!("Driving Purposes: {}", purposes.join(", "));
         if !roads.is_empty() {

@@ -297,7 +297,12 @@ pub fn actors_of(frame: &FrameAnno) -> Vec<ActorRecord> {
 }
 
 /// Actor rows from the lists a source logs; `static_objects` is read from `extra` when present.
-pub fn actor_rows(ego: (i64, [f64; 3], f64), vehicles: &[Actor], walkers: &[Actor], extra: &serde_json::Map<String, serde_json::Value>) -> Vec<ActorRecord> {
+pub fn actor_rows(
+    ego: (i64, [f64; 3], f64),
+    vehicles: &[Actor],
+    walkers: &[Actor],
+    extra: &serde_json::Map<String, serde_json::Value>,
+) -> Vec<ActorRecord> {
     let mut out: Vec<ActorRecord> = vehicles.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Vehicle, ego)).collect();
     out.extend(walkers.iter().map(|a| ActorRecord::from_actor(a, ActorKind::Walker, ego)));
     if let Some(list) = extra.get("static_objects").and_then(|v| <Vec<Actor> as serde::Deserialize>::deserialize(v).ok()) {

@@ -16,8 +16,7 @@ pub enum ScenarioType {
 }
 
 impl ScenarioType {
-    pub const ALL: [ScenarioType; 4] =
-        [ScenarioType::Overtaking, ScenarioType::Merging, ScenarioType::EmergencyBrake, ScenarioType::TrafficSign];
+    pub const ALL: [ScenarioType; 4] = [ScenarioType::Overtaking, ScenarioType::Merging, ScenarioType::EmergencyBrake, ScenarioType::TrafficSign];
 
     /// The name used in `route.json` and in every output (`overtaking`, ...).
     pub fn as_str(self) -> &'static str {

@@ -20,8 +20,7 @@ fn pdm_lite_result_file_gives_bench2drive_numbers() {
     let merged: serde_json::Value = serde_json::from_slice(&std::fs::read(Path::new(FIXTURE).join("merged.json")).unwrap()).unwrap();
     assert!((s.driving_score - merged["driving score"].as_f64().unwrap()).abs() < 1e-9);
     assert!((s.success_rate - merged["success rate"].as_f64().unwrap()).abs() < 1e-12);
-    let ability: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(Path::new(FIXTURE).join("merged_ability.json")).unwrap()).unwrap();
+    let ability: serde_json::Value = serde_json::from_slice(&std::fs::read(Path::new(FIXTURE).join("merged_ability.json")).unwrap()).unwrap();
     assert!((eff - ability["Driving Efficiency"].as_f64().unwrap()).abs() < 1e-9);
     for a in &s.abilities {
         match a.success_rate {

@@ -12,7 +12,9 @@ fn help_documents_every_option_and_its_default() {
     let out = pdd().args(["synth", "--help"]).output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    for flag in ["--out", "--drivers", "--seed", "--image-size", "--duration-scale", "--fov", "--jpeg-quality", "--gzip", "--force", "--jobs", "--json"] {
+    for flag in
+        ["--out", "--drivers", "--seed", "--image-size", "--duration-scale", "--fov", "--jpeg-quality", "--gzip", "--force", "--jobs", "--json"]
+    {
         assert!(text.contains(flag), "synth --help lacks {flag}");
     }
     for default in ["[default: 30]", "[default: 256x128]", "[default: 1]", "[default: 110]", "[default: pdd-raw]"] {
@@ -126,12 +128,26 @@ fn convert_and_validate_exit_codes() {
 fn sharded_convert_and_merge_from_the_command_line() {
     let tmp = tempfile::tempdir().unwrap();
     let raw = tmp.path().join("raw");
-    assert!(pdd().args(["synth", "--drivers", "1", "--duration-scale", "0.2", "--image-size", "32x16", "--out"]).arg(&raw).status().unwrap().success());
+    assert!(pdd()
+        .args(["synth", "--drivers", "1", "--duration-scale", "0.2", "--image-size", "32x16", "--out"])
+        .arg(&raw)
+        .status()
+        .unwrap()
+        .success());
     for k in 1..=2 {
-        let out = pdd().arg("convert").arg(&raw).arg("--shard").arg(format!("{k}/2")).arg("--out").arg(tmp.path().join(format!("s{k}"))).output().unwrap();
+        let out =
+            pdd().arg("convert").arg(&raw).arg("--shard").arg(format!("{k}/2")).arg("--out").arg(tmp.path().join(format!("s{k}"))).output().unwrap();
         assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     }
-    let merged = pdd().arg("merge").arg(tmp.path().join("s1")).arg(tmp.path().join("s2")).arg("--out").arg(tmp.path().join("m")).arg("--json").output().unwrap();
+    let merged = pdd()
+        .arg("merge")
+        .arg(tmp.path().join("s1"))
+        .arg(tmp.path().join("s2"))
+        .arg("--out")
+        .arg(tmp.path().join("m"))
+        .arg("--json")
+        .output()
+        .unwrap();
     assert_eq!(merged.status.code(), Some(0), "{}", String::from_utf8_lossy(&merged.stderr));
     let report: serde_json::Value = serde_json::from_slice(&merged.stdout).unwrap();
     assert_eq!(report["counts"]["routes"], 20);
@@ -160,7 +176,22 @@ fn split_cluster_validate_and_align_from_the_command_line() {
     let (raw, ds) = (tmp.path().join("raw"), tmp.path().join("ds"));
     let run = |args: &[&std::ffi::OsStr]| pdd().args(args).output().unwrap();
     let os = |s: &str| std::ffi::OsString::from(s);
-    assert_eq!(run(&[&os("synth"), &os("--drivers"), &os("5"), &os("--duration-scale"), &os("0.2"), &os("--image-size"), &os("32x16"), &os("--out"), raw.as_os_str()]).status.code(), Some(0));
+    assert_eq!(
+        run(&[
+            &os("synth"),
+            &os("--drivers"),
+            &os("5"),
+            &os("--duration-scale"),
+            &os("0.2"),
+            &os("--image-size"),
+            &os("32x16"),
+            &os("--out"),
+            raw.as_os_str()
+        ])
+        .status
+        .code(),
+        Some(0)
+    );
     assert_eq!(run(&[&os("convert"), raw.as_os_str(), &os("--out"), ds.as_os_str()]).status.code(), Some(0));
     let splits = tmp.path().join("splits.json");
     let s = run(&[&os("split"), ds.as_os_str(), &os("--out"), splits.as_os_str(), &os("--ood-drivers"), &os("D02"), &os("--json")]);
@@ -185,13 +216,38 @@ fn split_cluster_validate_and_align_from_the_command_line() {
     assert_eq!(a.status.code(), Some(0), "{}", String::from_utf8_lossy(&a.stderr));
     assert!(String::from_utf8_lossy(&a.stdout).contains("human replay"));
     assert!(al.join("align_score.html").exists());
-    assert_eq!(run(&[&os("cluster"), ds.as_os_str(), &os("--splits"), splits.as_os_str(), &os("--out"), tmp.path().join("x").as_os_str(), &os("--k-range"), &os("3..9x")]).status.code(), Some(2));
+    assert_eq!(
+        run(&[
+            &os("cluster"),
+            ds.as_os_str(),
+            &os("--splits"),
+            splits.as_os_str(),
+            &os("--out"),
+            tmp.path().join("x").as_os_str(),
+            &os("--k-range"),
+            &os("3..9x")
+        ])
+        .status
+        .code(),
+        Some(2)
+    );
 
     // The encoders: a small config file, train, validate the artifact, eval, embed; a bad field fails with its name.
     let cfg = tmp.path().join("enc.toml");
     std::fs::write(&cfg, "embedding_dim = 8\n[text]\nd_model = 8\nlayers = 1\nheads = 2\nff = 16\n[route]\nd_model = 8\nlayers = 1\nheads = 2\nff = 16\nwindow = 4\n[train]\nepochs = 1\n").unwrap();
     let enc = tmp.path().join("enc");
-    let t = run(&[&os("encoders"), &os("train"), ds.as_os_str(), &os("--splits"), splits.as_os_str(), &os("--config"), cfg.as_os_str(), &os("--out"), enc.as_os_str(), &os("--json")]);
+    let t = run(&[
+        &os("encoders"),
+        &os("train"),
+        ds.as_os_str(),
+        &os("--splits"),
+        splits.as_os_str(),
+        &os("--config"),
+        cfg.as_os_str(),
+        &os("--out"),
+        enc.as_os_str(),
+        &os("--json"),
+    ]);
     assert_eq!(t.status.code(), Some(0), "{}", String::from_utf8_lossy(&t.stderr));
     let v: serde_json::Value = serde_json::from_slice(&t.stdout).unwrap();
     assert_eq!((v["finished"].as_bool(), v["history"].as_array().unwrap().len()), (Some(true), 1));
@@ -205,7 +261,8 @@ fn split_cluster_validate_and_align_from_the_command_line() {
     assert_eq!(m.status.code(), Some(0), "{}", String::from_utf8_lossy(&m.stderr));
     assert!(String::from_utf8_lossy(&m.stdout).contains("of 5 drivers (4 ID, 1 OOD)"));
     std::fs::write(&cfg, "[route]\nwindoww = 4\n").unwrap();
-    let bad = run(&[&os("encoders"), &os("train"), ds.as_os_str(), &os("--config"), cfg.as_os_str(), &os("--out"), tmp.path().join("enc2").as_os_str()]);
+    let bad =
+        run(&[&os("encoders"), &os("train"), ds.as_os_str(), &os("--config"), cfg.as_os_str(), &os("--out"), tmp.path().join("enc2").as_os_str()]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("windoww"));
 }
@@ -235,7 +292,8 @@ fn pipeline_init_writes_a_config_that_runs() {
     let out = pdd().args(["pipeline", "run", "--json", "--config"]).arg(&cfg).output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let st: Vec<(&str, &str)> = r["stages"].as_array().unwrap().iter().map(|s| (s["stage"].as_str().unwrap(), s["status"].as_str().unwrap())).collect();
+    let st: Vec<(&str, &str)> =
+        r["stages"].as_array().unwrap().iter().map(|s| (s["stage"].as_str().unwrap(), s["status"].as_str().unwrap())).collect();
     assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 13, "{st:?}");
     assert!(st.contains(&("export", "disabled")));
     let rep = pdd().arg("report").arg(&run).arg("--json").output().unwrap();
@@ -282,14 +340,26 @@ fn policy_instructions_and_train_config_errors_from_the_command_line() {
 fn sim_replays_a_route_from_the_command_line() {
     let tmp = tempfile::tempdir().unwrap();
     let raw = tmp.path().join("raw");
-    assert_eq!(pdd().args(["synth", "--drivers", "1", "--duration-scale", "0.2", "--image-size", "32x16", "--out"]).arg(&raw).output().unwrap().status.code(), Some(0));
+    assert_eq!(
+        pdd()
+            .args(["synth", "--drivers", "1", "--duration-scale", "0.2", "--image-size", "32x16", "--out"])
+            .arg(&raw)
+            .output()
+            .unwrap()
+            .status
+            .code(),
+        Some(0)
+    );
     let ds = tmp.path().join("ds");
     assert_eq!(pdd().arg("convert").arg(&raw).arg("--out").arg(&ds).output().unwrap().status.code(), Some(0));
     let ep = tmp.path().join("episode.json");
     let out = pdd().arg("sim").arg(&ds).args(["--driver", "D01", "--route", "R06", "--json", "--out"]).arg(&ep).output().unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!((v["driven_by"].as_str(), v["end"].as_str(), v["scenario"].as_str()), (Some("human replay"), Some("completed"), Some("CrossingBicycleFlow")));
+    assert_eq!(
+        (v["driven_by"].as_str(), v["end"].as_str(), v["scenario"].as_str()),
+        (Some("human replay"), Some("completed"), Some("CrossingBicycleFlow"))
+    );
     let e: serde_json::Value = serde_json::from_slice(&std::fs::read(&ep).unwrap()).unwrap();
     let n = e["trace"].as_array().unwrap().len();
     // The trace holds the initial state and every simulated frame.

@@ -69,7 +69,15 @@ fn every_column_round_trips_from_the_raw_json() {
             let got = col(name);
             for (i, j) in js.iter().enumerate() {
                 let want = get(j);
-                assert!(match (got[i], want) { (Some(a), Some(b)) => close(a, b), (None, None) => true, _ => false }, "{d}/{r} frame {i} {name}: {:?} vs {want:?}", got[i]);
+                assert!(
+                    match (got[i], want) {
+                        (Some(a), Some(b)) => close(a, b),
+                        (None, None) => true,
+                        _ => false,
+                    },
+                    "{d}/{r} frame {i} {name}: {:?} vs {want:?}",
+                    got[i]
+                );
             }
         }
         let frames = i64s(&fr, "frame");
@@ -79,7 +87,14 @@ fn every_column_round_trips_from_the_raw_json() {
         let junction = bools(&fr, "is_junction");
         let images = strs(&fr, "image_path");
         let extra = strs(&fr, "extra_json");
-        let (lon, lat, head, ttc, fspeed, dexp) = (col("accel_lon_mps2"), col("accel_lat_mps2"), col("headway_s"), col("ttc_s"), col("front_vehicle_speed_mps"), col("speed_minus_expert_mps"));
+        let (lon, lat, head, ttc, fspeed, dexp) = (
+            col("accel_lon_mps2"),
+            col("accel_lat_mps2"),
+            col("headway_s"),
+            col("ttc_s"),
+            col("front_vehicle_speed_mps"),
+            col("speed_minus_expert_mps"),
+        );
         for (i, j) in js.iter().enumerate() {
             assert_eq!(frames[i], j["frame"].as_i64());
             assert_eq!(lane[i], j["lane_info"]["lane_id"].as_i64());
@@ -115,14 +130,26 @@ fn every_column_round_trips_from_the_raw_json() {
             }
         }
         let actors = read_parquet(&ds.join(convert::partition("actors", d, r)));
-        let n_actors: usize = js.iter().map(|j| j["other_vehicles"].as_array().unwrap().len() + j["walkers"].as_array().unwrap().len() + j["static_objects"].as_array().unwrap().len()).sum();
+        let n_actors: usize = js
+            .iter()
+            .map(|j| {
+                j["other_vehicles"].as_array().unwrap().len() + j["walkers"].as_array().unwrap().len() + j["static_objects"].as_array().unwrap().len()
+            })
+            .sum();
         assert_eq!(actors.num_rows(), n_actors);
         let signals = read_parquet(&ds.join(convert::partition("signals", d, r)));
         let n_signals: usize = js.iter().map(|j| j["traffic_lights"].as_array().unwrap().len() + j["stop_signs"].as_array().unwrap().len()).sum();
         assert_eq!(signals.num_rows(), n_signals);
         // Actor speed comes from velocity; ego-frame position matches a rotation of the offset.
         if actors.num_rows() > 0 {
-            let (sp, vx, vy, dist, rx, ry) = (f64s(&actors, "speed_mps"), f64s(&actors, "vx_mps"), f64s(&actors, "vy_mps"), f64s(&actors, "distance_m"), f64s(&actors, "rel_x_m"), f64s(&actors, "rel_y_m"));
+            let (sp, vx, vy, dist, rx, ry) = (
+                f64s(&actors, "speed_mps"),
+                f64s(&actors, "vx_mps"),
+                f64s(&actors, "vy_mps"),
+                f64s(&actors, "distance_m"),
+                f64s(&actors, "rel_x_m"),
+                f64s(&actors, "rel_y_m"),
+            );
             for i in 0..actors.num_rows() {
                 assert!((sp[i].unwrap() - vx[i].unwrap().hypot(vy[i].unwrap())).abs() < 1e-9);
                 assert!((dist[i].unwrap() - rx[i].unwrap().hypot(ry[i].unwrap())).abs() < 1e-6);
@@ -169,7 +196,10 @@ fn write_json(p: &Path, v: &Value) {
 }
 
 fn diag<'a>(diags: &'a [Diagnostic], path_end: &str, frame: Option<i64>) -> &'a Diagnostic {
-    diags.iter().find(|d| d.path.ends_with(path_end) && d.frame == frame).unwrap_or_else(|| panic!("no diagnostic for {path_end} {frame:?} in {diags:#?}"))
+    diags
+        .iter()
+        .find(|d| d.path.ends_with(path_end) && d.frame == frame)
+        .unwrap_or_else(|| panic!("no diagnostic for {path_end} {frame:?} in {diags:#?}"))
 }
 
 #[test]
@@ -356,8 +386,10 @@ fn an_interrupted_run_resumes_to_identical_bytes() {
     assert_eq!(ma, mb);
     let changed = read_parquet(&out.join(convert::partition("frames", "D02", "R20")));
     assert_eq!(f64s(&changed, "steer")[1], Some(0.25));
-    assert_ne!(tree_bytes(&whole).iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1,
-               b.iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1);
+    assert_ne!(
+        tree_bytes(&whole).iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1,
+        b.iter().find(|x| x.0.contains("route_id=R20") && x.0.starts_with("frames") && x.0.contains("D02")).unwrap().1
+    );
 }
 
 fn bins(b: &RecordBatch, name: &str) -> Vec<Vec<u8>> {
@@ -386,7 +418,14 @@ fn image_modes_store_sizes_thumbnails_and_jpeg_bytes() {
 
     // thumbnails: DCT-scaled decode, close to a full decode plus the same resize.
     let ds = tmp.path().join("thumbs");
-    let p = ConvertParams { raw: raw.clone(), out: ds.clone(), images: convert::ImageMode::Thumbnails, thumb_width: 16, thumb_height: 8, ..ConvertParams::default() };
+    let p = ConvertParams {
+        raw: raw.clone(),
+        out: ds.clone(),
+        images: convert::ImageMode::Thumbnails,
+        thumb_width: 16,
+        thumb_height: 8,
+        ..ConvertParams::default()
+    };
     convert::run(&p, &hidden()).unwrap();
     let im = read_parquet(&ds.join(convert::partition("images", d, r)));
     assert_eq!(im.num_rows(), jpegs.len());
@@ -403,7 +442,8 @@ fn image_modes_store_sizes_thumbnails_and_jpeg_bytes() {
 
     // embed: the original bytes.
     let ds = tmp.path().join("embed");
-    convert::run(&ConvertParams { raw: raw.clone(), out: ds.clone(), images: convert::ImageMode::Embed, ..ConvertParams::default() }, &hidden()).unwrap();
+    convert::run(&ConvertParams { raw: raw.clone(), out: ds.clone(), images: convert::ImageMode::Embed, ..ConvertParams::default() }, &hidden())
+        .unwrap();
     let im = read_parquet(&ds.join(convert::partition("images", d, r)));
     assert_eq!(bins(&im, "jpeg"), jpegs);
 }
@@ -444,7 +484,21 @@ fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
     let tmp = tempfile::tempdir().unwrap();
     let raw = make_raw(tmp.path(), 1);
     let js = raw_frames(&raw, "D01", "R12");
-    let keep = ["location", "rotation", "velocity", "acceleration", "angular_velocity", "forward_vector", "right_vector", "speed", "lane_info", "lane_change_count", "distance_to_front_vehicle", "front_vehicle_info", "other_vehicles"];
+    let keep = [
+        "location",
+        "rotation",
+        "velocity",
+        "acceleration",
+        "angular_velocity",
+        "forward_vector",
+        "right_vector",
+        "speed",
+        "lane_info",
+        "lane_change_count",
+        "distance_to_front_vehicle",
+        "front_vehicle_info",
+        "other_vehicles",
+    ];
     let mut steps = serde_json::Map::new();
     for (i, j) in js.iter().enumerate() {
         let step: serde_json::Map<String, Value> = keep.iter().map(|k| (k.to_string(), j[*k].clone())).collect();
@@ -499,9 +553,12 @@ fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
     assert_eq!(strs(&routes, "driver_id"), vec![Some("D05".into()), Some("policyA".into())]);
     let fr2 = read_parquet(&ds.join(convert::partition("frames", "D05", "R12")));
     assert_eq!(f64s(&fr2, "timestamp_s")[5], Some(0.5), "10 Hz from route.json");
-    let diags: Vec<Diagnostic> = std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let diags: Vec<Diagnostic> =
+        std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("fps") && d.action == Action::Kept && d.path.contains(route_id)));
-    assert!(diags.iter().any(|d| d.field.as_deref() == Some("control") && d.action == Action::ValueSetToNull && d.reason.contains(&format!("absent in {} steps", js.len()))));
+    assert!(diags.iter().any(|d| d.field.as_deref() == Some("control")
+        && d.action == Action::ValueSetToNull
+        && d.reason.contains(&format!("absent in {} steps", js.len()))));
     assert!(!diags.iter().any(|d| d.action == Action::DriverIncomplete), "roll-outs have no questionnaires to miss");
 
     // `pdd stats` reads the roll-outs like any log: what they lack is null, Comfort is there.
@@ -526,13 +583,16 @@ fn pdd_release_layout_converts_with_boxes_and_images_by_step() {
     }
     let mut steps = serde_json::Map::new();
     for n in 0..3 {
-        steps.insert(n.to_string(), serde_json::json!({
-            "location": [100.0 + n as f64, 50.0, 0.5], "rotation": [0.0, 0.0, 90.0], "velocity": [0.0, 5.0, 0.0],
-            "acceleration": [0.0, 0.5, 0.0], "angular_velocity": [0.0, 0.0, 0.0], "speed": 5.0,
-            "lane_info": {"lane_id": -1, "lane_type": "Driving", "lane_width": 3.5, "is_junction": false},
-            "lane_change_count": 0, "distance_to_front_vehicle": -1.0, "front_vehicle_info": null, "other_vehicles": [],
-            "future_key": n
-        }));
+        steps.insert(
+            n.to_string(),
+            serde_json::json!({
+                "location": [100.0 + n as f64, 50.0, 0.5], "rotation": [0.0, 0.0, 90.0], "velocity": [0.0, 5.0, 0.0],
+                "acceleration": [0.0, 0.5, 0.0], "angular_velocity": [0.0, 0.0, 0.0], "speed": 5.0,
+                "lane_info": {"lane_id": -1, "lane_type": "Driving", "lane_width": 3.5, "is_junction": false},
+                "lane_change_count": 0, "distance_to_front_vehicle": -1.0, "front_vehicle_info": null, "other_vehicles": [],
+                "future_key": n
+            }),
+        );
     }
     std::fs::write(run.join("metric/metric_info.json"), serde_json::to_vec(&Value::Object(steps)).unwrap()).unwrap();
     // Boxes as 6-digit json and gzipped json; a car 10 m ahead and 2 m right, a red light.
@@ -546,7 +606,8 @@ fn pdd_release_layout_converts_with_boxes_and_images_by_step() {
     std::io::Write::write_all(&mut gz, &serde_json::to_vec(&boxes).unwrap()).unwrap();
     std::fs::write(run.join("boxes/000001.json.gz"), gz.finish().unwrap()).unwrap();
     let mut png = Vec::new();
-    image::ImageEncoder::write_image(image::codecs::png::PngEncoder::new(&mut png), &[90u8; 8 * 4 * 3], 8, 4, image::ExtendedColorType::Rgb8).unwrap();
+    image::ImageEncoder::write_image(image::codecs::png::PngEncoder::new(&mut png), &[90u8; 8 * 4 * 3], 8, 4, image::ExtendedColorType::Rgb8)
+        .unwrap();
     std::fs::write(run.join("images/0000.png"), &png).unwrap();
     std::fs::write(run.join("images/2.png"), &png).unwrap();
 
@@ -571,7 +632,8 @@ fn pdd_release_layout_converts_with_boxes_and_images_by_step() {
     assert_eq!(strs(&signals, "state"), vec![Some("Red".into()), Some("Red".into())]);
     let routes = read_parquet(&ds.join("routes.parquet"));
     assert_eq!(strs(&routes, "scenario_type"), vec![Some("emergency_brake".into())]);
-    let diags: Vec<Diagnostic> = std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let diags: Vec<Diagnostic> =
+        std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("control") && d.action == Action::ValueSetToNull), "{diags:#?}");
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("image_path") && d.reason.contains("1 steps without an image")), "{diags:#?}");
 }

@@ -45,7 +45,15 @@ fn small() -> EncoderConfig {
 
 fn params(out: &str, cfg: EncoderConfig) -> TrainParams {
     let f = fixture();
-    TrainParams { dataset: f.dataset.clone(), out: f.dir.path().join(out), config: cfg, splits: Some(f.splits.clone()), resume: false, stop_after: None, force: true }
+    TrainParams {
+        dataset: f.dataset.clone(),
+        out: f.dir.path().join(out),
+        config: cfg,
+        splits: Some(f.splits.clone()),
+        resume: false,
+        stop_after: None,
+        force: true,
+    }
 }
 
 fn train(p: &TrainParams) -> encoders::TrainReport {
@@ -64,10 +72,24 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     // chance +0.15 about 3 (route).
     assert!(h.top1 > h.chance_top1 + 0.07, "held-out top-1 {} vs chance {}", h.top1, h.chance_top1);
     assert!(h.route_top1 > h.chance_top1 + 0.15, "held-out route top-1 {} vs chance {}", h.route_top1, h.chance_top1);
-    assert!(last.train_info_nce < ra.history[0].train_info_nce, "training loss did not fall: {:?}", ra.history.iter().map(|m| m.train_info_nce).collect::<Vec<_>>());
+    assert!(
+        last.train_info_nce < ra.history[0].train_info_nce,
+        "training loss did not fall: {:?}",
+        ra.history.iter().map(|m| m.train_info_nce).collect::<Vec<_>>()
+    );
     let o = last.ood.as_ref().unwrap();
     assert_eq!((o.candidates, o.chance_top1), (1, 1.0));
-    for f in ["config.json", "tokenizer.json", "normalization.json", "model.safetensors", "metrics.json", "metrics.csv", "loss.svg", "splits.json", "artifact.json"] {
+    for f in [
+        "config.json",
+        "tokenizer.json",
+        "normalization.json",
+        "model.safetensors",
+        "metrics.json",
+        "metrics.csv",
+        "loss.svg",
+        "splits.json",
+        "artifact.json",
+    ] {
         assert!(a.out.join(f).is_file(), "{f}");
     }
     assert!(!a.out.join("optimizer.safetensors").exists() && !encoders_partial(&a).exists());
@@ -95,7 +117,11 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     c.resume = true;
     let rc = train(&c);
     assert!(rc.finished && rc.history.len() == 6);
-    assert_eq!(std::fs::read(a.out.join("model.safetensors")).unwrap(), std::fs::read(c.out.join("model.safetensors")).unwrap(), "resumed run differs");
+    assert_eq!(
+        std::fs::read(a.out.join("model.safetensors")).unwrap(),
+        std::fs::read(c.out.join("model.safetensors")).unwrap(),
+        "resumed run differs"
+    );
     assert_eq!(rc.history.last().unwrap().heldout, ra.history.last().unwrap().heldout);
     // Resuming with another config is refused.
     let mut d = params("enc-d", small());
@@ -116,7 +142,9 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     assert_eq!(e.heldout.as_ref().unwrap().top1, h.top1);
     // embed: every driver, OOD included, from the saved model; z_b per window on request.
     let emb = fixture().dir.path().join("emb");
-    let r = encoders::run_embed(&EmbedParams { model: a.out.clone(), dataset: fixture().dataset.clone(), out: emb.clone(), windows: true, force: true }).unwrap();
+    let r =
+        encoders::run_embed(&EmbedParams { model: a.out.clone(), dataset: fixture().dataset.clone(), out: emb.clone(), windows: true, force: true })
+            .unwrap();
     assert_eq!((r.drivers, r.id_drivers, r.ood_drivers), (6, 5, 1));
     let z = pdd::augment::read_embeddings(&emb).unwrap();
     assert_eq!(z.len(), 6);
@@ -125,7 +153,12 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     let ds = pdd::stats::scan::Dataset::open(&fixture().dataset).unwrap();
     let drivers: Vec<String> = z.keys().cloned().collect();
     let texts = encoders::batch::Profiles::read(&ds).unwrap().texts(&drivers).unwrap();
-    let again = loaded.model.profiles(&tokenizer::encode(&loaded.tokenizer, &texts, loaded.config.text.max_tokens).unwrap()).unwrap().to_vec2::<f32>().unwrap();
+    let again = loaded
+        .model
+        .profiles(&tokenizer::encode(&loaded.tokenizer, &texts, loaded.config.text.max_tokens).unwrap())
+        .unwrap()
+        .to_vec2::<f32>()
+        .unwrap();
     for (d, row) in drivers.iter().zip(&again) {
         let got: Vec<f64> = row.iter().map(|x| *x as f64).collect();
         assert_eq!(&got, &z[d], "z_p of {d} after reloading");
@@ -187,7 +220,9 @@ fn gradients_reach_both_encoders_and_a_few_steps_lower_the_loss() {
     }
     let windows = Windows { features: candle_core::Tensor::from_vec(v, (8, cfg.route.window, n), &dev).unwrap(), images: None };
     let labels: Vec<u32> = (0..8).map(|i| i / 2).collect();
-    let step_loss = |m: &Model| encoders::loss::info_nce(&m.windows(&windows).unwrap(), &m.profiles(&profiles).unwrap(), &labels, &m.temperature().unwrap()).unwrap();
+    let step_loss = |m: &Model| {
+        encoders::loss::info_nce(&m.windows(&windows).unwrap(), &m.profiles(&profiles).unwrap(), &labels, &m.temperature().unwrap()).unwrap()
+    };
     let first = step_loss(&model);
     let grads = first.backward().unwrap();
     for prefix in ["text.", "route."] {
@@ -327,7 +362,8 @@ fn reference_bert(w: &std::collections::HashMap<String, Vec<f32>>, ids: &[u32], 
         let (dout, din) = (b.len(), x.len());
         (0..dout).map(|o| b[o] + (0..din).map(|k| wt[o * din + k] * x[k]).sum::<f64>()).collect()
     };
-    let (we, pe, te) = (g("embeddings.word_embeddings.weight"), g("embeddings.position_embeddings.weight"), g("embeddings.token_type_embeddings.weight"));
+    let (we, pe, te) =
+        (g("embeddings.word_embeddings.weight"), g("embeddings.position_embeddings.weight"), g("embeddings.token_type_embeddings.weight"));
     let mut x: Vec<Vec<f64>> = ids
         .iter()
         .enumerate()
@@ -410,10 +446,15 @@ fn a_tiny_pretrained_bert_loads_matches_a_reference_forward_and_trains_frozen_or
     let mut t = candle_core::safetensors::load(dir.join("model.safetensors"), &dev).unwrap();
     t.remove("bert.encoder.layer.1.output.dense.weight");
     candle_core::safetensors::save(&t, broken.join("model.safetensors")).unwrap();
-    let err = Bert::new(bert::read_config(&broken.join("config.json")).unwrap(), bert::read_tensors(&broken.join("model.safetensors"), &dev).unwrap(), &mut pdd::encoders::weights::Weights::new(1, dev.clone()), &broken)
-        .err()
-        .unwrap()
-        .to_string();
+    let err = Bert::new(
+        bert::read_config(&broken.join("config.json")).unwrap(),
+        bert::read_tensors(&broken.join("model.safetensors"), &dev).unwrap(),
+        &mut pdd::encoders::weights::Weights::new(1, dev.clone()),
+        &broken,
+    )
+    .err()
+    .unwrap()
+    .to_string();
     assert!(err.contains("encoder.layer.1.output.dense.weight"), "{err}");
 
     // Frozen: the backbone's weights come out unchanged; fine-tuned: they move.

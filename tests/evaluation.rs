@@ -30,7 +30,14 @@ fn fixture() -> &'static Fixture {
         let splits = dir.path().join("splits.json");
         split::run(&SplitParams { dataset: dataset.clone(), out: splits.clone(), ood: 2, ..SplitParams::default() }).unwrap();
         let clusters = dir.path().join("clusters");
-        cluster::run(ClusterParams { dataset: dataset.clone(), splits: splits.clone(), out: clusters.clone(), k: Some(2), ..ClusterParams::default() }).unwrap();
+        cluster::run(ClusterParams {
+            dataset: dataset.clone(),
+            splits: splits.clone(),
+            out: clusters.clone(),
+            k: Some(2),
+            ..ClusterParams::default()
+        })
+        .unwrap();
         Fixture { dir, raw, dataset, splits, clusters }
     })
 }
@@ -65,9 +72,8 @@ fn clusters_follow_the_latent_style_and_reassign_consistently() {
     // Ground truth of the synthetic drivers: the two clusters differ in mean aggressiveness
     // by more than the spread within them.
     let truth: serde_json::Value = serde_json::from_slice(&std::fs::read(f.raw.join("synth_truth.json")).unwrap()).unwrap();
-    let agg = |id: &str| {
-        truth["drivers"].as_array().unwrap().iter().find(|d| d["driver_id"] == id).unwrap()["style"]["aggressiveness"].as_f64().unwrap()
-    };
+    let agg =
+        |id: &str| truth["drivers"].as_array().unwrap().iter().find(|d| d["driver_id"] == id).unwrap()["style"]["aggressiveness"].as_f64().unwrap();
     let groups: Vec<Vec<f64>> = (0..2).map(|k| c.drivers.iter().filter(|d| d.cluster == k).map(|d| agg(&d.driver_id)).collect()).collect();
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let (a, b) = (mean(&groups[0]), mean(&groups[1]));
@@ -75,7 +81,8 @@ fn clusters_follow_the_latent_style_and_reassign_consistently() {
     assert!((a - b).abs() > spread(&groups[0], a).max(spread(&groups[1], b)), "cluster means {a} {b}: {groups:?}");
     // Same inputs, same bytes.
     let again = f.dir.path().join("clusters-again");
-    cluster::run(ClusterParams { dataset: f.dataset.clone(), splits: f.splits.clone(), out: again.clone(), k: Some(2), ..ClusterParams::default() }).unwrap();
+    cluster::run(ClusterParams { dataset: f.dataset.clone(), splits: f.splits.clone(), out: again.clone(), k: Some(2), ..ClusterParams::default() })
+        .unwrap();
     assert_eq!(std::fs::read(again.join("clusters.json")).unwrap(), std::fs::read(f.clusters.join("clusters.json")).unwrap());
 }
 
@@ -158,7 +165,11 @@ fn augmentation_scales_towards_the_counter_driver() {
     use pdd::augment::{self, AugmentParams, Ratio};
     let f = fixture();
     let stats = f.dir.path().join("aug-stats");
-    pdd::stats::run(&pdd::stats::StatsParams { dataset: f.dataset.clone(), out: stats.clone(), write_dataset_stats: false, ..Default::default() }, &hidden()).unwrap();
+    pdd::stats::run(
+        &pdd::stats::StatsParams { dataset: f.dataset.clone(), out: stats.clone(), write_dataset_stats: false, ..Default::default() },
+        &hidden(),
+    )
+    .unwrap();
     // Embeddings on a circle: each driver's least similar one is known.
     let s = Splits::read(&f.splits).unwrap();
     let z: Vec<(String, Vec<f32>)> = s
@@ -174,7 +185,14 @@ fn augmentation_scales_towards_the_counter_driver() {
     let emb = f.dir.path().join("emb");
     write_embeddings(&emb, &z);
     let out = f.dir.path().join("aug");
-    let p = AugmentParams { dataset: f.dataset.clone(), embeddings: emb, stats: stats.clone(), out: out.clone(), splits: Some(f.splits.clone()), ..Default::default() };
+    let p = AugmentParams {
+        dataset: f.dataset.clone(),
+        embeddings: emb,
+        stats: stats.clone(),
+        out: out.clone(),
+        splits: Some(f.splits.clone()),
+        ..Default::default()
+    };
     let r = augment::run(&p).unwrap();
     assert_eq!(r.counter_drivers.len(), s.id_drivers.len(), "in-distribution drivers only");
     let zmap: std::collections::BTreeMap<&str, &Vec<f32>> = z.iter().map(|(d, v)| (d.as_str(), v)).collect();
@@ -199,11 +217,8 @@ fn augmentation_scales_towards_the_counter_driver() {
     };
     let (ad, au, ar) = (strs(&aug, "driver_id"), strs(&aug, "counter_driver_id"), strs(&aug, "route_id"));
     let cols = ["throttle", "brake", "steer"];
-    let (orig, augd, scale) = (
-        cols.map(|c| f64s(&aug, c)),
-        cols.map(|c| f64s(&aug, &format!("aug_{c}"))),
-        cols.map(|c| f64s(&aug, &format!("scale_{c}"))),
-    );
+    let (orig, augd, scale) =
+        (cols.map(|c| f64s(&aug, c)), cols.map(|c| f64s(&aug, &format!("aug_{c}"))), cols.map(|c| f64s(&aug, &format!("scale_{c}"))));
     assert_eq!(aug.num_rows(), r.frames);
     assert!(i64s(&aug, "frame").iter().all(Option::is_some));
     let mut groups: std::collections::BTreeMap<(String, String), Vec<usize>> = std::collections::BTreeMap::new();
@@ -245,8 +260,9 @@ fn augmentation_scales_towards_the_counter_driver() {
     };
     let index = pdd::export::run(&ep, &hidden()).unwrap();
     assert!(index.features.iter().any(|x| x.name == "z_p") && index.features.iter().any(|x| x.name == "aug_action"));
-    let aug_of: std::collections::BTreeMap<(String, String, i64), f64> =
-        (0..aug.num_rows()).map(|i| ((ad[i].clone().unwrap(), ar[i].clone().unwrap(), i64s(&aug, "frame")[i].unwrap()), augd[0][i].unwrap())).collect();
+    let aug_of: std::collections::BTreeMap<(String, String, i64), f64> = (0..aug.num_rows())
+        .map(|i| ((ad[i].clone().unwrap(), ar[i].clone().unwrap(), i64s(&aug, "frame")[i].unwrap()), augd[0][i].unwrap()))
+        .collect();
     let mut seen = 0;
     for sh in &index.shards {
         let b = read_parquet(&shards.join(&sh.file));

@@ -16,7 +16,15 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     convert::run(&ConvertParams { raw, out: ds.clone(), images: ImageMode::Thumbnails, ..ConvertParams::default() }, &hidden()).unwrap();
     let splits = tmp.path().join("splits.json");
     split::run(&SplitParams { dataset: ds.clone(), out: splits.clone(), ood: 1, ..SplitParams::default() }).unwrap();
-    let base = ExportParams { dataset: ds.clone(), splits: splits.clone(), shard_size_bytes: 64 << 10, window: 3, stride: 2, images: ExportImages::Thumbnails, ..ExportParams::default() };
+    let base = ExportParams {
+        dataset: ds.clone(),
+        splits: splits.clone(),
+        shard_size_bytes: 64 << 10,
+        window: 3,
+        stride: 2,
+        images: ExportImages::Thumbnails,
+        ..ExportParams::default()
+    };
 
     let a = tmp.path().join("a");
     let ia = export::run(&ExportParams { out: a.clone(), ..base.clone() }, &hidden()).unwrap();
@@ -65,7 +73,11 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     // Thumbnails need a dataset that has them; JPEGs are read from the source.
     let ref_ds = tmp.path().join("ref");
     convert::run(&ConvertParams { raw: tmp.path().join("raw"), out: ref_ds.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
-    let e = export::run(&ExportParams { dataset: ref_ds.clone(), out: tmp.path().join("x"), images: ExportImages::Thumbnails, ..base.clone() }, &hidden()).unwrap_err();
+    let e = export::run(
+        &ExportParams { dataset: ref_ds.clone(), out: tmp.path().join("x"), images: ExportImages::Thumbnails, ..base.clone() },
+        &hidden(),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("--images thumbnails"), "{e}");
     assert!(!tmp.path().join("x").exists() && !tmp.path().join("x.partial").exists());
     let j = export::run(&ExportParams { dataset: ref_ds, out: tmp.path().join("j"), images: ExportImages::Jpeg, ..base }, &hidden()).unwrap();

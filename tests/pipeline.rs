@@ -97,15 +97,24 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     assert!(ran(&again).is_empty(), "{:?}", statuses(&again));
     // A stats parameter: stats and the report only.
     cfg.stats.stop_speed_mps = 0.5;
-    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["stats", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]);
+    assert_eq!(
+        ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()),
+        ["stats", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]
+    );
     // The split's seed: everything downstream of the split.
     cfg.split.seed = 8;
-    assert_eq!(ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()), ["split", "cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]);
+    assert_eq!(
+        ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()),
+        ["split", "cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]
+    );
     // --only and --from.
     let only = Selection { only: Some("stats".into()), from: None };
     assert_eq!(ran(&pipeline::run(&cfg, &only, &hidden()).unwrap()), ["stats"]);
     let from = Selection { from: Some("cluster".into()), only: None };
-    assert_eq!(ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()), ["cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]);
+    assert_eq!(
+        ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()),
+        ["cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]
+    );
     let bad = Selection { from: Some("nope".into()), only: None };
     assert!(pipeline::run(&cfg, &bad, &hidden()).unwrap_err().to_string().contains("stages: synth, convert"));
 }

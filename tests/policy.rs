@@ -35,11 +35,27 @@ fn fixture() -> &'static Fixture {
         (e.text.d_model, e.text.layers, e.text.heads, e.text.ff, e.text.vocab_size) = (16, 1, 2, 32, 300);
         (e.route.d_model, e.route.layers, e.route.heads, e.route.ff, e.route.window, e.route.stride) = (16, 1, 2, 32, 4, 4);
         (e.embedding_dim, e.train.epochs, e.train.warmup_steps) = (16, 1, 2);
-        let tp = encoders::TrainParams { dataset: d("ds"), out: d("enc"), config: e, splits: Some(d("splits.json")), resume: false, stop_after: None, force: false };
+        let tp = encoders::TrainParams {
+            dataset: d("ds"),
+            out: d("enc"),
+            config: e,
+            splits: Some(d("splits.json")),
+            resume: false,
+            stop_after: None,
+            force: false,
+        };
         encoders::run_train(&tp, &hidden(), &mut |_| {}).unwrap();
         encoders::run_embed(&EmbedParams { model: d("enc"), dataset: d("ds"), out: d("emb"), windows: false, force: false }).unwrap();
         stats::run(&StatsParams { dataset: d("ds"), out: d("stats"), ..StatsParams::default() }, &hidden()).unwrap();
-        augment::run(&AugmentParams { dataset: d("ds"), embeddings: d("emb"), stats: d("stats"), out: d("aug"), splits: Some(d("splits.json")), ..AugmentParams::default() }).unwrap();
+        augment::run(&AugmentParams {
+            dataset: d("ds"),
+            embeddings: d("emb"),
+            stats: d("stats"),
+            out: d("aug"),
+            splits: Some(d("splits.json")),
+            ..AugmentParams::default()
+        })
+        .unwrap();
         Fixture { dataset: d("ds"), splits: d("splits.json"), embeddings: d("emb"), augment: d("aug"), dir }
     })
 }
@@ -85,7 +101,20 @@ fn bc_beats_a_constant_action_and_grpo_follows_the_style_instructions() {
     assert!((bc.style[&Style::Aggressive].speed_scale - bc.style[&Style::Conservative].speed_scale).abs() < agg - cons);
     // The residual head learned the drivers' own actions better than the base action alone.
     assert!(bc.own_action_distance < bc.base_action_distance);
-    for f in ["config.json", "normalization.json", "preferences.json", "instruction_classifier.json", "rewards.json", "splits.json", "artifact.json", "report.json", "dmw/model.safetensors", "dmw/bc.safetensors", "dmw/metrics.json", "dmw/curves.svg"] {
+    for f in [
+        "config.json",
+        "normalization.json",
+        "preferences.json",
+        "instruction_classifier.json",
+        "rewards.json",
+        "splits.json",
+        "artifact.json",
+        "report.json",
+        "dmw/model.safetensors",
+        "dmw/bc.safetensors",
+        "dmw/metrics.json",
+        "dmw/curves.svg",
+    ] {
         assert!(p.out.join(f).is_file(), "{f}");
     }
     assert!(!p.out.join("dmw/optimizer.safetensors").exists());
@@ -158,7 +187,16 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     assert!(matches!(cam, pdd::sim::camera::Camera::Synth(_)));
     for k in [0, r.frames.len() / 2, r.frames.len() - 1] {
         let lf = r.frames[k];
-        let o = pdd::sim::Observation { step: k, t_s: lf.t_s - r.frames[0].t_s, state: pdd::kinematics::VehicleState { pos: lf.pos, yaw_rad: lf.yaw_rad, speed_mps: lf.speed_mps }, s_m: lf.s_m, d_m: 0.0, log_frame: k, route: &r, front: None };
+        let o = pdd::sim::Observation {
+            step: k,
+            t_s: lf.t_s - r.frames[0].t_s,
+            state: pdd::kinematics::VehicleState { pos: lf.pos, yaw_rad: lf.yaw_rad, speed_mps: lf.speed_mps },
+            s_m: lf.s_m,
+            d_m: 0.0,
+            log_frame: k,
+            route: &r,
+            front: None,
+        };
         let img = cam.image(&o);
         let diff = img.iter().zip(t.frame(k)).map(|(a, b)| (*a as f64 - *b as f64).abs()).sum::<f64>() / img.len() as f64;
         // Measured: 3.3 to 3.4 (JPEG and downscaling apart).
@@ -218,7 +256,16 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     let i0 = (0..frames.len()).find(|&i| frames.routes[frames.route_of[i]].route == route).unwrap();
     let logged = &frames.raw_state[i0 * 15..(i0 + 1) * 15];
     let (s0, d0) = r.path.project(r.frames[0].pos, 0.0, 5.0);
-    let obs = Observation { step: 0, t_s: 0.0, state: pdd::kinematics::VehicleState { pos: r.frames[0].pos, yaw_rad: r.frames[0].yaw_rad, speed_mps: r.frames[0].speed_mps }, s_m: s0, d_m: d0, log_frame: 0, route: &r, front: None };
+    let obs = Observation {
+        step: 0,
+        t_s: 0.0,
+        state: pdd::kinematics::VehicleState { pos: r.frames[0].pos, yaw_rad: r.frames[0].yaw_rad, speed_mps: r.frames[0].speed_mps },
+        s_m: s0,
+        d_m: d0,
+        log_frame: 0,
+        route: &r,
+        front: None,
+    };
     let built = state_of(&obs, None);
     // The target point is taken on the logged path rather than the route: centimetres apart.
     for (j, tol) in [(0, 1e-3), (1, 1e-3), (2, 1e-3), (6, 1e-3), (7, 0.05), (8, 0.05), (9, 1e-3), (14, 1e-3)] {
@@ -226,7 +273,8 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     }
     let z = pdd::augment::read_embeddings(&f.embeddings).unwrap();
     let cond_of = |style: Option<Style>| {
-        let instruction = style.and_then(|s| pdd::policy::instructions::InstructionSet::builtin().of(&r.scenario, s).first().map(|i| (s, i.text.clone())));
+        let instruction =
+            style.and_then(|s| pdd::policy::instructions::InstructionSet::builtin().of(&r.scenario, s).first().map(|i| (s, i.text.clone())));
         pol.condition(&z, &Condition { driver: driver.clone(), instruction }).unwrap()
     };
     let mut singles = Vec::new();
@@ -268,7 +316,14 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     (cfg.bc.epochs, cfg.grpo.steps, cfg.grpo.eval_every) = (2, 200, 100);
     let p = params("pol-eval", cfg);
     policy::run_train(&p, &hidden()).unwrap();
-    cluster::run(ClusterParams { dataset: f.dataset.clone(), splits: f.splits.clone(), out: d("eval-clusters"), k: Some(2), ..ClusterParams::default() }).unwrap();
+    cluster::run(ClusterParams {
+        dataset: f.dataset.clone(),
+        splits: f.splits.clone(),
+        out: d("eval-clusters"),
+        k: Some(2),
+        ..ClusterParams::default()
+    })
+    .unwrap();
     let splits = pdd::artifact::Splits::read(&f.splits).unwrap();
     let drivers = vec![splits.id_drivers[0].clone(), splits.ood_drivers[0].clone()];
     let ep = EvalParams {
@@ -292,22 +347,37 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     assert!(r.sources.iter().all(|s| s.episodes == 2 * n_routes && s.convert_diagnostics == 0), "{:?}", r.sources);
 
     // Every episode is a line of episodes.jsonl; Table 2's DS and SR are their means.
-    let lines: Vec<serde_json::Value> = std::fs::read_to_string(d("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let lines: Vec<serde_json::Value> =
+        std::fs::read_to_string(d("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(lines.len(), 6 * 2 * n_routes);
     for row in &r.tables.table2 {
         let mine: Vec<&serde_json::Value> = lines.iter().filter(|l| l["source"] == row.source.as_str()).collect();
         let ds = 100.0 * mine.iter().map(|l| l["driving_score"].as_f64().unwrap()).sum::<f64>() / mine.len() as f64;
         let sr = 100.0 * mine.iter().filter(|l| l["success"].as_bool().unwrap()).count() as f64 / mine.len() as f64;
-        assert!((row.summary.driving_score.unwrap() - ds).abs() < 1e-9 && (row.summary.success_rate_pct.unwrap() - sr).abs() < 1e-9, "{}", row.source);
+        assert!(
+            (row.summary.driving_score.unwrap() - ds).abs() < 1e-9 && (row.summary.success_rate_pct.unwrap() - sr).abs() < 1e-9,
+            "{}",
+            row.source
+        );
         // Speed: the mean over routes of each converted roll-out's mean speed.
         let mut per_route = Vec::new();
         for l in &mine {
-            let part = d(&format!("eval/rollouts/{}/dataset/frames/driver_id={}/route_id={}/part-0.parquet", row.source, l["driver_id"].as_str().unwrap(), l["route_id"].as_str().unwrap()));
+            let part = d(&format!(
+                "eval/rollouts/{}/dataset/frames/driver_id={}/route_id={}/part-0.parquet",
+                row.source,
+                l["driver_id"].as_str().unwrap(),
+                l["route_id"].as_str().unwrap()
+            ));
             let v: Vec<f64> = common::f64s(&common::read_parquet(&part), "speed_mps").into_iter().flatten().collect();
             per_route.push(v.iter().sum::<f64>() / v.len() as f64);
         }
         let speed = per_route.iter().sum::<f64>() / per_route.len() as f64;
-        assert!((row.summary.metrics["speed_mps"].unwrap() - speed).abs() < 1e-6, "{}: {:?} vs {speed}", row.source, row.summary.metrics["speed_mps"]);
+        assert!(
+            (row.summary.metrics["speed_mps"].unwrap() - speed).abs() < 1e-6,
+            "{}: {:?} vs {speed}",
+            row.source,
+            row.summary.metrics["speed_mps"]
+        );
     }
     // The aggressive instruction drives faster than the conservative one.
     let speed = |src: &str| r.tables.table2.iter().find(|t| t.source == src).unwrap().summary.metrics["speed_mps"].unwrap();
@@ -315,21 +385,37 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
 
     // The raw roll-outs carry their tags; the instruction is the instruction set's.
     let (d0, r0) = (&drivers[0], &splits.test_routes[0]);
-    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(d(&format!("eval/rollouts/dmw/aggressive/raw/routes/{d0}/{r0}/route.json"))).unwrap()).unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d(&format!("eval/rollouts/dmw/aggressive/raw/routes/{d0}/{r0}/route.json"))).unwrap()).unwrap();
     assert_eq!((meta["driver_id"].as_str(), meta["has_images"].as_bool()), (Some(d0.as_str()), Some(false)));
     let tag = &meta["rollout"];
-    assert_eq!((tag["variant"].as_str(), tag["style"].as_str(), tag["conditioning_driver"].as_str()), (Some("dmw"), Some("aggressive"), Some(d0.as_str())));
+    assert_eq!(
+        (tag["variant"].as_str(), tag["style"].as_str(), tag["conditioning_driver"].as_str()),
+        (Some("dmw"), Some("aggressive"), Some(d0.as_str()))
+    );
     let scenario = meta["scenario"].as_str().unwrap();
-    assert_eq!(tag["instruction"].as_str(), Some(pdd::policy::instructions::InstructionSet::builtin().of(scenario, Style::Aggressive)[0].text.as_str()));
+    assert_eq!(
+        tag["instruction"].as_str(),
+        Some(pdd::policy::instructions::InstructionSet::builtin().of(scenario, Style::Aggressive)[0].text.as_str())
+    );
 
     // The human replay through simulate -> raw -> convert lands where the logs do (the
     // simulator's front-vehicle rule follows the logged path, the logger's the lanes: a
     // route's headway can differ, so agreement, not identity).
-    let logs = align::run(&AlignParams { clusters: d("eval-clusters"), dataset: Some(f.dataset.clone()), policy_eval: Some(d("eval")), out: d("eval-align"), force: true, ..AlignParams::default() }).unwrap();
+    let logs = align::run(&AlignParams {
+        clusters: d("eval-clusters"),
+        dataset: Some(f.dataset.clone()),
+        policy_eval: Some(d("eval")),
+        out: d("eval-align"),
+        force: true,
+        ..AlignParams::default()
+    })
+    .unwrap();
     let clusters = pdd::cluster::Clusters::read(&d("eval-clusters")).unwrap();
     let replay = pdd::stats::scan::Dataset::open(&d("eval/rollouts/human-replay/dataset")).unwrap();
     let (_, replayed) = align::score_dataset(&replay, "replay", &clusters, &splits, None).unwrap();
-    let logged: std::collections::BTreeMap<(String, String), usize> = logs.rollouts["human replay"].iter().map(|a| ((a.driver_id.clone(), a.route_id.clone()), a.assigned_cluster)).collect();
+    let logged: std::collections::BTreeMap<(String, String), usize> =
+        logs.rollouts["human replay"].iter().map(|a| ((a.driver_id.clone(), a.route_id.clone()), a.assigned_cluster)).collect();
     let agree = replayed.iter().filter(|a| logged.get(&(a.driver_id.clone(), a.route_id.clone())) == Some(&a.assigned_cluster)).count();
     assert_eq!(replayed.len(), 2 * n_routes);
     assert!(agree as f64 >= 0.75 * replayed.len() as f64, "{agree} of {} replayed routes in the logs' cluster", replayed.len());

@@ -9,10 +9,10 @@ use pdd::convert::{self, ConvertParams};
 use pdd::geometry::Path;
 use pdd::kinematics::{Pedals, VehicleParams};
 use pdd::sim::obb::Obb;
+use pdd::sim::reactive::IdmParams;
 use pdd::sim::score::InfractionKind;
 use pdd::sim::world::{self, ActorState, Category, Light, LoggedFrame, LoggedRoute, StopSign};
 use pdd::sim::{simulate, Driver, End, Observation, ReplayDriver, SimParams};
-use pdd::sim::reactive::IdmParams;
 use pdd::stats::scan::Dataset;
 
 /// A straight route along +x of `length` m logged at 5 Hz for `seconds`, optionally with a
@@ -38,7 +38,12 @@ fn straight(length: f64, seconds: f64, parked_at: Option<f64>) -> LoggedRoute {
             }
         })
         .collect();
-    let car = parked_at.map(|x| ActorState { id: 7, category: Category::Vehicle, obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] }, speed_mps: 0.0 });
+    let car = parked_at.map(|x| ActorState {
+        id: 7,
+        category: Category::Vehicle,
+        obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] },
+        speed_mps: 0.0,
+    });
     LoggedRoute {
         driver: "D01".into(),
         route: "R01".into(),
@@ -84,7 +89,12 @@ fn kinematics_follow_analytic_cases() {
     assert!((at(10.0).x_m - 100.0).abs() < 0.05 && at(10.0).y_m.abs() < 1e-9, "{:?}", at(10.0));
     // A constant steer at constant speed: yaw rate v / L * tan(δ), radius v / ω.
     let steer = 0.05;
-    let e = simulate(&r, &mut Scripted { speed: 10.0, steer, stop_at: None }, &SimParams { timeout_margin_s: 0.0, timeout_factor: 0.25, ..SimParams::default() }, &veh);
+    let e = simulate(
+        &r,
+        &mut Scripted { speed: 10.0, steer, stop_at: None },
+        &SimParams { timeout_margin_s: 0.0, timeout_factor: 0.25, ..SimParams::default() },
+        &veh,
+    );
     let w = 10.0 / veh.wheelbase_m * veh.wheel_angle(steer).tan();
     let row = *e.trace.iter().find(|row| (row.t_s - 6.0).abs() < 1e-9).unwrap();
     assert!((row.yaw_rad - w * 6.0).abs() < 0.01, "yaw {} vs {}", row.yaw_rad, w * 6.0);
@@ -112,7 +122,9 @@ fn driving_into_a_stopped_car_ends_the_episode_with_the_vehicle_penalty() {
     let seen = e.trace.iter().find(|row| row.front.is_some()).unwrap();
     assert_eq!(seen.front.unwrap().0, 7);
     // A pedestrian or a cone there gives their penalties.
-    for (cat, kind, pen) in [(Category::Pedestrian, InfractionKind::CollisionPedestrian, 0.5), (Category::Static, InfractionKind::CollisionStatic, 0.65)] {
+    for (cat, kind, pen) in
+        [(Category::Pedestrian, InfractionKind::CollisionPedestrian, 0.5), (Category::Static, InfractionKind::CollisionStatic, 0.65)]
+    {
         let mut r2 = r.clone();
         r2.actors.iter_mut().for_each(|a| a[0].category = cat);
         let e = simulate(&r2, &mut Scripted { speed: 12.0, steer: 0.0, stop_at: None }, &SimParams::default(), &VehicleParams::default());
@@ -178,11 +190,21 @@ fn reactive_vehicles_follow_a_slow_ego_instead_of_driving_through_it() {
     let n = r.frames.len();
     for (k, actors) in r.actors.iter_mut().enumerate() {
         let x = -30.0 + 12.0 * 0.2 * k as f64;
-        actors.push(ActorState { id: 9, category: Category::Vehicle, obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] }, speed_mps: 12.0 });
+        actors.push(ActorState {
+            id: 9,
+            category: Category::Vehicle,
+            obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] },
+            speed_mps: 12.0,
+        });
     }
     // And one in the next lane that never meets the ego.
     for (k, actors) in r.actors.iter_mut().enumerate() {
-        actors.push(ActorState { id: 11, category: Category::Vehicle, obb: Obb { center: [-10.0 + 8.0 * 0.2 * k as f64, 3.5], yaw_rad: 0.0, half: [2.3, 1.0] }, speed_mps: 8.0 });
+        actors.push(ActorState {
+            id: 11,
+            category: Category::Vehicle,
+            obb: Obb { center: [-10.0 + 8.0 * 0.2 * k as f64, 3.5], yaw_rad: 0.0, half: [2.3, 1.0] },
+            speed_mps: 8.0,
+        });
     }
     let veh = VehicleParams::default();
     let e = simulate(&r, &mut Scripted { speed: 6.0, steer: 0.0, stop_at: None }, &SimParams::default(), &veh);
@@ -222,7 +244,12 @@ fn a_rollout_written_in_the_raw_layout_converts_back_to_the_simulated_frames() {
     let veh = VehicleParams::default();
     // Slower than the log: the ego falls behind, so its surroundings are the log's at the
     // same time, not at the same place.
-    let e = simulate(&r, &mut Scripted { speed: 4.0, steer: 0.0, stop_at: None }, &SimParams { timeout_factor: 0.5, timeout_margin_s: 0.0, ..SimParams::default() }, &veh);
+    let e = simulate(
+        &r,
+        &mut Scripted { speed: 4.0, steer: 0.0, stop_at: None },
+        &SimParams { timeout_factor: 0.5, timeout_margin_s: 0.0, ..SimParams::default() },
+        &veh,
+    );
     let tag = RolloutTag {
         policy: "scripted".into(),
         variant: "scripted".into(),
@@ -242,12 +269,20 @@ fn a_rollout_written_in_the_raw_layout_converts_back_to_the_simulated_frames() {
     let conv = dir.path().join("rollouts-ds");
     let report = convert::run(&ConvertParams { raw: out, out: conv.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
     // Only the missing questionnaire of the conditioning driver; no image diagnostics.
-    assert_eq!(report.diagnostics_summary.iter().filter(|(a, _)| **a != convert::diagnostics::Action::DriverIncomplete).count(), 0, "{:?}", report.first_diagnostics);
+    assert_eq!(
+        report.diagnostics_summary.iter().filter(|(a, _)| **a != convert::diagnostics::Action::DriverIncomplete).count(),
+        0,
+        "{:?}",
+        report.first_diagnostics
+    );
     let b = common::read_parquet(&conv.join(convert::partition("frames", "D07", "R06")));
     let (x, y, v) = (common::f64s(&b, "x_m"), common::f64s(&b, "y_m"), common::f64s(&b, "speed_mps"));
     assert_eq!(x.len(), e.trace.len());
     for (k, row) in e.trace.iter().enumerate() {
-        assert!((x[k].unwrap() - row.x_m).abs() < 1e-4 && (y[k].unwrap() - row.y_m).abs() < 1e-4 && (v[k].unwrap() - row.speed_mps).abs() < 1e-4, "frame {k}");
+        assert!(
+            (x[k].unwrap() - row.x_m).abs() < 1e-4 && (y[k].unwrap() - row.y_m).abs() < 1e-4 && (v[k].unwrap() - row.speed_mps).abs() < 1e-4,
+            "frame {k}"
+        );
     }
     assert!(common::strs(&b, "image_path").iter().all(Option::is_none));
     // The front vehicle is the simulation's; the actors are the log's at the same time.
@@ -264,5 +299,9 @@ fn a_rollout_written_in_the_raw_layout_converts_back_to_the_simulated_frames() {
     let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("rollouts/routes/D07/R06/route.json")).unwrap()).unwrap();
     assert_eq!((meta["rollout"]["logged_driver"].as_str(), meta["scenario"].as_str()), (Some("D01"), Some(r.scenario.as_str())));
     // pdd stats reads it like any log.
-    pdd::stats::run(&pdd::stats::StatsParams { dataset: conv.clone(), out: dir.path().join("st"), write_dataset_stats: false, ..Default::default() }, &hidden()).unwrap();
+    pdd::stats::run(
+        &pdd::stats::StatsParams { dataset: conv.clone(), out: dir.path().join("st"), write_dataset_stats: false, ..Default::default() },
+        &hidden(),
+    )
+    .unwrap();
 }

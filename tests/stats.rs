@@ -128,12 +128,8 @@ fn route_stats_match_a_plain_recomputation() {
         assert_eq!(i64s(&rs, "lane_changes")[i], Some(lc as i64));
 
         // Comfort is the Bench2Drive module on this route's frames, in both modes.
-        let (ax, ay, lat, yaw) = (
-            some(f64s(&fr, "ax_mps2")),
-            some(f64s(&fr, "ay_mps2")),
-            some(f64s(&fr, "accel_lat_mps2")),
-            some(f64s(&fr, "yaw_rate_dps")),
-        );
+        let (ax, ay, lat, yaw) =
+            (some(f64s(&fr, "ax_mps2")), some(f64s(&fr, "ay_mps2")), some(f64s(&fr, "accel_lat_mps2")), some(f64s(&fr, "yaw_rate_dps")));
         let sig = ComfortSignals { ax_mps2: &ax, ay_mps2: &ay, accel_lon_mps2: &acc, accel_lat_mps2: &lat, yaw_rate_dps: &yaw, dt_s: 0.2 };
         close(get("comfort_corrected", i).unwrap(), comfort(&sig, ComfortMode::Corrected).unwrap().score, "comfort");
         close(get("comfort_b2d", i).unwrap(), comfort(&sig, ComfortMode::B2dCompatible).unwrap().score, "comfort b2d");
@@ -192,10 +188,8 @@ fn aggregates_pool_frames_and_average_routes() {
         let weighted = mine.iter().map(|&k| n[k].unwrap() as f64 * mean_v[k].unwrap()).sum::<f64>() / frames as f64;
         close(f64s(&ds, "speed_mean_mps")[i].unwrap(), weighted, "driver speed");
         // The median of the pooled frames.
-        let pooled: Vec<f64> = mine
-            .iter()
-            .flat_map(|&k| some(f64s(&route_frames(&f.dataset, &key[0], route_ids[k].as_deref().unwrap()), "speed_mps")))
-            .collect();
+        let pooled: Vec<f64> =
+            mine.iter().flat_map(|&k| some(f64s(&route_frames(&f.dataset, &key[0], route_ids[k].as_deref().unwrap()), "speed_mps"))).collect();
         close(f64s(&ds, "speed_p50_mps")[i].unwrap(), quantile(&pooled, 0.5), "driver speed p50");
         // Route-weighted per-route quantities.
         close(f64s(&ds, "travel_time_mean_s")[i].unwrap(), mean(&mine.iter().map(|&k| tt[k].unwrap()).collect::<Vec<_>>()), "travel time");

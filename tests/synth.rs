@@ -100,7 +100,8 @@ fn the_schemas_reject_broken_frames() {
     let mut missing = good.clone();
     missing.as_object_mut().unwrap().remove("expert");
     let mut light = good.clone();
-    light["traffic_lights"] = serde_json::json!([{"id": 1, "state": "Blue", "location": {"x": 0, "y": 0, "z": 0}, "distance": 1.0, "affects_ego": true}]);
+    light["traffic_lights"] =
+        serde_json::json!([{"id": 1, "state": "Blue", "location": {"x": 0, "y": 0, "z": 0}, "distance": 1.0, "affects_ego": true}]);
     let mut short = good.clone();
     short["location"] = serde_json::json!([1.0, 2.0]);
     for bad in [throttle, missing, light, short] {
@@ -171,7 +172,13 @@ fn motion_is_physically_consistent() {
         // Yaw follows the logged yaw rate (while moving steadily: the rate scales with speed).
         for w in fs.windows(2).filter(|w| w[0].speed > 2.0 && (w[1].speed / w[0].speed - 1.0).abs() < 0.1) {
             let dyaw = pdd::geometry::wrap_pi((w[1].rotation[2] - w[0].rotation[2]).to_radians()).to_degrees();
-            assert!((dyaw / 0.2 - w[0].angular_velocity[2]).abs() < 0.5 + 0.1 * w[0].angular_velocity[2].abs(), "{}: yaw rate {} vs {}", r.display(), dyaw / 0.2, w[0].angular_velocity[2]);
+            assert!(
+                (dyaw / 0.2 - w[0].angular_velocity[2]).abs() < 0.5 + 0.1 * w[0].angular_velocity[2].abs(),
+                "{}: yaw rate {} vs {}",
+                r.display(),
+                dyaw / 0.2,
+                w[0].angular_velocity[2]
+            );
         }
     }
     acc_err.sort_by(f64::total_cmp);
@@ -216,7 +223,8 @@ fn behaviour_follows_the_latent_style() {
             let fs = annos(&root.join("routes").join(&d.driver_id).join(r.route_id));
             ratios.push(fs.iter().map(|f| f.speed / (f.speed_limit / 3.6)).sum::<f64>() / fs.len() as f64);
             // Time headway while following: distance to the front vehicle over own speed.
-            let th: Vec<f64> = fs.iter().filter(|f| f.distance_to_front_vehicle > 0.0 && f.speed > 2.0).map(|f| f.distance_to_front_vehicle / f.speed).collect();
+            let th: Vec<f64> =
+                fs.iter().filter(|f| f.distance_to_front_vehicle > 0.0 && f.speed > 2.0).map(|f| f.distance_to_front_vehicle / f.speed).collect();
             if !th.is_empty() {
                 gaps.push(th.iter().sum::<f64>() / th.len() as f64);
             }
@@ -310,10 +318,8 @@ fn existing_output_is_refused_unless_forced_and_no_partial_is_left() {
 fn generated_profiles_survive_the_csv_form() {
     let root = dataset();
     let q = pdd::questionnaire::Questionnaire::builtin();
-    let mut profiles: Vec<ProfileFile> = std::fs::read_dir(root.join("profiles"))
-        .unwrap()
-        .map(|e| serde_json::from_value(read_json(&e.unwrap().path())).unwrap())
-        .collect();
+    let mut profiles: Vec<ProfileFile> =
+        std::fs::read_dir(root.join("profiles")).unwrap().map(|e| serde_json::from_value(read_json(&e.unwrap().path())).unwrap()).collect();
     profiles.sort_by(|a, b| a.driver_id.cmp(&b.driver_id));
     let back = q.parse_csv(&q.to_csv(&profiles), "mem.csv").unwrap();
     assert_eq!(back, profiles);
@@ -332,7 +338,9 @@ fn boxes_overlap(a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> bool {
         for i in 0..4 {
             let (p, q) = (poly[i], poly[(i + 1) % 4]);
             let axis = [p[1] - q[1], q[0] - p[0]];
-            let proj = |r: &[[f64; 2]; 4]| r.iter().map(|v| v[0] * axis[0] + v[1] * axis[1]).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+            let proj = |r: &[[f64; 2]; 4]| {
+                r.iter().map(|v| v[0] * axis[0] + v[1] * axis[1]).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)))
+            };
             let ((a0, a1), (b0, b1)) = (proj(a), proj(b));
             if a1 < b0 || b1 < a0 {
                 return false;

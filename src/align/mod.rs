@@ -147,7 +147,13 @@ pub fn run(p: &AlignParams) -> Result<AlignReport, AlignError> {
 
 /// The Alignment Score of the recordings of `ds` (restricted to `routes`) as source `name`,
 /// and each scored recording.
-pub fn score_dataset(ds: &Dataset, name: &str, clusters: &Clusters, splits: &Splits, routes: Option<&[String]>) -> Result<(SourceScore, Vec<Assigned>), AlignError> {
+pub fn score_dataset(
+    ds: &Dataset,
+    name: &str,
+    clusters: &Clusters,
+    splits: &Splits,
+    routes: Option<&[String]>,
+) -> Result<(SourceScore, Vec<Assigned>), AlignError> {
     let (rows, excluded) = assign(ds, clusters, splits, routes)?;
     let split_of = |d: &str| if splits.is_ood(d) { "ood".to_string() } else { "id".to_string() };
     Ok((score::score(name, &rows, &split_of, excluded), rows))

@@ -85,7 +85,12 @@ pub fn html_body(r: &AlignReport) -> String {
     );
     for s in &r.sources {
         let t = types(s);
-        let _ = writeln!(out, "<h3>{}</h3>\n<table><tr>{}</tr>", esc(&s.source), header(&t).iter().map(|h| format!("<th>{}</th>", esc(h))).collect::<String>());
+        let _ = writeln!(
+            out,
+            "<h3>{}</h3>\n<table><tr>{}</tr>",
+            esc(&s.source),
+            header(&t).iter().map(|h| format!("<th>{}</th>", esc(h))).collect::<String>()
+        );
         for row in rows(s, &t) {
             let class = if row[0].starts_with("mean") { " class=\"mean\"" } else { "" };
             let _ = writeln!(out, "<tr{class}>{}</tr>", row.iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>());

@@ -110,7 +110,10 @@ pub fn read_embeddings(dir: &Path) -> Result<BTreeMap<String, Vec<f64>>, Augment
     let mut out = BTreeMap::new();
     for b in reader {
         let b = b.map_err(|e| bad(e.to_string()))?;
-        let ids = b.column_by_name("driver_id").and_then(|c| c.as_any().downcast_ref::<StringArray>()).ok_or_else(|| bad("no string column driver_id".into()))?;
+        let ids = b
+            .column_by_name("driver_id")
+            .and_then(|c| c.as_any().downcast_ref::<StringArray>())
+            .ok_or_else(|| bad("no string column driver_id".into()))?;
         let z = b.column_by_name("z_p").and_then(|c| c.as_any().downcast_ref::<ListArray>()).ok_or_else(|| bad("no list column z_p".into()))?;
         for i in 0..b.num_rows() {
             let v = z.value(i);
@@ -167,9 +170,7 @@ fn route_averages(stats: &Path) -> Result<BTreeMap<(String, String), [f64; 3]>, 
     let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.collect().at(&path)?;
     let (d, r) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?);
     let cols = [f64_col(&df, "throttle_mean")?, f64_col(&df, "brake_mean")?, f64_col(&df, "abs_steer_mean")?];
-    Ok((0..df.height())
-        .map(|i| ((d[i].clone(), r[i].clone()), [0, 1, 2].map(|c| cols[c][i].unwrap_or(f64::NAN))))
-        .collect())
+    Ok((0..df.height()).map(|i| ((d[i].clone(), r[i].clone()), [0, 1, 2].map(|c| cols[c][i].unwrap_or(f64::NAN)))).collect())
 }
 
 pub fn run(p: &AugmentParams) -> Result<AugmentReport, AugmentError> {
@@ -185,7 +186,12 @@ pub fn run(p: &AugmentParams) -> Result<AugmentReport, AugmentError> {
     }
     let pairs = counter_drivers(&z);
     let averages = route_averages(&p.stats)?;
-    let frames = ds.table("frames")?.select([col("driver_id"), col("route_id"), col("frame"), col("throttle"), col("brake"), col("steer")]).sort(["driver_id", "route_id", "frame"], SortMultipleOptions::default()).collect().at(&ds.root)?;
+    let frames = ds
+        .table("frames")?
+        .select([col("driver_id"), col("route_id"), col("frame"), col("throttle"), col("brake"), col("steer")])
+        .sort(["driver_id", "route_id", "frame"], SortMultipleOptions::default())
+        .collect()
+        .at(&ds.root)?;
     let (fd, fr) = (str_col(&frames, "driver_id")?, str_col(&frames, "route_id")?);
     let fno = frames.column("frame").at(&ds.root)?.i64().at(&ds.root)?.iter().map(|v| v.unwrap_or(-1)).collect::<Vec<_>>();
     let acts = [f64_col(&frames, "throttle")?, f64_col(&frames, "brake")?, f64_col(&frames, "steer")?];

@@ -14,8 +14,7 @@ pub enum Ability {
 }
 
 impl Ability {
-    pub const ALL: [Ability; 5] =
-        [Ability::Overtaking, Ability::Merging, Ability::EmergencyBrake, Ability::GiveWay, Ability::TrafficSigns];
+    pub const ALL: [Ability; 5] = [Ability::Overtaking, Ability::Merging, Ability::EmergencyBrake, Ability::GiveWay, Ability::TrafficSigns];
 
     pub fn as_str(self) -> &'static str {
         match self {
@@ -30,31 +29,69 @@ impl Ability {
     pub fn scenarios(self) -> &'static [&'static str] {
         match self {
             Ability::Overtaking => &[
-                "Accident", "AccidentTwoWays", "ConstructionObstacle", "ConstructionObstacleTwoWays",
-                "HazardAtSideLaneTwoWays", "HazardAtSideLane", "ParkedObstacleTwoWays", "ParkedObstacle",
+                "Accident",
+                "AccidentTwoWays",
+                "ConstructionObstacle",
+                "ConstructionObstacleTwoWays",
+                "HazardAtSideLaneTwoWays",
+                "HazardAtSideLane",
+                "ParkedObstacleTwoWays",
+                "ParkedObstacle",
                 "VehicleOpensDoorTwoWays",
             ],
             Ability::Merging => &[
-                "CrossingBicycleFlow", "EnterActorFlow", "HighwayExit", "InterurbanActorFlow", "HighwayCutIn",
-                "InterurbanAdvancedActorFlow", "MergerIntoSlowTrafficV2", "MergerIntoSlowTraffic",
-                "NonSignalizedJunctionLeftTurn", "NonSignalizedJunctionRightTurn",
-                "NonSignalizedJunctionLeftTurnEnterFlow", "ParkingExit", "SequentialLaneChange",
-                "SignalizedJunctionLeftTurn", "SignalizedJunctionRightTurn", "SignalizedJunctionLeftTurnEnterFlow",
+                "CrossingBicycleFlow",
+                "EnterActorFlow",
+                "HighwayExit",
+                "InterurbanActorFlow",
+                "HighwayCutIn",
+                "InterurbanAdvancedActorFlow",
+                "MergerIntoSlowTrafficV2",
+                "MergerIntoSlowTraffic",
+                "NonSignalizedJunctionLeftTurn",
+                "NonSignalizedJunctionRightTurn",
+                "NonSignalizedJunctionLeftTurnEnterFlow",
+                "ParkingExit",
+                "SequentialLaneChange",
+                "SignalizedJunctionLeftTurn",
+                "SignalizedJunctionRightTurn",
+                "SignalizedJunctionLeftTurnEnterFlow",
             ],
             Ability::EmergencyBrake => &[
-                "BlockedIntersection", "DynamicObjectCrossing", "HardBreakRoute", "OppositeVehicleTakingPriority",
-                "OppositeVehicleRunningRedLight", "ParkingCutIn", "PedestrianCrossing", "ParkingCrossingPedestrian",
-                "StaticCutIn", "VehicleTurningRoute", "VehicleTurningRoutePedestrian", "ControlLoss",
+                "BlockedIntersection",
+                "DynamicObjectCrossing",
+                "HardBreakRoute",
+                "OppositeVehicleTakingPriority",
+                "OppositeVehicleRunningRedLight",
+                "ParkingCutIn",
+                "PedestrianCrossing",
+                "ParkingCrossingPedestrian",
+                "StaticCutIn",
+                "VehicleTurningRoute",
+                "VehicleTurningRoutePedestrian",
+                "ControlLoss",
             ],
             Ability::GiveWay => &["InvadingTurn", "YieldToEmergencyVehicle"],
             Ability::TrafficSigns => &[
-                "BlockedIntersection", "OppositeVehicleTakingPriority", "OppositeVehicleRunningRedLight",
-                "PedestrianCrossing", "VehicleTurningRoute", "VehicleTurningRoutePedestrian", "EnterActorFlow",
-                "CrossingBicycleFlow", "NonSignalizedJunctionLeftTurn", "NonSignalizedJunctionRightTurn",
-                "NonSignalizedJunctionLeftTurnEnterFlow", "SignalizedJunctionLeftTurn",
-                "SignalizedJunctionRightTurn", "SignalizedJunctionLeftTurnEnterFlow", "T_Junction",
-                "VanillaNonSignalizedTurn", "VanillaSignalizedTurnEncounterGreenLight",
-                "VanillaSignalizedTurnEncounterRedLight", "VanillaNonSignalizedTurnEncounterStopsign",
+                "BlockedIntersection",
+                "OppositeVehicleTakingPriority",
+                "OppositeVehicleRunningRedLight",
+                "PedestrianCrossing",
+                "VehicleTurningRoute",
+                "VehicleTurningRoutePedestrian",
+                "EnterActorFlow",
+                "CrossingBicycleFlow",
+                "NonSignalizedJunctionLeftTurn",
+                "NonSignalizedJunctionRightTurn",
+                "NonSignalizedJunctionLeftTurnEnterFlow",
+                "SignalizedJunctionLeftTurn",
+                "SignalizedJunctionRightTurn",
+                "SignalizedJunctionLeftTurnEnterFlow",
+                "T_Junction",
+                "VanillaNonSignalizedTurn",
+                "VanillaSignalizedTurnEncounterGreenLight",
+                "VanillaSignalizedTurnEncounterRedLight",
+                "VanillaNonSignalizedTurnEncounterStopsign",
             ],
         }
     }

@@ -83,11 +83,8 @@ pub fn comfort(s: &ComfortSignals<'_>, mode: ComfortMode) -> Option<ComfortScore
     if lens.iter().any(|&l| l != n) || n <= SMOOTH.order {
         return None;
     }
-    let ranges: Vec<(usize, usize)> = if n <= CHUNK_FRAMES {
-        vec![(0, n)]
-    } else {
-        (0..n / CHUNK_FRAMES).map(|c| (c * CHUNK_FRAMES, (c + 1) * CHUNK_FRAMES)).collect()
-    };
+    let ranges: Vec<(usize, usize)> =
+        if n <= CHUNK_FRAMES { vec![(0, n)] } else { (0..n / CHUNK_FRAMES).map(|c| (c * CHUNK_FRAMES, (c + 1) * CHUNK_FRAMES)).collect() };
     let mut out = ComfortScore { chunks: 0, comfortable: 0, score: 0.0, violations: Violations::default() };
     for (a, b) in ranges {
         let v = chunk_violations(s, a, b, mode)?;

@@ -68,9 +68,7 @@ fn window_coefficients(w: usize, order: usize, deriv: usize, delta: f64) -> Opti
             let b = basis(xk);
             // (b · inv) · Aᵀ
             let bi: Vec<f64> = (0..m).map(|c| (0..m).map(|r| b[r] * inv[r][c]).sum()).collect();
-            xs.iter()
-                .map(|&xj| (0..m).map(|c| bi[c] * xj.powi(c as i32)).sum::<f64>() / scale)
-                .collect()
+            xs.iter().map(|&xj| (0..m).map(|c| bi[c] * xj.powi(c as i32)).sum::<f64>() / scale).collect()
         })
         .collect();
     Some(rows)
@@ -114,10 +112,12 @@ mod tests {
     #[test]
     fn quadratics_pass_through_unchanged_and_derive_exactly() {
         let dt = 0.2;
-        let y: Vec<f64> = (0..15).map(|i| {
-            let t = i as f64 * dt;
-            1.0 - 2.0 * t + 0.5 * t * t
-        }).collect();
+        let y: Vec<f64> = (0..15)
+            .map(|i| {
+                let t = i as f64 * dt;
+                1.0 - 2.0 * t + 0.5 * t * t
+            })
+            .collect();
         let s = SMOOTH.apply(&y).unwrap();
         for (a, b) in s.iter().zip(&y) {
             assert!((a - b).abs() < 1e-9, "{a} vs {b}");

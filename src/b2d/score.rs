@@ -83,8 +83,7 @@ pub struct B2dScores {
 
 /// Whether a record counts as a success.
 pub fn is_success(r: &RouteRecord) -> bool {
-    matches!(r.status.as_str(), "Completed" | "Perfect")
-        && r.infractions.iter().all(|(k, v)| k == MIN_SPEED_KEY || v.is_empty())
+    matches!(r.status.as_str(), "Completed" | "Perfect") && r.infractions.iter().all(|(k, v)| k == MIN_SPEED_KEY || v.is_empty())
 }
 
 /// The mean of a record's efficiency percentages; `None` when it has none under the cap.
@@ -137,10 +136,7 @@ pub fn score_records(records: &[RouteRecord], benchmark_routes: usize, source: &
         return Err(B2dError::Params("the number of benchmark routes must be positive".into()));
     }
     if records.len() > benchmark_routes {
-        return Err(B2dError::Params(format!(
-            "{} records but only {benchmark_routes} benchmark routes (--routes)",
-            records.len()
-        )));
+        return Err(B2dError::Params(format!("{} records but only {benchmark_routes} benchmark routes (--routes)", records.len())));
     }
     let mut seen = std::collections::BTreeSet::new();
     for r in records {
@@ -188,13 +184,7 @@ pub fn score_records(records: &[RouteRecord], benchmark_routes: usize, source: &
                     note: Some("needs the junction position on the CARLA map; not computed from a result file".into()),
                 }
             } else {
-                AbilityScore {
-                    ability: a.as_str().into(),
-                    routes: n,
-                    successes: ok,
-                    success_rate: (n > 0).then(|| ok as f64 / n as f64),
-                    note: None,
-                }
+                AbilityScore { ability: a.as_str().into(), routes: n, successes: ok, success_rate: (n > 0).then(|| ok as f64 / n as f64), note: None }
             }
         })
         .collect();

@@ -132,7 +132,8 @@ fn train(a: TrainArgs) -> Result<i32> {
         anyhow::ensure!(config.text.pretrained.is_some(), "--backbone needs a pretrained backbone (--pretrained DIR or text.pretrained)");
         config.text.fine_tune = matches!(b, Backbone::FineTune);
     }
-    let p = TrainParams { dataset: a.dataset, out: a.out.clone(), config, splits: a.splits, resume: a.resume, stop_after: a.stop_after, force: a.force };
+    let p =
+        TrainParams { dataset: a.dataset, out: a.out.clone(), config, splits: a.splits, resume: a.resume, stop_after: a.stop_after, force: a.force };
     let bar = progress_bar(!a.json, "encoders");
     let json = a.json;
     let mut on_epoch = |m: &encoders::EpochMetrics| {
@@ -148,10 +149,7 @@ fn train(a: TrainArgs) -> Result<i32> {
     }
     let last = report.history.last();
     let speed = last.map_or(String::new(), |m| format!(", {:.1} steps/s, {:.0} windows/s", m.steps_per_s, m.windows_per_s));
-    println!(
-        "{} parameters ({} trained), {} training windows{speed}",
-        report.parameters, report.trainable_parameters, report.train_windows
-    );
+    println!("{} parameters ({} trained), {} training windows{speed}", report.parameters, report.trainable_parameters, report.train_windows);
     if let Some(m) = last {
         if let Some(h) = &m.heldout {
             println!("held-out routes: {}", h.line());
@@ -195,7 +193,14 @@ fn embed(a: EmbedArgs) -> Result<i32> {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
         let w = if a.windows { format!(", z_b of {} windows", r.windows) } else { String::new() };
-        println!("z_p ({} dims) of {} drivers ({} ID, {} OOD){w}, written to {}", r.embedding_dim, r.drivers, r.id_drivers, r.ood_drivers, r.out.display());
+        println!(
+            "z_p ({} dims) of {} drivers ({} ID, {} OOD){w}, written to {}",
+            r.embedding_dim,
+            r.drivers,
+            r.id_drivers,
+            r.ood_drivers,
+            r.out.display()
+        );
     }
     Ok(0)
 }

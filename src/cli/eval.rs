@@ -123,7 +123,12 @@ pub fn align_cmd(a: AlignArgs) -> Result<i32> {
             let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.2}"));
             println!("{:<14} AS: ID {} ({} drivers), OOD {} ({} drivers)", s.source, f(s.id.score), s.id.drivers, f(s.ood.score), s.ood.drivers);
         }
-        println!("chance {:.2} (by cluster size), {:.2} (uniform); report in {}", r.chance_by_size, r.chance_uniform, a.out.join("align_score.html").display());
+        println!(
+            "chance {:.2} (by cluster size), {:.2} (uniform); report in {}",
+            r.chance_by_size,
+            r.chance_uniform,
+            a.out.join("align_score.html").display()
+        );
     }
     Ok(0)
 }
@@ -156,14 +161,28 @@ pub struct AugmentArgs {
 }
 
 pub fn augment_cmd(a: AugmentArgs) -> Result<i32> {
-    let p = AugmentParams { dataset: a.dataset, embeddings: a.embeddings, stats: a.stats, out: a.out.clone(), splits: a.splits, ratio: a.ratio, force: a.force };
+    let p = AugmentParams {
+        dataset: a.dataset,
+        embeddings: a.embeddings,
+        stats: a.stats,
+        out: a.out.clone(),
+        splits: a.splits,
+        ratio: a.ratio,
+        force: a.force,
+    };
     let r = augment::run(&p)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
         println!(
             "{} frames of {} routes augmented ({} drivers with counter-drivers; {} guarded scales, {} clipped values, {} skipped) written to {}",
-            r.frames, r.routes, r.counter_drivers.len(), r.guarded_scales, r.clipped_values, r.skipped.len(), a.out.display()
+            r.frames,
+            r.routes,
+            r.counter_drivers.len(),
+            r.guarded_scales,
+            r.clipped_values,
+            r.skipped.len(),
+            a.out.display()
         );
     }
     Ok(0)
@@ -223,7 +242,14 @@ pub fn cluster_cmd(a: ClusterArgs) -> Result<i32> {
         println!("{}", serde_json::to_string_pretty(&c)?);
     } else {
         let sil = c.silhouette.map(|s| format!(", silhouette {s:.3}")).unwrap_or_default();
-        println!("{} drivers in {} clusters of sizes {:?} ({}{sil}) written to {}", c.drivers.len(), c.k, c.cluster_sizes, c.k_selection.method, a.out.display());
+        println!(
+            "{} drivers in {} clusters of sizes {:?} ({}{sil}) written to {}",
+            c.drivers.len(),
+            c.k,
+            c.cluster_sizes,
+            c.k_selection.method,
+            a.out.display()
+        );
     }
     Ok(0)
 }

@@ -90,7 +90,14 @@ pub fn export_cmd(a: ExportArgs) -> Result<i32> {
     } else {
         let per: Vec<String> = index.samples.iter().map(|(s, n)| format!("{s} {n}")).collect();
         let bytes: u64 = index.shards.iter().map(|s| s.bytes).sum();
-        println!("{} samples ({}) in {} shards, {:.1} MB, written to {}", index.samples.values().sum::<u64>(), per.join(", "), index.shards.len(), bytes as f64 / 1e6, a.out.display());
+        println!(
+            "{} samples ({}) in {} shards, {:.1} MB, written to {}",
+            index.samples.values().sum::<u64>(),
+            per.join(", "),
+            index.shards.len(),
+            bytes as f64 / 1e6,
+            a.out.display()
+        );
     }
     Ok(0)
 }

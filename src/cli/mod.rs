@@ -3,11 +3,11 @@
 
 mod analysis;
 mod encoders;
-mod policy;
-mod sim;
 mod eval;
 mod export;
 mod pipeline;
+mod policy;
+mod sim;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -180,7 +180,10 @@ struct ProfilesArgs {
 
 fn parse_size(flag: &str, s: &str) -> Result<(u32, u32)> {
     let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("{flag} `{s}`: expected WIDTHxHEIGHT"))?;
-    Ok((w.trim().parse().with_context(|| format!("{flag} `{s}`: bad width"))?, h.trim().parse().with_context(|| format!("{flag} `{s}`: bad height"))?))
+    Ok((
+        w.trim().parse().with_context(|| format!("{flag} `{s}`: bad width"))?,
+        h.trim().parse().with_context(|| format!("{flag} `{s}`: bad height"))?,
+    ))
 }
 
 pub(crate) fn progress_bar(enabled: bool, what: &str) -> indicatif::ProgressBar {
@@ -238,7 +241,10 @@ fn convert_cmd(a: ConvertArgs) -> Result<i32> {
         None => None,
         Some(s) => {
             let (k, n) = s.split_once('/').with_context(|| format!("--shard `{s}`: expected K/N"))?;
-            Some((k.trim().parse().with_context(|| format!("--shard `{s}`: bad K"))?, n.trim().parse().with_context(|| format!("--shard `{s}`: bad N"))?))
+            Some((
+                k.trim().parse().with_context(|| format!("--shard `{s}`: bad K"))?,
+                n.trim().parse().with_context(|| format!("--shard `{s}`: bad N"))?,
+            ))
         }
     };
     let params = pdd::convert::ConvertParams {
@@ -262,10 +268,20 @@ fn convert_cmd(a: ConvertArgs) -> Result<i32> {
         let c = &report.counts;
         println!(
             "converted {} drivers, {} routes, {} frames, {} actor rows, {} signal rows into {} in {:.1} s ({:.0} frames/s)",
-            c.drivers, c.routes, c.frames, c.actors, c.signals, report.out.display(), report.elapsed_s, report.frames_per_s
+            c.drivers,
+            c.routes,
+            c.frames,
+            c.actors,
+            c.signals,
+            report.out.display(),
+            report.elapsed_s,
+            report.frames_per_s
         );
         if c.diagnostics > 0 {
-            println!("{} diagnostics ({} frames and {} routes rejected); see diagnostics.jsonl, first ones:", c.diagnostics, c.rejected_frames, c.rejected_routes);
+            println!(
+                "{} diagnostics ({} frames and {} routes rejected); see diagnostics.jsonl, first ones:",
+                c.diagnostics, c.rejected_frames, c.rejected_routes
+            );
             for d in &report.first_diagnostics {
                 let frame = d.frame.map(|f| format!(" frame {f}")).unwrap_or_default();
                 let field = d.field.as_deref().map(|f| format!(" field {f}")).unwrap_or_default();
@@ -346,7 +362,10 @@ fn profiles_cmd(a: ProfilesArgs) -> Result<i32> {
     for (source, p) in &profiles {
         let mut issues = q.validate(&p.answers);
         if p.questionnaire != q.id {
-            issues.push(pdd::questionnaire::AnswerIssue { question: "questionnaire".into(), reason: format!("`{}` is not `{}`", p.questionnaire, q.id) });
+            issues.push(pdd::questionnaire::AnswerIssue {
+                question: "questionnaire".into(),
+                reason: format!("`{}` is not `{}`", p.questionnaire, q.id),
+            });
         }
         if !issues.is_empty() {
             rejected += 1;

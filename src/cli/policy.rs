@@ -176,13 +176,17 @@ fn eval(a: EvalArgs) -> Result<i32> {
     }
     if let Some(t3) = &r.tables.table3 {
         for c in &t3.columns {
-            let g = |m: &std::collections::BTreeMap<String, Option<f64>>| m.get(c).copied().flatten().map_or("–".to_string(), |v| format!("{v:.2}"));
+            let g =
+                |m: &std::collections::BTreeMap<String, Option<f64>>| m.get(c).copied().flatten().map_or("–".to_string(), |v| format!("{v:.2}"));
             println!("AS {:<28} ID {}  OOD {}", policy::eval::tables::method_name(c), g(&t3.id_mean), g(&t3.ood_mean));
         }
         println!("AS chance level {:.2}", r.chance.unwrap_or(f64::NAN));
     }
     let t = &r.timing;
-    println!("{:.0} simulated s in {:.1} s of simulation ({:.0}x real time); {:.1} s in all", r.sim_time_s, t.sim_wall_s, t.real_time_factor, t.wall_s);
+    println!(
+        "{:.0} simulated s in {:.1} s of simulation ({:.0}x real time); {:.1} s in all",
+        r.sim_time_s, t.sim_wall_s, t.real_time_factor, t.wall_s
+    );
     if !r.missing.is_empty() {
         println!("missing from the dataset: {}", r.missing.join(", "));
     }
@@ -201,7 +205,17 @@ fn train(a: TrainArgs) -> Result<i32> {
     if let Some(s) = a.seed {
         config.seed = s;
     }
-    let p = TrainParams { dataset: a.dataset, embeddings: a.embeddings, augment: a.augment, out: a.out.clone(), config, splits: a.splits, resume: a.resume, stop_after: a.stop_after, force: a.force };
+    let p = TrainParams {
+        dataset: a.dataset,
+        embeddings: a.embeddings,
+        augment: a.augment,
+        out: a.out.clone(),
+        config,
+        splits: a.splits,
+        resume: a.resume,
+        stop_after: a.stop_after,
+        force: a.force,
+    };
     let bar = progress_bar(!a.json, "policy");
     let report = policy::run_train(&p, &bar).context("policy train")?;
     bar.finish_and_clear();
@@ -231,7 +245,10 @@ fn train(a: TrainArgs) -> Result<i32> {
         };
         println!("{:<12} style reward/speed scale after BC: {}", "", style(b));
         println!("{:<12}                         at the end: {}", "", style(l));
-        println!("{:<12} residual accuracy {:.3} -> {:.3}, distance to the driver's action {:.3} -> {:.3} (base alone {:.3})", "", b.residual_accuracy, l.residual_accuracy, b.own_action_distance, l.own_action_distance, l.base_action_distance);
+        println!(
+            "{:<12} residual accuracy {:.3} -> {:.3}, distance to the driver's action {:.3} -> {:.3} (base alone {:.3})",
+            "", b.residual_accuracy, l.residual_accuracy, b.own_action_distance, l.own_action_distance, l.base_action_distance
+        );
     }
     if report.finished {
         println!("policy written to {}", a.out.display());

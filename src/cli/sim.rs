@@ -72,7 +72,9 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
             });
             let instruction = instruction.transpose()?;
             instruction_text = instruction.as_ref().map(|i| i.1.clone());
-            let cond = policy.condition(&z, &Condition { driver: a.condition.clone().unwrap_or_else(|| a.driver.clone()), instruction }).context("conditioning (dmw and vanilla need --embeddings)")?;
+            let cond = policy
+                .condition(&z, &Condition { driver: a.condition.clone().unwrap_or_else(|| a.driver.clone()), instruction })
+                .context("conditioning (dmw and vanilla need --embeddings)")?;
             let mut d = PolicyDriver::new(policy, cond);
             let e = simulate(&route, &mut d, &p, &veh);
             if let Some(err) = d.error {

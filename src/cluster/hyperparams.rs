@@ -8,14 +8,8 @@ use std::path::PathBuf;
 /// braking aggressiveness (p95 and p5 of longitudinal acceleration), time headway, TTC
 /// exposure, steering activity. Any column of the statistics tables can be named
 /// (`schema/README.md`), e.g. `lane_changes_per_route`.
-pub const DEFAULT_FEATURES: [&str; 6] = [
-    "speed_over_expert_ratio",
-    "accel_lon_p95_mps2",
-    "accel_lon_p5_mps2",
-    "headway_mean_s",
-    "ttc_under_3s_frac",
-    "abs_steer_p95",
-];
+pub const DEFAULT_FEATURES: [&str; 6] =
+    ["speed_over_expert_ratio", "accel_lon_p95_mps2", "accel_lon_p5_mps2", "headway_mean_s", "ttc_under_3s_frac", "abs_steer_p95"];
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -92,7 +86,10 @@ impl ClusterParams {
                 // The silhouette needs 2 <= k <= n - 1.
                 let hi = self.k_max.min(n_drivers.saturating_sub(1));
                 if self.k_min < 2 || self.k_min > hi {
-                    return err("k_range", format!("{}..{} is empty for {n_drivers} drivers (silhouette needs 2 <= k < drivers)", self.k_min, self.k_max));
+                    return err(
+                        "k_range",
+                        format!("{}..{} is empty for {n_drivers} drivers (silhouette needs 2 <= k < drivers)", self.k_min, self.k_max),
+                    );
                 }
                 (self.k_min..=hi).collect()
             }

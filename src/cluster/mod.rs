@@ -201,11 +201,8 @@ pub fn run(params: ClusterParams) -> Result<Clusters, ClusterError> {
     let staging = Staging::begin(&p.out).map_err(io(&p.out))?;
     let write = |name: &str, bytes: &[u8]| std::fs::write(staging.tmp.join(name), bytes).map_err(io(&staging.tmp));
     write(CLUSTERS_FILE, &serde_json::to_vec_pretty(&clusters)?)?;
-    let points: Vec<plot::Point<'_>> = clusters
-        .drivers
-        .iter()
-        .map(|d| plot::Point { label: &d.driver_id, xy: d.pca, cluster: d.cluster, ood: d.split == "ood" })
-        .collect();
+    let points: Vec<plot::Point<'_>> =
+        clusters.drivers.iter().map(|d| plot::Point { label: &d.driver_id, xy: d.pca, cluster: d.cluster, ood: d.split == "ood" }).collect();
     write("pca.svg", plot::pca_svg(&points, k, ratio).as_bytes())?;
     let meta = ArtifactMeta {
         kind: "clusters".into(),

@@ -30,7 +30,8 @@ pub fn read_profiles(root: &Path, folder: &str, csv: Option<&Path>, q: &Question
             paths.sort();
             for p in paths.into_iter().filter(|p| p.extension().is_some_and(|x| x == "json")) {
                 let rel = format!("{folder}/{}", p.file_name().unwrap_or_default().to_string_lossy());
-                let parsed = std::fs::read(&p).map_err(|e| e.to_string()).and_then(|b| serde_json::from_slice::<ProfileFile>(&b).map_err(|e| e.to_string()));
+                let parsed =
+                    std::fs::read(&p).map_err(|e| e.to_string()).and_then(|b| serde_json::from_slice::<ProfileFile>(&b).map_err(|e| e.to_string()));
                 match parsed {
                     Ok(pf) => found.push((rel, pf)),
                     Err(e) => diags.push(Diagnostic::new(rel, None, None, e, Action::FileSkipped)),
@@ -42,7 +43,13 @@ pub fn read_profiles(root: &Path, folder: &str, csv: Option<&Path>, q: &Question
     for (src, mut p) in found {
         for issue in q.validate(&p.answers) {
             let known = q.question(&issue.question).is_some();
-            diags.push(Diagnostic::new(&src, None, Some(&format!("answers.{}", issue.question)), issue.reason, if known { Action::ValueSetToNull } else { Action::Kept }));
+            diags.push(Diagnostic::new(
+                &src,
+                None,
+                Some(&format!("answers.{}", issue.question)),
+                issue.reason,
+                if known { Action::ValueSetToNull } else { Action::Kept },
+            ));
             if known {
                 p.answers.insert(issue.question, Value::Null);
             }
@@ -57,7 +64,11 @@ pub fn read_profiles(root: &Path, folder: &str, csv: Option<&Path>, q: &Question
 }
 
 /// `drivers.parquet`: one row per driver with logs or a questionnaire.
-pub fn drivers_batch(q: &Questionnaire, drivers: &[String], profiles: &BTreeMap<String, ProfileFile>) -> Result<RecordBatch, arrow::error::ArrowError> {
+pub fn drivers_batch(
+    q: &Questionnaire,
+    drivers: &[String],
+    profiles: &BTreeMap<String, ProfileFile>,
+) -> Result<RecordBatch, arrow::error::ArrowError> {
     let mut fields = vec![Field::new("driver_id", DataType::Utf8, false), Field::new("questionnaire", DataType::Utf8, true)];
     let mut cols: Vec<ArrayRef> = vec![
         Arc::new(StringArray::from_iter_values(drivers.iter())),
@@ -72,7 +83,9 @@ pub fn drivers_batch(q: &Questionnaire, drivers: &[String], profiles: &BTreeMap<
             }
             AnswerType::Single | AnswerType::Text => {
                 fields.push(Field::new(&question.id, DataType::Utf8, true));
-                cols.push(Arc::new(drivers.iter().map(|d| answer(d, &question.id).and_then(|v| v.as_str().map(str::to_string))).collect::<StringArray>()));
+                cols.push(Arc::new(
+                    drivers.iter().map(|d| answer(d, &question.id).and_then(|v| v.as_str().map(str::to_string))).collect::<StringArray>(),
+                ));
             }
             AnswerType::Multiple => {
                 let mut b = ListBuilder::new(StringBuilder::new());

@@ -62,10 +62,22 @@ pub fn read_run(root: &Path, src: &RouteSource) -> RouteData {
         }
         None => {
             let Some(spec) = ROUTES.iter().filter(|r| src.route_id.contains(r.scenario)).max_by_key(|r| r.scenario.len()) else {
-                data.diagnostics.push(Diagnostic::new(&src.rel_dir, None, None, "no route.json, and the run name names no known scenario", Action::RouteRejected));
+                data.diagnostics.push(Diagnostic::new(
+                    &src.rel_dir,
+                    None,
+                    None,
+                    "no route.json, and the run name names no known scenario",
+                    Action::RouteRejected,
+                ));
                 return data;
             };
-            data.diagnostics.push(Diagnostic::new(&src.rel_dir, None, Some("fps"), format!("no route.json: frame rate assumed {DEFAULT_FPS} Hz, scenario {} from the run name", spec.scenario), Action::Kept));
+            data.diagnostics.push(Diagnostic::new(
+                &src.rel_dir,
+                None,
+                Some("fps"),
+                format!("no route.json: frame rate assumed {DEFAULT_FPS} Hz, scenario {} from the run name", spec.scenario),
+                Action::Kept,
+            ));
             RouteMeta {
                 format: RAW_FORMAT.into(),
                 driver_id: data.driver_id.clone(),
@@ -80,7 +92,10 @@ pub fn read_run(root: &Path, src: &RouteSource) -> RouteData {
             }
         }
     };
-    let steps: BTreeMap<i64, Value> = match std::fs::read(dir.join(METRIC_FILE)).map_err(|e| e.to_string()).and_then(|b| serde_json::from_slice::<Map<String, Value>>(&b).map_err(|e| e.to_string())) {
+    let steps: BTreeMap<i64, Value> = match std::fs::read(dir.join(METRIC_FILE))
+        .map_err(|e| e.to_string())
+        .and_then(|b| serde_json::from_slice::<Map<String, Value>>(&b).map_err(|e| e.to_string()))
+    {
         Err(e) => {
             data.diagnostics.push(Diagnostic::new(&rel_file, None, None, e, Action::RouteRejected));
             return data;
@@ -143,7 +158,13 @@ pub fn read_run(root: &Path, src: &RouteSource) -> RouteData {
         data.frames.push(FrameRecord::from_parts(&parts, None));
     }
     for (key, count) in missing {
-        data.diagnostics.push(Diagnostic::new(&rel_file, None, Some(key), format!("absent in {count} steps; the columns are null there"), Action::ValueSetToNull));
+        data.diagnostics.push(Diagnostic::new(
+            &rel_file,
+            None,
+            Some(key),
+            format!("absent in {count} steps; the columns are null there"),
+            Action::ValueSetToNull,
+        ));
     }
     if data.frames.is_empty() {
         data.diagnostics.push(Diagnostic::new(&rel_file, None, None, "no valid steps", Action::RouteRejected));

@@ -276,7 +276,11 @@ fn walk_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     while let Some(d) = stack.pop() {
         for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
             let p = e.path();
-            if p.is_dir() { stack.push(p) } else { out.push(p) }
+            if p.is_dir() {
+                stack.push(p)
+            } else {
+                out.push(p)
+            }
         }
     }
     out
@@ -284,7 +288,12 @@ fn walk_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 
 /// Writes a dataset's `diagnostics.jsonl` and `manifest.json` into the staging folder
 /// (the manifest last) and returns the manifest.
-pub(crate) fn finish_dataset(tmp: &std::path::Path, diags: &[Diagnostic], mut files: Vec<FileEntry>, head: Manifest) -> Result<Manifest, ConvertError> {
+pub(crate) fn finish_dataset(
+    tmp: &std::path::Path,
+    diags: &[Diagnostic],
+    mut files: Vec<FileEntry>,
+    head: Manifest,
+) -> Result<Manifest, ConvertError> {
     let mut jsonl = Vec::new();
     for d in diags {
         serde_json::to_writer(&mut jsonl, d).expect("diagnostics serialize");
@@ -300,7 +309,11 @@ pub(crate) fn finish_dataset(tmp: &std::path::Path, diags: &[Diagnostic], mut fi
 }
 
 /// Writes the three partition files of one route; returns its routes row (None when rejected).
-fn write_route(tmp: &std::path::Path, data: read::RouteData, mode: ImageMode) -> Result<(Option<RouteRow>, Vec<FileEntry>, Vec<Diagnostic>, [u64; 3]), ConvertError> {
+fn write_route(
+    tmp: &std::path::Path,
+    data: read::RouteData,
+    mode: ImageMode,
+) -> Result<(Option<RouteRow>, Vec<FileEntry>, Vec<Diagnostic>, [u64; 3]), ConvertError> {
     let (Some(meta), false) = (data.meta.as_ref(), data.frames.is_empty()) else {
         return Ok((None, Vec::new(), data.diagnostics, [0; 3]));
     };

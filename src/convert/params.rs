@@ -84,7 +84,20 @@ pub struct ConvertParams {
 
 impl Default for ConvertParams {
     fn default() -> Self {
-        Self { raw: "pdd-raw".into(), out: "pdd-dataset".into(), jobs: 0, strict: false, force: false, source: SourceKind::PddRaw, images: ImageMode::Ref, thumb_width: 64, thumb_height: 32, profiles_csv: None, shard: None, interrupt_after_routes: None }
+        Self {
+            raw: "pdd-raw".into(),
+            out: "pdd-dataset".into(),
+            jobs: 0,
+            strict: false,
+            force: false,
+            source: SourceKind::PddRaw,
+            images: ImageMode::Ref,
+            thumb_width: 64,
+            thumb_height: 32,
+            profiles_csv: None,
+            shard: None,
+            interrupt_after_routes: None,
+        }
     }
 }
 

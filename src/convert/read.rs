@@ -2,12 +2,12 @@
 //! with every check the converter makes. Problems become diagnostics; valid frames keep
 //! flowing. This is the only place (with `synth`) that parses raw JSON.
 
-use super::diagnostics::{Action, Diagnostic};
-use crate::raw::{FrameAnno, RouteMeta, RAW_FORMAT};
 use super::columns::ImageRow;
+use super::diagnostics::{Action, Diagnostic};
 use super::images;
 use super::params::ImageMode;
 use super::source_file::{self, list_with_links, SourceFiles, Stamp};
+use crate::raw::{FrameAnno, RouteMeta, RAW_FORMAT};
 use crate::record::{actors_of, signals_of, ActorRecord, FrameRecord, SignalRecord};
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -104,11 +104,7 @@ pub(crate) fn name(p: &Path) -> String {
 
 /// Frame number of an annotation file name (`0001.json`, `000001.json.gz`, `17.json`).
 pub fn frame_number(file_name: &str) -> Option<(i64, bool)> {
-    let (stem, gz) = if let Some(s) = file_name.strip_suffix(".json.gz") {
-        (s, true)
-    } else {
-        (file_name.strip_suffix(".json")?, false)
-    };
+    let (stem, gz) = if let Some(s) = file_name.strip_suffix(".json.gz") { (s, true) } else { (file_name.strip_suffix(".json")?, false) };
     (!stem.is_empty() && stem.chars().all(|c| c.is_ascii_digit())).then(|| stem.parse().ok().map(|n| (n, gz)))?
 }
 
@@ -150,7 +146,13 @@ const HEADER_PREFIX_BYTES: u64 = 64 * 1024;
 
 /// Reads an image into `buf` (in `ref` mode only its first [`HEADER_PREFIX_BYTES`]) and
 /// returns its stamp and its size from the JPEG headers; symlinks must stay inside the root.
-fn read_image(path: &Path, listed_as_link: Option<bool>, canon_root: Option<&Path>, mode: ImageMode, buf: &mut Vec<u8>) -> std::io::Result<(Stamp, Result<(u32, u32), String>)> {
+fn read_image(
+    path: &Path,
+    listed_as_link: Option<bool>,
+    canon_root: Option<&Path>,
+    mode: ImageMode,
+    buf: &mut Vec<u8>,
+) -> std::io::Result<(Stamp, Result<(u32, u32), String>)> {
     let Some(link) = listed_as_link else {
         return Err(std::io::Error::new(std::io::ErrorKind::NotFound, "not in rgb/"));
     };
@@ -209,7 +211,13 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
         return data;
     }
     if crate::scenarios::ScenarioType::parse(&meta.scenario_type).is_none() {
-        diags.push(Diagnostic::new(&meta_rel, None, Some("scenario_type"), format!("unknown scenario type `{}`", meta.scenario_type), Action::RouteRejected));
+        diags.push(Diagnostic::new(
+            &meta_rel,
+            None,
+            Some("scenario_type"),
+            format!("unknown scenario type `{}`", meta.scenario_type),
+            Action::RouteRejected,
+        ));
         return data;
     }
     let fps = meta.fps;
@@ -226,14 +234,21 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
             for (i, (file, link)) in entries.into_iter().enumerate() {
                 match frame_number(&file) {
                     Some((n, gz)) => files.push((n, gz, i, link)),
-                    None => diags.push(Diagnostic::new(format!("{rel_dir}/anno/{file}"), None, None, "not a frame annotation file name", Action::FileSkipped)),
+                    None => diags.push(Diagnostic::new(
+                        format!("{rel_dir}/anno/{file}"),
+                        None,
+                        None,
+                        "not a frame annotation file name",
+                        Action::FileSkipped,
+                    )),
                 }
                 files_seen.anno.push(file);
             }
         }
     }
     let image_list = list_with_links(&dir.join("rgb")).unwrap_or_default();
-    let image_links: std::collections::HashMap<&str, (usize, bool)> = image_list.iter().enumerate().map(|(i, (name, link))| (name.as_str(), (i, *link))).collect();
+    let image_links: std::collections::HashMap<&str, (usize, bool)> =
+        image_list.iter().enumerate().map(|(i, (name, link))| (name.as_str(), (i, *link))).collect();
     files_seen.anno_stamps = vec![None; files_seen.anno.len()];
     files_seen.rgb_stamps = vec![None; image_list.len()];
     files.sort_by_key(|f| f.0);
@@ -270,12 +285,24 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
             }
         };
         if anno.frame != n {
-            diags.push(Diagnostic::new(rel(), Some(n), Some("frame"), format!("file name says frame {n}, content says {}", anno.frame), Action::FrameRejected));
+            diags.push(Diagnostic::new(
+                rel(),
+                Some(n),
+                Some("frame"),
+                format!("file name says frame {n}, content says {}", anno.frame),
+                Action::FrameRejected,
+            ));
             continue;
         }
         if let Some((prev, t_prev)) = last {
             if anno.timestamp <= t_prev {
-                diags.push(Diagnostic::new(rel(), Some(n), Some("timestamp"), format!("timestamp {} is not after {t_prev} of frame {prev}", anno.timestamp), Action::FrameRejected));
+                diags.push(Diagnostic::new(
+                    rel(),
+                    Some(n),
+                    Some("timestamp"),
+                    format!("timestamp {} is not after {t_prev} of frame {prev}", anno.timestamp),
+                    Action::FrameRejected,
+                ));
                 continue;
             }
             if n > prev + 1 {
@@ -284,7 +311,13 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
         }
         let expected = first.map_or(anno.timestamp, |(n0, t0)| t0 + (n - n0) as f64 / fps);
         if fps > 0.0 && (anno.timestamp - expected).abs() > TIMING_TOLERANCE_S {
-            diags.push(Diagnostic::new(rel(), Some(n), Some("timestamp"), format!("timestamp {} is off the {fps} Hz grid", anno.timestamp), Action::Kept));
+            diags.push(Diagnostic::new(
+                rel(),
+                Some(n),
+                Some("timestamp"),
+                format!("timestamp {} is off the {fps} Hz grid", anno.timestamp),
+                Action::Kept,
+            ));
         }
         for (field, value, lo, hi) in [
             ("control.throttle", anno.control.throttle, 0.0, 1.0),
@@ -310,14 +343,18 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
         match read {
             None => {}
             Some(Err(e)) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("missing image: {e}"), Action::ValueSetToNull)),
-            Some(Ok((_, Err(e)))) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("not a decodable JPEG: {e}"), Action::ValueSetToNull)),
+            Some(Ok((_, Err(e)))) => {
+                diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("not a decodable JPEG: {e}"), Action::ValueSetToNull))
+            }
             Some(Ok((stamp, Ok((w, h))))) => {
                 match opts.mode {
                     ImageMode::Ref => {}
                     ImageMode::Embed => data.images.push(ImageRow { frame: n, width: w.into(), height: h.into(), data: img_buf.clone() }),
                     ImageMode::Thumbnails => match images::thumbnail(&img_buf, opts.thumb_width, opts.thumb_height) {
                         Ok(px) => data.images.push(ImageRow { frame: n, width: opts.thumb_width.into(), height: opts.thumb_height.into(), data: px }),
-                        Err(e) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("thumbnail"), format!("cannot decode: {e}"), Action::ValueSetToNull)),
+                        Err(e) => {
+                            diags.push(Diagnostic::new(&img_rel, Some(n), Some("thumbnail"), format!("cannot decode: {e}"), Action::ValueSetToNull))
+                        }
                     },
                 }
                 image = Some((w, h, stamp.len));

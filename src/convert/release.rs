@@ -81,7 +81,13 @@ pub fn read(root: &Path, src: &RouteSource) -> RouteData {
                 continue;
             };
             let mut bytes = Vec::new();
-            let read = std::fs::File::open(&p).and_then(|mut fh| if file.ends_with(".gz") { flate2::read::GzDecoder::new(fh).read_to_end(&mut bytes) } else { fh.read_to_end(&mut bytes) });
+            let read = std::fs::File::open(&p).and_then(|mut fh| {
+                if file.ends_with(".gz") {
+                    flate2::read::GzDecoder::new(fh).read_to_end(&mut bytes)
+                } else {
+                    fh.read_to_end(&mut bytes)
+                }
+            });
             let list = match read.map_err(|e| e.to_string()).and_then(|_| serde_json::from_slice::<Value>(&bytes).map_err(|e| e.to_string())) {
                 Ok(Value::Array(l)) => l,
                 Ok(Value::Object(o)) => o.get("boxes").and_then(Value::as_array).cloned().unwrap_or_default(),
@@ -142,7 +148,13 @@ pub fn read(root: &Path, src: &RouteSource) -> RouteData {
         data.actors = actors;
         data.signals = signals;
     } else {
-        data.diagnostics.push(Diagnostic::new(format!("{}/boxes", src.rel_dir), None, None, "no boxes/: actors come from the metric log only", Action::Kept));
+        data.diagnostics.push(Diagnostic::new(
+            format!("{}/boxes", src.rel_dir),
+            None,
+            None,
+            "no boxes/: actors come from the metric log only",
+            Action::Kept,
+        ));
     }
     // Images by step.
     let images: BTreeMap<i64, String> = sorted_entries(&dir.join("images"))
@@ -158,13 +170,25 @@ pub fn read(root: &Path, src: &RouteSource) -> RouteData {
                     r.image_path = Some(rel.clone());
                     (r.image_width, r.image_height, r.image_bytes) = (Some(w.into()), Some(h.into()), Some(bytes.len() as i64));
                 }
-                None => data.diagnostics.push(Diagnostic::new(rel, Some(r.frame), Some("image_path"), "not a decodable JPEG or PNG", Action::ValueSetToNull)),
+                None => data.diagnostics.push(Diagnostic::new(
+                    rel,
+                    Some(r.frame),
+                    Some("image_path"),
+                    "not a decodable JPEG or PNG",
+                    Action::ValueSetToNull,
+                )),
             },
             None => without += 1,
         }
     }
     if without > 0 {
-        data.diagnostics.push(Diagnostic::new(format!("{}/images", src.rel_dir), None, Some("image_path"), format!("{without} steps without an image"), Action::ValueSetToNull));
+        data.diagnostics.push(Diagnostic::new(
+            format!("{}/images", src.rel_dir),
+            None,
+            Some("image_path"),
+            format!("{without} steps without an image"),
+            Action::ValueSetToNull,
+        ));
     }
     data
 }

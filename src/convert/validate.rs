@@ -36,10 +36,18 @@ pub fn run(dir: &Path) -> Result<ValidateReport, ConvertError> {
 fn validate_raw(root: &Path) -> Result<ValidateReport, ConvertError> {
     let mut diags = Vec::new();
     let routes = read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?;
-    let per_route: Vec<(u64, Vec<Diagnostic>)> = routes.par_iter().map(|src| {
-        let data = read::read_route(root, &src.driver_id, &src.route_id, read::ImageOptions { mode: super::ImageMode::Ref, thumb_width: 64, thumb_height: 32 });
-        (data.frames.len() as u64, data.diagnostics)
-    }).collect();
+    let per_route: Vec<(u64, Vec<Diagnostic>)> = routes
+        .par_iter()
+        .map(|src| {
+            let data = read::read_route(
+                root,
+                &src.driver_id,
+                &src.route_id,
+                read::ImageOptions { mode: super::ImageMode::Ref, thumb_width: 64, thumb_height: 32 },
+            );
+            (data.frames.len() as u64, data.diagnostics)
+        })
+        .collect();
     let mut frames = 0;
     for (n, d) in per_route {
         frames += n;
@@ -82,82 +90,121 @@ fn validate_dataset(dir: &Path) -> Result<ValidateReport, ConvertError> {
     let mut route_fps: std::collections::BTreeMap<String, f64> = std::collections::BTreeMap::new();
     if let Ok(file) = std::fs::File::open(dir.join("routes.parquet")) {
         for b in ParquetRecordBatchReaderBuilder::try_new(file).and_then(|b| b.build()).into_iter().flatten().flatten() {
-            if let (Some(d), Some(r), Some(f)) = (column::<StringArray>(&b, "driver_id"), column::<StringArray>(&b, "route_id"), column::<Float64Array>(&b, "fps")) {
+            if let (Some(d), Some(r), Some(f)) =
+                (column::<StringArray>(&b, "driver_id"), column::<StringArray>(&b, "route_id"), column::<Float64Array>(&b, "fps"))
+            {
                 for i in 0..b.num_rows() {
                     route_fps.insert(super::partition("frames", d.value(i), r.value(i)), f.value(i));
                 }
             }
         }
     }
-    let results: Vec<(u64, Vec<Diagnostic>)> = manifest.files.par_iter().map(|f| {
-        let mut out = Vec::new();
-        let path = dir.join(&f.path);
-        let Ok(data) = std::fs::read(&path) else {
-            out.push(Diagnostic::new(&f.path, None, None, "listed in the manifest but missing", Action::Kept));
-            return (0, out);
-        };
-        if write::sha256_hex(&data) != f.sha256 {
-            out.push(Diagnostic::new(&f.path, None, None, "sha256 does not match the manifest", Action::Kept));
-        }
-        if !f.path.ends_with(".parquet") {
-            return (0, out);
-        }
-        let batches = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(data)).and_then(|b| b.build()).map(|r| r.collect::<Result<Vec<_>, _>>());
-        let batches = match batches {
-            Ok(Ok(b)) => b,
-            Ok(Err(e)) => { out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept)); return (0, out); }
-            Err(e) => { out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept)); return (0, out); }
-        };
-        let table = f.path.split('/').next().unwrap_or_default();
-        if let (Some(want), Some(b)) = (super::columns::table_schema(table), batches.first()) {
-            let got = b.schema();
-            let fields = |s: &arrow::datatypes::Schema| s.fields().iter().map(|x| (x.name().clone(), x.data_type().clone())).collect::<Vec<_>>();
-            if fields(&got) != fields(&want) {
-                out.push(Diagnostic::new(&f.path, None, None, format!("columns differ from the {table} schema (version {})", super::SCHEMA_VERSION), Action::Kept));
-            }
-        }
-        let rows: u64 = batches.iter().map(|b| b.num_rows() as u64).sum();
-        if rows != f.rows {
-            out.push(Diagnostic::new(&f.path, None, None, format!("{rows} rows, the manifest says {}", f.rows), Action::Kept));
-        }
-        if !f.path.starts_with("frames/") {
-            return (0, out);
-        }
-        let fps = route_fps.get(&f.path).copied().filter(|f| *f > 0.0).unwrap_or(5.0);
-        let mut prev: Option<(i64, f64)> = None;
-        for b in &batches {
-            let (Some(frame), Some(ts), Some(img)) = (column::<Int64Array>(b, "frame"), column::<Float64Array>(b, "timestamp_s"), column::<StringArray>(b, "image_path")) else {
-                out.push(Diagnostic::new(&f.path, None, None, "frames table lacks frame, timestamp_s or image_path", Action::Kept));
-                break;
+    let results: Vec<(u64, Vec<Diagnostic>)> = manifest
+        .files
+        .par_iter()
+        .map(|f| {
+            let mut out = Vec::new();
+            let path = dir.join(&f.path);
+            let Ok(data) = std::fs::read(&path) else {
+                out.push(Diagnostic::new(&f.path, None, None, "listed in the manifest but missing", Action::Kept));
+                return (0, out);
             };
-            for i in 0..b.num_rows() {
-                let (n, t) = (frame.value(i), ts.value(i));
-                if let Some((pn, pt)) = prev {
-                    if n <= pn {
-                        out.push(Diagnostic::new(&f.path, Some(n), Some("frame"), format!("frame {n} follows {pn}"), Action::Kept));
-                    } else if n > pn + 1 {
-                        out.push(Diagnostic::new(&f.path, Some(n), Some("frame"), format!("gap after frame {pn}"), Action::Kept));
-                    }
-                    let expected = pt + (n - pn) as f64 / fps;
-                    if (t - expected).abs() > read::TIMING_TOLERANCE_S {
-                        out.push(Diagnostic::new(&f.path, Some(n), Some("timestamp_s"), format!("{t} s is off the {fps} Hz grid (expected {expected:.3})"), Action::Kept));
-                    }
-                }
-                if img.is_valid(i) && !raw_root.join(img.value(i)).is_file() {
-                    out.push(Diagnostic::new(&f.path, Some(n), Some("image_path"), format!("image {} does not exist", img.value(i)), Action::Kept));
-                }
-                prev = Some((n, t));
+            if write::sha256_hex(&data) != f.sha256 {
+                out.push(Diagnostic::new(&f.path, None, None, "sha256 does not match the manifest", Action::Kept));
             }
-        }
-        (rows, out)
-    }).collect();
+            if !f.path.ends_with(".parquet") {
+                return (0, out);
+            }
+            let batches =
+                ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(data)).and_then(|b| b.build()).map(|r| r.collect::<Result<Vec<_>, _>>());
+            let batches = match batches {
+                Ok(Ok(b)) => b,
+                Ok(Err(e)) => {
+                    out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept));
+                    return (0, out);
+                }
+                Err(e) => {
+                    out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept));
+                    return (0, out);
+                }
+            };
+            let table = f.path.split('/').next().unwrap_or_default();
+            if let (Some(want), Some(b)) = (super::columns::table_schema(table), batches.first()) {
+                let got = b.schema();
+                let fields = |s: &arrow::datatypes::Schema| s.fields().iter().map(|x| (x.name().clone(), x.data_type().clone())).collect::<Vec<_>>();
+                if fields(&got) != fields(&want) {
+                    out.push(Diagnostic::new(
+                        &f.path,
+                        None,
+                        None,
+                        format!("columns differ from the {table} schema (version {})", super::SCHEMA_VERSION),
+                        Action::Kept,
+                    ));
+                }
+            }
+            let rows: u64 = batches.iter().map(|b| b.num_rows() as u64).sum();
+            if rows != f.rows {
+                out.push(Diagnostic::new(&f.path, None, None, format!("{rows} rows, the manifest says {}", f.rows), Action::Kept));
+            }
+            if !f.path.starts_with("frames/") {
+                return (0, out);
+            }
+            let fps = route_fps.get(&f.path).copied().filter(|f| *f > 0.0).unwrap_or(5.0);
+            let mut prev: Option<(i64, f64)> = None;
+            for b in &batches {
+                let (Some(frame), Some(ts), Some(img)) =
+                    (column::<Int64Array>(b, "frame"), column::<Float64Array>(b, "timestamp_s"), column::<StringArray>(b, "image_path"))
+                else {
+                    out.push(Diagnostic::new(&f.path, None, None, "frames table lacks frame, timestamp_s or image_path", Action::Kept));
+                    break;
+                };
+                for i in 0..b.num_rows() {
+                    let (n, t) = (frame.value(i), ts.value(i));
+                    if let Some((pn, pt)) = prev {
+                        if n <= pn {
+                            out.push(Diagnostic::new(&f.path, Some(n), Some("frame"), format!("frame {n} follows {pn}"), Action::Kept));
+                        } else if n > pn + 1 {
+                            out.push(Diagnostic::new(&f.path, Some(n), Some("frame"), format!("gap after frame {pn}"), Action::Kept));
+                        }
+                        let expected = pt + (n - pn) as f64 / fps;
+                        if (t - expected).abs() > read::TIMING_TOLERANCE_S {
+                            out.push(Diagnostic::new(
+                                &f.path,
+                                Some(n),
+                                Some("timestamp_s"),
+                                format!("{t} s is off the {fps} Hz grid (expected {expected:.3})"),
+                                Action::Kept,
+                            ));
+                        }
+                    }
+                    if img.is_valid(i) && !raw_root.join(img.value(i)).is_file() {
+                        out.push(Diagnostic::new(
+                            &f.path,
+                            Some(n),
+                            Some("image_path"),
+                            format!("image {} does not exist", img.value(i)),
+                            Action::Kept,
+                        ));
+                    }
+                    prev = Some((n, t));
+                }
+            }
+            (rows, out)
+        })
+        .collect();
     let mut frames = 0;
     for (n, d) in results {
         frames += n;
         diags.extend(d);
     }
     if frames != manifest.counts.frames {
-        diags.push(Diagnostic::new("manifest.json", None, Some("counts.frames"), format!("{frames} frame rows, the manifest says {}", manifest.counts.frames), Action::Kept));
+        diags.push(Diagnostic::new(
+            "manifest.json",
+            None,
+            Some("counts.frames"),
+            format!("{frames} frame rows, the manifest says {}", manifest.counts.frames),
+            Action::Kept,
+        ));
     }
     diags.sort();
     let routes = manifest.files.iter().filter(|f| f.path.starts_with("frames/")).count();

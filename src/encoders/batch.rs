@@ -69,17 +69,31 @@ impl Profiles {
 impl Corpus {
     /// Loads the dataset for `cfg`; `norm` is reused when given (a trained model's), else
     /// fitted on the training routes of the in-distribution drivers.
-    pub fn load(ds: &Dataset, profiles: &Profiles, splits: &Splits, cfg: &EncoderConfig, tok: &Tokenizer, norm: Option<Normalization>) -> Result<Self, EncodersError> {
+    pub fn load(
+        ds: &Dataset,
+        profiles: &Profiles,
+        splits: &Splits,
+        cfg: &EncoderConfig,
+        tok: &Tokenizer,
+        norm: Option<Normalization>,
+    ) -> Result<Self, EncodersError> {
         let id_drivers: Vec<String> = splits.id_drivers.iter().filter(|d| profiles.contains(d)).cloned().collect();
         let ood_drivers: Vec<String> = splits.ood_drivers.iter().filter(|d| profiles.contains(d)).cloned().collect();
         if id_drivers.len() < 2 {
-            return Err(EncodersError::Data { path: ds.root.clone(), reason: format!("{} in-distribution drivers of the split are in the dataset; contrastive training needs at least 2", id_drivers.len()) });
+            return Err(EncodersError::Data {
+                path: ds.root.clone(),
+                reason: format!(
+                    "{} in-distribution drivers of the split are in the dataset; contrastive training needs at least 2",
+                    id_drivers.len()
+                ),
+            });
         }
         let mut all = id_drivers.clone();
         all.extend(ood_drivers.iter().cloned());
         let routes = data::load(ds, &all, &cfg.route)?;
         let names = data::feature_names(&cfg.route.inputs);
-        let index: BTreeMap<&str, usize> = id_drivers.iter().enumerate().map(|(i, d)| (d.as_str(), i)).chain(ood_drivers.iter().enumerate().map(|(i, d)| (d.as_str(), i))).collect();
+        let index: BTreeMap<&str, usize> =
+            id_drivers.iter().enumerate().map(|(i, d)| (d.as_str(), i)).chain(ood_drivers.iter().enumerate().map(|(i, d)| (d.as_str(), i))).collect();
         let label = routes.iter().map(|r| index[r.driver.as_str()] as u32).collect();
         let is_id = |r: &Route| splits.id_drivers.contains(&r.driver);
         let sel = |f: &dyn Fn(&Route) -> bool| -> Vec<usize> { routes.iter().enumerate().filter(|(_, r)| f(r)).map(|(i, _)| i).collect() };
@@ -103,7 +117,8 @@ impl Corpus {
         train_routes.sort();
         train_routes.dedup();
         let id_profiles = tokenizer::encode(tok, &profiles.texts(&id_drivers)?, cfg.text.max_tokens)?;
-        let ood_profiles = if ood_drivers.is_empty() { None } else { Some(tokenizer::encode(tok, &profiles.texts(&ood_drivers)?, cfg.text.max_tokens)?) };
+        let ood_profiles =
+            if ood_drivers.is_empty() { None } else { Some(tokenizer::encode(tok, &profiles.texts(&ood_drivers)?, cfg.text.max_tokens)?) };
         Ok(Corpus {
             train: data::windows(&routes, &train_idx, k, s),
             heldout: data::windows(&routes, &heldout_idx, k, es),

@@ -147,7 +147,10 @@ impl Bert {
     pub fn forward(&self, ids: &Tensor, key_bias: &Tensor) -> Result<Tensor, EncodersError> {
         let (b, t) = ids.dims2()?;
         if t > self.config.max_position_embeddings {
-            return Err(EncodersError::Params { field: "text.max_tokens", reason: format!("{t} tokens exceed the backbone's {} positions", self.config.max_position_embeddings) });
+            return Err(EncodersError::Params {
+                field: "text.max_tokens",
+                reason: format!("{t} tokens exceed the backbone's {} positions", self.config.max_position_embeddings),
+            });
         }
         let h = self.config.hidden_size;
         let words = self.word.index_select(&ids.flatten_all()?, 0)?.reshape((b, t, h))?;

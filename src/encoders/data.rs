@@ -152,9 +152,7 @@ impl Normalization {
             }
         }
         let mean: Vec<f64> = (0..n).map(|j| if cnt[j] > 0 { sum[j] / cnt[j] as f64 } else { 0.0 }).collect();
-        let std = (0..n)
-            .map(|j| if cnt[j] > 1 { ((sq[j] / cnt[j] as f64 - mean[j] * mean[j]).max(0.0)).sqrt().max(1e-6) } else { 1.0 })
-            .collect();
+        let std = (0..n).map(|j| if cnt[j] > 1 { ((sq[j] / cnt[j] as f64 - mean[j] * mean[j]).max(0.0)).sqrt().max(1e-6) } else { 1.0 }).collect();
         Normalization { names: names.iter().map(|s| s.to_string()).collect(), mean, std }
     }
 
@@ -196,12 +194,24 @@ pub fn load(ds: &Dataset, drivers: &[String], cfg: &RouteConfig) -> Result<Vec<R
     let frame = df.column("frame").at(&path)?.cast(&DataType::Int64).at(&path)?;
     let frame = frame.i64().at(&path)?;
     let c = |n: &str| df.column(n).at(&path);
-    let cols: BTreeMap<&str, &Column> = FRAME_COLUMNS.iter().chain(["is_junction"].iter()).filter(|n| **n != "frame").map(|n| Ok((*n, c(n)?))).collect::<Result<_, EncodersError>>()?;
+    let cols: BTreeMap<&str, &Column> = FRAME_COLUMNS
+        .iter()
+        .chain(["is_junction"].iter())
+        .filter(|n| **n != "frame")
+        .map(|n| Ok((*n, c(n)?)))
+        .collect::<Result<_, EncodersError>>()?;
     let g = |n: &str, i: usize| opt(cols[n], i);
     let mut routes: Vec<Route> = Vec::new();
     for i in 0..df.height() {
         if routes.last().is_none_or(|r| r.driver != d_ids[i] || r.route != r_ids[i]) {
-            routes.push(Route { driver: d_ids[i].clone(), route: r_ids[i].clone(), frames: Vec::new(), features: Vec::new(), thumbs: None, missing_images: 0 });
+            routes.push(Route {
+                driver: d_ids[i].clone(),
+                route: r_ids[i].clone(),
+                frames: Vec::new(),
+                features: Vec::new(),
+                thumbs: None,
+                missing_images: 0,
+            });
         }
         let r = routes.last_mut().expect("pushed");
         r.frames.push(frame.get(i).unwrap_or(i as i64));
@@ -247,7 +257,8 @@ pub fn route_thumbnails(ds: &Dataset, driver: &str, route: &str, size: [usize; 2
         .at(&path)?;
     let frames: Vec<i64> = df.column("frame").at(&path)?.i64().at(&path)?.iter().map(|v| v.unwrap_or(-1)).collect();
     let paths: Vec<Option<String>> = df.column("image_path").at(&path)?.str().at(&path)?.iter().map(|v| v.map(String::from)).collect();
-    let mut routes = [Route { driver: driver.into(), route: route.into(), frames: frames.clone(), features: Vec::new(), thumbs: None, missing_images: 0 }];
+    let mut routes =
+        [Route { driver: driver.into(), route: route.into(), frames: frames.clone(), features: Vec::new(), thumbs: None, missing_images: 0 }];
     load_images(ds, &mut routes, &paths, size)?;
     let [r] = routes;
     Ok((frames, r.thumbs.unwrap_or_default(), r.missing_images))
@@ -273,7 +284,10 @@ fn load_images(ds: &Dataset, routes: &mut [Route], paths: &[Option<String>], siz
                     Image::Rgb(bytes, sw, sh) => Some(crate::convert::images::resize_box(bytes, *sw, *sh, w, h)),
                     Image::Jpeg(bytes) => crate::convert::images::thumbnail(bytes, w, h).ok(),
                 }),
-                None => paths[offset + k].as_ref().and_then(|p| std::fs::read(source_root.join(p)).ok()).and_then(|b| crate::convert::images::thumbnail(&b, w, h).ok()),
+                None => paths[offset + k]
+                    .as_ref()
+                    .and_then(|p| std::fs::read(source_root.join(p)).ok())
+                    .and_then(|b| crate::convert::images::thumbnail(&b, w, h).ok()),
             };
             match thumb {
                 Some(t) if t.len() == px => thumbs[k * px..(k + 1) * px].copy_from_slice(&t),
@@ -302,7 +316,8 @@ fn images_table(ds: &Dataset, d: &str, r: &str) -> Result<BTreeMap<i64, Image>, 
     let mut out = BTreeMap::new();
     let bad = |reason: &str| EncodersError::Data { path: path.clone(), reason: reason.to_string() };
     if let Ok(rgb) = df.column("thumbnail_rgb") {
-        let (ws, hs) = (df.column("width").at(&path)?.cast(&DataType::Int64).at(&path)?, df.column("height").at(&path)?.cast(&DataType::Int64).at(&path)?);
+        let (ws, hs) =
+            (df.column("width").at(&path)?.cast(&DataType::Int64).at(&path)?, df.column("height").at(&path)?.cast(&DataType::Int64).at(&path)?);
         let (ws, hs) = (ws.i64().at(&path)?, hs.i64().at(&path)?);
         let rgb = rgb.binary().map_err(|_| bad("thumbnail_rgb is not binary"))?;
         for i in 0..df.height() {

@@ -59,7 +59,17 @@ pub struct TextConfig {
 
 impl Default for TextConfig {
     fn default() -> Self {
-        TextConfig { pretrained: None, fine_tune: false, tokenizer: None, vocab_size: 1000, max_tokens: 256, d_model: 64, layers: 2, heads: 4, ff: 128 }
+        TextConfig {
+            pretrained: None,
+            fine_tune: false,
+            tokenizer: None,
+            vocab_size: 1000,
+            max_tokens: 256,
+            d_model: 64,
+            layers: 2,
+            heads: 4,
+            ff: 128,
+        }
     }
 }
 
@@ -233,7 +243,10 @@ impl EncoderConfig {
             return Err(bad("route.inputs", "name at least one of state, action, image"));
         }
         if r.d_model == 0 || r.heads == 0 || r.d_model % r.heads != 0 || r.layers == 0 || r.ff == 0 {
-            return Err(bad("route.d_model", format!("{} must be a positive multiple of route.heads ({}); layers and ff positive", r.d_model, r.heads)));
+            return Err(bad(
+                "route.d_model",
+                format!("{} must be a positive multiple of route.heads ({}); layers and ff positive", r.d_model, r.heads),
+            ));
         }
         if r.image_size[0] < 8 || r.image_size[1] < 8 {
             return Err(bad("route.image_size", "at least 8 x 8 pixels"));

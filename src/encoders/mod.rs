@@ -150,7 +150,10 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &
         }
         let saved: EncoderConfig = read_json(&partial, files::CONFIG)?;
         if saved != p.config {
-            return Err(EncodersError::Params { field: "config", reason: format!("differs from the interrupted run's {}", partial.join(files::CONFIG).display()) });
+            return Err(EncodersError::Params {
+                field: "config",
+                reason: format!("differs from the interrupted run's {}", partial.join(files::CONFIG).display()),
+            });
         }
         Staging::resume(&p.out).map_err(io_at(&partial))?
     } else {
@@ -161,7 +164,10 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &
     let cfg = &p.config;
     let (splits, split_bytes) = split_for(&ds, p.splits.as_deref())?;
     if p.resume && std::fs::read(dir.join(files::SPLITS)).ok().as_deref() != Some(split_bytes.as_slice()) {
-        return Err(EncodersError::Params { field: "splits", reason: format!("differs from the interrupted run's {}", dir.join(files::SPLITS).display()) });
+        return Err(EncodersError::Params {
+            field: "splits",
+            reason: format!("differs from the interrupted run's {}", dir.join(files::SPLITS).display()),
+        });
     }
     let profiles = batch::Profiles::read(&ds)?;
     let dev = device()?;

@@ -75,7 +75,11 @@ impl AdamW {
     }
 
     pub fn save(&self, path: &Path) -> Result<(), EncodersError> {
-        let it = self.vars.iter().enumerate().flat_map(|(i, (name, _))| [(format!("m.{name}"), self.m[i].clone()), (format!("v.{name}"), self.v[i].clone())]);
+        let it = self
+            .vars
+            .iter()
+            .enumerate()
+            .flat_map(|(i, (name, _))| [(format!("m.{name}"), self.m[i].clone()), (format!("v.{name}"), self.v[i].clone())]);
         save_tensors(it, path)
     }
 
@@ -83,7 +87,9 @@ impl AdamW {
         let data = candle_core::safetensors::load(path, self.m.first().map(|t| t.device()).unwrap_or(&candle_core::Device::Cpu))
             .map_err(|e| EncodersError::NotAModel { path: path.into(), reason: e.to_string() })?;
         for (i, (name, _)) in self.vars.iter().enumerate() {
-            let get = |k: String| data.get(&k).cloned().ok_or_else(|| EncodersError::NotAModel { path: path.into(), reason: format!("no optimizer state `{k}`") });
+            let get = |k: String| {
+                data.get(&k).cloned().ok_or_else(|| EncodersError::NotAModel { path: path.into(), reason: format!("no optimizer state `{k}`") })
+            };
             self.m[i] = get(format!("m.{name}"))?;
             self.v[i] = get(format!("v.{name}"))?;
         }

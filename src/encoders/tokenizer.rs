@@ -4,8 +4,8 @@
 //! pads a batch to its longest sequence.
 
 use super::errors::EncodersError;
-use std::path::Path;
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 use tokenizers::normalizers::bert::BertNormalizer;
 use tokenizers::pre_tokenizers::bert::BertPreTokenizer;
 use tokenizers::{NormalizedString, Normalizer, OffsetReferential, OffsetType, PreTokenizedString, PreTokenizer, Tokenizer};
@@ -41,7 +41,8 @@ pub fn train(texts: &[String], vocab_size: usize) -> Result<Tokenizer, EncodersE
     words.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
     let room = vocab_size.saturating_sub(vocab.len());
     vocab.extend(words.into_iter().take(room).map(|(w, _)| w.clone()));
-    let vocab_json: serde_json::Map<String, serde_json::Value> = vocab.iter().enumerate().map(|(i, t)| (t.clone(), serde_json::Value::from(i))).collect();
+    let vocab_json: serde_json::Map<String, serde_json::Value> =
+        vocab.iter().enumerate().map(|(i, t)| (t.clone(), serde_json::Value::from(i))).collect();
     let added: Vec<serde_json::Value> = SPECIAL
         .iter()
         .enumerate()

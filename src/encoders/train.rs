@@ -24,7 +24,14 @@ pub struct State {
 }
 
 /// Runs the remaining epochs; returns the history.
-pub fn run_epochs(p: &TrainParams, dir: &Path, model: &Model, corpus: &Corpus, progress: &indicatif::ProgressBar, on_epoch: &mut dyn FnMut(&EpochMetrics)) -> Result<Vec<EpochMetrics>, EncodersError> {
+pub fn run_epochs(
+    p: &TrainParams,
+    dir: &Path,
+    model: &Model,
+    corpus: &Corpus,
+    progress: &indicatif::ProgressBar,
+    on_epoch: &mut dyn FnMut(&EpochMetrics),
+) -> Result<Vec<EpochMetrics>, EncodersError> {
     let cfg = &p.config;
     let tc = &cfg.train;
     let mut opt = AdamW::new(model.trainable(), tc)?;
@@ -54,7 +61,10 @@ pub fn run_epochs(p: &TrainParams, dir: &Path, model: &Model, corpus: &Corpus, p
             let l = loss::info_nce(&z_b, &z_p, &corpus.labels(batch), &model.temperature()?)?;
             let value = l.to_scalar::<f32>()? as f64;
             if !value.is_finite() {
-                return Err(EncodersError::Params { field: "train.lr", reason: format!("the loss became {value} at step {}; lower the learning rate", opt.step) });
+                return Err(EncodersError::Params {
+                    field: "train.lr",
+                    reason: format!("the loss became {value} at step {}; lower the learning rate", opt.step),
+                });
             }
             let grads = l.backward()?;
             opt.step(&grads, lr)?;
@@ -91,7 +101,9 @@ pub fn run_epochs(p: &TrainParams, dir: &Path, model: &Model, corpus: &Corpus, p
 }
 
 fn show(r: &Option<Retrieval>) -> String {
-    r.as_ref().map_or("-".into(), |r| format!("top-1 {:.3} (chance {:.3}) top-5 {:.3} (chance {:.3}) route top-1 {:.3}", r.top1, r.chance_top1, r.top5, r.chance_top5, r.route_top1))
+    r.as_ref().map_or("-".into(), |r| {
+        format!("top-1 {:.3} (chance {:.3}) top-5 {:.3} (chance {:.3}) route top-1 {:.3}", r.top1, r.chance_top1, r.top5, r.chance_top5, r.route_top1)
+    })
 }
 
 pub fn epoch_line(m: &EpochMetrics) -> String {

@@ -3,9 +3,9 @@
 //! route processor.
 
 use super::errors::EncodersError;
+use super::weights::Norm;
 use super::weights::Weights;
 use candle_core::{Module, Tensor, D};
-use super::weights::Norm;
 use candle_nn::Linear;
 
 struct Block {

@@ -68,11 +68,7 @@ impl Weights {
     }
 
     pub fn trainable(&self, frozen_prefix: Option<&str>) -> Vec<(String, Var)> {
-        self.vars
-            .iter()
-            .filter(|(k, _)| frozen_prefix.is_none_or(|p| !k.starts_with(p)))
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect()
+        self.vars.iter().filter(|(k, _)| frozen_prefix.is_none_or(|p| !k.starts_with(p))).map(|(k, v)| (k.clone(), v.clone())).collect()
     }
 
     pub fn count(&self) -> usize {
@@ -85,8 +81,8 @@ impl Weights {
 
     /// Overwrites every variable from a safetensors file written by [`Weights::save`].
     pub fn load(&self, path: &Path) -> Result<(), EncodersError> {
-        let data = candle_core::safetensors::load(path, &self.device)
-            .map_err(|e| EncodersError::NotAModel { path: path.into(), reason: e.to_string() })?;
+        let data =
+            candle_core::safetensors::load(path, &self.device).map_err(|e| EncodersError::NotAModel { path: path.into(), reason: e.to_string() })?;
         self.set_all(data, path)
     }
 
@@ -95,12 +91,18 @@ impl Weights {
         for (name, var) in &self.vars {
             let t = data.remove(name).ok_or_else(|| EncodersError::NotAModel { path: path.into(), reason: format!("no tensor `{name}`") })?;
             if t.dims() != var.dims() {
-                return Err(EncodersError::NotAModel { path: path.into(), reason: format!("tensor `{name}` has shape {:?}, the model {:?}", t.dims(), var.dims()) });
+                return Err(EncodersError::NotAModel {
+                    path: path.into(),
+                    reason: format!("tensor `{name}` has shape {:?}, the model {:?}", t.dims(), var.dims()),
+                });
             }
             var.set(&t.to_dtype(DType::F32)?)?;
         }
         if let Some(extra) = data.keys().next() {
-            return Err(EncodersError::NotAModel { path: path.into(), reason: format!("tensor `{extra}` is not part of this model's configuration") });
+            return Err(EncodersError::NotAModel {
+                path: path.into(),
+                reason: format!("tensor `{extra}` is not part of this model's configuration"),
+            });
         }
         Ok(())
     }

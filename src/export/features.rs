@@ -77,7 +77,10 @@ pub fn docs(window: usize, image_file: &str, image_dtype: &str, image_shape: Vec
         file: "json".into(),
         dtype: "json".into(),
         shape: vec![],
-        names: ["driver_id", "route_id", "split", "scenario", "scenario_type", "frames", "timestamps_s", "profile_text"].iter().map(|s| s.to_string()).collect(),
+        names: ["driver_id", "route_id", "split", "scenario", "scenario_type", "frames", "timestamps_s", "profile_text"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
         units: vec![],
         doc: "sample metadata; frames are the dataset's frame numbers".into(),
     });

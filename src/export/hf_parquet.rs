@@ -151,7 +151,9 @@ impl ParquetSink {
             let path = self.dir.join(format!("data/.{}-{:05}.parquet.tmp", self.split, self.written.len()));
             let props = WriterProperties::builder().set_compression(Compression::SNAPPY).set_max_row_group_row_count(Some(ROWS_PER_GROUP)).build();
             let first = &self.pending[0];
-            let w = ArrowWriter::try_new(std::fs::File::create(&path)?, schema(self.jpeg, first.z_p.is_some(), first.aug_action.is_some()), Some(props)).map_err(err)?;
+            let w =
+                ArrowWriter::try_new(std::fs::File::create(&path)?, schema(self.jpeg, first.z_p.is_some(), first.aug_action.is_some()), Some(props))
+                    .map_err(err)?;
             self.writer = Some((w, path, 0));
         }
         let b = batch(&self.pending, self.jpeg)?;

@@ -209,7 +209,10 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     let image_source = match (p.images, ds.manifest.image_mode) {
         (ExportImages::Thumbnails, crate::convert::ImageMode::Thumbnails) => ImageSource::Thumbnails,
         (ExportImages::Thumbnails, m) => {
-            return Err(ExportError::Params { field: "images", reason: format!("thumbnails need a dataset converted with --images thumbnails (this one: {})", m.as_str()) })
+            return Err(ExportError::Params {
+                field: "images",
+                reason: format!("thumbnails need a dataset converted with --images thumbnails (this one: {})", m.as_str()),
+            })
         }
         (ExportImages::Jpeg, crate::convert::ImageMode::Embed) => ImageSource::EmbeddedJpeg,
         (ExportImages::Jpeg, _) => ImageSource::SourceJpeg,
@@ -219,7 +222,11 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     let texts = ds.profile_texts()?;
     let groups = groups(&splits, &routes);
     let extras = Extras {
-        z: p.embeddings.as_deref().map(crate::augment::read_embeddings).transpose().map_err(|e| ExportError::Data { path: p.embeddings.clone().unwrap_or_default(), reason: e.to_string() })?,
+        z: p.embeddings
+            .as_deref()
+            .map(crate::augment::read_embeddings)
+            .transpose()
+            .map_err(|e| ExportError::Data { path: p.embeddings.clone().unwrap_or_default(), reason: e.to_string() })?,
         aug: p.augment.as_deref().map(read_augmented).transpose()?,
     };
     let z_dim = extras.z.as_ref().and_then(|z| z.values().next().map(Vec::len));
@@ -240,7 +247,8 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
         };
         let mut n_samples = 0u64;
         for (chunk_no, chunk) in pairs.chunks(p.buffer_routes).enumerate() {
-            let loaded: Vec<RouteData> = chunk.iter().map(|(d, r)| source::load(&ds.root, &source_root, d, r, image_source)).collect::<Result<_, _>>()?;
+            let loaded: Vec<RouteData> =
+                chunk.iter().map(|(d, r)| source::load(&ds.root, &source_root, d, r, image_source)).collect::<Result<_, _>>()?;
             let mut windows: Vec<(usize, usize)> = Vec::new();
             for (i, rd) in loaded.iter().enumerate() {
                 let n = rd.frames.len();
@@ -369,7 +377,13 @@ fn make_sample(
     };
     let z_p = match &extras.z {
         None => None,
-        Some(z) => Some(z.get(d).ok_or_else(|| ExportError::Data { path: PathBuf::from(d), reason: format!("no user embedding for driver {d}") })?.iter().map(|v| *v as f32).collect()),
+        Some(z) => Some(
+            z.get(d)
+                .ok_or_else(|| ExportError::Data { path: PathBuf::from(d), reason: format!("no user embedding for driver {d}") })?
+                .iter()
+                .map(|v| *v as f32)
+                .collect(),
+        ),
     };
     let aug_action = extras.aug.as_ref().map(|a| {
         let route = a.get(&(d.to_string(), r.to_string()));

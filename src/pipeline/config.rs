@@ -91,7 +91,12 @@ pub struct StatsSection {
 impl Default for StatsSection {
     fn default() -> Self {
         let s = crate::stats::StatsParams::default();
-        StatsSection { ttc_thresholds_s: s.ttc_thresholds_s, stop_speed_mps: s.stop_speed_mps, traffic_radius_m: s.traffic_radius_m, comfort_mode: s.comfort_mode }
+        StatsSection {
+            ttc_thresholds_s: s.ttc_thresholds_s,
+            stop_speed_mps: s.stop_speed_mps,
+            traffic_radius_m: s.traffic_radius_m,
+            comfort_mode: s.comfort_mode,
+        }
     }
 }
 
@@ -125,7 +130,15 @@ pub struct ClusterSection {
 impl Default for ClusterSection {
     fn default() -> Self {
         let c = crate::cluster::ClusterParams::default();
-        ClusterSection { k: c.k, k_min: c.k_min, k_max: c.k_max, restarts: c.restarts, seed: c.seed, features: c.features, route_normalization: c.route_normalization }
+        ClusterSection {
+            k: c.k,
+            k_min: c.k_min,
+            k_max: c.k_max,
+            restarts: c.restarts,
+            seed: c.seed,
+            features: c.features,
+            route_normalization: c.route_normalization,
+        }
     }
 }
 
@@ -182,7 +195,14 @@ pub struct PolicyEvalSection {
 impl Default for PolicyEvalSection {
     fn default() -> Self {
         let e = crate::policy::eval::EvalParams::default();
-        PolicyEvalSection { enabled: true, styles: e.styles, directness: e.directness, reactive: e.sim.reactive, human_replay: e.human_replay, batch: e.batch }
+        PolicyEvalSection {
+            enabled: true,
+            styles: e.styles,
+            directness: e.directness,
+            reactive: e.sim.reactive,
+            human_replay: e.human_replay,
+            batch: e.batch,
+        }
     }
 }
 
@@ -230,7 +250,15 @@ pub struct ExportSection {
 impl Default for ExportSection {
     fn default() -> Self {
         let e = crate::export::ExportParams::default();
-        ExportSection { enabled: false, format: e.format, window: e.window, stride: e.stride, shard_size_bytes: e.shard_size_bytes, images: e.images, seed: e.seed }
+        ExportSection {
+            enabled: false,
+            format: e.format,
+            window: e.window,
+            stride: e.stride,
+            shard_size_bytes: e.shard_size_bytes,
+            images: e.images,
+            seed: e.seed,
+        }
     }
 }
 

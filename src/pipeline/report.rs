@@ -20,7 +20,6 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
     serde_json::from_slice(&std::fs::read(path).ok()?).ok()
 }
 
-
 /// Rows of driving_metrics.parquet with scenario_type "all": (driver, values).
 fn driver_metrics(run_dir: &Path) -> Option<Vec<(String, Vec<Option<f64>>)>> {
     let path = run_dir.join("stats/driving_metrics.parquet");
@@ -41,7 +40,11 @@ fn svg(path: &Path) -> Option<String> {
 /// Writes `report/report.html` and `report/report.md`; returns the HTML's path.
 pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
     let (mut h, mut md) = (String::new(), String::new());
-    let _ = writeln!(h, "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>pdd run report</title>\n<style>{}</style></head><body>\n<h1>pdd run report</h1>", align_report::CSS);
+    let _ = writeln!(
+        h,
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>pdd run report</title>\n<style>{}</style></head><body>\n<h1>pdd run report</h1>",
+        align_report::CSS
+    );
     let _ = writeln!(md, "# pdd run report\n");
     let missing = |h: &mut String, md: &mut String, what: &str| {
         let _ = writeln!(h, "<p><i>{} did not run.</i></p>", esc(what));
@@ -54,7 +57,8 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
     match read_json::<Manifest>(&run_dir.join("dataset/manifest.json")) {
         Some(m) => {
             let c = &m.counts;
-            let problems = read_json::<serde_json::Value>(&run_dir.join("validate/report.json")).and_then(|v| v["diagnostics"].as_array().map(Vec::len));
+            let problems =
+                read_json::<serde_json::Value>(&run_dir.join("validate/report.json")).and_then(|v| v["diagnostics"].as_array().map(Vec::len));
             let line = format!(
                 "{} drivers, {} routes, {} frames, {} actor rows, {} signal rows; {} diagnostics ({} frames and {} routes rejected); validation: {} problems. Source: {} ({}).",
                 c.drivers, c.routes, c.frames, c.actors, c.signals, c.diagnostics, c.rejected_frames, c.rejected_routes,
@@ -71,8 +75,13 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
     let _ = writeln!(md, "## Driving statistics\n");
     match driver_metrics(run_dir) {
         Some(rows) => {
-            let _ = writeln!(h, "<table id=\"driving-metrics\"><tr><th>Driver</th>{}</tr>", METRICS.iter().map(|m| format!("<th>{}</th>", esc(m.1))).collect::<String>());
-            let _ = writeln!(md, "| Driver | {} |\n|---|{}", METRICS.iter().map(|m| m.1).collect::<Vec<_>>().join(" | "), "---:|".repeat(METRICS.len()));
+            let _ = writeln!(
+                h,
+                "<table id=\"driving-metrics\"><tr><th>Driver</th>{}</tr>",
+                METRICS.iter().map(|m| format!("<th>{}</th>", esc(m.1))).collect::<String>()
+            );
+            let _ =
+                writeln!(md, "| Driver | {} |\n|---|{}", METRICS.iter().map(|m| m.1).collect::<Vec<_>>().join(" | "), "---:|".repeat(METRICS.len()));
             for (d, vals) in &rows {
                 let cells: Vec<String> = vals.iter().zip(&METRICS).map(|(v, m)| fmt(*v, m.2)).collect();
                 let _ = writeln!(h, "<tr><td>{}</td>{}</tr>", esc(d), cells.iter().map(|c| format!("<td>{c}</td>")).collect::<String>());
@@ -97,7 +106,11 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
         Some(s) => {
             let line = format!(
                 "{} in-distribution drivers, {} out-of-distribution ({}); {} training routes, {} test routes ({}).",
-                s.id_drivers.len(), s.ood_drivers.len(), s.ood_drivers.join(", "), s.train_routes.len(), s.test_routes.len(),
+                s.id_drivers.len(),
+                s.ood_drivers.len(),
+                s.ood_drivers.join(", "),
+                s.train_routes.len(),
+                s.test_routes.len(),
                 s.test_routes_by_type.iter().map(|(t, r)| format!("{t}: {}", r.join(" "))).collect::<Vec<_>>().join("; ")
             );
             let _ = writeln!(h, "<p>{}</p>", esc(&line));
@@ -117,7 +130,13 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
                 None => format!("{what}: no windows."),
             };
             let lines = [
-                format!("{} epochs, final training InfoNCE {:.3}, τ {:.3}, {:.1} steps/s.", history.len(), last.train_info_nce, last.temperature, last.steps_per_s),
+                format!(
+                    "{} epochs, final training InfoNCE {:.3}, τ {:.3}, {:.1} steps/s.",
+                    history.len(),
+                    last.train_info_nce,
+                    last.temperature,
+                    last.steps_per_s
+                ),
                 line("Held-out routes of the training drivers", &last.heldout),
                 line("Zero-shot retrieval of the out-of-distribution drivers", &last.ood),
             ];
@@ -135,11 +154,20 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
         Some(v) => {
             let pairs: Vec<String> = v["counter_drivers"]
                 .as_array()
-                .map(|a| a.iter().map(|c| format!("{} → {}", c["driver_id"].as_str().unwrap_or("?"), c["counter_driver_id"].as_str().unwrap_or("?"))).collect())
+                .map(|a| {
+                    a.iter()
+                        .map(|c| format!("{} → {}", c["driver_id"].as_str().unwrap_or("?"), c["counter_driver_id"].as_str().unwrap_or("?")))
+                        .collect()
+                })
                 .unwrap_or_default();
             let line = format!(
                 "Ratio {}; {} frames of {} routes augmented; {} guarded scales, {} clipped values. Counter-drivers: {}.",
-                v["ratio"].as_str().unwrap_or("?"), v["frames"], v["routes"], v["guarded_scales"], v["clipped_values"], pairs.join(", ")
+                v["ratio"].as_str().unwrap_or("?"),
+                v["frames"],
+                v["routes"],
+                v["guarded_scales"],
+                v["clipped_values"],
+                pairs.join(", ")
             );
             let _ = writeln!(h, "<p id=\"augment\">{}</p>", esc(&line));
             let _ = writeln!(md, "{line}\n");
@@ -155,13 +183,27 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
             let c = &r["classifier"];
             let line = format!(
                 "Instruction → style classifier: held-out accuracy {:.3} (chance {:.3}, {}). {} training frames, {} held-out frames.",
-                c["accuracy"].as_f64().unwrap_or(f64::NAN), c["chance"].as_f64().unwrap_or(f64::NAN), c["protocol"].as_str().unwrap_or(""), r["train_frames"], r["heldout_frames"]
+                c["accuracy"].as_f64().unwrap_or(f64::NAN),
+                c["chance"].as_f64().unwrap_or(f64::NAN),
+                c["protocol"].as_str().unwrap_or(""),
+                r["train_frames"],
+                r["heldout_frames"]
             );
             let _ = writeln!(h, "<p id=\"policy-classifier\">{}</p>", esc(&line));
             let _ = writeln!(md, "{line}\n");
-            let header = ["variant", "speed RMSE m/s (constant)", "steer RMSE (constant)", "residual accuracy", "distance to driver's action", "style reward after BC → end (cons / neutral / aggr)", "speed scale at the end (cons / neutral / aggr)"];
+            let header = [
+                "variant",
+                "speed RMSE m/s (constant)",
+                "steer RMSE (constant)",
+                "residual accuracy",
+                "distance to driver's action",
+                "style reward after BC → end (cons / neutral / aggr)",
+                "speed scale at the end (cons / neutral / aggr)",
+            ];
             let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
-            let styles = |x: &serde_json::Value, k: &str| ["conservative", "neutral", "aggressive"].map(|s| format!("{:.3}", f(&x["style"][s][k]))).join(" / ");
+            let styles = |x: &serde_json::Value, k: &str| {
+                ["conservative", "neutral", "aggressive"].map(|s| format!("{:.3}", f(&x["style"][s][k]))).join(" / ")
+            };
             let rows: Vec<Vec<String>> = r["variants"]
                 .as_array()
                 .map(|a| {
@@ -173,7 +215,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
                                 format!("{:.2} ({:.2})", f(&b["speed_rmse_mps"]), f(&b["baseline_speed_rmse_mps"])),
                                 format!("{:.3} ({:.3})", f(&b["steer_rmse"]), f(&b["baseline_steer_rmse"])),
                                 format!("{:.3} → {:.3}", f(&b["residual_accuracy"]), f(&l["residual_accuracy"])),
-                                format!("{:.3} → {:.3} (base alone {:.3})", f(&b["own_action_distance"]), f(&l["own_action_distance"]), f(&l["base_action_distance"])),
+                                format!(
+                                    "{:.3} → {:.3} (base alone {:.3})",
+                                    f(&b["own_action_distance"]),
+                                    f(&l["own_action_distance"]),
+                                    f(&l["base_action_distance"])
+                                ),
                                 format!("{} → {}", styles(b, "reward"), styles(l, "reward")),
                                 styles(l, "speed_scale"),
                             ]
@@ -204,7 +251,11 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
     match read_json::<crate::policy::eval::EvalReport>(&run_dir.join("policy-eval/eval.json")) {
         Some(r) => {
             let names = ["speed_profiles", "alignment_by_driver"];
-            let plots: Vec<String> = names.iter().filter_map(|n| svg(&run_dir.join(format!("policy-eval/plots/{n}.svg")))).map(|s| format!("<figure>{s}</figure>")).collect();
+            let plots: Vec<String> = names
+                .iter()
+                .filter_map(|n| svg(&run_dir.join(format!("policy-eval/plots/{n}.svg"))))
+                .map(|s| format!("<figure>{s}</figure>"))
+                .collect();
             let _ = writeln!(h, "<div id=\"policy-eval\">{}</div>", crate::policy::eval::report::html_body(&r, &plots));
             let body = crate::policy::eval::report::markdown(&r);
             md.push_str(body.trim_start_matches("# Policy evaluation\n").trim_start().replace("\n## ", "\n### ").as_str());
@@ -222,7 +273,11 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
         Some(c) => {
             let line = format!(
                 "k = {} ({}{}), cluster sizes {:?}, features: {}.",
-                c.k, c.k_selection.method, c.silhouette.map(|s| format!(", silhouette {s:.3}")).unwrap_or_default(), c.cluster_sizes, c.features.join(", ")
+                c.k,
+                c.k_selection.method,
+                c.silhouette.map(|s| format!(", silhouette {s:.3}")).unwrap_or_default(),
+                c.cluster_sizes,
+                c.features.join(", ")
             );
             let _ = writeln!(h, "<p id=\"clusters\">{}</p>", esc(&line));
             let _ = writeln!(md, "{line}\n\n![clusters](../clusters/pca.svg)\n");
@@ -251,7 +306,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
     let _ = writeln!(md, "## Training shards\n");
     match read_json::<serde_json::Value>(&run_dir.join("export/index.json")) {
         Some(i) => {
-            let line = format!("{} shards ({}), samples: {}.", i["shards"].as_array().map_or(0, Vec::len), i["shard_format"].as_str().unwrap_or(""), i["samples"]);
+            let line = format!(
+                "{} shards ({}), samples: {}.",
+                i["shards"].as_array().map_or(0, Vec::len),
+                i["shard_format"].as_str().unwrap_or(""),
+                i["samples"]
+            );
             let _ = writeln!(h, "<p>{}</p>", esc(&line));
             let _ = writeln!(md, "{line}\n");
         }

@@ -300,7 +300,11 @@ pub const STAGES: [StageDef; 14] = [
             };
             p.sim.reactive = e.reactive;
             let r = policy::eval::run(&p, &hidden())?;
-            let dmw = r.tables.table3.as_ref().and_then(|t| t.id_mean.get("dmw/none").copied().flatten().zip(t.ood_mean.get("dmw/none").copied().flatten()));
+            let dmw = r
+                .tables
+                .table3
+                .as_ref()
+                .and_then(|t| t.id_mean.get("dmw/none").copied().flatten().zip(t.ood_mean.get("dmw/none").copied().flatten()));
             let ds = r.tables.table2.iter().find(|t| t.source == "dmw/none").and_then(|t| t.summary.driving_score);
             Ok(format!(
                 "{} episodes, {:.0}x real time{}{}",
@@ -331,7 +335,12 @@ pub const STAGES: [StageDef; 14] = [
             };
             let r = align::run(&p)?;
             let h = &r.sources[0];
-            Ok(format!("human replay AS {:.2} ID / {:.2} OOD, chance {:.2}", h.id.score.unwrap_or(f64::NAN), h.ood.score.unwrap_or(f64::NAN), r.chance_by_size))
+            Ok(format!(
+                "human replay AS {:.2} ID / {:.2} OOD, chance {:.2}",
+                h.id.score.unwrap_or(f64::NAN),
+                h.ood.score.unwrap_or(f64::NAN),
+                r.chance_by_size
+            ))
         },
     },
     StageDef {

@@ -65,7 +65,15 @@ pub fn reward_check(ctx: &Ctx) -> Vec<RewardCheck> {
                 speed_over_expert_p10_p50_p90: [quantile(&mut ratio, 0.1), quantile(&mut ratio, 0.5), quantile(&mut ratio, 0.9)],
                 median_p90_abs_accel_mps2: quantile(&mut a90, 0.5),
                 median_p90_abs_steer: quantile(&mut s90, 0.5),
-                table: Style::ALL.into_iter().map(|s| (s, { let p = ctx.rewards.get(t, s, false); [p.v_pref_factor, p.beta_long_mps2, p.beta_lat] })).collect(),
+                table: Style::ALL
+                    .into_iter()
+                    .map(|s| {
+                        (s, {
+                            let p = ctx.rewards.get(t, s, false);
+                            [p.v_pref_factor, p.beta_long_mps2, p.beta_lat]
+                        })
+                    })
+                    .collect(),
             }
         })
         .collect()

@@ -75,9 +75,15 @@ impl CondSources<'_> {
         let mut out = Vec::with_capacity(self.cond_dim(v));
         match v {
             Variant::Dmw | Variant::Vanilla => {
-                let z = self.z_p.get(&c.driver).ok_or_else(|| PolicyError::Data { path: "user_embeddings.parquet".into(), reason: format!("no z_p for driver {}", c.driver) })?;
+                let z = self
+                    .z_p
+                    .get(&c.driver)
+                    .ok_or_else(|| PolicyError::Data { path: "user_embeddings.parquet".into(), reason: format!("no z_p for driver {}", c.driver) })?;
                 if z.len() != self.embedding_dim {
-                    return Err(PolicyError::Data { path: "user_embeddings.parquet".into(), reason: format!("z_p of {} has {} values, the policy {}", c.driver, z.len(), self.embedding_dim) });
+                    return Err(PolicyError::Data {
+                        path: "user_embeddings.parquet".into(),
+                        reason: format!("z_p of {} has {} values, the policy {}", c.driver, z.len(), self.embedding_dim),
+                    });
                 }
                 out.extend(z.iter().map(|x| *x as f32));
                 instr(&mut out, false);
@@ -85,7 +91,10 @@ impl CondSources<'_> {
             Variant::NoProfile => {}
             Variant::StyleLabel => instr(&mut out, true),
             Variant::PrefVector => {
-                let p = self.prefs.vector(&c.driver).ok_or_else(|| PolicyError::Data { path: "preferences".into(), reason: format!("no preference vector for driver {}", c.driver) })?;
+                let p = self.prefs.vector(&c.driver).ok_or_else(|| PolicyError::Data {
+                    path: "preferences".into(),
+                    reason: format!("no preference vector for driver {}", c.driver),
+                })?;
                 out.extend(p.map(|x| x as f32));
             }
         }
@@ -137,11 +146,20 @@ impl Ctx<'_> {
             (Some(t), true) => {
                 let [w, h] = self.cfg.image_size;
                 let px = w * h * 3;
-                Some(super::network::image_tensor(idx.iter().flat_map(|&i| t[i * px..(i + 1) * px].iter().copied()), idx.len(), self.cfg.image_size, &self.device)?)
+                Some(super::network::image_tensor(
+                    idx.iter().flat_map(|&i| t[i * px..(i + 1) * px].iter().copied()),
+                    idx.len(),
+                    self.cfg.image_size,
+                    &self.device,
+                )?)
             }
             _ => None,
         };
-        Ok(Obs { state: Tensor::from_vec(state, (idx.len(), N_STATE), &self.device)?, images, cond: Tensor::from_vec(cond, (idx.len(), cond_dim), &self.device)? })
+        Ok(Obs {
+            state: Tensor::from_vec(state, (idx.len(), N_STATE), &self.device)?,
+            images,
+            cond: Tensor::from_vec(cond, (idx.len(), cond_dim), &self.device)?,
+        })
     }
 
     pub fn decode_base(&self, motion: &Tensor, idx: &[usize]) -> Result<Vec<(f64, f64)>, PolicyError> {

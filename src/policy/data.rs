@@ -97,7 +97,11 @@ impl Frames {
 }
 
 fn finite_or(v: f64, f: f64) -> f64 {
-    if v.is_finite() { v } else { f }
+    if v.is_finite() {
+        v
+    } else {
+        f
+    }
 }
 
 /// Reads the frames of `drivers`.
@@ -139,11 +143,25 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
         return Err(PolicyError::Data { path, reason: format!("{} frames read for the state, {} for the expert's steer", n, extra.height()) });
     }
     let info = route_info(ds, drivers)?;
-    let mut f = Frames { routes: Vec::new(), route_of: Vec::new(), frame: Vec::new(), raw_state: Vec::new(), scene: Vec::new(), expert: Vec::new(), human: Vec::new(), pursuit: Vec::new(), thumbs: image.map(|_| Vec::new()), missing_images: 0 };
+    let mut f = Frames {
+        routes: Vec::new(),
+        route_of: Vec::new(),
+        frame: Vec::new(),
+        raw_state: Vec::new(),
+        scene: Vec::new(),
+        expert: Vec::new(),
+        human: Vec::new(),
+        pursuit: Vec::new(),
+        thumbs: image.map(|_| Vec::new()),
+        missing_images: 0,
+    };
     let mut row = 0;
     for r in routes {
         let Some(ri) = info.get(&(r.driver.clone(), r.route.clone())) else {
-            return Err(PolicyError::Data { path: ds.root.join("routes.parquet"), reason: format!("{}/{}: no route row with a known scenario type", r.driver, r.route) });
+            return Err(PolicyError::Data {
+                path: ds.root.join("routes.parquet"),
+                reason: format!("{}/{}: no route row with a known scenario type", r.driver, r.route),
+            });
         };
         let k = f.routes.len();
         f.routes.push(ri.clone());
@@ -162,7 +180,11 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
             f.expert.push([g(EXPERT_SPEED), expert_steer[row].unwrap_or(f64::NAN)]);
             let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
             f.pursuit.push(super::residual::pursuit_steer(&vehicle, [nan(tx[row]), nan(ty[row])], [nan(nx[row]), nan(ny[row])]));
-            f.human.push(Action { throttle: finite_or(g(N_STATE), 0.0), brake: finite_or(g(N_STATE + 1), 0.0), steer: finite_or(g(N_STATE + 2), 0.0) });
+            f.human.push(Action {
+                throttle: finite_or(g(N_STATE), 0.0),
+                brake: finite_or(g(N_STATE + 1), 0.0),
+                steer: finite_or(g(N_STATE + 2), 0.0),
+            });
             row += 1;
         }
         if let (Some(all), Some(t)) = (f.thumbs.as_mut(), r.thumbs.as_ref()) {
@@ -236,7 +258,8 @@ impl Preferences {
                 a[3] += 1.0;
             }
         }
-        let raw: BTreeMap<String, [f64; 2]> = acc.into_iter().map(|(d, a)| (d, [if a[1] > 0.0 { a[0] / a[1] } else { 1.0 }, -a[2] / a[3].max(1.0)])).collect();
+        let raw: BTreeMap<String, [f64; 2]> =
+            acc.into_iter().map(|(d, a)| (d, [if a[1] > 0.0 { a[0] / a[1] } else { 1.0 }, -a[2] / a[3].max(1.0)])).collect();
         let mut mean = [0.0; 2];
         let mut std = [1.0; 2];
         for c in 0..2 {
@@ -257,7 +280,11 @@ mod tests {
 
     #[test]
     fn the_expert_features_read_as_their_mean_when_left_out() {
-        let norm = Normalization { names: crate::encoders::data::STATE.iter().map(|s| s.to_string()).collect(), mean: vec![1.0; N_STATE], std: vec![2.0; N_STATE] };
+        let norm = Normalization {
+            names: crate::encoders::data::STATE.iter().map(|s| s.to_string()).collect(),
+            mean: vec![1.0; N_STATE],
+            std: vec![2.0; N_STATE],
+        };
         assert_eq!(crate::encoders::data::STATE[EXPERT_FEATURES[0]], "speed_minus_expert_mps");
         assert_eq!(crate::encoders::data::STATE[EXPERT_FEATURES[1]], "expert_target_speed_mps");
         for j in 0..N_STATE {

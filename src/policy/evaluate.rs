@@ -114,7 +114,8 @@ pub fn heldout(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], step: usiz
     }
     let mut style = BTreeMap::new();
     for s in Style::ALL {
-        let conds: Vec<Condition> = idx.iter().enumerate().map(|(k, &i)| Condition { driver: f.driver(i).to_string(), instruction: ctx.instruction(i, s, k) }).collect();
+        let conds: Vec<Condition> =
+            idx.iter().enumerate().map(|(k, &i)| Condition { driver: f.driver(i).to_string(), instruction: ctx.instruction(i, s, k) }).collect();
         let p = probs(net, &h, ctx, v, idx, &conds)?;
         let (mut r, mut scale) = (0.0, 0.0);
         for (k, &i) in idx.iter().enumerate() {

@@ -61,7 +61,10 @@ impl InstructionSet {
             }
             for (style, list) in [(Style::Conservative, &s.conservative), (Style::Neutral, &s.neutral), (Style::Aggressive, &s.aggressive)] {
                 if list.len() != 3 || list.iter().any(|t| t.trim().is_empty()) {
-                    return Err(bad(format!("scenario `{}`, {style}: needs exactly 3 non-empty instructions (explicit, implicit, very implicit)", s.scenario)));
+                    return Err(bad(format!(
+                        "scenario `{}`, {style}: needs exactly 3 non-empty instructions (explicit, implicit, very implicit)",
+                        s.scenario
+                    )));
                 }
                 for (d, t) in Directness::ALL.into_iter().zip(list) {
                     items.push(Instruction { scenario: s.scenario.clone(), style, directness: d, text: t.trim().to_string() });
@@ -201,12 +204,15 @@ mod tests {
 
     #[test]
     fn bad_sets_are_refused_with_the_reason() {
-        let one = |extra: &str| format!("[[scenario]]\nscenario = \"Accident\"\nconservative = [\"a\", \"b\", \"c\"]\nneutral = [\"a\", \"b\", \"c\"]\naggressive = [\"a\", \"b\"{extra}]\n");
+        let one = |extra: &str| {
+            format!("[[scenario]]\nscenario = \"Accident\"\nconservative = [\"a\", \"b\", \"c\"]\nneutral = [\"a\", \"b\", \"c\"]\naggressive = [\"a\", \"b\"{extra}]\n")
+        };
         let e = InstructionSet::parse(&one(""), "x.toml").unwrap_err().to_string();
         assert!(e.contains("x.toml") && e.contains("aggressive") && e.contains("exactly 3"), "{e}");
         let e = InstructionSet::parse(&one(", \"c\""), "x.toml").unwrap_err().to_string();
         assert!(e.contains("has no instructions"), "{e}");
-        let e = InstructionSet::parse("[[scenario]]\nscenario = \"Nope\"\nconservative=[]\nneutral=[]\naggressive=[]", "x.toml").unwrap_err().to_string();
+        let e =
+            InstructionSet::parse("[[scenario]]\nscenario = \"Nope\"\nconservative=[]\nneutral=[]\naggressive=[]", "x.toml").unwrap_err().to_string();
         assert!(e.contains("not a PDD scenario"), "{e}");
     }
 

@@ -45,11 +45,17 @@ impl LoadedPolicy {
         let classifier: StyleClassifier = read_json(&dir.join(files::CLASSIFIER))?;
         let weights = dir.join(variant.as_str()).join(super::train::MODEL);
         if !weights.is_file() {
-            return Err(PolicyError::NotAPolicy { path: dir.into(), reason: format!("no trained variant {} ({} missing)", variant.as_str(), weights.display()) });
+            return Err(PolicyError::NotAPolicy {
+                path: dir.into(),
+                reason: format!("no trained variant {} ({} missing)", variant.as_str(), weights.display()),
+            });
         }
         let device = crate::encoders::device()?;
-        let tensors = candle_core::safetensors::load(&weights, &device).map_err(|e| PolicyError::NotAPolicy { path: weights.clone(), reason: e.to_string() })?;
-        let l1 = tensors.get("residual.l1.weight").ok_or_else(|| PolicyError::NotAPolicy { path: weights.clone(), reason: "no tensor residual.l1.weight".into() })?;
+        let tensors = candle_core::safetensors::load(&weights, &device)
+            .map_err(|e| PolicyError::NotAPolicy { path: weights.clone(), reason: e.to_string() })?;
+        let l1 = tensors
+            .get("residual.l1.weight")
+            .ok_or_else(|| PolicyError::NotAPolicy { path: weights.clone(), reason: "no tensor residual.l1.weight".into() })?;
         let cond_dim = l1.dims().get(1).copied().unwrap_or(0).saturating_sub(config.hidden);
         let embedding_dim = match variant {
             Variant::Dmw | Variant::Vanilla => cond_dim.saturating_sub(3),
@@ -80,21 +86,41 @@ impl LoadedPolicy {
     /// The decisions for many states at once (one network call): `conds` holds one
     /// conditioning row per state, row-major; `images` one RGB thumbnail of
     /// [`Self::image_size`] per state (policies with the image input only).
-    pub fn decide_batch(&self, states: &[[f64; N_STATE]], pursuits: &[f64], conds: &[f32], images: Option<&[u8]>) -> Result<Vec<Decision>, PolicyError> {
+    pub fn decide_batch(
+        &self,
+        states: &[[f64; N_STATE]],
+        pursuits: &[f64],
+        conds: &[f32],
+        images: Option<&[u8]>,
+    ) -> Result<Vec<Decision>, PolicyError> {
         let n = states.len();
         if n == 0 {
             return Ok(Vec::new());
         }
         let images = match (self.image_size(), images) {
             (None, _) => None,
-            (Some(size), Some(px)) if px.len() == n * size[0] * size[1] * 3 => Some(super::network::image_tensor(px.iter().copied(), n, size, &self.device)?),
+            (Some(size), Some(px)) if px.len() == n * size[0] * size[1] * 3 => {
+                Some(super::network::image_tensor(px.iter().copied(), n, size, &self.device)?)
+            }
             (Some([w, h]), got) => {
-                return Err(PolicyError::Params { field: "inputs", reason: format!("the policy reads {w}x{h} thumbnails: {} bytes given for {n} states", got.map_or(0, <[u8]>::len)) });
+                return Err(PolicyError::Params {
+                    field: "inputs",
+                    reason: format!("the policy reads {w}x{h} thumbnails: {} bytes given for {n} states", got.map_or(0, <[u8]>::len)),
+                });
             }
         };
         let cond_dim = conds.len() / n;
-        let rows: Vec<f32> = states.iter().flat_map(|st| st.iter().enumerate().map(|(j, &v)| super::data::network_input(&self.norm.state, j, v as f32, self.config.expert_target_input))).collect();
-        let obs = Obs { state: Tensor::from_vec(rows, (n, N_STATE), &self.device)?, images, cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)? };
+        let rows: Vec<f32> = states
+            .iter()
+            .flat_map(|st| {
+                st.iter().enumerate().map(|(j, &v)| super::data::network_input(&self.norm.state, j, v as f32, self.config.expert_target_input))
+            })
+            .collect();
+        let obs = Obs {
+            state: Tensor::from_vec(rows, (n, N_STATE), &self.device)?,
+            images,
+            cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)?,
+        };
         let h = self.net.hidden(&obs)?;
         let base = decode_base(&self.net.motion(&h)?, pursuits, (self.norm.expert_speed_mean_mps, self.norm.expert_speed_std_mps))?;
         let logits = self.net.residual_logits(&h, &obs.cond)?.to_vec2::<f32>()?;

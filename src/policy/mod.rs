@@ -146,7 +146,10 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         }
         let saved: PolicyConfig = read_json(&partial.join(files::CONFIG))?;
         if saved != *cfg {
-            return Err(PolicyError::Params { field: "config", reason: format!("differs from the interrupted run's {}", partial.join(files::CONFIG).display()) });
+            return Err(PolicyError::Params {
+                field: "config",
+                reason: format!("differs from the interrupted run's {}", partial.join(files::CONFIG).display()),
+            });
         }
         Staging::resume(&p.out).map_err(io_at(&partial))?
     } else {
@@ -156,12 +159,18 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
     let dir = staging.tmp.clone();
     let (splits, split_bytes) = crate::encoders::split_for(&ds, p.splits.as_deref())?;
     if p.resume && std::fs::read(dir.join(files::SPLITS)).ok().as_deref() != Some(split_bytes.as_slice()) {
-        return Err(PolicyError::Params { field: "splits", reason: format!("differs from the interrupted run's {}", dir.join(files::SPLITS).display()) });
+        return Err(PolicyError::Params {
+            field: "splits",
+            reason: format!("differs from the interrupted run's {}", dir.join(files::SPLITS).display()),
+        });
     }
     let z_p = crate::augment::read_embeddings(&p.embeddings)?;
     let embedding_dim = z_p.values().next().map_or(0, Vec::len);
     if let Some((d, z)) = z_p.iter().find(|(_, z)| z.len() != embedding_dim) {
-        return Err(PolicyError::Data { path: p.embeddings.join(crate::augment::EMBEDDINGS_FILE), reason: format!("z_p of {d} has {} values, others {embedding_dim}", z.len()) });
+        return Err(PolicyError::Data {
+            path: p.embeddings.join(crate::augment::EMBEDDINGS_FILE),
+            reason: format!("z_p of {d} has {} values, others {embedding_dim}", z.len()),
+        });
     }
     let augmented = data::read_augmented(&p.augment)?;
     let image = cfg.inputs.contains(&hyperparams::ObsInput::Image).then_some(cfg.image_size);
@@ -170,13 +179,21 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
     if needs_z {
         let missing: Vec<&str> = frames.routes.iter().map(|r| r.driver.as_str()).filter(|d| !z_p.contains_key(*d)).collect();
         if let Some(d) = missing.first() {
-            return Err(PolicyError::Data { path: p.embeddings.join(crate::augment::EMBEDDINGS_FILE), reason: format!("no z_p for in-distribution driver {d} (the dmw and vanilla variants need every training driver's embedding)") });
+            return Err(PolicyError::Data {
+                path: p.embeddings.join(crate::augment::EMBEDDINGS_FILE),
+                reason: format!("no z_p for in-distribution driver {d} (the dmw and vanilla variants need every training driver's embedding)"),
+            });
         }
     }
-    let pick = |test: bool| -> Vec<usize> { (0..frames.len()).filter(|&i| splits.is_test_route(&frames.routes[frames.route_of[i]].route) == test && frames.has_expert(i)).collect() };
+    let pick = |test: bool| -> Vec<usize> {
+        (0..frames.len()).filter(|&i| splits.is_test_route(&frames.routes[frames.route_of[i]].route) == test && frames.has_expert(i)).collect()
+    };
     let (train_idx, heldout_idx) = (pick(false), pick(true));
     if train_idx.is_empty() {
-        return Err(PolicyError::Data { path: ds.root.clone(), reason: "no training frames with expert labels for the in-distribution drivers".into() });
+        return Err(PolicyError::Data {
+            path: ds.root.clone(),
+            reason: "no training frames with expert labels for the in-distribution drivers".into(),
+        });
     }
     let norm: PolicyNormalization = if p.resume {
         read_json(&dir.join(files::NORMALIZATION))?

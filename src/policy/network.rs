@@ -38,7 +38,9 @@ impl ResidualHead {
 
     /// A frozen copy (the behaviour-cloned reference of GRPO's KL term).
     pub fn frozen_copy(&self) -> Result<ResidualHead, PolicyError> {
-        let copy = |l: &Linear| -> Result<Linear, PolicyError> { Ok(Linear::new(l.weight().copy()?.detach(), l.bias().map(|b| b.copy().map(|b| b.detach())).transpose()?)) };
+        let copy = |l: &Linear| -> Result<Linear, PolicyError> {
+            Ok(Linear::new(l.weight().copy()?.detach(), l.bias().map(|b| b.copy().map(|b| b.detach())).transpose()?))
+        };
         Ok(ResidualHead { l1: copy(&self.l1)?, l2: copy(&self.l2)? })
     }
 }

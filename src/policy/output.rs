@@ -39,7 +39,11 @@ pub fn curves(v: Variant, h: &History) -> String {
         60.0,
         "BC: losses and held-out speed RMSE (m/s)",
         "epoch",
-        &[("motion MSE", bc(&|e| e.motion_loss)), ("residual CE", bc(&|e| e.residual_loss)), ("held-out speed RMSE", bc(&|e| e.heldout.speed_rmse_mps))],
+        &[
+            ("motion MSE", bc(&|e| e.motion_loss)),
+            ("residual CE", bc(&|e| e.residual_loss)),
+            ("held-out speed RMSE", bc(&|e| e.heldout.speed_rmse_mps)),
+        ],
         &[("constant-speed baseline", last.map(|e| e.heldout.baseline_speed_rmse_mps))],
     );
     let g = |f: &dyn Fn(&super::train::GrpoChunk) -> f64| h.grpo.iter().map(|c| Some(f(c))).collect::<Vec<_>>();

@@ -77,7 +77,15 @@ fn save_state(dir: &Path, h: &History) -> Result<(), PolicyError> {
 
 /// Trains variant `v` in `dir` for at most `budget` more checkpoints; returns the history
 /// (complete when [`History::done`]).
-pub fn run(ctx: &Ctx, v: Variant, net: &PolicyNet, dir: &Path, resume: bool, budget: &mut Option<usize>, progress: &indicatif::ProgressBar) -> Result<History, PolicyError> {
+pub fn run(
+    ctx: &Ctx,
+    v: Variant,
+    net: &PolicyNet,
+    dir: &Path,
+    resume: bool,
+    budget: &mut Option<usize>,
+    progress: &indicatif::ProgressBar,
+) -> Result<History, PolicyError> {
     let mut h = History::default();
     if resume && dir.join(STATE).is_file() {
         let text = std::fs::read_to_string(dir.join(STATE)).map_err(crate::staging::io_at(&dir.join(STATE)))?;
@@ -121,7 +129,14 @@ pub fn run(ctx: &Ctx, v: Variant, net: &PolicyNet, dir: &Path, resume: bool, bud
             }
             let seconds = started.elapsed().as_secs_f64();
             let ho = evaluate::heldout(ctx, v, net, &heldout, 0)?;
-            h.bc.push(BcEpoch { epoch: epoch + 1, motion_loss: lm / n.max(1) as f64, residual_loss: lr_ / n.max(1) as f64, heldout: ho, seconds, steps_per_s: per_epoch as f64 / seconds });
+            h.bc.push(BcEpoch {
+                epoch: epoch + 1,
+                motion_loss: lm / n.max(1) as f64,
+                residual_loss: lr_ / n.max(1) as f64,
+                heldout: ho,
+                seconds,
+                steps_per_s: per_epoch as f64 / seconds,
+            });
             net.weights.save(&dir.join(CHECKPOINT))?;
             opt.save(&dir.join(OPTIMIZER))?;
             if h.bc.len() == cfg.bc.epochs {
@@ -200,7 +215,14 @@ fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], labels: &[u32]
 /// One GRPO step: sample states, conditions and G cells each; rewards; group advantages;
 /// `inner_epochs` updates of the clipped objective with the KL penalty. Returns (mean
 /// reward, KL, clip fraction).
-fn grpo_step(ctx: &Ctx, v: Variant, net: &PolicyNet, reference: &super::network::ResidualHead, step: usize, opt: &mut AdamW) -> Result<(f64, f64, f64), PolicyError> {
+fn grpo_step(
+    ctx: &Ctx,
+    v: Variant,
+    net: &PolicyNet,
+    reference: &super::network::ResidualHead,
+    step: usize,
+    opt: &mut AdamW,
+) -> Result<(f64, f64, f64), PolicyError> {
     let (cfg, g, f) = (ctx.cfg, &ctx.cfg.grpo, ctx.frames);
     let mut rng = Rng::stream(cfg.seed, &[Rng::label("policy-grpo"), Rng::label(v.as_str()), step as u64]);
     let idx: Vec<usize> = (0..g.batch_states).map(|_| ctx.train[rng.int(0, ctx.train.len() as i64 - 1) as usize]).collect();
@@ -210,7 +232,8 @@ fn grpo_step(ctx: &Ctx, v: Variant, net: &PolicyNet, reference: &super::network:
     for &i in &idx {
         let own = f.driver(i).to_string();
         let route = &f.routes[f.route_of[i]].route;
-        let counter = if v.driver_conditioned() && rng.bool(g.p_counter) { ctx.augmented.get(&(own.clone(), route.clone(), f.frame[i])) } else { None };
+        let counter =
+            if v.driver_conditioned() && rng.bool(g.p_counter) { ctx.augmented.get(&(own.clone(), route.clone(), f.frame[i])) } else { None };
         let (driver, target) = match counter {
             Some((u, a)) => (u.clone(), Some(*a)),
             None => (own, if v.driver_conditioned() || v == Variant::StyleLabel { Some(f.human[i]) } else { None }),

@@ -168,7 +168,8 @@ mod tests {
     fn metric_steps_default_what_they_lack() {
         let v3 = json!([0.0, 0.0, 0.0]);
         let s: MetricStep = serde_json::from_value(json!({"location": v3, "rotation": v3, "velocity": v3, "acceleration": v3,
-            "angular_velocity": v3, "speed": 1.0, "forward_vector": v3})).unwrap();
+            "angular_velocity": v3, "speed": 1.0, "forward_vector": v3}))
+        .unwrap();
         assert!(s.control.is_none() && s.other_vehicles.is_empty() && s.timestamp.is_none());
         assert_eq!(s.extra.keys().collect::<Vec<_>>(), ["forward_vector"]);
     }

@@ -3,8 +3,8 @@
 //! `[roll, pitch, yaw]` in degrees. Actor entries use CARLA's dict form
 //! (`{"x","y","z"}`), as the original logger writes them.
 
-use serde::{Deserialize, Serialize};
 use super::extra::deserialize_with_extra;
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 /// A CARLA `Vector3D` / `Location` in dict form.
@@ -163,9 +163,28 @@ deserialize_with_extra!(
     FrameAnno,
     "a frame annotation object",
     required {
-        frame, timestamp, location, rotation, velocity, acceleration, angular_velocity, forward_vector, right_vector, speed,
-        speed_limit, lane_info, lane_change_count, control, expert, target_point, target_point_next, distance_to_front_vehicle,
-        other_vehicles, walkers, traffic_lights, stop_signs,
+        frame,
+        timestamp,
+        location,
+        rotation,
+        velocity,
+        acceleration,
+        angular_velocity,
+        forward_vector,
+        right_vector,
+        speed,
+        speed_limit,
+        lane_info,
+        lane_change_count,
+        control,
+        expert,
+        target_point,
+        target_point_next,
+        distance_to_front_vehicle,
+        other_vehicles,
+        walkers,
+        traffic_lights,
+        stop_signs,
     },
     defaulted { front_vehicle_info }
 );

@@ -3,8 +3,8 @@
 //! ego keys of the raw format plus lane and front-vehicle information and the other
 //! vehicles. Everything but the ego kinematics is optional here.
 
-use super::frame::{Actor, Control, ExpertControl, FrontVehicleInfo, LaneInfo, StopSign, TrafficLight};
 use super::extra::deserialize_with_extra;
+use super::frame::{Actor, Control, ExpertControl, FrontVehicleInfo, LaneInfo, StopSign, TrafficLight};
 use serde::Serialize;
 use serde_json::{Map, Value};
 
@@ -44,7 +44,19 @@ deserialize_with_extra!(
     "a metric step object",
     required { location, rotation, velocity, acceleration, angular_velocity, speed },
     defaulted {
-        timestamp, speed_limit, lane_info, lane_change_count, distance_to_front_vehicle, front_vehicle_info, other_vehicles, walkers,
-        traffic_lights, stop_signs, control, expert, target_point, target_point_next,
+        timestamp,
+        speed_limit,
+        lane_info,
+        lane_change_count,
+        distance_to_front_vehicle,
+        front_vehicle_info,
+        other_vehicles,
+        walkers,
+        traffic_lights,
+        stop_signs,
+        control,
+        expert,
+        target_point,
+        target_point_next,
     }
 );

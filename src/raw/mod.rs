@@ -13,10 +13,7 @@ pub mod metric;
 pub mod profile;
 pub mod route;
 
-pub use frame::{
-    Actor, ActorTransform, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo,
-    StopSign, TrafficLight, Xyz, Rotation,
-};
+pub use frame::{Actor, ActorTransform, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo, Rotation, StopSign, TrafficLight, Xyz};
 pub use layout::RawLayout;
 pub use profile::ProfileFile;
 pub use route::{Camera, RouteMeta, HAS_IMAGES_KEY, RAW_FORMAT};

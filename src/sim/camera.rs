@@ -64,7 +64,16 @@ impl SynthCamera {
         let f0 = &route.frames[0];
         let (s0, _) = world.path.project(f0.pos, 0.0, world.path.length() + 10.0);
         let spec_of = world.actors.iter().enumerate().map(|(i, a)| (a.id, i)).collect();
-        Ok(Some(SynthCamera { weather: spec.weather, width: st.image_width, height: st.image_height, fov_deg: st.fov_deg, s_offset_m: s0 - f0.s_m, spec_of, world, size }))
+        Ok(Some(SynthCamera {
+            weather: spec.weather,
+            width: st.image_width,
+            height: st.image_height,
+            fov_deg: st.fov_deg,
+            s_offset_m: s0 - f0.s_m,
+            spec_of,
+            world,
+            size,
+        }))
     }
 
     /// The thumbnail seen from `ego` (at arc length `s_m` of the logged path) at `t_s` into
@@ -73,7 +82,8 @@ impl SynthCamera {
         use crate::synth::episode::{actor_shape, signal_shapes};
         let w = &self.world;
         let (ego_s, _) = w.path.project(ego.pos, s_m + self.s_offset_m, 20.0);
-        let mut shapes: Vec<_> = actors.iter().filter_map(|a| self.spec_of.get(&a.id).map(|&i| actor_shape(&w.actors[i], a.obb.center, a.obb.yaw_rad))).collect();
+        let mut shapes: Vec<_> =
+            actors.iter().filter_map(|a| self.spec_of.get(&a.id).map(|&i| actor_shape(&w.actors[i], a.obb.center, a.obb.yaw_rad))).collect();
         let lights: Vec<_> = w.lights.iter().map(|l| l.state(t_s)).collect();
         shapes.extend(signal_shapes(w, &lights));
         let mut px = Vec::new();

@@ -130,7 +130,14 @@ fn ego_box(v: &VehicleParams, s: &VehicleState) -> Obb {
 /// The nearest vehicle ahead in the ego's lane: ahead along the logged path and within
 /// `lateral` of the ego across it (the front-vehicle rule of `pdd synth`'s logger), with
 /// its centre distance.
-fn front_of<'x>(actors: impl Iterator<Item = &'x ActorState>, st: &VehicleState, s: f64, d: f64, path: &crate::geometry::Path, lateral: f64) -> Option<(i64, f64, f64)> {
+fn front_of<'x>(
+    actors: impl Iterator<Item = &'x ActorState>,
+    st: &VehicleState,
+    s: f64,
+    d: f64,
+    path: &crate::geometry::Path,
+    lateral: f64,
+) -> Option<(i64, f64, f64)> {
     actors
         .filter(|a| a.category == Category::Vehicle)
         .filter_map(|a| {
@@ -201,7 +208,19 @@ impl<'a> Runner<'a> {
         };
         me.front = me.find_front();
         let front = me.front;
-        me.trace.push(Row { t_s: 0.0, x_m: st.pos[0], y_m: st.pos[1], yaw_rad: st.yaw_rad, speed_mps: st.speed_mps, accel_lon_mps2: 0.0, yaw_rate_rps: 0.0, pedals: [f0.pedals.throttle, f0.pedals.brake, f0.pedals.steer], s_m: s, log_frame: 0, front });
+        me.trace.push(Row {
+            t_s: 0.0,
+            x_m: st.pos[0],
+            y_m: st.pos[1],
+            yaw_rad: st.yaw_rad,
+            speed_mps: st.speed_mps,
+            accel_lon_mps2: 0.0,
+            yaw_rate_rps: 0.0,
+            pedals: [f0.pedals.throttle, f0.pedals.brake, f0.pedals.steer],
+            s_m: s,
+            log_frame: 0,
+            front,
+        });
         me
     }
 

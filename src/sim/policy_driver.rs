@@ -8,11 +8,11 @@
 
 use super::engine::{Driver, Episode, Observation, Runner, SimParams};
 use super::world::LoggedRoute;
-use crate::kinematics::VehicleParams;
-use crate::policy::errors::PolicyError;
 use crate::encoders::data::StateInputs;
 use crate::geometry::to_local;
 use crate::kinematics::Pedals;
+use crate::kinematics::VehicleParams;
+use crate::policy::errors::PolicyError;
 use crate::policy::load::LoadedPolicy;
 
 pub struct PolicyDriver<'a> {
@@ -104,7 +104,12 @@ impl Driver for PolicyDriver<'_> {
 /// one network call. `jobs` are (route, conditioning row) pairs; the result holds each
 /// episode and the residual cell chosen at each of its frames, in the jobs' order. The same
 /// decisions as driving each episode alone with [`PolicyDriver`].
-pub fn drive_many(policy: &LoadedPolicy, jobs: &[(&LoggedRoute, Vec<f32>)], p: &SimParams, vehicle: &VehicleParams) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
+pub fn drive_many(
+    policy: &LoadedPolicy,
+    jobs: &[(&LoggedRoute, Vec<f32>)],
+    p: &SimParams,
+    vehicle: &VehicleParams,
+) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
     let mut runners: Vec<Runner<'_>> = jobs.iter().map(|(r, _)| Runner::new(r, p, vehicle)).collect();
     let mut prev = vec![None; jobs.len()];
     let mut cells = vec![Vec::new(); jobs.len()];

@@ -35,7 +35,15 @@ pub struct IdmParams {
 
 impl Default for IdmParams {
     fn default() -> Self {
-        IdmParams { max_accel_mps2: 1.5, comfortable_decel_mps2: 2.0, time_headway_s: 1.5, min_gap_m: 2.0, exponent: 4.0, lateral_m: 2.0, lookahead_m: 50.0 }
+        IdmParams {
+            max_accel_mps2: 1.5,
+            comfortable_decel_mps2: 2.0,
+            time_headway_s: 1.5,
+            min_gap_m: 2.0,
+            exponent: 4.0,
+            lateral_m: 2.0,
+            lookahead_m: 50.0,
+        }
     }
 }
 
@@ -45,7 +53,8 @@ impl IdmParams {
     pub fn accel(&self, v: f64, v0: f64, leader: Option<(f64, f64)>) -> f64 {
         let free = 1.0 - (v / v0.max(0.1)).powf(self.exponent);
         let interaction = leader.map_or(0.0, |(gap, closing)| {
-            let wanted = self.min_gap_m + (v * self.time_headway_s + v * closing / (2.0 * (self.max_accel_mps2 * self.comfortable_decel_mps2).sqrt())).max(0.0);
+            let wanted = self.min_gap_m
+                + (v * self.time_headway_s + v * closing / (2.0 * (self.max_accel_mps2 * self.comfortable_decel_mps2).sqrt())).max(0.0);
             (wanted / gap.max(0.1)).powi(2)
         });
         self.max_accel_mps2 * (free - interaction)
@@ -104,7 +113,15 @@ impl ReactiveActors {
         let mut by_id: BTreeMap<i64, Track> = BTreeMap::new();
         for (k, actors) in route.actors.iter().enumerate() {
             for a in actors.iter().filter(|a| a.category == Category::Vehicle) {
-                let t = by_id.entry(a.id).or_insert_with(|| Track { id: a.id, half: a.obb.half, frames: Vec::new(), pos: Vec::new(), yaw_rad: Vec::new(), speed_mps: Vec::new(), arc_m: Vec::new() });
+                let t = by_id.entry(a.id).or_insert_with(|| Track {
+                    id: a.id,
+                    half: a.obb.half,
+                    frames: Vec::new(),
+                    pos: Vec::new(),
+                    yaw_rad: Vec::new(),
+                    speed_mps: Vec::new(),
+                    arc_m: Vec::new(),
+                });
                 let arc = match t.pos.last() {
                     Some(p) => t.arc_m.last().copied().unwrap_or(0.0) + ((a.obb.center[0] - p[0]).powi(2) + (a.obb.center[1] - p[1]).powi(2)).sqrt(),
                     None => 0.0,
@@ -134,7 +151,12 @@ impl ReactiveActors {
             }
             let Some(s) = s_of(j, t) else { continue };
             let (center, yaw_rad) = t.pose(s);
-            out.push(ActorState { id: t.id, category: Category::Vehicle, obb: Obb { center, yaw_rad, half: t.half }, speed_mps: self.state.get(j).map_or(0.0, |x| x.1) });
+            out.push(ActorState {
+                id: t.id,
+                category: Category::Vehicle,
+                obb: Obb { center, yaw_rad, half: t.half },
+                speed_mps: self.state.get(j).map_or(0.0, |x| x.1),
+            });
         }
         out
     }

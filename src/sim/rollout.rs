@@ -13,7 +13,9 @@ use super::engine::Episode;
 use super::errors::SimError;
 use super::world::{self, ActorState, LoggedRoute};
 use crate::geometry::{forward, right};
-use crate::raw::frame::{Actor, ActorTransform, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo, Rotation, StopSign, TrafficLight, Xyz};
+use crate::raw::frame::{
+    Actor, ActorTransform, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo, Rotation, StopSign, TrafficLight, Xyz,
+};
 use crate::raw::layout::RawLayout;
 use crate::raw::route::{Camera, RouteMeta, HAS_IMAGES_KEY, RAW_FORMAT};
 use crate::stats::cells::{f64_col, str_col};
@@ -70,7 +72,11 @@ pub fn load_detail(ds: &Dataset, r: &LoggedRoute) -> Result<LogDetail, SimError>
         town: s1("town")?,
         weather: s1("weather")?,
         fps: f1("fps")?.unwrap_or(1.0 / r.dt_s),
-        camera: Camera { width: f1("camera_width")?.unwrap_or(0.0) as u32, height: f1("camera_height")?.unwrap_or(0.0) as u32, fov_deg: f1("camera_fov_deg")?.unwrap_or(0.0) },
+        camera: Camera {
+            width: f1("camera_width")?.unwrap_or(0.0) as u32,
+            height: f1("camera_height")?.unwrap_or(0.0) as u32,
+            fov_deg: f1("camera_fov_deg")?.unwrap_or(0.0),
+        },
         extra: Map::new(),
     };
     let index: BTreeMap<i64, usize> = r.frames.iter().enumerate().map(|(i, f)| (f.frame, i)).collect();
@@ -84,14 +90,20 @@ pub fn load_detail(ds: &Dataset, r: &LoggedRoute) -> Result<LogDetail, SimError>
     let (lane_id, changes) = (world::i64s(&f, "lane_id", &fpath)?, world::i64s(&f, "lane_change_count", &fpath)?);
     let lane_type = str_col(&f, "lane_type")?;
     let junction: Vec<Option<bool>> = f.column("is_junction").at(&fpath)?.bool().at(&fpath)?.iter().collect();
-    let (et, eb, es, ev) = (f64_col(&f, "expert_throttle")?, f64_col(&f, "expert_brake")?, f64_col(&f, "expert_steer")?, f64_col(&f, "expert_target_speed_mps")?);
+    let (et, eb, es, ev) =
+        (f64_col(&f, "expert_throttle")?, f64_col(&f, "expert_brake")?, f64_col(&f, "expert_steer")?, f64_col(&f, "expert_target_speed_mps")?);
     for i in 0..f.height() {
         let Some(&k) = fr[i].and_then(|x| index.get(&x)) else { continue };
         frames[k] = FrameDetail {
             z_m: z[i].unwrap_or(0.0),
             roll_deg: roll[i].unwrap_or(0.0),
             pitch_deg: pitch[i].unwrap_or(0.0),
-            lane: lane_id[i].map(|id| LaneInfo { lane_id: id, lane_type: lane_type[i].clone(), lane_width: width[i].unwrap_or(0.0), is_junction: junction[i].unwrap_or(false) }),
+            lane: lane_id[i].map(|id| LaneInfo {
+                lane_id: id,
+                lane_type: lane_type[i].clone(),
+                lane_width: width[i].unwrap_or(0.0),
+                is_junction: junction[i].unwrap_or(false),
+            }),
             lane_change_count: changes[i].unwrap_or(0),
             expert: [et[i].unwrap_or(0.0), eb[i].unwrap_or(0.0), es[i].unwrap_or(0.0), ev[i].unwrap_or(0.0)],
         };
@@ -121,7 +133,10 @@ pub fn load_detail(ds: &Dataset, r: &LoggedRoute) -> Result<LogDetail, SimError>
                     id,
                     type_id: ty[i].clone(),
                     speed_kmh: 3.6 * (velocity.x.powi(2) + velocity.y.powi(2) + velocity.z.powi(2)).sqrt(),
-                    transform: ActorTransform { location: Xyz { x: g(&x, i), y: g(&y, i), z: g(&z, i) }, rotation: Rotation { roll: 0.0, pitch: 0.0, yaw: g(&yaw, i) } },
+                    transform: ActorTransform {
+                        location: Xyz { x: g(&x, i), y: g(&y, i), z: g(&z, i) },
+                        rotation: Rotation { roll: 0.0, pitch: 0.0, yaw: g(&yaw, i) },
+                    },
                     velocity,
                     bounding_box_extent: Xyz { x: g(&ex, i), y: g(&ey, i), z: g(&ez, i) },
                     extra: Map::new(),
@@ -175,7 +190,14 @@ fn r4(x: f64) -> f64 {
 
 /// Writes `e` (simulated on `route`, with `detail` from its log) under `root` as
 /// `routes/<tag.conditioning_driver>/<route>/` (callers stage the whole root).
-pub fn write(root: &Path, route: &LoggedRoute, detail: &LogDetail, e: &Episode, tag: &RolloutTag, vehicle_half_length_m: f64) -> Result<PathBuf, SimError> {
+pub fn write(
+    root: &Path,
+    route: &LoggedRoute,
+    detail: &LogDetail,
+    e: &Episode,
+    tag: &RolloutTag,
+    vehicle_half_length_m: f64,
+) -> Result<PathBuf, SimError> {
     let dir = RawLayout::new(root).route_dir(&tag.conditioning_driver, &route.route);
     let io = |p: &Path| {
         let p = p.to_path_buf();
@@ -217,28 +239,35 @@ pub fn write(root: &Path, route: &LoggedRoute, detail: &LogDetail, e: &Episode, 
                 _ => statics.push(a),
             }
         }
-        let (distance_to_front_vehicle, front_vehicle_info) = match row.front.and_then(|(id, d, _)| vehicles.iter().find(|a| a.id == id).map(|a| (a, d))) {
-            Some((a, d)) => (
-                r4(d),
-                Some(FrontVehicleInfo {
-                    id: a.id,
-                    type_id: a.type_id.clone(),
-                    location: [a.transform.location.x, a.transform.location.y, a.transform.location.z],
-                    velocity: [a.velocity.x, a.velocity.y, a.velocity.z],
-                    speed_kmh: a.speed_kmh,
-                    color: String::new(),
-                }),
-            ),
-            None => (-1.0, None),
-        };
+        let (distance_to_front_vehicle, front_vehicle_info) =
+            match row.front.and_then(|(id, d, _)| vehicles.iter().find(|a| a.id == id).map(|a| (a, d))) {
+                Some((a, d)) => (
+                    r4(d),
+                    Some(FrontVehicleInfo {
+                        id: a.id,
+                        type_id: a.type_id.clone(),
+                        location: [a.transform.location.x, a.transform.location.y, a.transform.location.z],
+                        velocity: [a.velocity.x, a.velocity.y, a.velocity.z],
+                        speed_kmh: a.speed_kmh,
+                        color: String::new(),
+                    }),
+                ),
+                None => (-1.0, None),
+            };
         let front_s = row.s_m + vehicle_half_length_m;
         let dist = |l: &Xyz| r4(((l.x - pos[0]).powi(2) + (l.y - pos[1]).powi(2)).sqrt());
         let governs = |id: i64, lights: bool| {
-            let line = if lights { route.lights.iter().find(|l| l.id == id).map(|l| l.s_stop_m) } else { route.stop_signs.iter().find(|s| s.id == id).map(|s| s.s_stop_m) };
+            let line = if lights {
+                route.lights.iter().find(|l| l.id == id).map(|l| l.s_stop_m)
+            } else {
+                route.stop_signs.iter().find(|s| s.id == id).map(|s| s.s_stop_m)
+            };
             line.is_some_and(|s| front_s < s + 0.5)
         };
-        let traffic_lights = detail.lights[k].iter().map(|l| TrafficLight { distance: dist(&l.location), affects_ego: governs(l.id, true), ..l.clone() }).collect();
-        let stop_signs = detail.stops[k].iter().map(|s| StopSign { distance: dist(&s.location), affects_ego: governs(s.id, false), ..s.clone() }).collect();
+        let traffic_lights =
+            detail.lights[k].iter().map(|l| TrafficLight { distance: dist(&l.location), affects_ego: governs(l.id, true), ..l.clone() }).collect();
+        let stop_signs =
+            detail.stops[k].iter().map(|s| StopSign { distance: dist(&s.location), affects_ego: governs(s.id, false), ..s.clone() }).collect();
         let (tp, tn) = super::policy_driver::targets_at(route, row.s_m, pos, yaw);
         let mut extra = Map::new();
         if !statics.is_empty() {
@@ -258,7 +287,14 @@ pub fn write(root: &Path, route: &LoggedRoute, detail: &LogDetail, e: &Episode, 
             speed_limit: if lf.speed_limit_kmh.is_finite() { lf.speed_limit_kmh } else { 0.0 },
             lane_info: fd.lane.clone().unwrap_or(LaneInfo { lane_id: 0, lane_type: "Unknown".into(), lane_width: 0.0, is_junction: false }),
             lane_change_count: fd.lane_change_count,
-            control: Control { throttle: r4(row.pedals[0]), brake: r4(row.pedals[1]), steer: r4(row.pedals[2]), gear: 1, hand_brake: false, reverse: false },
+            control: Control {
+                throttle: r4(row.pedals[0]),
+                brake: r4(row.pedals[1]),
+                steer: r4(row.pedals[2]),
+                gear: 1,
+                hand_brake: false,
+                reverse: false,
+            },
             expert: ExpertControl { throttle: fd.expert[0], brake: fd.expert[1], steer: fd.expert[2], target_speed: fd.expert[3] },
             target_point: [r4(tp[0]), r4(tp[1])],
             target_point_next: [r4(tn[0]), r4(tn[1])],

@@ -99,7 +99,8 @@ impl LoggedRoute {
     /// The logged frames' thumbnails of `size`.
     pub fn logged_thumbnails(&self, ds: &Dataset, size: [usize; 2]) -> Result<super::camera::Thumbnails, SimError> {
         let at = ds.root.join(crate::convert::partition("frames", &self.driver, &self.route));
-        let (frames, pixels, missing) = crate::encoders::data::route_thumbnails(ds, &self.driver, &self.route, size).map_err(|e| SimError::Data { path: at.clone(), reason: e.to_string() })?;
+        let (frames, pixels, missing) = crate::encoders::data::route_thumbnails(ds, &self.driver, &self.route, size)
+            .map_err(|e| SimError::Data { path: at.clone(), reason: e.to_string() })?;
         if frames.len() != self.frames.len() || frames.iter().zip(&self.frames).any(|(a, b)| *a != b.frame) {
             return Err(SimError::Data { path: at, reason: format!("{} frames with images, {} simulated", frames.len(), self.frames.len()) });
         }
@@ -139,7 +140,11 @@ pub(crate) fn partition(ds: &Dataset, table: &str, driver: &str, route: &str) ->
     if !path.is_file() {
         return Ok(None);
     }
-    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.sort(["frame"], SortMultipleOptions::default()).collect().at(&path)?;
+    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default())
+        .at(&path)?
+        .sort(["frame"], SortMultipleOptions::default())
+        .collect()
+        .at(&path)?;
     Ok(Some(df))
 }
 
@@ -159,7 +164,12 @@ pub fn load(ds: &Dataset, driver: &str, route: &str) -> Result<LoggedRoute, SimE
     let (fr, t) = (i64s(&f, "frame", &where_)?, f64_col(&f, "timestamp_s")?);
     let (x, y, yaw, v) = (f64_col(&f, "x_m")?, f64_col(&f, "y_m")?, f64_col(&f, "yaw_deg")?, f64_col(&f, "speed_mps")?);
     let (th, br, st) = (f64_col(&f, "throttle")?, f64_col(&f, "brake")?, f64_col(&f, "steer")?);
-    let (lim, exp, tx, ty) = (f64_col(&f, "speed_limit_kmh")?, f64_col(&f, "expert_target_speed_mps")?, f64_col(&f, "target_point_x_m")?, f64_col(&f, "target_point_y_m")?);
+    let (lim, exp, tx, ty) = (
+        f64_col(&f, "speed_limit_kmh")?,
+        f64_col(&f, "expert_target_speed_mps")?,
+        f64_col(&f, "target_point_x_m")?,
+        f64_col(&f, "target_point_y_m")?,
+    );
     let (nx, ny) = (f64_col(&f, "target_point_next_x_m")?, f64_col(&f, "target_point_next_y_m")?);
     let junction: Vec<Option<bool>> = f.column("is_junction").at(&where_)?.bool().at(&where_)?.iter().collect();
     let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
@@ -186,7 +196,11 @@ pub fn load(ds: &Dataset, driver: &str, route: &str) -> Result<LoggedRoute, SimE
     }
     let dt_s = {
         let span = frames.last().map_or(0.0, |l| l.t_s) - frames[0].t_s;
-        if span.is_finite() && span > 0.0 { span / (frames.len() - 1) as f64 } else { 0.2 }
+        if span.is_finite() && span > 0.0 {
+            span / (frames.len() - 1) as f64
+        } else {
+            0.2
+        }
     };
     let pts: Vec<P2> = frames.iter().map(|f| f.pos).collect();
     let path = Path::from_points(&pts, frames[0].yaw_rad.to_degrees(), PATH_STEP_M);
@@ -199,7 +213,12 @@ pub fn load(ds: &Dataset, driver: &str, route: &str) -> Result<LoggedRoute, SimE
     let index: BTreeMap<i64, usize> = frames.iter().enumerate().map(|(i, f)| (f.frame, i)).collect();
     let actors = load_actors(ds, driver, route, &index, frames.len())?;
     let (lights, stop_signs) = load_signals(ds, driver, route, &index, &frames, &path)?;
-    let info = ds.routes()?.filter(col("driver_id").eq(lit(driver)).and(col("route_id").eq(lit(route)))).select([col("scenario")]).collect().at(&ds.root.join("routes.parquet"))?;
+    let info = ds
+        .routes()?
+        .filter(col("driver_id").eq(lit(driver)).and(col("route_id").eq(lit(route))))
+        .select([col("scenario")])
+        .collect()
+        .at(&ds.root.join("routes.parquet"))?;
     let scenario = str_col(&info, "scenario")?.into_iter().next().unwrap_or_default();
     Ok(LoggedRoute { driver: driver.into(), route: route.into(), scenario, dt_s, path, frames, actors, lights, stop_signs, camera: None })
 }
@@ -228,7 +247,14 @@ fn load_actors(ds: &Dataset, driver: &str, route: &str, index: &BTreeMap<i64, us
     Ok(out)
 }
 
-fn load_signals(ds: &Dataset, driver: &str, route: &str, index: &BTreeMap<i64, usize>, frames: &[LoggedFrame], path: &Path) -> Result<(Vec<Light>, Vec<StopSign>), SimError> {
+fn load_signals(
+    ds: &Dataset,
+    driver: &str,
+    route: &str,
+    index: &BTreeMap<i64, usize>,
+    frames: &[LoggedFrame],
+    path: &Path,
+) -> Result<(Vec<Light>, Vec<StopSign>), SimError> {
     let Some(s) = partition(ds, "signals", driver, route)? else { return Ok((Vec::new(), Vec::new())) };
     let at = ds.root.join(crate::convert::partition("signals", driver, route));
     let (fr, id) = (i64s(&s, "frame", &at)?, i64s(&s, "signal_id", &at)?);
@@ -286,7 +312,18 @@ mod tests {
             is_junction: 0.0,
         };
         let frames = vec![at(0.0, 0.0), at(1.0, 5.0), at(2.0, 10.0), at(4.0, 10.0), at(6.0, 10.0), at(7.0, 15.0)];
-        let r = LoggedRoute { driver: "D".into(), route: "R".into(), scenario: "S".into(), dt_s: 0.2, path: Path::from_points(&[[0.0, 0.0], [15.0, 0.0]], 0.0, 0.5), actors: vec![Vec::new(); 6], frames, lights: Vec::new(), stop_signs: Vec::new(), camera: None };
+        let r = LoggedRoute {
+            driver: "D".into(),
+            route: "R".into(),
+            scenario: "S".into(),
+            dt_s: 0.2,
+            path: Path::from_points(&[[0.0, 0.0], [15.0, 0.0]], 0.0, 0.5),
+            actors: vec![Vec::new(); 6],
+            frames,
+            lights: Vec::new(),
+            stop_signs: Vec::new(),
+            camera: None,
+        };
         assert_eq!(r.frame_near(4.0, 1.0, 0, 1.0), 1);
         assert_eq!(r.frame_near(10.0, 2.5, 1, 1.0), 2);
         assert_eq!(r.frame_near(10.0, 4.2, 2, 1.0), 3);

@@ -84,8 +84,7 @@ pub fn compute(p: &SplitParams) -> Result<Splits, SplitError> {
         .sort(["driver_id", "route_id"], SortMultipleOptions::default())
         .collect()
         .at(&ds.root)?;
-    let (drivers_col, routes_col, types_col) =
-        (str_col(&routes, "driver_id")?, str_col(&routes, "route_id")?, str_col(&routes, "scenario_type")?);
+    let (drivers_col, routes_col, types_col) = (str_col(&routes, "driver_id")?, str_col(&routes, "route_id")?, str_col(&routes, "scenario_type")?);
     make_splits(p, &drivers_col, &routes_col, &types_col, &ds.root.display().to_string())
 }
 

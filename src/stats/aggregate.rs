@@ -25,13 +25,7 @@ pub struct Tables {
 
 /// `frames`: the derived frames ([`super::scan::frames_derived`]); `per_route`: comfort and
 /// efficiency per route; `routes`: routes.parquet.
-pub fn tables(
-    frames: &DataFrame,
-    per_route: LazyFrame,
-    routes: LazyFrame,
-    p: &StatsParams,
-    root: &Path,
-) -> Result<Tables, StatsError> {
+pub fn tables(frames: &DataFrame, per_route: LazyFrame, routes: LazyFrame, p: &StatsParams, root: &Path) -> Result<Tables, StatsError> {
     let k = keys();
     let mut route_aggs = frame_aggs(p);
     route_aggs.extend(route_only_aggs());

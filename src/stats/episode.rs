@@ -13,9 +13,7 @@ use polars::prelude::*;
 /// One row per route: `comfort_corrected`, `comfort_b2d` (null for routes under 3 frames)
 /// and `comfort_chunks`.
 pub fn comfort_table(frames: &DataFrame, ds: &Dataset) -> Result<DataFrame, StatsError> {
-    let f64s = |name: &str| -> Result<Vec<f64>, StatsError> {
-        Ok(f64_col(frames, name)?.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect())
-    };
+    let f64s = |name: &str| -> Result<Vec<f64>, StatsError> { Ok(f64_col(frames, name)?.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect()) };
     let drivers = str_col(frames, "driver_id")?;
     let routes = str_col(frames, "route_id")?;
     let fps = f64s("fps")?;
@@ -70,10 +68,7 @@ pub fn efficiency_table(ds: &Dataset, p: &StatsParams) -> Result<LazyFrame, Stat
     let traffic = ds
         .table("actors")?
         .filter(
-            col("kind")
-                .eq(lit("vehicle"))
-                .and(col("distance_m").lt_eq(lit(p.traffic_radius_m)))
-                .and(col("speed_mps").gt_eq(lit(MOVING_SPEED_MPS))),
+            col("kind").eq(lit("vehicle")).and(col("distance_m").lt_eq(lit(p.traffic_radius_m))).and(col("speed_mps").gt_eq(lit(MOVING_SPEED_MPS))),
         )
         .group_by([col("driver_id"), col("route_id"), col("frame")])
         .agg([col("speed_mps").mean().alias("traffic_speed_mps")]);
@@ -82,10 +77,7 @@ pub fn efficiency_table(ds: &Dataset, p: &StatsParams) -> Result<LazyFrame, Stat
     Ok(ego
         .join(traffic, on.clone(), on, JoinArgs::new(JoinType::Inner))
         .group_by(k)
-        .agg([
-            col("speed_mps").mean().alias("ego_speed_mps"),
-            col("traffic_speed_mps").mean().alias("traffic_speed_mps"),
-        ])
+        .agg([col("speed_mps").mean().alias("ego_speed_mps"), col("traffic_speed_mps").mean().alias("traffic_speed_mps")])
         .select([
             col("driver_id"),
             col("route_id"),

@@ -64,11 +64,7 @@ pub struct StatsFile {
 /// The numeric columns of the frames table (partition keys excluded).
 fn numeric_columns(lf: &mut LazyFrame, ds: &Dataset) -> Result<Vec<String>, StatsError> {
     let schema = lf.collect_schema().at(&ds.root)?;
-    Ok(schema
-        .iter()
-        .filter(|(name, dt)| !KEYS.contains(&name.as_str()) && dt.is_primitive_numeric())
-        .map(|(name, _)| name.to_string())
-        .collect())
+    Ok(schema.iter().filter(|(name, dt)| !KEYS.contains(&name.as_str()) && dt.is_primitive_numeric()).map(|(name, _)| name.to_string()).collect())
 }
 
 pub fn dataset_stats(ds: &Dataset) -> Result<StatsFile, StatsError> {
@@ -83,22 +79,13 @@ pub fn dataset_stats(ds: &Dataset) -> Result<StatsFile, StatsError> {
         aggs.push(x.clone().mean().alias(format!("{c}/mean")));
         aggs.push(x.std(0).alias(format!("{c}/std")));
     }
-    let per_route = frames
-        .clone()
-        .group_by(keys())
-        .agg(aggs)
-        .sort(KEYS, SortMultipleOptions::default())
-        .collect()
-        .at(&ds.root)?;
+    let per_route = frames.clone().group_by(keys()).agg(aggs).sort(KEYS, SortMultipleOptions::default()).collect().at(&ds.root)?;
     let quantiles = frames
         .select(
             cols.iter()
                 .flat_map(|c| {
                     FEATURE_QUANTILES.iter().map(move |(q, tag)| {
-                        col(c.as_str())
-                            .cast(DataType::Float64)
-                            .quantile(lit(*q), QuantileMethod::Linear)
-                            .alias(format!("{c}/{tag}"))
+                        col(c.as_str()).cast(DataType::Float64).quantile(lit(*q), QuantileMethod::Linear).alias(format!("{c}/{tag}"))
                     })
                 })
                 .collect::<Vec<_>>(),

@@ -89,7 +89,10 @@ pub fn run(p: &StatsParams, progress: &indicatif::ProgressBar) -> Result<StatsRe
 
     let plots = [
         ("plots/speed_by_driver.svg", plots::distribution_by_driver(&t.driver_stats, "speed", "_mps", "speed per driver: p5–p95 and median")?),
-        ("plots/accel_lon_by_driver.svg", plots::distribution_by_driver(&t.driver_stats, "accel_lon", "_mps2", "longitudinal acceleration per driver: p5–p95 and median")?),
+        (
+            "plots/accel_lon_by_driver.svg",
+            plots::distribution_by_driver(&t.driver_stats, "accel_lon", "_mps2", "longitudinal acceleration per driver: p5–p95 and median")?,
+        ),
         ("plots/speed_vs_expert_heatmap.svg", plots::expert_ratio_heatmap(&t.scenario_stats)?),
         ("plots/headway_vs_speed.svg", plots::headway_vs_speed(&t.route_stats)?),
     ];

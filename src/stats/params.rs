@@ -1,7 +1,7 @@
 //! Parameters of `pdd stats` (serde, with the defaults documented), checked before a run.
 
-use crate::b2d::comfort::ComfortMode;
 use super::error::StatsError;
+use crate::b2d::comfort::ComfortMode;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 

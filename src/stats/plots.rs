@@ -26,7 +26,8 @@ pub fn line_panel(s: &mut String, x0: f64, title: &str, x_label: &str, series: &
     let (pw, ph, top) = (320.0, 250.0, 50.0);
     let len = series.iter().map(|(_, v)| v.len()).max().unwrap_or(0);
     let n = len.max(2) as f64;
-    let all: Vec<f64> = series.iter().flat_map(|(_, v)| v.iter().flatten().copied()).chain(refs.iter().filter_map(|c| c.1)).filter(|v| v.is_finite()).collect();
+    let all: Vec<f64> =
+        series.iter().flat_map(|(_, v)| v.iter().flatten().copied()).chain(refs.iter().filter_map(|c| c.1)).filter(|v| v.is_finite()).collect();
     let lo = all.iter().cloned().fold(f64::INFINITY, f64::min).min(0.0);
     let hi = all.iter().cloned().fold(f64::NEG_INFINITY, f64::max).max(lo + 1e-9);
     let px = |i: usize| x0 + pw * i as f64 / (n - 1.0);
@@ -39,7 +40,8 @@ pub fn line_panel(s: &mut String, x0: f64, title: &str, x_label: &str, series: &
     }
     let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{} (1..{})</text>", x0 + pw / 2.0, top + ph + 20.0, esc(x_label), len);
     for (ci, (name, vals)) in series.iter().enumerate() {
-        let pts: Vec<String> = vals.iter().enumerate().filter_map(|(i, v)| v.filter(|x| x.is_finite()).map(|v| format!("{:.1},{:.1}", px(i), py(v)))).collect();
+        let pts: Vec<String> =
+            vals.iter().enumerate().filter_map(|(i, v)| v.filter(|x| x.is_finite()).map(|v| format!("{:.1},{:.1}", px(i), py(v)))).collect();
         let c = color(ci, series.len() + 1);
         let _ = writeln!(s, "<polyline fill=\"none\" stroke=\"{c}\" stroke-width=\"2\" points=\"{}\"/>", pts.join(" "));
         let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" fill=\"{c}\">— {}</text>", x0 + 6.0, top + ph + 36.0 + 13.0 * ci as f64, esc(name));
@@ -79,7 +81,13 @@ fn y_axis(out: &mut String, lo: f64, hi: f64, label: &str) {
     for k in 0..=5 {
         let v = lo + (hi - lo) * k as f64 / 5.0;
         let y = H - b - (H - t - b) * k as f64 / 5.0;
-        let _ = writeln!(out, "<line x1=\"{l}\" x2=\"{}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"#ddd\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{v:.2}</text>", W - M.1, l - 4.0, y + 4.0);
+        let _ = writeln!(
+            out,
+            "<line x1=\"{l}\" x2=\"{}\" y1=\"{y:.1}\" y2=\"{y:.1}\" stroke=\"#ddd\"/><text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{v:.2}</text>",
+            W - M.1,
+            l - 4.0,
+            y + 4.0
+        );
     }
     let _ = writeln!(out, "<text transform=\"translate(14,{}) rotate(-90)\" text-anchor=\"middle\">{}</text>", H / 2.0, esc(label));
 }
@@ -115,7 +123,14 @@ pub fn distribution_by_driver(ds: &DataFrame, name: &str, unit: &str, title: &st
         let x = l + step * (i as f64 + 0.5);
         if let (Some(a), Some(m), Some(z)) = (p5[i], p50[i], p95[i]) {
             let _ = writeln!(out, "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{}\" opacity=\"0.6\"><title>{} p5 {a:.2} p50 {m:.2} p95 {z:.2}</title></rect>", x - step * 0.3, y(z), step * 0.6, (y(a) - y(z)).max(0.5), color(i, drivers.len()), esc(d));
-            let _ = writeln!(out, "<line x1=\"{:.1}\" x2=\"{:.1}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"black\" stroke-width=\"2\"/>", x - step * 0.3, x + step * 0.3, y(m), y(m));
+            let _ = writeln!(
+                out,
+                "<line x1=\"{:.1}\" x2=\"{:.1}\" y1=\"{:.1}\" y2=\"{:.1}\" stroke=\"black\" stroke-width=\"2\"/>",
+                x - step * 0.3,
+                x + step * 0.3,
+                y(m),
+                y(m)
+            );
         }
         let _ = writeln!(out, "<text transform=\"translate({x:.1},{}) rotate(-60)\" text-anchor=\"end\">{}</text>", H - b + 12.0, esc(d));
     }
@@ -183,12 +198,25 @@ pub fn headway_vs_speed(rs: &DataFrame) -> Result<String, StatsError> {
         let i = names.iter().position(|d| *d == &drivers[k]).unwrap_or(0);
         let x = l + (W - l - r) * (s - xlo) / (xhi - xlo);
         let y = H - b - (H - t - b) * (hw - ylo) / (yhi - ylo);
-        let _ = writeln!(out, "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"3.5\" fill=\"{}\" opacity=\"0.8\"><title>{}</title></circle>", color(i, names.len()), esc(&drivers[k]));
+        let _ = writeln!(
+            out,
+            "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"3.5\" fill=\"{}\" opacity=\"0.8\"><title>{}</title></circle>",
+            color(i, names.len()),
+            esc(&drivers[k])
+        );
     }
     // Legend: one swatch per driver, in columns along the right edge.
     for (i, d) in names.iter().enumerate() {
         let (x, y) = (W + 10.0 + 60.0 * (i / 20) as f64, t + 14.0 * (i % 20) as f64);
-        let _ = writeln!(out, "<circle cx=\"{:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"{}\"/><text x=\"{:.1}\" y=\"{:.1}\">{}</text>", x + 4.0, color(i, names.len()), x + 12.0, y + 4.0, esc(d));
+        let _ = writeln!(
+            out,
+            "<circle cx=\"{:.1}\" cy=\"{y:.1}\" r=\"4\" fill=\"{}\"/><text x=\"{:.1}\" y=\"{:.1}\">{}</text>",
+            x + 4.0,
+            color(i, names.len()),
+            x + 12.0,
+            y + 4.0,
+            esc(d)
+        );
     }
     out.push_str("</svg>\n");
     Ok(out)

@@ -44,14 +44,7 @@ pub fn frame_aggs(p: &StatsParams) -> Vec<Expr> {
     out.push(col("headway_s").mean().alias("headway_mean_s"));
     out.push(col("ttc_s").min().alias("ttc_min_s"));
     for &t in &p.ttc_thresholds_s {
-        out.push(
-            col("ttc_s")
-                .lt(lit(t))
-                .fill_null(lit(false))
-                .cast(DataType::Float64)
-                .mean()
-                .alias(format!("ttc_under_{}s_frac", threshold_tag(t))),
-        );
+        out.push(col("ttc_s").lt(lit(t)).fill_null(lit(false)).cast(DataType::Float64).mean().alias(format!("ttc_under_{}s_frac", threshold_tag(t))));
     }
     out.push(col("speed_minus_expert_mps").mean().alias("speed_minus_expert_mean_mps"));
     let has_target = col("expert_target_speed_mps").gt_eq(lit(p.min_expert_target_mps));

@@ -29,13 +29,9 @@ impl Dataset {
             path: root.to_path_buf(),
             reason: format!("cannot read manifest.json ({e}); run `pdd convert` first"),
         })?;
-        let manifest: Manifest = serde_json::from_slice(&bytes)
-            .map_err(|e| StatsError::NotADataset { path: path.clone(), reason: e.to_string() })?;
+        let manifest: Manifest = serde_json::from_slice(&bytes).map_err(|e| StatsError::NotADataset { path: path.clone(), reason: e.to_string() })?;
         if manifest.format != DATASET_FORMAT {
-            return Err(StatsError::NotADataset {
-                path,
-                reason: format!("format `{}`, expected `{DATASET_FORMAT}`", manifest.format),
-            });
+            return Err(StatsError::NotADataset { path, reason: format!("format `{}`, expected `{DATASET_FORMAT}`", manifest.format) });
         }
         if manifest.counts.frames == 0 {
             return Err(StatsError::NotADataset { path, reason: "the dataset has no frames".into() });
@@ -46,17 +42,9 @@ impl Dataset {
     /// A partitioned table (`frames`, `actors`, `signals`) with driver_id and route_id.
     pub fn table(&self, name: &str) -> Result<LazyFrame, StatsError> {
         let dir = self.root.join(name);
-        let hive_schema = Schema::from_iter([
-            Field::new("driver_id".into(), DataType::String),
-            Field::new("route_id".into(), DataType::String),
-        ]);
+        let hive_schema = Schema::from_iter([Field::new("driver_id".into(), DataType::String), Field::new("route_id".into(), DataType::String)]);
         let args = ScanArgsParquet {
-            hive_options: HiveOptions {
-                enabled: Some(true),
-                hive_start_idx: 0,
-                schema: Some(Arc::new(hive_schema)),
-                try_parse_dates: false,
-            },
+            hive_options: HiveOptions { enabled: Some(true), hive_start_idx: 0, schema: Some(Arc::new(hive_schema)), try_parse_dates: false },
             ..Default::default()
         };
         let pattern = format!("{}/**/*.parquet", dir.display());
@@ -101,12 +89,10 @@ pub fn frames_derived(ds: &Dataset, p: &StatsParams) -> Result<LazyFrame, StatsE
             col("steer").abs().alias("abs_steer"),
             col("accel_lon_mps2").abs().alias("abs_accel_lon_mps2"),
             col("accel_lat_mps2").abs().alias("abs_accel_lat_mps2"),
-            (by_route(col("accel_lon_mps2").diff(lit(1), Default::default()))?
-                / by_route(col("timestamp_s").diff(lit(1), Default::default()))?)
-            .alias("jerk_lon_mps3"),
+            (by_route(col("accel_lon_mps2").diff(lit(1), Default::default()))? / by_route(col("timestamp_s").diff(lit(1), Default::default()))?)
+                .alias("jerk_lon_mps3"),
             (col("speed_mps") * lit(3.6)).gt(col("speed_limit_kmh")).alias("above_speed_limit"),
-            col("speed_mps").lt(stop.clone()).and(by_route(col("speed_mps").shift(lit(1)))?.gt_eq(stop))
-                .alias("stop_start"),
+            col("speed_mps").lt(stop.clone()).and(by_route(col("speed_mps").shift(lit(1)))?.gt_eq(stop)).alias("stop_start"),
             col("lane_id").neq(by_route(col("lane_id").shift(lit(1)))?).alias("lane_id_changed"),
         ])
         .join(routes, k.clone(), k, JoinArgs::new(JoinType::Left))
@@ -115,9 +101,32 @@ pub fn frames_derived(ds: &Dataset, p: &StatsParams) -> Result<LazyFrame, StatsE
 
 /// The columns [`frames_derived`] keeps.
 pub const FRAME_COLUMNS: [&str; 28] = [
-    "driver_id", "route_id", "frame", "timestamp_s", "throttle", "brake", "steer", "abs_steer", "speed_mps",
-    "ax_mps2", "ay_mps2", "accel_lon_mps2", "accel_lat_mps2", "abs_accel_lon_mps2", "abs_accel_lat_mps2",
-    "jerk_lon_mps3", "yaw_rate_dps", "front_vehicle_distance_m", "headway_s", "ttc_s", "speed_minus_expert_mps",
-    "expert_target_speed_mps", "above_speed_limit", "lane_change_count", "lane_id_changed", "stop_start",
-    "scenario_type", "fps",
+    "driver_id",
+    "route_id",
+    "frame",
+    "timestamp_s",
+    "throttle",
+    "brake",
+    "steer",
+    "abs_steer",
+    "speed_mps",
+    "ax_mps2",
+    "ay_mps2",
+    "accel_lon_mps2",
+    "accel_lat_mps2",
+    "abs_accel_lon_mps2",
+    "abs_accel_lat_mps2",
+    "jerk_lon_mps3",
+    "yaw_rate_dps",
+    "front_vehicle_distance_m",
+    "headway_s",
+    "ttc_s",
+    "speed_minus_expert_mps",
+    "expert_target_speed_mps",
+    "above_speed_limit",
+    "lane_change_count",
+    "lane_id_changed",
+    "stop_start",
+    "scenario_type",
+    "fps",
 ];

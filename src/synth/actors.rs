@@ -128,16 +128,7 @@ impl ActorSpec {
     fn place(path: &Path, s: f64, d: f64, vs: f64, vd: f64, yaw_rel: f64, moving: bool) -> ActorState {
         let h = path.heading_at(s);
         let (fw, r) = (forward(h), right(h));
-        ActorState {
-            s,
-            d,
-            vs,
-            vd,
-            pos: path.world(s, d),
-            yaw_rad: h + yaw_rel,
-            vel: [fw[0] * vs + r[0] * vd, fw[1] * vs + r[1] * vd],
-            moving,
-        }
+        ActorState { s, d, vs, vd, pos: path.world(s, d), yaw_rad: h + yaw_rel, vel: [fw[0] * vs + r[0] * vd, fw[1] * vs + r[1] * vd], moving }
     }
 
     /// Half length and half width of the footprint in the route frame, for an actor whose

@@ -8,10 +8,30 @@ use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
 const OCCUPATIONS: [&str; 24] = [
-    "software engineer", "nurse", "teacher", "graduate student", "accountant", "electrician", "sales manager",
-    "delivery driver", "architect", "retired engineer", "pharmacist", "chef", "police officer", "journalist",
-    "mechanic", "lawyer", "undergraduate student", "civil servant", "photographer", "real estate agent",
-    "logistics coordinator", "physician", "barista", "taxi driver",
+    "software engineer",
+    "nurse",
+    "teacher",
+    "graduate student",
+    "accountant",
+    "electrician",
+    "sales manager",
+    "delivery driver",
+    "architect",
+    "retired engineer",
+    "pharmacist",
+    "chef",
+    "police officer",
+    "journalist",
+    "mechanic",
+    "lawyer",
+    "undergraduate student",
+    "civil servant",
+    "photographer",
+    "real estate agent",
+    "logistics coordinator",
+    "physician",
+    "barista",
+    "taxi driver",
 ];
 
 const CALM: [&str; 6] = [
@@ -64,7 +84,15 @@ pub fn answers(style: &Style, rng: &mut Rng) -> BTreeMap<String, Value> {
     let violations = rng.poisson((0.4 + 0.9 * a.max(-0.4)).max(0.05) * 1.2) as i64;
 
     let mut purposes: Vec<&str> = Vec::new();
-    for (opt, prob) in [("commuting", 0.7), ("leisure", 0.6), ("errands", 0.5), ("family_transport", 0.25), ("business_travel", 0.15), ("long_distance_trips", 0.2), ("ride_hailing_or_delivery", 0.05)] {
+    for (opt, prob) in [
+        ("commuting", 0.7),
+        ("leisure", 0.6),
+        ("errands", 0.5),
+        ("family_transport", 0.25),
+        ("business_travel", 0.15),
+        ("long_distance_trips", 0.2),
+        ("ride_hailing_or_delivery", 0.05),
+    ] {
         if rng.bool(prob) {
             purposes.push(opt);
         }
@@ -84,8 +112,8 @@ pub fn answers(style: &Style, rng: &mut Rng) -> BTreeMap<String, Value> {
     let self_rated = (4.0 + 1.3 * p).round().clamp(1.0, 7.0) as i64;
     let speed_pref = ["well_below", "slightly_below", "at_the_limit", "slightly_above", "well_above"]
         [level(style.speed_factor + 0.04 * rng.normal(), &[0.82, 0.92, 1.0, 1.1])];
-    let follow_pref = ["very_short", "short", "moderate", "long", "very_long"]
-        [level(style.time_headway_s + 0.3 * rng.normal(), &[0.9, 1.3, 1.9, 2.5])];
+    let follow_pref =
+        ["very_short", "short", "moderate", "long", "very_long"][level(style.time_headway_s + 0.3 * rng.normal(), &[0.9, 1.3, 1.9, 2.5])];
     let likert5 = |x: f64| (3.0 + x).round().clamp(1.0, 5.0) as i64;
     let overtaking = likert5(0.9 * p + 0.5 * rng.normal());
     let lane_keeping = likert5(-0.8 * p + 0.6 * rng.normal());
@@ -118,7 +146,10 @@ pub fn answers(style: &Style, rng: &mut Rng) -> BTreeMap<String, Value> {
     put("violations_5y", json!(violations));
     put("driving_purposes", json!(purposes));
     if rng.bool(0.1) {
-        put("driving_purposes_other", json!(*rng.choose(&["hospital shifts at night", "weekend trips to the mountains", "driving my kids to sports"])));
+        put(
+            "driving_purposes_other",
+            json!(*rng.choose(&["hospital shifts at night", "weekend trips to the mountains", "driving my kids to sports"])),
+        );
     }
     put("road_types", json!(roads));
     put("style_word", json!(words[word_level]));

@@ -180,15 +180,7 @@ impl Driver {
 
     /// Decides the controls for the next interval of `dt` seconds.
     #[allow(clippy::too_many_arguments)]
-    pub fn decide(
-        &mut self,
-        world: &World,
-        vp: &VehicleParams,
-        dt: f64,
-        ego: &Ego,
-        views: &[ActorView],
-        lights: &[LightState],
-    ) -> Decision {
+    pub fn decide(&mut self, world: &World, vp: &VehicleParams, dt: f64, ego: &Ego, views: &[ActorView], lights: &[LightState]) -> Decision {
         let st = &self.style;
         let v = ego.state.speed_mps;
         let limit = world.speed_limit_kmh / 3.6;
@@ -314,7 +306,11 @@ impl Driver {
     fn crossing_conflict(&self, a: &ActorView, ego: &Ego, vp: &VehicleParams, gap: f64, leaders: &mut Vec<Leader>) {
         let v = ego.state.speed_mps.max(1.0);
         let (lo, hi) = (ego.d - vp.half_width_m - 0.5, ego.d + vp.half_width_m + 0.5);
-        let (near, far) = if a.state.vd > 0.0 { (lo - a.state.d - a.half_d, hi - a.state.d + a.half_d) } else { (a.state.d - a.half_d - hi, a.state.d + a.half_d - lo) };
+        let (near, far) = if a.state.vd > 0.0 {
+            (lo - a.state.d - a.half_d, hi - a.state.d + a.half_d)
+        } else {
+            (a.state.d - a.half_d - hi, a.state.d + a.half_d - lo)
+        };
         let speed = a.state.vd.abs();
         let (t_in, t_out) = (near / speed, far / speed);
         if t_out < 0.0 {

@@ -31,7 +31,11 @@ pub struct CameraSpec {
 fn r(x: f64, dp: i32) -> f64 {
     let k = 10f64.powi(dp);
     let y = (x * k).round() / k;
-    if y == 0.0 { 0.0 } else { y }
+    if y == 0.0 {
+        0.0
+    } else {
+        y
+    }
 }
 
 fn xyz(p: [f64; 2], z: f64) -> Xyz {

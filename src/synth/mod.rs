@@ -142,8 +142,7 @@ pub fn run(params: &SynthParams, progress: &indicatif::ProgressBar) -> Result<Sy
         styles.push(style);
     }
 
-    let worlds: Vec<scene::World> =
-        ROUTES.iter().enumerate().map(|(ri, r)| scene::build(r, ri, params.seed, params.duration_scale)).collect();
+    let worlds: Vec<scene::World> = ROUTES.iter().enumerate().map(|(ri, r)| scene::build(r, ri, params.seed, params.duration_scale)).collect();
     let jobs: Vec<(usize, usize)> = (0..ids.len()).flat_map(|d| (0..ROUTES.len()).map(move |r| (d, r))).collect();
     progress.set_length(jobs.len() as u64);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(params.jobs).build().map_err(|e| SynthError::Threads(e.to_string()))?;

@@ -50,8 +50,22 @@ fn look(weather: &str) -> Look {
     Look {
         sky_top,
         sky_horizon,
-        light: if night { 0.35 } else if sunset { 0.8 } else if cloudy { 0.85 } else { 1.0 },
-        fog_m: if rain { 90.0 } else if night { 120.0 } else { 250.0 },
+        light: if night {
+            0.35
+        } else if sunset {
+            0.8
+        } else if cloudy {
+            0.85
+        } else {
+            1.0
+        },
+        fog_m: if rain {
+            90.0
+        } else if night {
+            120.0
+        } else {
+            250.0
+        },
         wet: weather.contains("Wet") || rain,
     }
 }

@@ -117,10 +117,7 @@ pub struct World {
 impl World {
     /// The lane whose centre is nearest to lateral offset `d`.
     pub fn lane_at(&self, d: f64) -> &Lane {
-        self.lanes
-            .iter()
-            .min_by(|a, b| (a.d - d).abs().total_cmp(&(b.d - d).abs()))
-            .expect("every world has a lane")
+        self.lanes.iter().min_by(|a, b| (a.d - d).abs().total_cmp(&(b.d - d).abs())).expect("every world has a lane")
     }
 
     pub fn in_junction(&self, s: f64) -> bool {
@@ -291,7 +288,13 @@ pub fn build(route: &RouteSpec, index: usize, seed: u64, duration_scale: f64) ->
             bypass_d = None;
             lanes = two_way();
             junction = Some((56.0 * k, 56.0 * k + 26.0));
-            b.crossing_flow(&[kinds::SEDAN, kinds::SUV, kinds::TRUCK, kinds::HATCH], 60.0 * k + 7.0, -80.0, 16.0, &[2.0, 4.5, 6.0, 9.0, 12.5, 14.0, 18.0]);
+            b.crossing_flow(
+                &[kinds::SEDAN, kinds::SUV, kinds::TRUCK, kinds::HATCH],
+                60.0 * k + 7.0,
+                -80.0,
+                16.0,
+                &[2.0, 4.5, 6.0, 9.0, 12.5, 14.0, 18.0],
+            );
             (vec![straight(60.0), turn(-90.0, 12.0), straight(70.0)], 60.0)
         }
         "MergerIntoSlowTraffic" => {

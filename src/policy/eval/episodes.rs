@@ -29,11 +29,16 @@ pub struct Replayed {
 /// pairs the dataset lacks; with `image`, each with its thumbnails of that size.
 pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits, image: Option<[usize; 2]>) -> Result<(Vec<Replayed>, Vec<String>), SimError> {
     let present: std::collections::BTreeSet<(String, String)> = {
-        let df = ds.routes()?.select([polars::prelude::col("driver_id"), polars::prelude::col("route_id")]).collect().map_err(|e| SimError::Data { path: ds.root.join("routes.parquet"), reason: e.to_string() })?;
+        let df = ds
+            .routes()?
+            .select([polars::prelude::col("driver_id"), polars::prelude::col("route_id")])
+            .collect()
+            .map_err(|e| SimError::Data { path: ds.root.join("routes.parquet"), reason: e.to_string() })?;
         let (d, r) = (crate::stats::cells::str_col(&df, "driver_id")?, crate::stats::cells::str_col(&df, "route_id")?);
         d.into_iter().zip(r).collect()
     };
-    let type_of: BTreeMap<&str, &str> = splits.test_routes_by_type.iter().flat_map(|(t, rs)| rs.iter().map(move |r| (r.as_str(), t.as_str()))).collect();
+    let type_of: BTreeMap<&str, &str> =
+        splits.test_routes_by_type.iter().flat_map(|(t, rs)| rs.iter().map(move |r| (r.as_str(), t.as_str()))).collect();
     let pairs: Vec<(String, String)> = drivers.iter().flat_map(|d| splits.test_routes.iter().map(move |r| (d.clone(), r.clone()))).collect();
     let missing = pairs.iter().filter(|k| !present.contains(*k)).map(|(d, r)| format!("{d}/{r}")).collect();
     // Sequential: polars runs each scan on its own thread pool (called from rayon's
@@ -68,7 +73,16 @@ pub fn replay_human(routes: &[Replayed], p: &SimParams) -> Vec<(Episode, Vec<usi
 
 /// `policy` under `style` on every route, each conditioned on the route's own driver.
 #[allow(clippy::too_many_arguments)]
-pub fn drive_policy(policy: &LoadedPolicy, routes: &[Replayed], z_p: &BTreeMap<String, Vec<f64>>, set: &InstructionSet, style: EvalStyle, directness: usize, p: &SimParams, batch: usize) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
+pub fn drive_policy(
+    policy: &LoadedPolicy,
+    routes: &[Replayed],
+    z_p: &BTreeMap<String, Vec<f64>>,
+    set: &InstructionSet,
+    style: EvalStyle,
+    directness: usize,
+    p: &SimParams,
+    batch: usize,
+) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
     let style = if policy.variant.instructed() { style } else { None };
     let jobs: Vec<(&world::LoggedRoute, Vec<f32>)> = routes
         .iter()
@@ -78,12 +92,18 @@ pub fn drive_policy(policy: &LoadedPolicy, routes: &[Replayed], z_p: &BTreeMap<S
         })
         .collect::<Result<_, PolicyError>>()?;
     let veh = VehicleParams::default();
-    let chunks: Result<Vec<Vec<(Episode, Vec<usize>)>>, PolicyError> = jobs.par_chunks(batch).map(|c| crate::sim::policy_driver::drive_many(policy, c, p, &veh)).collect();
+    let chunks: Result<Vec<Vec<(Episode, Vec<usize>)>>, PolicyError> =
+        jobs.par_chunks(batch).map(|c| crate::sim::policy_driver::drive_many(policy, c, p, &veh)).collect();
     Ok(chunks?.into_iter().flatten().collect())
 }
 
 /// Writes every episode as a roll-out under `raw` (in parallel).
-pub fn write_rollouts(raw: &Path, routes: &[Replayed], eps: &[(Episode, Vec<usize>)], tag: &(dyn Fn(&Episode, &Replayed) -> RolloutTag + Sync)) -> Result<(), SimError> {
+pub fn write_rollouts(
+    raw: &Path,
+    routes: &[Replayed],
+    eps: &[(Episode, Vec<usize>)],
+    tag: &(dyn Fn(&Episode, &Replayed) -> RolloutTag + Sync),
+) -> Result<(), SimError> {
     let half = VehicleParams::default().half_length_m;
     routes.par_iter().zip(eps.par_iter()).try_for_each(|(r, (e, _))| rollout::write(raw, &r.route, &r.detail, e, &tag(e, r), half).map(|_| ()))
 }

@@ -113,7 +113,8 @@ fn extend_preferences(ds: &Dataset, prefs: &mut crate::policy::data::Preferences
         return Ok(());
     }
     let frames = crate::policy::data::load(ds, &missing, None)?;
-    let idx: Vec<usize> = (0..frames.len()).filter(|&i| !splits.is_test_route(&frames.routes[frames.route_of[i]].route) && frames.has_expert(i)).collect();
+    let idx: Vec<usize> =
+        (0..frames.len()).filter(|&i| !splits.is_test_route(&frames.routes[frames.route_of[i]].route) && frames.has_expert(i)).collect();
     let fitted = crate::policy::data::Preferences::fit(&frames, &idx);
     prefs.raw.extend(fitted.raw);
     Ok(())
@@ -127,7 +128,11 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     let splits = Splits::read(&splits_path)?;
     let clusters = p.clusters.as_deref().map(Clusters::read).transpose()?;
     let ds = Dataset::open(&p.dataset)?;
-    let variants: Vec<Variant> = if p.variants.is_empty() { Variant::ALL.into_iter().filter(|v| p.policy.join(v.as_str()).join(crate::policy::train::MODEL).is_file()).collect() } else { p.variants.clone() };
+    let variants: Vec<Variant> = if p.variants.is_empty() {
+        Variant::ALL.into_iter().filter(|v| p.policy.join(v.as_str()).join(crate::policy::train::MODEL).is_file()).collect()
+    } else {
+        p.variants.clone()
+    };
     if variants.is_empty() && !p.human_replay {
         return Err(PolicyError::NotAPolicy { path: p.policy.clone(), reason: "no trained variant".into() }.into());
     }
@@ -170,7 +175,8 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         }
     }
     progress.set_length((plan.len() * replayed.len()) as u64);
-    let profile_variant = [Variant::Dmw, Variant::Vanilla, Variant::StyleLabel].into_iter().find(|v| variants.contains(v)).or_else(|| variants.first().copied());
+    let profile_variant =
+        [Variant::Dmw, Variant::Vanilla, Variant::StyleLabel].into_iter().find(|v| variants.contains(v)).or_else(|| variants.first().copied());
     let mut loaded: Option<(Variant, LoadedPolicy)> = None;
     let mut timing = Timing::default();
     let instructions = crate::policy::instructions::InstructionSet::builtin();
@@ -189,7 +195,8 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         let eps = match variant {
             None => episodes::replay_human(&replayed, &p.sim),
             Some(_) => {
-                let policy = loaded.as_ref().map(|l| &l.1).ok_or_else(|| PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() })?;
+                let policy =
+                    loaded.as_ref().map(|l| &l.1).ok_or_else(|| PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() })?;
                 episodes::drive_policy(policy, &replayed, &z_p, &instructions, style, p.directness, &p.sim, p.batch)?
             }
         };
@@ -199,7 +206,10 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         if variant.is_none() || variant == profile_variant {
             if let Some((d, r)) = &profile_key {
                 if let Some((e, _)) = eps.iter().find(|(e, _)| &e.driver == d && &e.route == r) {
-                    profiles.insert(if variant.is_none() { HUMAN.into() } else { style_name(style).into() }, e.trace.iter().map(|row| row.speed_mps).collect());
+                    profiles.insert(
+                        if variant.is_none() { HUMAN.into() } else { style_name(style).into() },
+                        e.trace.iter().map(|row| row.speed_mps).collect(),
+                    );
                 }
             }
         }
@@ -224,13 +234,20 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         };
         episodes::write_rollouts(&raw, &replayed, &eps, &tag)?;
         let dataset = sdir.join("dataset");
-        let cr = convert::run(&ConvertParams { raw: raw.clone(), out: dataset.clone(), ..ConvertParams::default() }, &indicatif::ProgressBar::hidden())?;
-        let convert_diagnostics = cr.diagnostics_summary.iter().filter(|(a, _)| **a != convert::diagnostics::Action::DriverIncomplete).map(|(_, n)| n).sum();
+        let cr =
+            convert::run(&ConvertParams { raw: raw.clone(), out: dataset.clone(), ..ConvertParams::default() }, &indicatif::ProgressBar::hidden())?;
+        let convert_diagnostics =
+            cr.diagnostics_summary.iter().filter(|(a, _)| **a != convert::diagnostics::Action::DriverIncomplete).map(|(_, n)| n).sum();
         if !p.keep_raw {
             std::fs::remove_dir_all(&raw).map_err(io_at(&raw))?;
         }
         let stats = sdir.join("stats");
-        let sp = crate::stats::StatsParams { dataset: dataset.clone(), out: stats.clone(), write_dataset_stats: false, ..crate::stats::StatsParams::default() };
+        let sp = crate::stats::StatsParams {
+            dataset: dataset.clone(),
+            out: stats.clone(),
+            write_dataset_stats: false,
+            ..crate::stats::StatsParams::default()
+        };
         crate::stats::run(&sp, &indicatif::ProgressBar::hidden())?;
         let rds = Dataset::open(&dataset)?;
         let (alignment, assigned) = match &clusters {
@@ -244,7 +261,12 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         summaries.extend(eps.iter().zip(&replayed).map(|((e, cells), r)| EpisodeSummary::of(&source, variant, style, e, cells, r, &splits)));
         results.extend(rs);
         let sim_time_s: f64 = eps.iter().map(|(e, _)| e.sim_time_s).sum();
-        timing.sources.push(SourceTiming { source: source.clone(), sim_wall_s, real_time_factor: sim_time_s / sim_wall_s.max(1e-9), wall_s: source_start.elapsed().as_secs_f64() });
+        timing.sources.push(SourceTiming {
+            source: source.clone(),
+            sim_wall_s,
+            real_time_factor: sim_time_s / sim_wall_s.max(1e-9),
+            wall_s: source_start.elapsed().as_secs_f64(),
+        });
         sources.push(SourceRun {
             source,
             variant,

@@ -28,7 +28,8 @@ impl Grid {
         let _ = writeln!(out, "| {} |", self.header.join(" | "));
         let _ = writeln!(out, "|{}", "---|".repeat(self.header.len()));
         for (mean, r) in &self.rows {
-            let cells: Vec<String> = if *mean { r.iter().map(|c| if c.is_empty() { c.clone() } else { format!("**{c}**") }).collect() } else { r.clone() };
+            let cells: Vec<String> =
+                if *mean { r.iter().map(|c| if c.is_empty() { c.clone() } else { format!("**{c}**") }).collect() } else { r.clone() };
             let _ = writeln!(out, "| {} |", cells.join(" | "));
         }
         out.push('\n');
@@ -148,8 +149,15 @@ pub fn table3(r: &EvalReport) -> Option<Grid> {
 
 fn speed_plot(profiles: &BTreeMap<String, Vec<f64>>, title: &str) -> String {
     let mut s = header(&format!("Speed profiles (m/s), {title}"), 420.0, 390.0);
-    let order = [(super::HUMAN, "human (log replay)"), ("none", "no instruction"), ("conservative", "conservative"), ("neutral", "neutral"), ("aggressive", "aggressive")];
-    let series: Vec<(&str, Vec<Option<f64>>)> = order.iter().filter_map(|(k, label)| profiles.get(*k).map(|v| (*label, v.iter().map(|x| Some(*x)).collect()))).collect();
+    let order = [
+        (super::HUMAN, "human (log replay)"),
+        ("none", "no instruction"),
+        ("conservative", "conservative"),
+        ("neutral", "neutral"),
+        ("aggressive", "aggressive"),
+    ];
+    let series: Vec<(&str, Vec<Option<f64>>)> =
+        order.iter().filter_map(|(k, label)| profiles.get(*k).map(|v| (*label, v.iter().map(|x| Some(*x)).collect()))).collect();
     line_panel(&mut s, 60.0, "speed by instruction style", "frame at 5 Hz", &series, &[]);
     s.push_str("</svg>\n");
     s
@@ -180,11 +188,18 @@ fn alignment_plot(r: &EvalReport) -> Option<String> {
                 let _ = writeln!(s, "<circle cx=\"{cx:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{color}\"/>", py(v));
             }
         }
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" fill=\"{color}\">● {}</text>", x0 + 6.0, top + ph + 50.0 + 14.0 * ci as f64, esc(&method_name(c)));
+        let _ =
+            writeln!(s, "<text x=\"{}\" y=\"{}\" fill=\"{color}\">● {}</text>", x0 + 6.0, top + ph + 50.0 + 14.0 * ci as f64, esc(&method_name(c)));
     }
     for (i, row) in rows.iter().enumerate() {
         let cx = x0 + col_w * (i as f64 + 0.5);
-        let _ = writeln!(s, "<text x=\"{cx:.1}\" y=\"{}\" text-anchor=\"end\" transform=\"rotate(-60 {cx:.1} {})\" font-size=\"9\">{}</text>", top + ph + 12.0, top + ph + 12.0, esc(&row.driver_id));
+        let _ = writeln!(
+            s,
+            "<text x=\"{cx:.1}\" y=\"{}\" text-anchor=\"end\" transform=\"rotate(-60 {cx:.1} {})\" font-size=\"9\">{}</text>",
+            top + ph + 12.0,
+            top + ph + 12.0,
+            esc(&row.driver_id)
+        );
         if i > 0 && row.split != rows[i - 1].split {
             let x = x0 + col_w * i as f64;
             let _ = writeln!(s, "<line x1=\"{x:.1}\" x2=\"{x:.1}\" y1=\"{top}\" y2=\"{}\" stroke=\"#555\" stroke-dasharray=\"4 3\"/>", top + ph);
@@ -241,7 +256,13 @@ pub fn html_body(r: &EvalReport, plots: &[String]) -> String {
 }
 
 /// Writes every file into `dir` and records them in `r.files`; eval.json last.
-pub fn write(dir: &Path, r: &mut EvalReport, episodes: &[EpisodeSummary], profiles: &BTreeMap<String, Vec<f64>>, profile_title: Option<&str>) -> Result<(), EvalError> {
+pub fn write(
+    dir: &Path,
+    r: &mut EvalReport,
+    episodes: &[EpisodeSummary],
+    profiles: &BTreeMap<String, Vec<f64>>,
+    profile_title: Option<&str>,
+) -> Result<(), EvalError> {
     let put = |name: &str, bytes: &[u8]| -> Result<(), EvalError> {
         let path = dir.join(name);
         std::fs::write(&path, bytes).map_err(io_at(&path))?;

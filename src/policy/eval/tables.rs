@@ -50,7 +50,15 @@ pub struct RouteResult {
 }
 
 /// The results of one source from its episodes, its stats folder and its scored roll-outs.
-pub fn route_results(source: &str, style: EvalStyle, stats: &Path, eps: &[(Episode, Vec<usize>)], routes: &[Replayed], splits: &Splits, assigned: &[Assigned]) -> Result<Vec<RouteResult>, EvalError> {
+pub fn route_results(
+    source: &str,
+    style: EvalStyle,
+    stats: &Path,
+    eps: &[(Episode, Vec<usize>)],
+    routes: &[Replayed],
+    splits: &Splits,
+    assigned: &[Assigned],
+) -> Result<Vec<RouteResult>, EvalError> {
     let path = stats.join("route_stats.parquet");
     let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.collect().at(&path)?;
     let (d, r) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?);
@@ -117,7 +125,12 @@ fn summary(rs: &[&RouteResult]) -> Summary {
         // Travel time only means something for a route driven to its end.
         metrics: METRICS
             .iter()
-            .map(|(_, k, _)| (k.to_string(), mean(rs.iter().filter(|r| *k != "travel_time_s" || r.end == End::Completed).map(|r| r.metrics.get(*k).copied().flatten()))))
+            .map(|(_, k, _)| {
+                (
+                    k.to_string(),
+                    mean(rs.iter().filter(|r| *k != "travel_time_s" || r.end == End::Completed).map(|r| r.metrics.get(*k).copied().flatten())),
+                )
+            })
             .collect(),
         aligned_share: mean(rs.iter().map(|r| r.aligned.map(|a| if a { 1.0 } else { 0.0 }))),
     }
@@ -184,7 +197,10 @@ pub fn method_name(source: &str) -> String {
 
 pub fn build(results: &[RouteResult], sources: &[SourceRun]) -> Tables {
     let of = |src: &str| -> Vec<&RouteResult> { results.iter().filter(|r| r.source == src).collect() };
-    let table2 = sources.iter().map(|s| Table2Row { source: s.source.clone(), method: method_name(&s.source), style: s.style.clone(), summary: summary(&of(&s.source)) }).collect();
+    let table2 = sources
+        .iter()
+        .map(|s| Table2Row { source: s.source.clone(), method: method_name(&s.source), style: s.style.clone(), summary: summary(&of(&s.source)) })
+        .collect();
 
     let primary = [Variant::Dmw, Variant::Vanilla, Variant::StyleLabel]
         .into_iter()
@@ -197,7 +213,15 @@ pub fn build(results: &[RouteResult], sources: &[SourceRun]) -> Tables {
             let g = groups.entry((r.driver_id.clone(), r.scenario_type.clone())).or_insert_with(|| (r.split.clone(), BTreeMap::new()));
             g.1.entry(r.style.clone()).or_default().push(r);
         }
-        table1 = groups.into_iter().map(|((d, t), (split, by))| Table1Row { driver_id: d, split, scenario_type: t, by_style: by.into_iter().map(|(s, rs)| (s, summary(&rs))).collect() }).collect();
+        table1 = groups
+            .into_iter()
+            .map(|((d, t), (split, by))| Table1Row {
+                driver_id: d,
+                split,
+                scenario_type: t,
+                by_style: by.into_iter().map(|(s, rs)| (s, summary(&rs))).collect(),
+            })
+            .collect();
     }
 
     let scored: Vec<&SourceRun> = sources.iter().filter(|s| s.style == "none").filter(|s| s.alignment.is_some()).collect();
@@ -206,11 +230,20 @@ pub fn build(results: &[RouteResult], sources: &[SourceRun]) -> Tables {
         let mut rows: BTreeMap<String, Table3Row> = BTreeMap::new();
         for s in &scored {
             for d in &s.alignment.as_ref().map_or(&Vec::new(), |a| &a.drivers).clone() {
-                let row = rows.entry(d.driver_id.clone()).or_insert_with(|| Table3Row { driver_id: d.driver_id.clone(), split: d.split.clone(), scores: columns.iter().map(|c| (c.clone(), None)).collect() });
+                let row = rows.entry(d.driver_id.clone()).or_insert_with(|| Table3Row {
+                    driver_id: d.driver_id.clone(),
+                    split: d.split.clone(),
+                    scores: columns.iter().map(|c| (c.clone(), None)).collect(),
+                });
                 row.scores.insert(s.source.clone(), Some(d.score));
             }
         }
-        let group = |split: &str| scored.iter().map(|s| (s.source.clone(), s.alignment.as_ref().and_then(|a| if split == "id" { a.id.score } else { a.ood.score }))).collect();
+        let group = |split: &str| {
+            scored
+                .iter()
+                .map(|s| (s.source.clone(), s.alignment.as_ref().and_then(|a| if split == "id" { a.id.score } else { a.ood.score })))
+                .collect()
+        };
         Table3 { id_mean: group("id"), ood_mean: group("ood"), columns, rows: rows.into_values().collect() }
     });
     Tables { table1_variant: primary.map(|v| v.as_str().to_string()), table1, table2, table3 }
