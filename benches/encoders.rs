@@ -6,11 +6,11 @@
 //! minute); `PDD_BENCH_DATASET=DIR` uses a converted dataset instead, `PDD_BENCH_STEPS`
 //! (default 30) sets the number of timed steps.
 
+use pdd::dataset::Dataset;
 use pdd::encoders::batch::{Corpus, Profiles};
 use pdd::encoders::model::{Model, TextSource};
 use pdd::encoders::optim::AdamW;
 use pdd::encoders::{loss, tokenizer, EncoderConfig};
-use pdd::stats::scan::Dataset;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -37,7 +37,7 @@ fn main() {
     let steps: usize = std::env::var("PDD_BENCH_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(30);
     let cfg = EncoderConfig::default();
     let ds = Dataset::open(&root).expect("dataset");
-    let splits = pdd::split::compute(&pdd::split::SplitParams { dataset: root.clone(), ..Default::default() }).expect("split");
+    let splits = pdd::split::compute(&ds, &Default::default()).expect("split");
     let profiles = Profiles::read(&ds).expect("profiles");
     let tok = tokenizer::train(&profiles.texts(&splits.id_drivers).expect("profiles"), cfg.text.vocab_size).expect("tokenizer");
     let t = Instant::now();

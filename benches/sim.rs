@@ -9,12 +9,12 @@
 //! --profile dev --bench sim` (dataset/, split/splits.json, embeddings/, policy/);
 //! `PDD_BENCH_VARIANT` picks the variant (default dmw).
 
+use pdd::dataset::Dataset;
 use pdd::policy::context::Condition;
 use pdd::policy::load::LoadedPolicy;
+use pdd::policy::sim_driver::{Job, PolicyDriver};
 use pdd::policy::Variant;
-use pdd::sim::policy_driver::PolicyDriver;
 use pdd::sim::{simulate, world, Driver, Episode, ReplayDriver, SimParams};
-use pdd::stats::scan::Dataset;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -32,8 +32,8 @@ fn main() {
     let drivers: usize = std::env::var("PDD_BENCH_DRIVERS").ok().and_then(|s| s.parse().ok()).unwrap_or(usize::MAX);
     let variant = std::env::var("PDD_BENCH_VARIANT").ok().and_then(|v| Variant::ALL.into_iter().find(|x| x.as_str() == v)).unwrap_or(Variant::Dmw);
     let ds = Dataset::open(&run.join("dataset")).expect("dataset");
-    let splits = pdd::artifact::Splits::read(&run.join("split/splits.json")).expect("splits");
-    let z = pdd::augment::read_embeddings(&run.join("embeddings")).expect("embeddings");
+    let splits = pdd::dataset::Splits::read(&run.join("split/splits.json")).expect("splits");
+    let z = pdd::dataset::embeddings::read(&run.join("embeddings")).expect("embeddings");
     let policy = LoadedPolicy::load(&run.join("policy"), variant).expect("policy");
     let mut routes = Vec::new();
     for d in splits.id_drivers.iter().take(drivers) {
@@ -50,8 +50,14 @@ fn main() {
         let cond = policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition");
         BaseOnly { policy: &policy, cond, prev: None }
     });
-    let jobs: Vec<(&world::LoggedRoute, Vec<f32>)> =
-        routes.iter().map(|r| (r, policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition"))).collect();
+    let jobs: Vec<Job<'_>> = routes
+        .iter()
+        .map(|r| Job {
+            route: r,
+            camera: None,
+            cond: policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition"),
+        })
+        .collect();
     for parallel in [false, true] {
         let (p, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
         let mut rates = Vec::new();
@@ -61,11 +67,11 @@ fn main() {
             let eps: Vec<Episode> = if parallel {
                 use rayon::prelude::*;
                 jobs.par_chunks(64)
-                    .flat_map_iter(|c| pdd::sim::policy_driver::drive_many(&policy, c, &p, &veh).expect("drive"))
+                    .flat_map_iter(|c| pdd::policy::sim_driver::drive_many(&policy, c, &p, &veh).expect("drive"))
                     .map(|(e, _)| e)
                     .collect()
             } else {
-                jobs.chunks(64).flat_map(|c| pdd::sim::policy_driver::drive_many(&policy, c, &p, &veh).expect("drive")).map(|(e, _)| e).collect()
+                jobs.chunks(64).flat_map(|c| pdd::policy::sim_driver::drive_many(&policy, c, &p, &veh).expect("drive")).map(|(e, _)| e).collect()
             };
             sim = eps.iter().map(|e| e.sim_time_s).sum();
             rates.push(sim / start.elapsed().as_secs_f64());
@@ -84,9 +90,9 @@ struct BaseOnly<'a> {
 
 impl Driver for BaseOnly<'_> {
     fn act(&mut self, o: &pdd::sim::Observation<'_>) -> pdd::kinematics::Pedals {
-        let state = pdd::sim::policy_driver::state_of(o, self.prev);
+        let state = pdd::policy::sim_driver::state_of(o, self.prev);
         self.prev = Some((o.state.speed_mps, o.state.yaw_rad));
-        let (t, n) = pdd::sim::policy_driver::targets_of(o);
+        let (t, n) = o.targets();
         let pursuit = pdd::policy::residual::pursuit_steer(&self.policy.controller.vehicle, t, n);
         let d = self.policy.decide(&state, pursuit, &self.cond, None).expect("decision");
         let a = self.policy.controller.apply(o.state.speed_mps, d.base_speed_mps, d.base_steer, pdd::policy::residual::IDENTITY);

@@ -4,7 +4,7 @@
 //!
 //! `cargo bench --bench synth` (env: PDD_BENCH_RUNS, default 3; PDD_BENCH_DRIVERS, default 30).
 
-use pdd::synth::{self, SynthParams};
+use pdd::synth::{self, SynthConfig, SynthParams};
 use std::time::Instant;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -45,8 +45,13 @@ fn main() {
     let drivers: usize = std::env::var("PDD_BENCH_DRIVERS").ok().and_then(|v| v.parse().ok()).unwrap_or(30);
     let dir = tempfile::tempdir().expect("temp dir");
     println!("threads: {}", rayon::current_num_threads());
-    let default = SynthParams { out: dir.path().join("default"), drivers, ..SynthParams::default() };
+    let default =
+        SynthParams { out: dir.path().join("default"), config: SynthConfig { drivers, ..SynthConfig::default() }, ..SynthParams::default() };
     bench("default 256x128", default, runs);
-    let full = SynthParams { out: dir.path().join("full"), drivers: 1, image_width: 1024, image_height: 512, ..SynthParams::default() };
+    let full = SynthParams {
+        out: dir.path().join("full"),
+        config: SynthConfig { drivers: 1, image_width: 1024, image_height: 512, ..SynthConfig::default() },
+        ..SynthParams::default()
+    };
     bench("full-resolution 1024x512", full, runs);
 }

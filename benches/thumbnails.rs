@@ -5,7 +5,7 @@
 //! `cargo bench --bench thumbnails`
 
 use pdd::convert::images::{thumbnail, thumbnail_full_decode};
-use pdd::synth::{self, SynthParams};
+use pdd::synth::{self, SynthConfig, SynthParams};
 use std::time::Instant;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -16,7 +16,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn main() {
     let dir = tempfile::tempdir().expect("temp dir");
     let raw = dir.path().join("raw");
-    let p = SynthParams { out: raw.clone(), drivers: 1, image_width: 1024, image_height: 512, duration_scale: 0.2, ..SynthParams::default() };
+    let config = SynthConfig { drivers: 1, image_width: 1024, image_height: 512, duration_scale: 0.2, ..SynthConfig::default() };
+    let p = SynthParams { out: raw.clone(), config, ..SynthParams::default() };
     synth::run(&p, &indicatif::ProgressBar::hidden()).expect("synth runs");
     let mut jpegs = Vec::new();
     for route in std::fs::read_dir(raw.join("routes/D01")).expect("routes") {

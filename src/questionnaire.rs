@@ -258,7 +258,13 @@ fn article(word: &str) -> &'static str {
 /// age and occupation, then labelled lines for Driving Experience, Driving Style, Driving
 /// Preference and Driving Purposes. Missing answers are left out, never invented.
 pub fn render_profile_text(answers: &BTreeMap<String, Value>) -> String {
-    let mut lines = Vec::new();
+    let mut lines = vec![opening_line(answers)];
+    lines.extend([experience_line(answers), style_line(answers), preference_line(answers), purposes_line(answers)].into_iter().flatten());
+    lines.join("\n")
+}
+
+/// "A 34-year-old teacher (woman)."
+fn opening_line(answers: &BTreeMap<String, Value>) -> String {
     let occupation = text(answers, "occupation");
     let gender = match text(answers, "gender") {
         Some("female") => Some("woman"),
@@ -276,8 +282,10 @@ pub fn render_profile_text(answers: &BTreeMap<String, Value>) -> String {
     if let (Some(g), Some(_)) = (gender, occupation) {
         opening.push_str(&format!(" ({g})"));
     }
-    lines.push(format!("{opening}."));
+    format!("{opening}.")
+}
 
+fn experience_line(answers: &BTreeMap<String, Value>) -> Option<String> {
     let mut exp = Vec::new();
     if let Some(y) = int(answers, "years_driving") {
         exp.push(format!("{y} {} of driving", if y == 1 { "year" } else { "years" }));
@@ -291,17 +299,18 @@ pub fn render_profile_text(answers: &BTreeMap<String, Value>) -> String {
     if let (Some(a), Some(v)) = (int(answers, "accidents_5y"), int(answers, "violations_5y")) {
         exp.push(format!("{a} accidents and {v} violations in the last 5 years"));
     }
-    if !exp.is_empty() {
-        lines.push(format!("Driving Experience: {}.", exp.join(", ")));
-    }
+    (!exp.is_empty()).then(|| format!("Driving Experience: {}.", exp.join(", ")))
+}
 
-    if let Some(w) = text(answers, "style_word") {
-        match int(answers, "self_rated_style") {
-            Some(r) => lines.push(format!("Driving Style: {w} (self-rated {r} of 7, 1 very cautious, 7 very assertive).")),
-            None => lines.push(format!("Driving Style: {w}.")),
-        }
-    }
+fn style_line(answers: &BTreeMap<String, Value>) -> Option<String> {
+    let w = text(answers, "style_word")?;
+    Some(match int(answers, "self_rated_style") {
+        Some(r) => format!("Driving Style: {w} (self-rated {r} of 7, 1 very cautious, 7 very assertive)."),
+        None => format!("Driving Style: {w}."),
+    })
+}
 
+fn preference_line(answers: &BTreeMap<String, Value>) -> Option<String> {
     let mut pref = Vec::new();
     if let Some(s) = text(answers, "pref_speed_vs_limit") {
         pref.push(format!("drives {} the speed limit", human(s).replace("at the limit", "at")));
@@ -335,10 +344,10 @@ pub fn render_profile_text(answers: &BTreeMap<String, Value>) -> String {
         }
         pref_line.push_str(d);
     }
-    if !pref_line.is_empty() {
-        lines.push(format!("Driving Preference: {pref_line}"));
-    }
+    (!pref_line.is_empty()).then(|| format!("Driving Preference: {pref_line}"))
+}
 
+fn purposes_line(answers: &BTreeMap<String, Value>) -> Option<String> {
     let mut purposes: Vec<String> = answers
         .get("driving_purposes")
         .and_then(Value::as_array)
@@ -349,14 +358,14 @@ pub fn render_profile_text(answers: &BTreeMap<String, Value>) -> String {
     }
     let roads: Vec<String> =
         answers.get("road_types").and_then(Value::as_array).map(|v| v.iter().filter_map(Value::as_str).map(human).collect()).unwrap_or_default();
-    if !purposes.is_empty() || !roads.is_empty() {
-        let mut line = format!("Driving Purposes: {}", purposes.join(", "));
-        if !roads.is_empty() {
-            line.push_str(&format!("{}mostly on {}", if purposes.is_empty() { "" } else { "; " }, roads.join(", ")));
-        }
-        lines.push(line + ".");
+    if purposes.is_empty() && roads.is_empty() {
+        return None;
     }
-    lines.join("\n")
+    let mut line = format!("Driving Purposes: {}", purposes.join(", "));
+    if !roads.is_empty() {
+        line.push_str(&format!("{}mostly on {}", if purposes.is_empty() { "" } else { "; " }, roads.join(", ")));
+    }
+    Some(line + ".")
 }
 
 fn capitalize(s: &str) -> String {

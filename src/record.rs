@@ -73,7 +73,9 @@ pub struct FrameRecord {
     pub extra_json: String,
 }
 
-/// What an actor row is.
+/// What an actor is: the list it is logged in (`other_vehicles`, `walkers`, the
+/// `static_objects` extra), the `kind` column of the actors table, and what the simulator
+/// collides with. The one actor category type of pdd.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ActorKind {
     Vehicle,
@@ -87,6 +89,17 @@ impl ActorKind {
             ActorKind::Vehicle => "vehicle",
             ActorKind::Walker => "walker",
             ActorKind::Static => "static",
+        }
+    }
+
+    /// The kind of an actors-table row: its `kind` column, except that a CARLA `static.*`
+    /// blueprint is static whichever list a logger put it in.
+    pub fn of_row(kind: &str, type_id: &str) -> ActorKind {
+        match kind {
+            "walker" => ActorKind::Walker,
+            "static" => ActorKind::Static,
+            _ if type_id.starts_with("static.") => ActorKind::Static,
+            _ => ActorKind::Vehicle,
         }
     }
 }

@@ -1,7 +1,21 @@
 //! Output folders that never look complete before they are: work goes into
 //! `<out>.partial`, which replaces `<out>` by a rename only when everything is written.
+//! [`Staging::start`] is how every stage begins its output: it refuses an existing output
+//! without `--force`, and either starts afresh or continues an interrupted run.
 
+use crate::error::{io_at, CommonError, ParamError};
 use std::path::{Path, PathBuf};
+
+/// How a run treats an interrupted run's `<out>.partial`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Resume<'a> {
+    /// Start afresh.
+    No,
+    /// Continue in `<out>.partial` when there is one, else start afresh.
+    IfInterrupted,
+    /// Continue an interrupted run: `<out>.partial` must hold `marker`.
+    Required { marker: &'a str },
+}
 
 /// A `<out>.partial` folder being filled.
 #[derive(Debug)]
@@ -17,57 +31,52 @@ impl Staging {
         out.with_file_name(format!("{name}.partial"))
     }
 
-    /// Starts afresh: removes a stale staging folder and creates an empty one.
-    pub fn begin(out: &Path) -> std::io::Result<Self> {
+    /// Starts the output `out`: refused when it exists unless `force`; then, as `resume`
+    /// says, afresh (a stale `<out>.partial` is removed) or continuing an interrupted run in
+    /// its `<out>.partial`.
+    pub fn start(out: &Path, force: bool, resume: Resume<'_>) -> Result<Self, CommonError> {
+        refuse_existing(out, force)?;
         let tmp = Self::partial_path(out);
-        if tmp.exists() {
-            std::fs::remove_dir_all(&tmp)?;
+        match resume {
+            Resume::No if tmp.exists() => std::fs::remove_dir_all(&tmp).map_err(io_at(&tmp))?,
+            Resume::Required { marker } if !tmp.join(marker).is_file() => {
+                return Err(CommonError::NothingToResume { path: tmp, marker: marker.to_string() })
+            }
+            _ => {}
         }
-        std::fs::create_dir_all(&tmp)?;
+        std::fs::create_dir_all(&tmp).map_err(io_at(&tmp))?;
         Ok(Staging { tmp, out: out.to_path_buf() })
     }
 
-    /// Continues in an existing staging folder (an interrupted run), or starts afresh.
-    pub fn resume(out: &Path) -> std::io::Result<Self> {
-        let tmp = Self::partial_path(out);
-        std::fs::create_dir_all(&tmp)?;
-        Ok(Staging { tmp, out: out.to_path_buf() })
+    /// For a resumed run: file `name` of the staging folder (written when the interrupted run
+    /// started) must hold `bytes`, else parameter `field` differs from the interrupted run's.
+    pub fn ensure_unchanged(&self, name: &str, bytes: &[u8], field: &str) -> Result<(), ParamError> {
+        let path = self.tmp.join(name);
+        if std::fs::read(&path).ok().as_deref() == Some(bytes) {
+            Ok(())
+        } else {
+            Err(ParamError::new(field, format!("differs from the interrupted run's {}", path.display())))
+        }
     }
 
     /// Replaces `out` (if any) with the finished staging folder.
-    pub fn finish(self) -> std::io::Result<()> {
+    pub fn finish(self) -> Result<(), CommonError> {
         if self.out.exists() {
-            std::fs::remove_dir_all(&self.out)?;
+            std::fs::remove_dir_all(&self.out).map_err(io_at(&self.out))?;
         }
-        std::fs::rename(&self.tmp, &self.out)
+        std::fs::rename(&self.tmp, &self.out).map_err(io_at(&self.out))
     }
 
     /// Drops the staging folder (a run that must not leave anything behind).
-    pub fn abandon(self) -> std::io::Result<()> {
-        std::fs::remove_dir_all(&self.tmp)
+    pub fn abandon(self) -> Result<(), CommonError> {
+        std::fs::remove_dir_all(&self.tmp).map_err(io_at(&self.tmp))
     }
 }
 
-/// The output errors every stage shares: an output that exists without `--force`, and a
-/// failed read or write, with the path.
-#[derive(Debug, thiserror::Error)]
-pub enum OutputError {
-    #[error("{0} exists; pass --force to replace it")]
-    Exists(PathBuf),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
-}
-
-/// Maps an I/O error to [`OutputError::Io`] at `path`.
-pub fn io_at(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError {
-    let path = path.to_path_buf();
-    move |source| OutputError::Io { path, source }
-}
-
-/// Refuses an existing output unless it may be replaced.
-pub fn refuse_existing(out: &Path, force: bool) -> Result<(), OutputError> {
+/// Refuses an existing output (a folder or a file) unless it may be replaced.
+pub fn refuse_existing(out: &Path, force: bool) -> Result<(), CommonError> {
     if out.exists() && !force {
-        return Err(OutputError::Exists(out.to_path_buf()));
+        return Err(CommonError::Exists(out.to_path_buf()));
     }
     Ok(())
 }

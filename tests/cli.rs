@@ -12,12 +12,25 @@ fn help_documents_every_option_and_its_default() {
     let out = pdd().args(["synth", "--help"]).output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    for flag in
-        ["--out", "--drivers", "--seed", "--image-size", "--duration-scale", "--fov", "--jpeg-quality", "--gzip", "--force", "--jobs", "--json"]
-    {
+    for flag in [
+        "--out",
+        "--drivers",
+        "--seed",
+        "--image-size",
+        "--image-width",
+        "--image-height",
+        "--duration-scale",
+        "--fov",
+        "--jpeg-quality",
+        "--gzip",
+        "--force",
+        "--jobs",
+        "--json",
+    ] {
         assert!(text.contains(flag), "synth --help lacks {flag}");
     }
-    for default in ["[default: 30]", "[default: 256x128]", "[default: 1]", "[default: 110]", "[default: pdd-raw]"] {
+    // The defaults are the library's (SynthParams::default()).
+    for default in ["[default: 30]", "[default: 256]", "[default: 128]", "[default: 1]", "[default: 110]", "[default: pdd-raw]"] {
         assert!(text.contains(default), "synth --help lacks {default}");
     }
     let top = String::from_utf8(pdd().arg("--help").output().unwrap().stdout).unwrap();
@@ -47,7 +60,7 @@ fn synth_json_report_counts_what_it_wrote() {
     // A second run into the same directory fails with exit code 2 and names the directory.
     let again = pdd().args(["synth", "--drivers", "1", "--out"]).arg(&out_dir).output().unwrap();
     assert_eq!(again.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&again.stderr).contains("already exists"));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("exists; pass --force"));
 
     // Bad flags are rejected before any work.
     let bad = pdd().args(["synth", "--image-size", "big", "--out"]).arg(tmp.path().join("x")).output().unwrap();

@@ -421,9 +421,7 @@ fn image_modes_store_sizes_thumbnails_and_jpeg_bytes() {
     let p = ConvertParams {
         raw: raw.clone(),
         out: ds.clone(),
-        images: convert::ImageMode::Thumbnails,
-        thumb_width: 16,
-        thumb_height: 8,
+        config: convert::ConvertConfig { images: convert::ImageMode::Thumbnails, thumb_width: 16, thumb_height: 8, ..Default::default() },
         ..ConvertParams::default()
     };
     convert::run(&p, &hidden()).unwrap();
@@ -442,8 +440,8 @@ fn image_modes_store_sizes_thumbnails_and_jpeg_bytes() {
 
     // embed: the original bytes.
     let ds = tmp.path().join("embed");
-    convert::run(&ConvertParams { raw: raw.clone(), out: ds.clone(), images: convert::ImageMode::Embed, ..ConvertParams::default() }, &hidden())
-        .unwrap();
+    let config = convert::ConvertConfig { images: convert::ImageMode::Embed, ..Default::default() };
+    convert::run(&ConvertParams { raw: raw.clone(), out: ds.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
     let im = read_parquet(&ds.join(convert::partition("images", d, r)));
     assert_eq!(bins(&im, "jpeg"), jpegs);
 }
@@ -519,7 +517,8 @@ fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
     write_json(&run2.join("route.json"), &meta);
 
     let ds = tmp.path().join("ds");
-    let p = ConvertParams { raw: runs.clone(), out: ds.clone(), source: convert::SourceKind::DmwMetric, ..ConvertParams::default() };
+    let config = convert::ConvertConfig { source: convert::SourceKind::DmwMetric, ..Default::default() };
+    let p = ConvertParams { raw: runs.clone(), out: ds.clone(), config, ..ConvertParams::default() };
     let report = convert::run(&p, &hidden()).unwrap();
     assert_eq!(report.counts.routes, 2);
     let manifest: Manifest = serde_json::from_slice(&std::fs::read(ds.join("manifest.json")).unwrap()).unwrap();
@@ -612,7 +611,8 @@ fn pdd_release_layout_converts_with_boxes_and_images_by_step() {
     std::fs::write(run.join("images/2.png"), &png).unwrap();
 
     let ds = tmp.path().join("ds");
-    let p = ConvertParams { raw: root.clone(), out: ds.clone(), source: convert::SourceKind::PddRelease, ..ConvertParams::default() };
+    let config = convert::ConvertConfig { source: convert::SourceKind::PddRelease, ..Default::default() };
+    let p = ConvertParams { raw: root.clone(), out: ds.clone(), config, ..ConvertParams::default() };
     let report = convert::run(&p, &hidden()).unwrap();
     assert_eq!(report.counts.routes, 1);
     let fr = read_parquet(&ds.join(convert::partition("frames", "driver_07", "ParkingCutIn")));

@@ -24,10 +24,12 @@ fn fixture() -> &'static Fixture {
         let dir = tempfile::tempdir().unwrap();
         let raw = make_raw(dir.path(), 6);
         let dataset = dir.path().join("ds");
-        let cp = ConvertParams { raw, out: dataset.clone(), images: ImageMode::Thumbnails, ..ConvertParams::default() };
+        let config = pdd::convert::ConvertConfig { images: ImageMode::Thumbnails, ..Default::default() };
+        let cp = ConvertParams { raw, out: dataset.clone(), config, ..ConvertParams::default() };
         convert::run(&cp, &hidden()).unwrap();
         let splits = dir.path().join("splits.json");
-        split::run(&SplitParams { dataset: dataset.clone(), out: splits.clone(), ood: 1, ..SplitParams::default() }).unwrap();
+        let config = pdd::split::SplitConfig { ood: 1, ..Default::default() };
+        split::run(&SplitParams { dataset: dataset.clone(), out: splits.clone(), config, ..SplitParams::default() }, &hidden()).unwrap();
         Fixture { dir, dataset, splits }
     })
 }
@@ -99,7 +101,7 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     assert!(csv.lines().all(|l| l.split(',').count() == width), "{csv}");
     assert!(csv.lines().last().unwrap().starts_with("6,"));
     // The artifact names the split and what it learned from; validate finds no leak.
-    let (meta, leaks) = pdd::artifact::validate_artifact(&a.out).unwrap();
+    let (meta, leaks) = pdd::dataset::artifact::validate_artifact(&a.out).unwrap();
     assert_eq!(meta.kind, "encoders");
     assert!(leaks.is_empty(), "{leaks:?}");
     // Same seed, same bytes.
@@ -133,7 +135,8 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     // And with another split.
     d.config.train.lr = small().train.lr;
     let other = fixture().dir.path().join("other-splits.json");
-    split::run(&SplitParams { dataset: fixture().dataset.clone(), out: other.clone(), ood: 2, force: true, ..SplitParams::default() }).unwrap();
+    let config = pdd::split::SplitConfig { ood: 2, ..Default::default() };
+    split::run(&SplitParams { dataset: fixture().dataset.clone(), out: other.clone(), force: true, config }, &hidden()).unwrap();
     d.splits = Some(other);
     assert!(encoders::run_train(&d, &hidden(), &mut |_| {}).unwrap_err().to_string().contains("splits"));
 
@@ -142,15 +145,17 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     assert_eq!(e.heldout.as_ref().unwrap().top1, h.top1);
     // embed: every driver, OOD included, from the saved model; z_b per window on request.
     let emb = fixture().dir.path().join("emb");
-    let r =
-        encoders::run_embed(&EmbedParams { model: a.out.clone(), dataset: fixture().dataset.clone(), out: emb.clone(), windows: true, force: true })
-            .unwrap();
+    let r = encoders::run_embed(
+        &EmbedParams { model: a.out.clone(), dataset: fixture().dataset.clone(), out: emb.clone(), windows: true, force: true },
+        &hidden(),
+    )
+    .unwrap();
     assert_eq!((r.drivers, r.id_drivers, r.ood_drivers), (6, 5, 1));
-    let z = pdd::augment::read_embeddings(&emb).unwrap();
+    let z = pdd::dataset::embeddings::read(&emb).unwrap();
     assert_eq!(z.len(), 6);
     assert!(z.values().all(|v| v.len() == 32 && v.iter().all(|x| x.is_finite())));
     let loaded = encoders::load_model(&a.out).unwrap();
-    let ds = pdd::stats::scan::Dataset::open(&fixture().dataset).unwrap();
+    let ds = pdd::dataset::Dataset::open(&fixture().dataset).unwrap();
     let drivers: Vec<String> = z.keys().cloned().collect();
     let texts = encoders::batch::Profiles::read(&ds).unwrap().texts(&drivers).unwrap();
     let again = loaded
@@ -174,7 +179,7 @@ fn encoders_partial(p: &TrainParams) -> PathBuf {
 
 /// A model over the fixture's tokenizer, and a tokenized pair of profiles.
 fn tiny_model(cfg: &EncoderConfig) -> (Model, tokenizers::Tokenizer, Vec<String>) {
-    let ds = pdd::stats::scan::Dataset::open(&fixture().dataset).unwrap();
+    let ds = pdd::dataset::Dataset::open(&fixture().dataset).unwrap();
     let texts: Vec<String> = ds.profile_texts().unwrap().into_values().flatten().collect();
     let tok = tokenizer::train(&texts, 400).unwrap();
     let n = pdd::encoders::data::feature_names(&cfg.route.inputs).len();
@@ -411,7 +416,7 @@ fn a_tiny_pretrained_bert_loads_matches_a_reference_forward_and_trains_frozen_or
     use pdd::encoders::bert::{self, Bert};
     let f = fixture();
     let dir = f.dir.path().join("tiny-bert");
-    let ds = pdd::stats::scan::Dataset::open(&f.dataset).unwrap();
+    let ds = pdd::dataset::Dataset::open(&f.dataset).unwrap();
     let texts: Vec<String> = ds.profile_texts().unwrap().into_values().flatten().collect();
     let tok = tokenizer::train(&texts, 300).unwrap();
     std::fs::create_dir_all(&dir).unwrap();

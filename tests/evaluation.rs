@@ -2,10 +2,11 @@
 //! drivers' latent style), the leakage check of artifacts, and `pdd align-score`.
 
 use pdd::align::{self, AlignParams};
-use pdd::artifact::{self, ArtifactMeta, Splits, ARTIFACT_FILE};
-use pdd::cluster::{self, ClusterParams, Clusters};
+use pdd::cluster::{self, ClusterConfig, ClusterParams, Clusters};
 use pdd::convert::{self, ConvertParams};
-use pdd::split::{self, SplitParams};
+use pdd::dataset::artifact::{self, ArtifactMeta, ARTIFACT_FILE};
+use pdd::dataset::Splits;
+use pdd::split::{self, SplitConfig, SplitParams};
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
@@ -28,15 +29,22 @@ fn fixture() -> &'static Fixture {
         let dataset = dir.path().join("ds");
         convert::run(&ConvertParams { raw: raw.clone(), out: dataset.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
         let splits = dir.path().join("splits.json");
-        split::run(&SplitParams { dataset: dataset.clone(), out: splits.clone(), ood: 2, ..SplitParams::default() }).unwrap();
+        split::run(
+            &SplitParams {
+                dataset: dataset.clone(),
+                out: splits.clone(),
+                config: SplitConfig { ood: 2, ..SplitConfig::default() },
+                ..SplitParams::default()
+            },
+            &hidden(),
+        )
+        .unwrap();
         let clusters = dir.path().join("clusters");
-        cluster::run(ClusterParams {
-            dataset: dataset.clone(),
-            splits: splits.clone(),
-            out: clusters.clone(),
-            k: Some(2),
-            ..ClusterParams::default()
-        })
+        let config = ClusterConfig { k: Some(2), ..ClusterConfig::default() };
+        cluster::run(
+            &ClusterParams { dataset: dataset.clone(), splits: splits.clone(), out: clusters.clone(), config, ..ClusterParams::default() },
+            &hidden(),
+        )
         .unwrap();
         Fixture { dir, raw, dataset, splits, clusters }
     })
@@ -51,11 +59,20 @@ fn split_is_deterministic_and_disjoint() {
     assert!(s.id_drivers.iter().all(|d| !s.ood_drivers.contains(d)));
     assert!(s.train_routes.iter().all(|r| !s.test_routes.contains(r)));
     let again = f.dir.path().join("again.json");
-    split::run(&SplitParams { dataset: f.dataset.clone(), out: again.clone(), ood: 2, ..SplitParams::default() }).unwrap();
+    split::run(
+        &SplitParams {
+            dataset: f.dataset.clone(),
+            out: again.clone(),
+            config: SplitConfig { ood: 2, ..SplitConfig::default() },
+            ..SplitParams::default()
+        },
+        &hidden(),
+    )
+    .unwrap();
     assert_eq!(std::fs::read(&again).unwrap(), std::fs::read(&f.splits).unwrap());
     assert!(matches!(
-        split::run(&SplitParams { dataset: f.dataset.clone(), out: again, ..SplitParams::default() }),
-        Err(split::SplitError::Output(pdd::staging::OutputError::Exists(_)))
+        split::run(&SplitParams { dataset: f.dataset.clone(), out: again, ..SplitParams::default() }, &hidden()),
+        Err(split::SplitError::Common(pdd::error::CommonError::Exists(_)))
     ));
 }
 
@@ -81,8 +98,12 @@ fn clusters_follow_the_latent_style_and_reassign_consistently() {
     assert!((a - b).abs() > spread(&groups[0], a).max(spread(&groups[1], b)), "cluster means {a} {b}: {groups:?}");
     // Same inputs, same bytes.
     let again = f.dir.path().join("clusters-again");
-    cluster::run(ClusterParams { dataset: f.dataset.clone(), splits: f.splits.clone(), out: again.clone(), k: Some(2), ..ClusterParams::default() })
-        .unwrap();
+    let config = ClusterConfig { k: Some(2), ..ClusterConfig::default() };
+    cluster::run(
+        &ClusterParams { dataset: f.dataset.clone(), splits: f.splits.clone(), out: again.clone(), config, ..ClusterParams::default() },
+        &hidden(),
+    )
+    .unwrap();
     assert_eq!(std::fs::read(again.join("clusters.json")).unwrap(), std::fs::read(f.clusters.join("clusters.json")).unwrap());
 }
 
@@ -112,8 +133,9 @@ fn alignment_score_of_human_replay_beats_chance() {
     let out = f.dir.path().join("align");
     // The dataset itself as "roll-outs": identical to the human replay on test routes, and
     // every training-route log is left out.
-    let p = AlignParams { clusters: f.clusters.clone(), rollouts: Some(f.dataset.clone()), out: out.clone(), ..AlignParams::default() };
-    let r = align::run(&p).unwrap();
+    let config = pdd::align::AlignConfig { rollouts: Some(f.dataset.clone()), ..Default::default() };
+    let p = AlignParams { clusters: f.clusters.clone(), out: out.clone(), config, ..AlignParams::default() };
+    let r = align::run(&p, &hidden()).unwrap();
     let (human, policy) = (&r.sources[0], &r.sources[1]);
     assert_eq!(human.source, "human replay");
     assert_eq!(human.drivers, policy.drivers);
@@ -153,7 +175,7 @@ fn write_embeddings(dir: &std::path::Path, z: &[(String, Vec<f32>)]) {
         ("z_p", std::sync::Arc::new(zs.finish()) as arrow::array::ArrayRef),
     ])
     .unwrap();
-    let f = std::fs::File::create(dir.join(pdd::augment::EMBEDDINGS_FILE)).unwrap();
+    let f = std::fs::File::create(dir.join(pdd::dataset::embeddings::EMBEDDINGS_FILE)).unwrap();
     let mut w = parquet::arrow::ArrowWriter::try_new(f, batch.schema(), None).unwrap();
     w.write(&batch).unwrap();
     w.close().unwrap();
@@ -193,7 +215,7 @@ fn augmentation_scales_towards_the_counter_driver() {
         splits: Some(f.splits.clone()),
         ..Default::default()
     };
-    let r = augment::run(&p).unwrap();
+    let r = augment::run(&p, &hidden()).unwrap();
     assert_eq!(r.counter_drivers.len(), s.id_drivers.len(), "in-distribution drivers only");
     let zmap: std::collections::BTreeMap<&str, &Vec<f32>> = z.iter().map(|(d, v)| (d.as_str(), v)).collect();
     let cos = |a: &[f32], b: &[f32]| {
@@ -253,7 +275,7 @@ fn augmentation_scales_towards_the_counter_driver() {
         dataset: f.dataset.clone(),
         splits: f.splits.clone(),
         out: shards.clone(),
-        format: pdd::export::ShardFormat::Parquet,
+        config: pdd::export::ExportConfig { format: pdd::export::ShardFormat::Parquet, ..Default::default() },
         embeddings: Some(f.dir.path().join("emb")),
         augment: Some(out.clone()),
         ..Default::default()
@@ -292,7 +314,9 @@ fn augmentation_scales_towards_the_counter_driver() {
     assert!(seen > 0);
 
     // The paper's literal ratio is the reciprocal.
-    let paper = augment::run(&AugmentParams { out: f.dir.path().join("aug-paper"), ratio: Ratio::Paper, ..p }).unwrap();
+    let paper =
+        augment::run(&AugmentParams { out: f.dir.path().join("aug-paper"), config: augment::AugmentConfig { ratio: Ratio::Paper }, ..p }, &hidden())
+            .unwrap();
     assert_eq!(paper.frames, r.frames);
     let sp = f64s(&read_parquet(&f.dir.path().join("aug-paper/augmented.parquet")), "scale_throttle");
     for i in 0..aug.num_rows() {

@@ -1,9 +1,9 @@
 //! `pdd export`: deterministic shards for a seed, bounded shard sizes, split grouping,
 //! thumbnails, and index.json agreeing with the files.
 
-use pdd::convert::{self, ConvertParams, ImageMode};
-use pdd::export::{self, ExportImages, ExportParams, ShardFormat};
-use pdd::split::{self, SplitParams};
+use pdd::convert::{self, ConvertConfig, ConvertParams, ImageMode};
+use pdd::export::{self, ExportConfig, ExportImages, ExportParams, ShardFormat};
+use pdd::split::{self, SplitConfig, SplitParams};
 
 mod common;
 use common::{hidden, make_raw, tree_bytes};
@@ -13,18 +13,14 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     let tmp = tempfile::tempdir().unwrap();
     let raw = make_raw(tmp.path(), 3);
     let ds = tmp.path().join("ds");
-    convert::run(&ConvertParams { raw, out: ds.clone(), images: ImageMode::Thumbnails, ..ConvertParams::default() }, &hidden()).unwrap();
+    let config = ConvertConfig { images: ImageMode::Thumbnails, ..ConvertConfig::default() };
+    convert::run(&ConvertParams { raw, out: ds.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
     let splits = tmp.path().join("splits.json");
-    split::run(&SplitParams { dataset: ds.clone(), out: splits.clone(), ood: 1, ..SplitParams::default() }).unwrap();
-    let base = ExportParams {
-        dataset: ds.clone(),
-        splits: splits.clone(),
-        shard_size_bytes: 64 << 10,
-        window: 3,
-        stride: 2,
-        images: ExportImages::Thumbnails,
-        ..ExportParams::default()
-    };
+    let config = SplitConfig { ood: 1, ..SplitConfig::default() };
+    split::run(&SplitParams { dataset: ds.clone(), out: splits.clone(), config, ..SplitParams::default() }, &hidden()).unwrap();
+    let config = ExportConfig { shard_size_bytes: 64 << 10, window: 3, stride: 2, images: ExportImages::Thumbnails, ..ExportConfig::default() };
+    let base = ExportParams { dataset: ds.clone(), splits: splits.clone(), config, ..ExportParams::default() };
+    let with = |c: ExportConfig| ExportParams { config: c, ..base.clone() };
 
     let a = tmp.path().join("a");
     let ia = export::run(&ExportParams { out: a.clone(), ..base.clone() }, &hidden()).unwrap();
@@ -37,7 +33,7 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
         assert_eq!(ba, bb, "{na} differs between runs with the same seed");
     }
     let c = tmp.path().join("c");
-    export::run(&ExportParams { out: c.clone(), seed: 8, ..base.clone() }, &hidden()).unwrap();
+    export::run(&ExportParams { out: c.clone(), ..with(ExportConfig { seed: 8, ..base.config.clone() }) }, &hidden()).unwrap();
     assert_ne!(std::fs::read(a.join("train-000000.tar")).unwrap(), std::fs::read(c.join("train-000000.tar")).unwrap(), "another seed, another order");
 
     // Every shard is listed with its true size and checksum, and stays under the bound.
@@ -58,7 +54,8 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     // Parquet shards: the same samples, named {split}-{i}-of-{n}, each closed once it passes
     // the bound (so at most one row group of 64 samples over it).
     let pq = tmp.path().join("pq");
-    let ip = export::run(&ExportParams { out: pq.clone(), format: ShardFormat::Parquet, ..base.clone() }, &hidden()).unwrap();
+    let ip = export::run(&ExportParams { out: pq.clone(), ..with(ExportConfig { format: ShardFormat::Parquet, ..base.config.clone() }) }, &hidden())
+        .unwrap();
     assert_eq!(ip.samples, ia.samples);
     for split in ["train", "id_test", "ood_test"] {
         let mine: Vec<_> = ip.shards.iter().filter(|s| s.split == split).collect();
@@ -73,13 +70,13 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     // Thumbnails need a dataset that has them; JPEGs are read from the source.
     let ref_ds = tmp.path().join("ref");
     convert::run(&ConvertParams { raw: tmp.path().join("raw"), out: ref_ds.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
-    let e = export::run(
-        &ExportParams { dataset: ref_ds.clone(), out: tmp.path().join("x"), images: ExportImages::Thumbnails, ..base.clone() },
-        &hidden(),
-    )
-    .unwrap_err();
+    let e = export::run(&ExportParams { dataset: ref_ds.clone(), out: tmp.path().join("x"), ..base.clone() }, &hidden()).unwrap_err();
     assert!(e.to_string().contains("--images thumbnails"), "{e}");
     assert!(!tmp.path().join("x").exists() && !tmp.path().join("x.partial").exists());
-    let j = export::run(&ExportParams { dataset: ref_ds, out: tmp.path().join("j"), images: ExportImages::Jpeg, ..base }, &hidden()).unwrap();
+    let j = export::run(
+        &ExportParams { dataset: ref_ds, out: tmp.path().join("j"), ..with(ExportConfig { images: ExportImages::Jpeg, ..base.config.clone() }) },
+        &hidden(),
+    )
+    .unwrap();
     assert_eq!(j.samples, ia.samples, "same windows whatever the images");
 }

@@ -3,8 +3,8 @@
 //! downstream of it, and `--from` / `--only`.
 
 use pdd::align::AlignReport;
-use pdd::artifact::Splits;
 use pdd::cluster::Clusters;
+use pdd::dataset::Splits;
 use pdd::pipeline::{self, PipelineConfig, Selection};
 
 mod common;
@@ -51,15 +51,15 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     }
     // The encoders trained on the split's in-distribution drivers; every driver has a z_p,
     // augmentation paired the ID drivers, and the shards carry both.
-    let meta = pdd::artifact::ArtifactMeta::read(&run.join("encoders")).unwrap();
+    let meta = pdd::dataset::artifact::ArtifactMeta::read(&run.join("encoders")).unwrap();
     assert_eq!(meta.trained_drivers, splits.id_drivers);
-    assert_eq!(pdd::augment::read_embeddings(&run.join("embeddings")).unwrap().len(), 4);
+    assert_eq!(pdd::dataset::embeddings::read(&run.join("embeddings")).unwrap().len(), 4);
     let aug: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("augment/summary.json")).unwrap()).unwrap();
     assert_eq!(aug["counter_drivers"].as_array().unwrap().len(), 3);
     let names: Vec<&str> = index["features"].as_array().unwrap().iter().map(|f| f["name"].as_str().unwrap()).collect();
     assert!(names.contains(&"z_p") && names.contains(&"aug_action"), "{names:?}");
     // The policy trained its variants on the same in-distribution drivers.
-    let pmeta = pdd::artifact::ArtifactMeta::read(&run.join("policy")).unwrap();
+    let pmeta = pdd::dataset::artifact::ArtifactMeta::read(&run.join("policy")).unwrap();
     assert_eq!((pmeta.kind.as_str(), &pmeta.trained_drivers), ("policy", &splits.id_drivers));
     assert_eq!(pmeta.trained_routes, splits.train_routes);
     assert!(run.join("policy/dmw/model.safetensors").is_file() && run.join("policy/no-profile/model.safetensors").is_file());

@@ -30,7 +30,8 @@ fn fixture() -> &'static Fixture {
         let d = |s: &str| dir.path().join(s);
         let raw = make_raw(dir.path(), 5);
         convert::run(&ConvertParams { raw, out: d("ds"), ..ConvertParams::default() }, &hidden()).unwrap();
-        split::run(&SplitParams { dataset: d("ds"), out: d("splits.json"), ood: 1, ..SplitParams::default() }).unwrap();
+        let config = pdd::split::SplitConfig { ood: 1, ..Default::default() };
+        split::run(&SplitParams { dataset: d("ds"), out: d("splits.json"), config, ..SplitParams::default() }, &hidden()).unwrap();
         let mut e = EncoderConfig::default();
         (e.text.d_model, e.text.layers, e.text.heads, e.text.ff, e.text.vocab_size) = (16, 1, 2, 32, 300);
         (e.route.d_model, e.route.layers, e.route.heads, e.route.ff, e.route.window, e.route.stride) = (16, 1, 2, 32, 4, 4);
@@ -45,16 +46,19 @@ fn fixture() -> &'static Fixture {
             force: false,
         };
         encoders::run_train(&tp, &hidden(), &mut |_| {}).unwrap();
-        encoders::run_embed(&EmbedParams { model: d("enc"), dataset: d("ds"), out: d("emb"), windows: false, force: false }).unwrap();
+        encoders::run_embed(&EmbedParams { model: d("enc"), dataset: d("ds"), out: d("emb"), windows: false, force: false }, &hidden()).unwrap();
         stats::run(&StatsParams { dataset: d("ds"), out: d("stats"), ..StatsParams::default() }, &hidden()).unwrap();
-        augment::run(&AugmentParams {
-            dataset: d("ds"),
-            embeddings: d("emb"),
-            stats: d("stats"),
-            out: d("aug"),
-            splits: Some(d("splits.json")),
-            ..AugmentParams::default()
-        })
+        augment::run(
+            &AugmentParams {
+                dataset: d("ds"),
+                embeddings: d("emb"),
+                stats: d("stats"),
+                out: d("aug"),
+                splits: Some(d("splits.json")),
+                ..AugmentParams::default()
+            },
+            &hidden(),
+        )
         .unwrap();
         Fixture { dataset: d("ds"), splits: d("splits.json"), embeddings: d("emb"), augment: d("aug"), dir }
     })
@@ -118,10 +122,10 @@ fn bc_beats_a_constant_action_and_grpo_follows_the_style_instructions() {
         assert!(p.out.join(f).is_file(), "{f}");
     }
     assert!(!p.out.join("dmw/optimizer.safetensors").exists());
-    let (meta, leaks) = pdd::artifact::validate_artifact(&p.out).unwrap();
+    let (meta, leaks) = pdd::dataset::artifact::validate_artifact(&p.out).unwrap();
     assert_eq!(meta.kind, "policy");
     assert!(leaks.is_empty(), "{leaks:?}");
-    let ood: Vec<String> = pdd::artifact::Splits::read(&fixture().splits).unwrap().ood_drivers;
+    let ood: Vec<String> = pdd::dataset::Splits::read(&fixture().splits).unwrap().ood_drivers;
     assert!(meta.trained_drivers.iter().all(|d| !ood.contains(d)));
 }
 
@@ -160,7 +164,7 @@ fn every_variant_trains_deterministically_and_resumes_exactly() {
 #[test]
 fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     let mut cfg = small(&[Variant::Dmw]);
-    cfg.inputs = vec![policy::hyperparams::ObsInput::State, policy::hyperparams::ObsInput::Image];
+    cfg.inputs = vec![policy::params::ObsInput::State, policy::params::ObsInput::Image];
     (cfg.bc.epochs, cfg.grpo.steps, cfg.grpo.eval_every) = (1, 10, 10);
     let p = params("pol-image", cfg);
     let r = policy::run_train(&p, &hidden()).unwrap();
@@ -170,21 +174,24 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     // The CNN's features feed the trunk: its first layer is 15 state + 16 image features wide.
     assert_eq!(w["base.trunk1.weight"].dims(), &[64, 15 + 16]);
     // In the simulator it sees the logged frame nearest along the path.
-    use pdd::sim::{policy_driver::PolicyDriver, simulate, world, SimParams};
+    use pdd::policy::sim_driver::PolicyDriver;
+    use pdd::sim::camera::Camera;
+    use pdd::sim::{simulate_with_camera, world, SimParams};
     let f = fixture();
     let pol = pdd::policy::load::LoadedPolicy::load(&p.out, Variant::Dmw).unwrap();
     assert_eq!(pol.image_size(), Some([32, 16]));
-    let ds = pdd::stats::scan::Dataset::open(&f.dataset).unwrap();
-    let splits = pdd::artifact::Splits::read(&f.splits).unwrap();
+    let ds = pdd::dataset::Dataset::open(&f.dataset).unwrap();
+    let splits = pdd::dataset::Splits::read(&f.splits).unwrap();
     let driver = splits.id_drivers[0].clone();
-    let r = world::load(&ds, &driver, &splits.test_routes[0]).unwrap().with_camera(&ds, [32, 16]).unwrap();
-    let t = r.logged_thumbnails(&ds, [32, 16]).unwrap();
+    let r = world::load(&ds, &driver, &splits.test_routes[0]).unwrap();
+    let camera = Camera::for_route(&ds, &r, [32, 16]).unwrap();
+    let t = pdd::sim::camera::logged_thumbnails(&ds, &r, [32, 16]).unwrap();
     assert_eq!((t.pixels.len(), t.missing), (r.frames.len() * 32 * 16 * 3, 0));
     assert!(t.frame(0).iter().any(|&b| b > 0), "a rendered frame is not black");
     // On a synthetic PDD the scene is re-rendered: from the logged pose with the logged
     // actors, it looks like the logged frame (JPEG and downscaling apart).
-    let cam = r.camera.as_ref().unwrap();
-    assert!(matches!(cam, pdd::sim::camera::Camera::Synth(_)));
+    let cam = &camera;
+    assert!(matches!(cam, Camera::Synth(_)));
     for k in [0, r.frames.len() / 2, r.frames.len() - 1] {
         let lf = r.frames[k];
         let o = pdd::sim::Observation {
@@ -195,17 +202,18 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
             d_m: 0.0,
             log_frame: k,
             route: &r,
+            camera: Some(cam),
             front: None,
         };
-        let img = cam.image(&o);
+        let img = o.image().unwrap();
         let diff = img.iter().zip(t.frame(k)).map(|(a, b)| (*a as f64 - *b as f64).abs()).sum::<f64>() / img.len() as f64;
         // Measured: 3.3 to 3.4 (JPEG and downscaling apart).
         assert!(diff < 6.0, "frame {k}: re-rendered differs from the log by {diff:.1} / 255 on average");
     }
-    let z = pdd::augment::read_embeddings(&f.embeddings).unwrap();
+    let z = pdd::dataset::embeddings::read(&f.embeddings).unwrap();
     let cond = pol.condition(&z, &pdd::policy::context::Condition { driver, instruction: None }).unwrap();
     let mut d = PolicyDriver::new(&pol, cond.clone());
-    let e = simulate(&r, &mut d, &SimParams::default(), &pdd::kinematics::VehicleParams::default());
+    let e = simulate_with_camera(&r, Some(&camera), &mut d, &SimParams::default(), &pdd::kinematics::VehicleParams::default());
     assert!(d.error.is_none() && e.trace.len() > 1, "{:?}", d.error);
     // The image reaches the network: a black frame gives another base speed.
     let state = [10.0, 0.3, 0.0, 0.0, 0.0, 0.0, 30.0, 10.0, 0.0, 10.0, 100.0, 0.0, 10.0, 0.0, 0.0];
@@ -221,10 +229,13 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
         dataset: f.dataset.clone(),
         embeddings: Some(f.embeddings.clone()),
         out: f.dir.path().join("eval-image"),
-        drivers: vec![splits.id_drivers[0].clone()],
-        styles: vec![Style::Aggressive],
-        human_replay: false,
         force: true,
+        config: pdd::policy::eval::EvalConfig {
+            drivers: vec![splits.id_drivers[0].clone()],
+            styles: vec![Style::Aggressive],
+            human_replay: false,
+            ..Default::default()
+        },
         ..Default::default()
     };
     let r = pdd::policy::eval::run(&ep, &hidden()).unwrap();
@@ -235,7 +246,7 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
 fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     use pdd::policy::context::Condition;
     use pdd::policy::load::LoadedPolicy;
-    use pdd::sim::policy_driver::{state_of, PolicyDriver};
+    use pdd::policy::sim_driver::{state_of, PolicyDriver};
     use pdd::sim::{simulate, world, Observation, SimParams};
     let f = fixture();
     let mut cfg = small(&[Variant::Dmw]);
@@ -244,8 +255,8 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     policy::run_train(&p, &hidden()).unwrap();
     let pol = LoadedPolicy::load(&p.out, Variant::Dmw).unwrap();
     assert_eq!(pol.embedding_dim, 16);
-    let ds = pdd::stats::scan::Dataset::open(&f.dataset).unwrap();
-    let splits = pdd::artifact::Splits::read(&f.splits).unwrap();
+    let ds = pdd::dataset::Dataset::open(&f.dataset).unwrap();
+    let splits = pdd::dataset::Splits::read(&f.splits).unwrap();
     // A junction route of the test split (no obstacle to pass on the way).
     let (driver, route) = (splits.id_drivers[0].clone(), splits.test_routes_by_type["traffic_sign"][0].clone());
     let r = world::load(&ds, &driver, &route).unwrap();
@@ -264,6 +275,7 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
         d_m: d0,
         log_frame: 0,
         route: &r,
+        camera: None,
         front: None,
     };
     let built = state_of(&obs, None);
@@ -271,7 +283,7 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     for (j, tol) in [(0, 1e-3), (1, 1e-3), (2, 1e-3), (6, 1e-3), (7, 0.05), (8, 0.05), (9, 1e-3), (14, 1e-3)] {
         assert!((built[j] - logged[j] as f64).abs() < tol || (built[j].is_nan() && logged[j].is_nan()), "feature {j}: {} vs {}", built[j], logged[j]);
     }
-    let z = pdd::augment::read_embeddings(&f.embeddings).unwrap();
+    let z = pdd::dataset::embeddings::read(&f.embeddings).unwrap();
     let cond_of = |style: Option<Style>| {
         let instruction =
             style.and_then(|s| pdd::policy::instructions::InstructionSet::builtin().of(&r.scenario, s).first().map(|i| (s, i.text.clone())));
@@ -296,8 +308,9 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     assert!(mean(&agg) > mean(&cons), "aggressive {} vs conservative {} m/s over {n} frames", mean(&agg), mean(&cons));
     // Batched in lock step (one network call per frame for all three), each episode makes
     // the decisions it makes alone.
-    let jobs = vec![(&r, cond_of(None)), (&r, cond_of(Some(Style::Aggressive))), (&r, cond_of(Some(Style::Conservative)))];
-    let batched = pdd::sim::policy_driver::drive_many(&pol, &jobs, &SimParams::default(), &pdd::kinematics::VehicleParams::default()).unwrap();
+    let job = |cond: Vec<f32>| pdd::policy::sim_driver::Job { route: &r, camera: None, cond };
+    let jobs = vec![job(cond_of(None)), job(cond_of(Some(Style::Aggressive))), job(cond_of(Some(Style::Conservative)))];
+    let batched = pdd::policy::sim_driver::drive_many(&pol, &jobs, &SimParams::default(), &pdd::kinematics::VehicleParams::default()).unwrap();
     for ((e1, c1), (e2, c2)) in singles.iter().zip(&batched) {
         assert_eq!(c1, c2);
         assert_eq!((e1.end, e1.trace.len()), (e2.end, e2.trace.len()));
@@ -316,15 +329,18 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     (cfg.bc.epochs, cfg.grpo.steps, cfg.grpo.eval_every) = (2, 200, 100);
     let p = params("pol-eval", cfg);
     policy::run_train(&p, &hidden()).unwrap();
-    cluster::run(ClusterParams {
-        dataset: f.dataset.clone(),
-        splits: f.splits.clone(),
-        out: d("eval-clusters"),
-        k: Some(2),
-        ..ClusterParams::default()
-    })
+    cluster::run(
+        &ClusterParams {
+            dataset: f.dataset.clone(),
+            splits: f.splits.clone(),
+            out: d("eval-clusters"),
+            config: pdd::cluster::ClusterConfig { k: Some(2), ..Default::default() },
+            ..ClusterParams::default()
+        },
+        &hidden(),
+    )
     .unwrap();
-    let splits = pdd::artifact::Splits::read(&f.splits).unwrap();
+    let splits = pdd::dataset::Splits::read(&f.splits).unwrap();
     let drivers = vec![splits.id_drivers[0].clone(), splits.ood_drivers[0].clone()];
     let ep = EvalParams {
         policy: p.out.clone(),
@@ -332,10 +348,13 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
         embeddings: Some(f.embeddings.clone()),
         clusters: Some(d("eval-clusters")),
         out: d("eval"),
-        drivers: drivers.clone(),
-        styles: vec![Style::Aggressive, Style::Conservative],
-        keep_raw: true,
         force: true,
+        config: pdd::policy::eval::EvalConfig {
+            drivers: drivers.clone(),
+            styles: vec![Style::Aggressive, Style::Conservative],
+            keep_raw: true,
+            ..Default::default()
+        },
         ..EvalParams::default()
     };
     let r = eval::run(&ep, &hidden()).unwrap();
@@ -402,17 +421,20 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     // The human replay through simulate -> raw -> convert lands where the logs do (the
     // simulator's front-vehicle rule follows the logged path, the logger's the lanes: a
     // route's headway can differ, so agreement, not identity).
-    let logs = align::run(&AlignParams {
-        clusters: d("eval-clusters"),
-        dataset: Some(f.dataset.clone()),
-        policy_eval: Some(d("eval")),
-        out: d("eval-align"),
-        force: true,
-        ..AlignParams::default()
-    })
+    let logs = align::run(
+        &AlignParams {
+            clusters: d("eval-clusters"),
+            dataset: Some(f.dataset.clone()),
+            scored: eval::rollout_datasets(&d("eval")).unwrap(),
+            out: d("eval-align"),
+            force: true,
+            ..AlignParams::default()
+        },
+        &hidden(),
+    )
     .unwrap();
     let clusters = pdd::cluster::Clusters::read(&d("eval-clusters")).unwrap();
-    let replay = pdd::stats::scan::Dataset::open(&d("eval/rollouts/human-replay/dataset")).unwrap();
+    let replay = pdd::dataset::Dataset::open(&d("eval/rollouts/human-replay/dataset")).unwrap();
     let (_, replayed) = align::score_dataset(&replay, "replay", &clusters, &splits, None).unwrap();
     let logged: std::collections::BTreeMap<(String, String), usize> =
         logs.rollouts["human replay"].iter().map(|a| ((a.driver_id.clone(), a.route_id.clone()), a.assigned_cluster)).collect();
@@ -427,7 +449,11 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     assert_eq!(logs.sources.len(), 4);
 
     // The same inputs give the same outputs.
-    let again = eval::run(&EvalParams { out: d("eval2"), keep_raw: false, ..ep.clone() }, &hidden()).unwrap();
+    let again = eval::run(
+        &EvalParams { out: d("eval2"), config: pdd::policy::eval::EvalConfig { keep_raw: false, ..ep.config.clone() }, ..ep.clone() },
+        &hidden(),
+    )
+    .unwrap();
     for file in ["eval.json", "eval.md", "eval.html", "episodes.jsonl", "plots/speed_profiles.svg", "plots/alignment_by_driver.svg"] {
         assert_eq!(std::fs::read(d("eval").join(file)).unwrap(), std::fs::read(d("eval2").join(file)).unwrap(), "{file}");
     }

@@ -6,14 +6,15 @@ mod common;
 
 use common::{hidden, make_raw};
 use pdd::convert::{self, ConvertParams};
+use pdd::dataset::Dataset;
 use pdd::geometry::Path;
 use pdd::kinematics::{Pedals, VehicleParams};
+use pdd::record::ActorKind;
 use pdd::sim::obb::Obb;
 use pdd::sim::reactive::IdmParams;
 use pdd::sim::score::InfractionKind;
-use pdd::sim::world::{self, ActorState, Category, Light, LoggedFrame, LoggedRoute, StopSign};
+use pdd::sim::world::{self, ActorState, Light, LoggedFrame, LoggedRoute, StopSign};
 use pdd::sim::{simulate, Driver, End, Observation, ReplayDriver, SimParams};
-use pdd::stats::scan::Dataset;
 
 /// A straight route along +x of `length` m logged at 5 Hz for `seconds`, optionally with a
 /// parked car ahead.
@@ -40,7 +41,7 @@ fn straight(length: f64, seconds: f64, parked_at: Option<f64>) -> LoggedRoute {
         .collect();
     let car = parked_at.map(|x| ActorState {
         id: 7,
-        category: Category::Vehicle,
+        kind: ActorKind::Vehicle,
         obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] },
         speed_mps: 0.0,
     });
@@ -54,7 +55,6 @@ fn straight(length: f64, seconds: f64, parked_at: Option<f64>) -> LoggedRoute {
         frames,
         lights: Vec::new(),
         stop_signs: Vec::new(),
-        camera: None,
     }
 }
 
@@ -123,10 +123,10 @@ fn driving_into_a_stopped_car_ends_the_episode_with_the_vehicle_penalty() {
     assert_eq!(seen.front.unwrap().0, 7);
     // A pedestrian or a cone there gives their penalties.
     for (cat, kind, pen) in
-        [(Category::Pedestrian, InfractionKind::CollisionPedestrian, 0.5), (Category::Static, InfractionKind::CollisionStatic, 0.65)]
+        [(ActorKind::Walker, InfractionKind::CollisionPedestrian, 0.5), (ActorKind::Static, InfractionKind::CollisionStatic, 0.65)]
     {
         let mut r2 = r.clone();
-        r2.actors.iter_mut().for_each(|a| a[0].category = cat);
+        r2.actors.iter_mut().for_each(|a| a[0].kind = cat);
         let e = simulate(&r2, &mut Scripted { speed: 12.0, steer: 0.0, stop_at: None }, &SimParams::default(), &VehicleParams::default());
         assert_eq!(e.infractions[0].kind, kind);
         assert!((e.driving_score - e.route_completion * pen).abs() < 1e-12);
@@ -190,18 +190,13 @@ fn reactive_vehicles_follow_a_slow_ego_instead_of_driving_through_it() {
     let n = r.frames.len();
     for (k, actors) in r.actors.iter_mut().enumerate() {
         let x = -30.0 + 12.0 * 0.2 * k as f64;
-        actors.push(ActorState {
-            id: 9,
-            category: Category::Vehicle,
-            obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] },
-            speed_mps: 12.0,
-        });
+        actors.push(ActorState { id: 9, kind: ActorKind::Vehicle, obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] }, speed_mps: 12.0 });
     }
     // And one in the next lane that never meets the ego.
     for (k, actors) in r.actors.iter_mut().enumerate() {
         actors.push(ActorState {
             id: 11,
-            category: Category::Vehicle,
+            kind: ActorKind::Vehicle,
             obb: Obb { center: [-10.0 + 8.0 * 0.2 * k as f64, 3.5], yaw_rad: 0.0, half: [2.3, 1.0] },
             speed_mps: 8.0,
         });

@@ -260,10 +260,10 @@ fn reruns_give_identical_bytes_and_outputs_are_guarded() {
     stats::run(&p, &hidden()).unwrap();
     assert_eq!(tree_bytes(&again), tree_bytes(&f.stats));
     // An existing output is kept unless forced; bad parameters and non-datasets are refused.
-    assert!(matches!(stats::run(&p, &hidden()), Err(stats::StatsError::Output(pdd::staging::OutputError::Exists(_)))));
+    assert!(matches!(stats::run(&p, &hidden()), Err(stats::StatsError::Common(pdd::error::CommonError::Exists(_)))));
     stats::run(&StatsParams { force: true, ..p.clone() }, &hidden()).unwrap();
-    let bad = StatsParams { ttc_thresholds_s: vec![-1.0], force: true, ..p.clone() };
-    assert!(matches!(stats::run(&bad, &hidden()), Err(stats::StatsError::Params { field: "ttc_thresholds_s", .. })));
+    let bad = StatsParams { config: stats::StatsConfig { ttc_thresholds_s: vec![-1.0], ..Default::default() }, force: true, ..p.clone() };
+    assert!(matches!(stats::run(&bad, &hidden()), Err(stats::StatsError::Params(e)) if e.field == "ttc_thresholds_s"));
     let not_ds = StatsParams { dataset: dir.path().to_path_buf(), out: dir.path().join("x"), ..StatsParams::default() };
     let e = stats::run(&not_ds, &hidden()).unwrap_err().to_string();
     assert!(e.contains("manifest.json"), "{e}");

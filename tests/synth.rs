@@ -2,7 +2,7 @@
 //! physical consistency, the style signal, and determinism.
 
 use pdd::raw::{FrameAnno, ProfileFile, RouteMeta};
-use pdd::synth::{self, SynthParams, Truth};
+use pdd::synth::{self, SynthConfig, SynthParams, Truth};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -11,7 +11,8 @@ mod common;
 use common::tree_bytes;
 
 fn small(out: &Path, drivers: usize, seed: u64) -> SynthParams {
-    SynthParams { out: out.to_path_buf(), drivers, seed, image_width: 48, image_height: 24, duration_scale: 0.5, ..SynthParams::default() }
+    let config = SynthConfig { drivers, seed, image_width: 48, image_height: 24, duration_scale: 0.5, ..SynthConfig::default() };
+    SynthParams { out: out.to_path_buf(), config, ..SynthParams::default() }
 }
 
 /// One dataset shared by the tests of this file: 16 drivers, half-length routes.
@@ -257,7 +258,7 @@ fn same_seed_gives_identical_bytes_and_another_seed_does_not() {
     let run = |name: &str, seed: u64, jobs: usize| {
         let dir = tmp.path().join(name);
         let mut p = small(&dir, 2, seed);
-        p.duration_scale = 0.3;
+        p.config.duration_scale = 0.3;
         p.jobs = jobs;
         synth::run(&p, &indicatif::ProgressBar::hidden()).unwrap();
         tree_bytes(&dir)
@@ -281,11 +282,11 @@ fn same_seed_gives_identical_bytes_and_another_seed_does_not() {
 fn gzip_annotations_hold_the_same_frames() {
     let tmp = tempfile::tempdir().unwrap();
     let mut p = small(&tmp.path().join("plain"), 1, 9);
-    p.duration_scale = 0.3;
+    p.config.duration_scale = 0.3;
     synth::run(&p, &indicatif::ProgressBar::hidden()).unwrap();
     let mut g = p.clone();
     g.out = tmp.path().join("gz");
-    g.gzip = true;
+    g.config.gzip = true;
     synth::run(&g, &indicatif::ProgressBar::hidden()).unwrap();
     let plain = tmp.path().join("plain/routes/D01/R07/anno/0003.json");
     let gz = tmp.path().join("gz/routes/D01/R07/anno/0003.json.gz");
@@ -301,17 +302,17 @@ fn existing_output_is_refused_unless_forced_and_no_partial_is_left() {
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("keep.txt"), b"mine").unwrap();
     let mut p = small(&out, 1, 1);
-    p.duration_scale = 0.2;
+    p.config.duration_scale = 0.2;
     let err = synth::run(&p, &indicatif::ProgressBar::hidden()).unwrap_err();
-    assert!(matches!(err, synth::SynthError::OutputExists(_)), "{err}");
+    assert!(matches!(err, synth::SynthError::Common(pdd::error::CommonError::Exists(_))), "{err}");
     assert!(out.join("keep.txt").exists());
     p.force = true;
     let report = synth::run(&p, &indicatif::ProgressBar::hidden()).unwrap();
     assert_eq!((report.drivers, report.episodes), (1, 20));
     assert!(!out.join("keep.txt").exists() && out.join("profiles/D01.json").is_file());
     assert!(!tmp.path().join("raw.partial").exists());
-    let bad = SynthParams { drivers: 0, ..p };
-    assert!(matches!(synth::run(&bad, &indicatif::ProgressBar::hidden()), Err(synth::SynthError::InvalidParams(_))));
+    let bad = SynthParams { config: SynthConfig { drivers: 0, ..p.config.clone() }, ..p };
+    assert!(matches!(synth::run(&bad, &indicatif::ProgressBar::hidden()), Err(synth::SynthError::Params(e)) if e.field == "drivers"));
 }
 
 #[test]

@@ -3,72 +3,29 @@
 //! gets the behaviour features of `pdd cluster` from the same code, goes through the saved
 //! scaler and is assigned its nearest centroid ([`score`]). Every report also scores the
 //! human replay (each driver's own test-route logs: the ceiling the features allow) and
-//! gives the chance level. Writes align_score.json, .md and .html ([`report`]).
+//! gives the chance level. It scores the datasets it is given: a roll-out folder
+//! (`rollouts`, converted first when raw) and any converted roll-out datasets (`scored`,
+//! which the pipeline and `pdd align-score --policy-eval` fill with `pdd policy eval`'s).
+//! Writes align_score.json, .md and .html ([`report`]).
 
+pub mod error;
+pub mod params;
 pub mod report;
 pub mod score;
 
-use crate::artifact::Splits;
+pub use error::AlignError;
+pub use params::{AlignConfig, AlignParams, NamedDataset};
+
 use crate::cluster::features::{behaviour_features, normalize_by_route};
-use crate::cluster::{ClusterError, Clusters};
-use crate::convert::{self, ConvertParams, SourceKind};
-use crate::staging::Staging;
-use crate::stats::scan::Dataset;
+use crate::cluster::Clusters;
+use crate::convert::{self, ConvertParams};
+use crate::dataset::{Dataset, Splits};
+use crate::error::io_at;
+use crate::staging::{Resume, Staging};
 use score::{Assigned, SourceScore};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct AlignParams {
-    /// `pdd cluster`'s output folder.
-    pub clusters: PathBuf,
-    /// Roll-outs: a converted dataset, or a raw folder converted first (`rollout_source`).
-    /// Without it only the human replay is scored.
-    pub rollouts: Option<PathBuf>,
-    pub rollout_source: SourceKind,
-    /// Name of the roll-outs in the report. Default `policy`.
-    pub rollout_name: String,
-    /// The dataset of the human replay. Default: the one the clusters were made from.
-    pub dataset: Option<PathBuf>,
-    /// EVAL_DIR of `pdd policy eval`: also score each variant's roll-outs without an
-    /// instruction (its converted `rollouts/VARIANT/none/dataset`).
-    pub policy_eval: Option<PathBuf>,
-    pub out: PathBuf,
-    pub force: bool,
-}
-
-impl Default for AlignParams {
-    fn default() -> Self {
-        AlignParams {
-            clusters: PathBuf::from("pdd-clusters"),
-            rollouts: None,
-            rollout_source: SourceKind::PddRaw,
-            rollout_name: "policy".into(),
-            dataset: None,
-            policy_eval: None,
-            out: PathBuf::from("pdd-align"),
-            force: false,
-        }
-    }
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum AlignError {
-    #[error(transparent)]
-    Cluster(#[from] ClusterError),
-    #[error(transparent)]
-    Artifact(#[from] crate::artifact::ArtifactError),
-    #[error(transparent)]
-    Dataset(#[from] crate::stats::StatsError),
-    #[error("converting the roll-outs: {0}")]
-    Convert(#[from] convert::ConvertError),
-    #[error(transparent)]
-    Output(#[from] crate::staging::OutputError),
-    #[error("{0}")]
-    Json(#[from] serde_json::Error),
-}
+use std::path::Path;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AlignReport {
@@ -84,47 +41,36 @@ pub struct AlignReport {
     pub rollouts: BTreeMap<String, Vec<Assigned>>,
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> crate::staging::OutputError {
-    crate::staging::io_at(path)
-}
-
-pub fn run(p: &AlignParams) -> Result<AlignReport, AlignError> {
-    if p.out.exists() && !p.force {
-        return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
-    }
+pub fn run(p: &AlignParams, progress: &indicatif::ProgressBar) -> Result<AlignReport, AlignError> {
+    crate::staging::refuse_existing(&p.out, p.force)?;
     let clusters = Clusters::read(&p.clusters)?;
     let splits = Splits::read(Path::new(&clusters.splits))?;
-    let staging = Staging::begin(&p.out).map_err(io(&p.out))?;
+    let staging = Staging::start(&p.out, p.force, Resume::No)?;
 
+    progress.set_message("scoring the human replay");
     let human_ds = Dataset::open(p.dataset.as_deref().unwrap_or(Path::new(&clusters.dataset)))?;
     let (human, rows) = score_dataset(&human_ds, "human replay", &clusters, &splits, Some(&splits.test_routes))?;
     let mut sources = vec![human];
     let mut all_rows = BTreeMap::from([("human replay".to_string(), rows)]);
-
-    if let Some(r) = &p.rollouts {
+    let mut named: Vec<NamedDataset> = Vec::new();
+    if let Some(r) = &p.config.rollouts {
         let root = if r.join("manifest.json").exists() {
             r.clone()
         } else {
             let out = staging.tmp.join("rollouts-dataset");
-            let cp = ConvertParams { raw: r.clone(), out: out.clone(), source: p.rollout_source, ..ConvertParams::default() };
+            let config = convert::ConvertConfig { source: p.config.rollout_source, ..convert::ConvertConfig::default() };
+            let cp = ConvertParams { raw: r.clone(), out: out.clone(), config, ..ConvertParams::default() };
             convert::run(&cp, &indicatif::ProgressBar::hidden())?;
             out
         };
-        let (scored, rows) = score_dataset(&Dataset::open(&root)?, &p.rollout_name, &clusters, &splits, None)?;
-        sources.push(scored);
-        all_rows.insert(p.rollout_name.clone(), rows);
+        named.push(NamedDataset { name: p.config.rollout_name.clone(), dataset: root });
     }
-
-    if let Some(eval) = &p.policy_eval {
-        let path = eval.join("eval.json");
-        let r: crate::policy::eval::EvalReport = serde_json::from_slice(&std::fs::read(&path).map_err(io(&path))?)?;
-        for s in r.sources.iter().filter(|s| s.style == "none" && s.variant.is_some()) {
-            let ds = Dataset::open(&crate::policy::eval::source_dir(eval, &s.source).join("dataset"))?;
-            let name = s.variant.map_or(s.source.clone(), |v| v.as_str().to_string());
-            let (scored, rows) = score_dataset(&ds, &name, &clusters, &splits, None)?;
-            sources.push(scored);
-            all_rows.insert(name, rows);
-        }
+    named.extend(p.scored.iter().cloned());
+    for n in &named {
+        progress.set_message(format!("scoring {}", n.name));
+        let (scored, rows) = score_dataset(&Dataset::open(&n.dataset)?, &n.name, &clusters, &splits, None)?;
+        sources.push(scored);
+        all_rows.insert(n.name.clone(), rows);
     }
 
     let report = AlignReport {
@@ -137,11 +83,11 @@ pub fn run(p: &AlignParams) -> Result<AlignReport, AlignError> {
         sources,
         rollouts: all_rows,
     };
-    let write = |name: &str, bytes: &[u8]| std::fs::write(staging.tmp.join(name), bytes).map_err(io(&staging.tmp));
-    write("align_score.json", &serde_json::to_vec_pretty(&report)?)?;
+    let write = |name: &str, bytes: &[u8]| std::fs::write(staging.tmp.join(name), bytes).map_err(io_at(&staging.tmp));
+    crate::files::write_json(&staging.tmp.join("align_score.json"), &report)?;
     write("align_score.md", report::markdown(&report).as_bytes())?;
     write("align_score.html", report::html(&report).as_bytes())?;
-    staging.finish().map_err(io(&p.out))?;
+    staging.finish()?;
     Ok(report)
 }
 
@@ -155,7 +101,7 @@ pub fn score_dataset(
     routes: Option<&[String]>,
 ) -> Result<(SourceScore, Vec<Assigned>), AlignError> {
     let (rows, excluded) = assign(ds, clusters, splits, routes)?;
-    let split_of = |d: &str| if splits.is_ood(d) { "ood".to_string() } else { "id".to_string() };
+    let split_of = |d: &str| splits.label(d).to_string();
     Ok((score::score(name, &rows, &split_of, excluded), rows))
 }
 
@@ -167,8 +113,7 @@ fn assign(ds: &Dataset, clusters: &Clusters, splits: &Splits, routes: Option<&[S
     if let Some(refs) = &clusters.route_reference {
         normalize_by_route(&mut table, refs);
     }
-    let type_of: BTreeMap<&str, &str> =
-        splits.test_routes_by_type.iter().flat_map(|(t, rs)| rs.iter().map(move |r| (r.as_str(), t.as_str()))).collect();
+    let type_of = splits.test_route_types();
     let assigned = clusters.assign(&table.values);
     let (mut rows, mut excluded) = (Vec::new(), Vec::new());
     for (key, (cluster, distance)) in table.keys.iter().zip(assigned) {

@@ -9,76 +9,22 @@
 //! Embeddings are read from `EMB_DIR/user_embeddings.parquet` (`driver_id`, `z_p`: list of
 //! float32), the file the encoders' `embed` writes; route averages from `pdd stats`.
 
-use crate::artifact::Splits;
-use crate::convert::write::write_parquet;
-use crate::stats::cells::{f64_col, str_col};
-use crate::stats::error::PolarsContext;
-use crate::stats::scan::Dataset;
-use arrow::array::{Array, ArrayRef, Float32Array, Float64Array, Int64Array, ListArray, StringArray};
-use arrow::record_batch::RecordBatch;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-use polars::prelude::*;
-use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
+pub mod error;
+pub mod params;
 
-pub const EMBEDDINGS_FILE: &str = "user_embeddings.parquet";
+pub use error::AugmentError;
+pub use params::{AugmentConfig, AugmentParams, Ratio};
+
+use crate::dataset::augmented::{AugmentedRow, ACTIONS};
+use crate::dataset::columns::{f64_col, str_col};
+use crate::dataset::{embeddings, stats_tables, Dataset, PolarsContext, Splits};
+use polars::prelude::*;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
 /// Averages below this are treated as zero: no scale is derived from them.
 pub const MIN_AVERAGE: f64 = 1e-6;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Ratio {
-    /// s = ā^u / ā^m: m's route means become u's (before clipping).
-    #[default]
-    Target,
-    /// s = ā^m / ā^u, as the paper's equation is written.
-    Paper,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct AugmentParams {
-    pub dataset: PathBuf,
-    pub embeddings: PathBuf,
-    pub stats: PathBuf,
-    pub out: PathBuf,
-    /// Restrict to in-distribution drivers and training routes of this split.
-    pub splits: Option<PathBuf>,
-    pub ratio: Ratio,
-    pub force: bool,
-}
-
-impl Default for AugmentParams {
-    fn default() -> Self {
-        AugmentParams {
-            dataset: PathBuf::from("pdd-dataset"),
-            embeddings: PathBuf::from("pdd-embeddings"),
-            stats: PathBuf::from("pdd-stats"),
-            out: PathBuf::from("pdd-augment"),
-            splits: None,
-            ratio: Ratio::Target,
-            force: false,
-        }
-    }
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum AugmentError {
-    #[error(transparent)]
-    Dataset(#[from] crate::stats::StatsError),
-    #[error(transparent)]
-    Artifact(#[from] crate::artifact::ArtifactError),
-    #[error(transparent)]
-    Write(#[from] crate::convert::ConvertError),
-    #[error("{path}: {reason}")]
-    Data { path: PathBuf, reason: String },
-    #[error(transparent)]
-    Output(#[from] crate::staging::OutputError),
-    #[error("{0}")]
-    Json(#[from] serde_json::Error),
-}
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CounterDriver {
@@ -99,29 +45,6 @@ pub struct AugmentReport {
     pub clipped_values: usize,
     /// What was left out, and why.
     pub skipped: Vec<String>,
-}
-
-/// Reads `user_embeddings.parquet`: driver id -> z_p.
-pub fn read_embeddings(dir: &Path) -> Result<BTreeMap<String, Vec<f64>>, AugmentError> {
-    let path = dir.join(EMBEDDINGS_FILE);
-    let bad = |reason: String| AugmentError::Data { path: path.clone(), reason };
-    let f = std::fs::File::open(&path).map_err(crate::staging::io_at(&path))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| bad(e.to_string()))?.build().map_err(|e| bad(e.to_string()))?;
-    let mut out = BTreeMap::new();
-    for b in reader {
-        let b = b.map_err(|e| bad(e.to_string()))?;
-        let ids = b
-            .column_by_name("driver_id")
-            .and_then(|c| c.as_any().downcast_ref::<StringArray>())
-            .ok_or_else(|| bad("no string column driver_id".into()))?;
-        let z = b.column_by_name("z_p").and_then(|c| c.as_any().downcast_ref::<ListArray>()).ok_or_else(|| bad("no list column z_p".into()))?;
-        for i in 0..b.num_rows() {
-            let v = z.value(i);
-            let v = v.as_any().downcast_ref::<Float32Array>().ok_or_else(|| bad("z_p is not a list of float32".into()))?;
-            out.insert(ids.value(i).to_string(), v.values().iter().map(|x| f64::from(*x)).collect());
-        }
-    }
-    Ok(out)
 }
 
 fn cosine(a: &[f64], b: &[f64]) -> f64 {
@@ -166,110 +89,115 @@ pub fn scale(mine: f64, theirs: f64, ratio: Ratio) -> (f64, bool) {
 
 /// Route averages: (driver, route) -> [throttle, brake, |steer|].
 fn route_averages(stats: &Path) -> Result<BTreeMap<(String, String), [f64; 3]>, AugmentError> {
-    let path = stats.join("route_stats.parquet");
-    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.collect().at(&path)?;
-    let (d, r) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?);
-    let cols = [f64_col(&df, "throttle_mean")?, f64_col(&df, "brake_mean")?, f64_col(&df, "abs_steer_mean")?];
-    Ok((0..df.height()).map(|i| ((d[i].clone(), r[i].clone()), [0, 1, 2].map(|c| cols[c][i].unwrap_or(f64::NAN)))).collect())
+    let rows = stats_tables::route_values(stats, &["throttle_mean", "brake_mean", "abs_steer_mean"])?;
+    Ok(rows.into_iter().map(|(k, v)| (k, [0, 1, 2].map(|c| v[c].unwrap_or(f64::NAN)))).collect())
 }
 
-pub fn run(p: &AugmentParams) -> Result<AugmentReport, AugmentError> {
-    if p.out.exists() && !p.force {
-        return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
-    }
-    let ds = Dataset::open(&p.dataset)?;
-    let splits = p.splits.as_deref().map(Splits::read).transpose()?;
-    let mut z = read_embeddings(&p.embeddings)?;
-    let mut skipped = Vec::new();
-    if let Some(s) = &splits {
-        z.retain(|d, _| s.id_drivers.contains(d));
-    }
-    let pairs = counter_drivers(&z);
-    let averages = route_averages(&p.stats)?;
-    let frames = ds
+/// The frames to augment, in (driver, route, frame) order: keys, frame numbers, and the
+/// throttle, brake and steer columns.
+struct Frames {
+    drivers: Vec<String>,
+    routes: Vec<String>,
+    frames: Vec<i64>,
+    actions: [Vec<Option<f64>>; 3],
+}
+
+fn read_frames(ds: &Dataset) -> Result<Frames, AugmentError> {
+    let df = ds
         .table("frames")?
         .select([col("driver_id"), col("route_id"), col("frame"), col("throttle"), col("brake"), col("steer")])
         .sort(["driver_id", "route_id", "frame"], SortMultipleOptions::default())
         .collect()
         .at(&ds.root)?;
-    let (fd, fr) = (str_col(&frames, "driver_id")?, str_col(&frames, "route_id")?);
-    let fno = frames.column("frame").at(&ds.root)?.i64().at(&ds.root)?.iter().map(|v| v.unwrap_or(-1)).collect::<Vec<_>>();
-    let acts = [f64_col(&frames, "throttle")?, f64_col(&frames, "brake")?, f64_col(&frames, "steer")?];
+    let frames = df.column("frame").at(&ds.root)?.i64().at(&ds.root)?.iter().map(|v| v.unwrap_or(-1)).collect();
+    Ok(Frames {
+        drivers: str_col(&df, "driver_id")?,
+        routes: str_col(&df, "route_id")?,
+        frames,
+        actions: [f64_col(&df, "throttle")?, f64_col(&df, "brake")?, f64_col(&df, "steer")?],
+    })
+}
+
+/// Per (driver, route): the scales towards its counter-driver and which were guarded, or
+/// None where route statistics are missing (noted in `skipped`).
+type Scales = BTreeMap<(String, String), Option<([f64; 3], [bool; 3])>>;
+
+pub fn run(p: &AugmentParams, progress: &indicatif::ProgressBar) -> Result<AugmentReport, AugmentError> {
+    crate::staging::refuse_existing(&p.out, p.force)?;
+    let ds = Dataset::open(&p.dataset)?;
+    let splits = p.splits.as_deref().map(Splits::read).transpose()?;
+    let mut z = embeddings::read(&p.embeddings)?;
+    if let Some(s) = &splits {
+        z.retain(|d, _| s.id_drivers.contains(d));
+    }
+    let pairs = counter_drivers(&z);
+    let averages = route_averages(&p.stats)?;
+    progress.set_message("reading frames");
+    let f = read_frames(&ds)?;
     let counter: BTreeMap<&str, &str> = pairs.iter().map(|c| (c.driver_id.as_str(), c.counter_driver_id.as_str())).collect();
 
-    let mut rows: Vec<(usize, String, [f64; 3])> = Vec::new();
-    let mut scales_of: BTreeMap<(String, String), ([f64; 3], [bool; 3])> = BTreeMap::new();
-    for i in 0..frames.height() {
-        let (d, r) = (&fd[i], &fr[i]);
+    let mut skipped = Vec::new();
+    let mut scales: Scales = BTreeMap::new();
+    let mut rows: Vec<AugmentedRow> = Vec::new();
+    let mut clipped = 0;
+    for i in 0..f.frames.len() {
+        let (d, r) = (&f.drivers[i], &f.routes[i]);
         if splits.as_ref().is_some_and(|s| !s.id_drivers.contains(d) || s.is_test_route(r)) {
             continue;
         }
         let Some(u) = counter.get(d.as_str()) else { continue };
-        let key = (d.clone(), r.clone());
-        if !scales_of.contains_key(&key) {
-            let (Some(am), Some(au)) = (averages.get(&key), averages.get(&(u.to_string(), r.clone()))) else {
-                skipped.push(format!("{d}/{r}: no route statistics of {d} or {u} on {r}"));
-                scales_of.insert(key.clone(), ([f64::NAN; 3], [false; 3]));
-                continue;
-            };
-            let mut s = [1.0; 3];
-            let mut g = [false; 3];
-            for c in 0..3 {
-                (s[c], g[c]) = scale(am[c], au[c], p.ratio);
+        let scale = scales.entry((d.clone(), r.clone())).or_insert_with(|| {
+            match (averages.get(&(d.clone(), r.clone())), averages.get(&(u.to_string(), r.clone()))) {
+                (Some(am), Some(au)) => {
+                    let (mut s, mut g) = ([1.0; 3], [false; 3]);
+                    for c in 0..3 {
+                        (s[c], g[c]) = scale(am[c], au[c], p.config.ratio);
+                    }
+                    Some((s, g))
+                }
+                _ => {
+                    skipped.push(format!("{d}/{r}: no route statistics of {d} or {u} on {r}"));
+                    None
+                }
             }
-            scales_of.insert(key.clone(), (s, g));
-        }
-        let (s, _) = scales_of[&key];
-        if s[0].is_nan() {
-            continue;
-        }
-        rows.push((i, u.to_string(), s));
+        });
+        let Some((s, _)) = *scale else { continue };
+        let original = [0, 1, 2].map(|c| f.actions[c][i]);
+        let augmented = [0, 1, 2].map(|c| {
+            let (lo, hi) = (ACTIONS[c].1, ACTIONS[c].2);
+            original[c].map(|a| {
+                let v = (s[c] * a).clamp(lo, hi);
+                clipped += usize::from(v != s[c] * a);
+                v
+            })
+        });
+        rows.push(AugmentedRow {
+            driver_id: d.clone(),
+            counter_driver_id: u.to_string(),
+            route_id: r.clone(),
+            frame: f.frames[i],
+            original,
+            augmented,
+            scale: s,
+        });
     }
     skipped.sort();
     skipped.dedup();
 
-    // Columns: keys, then per action component the original, augmented and scale values.
-    const ACTIONS: [(&str, f64, f64); 3] = [("throttle", 0.0, 1.0), ("brake", 0.0, 1.0), ("steer", -1.0, 1.0)];
-    let mut clipped = 0;
-    let text = |f: &dyn Fn(usize) -> String| -> ArrayRef { Arc::new(rows.iter().map(|r| Some(f(r.0))).collect::<StringArray>()) };
-    let mut owned: Vec<(String, ArrayRef)> = vec![
-        ("driver_id".into(), text(&|i| fd[i].clone())),
-        ("counter_driver_id".into(), Arc::new(rows.iter().map(|r| Some(r.1.as_str())).collect::<StringArray>())),
-        ("route_id".into(), text(&|i| fr[i].clone())),
-        ("frame".into(), Arc::new(rows.iter().map(|r| fno[r.0]).collect::<Int64Array>())),
-    ];
-    let (mut originals, mut augmented, mut scales) = (Vec::new(), Vec::new(), Vec::new());
-    for (c, (name, lo, hi)) in ACTIONS.iter().enumerate() {
-        let mut aug = Vec::with_capacity(rows.len());
-        for (i, _, s) in &rows {
-            aug.push(acts[c][*i].map(|a| {
-                let v = (s[c] * a).clamp(*lo, *hi);
-                clipped += usize::from(v != s[c] * a);
-                v
-            }));
-        }
-        let col = |v: Vec<Option<f64>>| -> ArrayRef { Arc::new(v.into_iter().collect::<Float64Array>()) };
-        originals.push((name.to_string(), col(rows.iter().map(|r| acts[c][r.0]).collect())));
-        augmented.push((format!("aug_{name}"), col(aug)));
-        scales.push((format!("scale_{name}"), col(rows.iter().map(|r| Some(r.2[c])).collect())));
-    }
-    owned.extend(originals.into_iter().chain(augmented).chain(scales));
-    let batch = RecordBatch::try_from_iter(owned).map_err(|e| AugmentError::Data { path: p.out.clone(), reason: e.to_string() })?;
-
-    let staging = crate::staging::Staging::begin(&p.out).map_err(crate::staging::io_at(&p.out))?;
-    write_parquet(&staging.tmp, "augmented.parquet", &batch)?;
+    let staging = crate::staging::Staging::start(&p.out, p.force, crate::staging::Resume::No)?;
+    crate::dataset::augmented::write(&staging.tmp, &rows)?;
+    let done: Vec<&([f64; 3], [bool; 3])> = scales.values().flatten().collect();
     let report = AugmentReport {
-        ratio: p.ratio,
+        ratio: p.config.ratio,
         counter_drivers: pairs,
-        routes: scales_of.values().filter(|(s, _)| !s[0].is_nan()).count(),
+        routes: done.len(),
         frames: rows.len(),
-        guarded_scales: scales_of.values().filter(|(s, _)| !s[0].is_nan()).map(|(_, g)| g.iter().filter(|x| **x).count()).sum(),
+        guarded_scales: done.iter().map(|(_, g)| g.iter().filter(|x| **x).count()).sum(),
         clipped_values: clipped,
         skipped,
     };
-    let path = staging.tmp.join("summary.json");
-    std::fs::write(&path, serde_json::to_vec_pretty(&report)?).map_err(crate::staging::io_at(&path))?;
-    staging.finish().map_err(crate::staging::io_at(&p.out))?;
+    crate::files::write_json(&staging.tmp.join("summary.json"), &report)?;
+    staging.finish()?;
     Ok(report)
 }
 

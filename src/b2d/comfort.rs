@@ -32,11 +32,14 @@ pub const MAX_ABS_YAW_RATE_RADPS: f64 = 0.95;
 
 const SMOOTH: SavGol = SavGol { window: 7, order: 2, deriv: 0, delta: 1.0 };
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum ComfortMode {
+    /// The corrected computation (yaw rate and its derivative in consistent units).
     #[default]
     Corrected,
+    /// As Bench2Drive's tool computes it, quirks included (deg/s yaw rate against rad/s
+    /// limits, the smoothed yaw rate taken as yaw acceleration, a 0.1 s derivative step).
     B2dCompatible,
 }
 

@@ -10,31 +10,11 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct StatsArgs {
-    /// A converted dataset (`pdd convert`'s output).
-    dataset: PathBuf,
-    /// Output folder for the tables, stats.json, summary.md and plots/.
-    #[arg(long, default_value = "pdd-stats")]
-    out: PathBuf,
-    /// Replace the output folder if it exists.
-    #[arg(long)]
-    force: bool,
-    /// Report Comfort as Bench2Drive's tool computes it (deg/s yaw rate against rad/s limits,
-    /// smoothed yaw rate as yaw acceleration, 0.1 s derivative step) instead of the corrected
-    /// computation. route_stats always holds both (comfort_corrected, comfort_b2d).
-    #[arg(long)]
+    #[command(flatten)]
+    params: StatsParams,
+    /// Shorthand for --comfort-mode b2d-compatible: Comfort as Bench2Drive's tool computes it.
+    #[arg(long, conflicts_with = "comfort_mode")]
     b2d_compatible: bool,
-    /// TTC exposure thresholds in seconds (comma-separated).
-    #[arg(long, value_delimiter = ',', default_values_t = [1.5, 3.0])]
-    ttc_thresholds: Vec<f64>,
-    /// Speed below which a frame counts as stopped (m/s).
-    #[arg(long, default_value_t = 0.3)]
-    stop_speed: f64,
-    /// Radius around the ego of the surrounding traffic for Efficiency (m).
-    #[arg(long, default_value_t = 50.0)]
-    traffic_radius: f64,
-    /// Do not write stats.json beside the dataset's manifest.
-    #[arg(long)]
-    no_dataset_stats: bool,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -66,17 +46,10 @@ struct ScoreArgs {
 }
 
 pub fn stats_cmd(a: StatsArgs) -> Result<i32> {
-    let params = StatsParams {
-        dataset: a.dataset,
-        out: a.out,
-        force: a.force,
-        ttc_thresholds_s: a.ttc_thresholds,
-        stop_speed_mps: a.stop_speed,
-        traffic_radius_m: a.traffic_radius,
-        comfort_mode: if a.b2d_compatible { ComfortMode::B2dCompatible } else { ComfortMode::Corrected },
-        write_dataset_stats: !a.no_dataset_stats,
-        ..StatsParams::default()
-    };
+    let mut params = a.params;
+    if a.b2d_compatible {
+        params.config.comfort_mode = ComfortMode::B2dCompatible;
+    }
     let started = std::time::Instant::now();
     let bar = progress_bar(!a.json, "stats");
     let report = stats::run(&params, &bar)?;

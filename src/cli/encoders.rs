@@ -188,7 +188,7 @@ fn eval(a: EvalArgs) -> Result<i32> {
 
 fn embed(a: EmbedArgs) -> Result<i32> {
     let p = EmbedParams { model: a.model, dataset: a.dataset, out: a.out, windows: a.windows, force: a.force };
-    let r = encoders::run_embed(&p).context("encoders embed")?;
+    let r = encoders::run_embed(&p, &progress_bar(!a.json, "embed")).context("encoders embed")?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {

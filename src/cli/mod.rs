@@ -92,38 +92,11 @@ struct ValidateArgs {
 
 #[derive(Args, Debug)]
 struct ConvertArgs {
-    /// Raw PDD root (profiles/ and routes/), or a folder of roll-out runs with --source dmw-metric.
-    raw: PathBuf,
-    /// Output dataset folder.
-    #[arg(long, default_value = "pdd-dataset")]
-    out: PathBuf,
-    /// Worker threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
-    jobs: usize,
-    /// Fail on any diagnostic instead of reporting it (nothing is written).
+    #[command(flatten)]
+    params: pdd::convert::ConvertParams,
+    /// Shorthand for --thumb-width and --thumb-height, as WIDTHxHEIGHT.
     #[arg(long)]
-    strict: bool,
-    /// Replace the output folder if it exists and redo every route (without it, a rerun
-    /// after an interruption resumes from <out>.partial).
-    #[arg(long)]
-    force: bool,
-    /// Read questionnaires from a survey CSV export instead of profiles/*.json.
-    #[arg(long)]
-    profiles_csv: Option<PathBuf>,
-    /// Input layout: pdd-raw; dmw-metric (CARLA roll-out folders with metric/metric_info.json);
-    /// pdd-release (driver_XX/data/<Scenario>/ with metric/, boxes/, images/).
-    #[arg(long, value_enum, default_value = "pdd-raw")]
-    source: pdd::convert::SourceKind,
-    /// Image storage: ref (path, size), thumbnails (plus RGB thumbnails), embed (plus JPEG bytes).
-    #[arg(long, value_enum, default_value = "ref")]
-    images: pdd::convert::ImageMode,
-    /// Thumbnail size as WIDTHxHEIGHT (thumbnails mode).
-    #[arg(long, default_value = "64x32")]
-    thumb_size: String,
-    /// Convert only shard K of N (e.g. 3/8): for a Slurm array or a Kubernetes indexed Job;
-    /// combine the shards with `pdd merge`.
-    #[arg(long)]
-    shard: Option<String>,
+    thumb_size: Option<String>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -131,36 +104,11 @@ struct ConvertArgs {
 
 #[derive(Args, Debug)]
 struct SynthArgs {
-    /// Output directory of the raw PDD.
-    #[arg(long, default_value = "pdd-raw")]
-    out: PathBuf,
-    /// Number of drivers.
-    #[arg(long, default_value_t = 30)]
-    drivers: usize,
-    /// Random seed; the same seed gives byte-identical output.
-    #[arg(long, default_value_t = 7)]
-    seed: u64,
-    /// Camera image size as WIDTHxHEIGHT (PDD records 1024x512).
-    #[arg(long, default_value = "256x128")]
-    image_size: String,
-    /// Scales route lengths and so episode durations.
-    #[arg(long, default_value_t = 1.0)]
-    duration_scale: f64,
-    /// Horizontal field of view of the camera (degrees).
-    #[arg(long, default_value_t = 110.0)]
-    fov: f64,
-    /// JPEG quality (1-100).
-    #[arg(long, default_value_t = 85)]
-    jpeg_quality: u8,
-    /// Write annotations as .json.gz.
+    #[command(flatten)]
+    params: SynthParams,
+    /// Shorthand for --image-width and --image-height, as WIDTHxHEIGHT (PDD records 1024x512).
     #[arg(long)]
-    gzip: bool,
-    /// Replace the output directory if it exists.
-    #[arg(long)]
-    force: bool,
-    /// Worker threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
-    jobs: usize,
+    image_size: Option<String>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -201,21 +149,10 @@ pub(crate) fn progress_bar(enabled: bool, what: &str) -> indicatif::ProgressBar 
 }
 
 fn synth_cmd(a: SynthArgs) -> Result<i32> {
-    let (image_width, image_height) = parse_size("--image-size", &a.image_size)?;
-    let params = SynthParams {
-        out: a.out,
-        drivers: a.drivers,
-        seed: a.seed,
-        image_width,
-        image_height,
-        fov_deg: a.fov,
-        duration_scale: a.duration_scale,
-        jpeg_quality: a.jpeg_quality,
-        gzip: a.gzip,
-        force: a.force,
-        jobs: a.jobs,
-        ..SynthParams::default()
-    };
+    let mut params = a.params;
+    if let Some(size) = &a.image_size {
+        (params.config.image_width, params.config.image_height) = parse_size("--image-size", size)?;
+    }
     let report = synth::run(&params, &progress_bar(!a.json, "synth"))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -236,31 +173,10 @@ fn synth_cmd(a: SynthArgs) -> Result<i32> {
 }
 
 fn convert_cmd(a: ConvertArgs) -> Result<i32> {
-    let (thumb_width, thumb_height) = parse_size("--thumb-size", &a.thumb_size)?;
-    let shard = match &a.shard {
-        None => None,
-        Some(s) => {
-            let (k, n) = s.split_once('/').with_context(|| format!("--shard `{s}`: expected K/N"))?;
-            Some((
-                k.trim().parse().with_context(|| format!("--shard `{s}`: bad K"))?,
-                n.trim().parse().with_context(|| format!("--shard `{s}`: bad N"))?,
-            ))
-        }
-    };
-    let params = pdd::convert::ConvertParams {
-        raw: a.raw,
-        images: a.images,
-        source: a.source,
-        shard,
-        thumb_width,
-        thumb_height,
-        out: a.out,
-        jobs: a.jobs,
-        strict: a.strict,
-        force: a.force,
-        profiles_csv: a.profiles_csv,
-        ..Default::default()
-    };
+    let mut params = a.params;
+    if let Some(size) = &a.thumb_size {
+        (params.config.thumb_width, params.config.thumb_height) = parse_size("--thumb-size", size)?;
+    }
     let report = pdd::convert::run(&params, &progress_bar(!a.json, "convert"))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -304,7 +220,7 @@ fn merge_cmd(a: MergeArgs) -> Result<i32> {
 }
 
 fn validate_cmd(a: ValidateArgs) -> Result<i32> {
-    if a.dir.join(pdd::artifact::ARTIFACT_FILE).exists() {
+    if a.dir.join(pdd::dataset::artifact::ARTIFACT_FILE).exists() {
         return eval::validate_artifact_cmd(&a.dir, a.json);
     }
     let report = pdd::convert::validate::run(&a.dir)?;

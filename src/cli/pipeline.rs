@@ -1,9 +1,9 @@
 //! `pdd pipeline init|run`, `pdd demo` and `pdd report`.
 
 use super::progress_bar;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use pdd::pipeline::{self, config::TEMPLATE, PipelineConfig, Selection};
+use pdd::pipeline::{self, PipelineConfig, Selection};
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -85,10 +85,8 @@ fn run_and_print(cfg: &PipelineConfig, sel: &Selection, json: bool) -> Result<i3
 pub fn pipeline_cmd(a: PipelineArgs) -> Result<i32> {
     match a.command {
         PipelineCommand::Init { out, force, json } => {
-            if out.exists() && !force {
-                bail!("{} exists; pass --force to replace it", out.display());
-            }
-            std::fs::write(&out, TEMPLATE).with_context(|| format!("writing {}", out.display()))?;
+            pdd::staging::refuse_existing(&out, force)?;
+            std::fs::write(&out, pipeline::template::template()).with_context(|| format!("writing {}", out.display()))?;
             if json {
                 println!("{}", serde_json::json!({ "config": out }));
             } else {

@@ -3,6 +3,7 @@
 use super::progress_bar;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
+use pdd::policy::eval::EvalConfig;
 use pdd::policy::{self, PolicyConfig, TrainParams, Variant};
 use std::path::PathBuf;
 
@@ -39,7 +40,7 @@ struct EvalArgs {
     #[arg(long)]
     clusters: Option<PathBuf>,
     /// Output folder.
-    #[arg(long, default_value = "pdd-policy-eval")]
+    #[arg(long, default_value_os_t = policy::eval::EvalParams::default().out)]
     out: PathBuf,
     /// Evaluate only these variants (repeatable) [default: every trained variant].
     #[arg(long, value_enum)]
@@ -48,7 +49,7 @@ struct EvalArgs {
     #[arg(long, value_enum)]
     style: Vec<policy::Style>,
     /// Which of a style's instructions: 0 explicit, 1 implicit, 2 very implicit.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = EvalConfig::default().directness)]
     directness: usize,
     /// Conditioning drivers (repeatable) [default: every ID and OOD driver of the split].
     #[arg(long)]
@@ -60,7 +61,7 @@ struct EvalArgs {
     #[arg(long)]
     no_human_replay: bool,
     /// Episodes advanced in lock step through one network call.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = EvalConfig::default().batch)]
     batch: usize,
     /// Keep the raw roll-outs (pdd-raw layout) beside their converted datasets.
     #[arg(long)]
@@ -135,19 +136,16 @@ fn eval(a: EvalArgs) -> Result<i32> {
         embeddings: a.embeddings,
         clusters: a.clusters,
         out: a.out.clone(),
-        variants: a.variant,
-        directness: a.directness,
-        drivers: a.driver,
-        human_replay: !a.no_human_replay,
-        batch: a.batch,
-        keep_raw: a.keep_raw,
         force: a.force,
         ..policy::eval::EvalParams::default()
     };
+    let c = &mut p.config;
+    (c.variants, c.directness, c.drivers, c.human_replay, c.batch, c.keep_raw) =
+        (a.variant, a.directness, a.driver, !a.no_human_replay, a.batch, a.keep_raw);
     if !a.style.is_empty() {
-        p.styles = a.style;
+        c.styles = a.style;
     }
-    p.sim.reactive = a.reactive;
+    c.sim.reactive = a.reactive;
     let bar = progress_bar(!a.json, "episodes");
     let r = policy::eval::run(&p, &bar).context("policy eval")?;
     bar.finish_and_clear();

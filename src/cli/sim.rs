@@ -3,13 +3,8 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use pdd::policy::context::Condition;
-use pdd::policy::instructions::InstructionSet;
-use pdd::policy::load::LoadedPolicy;
+use pdd::policy::drive::{self, DriveParams};
 use pdd::policy::{Style, Variant};
-use pdd::sim::policy_driver::PolicyDriver;
-use pdd::sim::{simulate, world, ReplayDriver, SimParams};
-use pdd::stats::scan::Dataset;
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -49,47 +44,26 @@ pub struct SimArgs {
 }
 
 pub fn sim_cmd(a: SimArgs) -> Result<i32> {
-    let ds = Dataset::open(&a.dataset)?;
-    let mut route = world::load(&ds, &a.driver, &a.route).with_context(|| format!("{}/{}", a.driver, a.route))?;
-    let (p, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
-    let mut instruction_text = None;
-    let policy = a.policy.as_ref().map(|dir| LoadedPolicy::load(dir, a.variant).context("policy")).transpose()?;
-    if let Some(size) = policy.as_ref().and_then(LoadedPolicy::image_size) {
-        route = route.with_camera(&ds, size).context("the policy reads the camera")?;
-    }
-    let episode = match &policy {
-        None => simulate(&route, &mut ReplayDriver, &p, &veh),
-        Some(policy) => {
-            let z = match &a.embeddings {
-                Some(e) => pdd::augment::read_embeddings(e)?,
-                None => Default::default(),
-            };
-            let instruction = a.style.map(|s| {
-                let set = InstructionSet::builtin();
-                let list = set.of(&route.scenario, s);
-                anyhow::ensure!(a.directness < list.len(), "--directness is 0, 1 or 2");
-                Ok((s, list[a.directness].text.clone()))
-            });
-            let instruction = instruction.transpose()?;
-            instruction_text = instruction.as_ref().map(|i| i.1.clone());
-            let cond = policy
-                .condition(&z, &Condition { driver: a.condition.clone().unwrap_or_else(|| a.driver.clone()), instruction })
-                .context("conditioning (dmw and vanilla need --embeddings)")?;
-            let mut d = PolicyDriver::new(policy, cond);
-            let e = simulate(&route, &mut d, &p, &veh);
-            if let Some(err) = d.error {
-                anyhow::bail!("the policy failed to decide: {err}");
-            }
-            e
-        }
+    let p = DriveParams {
+        dataset: a.dataset,
+        driver: a.driver,
+        route: a.route,
+        policy: a.policy,
+        variant: a.variant,
+        embeddings: a.embeddings,
+        condition: a.condition,
+        style: a.style,
+        directness: a.directness,
+        sim: pdd::sim::SimParams::default(),
     };
+    let r = drive::run(&p)?;
+    let episode = &r.episode;
     if let Some(out) = &a.out {
-        std::fs::write(out, serde_json::to_vec_pretty(&episode)?).with_context(|| out.display().to_string())?;
+        std::fs::write(out, serde_json::to_vec_pretty(episode)?).with_context(|| out.display().to_string())?;
     }
     let summary = serde_json::json!({
-        "driver": episode.driver, "route": episode.route, "scenario": route.scenario,
-        "driven_by": a.policy.as_ref().map_or("human replay".to_string(), |_| format!("policy {}", a.variant.as_str())),
-        "instruction": instruction_text,
+        "driver": episode.driver, "route": episode.route, "scenario": r.scenario,
+        "driven_by": r.driven_by, "instruction": r.instruction,
         "end": episode.end, "route_completion": episode.route_completion, "driving_score": episode.driving_score,
         "success": episode.success, "sim_time_s": episode.sim_time_s, "infractions": episode.infractions,
     });
@@ -100,8 +74,8 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
             "{}/{} ({}) driven by {}: {:?} after {:.1} s, route completion {:.3}, DS {:.1}, {}",
             episode.driver,
             episode.route,
-            route.scenario,
-            summary["driven_by"].as_str().unwrap_or(""),
+            r.scenario,
+            r.driven_by,
             episode.end,
             episode.sim_time_s,
             episode.route_completion,

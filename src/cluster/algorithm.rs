@@ -3,44 +3,13 @@
 //! assignment, and a two-component PCA for the plot (Jacobi eigen-decomposition of the
 //! covariance of the standardized features).
 
-use super::errors::ClusterError;
+use super::error::ClusterError;
+pub use crate::dataset::clusters::{nearest, Scaler};
 use linfa::prelude::*;
 use linfa_clustering::KMeans;
 use ndarray::{Array1, Array2, ArrayView1, Axis};
 use rand_xoshiro::rand_core::SeedableRng;
 use rand_xoshiro::Xoshiro256Plus;
-use serde::{Deserialize, Serialize};
-
-/// Per-feature mean and (population) standard deviation of the training rows.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Scaler {
-    pub mean: Vec<f64>,
-    pub std: Vec<f64>,
-}
-
-impl Scaler {
-    /// Fits on the finite values of each column; a constant column gets std 1.
-    pub fn fit(x: &Array2<f64>) -> Scaler {
-        let (mut mean, mut std) = (Vec::new(), Vec::new());
-        for col in x.axis_iter(Axis(1)) {
-            let vals: Vec<f64> = col.iter().copied().filter(|v| v.is_finite()).collect();
-            let m = if vals.is_empty() { 0.0 } else { vals.iter().sum::<f64>() / vals.len() as f64 };
-            let var = if vals.is_empty() { 0.0 } else { vals.iter().map(|v| (v - m).powi(2)).sum::<f64>() / vals.len() as f64 };
-            mean.push(m);
-            std.push(if var.sqrt() > 1e-12 { var.sqrt() } else { 1.0 });
-        }
-        Scaler { mean, std }
-    }
-
-    /// Standardizes; a missing (non-finite) value becomes the mean, i.e. 0.
-    pub fn transform(&self, x: &Array2<f64>) -> Array2<f64> {
-        let mut out = x.clone();
-        for ((_, j), v) in out.indexed_iter_mut() {
-            *v = if v.is_finite() { (*v - self.mean[j]) / self.std[j] } else { 0.0 };
-        }
-        out
-    }
-}
 
 /// A fitted k-means model.
 #[derive(Debug, Clone)]
@@ -62,18 +31,6 @@ pub fn kmeans(x: &Array2<f64>, k: usize, restarts: usize, max_iterations: u64, t
     let labels: Vec<usize> = x.rows().into_iter().map(|r| nearest(&centroids, r).0).collect();
     let inertia = x.rows().into_iter().map(|r| nearest(&centroids, r).1.powi(2)).sum();
     Ok(Fitted { centroids, labels, inertia })
-}
-
-/// The nearest centroid (lowest index on ties) and the Euclidean distance to it.
-pub fn nearest(centroids: &Array2<f64>, x: ArrayView1<'_, f64>) -> (usize, f64) {
-    let mut best = (0, f64::INFINITY);
-    for (c, row) in centroids.rows().into_iter().enumerate() {
-        let d = row.iter().zip(x.iter()).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
-        if d < best.1 {
-            best = (c, d);
-        }
-    }
-    best
 }
 
 fn dist(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {

@@ -5,13 +5,14 @@
 //! feature vectors (route-weighted), so both are on the same scale: a quantile of a driver's
 //! pooled frames would sit further in the tail than any single route's.
 
-use super::errors::ClusterError;
+use super::error::ClusterError;
+use crate::dataset::clusters::RouteReference;
+use crate::dataset::columns::{f64_col, str_col};
+use crate::dataset::{keys, Dataset, PolarsContext};
 use crate::stats::aggregate::route_count_means;
-use crate::stats::cells::{f64_col, str_col};
-use crate::stats::error::PolarsContext;
+use crate::stats::derived::frames_derived;
 use crate::stats::route::{frame_aggs, route_only_aggs};
-use crate::stats::scan::{frames_derived, keys, Dataset};
-use crate::stats::StatsParams;
+use crate::stats::StatsConfig;
 use ndarray::Array2;
 use polars::prelude::*;
 
@@ -27,7 +28,7 @@ pub struct FeatureTable {
 /// The features `names` of each group of `by` over the frames of `routes` (all routes when
 /// `None`).
 pub fn behaviour_features(ds: &Dataset, routes: Option<&[String]>, by: &[&str], names: &[String]) -> Result<FeatureTable, ClusterError> {
-    let sp = StatsParams::default();
+    let sp = StatsConfig::default();
     let mut frames = frames_derived(ds, &sp)?;
     if let Some(rs) = routes {
         let keep = DataFrame::new_infer_height(vec![Column::new("route_id".into(), rs.to_vec())]).at(&ds.root)?;
@@ -85,17 +86,6 @@ pub fn mean_by_driver(t: &FeatureTable) -> (Vec<String>, Array2<f64>) {
     }
     let means = Array2::from_shape_fn((drivers.len(), d), |(i, j)| if counts[[i, j]] > 0.0 { sums[[i, j]] / counts[[i, j]] } else { f64::NAN });
     (drivers, means)
-}
-
-/// How the reference drivers drive one route: per feature, mean and (population) std over
-/// their logs of it. Features are compared relative to it, so that a route's own demands
-/// (an overtaking route needs more steering than a stop sign) do not pass for style.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct RouteReference {
-    pub drivers: usize,
-    /// Null where fewer than two of the drivers have the feature on this route.
-    pub mean: Vec<Option<f64>>,
-    pub std: Vec<Option<f64>>,
 }
 
 /// The reference of every route from the rows of the given drivers.

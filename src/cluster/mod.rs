@@ -1,154 +1,126 @@
 //! `pdd cluster`: drivers clustered by their driving, as the paper's evaluation does. One
-//! behaviour feature vector per driver (the mean over the training routes of the split
-//! of each route's features, [`features`]), standardized, k-means with seeded restarts, k fixed or chosen by
-//! silhouette ([`algorithm`]). Writes `clusters.json` (assignments, centroids, scaler,
-//! features, PCA), `pca.svg` and `artifact.json`, in `<out>.partial` renamed when complete.
+//! behaviour feature vector per driver (the mean over the training routes of the split of
+//! each route's features, [`features`]), standardized, k-means with seeded restarts, k fixed
+//! or chosen by silhouette ([`algorithm`]). Writes `clusters.json` (its type,
+//! [`Clusters`], lives with the dataset's other artifacts), `pca.svg` and `artifact.json`, in
+//! `<out>.partial` renamed when complete.
 
 pub mod algorithm;
-pub mod errors;
+pub mod error;
 pub mod features;
-pub mod hyperparams;
+pub mod params;
 pub mod plot;
 
-pub use errors::ClusterError;
-pub use hyperparams::ClusterParams;
+pub use crate::dataset::clusters::{Clusters, DriverAssignment, KSelection, Pca, RouteReference, CLUSTERS_FILE, CLUSTERS_FORMAT};
+pub use error::ClusterError;
+pub use params::{ClusterConfig, ClusterParams};
 
-use crate::artifact::{ArtifactMeta, Splits, ARTIFACT_FILE};
 use crate::checksum::sha256_hex;
-use crate::staging::Staging;
-use crate::stats::scan::Dataset;
-use algorithm::Scaler;
+use crate::dataset::artifact::{ArtifactMeta, ARTIFACT_FILE};
+use crate::dataset::{Dataset, Splits};
+use crate::error::io_at;
+use crate::staging::{Resume, Staging};
+use algorithm::{Fitted, Scaler};
 use ndarray::Array2;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::Path;
 
-pub const CLUSTERS_FORMAT: &str = "pdd-clusters/1";
-pub const CLUSTERS_FILE: &str = "clusters.json";
+pub fn run(p: &ClusterParams, progress: &indicatif::ProgressBar) -> Result<Clusters, ClusterError> {
+    let c = &p.config;
+    c.check()?;
+    crate::staging::refuse_existing(&p.out, p.force)?;
+    let splits_bytes = std::fs::read(&p.splits).map_err(io_at(&p.splits))?;
+    let splits = Splits::read(&p.splits)?;
+    let ds = Dataset::open(&p.dataset)?;
+    let drivers = splits.all_drivers();
+    let ks = c.ks(drivers.len())?;
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct KSelection {
-    /// `fixed` or `silhouette`.
-    pub method: String,
-    /// Mean silhouette of each k tried.
-    pub silhouette_by_k: BTreeMap<String, f64>,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DriverAssignment {
-    pub driver_id: String,
-    /// `id` or `ood`.
-    pub split: String,
-    pub cluster: usize,
-    /// Distance to its centroid in standardized units.
-    pub distance: f64,
-    /// The driver's feature vector before standardization: the mean over its training
-    /// routes (of route-normalized values unless that is off); null where undefined
-    /// (imputed with the mean for clustering).
-    pub features: Vec<Option<f64>>,
-    pub pca: [f64; 2],
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Pca {
-    pub components: Vec<Vec<f64>>,
-    pub explained_variance_ratio: [f64; 2],
-}
-
-/// `clusters.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Clusters {
-    pub format: String,
-    pub dataset: String,
-    pub splits: String,
-    pub k: usize,
-    pub k_selection: KSelection,
-    pub features: Vec<String>,
-    pub scaler: Scaler,
-    /// Centroids in standardized feature space, one row per cluster.
-    pub centroids: Vec<Vec<f64>>,
-    pub cluster_sizes: Vec<usize>,
-    pub inertia: f64,
-    pub silhouette: Option<f64>,
-    pub seed: u64,
-    pub restarts: usize,
-    pub trained_routes: Vec<String>,
-    /// Per-route references the features are standardized against before clustering
-    /// (absent when route normalization is off).
-    pub route_reference: Option<BTreeMap<String, features::RouteReference>>,
-    pub drivers: Vec<DriverAssignment>,
-    pub pca: Pca,
-}
-
-impl Clusters {
-    pub fn read(dir: &Path) -> Result<Self, ClusterError> {
-        let path = dir.join(CLUSTERS_FILE);
-        let bytes = std::fs::read(&path).map_err(crate::staging::io_at(&path))?;
-        Ok(serde_json::from_slice(&bytes)?)
+    progress.set_message("behaviour features");
+    let (raw, route_reference) = driver_features(&ds, c, &splits, &drivers)?;
+    let scaler = Scaler::fit(&raw);
+    let z = scaler.transform(&raw);
+    progress.set_message("k-means");
+    let (k, fitted, silhouette, tried) = best_k(&z, c, &ks)?;
+    let (components, proj, ratio) = algorithm::pca2(&z);
+    let mut sizes = vec![0; k];
+    for &l in &fitted.labels {
+        sizes[l] += 1;
     }
-
-    pub fn centroid_matrix(&self) -> Array2<f64> {
-        let d = self.features.len();
-        Array2::from_shape_fn((self.k, d), |(i, j)| self.centroids[i][j])
-    }
-
-    /// Standardizes raw feature rows with the saved scaler and assigns each its nearest
-    /// centroid: (cluster, distance).
-    pub fn assign(&self, raw: &Array2<f64>) -> Vec<(usize, f64)> {
-        let z = self.scaler.transform(raw);
-        let c = self.centroid_matrix();
-        z.rows().into_iter().map(|r| algorithm::nearest(&c, r)).collect()
-    }
-
-    pub fn cluster_of(&self, driver: &str) -> Option<usize> {
-        self.drivers.iter().find(|d| d.driver_id == driver).map(|d| d.cluster)
-    }
+    let assignments: Vec<DriverAssignment> = drivers
+        .iter()
+        .enumerate()
+        .map(|(i, d)| DriverAssignment {
+            driver_id: d.clone(),
+            split: splits.label(d).into(),
+            cluster: fitted.labels[i],
+            distance: algorithm::nearest(&fitted.centroids, z.row(i)).1,
+            features: raw.row(i).iter().map(|v| v.is_finite().then_some(*v)).collect(),
+            pca: [proj[[i, 0]], proj[[i, 1]]],
+        })
+        .collect();
+    let clusters = Clusters {
+        format: CLUSTERS_FORMAT.into(),
+        dataset: ds.root.display().to_string(),
+        splits: crate::checksum::absolute_display(&p.splits),
+        k,
+        k_selection: KSelection { method: if c.k.is_some() { "fixed".into() } else { "silhouette".into() }, silhouette_by_k: tried },
+        features: c.features.clone(),
+        scaler,
+        centroids: fitted.centroids.rows().into_iter().map(|r| r.to_vec()).collect(),
+        cluster_sizes: sizes,
+        inertia: fitted.inertia,
+        silhouette,
+        seed: c.seed,
+        restarts: c.restarts,
+        trained_routes: splits.train_routes.clone(),
+        route_reference,
+        drivers: assignments,
+        pca: Pca { components: components.rows().into_iter().map(|r| r.to_vec()).collect(), explained_variance_ratio: ratio },
+    };
+    write(p, &clusters, &splits, &splits_bytes, ratio)?;
+    Ok(clusters)
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> crate::staging::OutputError {
-    crate::staging::io_at(path)
-}
-
-pub fn run(params: ClusterParams) -> Result<Clusters, ClusterError> {
-    if params.out.exists() && !params.force {
-        return Err(crate::staging::OutputError::Exists(params.out.clone()).into());
-    }
-    let splits_bytes = std::fs::read(&params.splits).map_err(io(&params.splits))?;
-    let splits = Splits::read(&params.splits)?;
-    let ds = Dataset::open(&params.dataset)?;
-    let mut drivers: Vec<String> = splits.id_drivers.iter().chain(&splits.ood_drivers).cloned().collect();
-    drivers.sort();
-    let checked = params.check(drivers.len())?;
-    let p = &checked.p;
-
-    let (table, route_reference) = if p.route_normalization {
+/// Each driver's feature vector (a row of `drivers`' order; all-missing for a driver without
+/// training-route frames, imputed later), and the per-route references when route
+/// normalization is on.
+fn driver_features(
+    ds: &Dataset,
+    c: &ClusterConfig,
+    splits: &Splits,
+    drivers: &[String],
+) -> Result<(Array2<f64>, Option<BTreeMap<String, RouteReference>>), ClusterError> {
+    let keys = ["driver_id", "route_id"];
+    let (table, route_reference) = if c.route_normalization {
         // References from the in-distribution drivers' logs of every route (population
         // statistics of the test routes too: roll-outs are compared with how people drive
         // the route); the clusters themselves are fitted on training routes only.
-        let mut all = features::behaviour_features(&ds, None, &["driver_id", "route_id"], &p.features)?;
+        let mut all = features::behaviour_features(ds, None, &keys, &c.features)?;
         let refs = features::route_references(&all, &splits.id_drivers);
         features::normalize_by_route(&mut all, &refs);
         (only_routes(all, &splits.train_routes), Some(refs))
     } else {
-        (features::behaviour_features(&ds, Some(&splits.train_routes), &["driver_id", "route_id"], &p.features)?, None)
+        (features::behaviour_features(ds, Some(&splits.train_routes), &keys, &c.features)?, None)
     };
     let (with_data, means) = features::mean_by_driver(&table);
     let row_of: BTreeMap<&str, usize> = with_data.iter().enumerate().map(|(i, d)| (d.as_str(), i)).collect();
-    let mut raw = Array2::from_elem((drivers.len(), p.features.len()), f64::NAN);
+    let mut raw = Array2::from_elem((drivers.len(), c.features.len()), f64::NAN);
     for (i, d) in drivers.iter().enumerate() {
-        // A driver without training-route frames keeps all-missing features (imputed).
         if let Some(&r) = row_of.get(d.as_str()) {
             raw.row_mut(i).assign(&means.row(r));
         }
     }
-    let scaler = Scaler::fit(&raw);
-    let z = scaler.transform(&raw);
+    Ok((raw, route_reference))
+}
 
+/// k-means for every k of `ks`, and the best by silhouette: (k, fit, its silhouette, the
+/// silhouette of every k tried).
+fn best_k(z: &Array2<f64>, c: &ClusterConfig, ks: &[usize]) -> Result<(usize, Fitted, Option<f64>, BTreeMap<String, f64>), ClusterError> {
+    let n = z.nrows();
     let mut tried = BTreeMap::new();
-    let mut best: Option<(usize, algorithm::Fitted, Option<f64>)> = None;
-    for &k in &checked.ks {
-        let fitted = algorithm::kmeans(&z, k, p.restarts, p.max_iterations, p.tolerance, p.seed)?;
-        let sil = (k >= 2 && k < drivers.len()).then(|| algorithm::silhouette(&z, &fitted.labels));
+    let mut best: Option<(usize, Fitted, Option<f64>)> = None;
+    for &k in ks {
+        let fitted = algorithm::kmeans(z, k, c.restarts, c.max_iterations, c.tolerance, c.seed)?;
+        let sil = (k >= 2 && k < n).then(|| algorithm::silhouette(z, &fitted.labels));
         if let Some(s) = sil {
             tried.insert(k.to_string(), s);
         }
@@ -161,61 +133,28 @@ pub fn run(params: ClusterParams) -> Result<Clusters, ClusterError> {
         }
     }
     let (k, fitted, silhouette) = best.expect("at least one k is tried");
-    let (components, proj, ratio) = algorithm::pca2(&z);
-    let mut sizes = vec![0; k];
-    for &l in &fitted.labels {
-        sizes[l] += 1;
-    }
-    let assignments: Vec<DriverAssignment> = drivers
-        .iter()
-        .enumerate()
-        .map(|(i, d)| DriverAssignment {
-            driver_id: d.clone(),
-            split: if splits.is_ood(d) { "ood".into() } else { "id".into() },
-            cluster: fitted.labels[i],
-            distance: algorithm::nearest(&fitted.centroids, z.row(i)).1,
-            features: raw.row(i).iter().map(|v| v.is_finite().then_some(*v)).collect(),
-            pca: [proj[[i, 0]], proj[[i, 1]]],
-        })
-        .collect();
-    let clusters = Clusters {
-        format: CLUSTERS_FORMAT.into(),
-        dataset: ds.root.display().to_string(),
-        splits: crate::checksum::absolute_display(&p.splits),
-        k,
-        k_selection: KSelection { method: if p.k.is_some() { "fixed".into() } else { "silhouette".into() }, silhouette_by_k: tried },
-        features: p.features.clone(),
-        scaler,
-        centroids: fitted.centroids.rows().into_iter().map(|r| r.to_vec()).collect(),
-        cluster_sizes: sizes,
-        inertia: fitted.inertia,
-        silhouette,
-        seed: p.seed,
-        restarts: p.restarts,
-        trained_routes: splits.train_routes.clone(),
-        route_reference,
-        drivers: assignments,
-        pca: Pca { components: components.rows().into_iter().map(|r| r.to_vec()).collect(), explained_variance_ratio: ratio },
-    };
+    Ok((k, fitted, silhouette, tried))
+}
 
-    let staging = Staging::begin(&p.out).map_err(io(&p.out))?;
-    let write = |name: &str, bytes: &[u8]| std::fs::write(staging.tmp.join(name), bytes).map_err(io(&staging.tmp));
-    write(CLUSTERS_FILE, &serde_json::to_vec_pretty(&clusters)?)?;
+/// Writes clusters.json, pca.svg and artifact.json.
+fn write(p: &ClusterParams, clusters: &Clusters, splits: &Splits, splits_bytes: &[u8], ratio: [f64; 2]) -> Result<(), ClusterError> {
+    let staging = Staging::start(&p.out, p.force, Resume::No)?;
+    clusters.write(&staging.tmp)?;
     let points: Vec<plot::Point<'_>> =
         clusters.drivers.iter().map(|d| plot::Point { label: &d.driver_id, xy: d.pca, cluster: d.cluster, ood: d.split == "ood" }).collect();
-    write("pca.svg", plot::pca_svg(&points, k, ratio).as_bytes())?;
+    let svg = staging.tmp.join("pca.svg");
+    std::fs::write(&svg, plot::pca_svg(&points, clusters.k, ratio)).map_err(io_at(&svg))?;
     let meta = ArtifactMeta {
         kind: "clusters".into(),
         pdd_version: env!("CARGO_PKG_VERSION").into(),
         splits: clusters.splits.clone(),
-        splits_sha256: sha256_hex(&splits_bytes),
-        trained_drivers: drivers.clone(),
+        splits_sha256: sha256_hex(splits_bytes),
+        trained_drivers: clusters.drivers.iter().map(|d| d.driver_id.clone()).collect(),
         trained_routes: splits.train_routes.clone(),
         ood_drivers_allowed: true,
     };
-    write(ARTIFACT_FILE, &serde_json::to_vec_pretty(&meta)?)?;
-    staging.finish().map_err(io(&p.out))?;
-    Ok(clusters)
+    crate::files::write_json(&staging.tmp.join(ARTIFACT_FILE), &meta)?;
+    Ok(staging.finish()?)
 }
 
 /// The rows of a feature table on the given routes.

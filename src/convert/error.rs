@@ -4,31 +4,32 @@ use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConvertError {
-    #[error("invalid convert parameters: {0}")]
-    InvalidParams(String),
     #[error("{0} is not a raw PDD root (no routes/ folder)")]
     NotARawRoot(PathBuf),
-    #[error("{0} already exists (use --force to replace it)")]
-    OutputExists(PathBuf),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
-    #[error("{path}: writing Parquet failed: {source}")]
-    Parquet { path: PathBuf, source: parquet::errors::ParquetError },
-    #[error("building the {table} table failed: {source}")]
-    Arrow { table: &'static str, source: arrow::error::ArrowError },
+    #[error("{path}: writing Parquet failed: {cause}")]
+    Parquet { path: PathBuf, cause: parquet::errors::ParquetError },
+    #[error("building the {table} table failed: {cause}")]
+    Arrow { table: &'static str, cause: arrow::error::ArrowError },
     #[error("--strict: {0} diagnostics, nothing was written; the first: {1}")]
     Strict(usize, String),
+    /// Shards that do not make one dataset, or a file of one that is not what it should be.
+    #[error("{0}")]
+    Merge(String),
     #[error("{0}")]
     Questionnaire(#[from] crate::questionnaire::QuestionnaireError),
     #[error("interrupted after {0} routes (crash test); rerun to resume")]
     Interrupted(usize),
     #[error("cannot start worker threads: {0}")]
     Threads(String),
+    #[error(transparent)]
+    Params(#[from] crate::error::ParamError),
+    #[error(transparent)]
+    Common(#[from] crate::error::CommonError),
 }
 
 impl ConvertError {
     pub fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> Self {
         let path = path.into();
-        move |source| ConvertError::Io { path, source }
+        move |cause| ConvertError::Common(crate::error::CommonError::Io { path, cause })
     }
 }

@@ -5,7 +5,7 @@
 
 use super::write::{self, FileEntry};
 use super::{finish_dataset, ConvertError, Counts, Diagnostic, Manifest};
-use crate::staging::Staging;
+use crate::staging::{Resume, Staging};
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use serde::Serialize;
@@ -20,23 +20,21 @@ pub struct MergeReport {
 }
 
 fn bad(msg: String) -> ConvertError {
-    ConvertError::InvalidParams(msg)
+    ConvertError::Merge(msg)
 }
 
 fn read_batch(path: &Path) -> Result<RecordBatch, ConvertError> {
     let file = std::fs::File::open(path).map_err(ConvertError::io(path))?;
-    let err = |source| ConvertError::Parquet { path: path.to_path_buf(), source };
+    let err = |cause| ConvertError::Parquet { path: path.to_path_buf(), cause };
     let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(err)?;
     let schema = builder.schema().clone();
-    let batches = builder.build().map_err(err)?.collect::<Result<Vec<_>, _>>().map_err(|source| ConvertError::Arrow { table: "routes", source })?;
-    arrow::compute::concat_batches(&schema, &batches).map_err(|source| ConvertError::Arrow { table: "routes", source })
+    let batches = builder.build().map_err(err)?.collect::<Result<Vec<_>, _>>().map_err(|cause| ConvertError::Arrow { table: "routes", cause })?;
+    arrow::compute::concat_batches(&schema, &batches).map_err(|cause| ConvertError::Arrow { table: "routes", cause })
 }
 
 /// Merges shard datasets into `out`.
 pub fn run(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeReport, ConvertError> {
-    if out.exists() && !force {
-        return Err(ConvertError::OutputExists(out.to_path_buf()));
-    }
+    crate::staging::refuse_existing(out, force)?;
     let mut manifests = Vec::new();
     for dir in shards {
         let path = dir.join("manifest.json");
@@ -63,7 +61,7 @@ pub fn run(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeReport, C
         return Err(bad("the shards disagree on drivers.parquet (different questionnaires?)".into()));
     }
 
-    let staging = Staging::begin(out).map_err(ConvertError::io(Staging::partial_path(out)))?;
+    let staging = Staging::start(out, force, Resume::No)?;
     let tmp = staging.tmp.clone();
     let mut files: Vec<FileEntry> = Vec::new();
     let mut counts = Counts { drivers: first.counts.drivers, ..Counts::default() };
@@ -92,13 +90,13 @@ pub fn run(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeReport, C
 
     // routes.parquet in route order, as a single run writes it.
     let schema = routes[0].schema();
-    let all = arrow::compute::concat_batches(&schema, &routes).map_err(|source| ConvertError::Arrow { table: "routes", source })?;
+    let all = arrow::compute::concat_batches(&schema, &routes).map_err(|cause| ConvertError::Arrow { table: "routes", cause })?;
     let sort_cols: Vec<arrow::compute::SortColumn> = ["driver_id", "route_id"]
         .iter()
         .map(|c| arrow::compute::SortColumn { values: all.column_by_name(c).expect("routes has driver_id and route_id").clone(), options: None })
         .collect();
-    let order = arrow::compute::lexsort_to_indices(&sort_cols, None).map_err(|source| ConvertError::Arrow { table: "routes", source })?;
-    let sorted = arrow::compute::take_record_batch(&all, &order).map_err(|source| ConvertError::Arrow { table: "routes", source })?;
+    let order = arrow::compute::lexsort_to_indices(&sort_cols, None).map_err(|cause| ConvertError::Arrow { table: "routes", cause })?;
+    let sorted = arrow::compute::take_record_batch(&all, &order).map_err(|cause| ConvertError::Arrow { table: "routes", cause })?;
     files.push(write::write_parquet(&tmp, "routes.parquet", &sorted)?);
 
     // Every shard reports the driver-level diagnostics; keep one of each.
@@ -108,6 +106,6 @@ pub fn run(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeReport, C
     counts.diagnostics = diags.len() as u64;
     let head = Manifest { counts: counts.clone(), files: Vec::new(), shard: None, ..first.clone() };
     finish_dataset(&tmp, &diags, files, head)?;
-    staging.finish().map_err(ConvertError::io(out))?;
+    staging.finish()?;
     Ok(MergeReport { out: out.to_path_buf(), shards: manifests.len(), counts })
 }

@@ -27,10 +27,10 @@ pub mod write;
 
 pub use diagnostics::{Action, Diagnostic};
 pub use error::ConvertError;
-pub use params::{ConvertParams, ImageMode, SourceKind};
+pub use params::{ConvertConfig, ConvertParams, ImageMode, SourceKind};
 
 use crate::questionnaire::Questionnaire;
-use crate::staging::Staging;
+use crate::staging::{Resume, Staging};
 use columns::RouteRow;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -99,24 +99,20 @@ pub fn partition(table: &str, driver_id: &str, route_id: &str) -> String {
 
 /// Converts `params.raw` into `params.out`.
 pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<ConvertReport, ConvertError> {
-    params.validate().map_err(ConvertError::InvalidParams)?;
+    params.check()?;
+    let c = &params.config;
     let start = std::time::Instant::now();
     let root = &params.raw;
-    if params.source == SourceKind::PddRaw && !root.join("routes").is_dir() {
+    if !root.is_dir() || (c.source == SourceKind::PddRaw && !root.join("routes").is_dir()) {
         return Err(ConvertError::NotARawRoot(root.clone()));
     }
-    if !root.is_dir() {
-        return Err(ConvertError::NotARawRoot(root.clone()));
-    }
-    if params.out.exists() && !params.force {
-        return Err(ConvertError::OutputExists(params.out.clone()));
-    }
-    let partial = Staging::partial_path(&params.out);
-    let staging = if params.force { Staging::begin(&params.out) } else { Staging::resume(&params.out) }.map_err(ConvertError::io(&partial))?;
+    // Without --force, a rerun continues an interrupted one.
+    let resume = if params.force { Resume::No } else { Resume::IfInterrupted };
+    let staging = Staging::start(&params.out, params.force, resume)?;
     let tmp = staging.tmp.clone();
 
     let mut diags = Vec::new();
-    let all_routes = match params.source {
+    let all_routes = match c.source {
         SourceKind::PddRaw => read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?,
         SourceKind::DmwMetric => metric::discover(root).map_err(ConvertError::io(root))?,
         SourceKind::PddRelease => release::discover(root).map_err(ConvertError::io(root))?,
@@ -130,51 +126,10 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         None => all_routes,
     };
     progress.set_length(routes.len() as u64);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(params.jobs).build().map_err(|e| ConvertError::Threads(e.to_string()))?;
-    let done_routes = std::sync::atomic::AtomicUsize::new(0);
-    let frames_done = std::sync::atomic::AtomicU64::new(0);
-    let results: Vec<Result<progress::RouteDone, ConvertError>> = pool.install(|| {
-        routes
-            .par_iter()
-            .map(|src| {
-                let (d, r) = (&src.driver_id, &src.route_id);
-                let settings = format!("images={} thumb={}x{}", params.images.as_str(), params.thumb_width, params.thumb_height);
-                let route_dir = root.join(&src.rel_dir);
-                let done = match progress::load(&tmp, d, r, || progress::fingerprint(&route_dir, &settings)) {
-                    Some(done) => done,
-                    None => {
-                        if params.interrupt_after_routes.is_some_and(|n| done_routes.load(std::sync::atomic::Ordering::SeqCst) >= n) {
-                            return Err(ConvertError::Interrupted(done_routes.load(std::sync::atomic::Ordering::SeqCst)));
-                        }
-                        let opts = read::ImageOptions { mode: params.images, thumb_width: params.thumb_width, thumb_height: params.thumb_height };
-                        let data = match params.source {
-                            SourceKind::PddRaw => read::read_route(root, d, r, opts),
-                            SourceKind::DmwMetric => metric::read_run(root, src),
-                            SourceKind::PddRelease => release::read(root, src),
-                        };
-                        // A fresh route's fingerprint comes from the stamps its reader took.
-                        let fingerprint = match &data.source_files {
-                            Some(seen) => progress::fingerprint_of(&route_dir, &settings, seen),
-                            None => progress::fingerprint(&route_dir, &settings),
-                        };
-                        let (row, files, diagnostics, rows) = write_route(&tmp, data, params.images)?;
-                        let done = progress::RouteDone { fingerprint, row, files, diagnostics, rows };
-                        progress::save(&tmp, d, r, &done).map_err(ConvertError::io(progress::marker_path(&tmp, d, r)))?;
-                        done
-                    }
-                };
-                done_routes.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                let total = frames_done.fetch_add(done.rows[0], std::sync::atomic::Ordering::Relaxed) + done.rows[0];
-                progress.set_message(format!("convert: {total} frames, {:.0} frames/s", total as f64 / start.elapsed().as_secs_f64().max(1e-9)));
-                progress.inc(1);
-                Ok(done)
-            })
-            .collect()
-    });
     let mut route_rows = Vec::new();
     let mut files = Vec::new();
     let mut counts = Counts::default();
-    for res in results {
+    for res in convert_routes(params, &tmp, &routes, progress, start)? {
         let progress::RouteDone { row, files: f, diagnostics: d, rows: [frames, actors, signals], .. } = res?;
         match row {
             Some(row) => route_rows.push(row),
@@ -186,16 +141,131 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         counts.actors += actors;
         counts.signals += signals;
     }
+    let driver_ids = write_drivers(params, &tmp, driver_ids, &mut diags, &mut files)?;
+    let batch = columns::routes_batch(&route_rows).map_err(|cause| ConvertError::Arrow { table: "routes", cause })?;
+    files.push(write::write_parquet(&tmp, "routes.parquet", &batch)?);
 
+    diags.sort();
+    diags.dedup();
+    counts.drivers = driver_ids.len() as u64;
+    counts.routes = route_rows.len() as u64;
+    counts.rejected_frames = diags.iter().filter(|d| d.action == Action::FrameRejected).count() as u64;
+    counts.diagnostics = diags.len() as u64;
+    if params.strict && !diags.is_empty() {
+        staging.abandon()?;
+        let first: Vec<String> = diags.iter().take(5).map(|d| format!("{} frame {:?} field {:?}: {}", d.path, d.frame, d.field, d.reason)).collect();
+        return Err(ConvertError::Strict(diags.len(), first.join("; ")));
+    }
+    remove_leftovers(&tmp, &files)?;
+    let summary = diagnostics::summary(&diags);
+    let head = Manifest {
+        format: DATASET_FORMAT.into(),
+        schema_version: SCHEMA_VERSION,
+        pdd_version: env!("CARGO_PKG_VERSION").into(),
+        source_root: root.display().to_string(),
+        source_kind: c.source.as_str().into(),
+        image_mode: c.images,
+        counts: counts.clone(),
+        files: Vec::new(),
+        diagnostics_summary: BTreeMap::new(),
+        shard: params.shard.map(|(index, count)| ShardInfo { index, count }),
+    };
+    finish_dataset(&tmp, &diags, files, head)?;
+    staging.finish()?;
+    progress.finish_and_clear();
+    let elapsed_s = start.elapsed().as_secs_f64();
+    Ok(ConvertReport {
+        out: params.out.clone(),
+        frames_per_s: counts.frames as f64 / elapsed_s.max(1e-9),
+        counts,
+        diagnostics_summary: summary,
+        first_diagnostics: diags.into_iter().take(10).collect(),
+        elapsed_s,
+    })
+}
+
+/// Reads, checks and writes every route in parallel (on `params.jobs` threads), or takes a
+/// route an interrupted run finished from its marker.
+fn convert_routes(
+    params: &ConvertParams,
+    tmp: &std::path::Path,
+    routes: &[read::RouteSource],
+    progress: &indicatif::ProgressBar,
+    start: std::time::Instant,
+) -> Result<Vec<Result<progress::RouteDone, ConvertError>>, ConvertError> {
+    use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(params.jobs).build().map_err(|e| ConvertError::Threads(e.to_string()))?;
+    let done_routes = AtomicUsize::new(0);
+    let frames_done = AtomicU64::new(0);
+    Ok(pool.install(|| {
+        routes
+            .par_iter()
+            .map(|src| {
+                let done = convert_route(params, tmp, src, &done_routes)?;
+                done_routes.fetch_add(1, Ordering::SeqCst);
+                let total = frames_done.fetch_add(done.rows[0], Ordering::Relaxed) + done.rows[0];
+                progress.set_message(format!("convert: {total} frames, {:.0} frames/s", total as f64 / start.elapsed().as_secs_f64().max(1e-9)));
+                progress.inc(1);
+                Ok(done)
+            })
+            .collect()
+    }))
+}
+
+/// One route: the marker of an interrupted run that finished it (when its source files are
+/// unchanged), else read, checked, written and marked done.
+fn convert_route(
+    params: &ConvertParams,
+    tmp: &std::path::Path,
+    src: &read::RouteSource,
+    done_routes: &std::sync::atomic::AtomicUsize,
+) -> Result<progress::RouteDone, ConvertError> {
+    let (c, root) = (&params.config, &params.raw);
+    let (d, r) = (&src.driver_id, &src.route_id);
+    let settings = format!("images={} thumb={}x{}", c.images.as_str(), c.thumb_width, c.thumb_height);
+    let route_dir = root.join(&src.rel_dir);
+    if let Some(done) = progress::load(tmp, d, r, || progress::fingerprint(&route_dir, &settings)) {
+        return Ok(done);
+    }
+    if params.interrupt_after_routes.is_some_and(|n| done_routes.load(std::sync::atomic::Ordering::SeqCst) >= n) {
+        return Err(ConvertError::Interrupted(done_routes.load(std::sync::atomic::Ordering::SeqCst)));
+    }
+    let opts = read::ImageOptions { mode: c.images, thumb_width: c.thumb_width, thumb_height: c.thumb_height };
+    let data = match c.source {
+        SourceKind::PddRaw => read::read_route(root, d, r, opts),
+        SourceKind::DmwMetric => metric::read_run(root, src),
+        SourceKind::PddRelease => release::read(root, src),
+    };
+    // A fresh route's fingerprint comes from the stamps its reader took.
+    let fingerprint = match &data.source_files {
+        Some(seen) => progress::fingerprint_of(&route_dir, &settings, seen),
+        None => progress::fingerprint(&route_dir, &settings),
+    };
+    let (row, files, diagnostics, rows) = write_route(tmp, data, c.images)?;
+    let done = progress::RouteDone { fingerprint, row, files, diagnostics, rows };
+    progress::save(tmp, d, r, &done).map_err(ConvertError::io(progress::marker_path(tmp, d, r)))?;
+    Ok(done)
+}
+
+/// Reads the questionnaires, notes drivers with logs but none and questionnaires without
+/// logs, and writes `drivers.parquet`; returns every driver id, sorted.
+fn write_drivers(
+    params: &ConvertParams,
+    tmp: &std::path::Path,
+    mut driver_ids: Vec<String>,
+    diags: &mut Vec<Diagnostic>,
+    files: &mut Vec<FileEntry>,
+) -> Result<Vec<String>, ConvertError> {
+    let c = &params.config;
     let q = Questionnaire::builtin();
     // Roll-out logs have no questionnaires of their own (unless a CSV is given).
-    let profiles = if params.source != SourceKind::DmwMetric || params.profiles_csv.is_some() {
-        let folder = if params.source == SourceKind::PddRelease { "personal_info" } else { "profiles" };
-        drivers::read_profiles(root, folder, params.profiles_csv.as_deref(), &q, &mut diags)
+    let profiles = if c.source != SourceKind::DmwMetric || c.profiles_csv.is_some() {
+        let folder = if c.source == SourceKind::PddRelease { "personal_info" } else { "profiles" };
+        drivers::read_profiles(&params.raw, folder, c.profiles_csv.as_deref(), &q, diags)
     } else {
         BTreeMap::new()
     };
-    for d in driver_ids.iter().filter(|_| params.source == SourceKind::PddRaw) {
+    for d in driver_ids.iter().filter(|_| c.source == SourceKind::PddRaw) {
         if !profiles.contains_key(d) {
             diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));
         }
@@ -207,34 +277,24 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         }
     }
     driver_ids.sort();
-    let batch = drivers::drivers_batch(&q, &driver_ids, &profiles).map_err(|source| ConvertError::Arrow { table: "drivers", source })?;
-    files.push(write::write_parquet(&tmp, "drivers.parquet", &batch)?);
-    let batch = columns::routes_batch(&route_rows).map_err(|source| ConvertError::Arrow { table: "routes", source })?;
-    files.push(write::write_parquet(&tmp, "routes.parquet", &batch)?);
+    let batch = drivers::drivers_batch(&q, &driver_ids, &profiles).map_err(|cause| ConvertError::Arrow { table: "drivers", cause })?;
+    files.push(write::write_parquet(tmp, "drivers.parquet", &batch)?);
+    Ok(driver_ids)
+}
 
-    diags.sort();
-    diags.dedup();
-    counts.drivers = driver_ids.len() as u64;
-    counts.routes = route_rows.len() as u64;
-    counts.rejected_frames = diags.iter().filter(|d| d.action == Action::FrameRejected).count() as u64;
-    counts.diagnostics = diags.len() as u64;
-    if params.strict && !diags.is_empty() {
-        staging.abandon().map_err(ConvertError::io(&tmp))?;
-        let first: Vec<String> = diags.iter().take(5).map(|d| format!("{} frame {:?} field {:?}: {}", d.path, d.frame, d.field, d.reason)).collect();
-        return Err(ConvertError::Strict(diags.len(), first.join("; ")));
-    }
-    // A resumed run may find partition files of routes that are gone from the source.
+/// What a resumed run may find that is not part of the dataset: partition files of routes
+/// that are gone from the source, temporary files a killed run left, and the resume markers.
+fn remove_leftovers(tmp: &std::path::Path, files: &[FileEntry]) -> Result<(), ConvertError> {
     let listed: std::collections::BTreeSet<&str> = files.iter().map(|f| f.path.as_str()).collect();
     for table in ["frames", "actors", "signals", "images"] {
         for path in walk_files(&tmp.join(table)) {
-            let rel = path.strip_prefix(&tmp).map(|p| p.to_string_lossy().replace('\\', "/")).unwrap_or_default();
+            let rel = path.strip_prefix(tmp).map(|p| p.to_string_lossy().replace('\\', "/")).unwrap_or_default();
             if !listed.contains(rel.as_str()) {
                 std::fs::remove_file(&path).map_err(ConvertError::io(&path))?;
             }
         }
     }
-    // Temporary files a killed run may have left beside the tables.
-    for entry in std::fs::read_dir(&tmp).map_err(ConvertError::io(&tmp))?.flatten() {
+    for entry in std::fs::read_dir(tmp).map_err(ConvertError::io(tmp))?.flatten() {
         if entry.path().extension().is_some_and(|x| x == "tmp") {
             std::fs::remove_file(entry.path()).map_err(ConvertError::io(entry.path()))?;
         }
@@ -243,31 +303,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     if markers.exists() {
         std::fs::remove_dir_all(&markers).map_err(ConvertError::io(&markers))?;
     }
-    let summary = diagnostics::summary(&diags);
-    let head = Manifest {
-        format: DATASET_FORMAT.into(),
-        schema_version: SCHEMA_VERSION,
-        pdd_version: env!("CARGO_PKG_VERSION").into(),
-        source_root: root.display().to_string(),
-        source_kind: params.source.as_str().into(),
-        image_mode: params.images,
-        counts: counts.clone(),
-        files: Vec::new(),
-        diagnostics_summary: BTreeMap::new(),
-        shard: params.shard.map(|(index, count)| ShardInfo { index, count }),
-    };
-    finish_dataset(&tmp, &diags, files, head)?;
-    staging.finish().map_err(ConvertError::io(&params.out))?;
-    progress.finish_and_clear();
-    let elapsed_s = start.elapsed().as_secs_f64();
-    Ok(ConvertReport {
-        out: params.out.clone(),
-        frames_per_s: counts.frames as f64 / elapsed_s.max(1e-9),
-        counts,
-        diagnostics_summary: summary,
-        first_diagnostics: diags.into_iter().take(10).collect(),
-        elapsed_s,
-    })
+    Ok(())
 }
 
 fn walk_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
@@ -319,15 +355,15 @@ fn write_route(
     };
     let (d, r) = (&data.driver_id, &data.route_id);
     let mut files = Vec::new();
-    let fb = columns::frames_batch(&data.frames).map_err(|source| ConvertError::Arrow { table: "frames", source })?;
+    let fb = columns::frames_batch(&data.frames).map_err(|cause| ConvertError::Arrow { table: "frames", cause })?;
     files.push(write::write_parquet(tmp, &partition("frames", d, r), &fb)?);
-    let ab = columns::actors_batch(&data.actors).map_err(|source| ConvertError::Arrow { table: "actors", source })?;
+    let ab = columns::actors_batch(&data.actors).map_err(|cause| ConvertError::Arrow { table: "actors", cause })?;
     files.push(write::write_parquet(tmp, &partition("actors", d, r), &ab)?);
-    let sb = columns::signals_batch(&data.signals).map_err(|source| ConvertError::Arrow { table: "signals", source })?;
+    let sb = columns::signals_batch(&data.signals).map_err(|cause| ConvertError::Arrow { table: "signals", cause })?;
     files.push(write::write_parquet(tmp, &partition("signals", d, r), &sb)?);
     if mode != ImageMode::Ref {
         let column = if mode == ImageMode::Thumbnails { "thumbnail_rgb" } else { "jpeg" };
-        let ib = columns::images_batch(&data.images, column).map_err(|source| ConvertError::Arrow { table: "images", source })?;
+        let ib = columns::images_batch(&data.images, column).map_err(|cause| ConvertError::Arrow { table: "images", cause })?;
         files.push(write::write_parquet(tmp, &partition("images", d, r), &ib)?);
     }
     let (first, last) = (data.frames.first().expect("non-empty"), data.frames.last().expect("non-empty"));

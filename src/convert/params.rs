@@ -1,13 +1,16 @@
-//! Parameters of `pdd convert`, with documented defaults.
+//! Parameters of `pdd convert`: [`ConvertConfig`], what the dataset holds and where the
+//! input comes from (the pipeline's `[convert]` section), and [`ConvertParams`], the raw
+//! root, the output and how the run goes (threads, strictness, shards, resuming).
 
+use crate::error::{ensure, ParamError};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// How camera frames are stored in the dataset.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ImageMode {
-    /// The relative path, width, height and byte size in `frames` (default).
+    /// The relative path, width, height and byte size in `frames`.
     #[default]
     Ref,
     /// Also a small RGB thumbnail per frame in `images/` (DCT-scaled decode).
@@ -27,10 +30,10 @@ impl ImageMode {
 }
 
 /// The layout of the input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum, schemars::JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum SourceKind {
-    /// `profiles/` and `routes/<driver>/<route>/{route.json,rgb,anno}` (default).
+    /// `profiles/` and `routes/<driver>/<route>/{route.json,rgb,anno}`.
     #[default]
     PddRaw,
     /// Roll-out run folders holding `metric/metric_info.json`.
@@ -49,37 +52,78 @@ impl SourceKind {
     }
 }
 
-/// What `pdd convert` converts.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, clap::Args)]
+#[serde(default, deny_unknown_fields)]
+pub struct ConvertConfig {
+    /// Input layout.
+    #[arg(long, value_enum, default_value_t = Self::default().source)]
+    pub source: SourceKind,
+    /// Image storage; export can use thumbnails.
+    #[arg(long, value_enum, default_value_t = Self::default().images)]
+    pub images: ImageMode,
+    /// Thumbnail width in the `thumbnails` mode (px).
+    #[arg(long, default_value_t = Self::default().thumb_width)]
+    pub thumb_width: u32,
+    /// Thumbnail height in the `thumbnails` mode (px).
+    #[arg(long, default_value_t = Self::default().thumb_height)]
+    pub thumb_height: u32,
+    /// Questionnaires from a survey CSV export instead of `profiles/*.json`.
+    #[arg(long)]
+    #[schemars(example = "survey.csv")]
+    pub profiles_csv: Option<PathBuf>,
+}
+
+impl Default for ConvertConfig {
+    fn default() -> Self {
+        ConvertConfig { source: SourceKind::PddRaw, images: ImageMode::Ref, thumb_width: 64, thumb_height: 32, profiles_csv: None }
+    }
+}
+
+impl ConvertConfig {
+    pub fn check(&self) -> Result<(), ParamError> {
+        let ok = |v: u32| (8..=1024).contains(&v);
+        ensure(ok(self.thumb_width), "thumb_width", || "must be between 8 and 1024 pixels".into())?;
+        ensure(ok(self.thumb_height), "thumb_height", || "must be between 8 and 1024 pixels".into())
+    }
+}
+
+/// `K/N` of `--shard`.
+pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (k, n) = s.split_once('/').ok_or_else(|| format!("`{s}`: expected K/N"))?;
+    Ok((k.trim().parse().map_err(|_| format!("`{s}`: bad K"))?, n.trim().parse().map_err(|_| format!("`{s}`: bad N"))?))
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
 #[serde(default, deny_unknown_fields)]
 pub struct ConvertParams {
-    /// Raw PDD root (default `pdd-raw`).
+    /// Raw PDD root (profiles/ and routes/), or a folder of roll-out runs with --source dmw-metric.
     pub raw: PathBuf,
-    /// Output dataset folder (default `pdd-dataset`).
+    /// Output dataset folder.
+    #[arg(long, default_value_os_t = Self::default().out)]
     pub out: PathBuf,
-    /// Worker threads; 0 uses every core (default 0).
+    /// Worker threads; 0 uses every core.
+    #[arg(long, default_value_t = Self::default().jobs)]
     pub jobs: usize,
-    /// Fail on any diagnostic instead of reporting it (default false).
+    /// Fail on any diagnostic instead of reporting it (nothing is written).
+    #[arg(long)]
     pub strict: bool,
-    /// Replace an existing output folder and redo every route, instead of resuming an
-    /// interrupted run from `<out>.partial` (default false).
+    /// Replace an existing output folder and redo every route (without it, a rerun after an
+    /// interruption resumes from `<out>.partial`).
+    #[arg(long)]
     pub force: bool,
-    /// Input layout (default `pdd-raw`).
-    pub source: SourceKind,
-    /// Image storage mode (default `ref`).
-    pub images: ImageMode,
-    /// Thumbnail size in the `thumbnails` mode (default 64x32).
-    pub thumb_width: u32,
-    pub thumb_height: u32,
-    /// Questionnaires from a survey CSV export instead of `profiles/*.json` (default none).
-    pub profiles_csv: Option<PathBuf>,
-    /// Convert only shard K of N (1-based): routes whose index in the sorted route list is
-    /// K-1 modulo N; `pdd merge` combines the shards (default none).
+    /// Convert only shard K of N (1-based, e.g. 3/8): routes whose index in the sorted route
+    /// list is K-1 modulo N, for a Slurm array or a Kubernetes indexed Job; `pdd merge`
+    /// combines the shards.
+    #[arg(long, value_parser = parse_shard)]
     pub shard: Option<(usize, usize)>,
     /// Crash testing only: fail once this many routes are done, as an interrupted run would.
     #[serde(skip)]
+    #[arg(skip)]
     #[doc(hidden)]
     pub interrupt_after_routes: Option<usize>,
+    #[serde(flatten)]
+    #[command(flatten)]
+    pub config: ConvertConfig,
 }
 
 impl Default for ConvertParams {
@@ -90,33 +134,20 @@ impl Default for ConvertParams {
             jobs: 0,
             strict: false,
             force: false,
-            source: SourceKind::PddRaw,
-            images: ImageMode::Ref,
-            thumb_width: 64,
-            thumb_height: 32,
-            profiles_csv: None,
             shard: None,
             interrupt_after_routes: None,
+            config: ConvertConfig::default(),
         }
     }
 }
 
 impl ConvertParams {
-    pub fn validate(&self) -> Result<(), String> {
-        if self.out.as_os_str().is_empty() {
-            return Err("out must not be empty".into());
-        }
-        if !(8..=1024).contains(&self.thumb_width) || !(8..=1024).contains(&self.thumb_height) {
-            return Err("thumbnail size must be between 8 and 1024 pixels".into());
-        }
+    pub fn check(&self) -> Result<(), ParamError> {
+        self.config.check()?;
+        ensure(!self.out.as_os_str().is_empty(), "out", || "must not be empty".into())?;
         if let Some((k, n)) = self.shard {
-            if n == 0 || k == 0 || k > n {
-                return Err(format!("shard {k}/{n}: need 1 <= K <= N"));
-            }
+            ensure(n > 0 && k > 0 && k <= n, "shard", || format!("{k}/{n}: need 1 <= K <= N"))?;
         }
-        if self.raw == self.out {
-            return Err("out must differ from the raw root".into());
-        }
-        Ok(())
+        ensure(self.raw != self.out, "out", || "must differ from the raw root".into())
     }
 }

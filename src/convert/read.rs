@@ -175,60 +175,90 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
     let rel_dir = format!("routes/{driver_id}/{route_id}");
     let dir = root.join(&rel_dir);
     let mut data = RouteData::empty(driver_id, route_id, &rel_dir);
-    let diags = &mut data.diagnostics;
-    let meta_rel = format!("{rel_dir}/route.json");
     let mut files_seen = SourceFiles::default();
-    let meta: RouteMeta = match source_file::read_all(&dir.join("route.json")) {
+    let Some(meta) = read_meta(&dir, &rel_dir, driver_id, route_id, &mut files_seen, &mut data.diagnostics) else { return data };
+    let anno_dir = dir.join("anno");
+    let files = list_annotations(&anno_dir, &rel_dir, &mut files_seen, &mut data.diagnostics);
+    let image_list = list_with_links(&dir.join("rgb")).unwrap_or_default();
+    files_seen.anno_stamps = vec![None; files_seen.anno.len()];
+    files_seen.rgb_stamps = vec![None; image_list.len()];
+    let mut r = FrameReader {
+        root,
+        rel_dir: &rel_dir,
+        anno_dir,
+        canon_root: root.canonicalize().ok(),
+        opts,
+        fps: meta.fps,
+        // Recordings without a camera (policy roll-outs) say so; their frames have no image.
+        has_images: meta.extra.get(crate::raw::HAS_IMAGES_KEY).and_then(serde_json::Value::as_bool).unwrap_or(true),
+        image_links: image_list.iter().enumerate().map(|(i, (name, link))| (name.as_str(), (i, *link))).collect(),
+        last: None,
+        first: None,
+        buf: Vec::new(),
+        img_buf: Vec::new(),
+    };
+    for f in files {
+        r.frame(f, &mut data, &mut files_seen);
+    }
+    drop(r);
+    files_seen.rgb = image_list.into_iter().map(|(name, _)| name).collect();
+    if data.frames.is_empty() {
+        data.diagnostics.push(Diagnostic::new(&rel_dir, None, None, "no valid frames", Action::RouteRejected));
+    }
+    data.meta = Some(meta);
+    data.source_files = Some(files_seen);
+    data
+}
+
+/// Reads and checks `route.json`: it must parse, have the raw format, name the folder's
+/// driver and route, and a known scenario type; else the route is rejected (None).
+fn read_meta(
+    dir: &Path,
+    rel_dir: &str,
+    driver_id: &str,
+    route_id: &str,
+    files_seen: &mut SourceFiles,
+    diags: &mut Vec<Diagnostic>,
+) -> Option<RouteMeta> {
+    let meta_rel = format!("{rel_dir}/route.json");
+    let mut reject = |field: Option<&str>, reason: String| {
+        diags.push(Diagnostic::new(&meta_rel, None, field, reason, Action::RouteRejected));
+        None
+    };
+    let (bytes, stamp) = match source_file::read_all(&dir.join("route.json")) {
+        Ok(read) => read,
+        Err(e) => return reject(None, format!("cannot read route.json: {e}")),
+    };
+    files_seen.route_json = Some(stamp);
+    let de = &mut serde_json::Deserializer::from_slice(&bytes);
+    let meta: RouteMeta = match serde_path_to_error::deserialize(de) {
+        Ok(m) => m,
         Err(e) => {
-            diags.push(Diagnostic::new(&meta_rel, None, None, format!("cannot read route.json: {e}"), Action::RouteRejected));
-            return data;
-        }
-        Ok((bytes, stamp)) => {
-            files_seen.route_json = Some(stamp);
-            let de = &mut serde_json::Deserializer::from_slice(&bytes);
-            match serde_path_to_error::deserialize::<_, RouteMeta>(de) {
-                Ok(m) => m,
-                Err(e) => {
-                    let field = e.path().to_string();
-                    diags.push(Diagnostic::new(&meta_rel, None, Some(&field), e.into_inner().to_string(), Action::RouteRejected));
-                    return data;
-                }
-            }
+            let field = e.path().to_string();
+            return reject(Some(&field), e.into_inner().to_string());
         }
     };
     if meta.format != RAW_FORMAT {
-        diags.push(Diagnostic::new(&meta_rel, None, Some("format"), format!("unknown format `{}`", meta.format), Action::RouteRejected));
-        return data;
+        return reject(Some("format"), format!("unknown format `{}`", meta.format));
     }
     if meta.driver_id != driver_id || meta.route_id != route_id {
-        diags.push(Diagnostic::new(
-            &meta_rel,
-            None,
-            Some(if meta.driver_id != driver_id { "driver_id" } else { "route_id" }),
-            format!("route.json names {}/{} but lies in {driver_id}/{route_id}", meta.driver_id, meta.route_id),
-            Action::RouteRejected,
-        ));
-        return data;
+        let field = if meta.driver_id != driver_id { "driver_id" } else { "route_id" };
+        return reject(Some(field), format!("route.json names {}/{} but lies in {driver_id}/{route_id}", meta.driver_id, meta.route_id));
     }
     if crate::scenarios::ScenarioType::parse(&meta.scenario_type).is_none() {
-        diags.push(Diagnostic::new(
-            &meta_rel,
-            None,
-            Some("scenario_type"),
-            format!("unknown scenario type `{}`", meta.scenario_type),
-            Action::RouteRejected,
-        ));
-        return data;
+        return reject(Some("scenario_type"), format!("unknown scenario type `{}`", meta.scenario_type));
     }
-    let fps = meta.fps;
-    // Recordings without a camera (policy roll-outs) say so; their frames have no image.
-    let has_images = meta.extra.get(crate::raw::HAS_IMAGES_KEY).and_then(serde_json::Value::as_bool).unwrap_or(true);
+    Some(meta)
+}
 
-    // Annotation files, by frame number; the listing tells symlinks apart without a stat per file.
-    // Each keeps its index in the listing, where its stamp goes.
-    let mut files: Vec<(i64, bool, usize, bool)> = Vec::new();
-    let anno_dir = dir.join("anno");
-    match list_with_links(&anno_dir) {
+/// One annotation file: frame number, gzipped, index in the listing, listed as a symlink.
+type AnnoFile = (i64, bool, usize, bool);
+
+/// The annotation files by frame number; the listing tells symlinks apart without a stat per
+/// file, and each keeps its index in the listing, where its stamp goes.
+fn list_annotations(anno_dir: &Path, rel_dir: &str, files_seen: &mut SourceFiles, diags: &mut Vec<Diagnostic>) -> Vec<AnnoFile> {
+    let mut files: Vec<AnnoFile> = Vec::new();
+    match list_with_links(anno_dir) {
         Err(e) => diags.push(Diagnostic::new(format!("{rel_dir}/anno"), None, None, format!("cannot list annotations: {e}"), Action::RouteRejected)),
         Ok(entries) => {
             for (i, (file, link)) in entries.into_iter().enumerate() {
@@ -246,70 +276,92 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
             }
         }
     }
-    let image_list = list_with_links(&dir.join("rgb")).unwrap_or_default();
-    let image_links: std::collections::HashMap<&str, (usize, bool)> =
-        image_list.iter().enumerate().map(|(i, (name, link))| (name.as_str(), (i, *link))).collect();
-    files_seen.anno_stamps = vec![None; files_seen.anno.len()];
-    files_seen.rgb_stamps = vec![None; image_list.len()];
     files.sort_by_key(|f| f.0);
-    let canon_root = root.canonicalize().ok();
-    let mut last: Option<(i64, f64)> = None;
-    let mut first: Option<(i64, f64)> = None;
-    // One buffer each for the annotations and the images, reused for every frame.
-    let (mut buf, mut img_buf) = (Vec::new(), Vec::new());
-    for (n, gz, index, link) in files {
-        let file = files_seen.anno[index].as_str();
-        let rel = || format!("{rel_dir}/anno/{file}");
-        let path = anno_dir.join(file);
-        // Only symlinks can lead outside the (already checked) route folder.
-        if link && !inside(&path, canon_root.as_deref()) {
-            diags.push(Diagnostic::new(rel(), Some(n), None, "file resolves outside the raw root", Action::FrameRejected));
-            continue;
+    files
+}
+
+/// The frames of one route, read in frame order.
+struct FrameReader<'a> {
+    root: &'a Path,
+    rel_dir: &'a str,
+    anno_dir: PathBuf,
+    canon_root: Option<PathBuf>,
+    opts: ImageOptions,
+    fps: f64,
+    has_images: bool,
+    /// Image file name -> (index in the listing, listed as a symlink).
+    image_links: std::collections::HashMap<&'a str, (usize, bool)>,
+    /// The last and the first kept frame: (number, timestamp).
+    last: Option<(i64, f64)>,
+    first: Option<(i64, f64)>,
+    /// One buffer each for the annotations and the images, reused for every frame.
+    buf: Vec<u8>,
+    img_buf: Vec<u8>,
+}
+
+impl FrameReader<'_> {
+    /// Reads frame `f` into `data` unless it is rejected.
+    fn frame(&mut self, f: AnnoFile, data: &mut RouteData, files_seen: &mut SourceFiles) {
+        let (n, _, index, _) = f;
+        let file = files_seen.anno[index].clone();
+        let Some(anno) = self.annotation(f, &file, files_seen, &mut data.diagnostics) else { return };
+        let img_rel = format!("{}/rgb/{}.jpg", self.rel_dir, file.split('.').next().unwrap_or_default());
+        let image = self.image(n, &img_rel, data, files_seen);
+        self.last = Some((n, anno.timestamp));
+        self.first.get_or_insert((n, anno.timestamp));
+        data.actors.extend(actors_of(&anno));
+        data.signals.extend(signals_of(&anno));
+        let mut rec = FrameRecord::from_anno(&anno, image.is_some().then_some(img_rel));
+        if let Some((w, h, len)) = image {
+            (rec.image_width, rec.image_height, rec.image_bytes) = (Some(w.into()), Some(h.into()), Some(len as i64));
         }
-        if last.is_some_and(|(f, _)| f == n) {
-            diags.push(Diagnostic::new(rel(), Some(n), Some("frame"), "duplicate frame number", Action::FrameRejected));
-            continue;
-        }
-        match read_bytes(&path, gz, &mut buf) {
-            Ok(stamp) => files_seen.anno_stamps[index] = Some(stamp),
-            Err(e) => {
-                diags.push(Diagnostic::new(rel(), Some(n), None, format!("cannot read: {e}"), Action::FrameRejected));
-                continue;
-            }
+        data.frames.push(rec);
+    }
+
+    /// Reads and checks an annotation: inside the root, not a duplicate, readable, parsed,
+    /// its frame number and timestamp in order (else rejected: None); off the frame-rate
+    /// grid, after a gap, and controls out of range are noted.
+    fn annotation(
+        &mut self,
+        (n, gz, index, link): AnnoFile,
+        file: &str,
+        files_seen: &mut SourceFiles,
+        diags: &mut Vec<Diagnostic>,
+    ) -> Option<FrameAnno> {
+        let rel = || format!("{}/anno/{file}", self.rel_dir);
+        let path = self.anno_dir.join(file);
+        let mut reject = |field: Option<&str>, reason: String| {
+            diags.push(Diagnostic::new(rel(), Some(n), field, reason, Action::FrameRejected));
+            None
         };
-        let anno = match parse_frame(&buf) {
+        // Only symlinks can lead outside the (already checked) route folder.
+        if link && !inside(&path, self.canon_root.as_deref()) {
+            return reject(None, "file resolves outside the raw root".into());
+        }
+        if self.last.is_some_and(|(f, _)| f == n) {
+            return reject(Some("frame"), "duplicate frame number".into());
+        }
+        match read_bytes(&path, gz, &mut self.buf) {
+            Ok(stamp) => files_seen.anno_stamps[index] = Some(stamp),
+            Err(e) => return reject(None, format!("cannot read: {e}")),
+        };
+        let anno = match parse_frame(&self.buf) {
             Ok(a) => a,
-            Err((field, reason)) => {
-                diags.push(Diagnostic::new(rel(), Some(n), field.as_deref(), reason, Action::FrameRejected));
-                continue;
-            }
+            Err((field, reason)) => return reject(field.as_deref(), reason),
         };
         if anno.frame != n {
-            diags.push(Diagnostic::new(
-                rel(),
-                Some(n),
-                Some("frame"),
-                format!("file name says frame {n}, content says {}", anno.frame),
-                Action::FrameRejected,
-            ));
-            continue;
+            return reject(Some("frame"), format!("file name says frame {n}, content says {}", anno.frame));
         }
-        if let Some((prev, t_prev)) = last {
+        if let Some((prev, t_prev)) = self.last {
             if anno.timestamp <= t_prev {
-                diags.push(Diagnostic::new(
-                    rel(),
-                    Some(n),
-                    Some("timestamp"),
-                    format!("timestamp {} is not after {t_prev} of frame {prev}", anno.timestamp),
-                    Action::FrameRejected,
-                ));
-                continue;
+                return reject(Some("timestamp"), format!("timestamp {} is not after {t_prev} of frame {prev}", anno.timestamp));
             }
             if n > prev + 1 {
                 diags.push(Diagnostic::new(rel(), Some(n), Some("frame"), format!("gap: frames {}..{} are missing", prev + 1, n - 1), Action::Kept));
             }
         }
-        let expected = first.map_or(anno.timestamp, |(n0, t0)| t0 + (n - n0) as f64 / fps);
+        let fps = self.fps;
+        let expected = self.first.map_or(anno.timestamp, |(n0, t0)| t0 + (n - n0) as f64 / fps);
         if fps > 0.0 && (anno.timestamp - expected).abs() > TIMING_TOLERANCE_S {
             diags.push(Diagnostic::new(
                 rel(),
@@ -332,49 +384,47 @@ pub fn read_route(root: &Path, driver_id: &str, route_id: &str, opts: ImageOptio
                 diags.push(Diagnostic::new(rel(), Some(n), Some(field), format!("{value} is outside [{lo}, {hi}]"), Action::ValueSetToNull));
             }
         }
-        let img_rel = format!("{rel_dir}/rgb/{}.jpg", file.split('.').next().unwrap_or_default());
-        let img_name = &img_rel[rel_dir.len() + "/rgb/".len()..];
-        let mut image = None;
-        let listed = image_links.get(img_name).copied();
-        let read = has_images.then(|| read_image(&root.join(&img_rel), listed.map(|l| l.1), canon_root.as_deref(), opts.mode, &mut img_buf));
-        if let (Some(Ok((stamp, _))), Some((i, _))) = (&read, listed) {
-            files_seen.rgb_stamps[i] = Some(*stamp);
+        Some(anno)
+    }
+
+    /// Reads frame `n`'s image `img_rel` (headers in `ref` mode; the thumbnail or the bytes in
+    /// the modes that store them, into `data.images`): its (width, height, bytes), or None
+    /// where it is missing or undecodable (noted) or the recording has no camera.
+    fn image(&mut self, n: i64, img_rel: &str, data: &mut RouteData, files_seen: &mut SourceFiles) -> Option<(u32, u32, u64)> {
+        if !self.has_images {
+            return None;
         }
+        let opts = self.opts;
+        let img_name = &img_rel[self.rel_dir.len() + "/rgb/".len()..];
+        let listed = self.image_links.get(img_name).copied();
+        let read = read_image(&self.root.join(img_rel), listed.map(|l| l.1), self.canon_root.as_deref(), opts.mode, &mut self.img_buf);
+        let note = |reason: String, field: &str| Diagnostic::new(img_rel, Some(n), Some(field), reason, Action::ValueSetToNull);
         match read {
-            None => {}
-            Some(Err(e)) => diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("missing image: {e}"), Action::ValueSetToNull)),
-            Some(Ok((_, Err(e)))) => {
-                diags.push(Diagnostic::new(&img_rel, Some(n), Some("image_path"), format!("not a decodable JPEG: {e}"), Action::ValueSetToNull))
+            Err(e) => {
+                data.diagnostics.push(note(format!("missing image: {e}"), "image_path"));
+                None
             }
-            Some(Ok((stamp, Ok((w, h))))) => {
+            Ok((stamp, size)) => {
+                if let Some((i, _)) = listed {
+                    files_seen.rgb_stamps[i] = Some(stamp);
+                }
+                let (w, h) = match size {
+                    Ok(size) => size,
+                    Err(e) => {
+                        data.diagnostics.push(note(format!("not a decodable JPEG: {e}"), "image_path"));
+                        return None;
+                    }
+                };
                 match opts.mode {
                     ImageMode::Ref => {}
-                    ImageMode::Embed => data.images.push(ImageRow { frame: n, width: w.into(), height: h.into(), data: img_buf.clone() }),
-                    ImageMode::Thumbnails => match images::thumbnail(&img_buf, opts.thumb_width, opts.thumb_height) {
+                    ImageMode::Embed => data.images.push(ImageRow { frame: n, width: w.into(), height: h.into(), data: self.img_buf.clone() }),
+                    ImageMode::Thumbnails => match images::thumbnail(&self.img_buf, opts.thumb_width, opts.thumb_height) {
                         Ok(px) => data.images.push(ImageRow { frame: n, width: opts.thumb_width.into(), height: opts.thumb_height.into(), data: px }),
-                        Err(e) => {
-                            diags.push(Diagnostic::new(&img_rel, Some(n), Some("thumbnail"), format!("cannot decode: {e}"), Action::ValueSetToNull))
-                        }
+                        Err(e) => data.diagnostics.push(note(format!("cannot decode: {e}"), "thumbnail")),
                     },
                 }
-                image = Some((w, h, stamp.len));
+                Some((w, h, stamp.len))
             }
         }
-        last = Some((n, anno.timestamp));
-        first.get_or_insert((n, anno.timestamp));
-        data.actors.extend(actors_of(&anno));
-        data.signals.extend(signals_of(&anno));
-        let mut rec = FrameRecord::from_anno(&anno, image.is_some().then_some(img_rel));
-        if let Some((w, h, len)) = image {
-            (rec.image_width, rec.image_height, rec.image_bytes) = (Some(w.into()), Some(h.into()), Some(len as i64));
-        }
-        data.frames.push(rec);
     }
-    files_seen.rgb = image_list.into_iter().map(|(name, _)| name).collect();
-    if data.frames.is_empty() {
-        data.diagnostics.push(Diagnostic::new(&rel_dir, None, None, "no valid frames", Action::RouteRejected));
-    }
-    data.meta = Some(meta);
-    data.source_files = Some(files_seen);
-    data
 }

@@ -65,98 +65,109 @@ pub fn read(root: &Path, src: &RouteSource) -> RouteData {
         return data;
     }
     let dir = root.join(&src.rel_dir);
-    let ego: BTreeMap<i64, ([f64; 3], f64)> = data.frames.iter().map(|r| (r.frame, ([r.x_m, r.y_m, r.z_m], r.yaw_deg))).collect();
     let boxes_dir = dir.join("boxes");
     if boxes_dir.is_dir() {
-        let (mut actors, mut signals) = (Vec::new(), Vec::new());
-        for p in sorted_entries(&boxes_dir).unwrap_or_default() {
-            let file = name(&p);
-            let rel = format!("{}/boxes/{file}", src.rel_dir);
-            let Some(n) = step_of(&file) else {
-                data.diagnostics.push(Diagnostic::new(&rel, None, None, "not a step file name", Action::FileSkipped));
-                continue;
-            };
-            let Some(&(loc, yaw_deg)) = ego.get(&n) else {
-                data.diagnostics.push(Diagnostic::new(&rel, Some(n), None, "boxes of a step without a valid metric entry", Action::FileSkipped));
-                continue;
-            };
-            let mut bytes = Vec::new();
-            let read = std::fs::File::open(&p).and_then(|mut fh| {
-                if file.ends_with(".gz") {
-                    flate2::read::GzDecoder::new(fh).read_to_end(&mut bytes)
-                } else {
-                    fh.read_to_end(&mut bytes)
-                }
-            });
-            let list = match read.map_err(|e| e.to_string()).and_then(|_| serde_json::from_slice::<Value>(&bytes).map_err(|e| e.to_string())) {
-                Ok(Value::Array(l)) => l,
-                Ok(Value::Object(o)) => o.get("boxes").and_then(Value::as_array).cloned().unwrap_or_default(),
-                Ok(_) => Vec::new(),
-                Err(e) => {
-                    data.diagnostics.push(Diagnostic::new(&rel, Some(n), None, e, Action::FileSkipped));
-                    continue;
-                }
-            };
-            let yaw = yaw_deg.to_radians();
-            for b in &list {
-                let (pos, ext) = (&b["position"], &b["extent"]);
-                let (rx, ry) = (f(pos, 0), f(pos, 1));
-                let (x, y) = (loc[0] + rx * yaw.cos() - ry * yaw.sin(), loc[1] + rx * yaw.sin() + ry * yaw.cos());
-                let z = loc[2] + pos.get(2).and_then(Value::as_f64).unwrap_or(0.0);
-                let id = b["id"].as_i64().unwrap_or(-1);
-                let distance = (rx * rx + ry * ry).sqrt();
-                match b["class"].as_str().unwrap_or_default() {
-                    class @ ("car" | "walker") => {
-                        let heading = yaw + b["yaw"].as_f64().unwrap_or(0.0);
-                        let speed = b["speed"].as_f64().unwrap_or(0.0);
-                        actors.push(ActorRecord {
-                            frame: n,
-                            actor_id: id,
-                            kind: if class == "car" { ActorKind::Vehicle } else { ActorKind::Walker },
-                            type_id: b.get("type_id").and_then(Value::as_str).unwrap_or(class).to_string(),
-                            x_m: x,
-                            y_m: y,
-                            z_m: z,
-                            yaw_deg: heading.to_degrees(),
-                            vx_mps: speed * heading.cos(),
-                            vy_mps: speed * heading.sin(),
-                            vz_mps: 0.0,
-                            speed_mps: speed.abs(),
-                            extent_x_m: f(ext, 0),
-                            extent_y_m: f(ext, 1),
-                            extent_z_m: f(ext, 2),
-                            rel_x_m: rx,
-                            rel_y_m: ry,
-                            distance_m: distance,
-                        });
-                    }
-                    kind @ ("traffic_light" | "stop_sign") => signals.push(SignalRecord {
-                        frame: n,
-                        signal_id: id,
-                        kind: if kind == "traffic_light" { "traffic_light" } else { "stop_sign" },
-                        state: if kind == "traffic_light" { light_state(&b["state"]) } else { None },
-                        x_m: x,
-                        y_m: y,
-                        z_m: z,
-                        distance_m: distance,
-                        affects_ego: b["affects_ego"].as_bool().unwrap_or(false),
-                    }),
-                    _ => {}
-                }
-            }
-        }
-        data.actors = actors;
-        data.signals = signals;
+        read_boxes(&boxes_dir, src, &mut data);
     } else {
-        data.diagnostics.push(Diagnostic::new(
-            format!("{}/boxes", src.rel_dir),
-            None,
-            None,
-            "no boxes/: actors come from the metric log only",
-            Action::Kept,
-        ));
+        let reason = "no boxes/: actors come from the metric log only";
+        data.diagnostics.push(Diagnostic::new(format!("{}/boxes", src.rel_dir), None, None, reason, Action::Kept));
     }
-    // Images by step.
+    attach_images(root, &dir, src, &mut data);
+    data
+}
+
+/// The actors and signals of every step's boxes file, placed in the world by the ego's
+/// logged pose at that step (they replace the metric log's).
+fn read_boxes(boxes_dir: &Path, src: &RouteSource, data: &mut RouteData) {
+    let ego: BTreeMap<i64, ([f64; 3], f64)> = data.frames.iter().map(|r| (r.frame, ([r.x_m, r.y_m, r.z_m], r.yaw_deg))).collect();
+    let (mut actors, mut signals) = (Vec::new(), Vec::new());
+    for p in sorted_entries(boxes_dir).unwrap_or_default() {
+        let file = name(&p);
+        let rel = format!("{}/boxes/{file}", src.rel_dir);
+        let Some(n) = step_of(&file) else {
+            data.diagnostics.push(Diagnostic::new(&rel, None, None, "not a step file name", Action::FileSkipped));
+            continue;
+        };
+        let Some(&(loc, yaw_deg)) = ego.get(&n) else {
+            data.diagnostics.push(Diagnostic::new(&rel, Some(n), None, "boxes of a step without a valid metric entry", Action::FileSkipped));
+            continue;
+        };
+        let mut bytes = Vec::new();
+        let read = std::fs::File::open(&p).and_then(|mut fh| {
+            if file.ends_with(".gz") {
+                flate2::read::GzDecoder::new(fh).read_to_end(&mut bytes)
+            } else {
+                fh.read_to_end(&mut bytes)
+            }
+        });
+        let list = match read.map_err(|e| e.to_string()).and_then(|_| serde_json::from_slice::<Value>(&bytes).map_err(|e| e.to_string())) {
+            Ok(Value::Array(l)) => l,
+            Ok(Value::Object(o)) => o.get("boxes").and_then(Value::as_array).cloned().unwrap_or_default(),
+            Ok(_) => Vec::new(),
+            Err(e) => {
+                data.diagnostics.push(Diagnostic::new(&rel, Some(n), None, e, Action::FileSkipped));
+                continue;
+            }
+        };
+        for b in &list {
+            box_record(b, n, loc, yaw_deg.to_radians(), &mut actors, &mut signals);
+        }
+    }
+    data.actors = actors;
+    data.signals = signals;
+}
+
+/// One box of step `n` (positions relative to the ego at `loc`, heading `yaw`): a vehicle or
+/// walker, or a traffic light or stop sign; other classes are ignored.
+fn box_record(b: &Value, n: i64, loc: [f64; 3], yaw: f64, actors: &mut Vec<ActorRecord>, signals: &mut Vec<SignalRecord>) {
+    let (pos, ext) = (&b["position"], &b["extent"]);
+    let (rx, ry) = (f(pos, 0), f(pos, 1));
+    let (x, y) = (loc[0] + rx * yaw.cos() - ry * yaw.sin(), loc[1] + rx * yaw.sin() + ry * yaw.cos());
+    let z = loc[2] + pos.get(2).and_then(Value::as_f64).unwrap_or(0.0);
+    let id = b["id"].as_i64().unwrap_or(-1);
+    let distance = (rx * rx + ry * ry).sqrt();
+    match b["class"].as_str().unwrap_or_default() {
+        class @ ("car" | "walker") => {
+            let heading = yaw + b["yaw"].as_f64().unwrap_or(0.0);
+            let speed = b["speed"].as_f64().unwrap_or(0.0);
+            actors.push(ActorRecord {
+                frame: n,
+                actor_id: id,
+                kind: if class == "car" { ActorKind::Vehicle } else { ActorKind::Walker },
+                type_id: b.get("type_id").and_then(Value::as_str).unwrap_or(class).to_string(),
+                x_m: x,
+                y_m: y,
+                z_m: z,
+                yaw_deg: heading.to_degrees(),
+                vx_mps: speed * heading.cos(),
+                vy_mps: speed * heading.sin(),
+                vz_mps: 0.0,
+                speed_mps: speed.abs(),
+                extent_x_m: f(ext, 0),
+                extent_y_m: f(ext, 1),
+                extent_z_m: f(ext, 2),
+                rel_x_m: rx,
+                rel_y_m: ry,
+                distance_m: distance,
+            });
+        }
+        kind @ ("traffic_light" | "stop_sign") => signals.push(SignalRecord {
+            frame: n,
+            signal_id: id,
+            kind: if kind == "traffic_light" { "traffic_light" } else { "stop_sign" },
+            state: if kind == "traffic_light" { light_state(&b["state"]) } else { None },
+            x_m: x,
+            y_m: y,
+            z_m: z,
+            distance_m: distance,
+            affects_ego: b["affects_ego"].as_bool().unwrap_or(false),
+        }),
+        _ => {}
+    }
+}
+
+/// Each frame's image by step number (JPEG or PNG, its size from the headers).
+fn attach_images(root: &Path, dir: &Path, src: &RouteSource, data: &mut RouteData) {
     let images: BTreeMap<i64, String> = sorted_entries(&dir.join("images"))
         .unwrap_or_default()
         .into_iter()
@@ -170,25 +181,16 @@ pub fn read(root: &Path, src: &RouteSource) -> RouteData {
                     r.image_path = Some(rel.clone());
                     (r.image_width, r.image_height, r.image_bytes) = (Some(w.into()), Some(h.into()), Some(bytes.len() as i64));
                 }
-                None => data.diagnostics.push(Diagnostic::new(
-                    rel,
-                    Some(r.frame),
-                    Some("image_path"),
-                    "not a decodable JPEG or PNG",
-                    Action::ValueSetToNull,
-                )),
+                None => {
+                    let d = Diagnostic::new(rel, Some(r.frame), Some("image_path"), "not a decodable JPEG or PNG", Action::ValueSetToNull);
+                    data.diagnostics.push(d)
+                }
             },
             None => without += 1,
         }
     }
     if without > 0 {
-        data.diagnostics.push(Diagnostic::new(
-            format!("{}/images", src.rel_dir),
-            None,
-            Some("image_path"),
-            format!("{without} steps without an image"),
-            Action::ValueSetToNull,
-        ));
+        let reason = format!("{without} steps without an image");
+        data.diagnostics.push(Diagnostic::new(format!("{}/images", src.rel_dir), None, Some("image_path"), reason, Action::ValueSetToNull));
     }
-    data
 }

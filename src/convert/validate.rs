@@ -86,112 +86,8 @@ fn validate_dataset(dir: &Path) -> Result<ValidateReport, ConvertError> {
         diags.push(Diagnostic::new("manifest.json", None, Some("format"), format!("unknown format `{}`", manifest.format), Action::Kept));
     }
     let raw_root = Path::new(&manifest.source_root);
-    // Each route's frame rate, from routes.parquet (5 Hz where it cannot be read).
-    let mut route_fps: std::collections::BTreeMap<String, f64> = std::collections::BTreeMap::new();
-    if let Ok(file) = std::fs::File::open(dir.join("routes.parquet")) {
-        for b in ParquetRecordBatchReaderBuilder::try_new(file).and_then(|b| b.build()).into_iter().flatten().flatten() {
-            if let (Some(d), Some(r), Some(f)) =
-                (column::<StringArray>(&b, "driver_id"), column::<StringArray>(&b, "route_id"), column::<Float64Array>(&b, "fps"))
-            {
-                for i in 0..b.num_rows() {
-                    route_fps.insert(super::partition("frames", d.value(i), r.value(i)), f.value(i));
-                }
-            }
-        }
-    }
-    let results: Vec<(u64, Vec<Diagnostic>)> = manifest
-        .files
-        .par_iter()
-        .map(|f| {
-            let mut out = Vec::new();
-            let path = dir.join(&f.path);
-            let Ok(data) = std::fs::read(&path) else {
-                out.push(Diagnostic::new(&f.path, None, None, "listed in the manifest but missing", Action::Kept));
-                return (0, out);
-            };
-            if write::sha256_hex(&data) != f.sha256 {
-                out.push(Diagnostic::new(&f.path, None, None, "sha256 does not match the manifest", Action::Kept));
-            }
-            if !f.path.ends_with(".parquet") {
-                return (0, out);
-            }
-            let batches =
-                ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(data)).and_then(|b| b.build()).map(|r| r.collect::<Result<Vec<_>, _>>());
-            let batches = match batches {
-                Ok(Ok(b)) => b,
-                Ok(Err(e)) => {
-                    out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept));
-                    return (0, out);
-                }
-                Err(e) => {
-                    out.push(Diagnostic::new(&f.path, None, None, e.to_string(), Action::Kept));
-                    return (0, out);
-                }
-            };
-            let table = f.path.split('/').next().unwrap_or_default();
-            if let (Some(want), Some(b)) = (super::columns::table_schema(table), batches.first()) {
-                let got = b.schema();
-                let fields = |s: &arrow::datatypes::Schema| s.fields().iter().map(|x| (x.name().clone(), x.data_type().clone())).collect::<Vec<_>>();
-                if fields(&got) != fields(&want) {
-                    out.push(Diagnostic::new(
-                        &f.path,
-                        None,
-                        None,
-                        format!("columns differ from the {table} schema (version {})", super::SCHEMA_VERSION),
-                        Action::Kept,
-                    ));
-                }
-            }
-            let rows: u64 = batches.iter().map(|b| b.num_rows() as u64).sum();
-            if rows != f.rows {
-                out.push(Diagnostic::new(&f.path, None, None, format!("{rows} rows, the manifest says {}", f.rows), Action::Kept));
-            }
-            if !f.path.starts_with("frames/") {
-                return (0, out);
-            }
-            let fps = route_fps.get(&f.path).copied().filter(|f| *f > 0.0).unwrap_or(5.0);
-            let mut prev: Option<(i64, f64)> = None;
-            for b in &batches {
-                let (Some(frame), Some(ts), Some(img)) =
-                    (column::<Int64Array>(b, "frame"), column::<Float64Array>(b, "timestamp_s"), column::<StringArray>(b, "image_path"))
-                else {
-                    out.push(Diagnostic::new(&f.path, None, None, "frames table lacks frame, timestamp_s or image_path", Action::Kept));
-                    break;
-                };
-                for i in 0..b.num_rows() {
-                    let (n, t) = (frame.value(i), ts.value(i));
-                    if let Some((pn, pt)) = prev {
-                        if n <= pn {
-                            out.push(Diagnostic::new(&f.path, Some(n), Some("frame"), format!("frame {n} follows {pn}"), Action::Kept));
-                        } else if n > pn + 1 {
-                            out.push(Diagnostic::new(&f.path, Some(n), Some("frame"), format!("gap after frame {pn}"), Action::Kept));
-                        }
-                        let expected = pt + (n - pn) as f64 / fps;
-                        if (t - expected).abs() > read::TIMING_TOLERANCE_S {
-                            out.push(Diagnostic::new(
-                                &f.path,
-                                Some(n),
-                                Some("timestamp_s"),
-                                format!("{t} s is off the {fps} Hz grid (expected {expected:.3})"),
-                                Action::Kept,
-                            ));
-                        }
-                    }
-                    if img.is_valid(i) && !raw_root.join(img.value(i)).is_file() {
-                        out.push(Diagnostic::new(
-                            &f.path,
-                            Some(n),
-                            Some("image_path"),
-                            format!("image {} does not exist", img.value(i)),
-                            Action::Kept,
-                        ));
-                    }
-                    prev = Some((n, t));
-                }
-            }
-            (rows, out)
-        })
-        .collect();
+    let route_fps = route_frame_rates(dir);
+    let results: Vec<(u64, Vec<Diagnostic>)> = manifest.files.par_iter().map(|f| check_file(dir, f, raw_root, &route_fps)).collect();
     let mut frames = 0;
     for (n, d) in results {
         frames += n;
@@ -209,4 +105,102 @@ fn validate_dataset(dir: &Path) -> Result<ValidateReport, ConvertError> {
     diags.sort();
     let routes = manifest.files.iter().filter(|f| f.path.starts_with("frames/")).count();
     Ok(ValidateReport { kind: "dataset", routes, frames, files_checked: manifest.files.len(), diagnostics: diags })
+}
+
+/// Each route's frame rate from routes.parquet, by its frames partition (none where it
+/// cannot be read: 5 Hz is assumed then).
+fn route_frame_rates(dir: &Path) -> std::collections::BTreeMap<String, f64> {
+    let mut route_fps = std::collections::BTreeMap::new();
+    if let Ok(file) = std::fs::File::open(dir.join("routes.parquet")) {
+        for b in ParquetRecordBatchReaderBuilder::try_new(file).and_then(|b| b.build()).into_iter().flatten().flatten() {
+            if let (Some(d), Some(r), Some(f)) =
+                (column::<StringArray>(&b, "driver_id"), column::<StringArray>(&b, "route_id"), column::<Float64Array>(&b, "fps"))
+            {
+                for i in 0..b.num_rows() {
+                    route_fps.insert(super::partition("frames", d.value(i), r.value(i)), f.value(i));
+                }
+            }
+        }
+    }
+    route_fps
+}
+
+/// One file of the manifest: present, its checksum, and for a Parquet table its schema and
+/// row count, and for a frames partition its frames ([`check_frames`]): (frame rows, findings).
+fn check_file(dir: &Path, f: &write::FileEntry, raw_root: &Path, route_fps: &std::collections::BTreeMap<String, f64>) -> (u64, Vec<Diagnostic>) {
+    let mut out = Vec::new();
+    let note = |reason: String| Diagnostic::new(&f.path, None, None, reason, Action::Kept);
+    let Ok(data) = std::fs::read(dir.join(&f.path)) else {
+        out.push(note("listed in the manifest but missing".into()));
+        return (0, out);
+    };
+    if write::sha256_hex(&data) != f.sha256 {
+        out.push(note("sha256 does not match the manifest".into()));
+    }
+    if !f.path.ends_with(".parquet") {
+        return (0, out);
+    }
+    let batches =
+        ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(data)).and_then(|b| b.build()).map(|r| r.collect::<Result<Vec<_>, _>>());
+    let batches = match batches {
+        Ok(Ok(b)) => b,
+        Ok(Err(e)) => {
+            out.push(note(e.to_string()));
+            return (0, out);
+        }
+        Err(e) => {
+            out.push(note(e.to_string()));
+            return (0, out);
+        }
+    };
+    let table = f.path.split('/').next().unwrap_or_default();
+    if let (Some(want), Some(b)) = (super::columns::table_schema(table), batches.first()) {
+        let fields = |s: &arrow::datatypes::Schema| s.fields().iter().map(|x| (x.name().clone(), x.data_type().clone())).collect::<Vec<_>>();
+        if fields(&b.schema()) != fields(&want) {
+            out.push(note(format!("columns differ from the {table} schema (version {})", super::SCHEMA_VERSION)));
+        }
+    }
+    let rows: u64 = batches.iter().map(|b| b.num_rows() as u64).sum();
+    if rows != f.rows {
+        out.push(note(format!("{rows} rows, the manifest says {}", f.rows)));
+    }
+    if !f.path.starts_with("frames/") {
+        return (0, out);
+    }
+    let fps = route_fps.get(&f.path).copied().filter(|f| *f > 0.0).unwrap_or(5.0);
+    check_frames(&f.path, &batches, fps, raw_root, &mut out);
+    (rows, out)
+}
+
+/// The frames of one route partition: numbers increasing without gaps, timestamps on the
+/// frame-rate grid, every referenced image present.
+fn check_frames(path: &str, batches: &[arrow::record_batch::RecordBatch], fps: f64, raw_root: &Path, out: &mut Vec<Diagnostic>) {
+    let mut prev: Option<(i64, f64)> = None;
+    for b in batches {
+        let (Some(frame), Some(ts), Some(img)) =
+            (column::<Int64Array>(b, "frame"), column::<Float64Array>(b, "timestamp_s"), column::<StringArray>(b, "image_path"))
+        else {
+            out.push(Diagnostic::new(path, None, None, "frames table lacks frame, timestamp_s or image_path", Action::Kept));
+            break;
+        };
+        for i in 0..b.num_rows() {
+            let (n, t) = (frame.value(i), ts.value(i));
+            if let Some((pn, pt)) = prev {
+                if n <= pn {
+                    out.push(Diagnostic::new(path, Some(n), Some("frame"), format!("frame {n} follows {pn}"), Action::Kept));
+                } else if n > pn + 1 {
+                    out.push(Diagnostic::new(path, Some(n), Some("frame"), format!("gap after frame {pn}"), Action::Kept));
+                }
+                let expected = pt + (n - pn) as f64 / fps;
+                if (t - expected).abs() > read::TIMING_TOLERANCE_S {
+                    let reason = format!("{t} s is off the {fps} Hz grid (expected {expected:.3})");
+                    out.push(Diagnostic::new(path, Some(n), Some("timestamp_s"), reason, Action::Kept));
+                }
+            }
+            if img.is_valid(i) && !raw_root.join(img.value(i)).is_file() {
+                out.push(Diagnostic::new(path, Some(n), Some("image_path"), format!("image {} does not exist", img.value(i)), Action::Kept));
+            }
+            prev = Some((n, t));
+        }
+    }
 }

@@ -51,7 +51,7 @@ pub fn write_parquet(root: &Path, rel: &str, batch: &RecordBatch) -> Result<File
         props = props.set_column_dictionary_enabled(ColumnPath::from(field.name().as_str()), false);
     }
     let props = props.build();
-    let err = |source| ConvertError::Parquet { path: root.join(rel), source };
+    let err = |cause| ConvertError::Parquet { path: root.join(rel), cause };
     let mut buf = Vec::new();
     let mut w = ArrowWriter::try_new(&mut buf, batch.schema(), Some(props)).map_err(err)?;
     w.write(batch).map_err(err)?;

@@ -5,12 +5,12 @@
 //! a batch of windows.
 
 use super::data::{self, Normalization, Route, Window};
-use super::errors::EncodersError;
-use super::hyperparams::{EncoderConfig, Input};
+use super::error::EncodersError;
 use super::model::Windows;
+use super::params::{EncoderConfig, Input};
 use super::tokenizer::{self, Batch};
-use crate::artifact::Splits;
-use crate::stats::scan::Dataset;
+use crate::dataset::Dataset;
+use crate::dataset::Splits;
 use candle_core::{Device, Tensor};
 use std::collections::BTreeMap;
 use tokenizers::Tokenizer;
@@ -106,7 +106,10 @@ impl Corpus {
         let norm = match norm {
             Some(n) => {
                 if n.names.iter().map(String::as_str).ne(names.iter().copied()) {
-                    return Err(EncodersError::Params { field: "route.inputs", reason: "the model's normalisation lists other features".into() });
+                    return Err(EncodersError::Params(crate::error::ParamError::new(
+                        "route.inputs",
+                        "the model's normalisation lists other features",
+                    )));
                 }
                 n
             }

@@ -4,7 +4,7 @@
 //! the backbone can be fine-tuned as well as frozen. Tensor names follow Hugging Face's
 //! `BertModel` (a leading `bert.` and the old `gamma`/`beta` LayerNorm names are accepted).
 
-use super::errors::EncodersError;
+use super::error::EncodersError;
 use super::weights::{Norm, Weights};
 use candle_core::{DType, Module, Tensor, D};
 use candle_nn::Linear;
@@ -147,10 +147,10 @@ impl Bert {
     pub fn forward(&self, ids: &Tensor, key_bias: &Tensor) -> Result<Tensor, EncodersError> {
         let (b, t) = ids.dims2()?;
         if t > self.config.max_position_embeddings {
-            return Err(EncodersError::Params {
-                field: "text.max_tokens",
-                reason: format!("{t} tokens exceed the backbone's {} positions", self.config.max_position_embeddings),
-            });
+            return Err(EncodersError::Params(crate::error::ParamError::new(
+                "text.max_tokens",
+                format!("{t} tokens exceed the backbone's {} positions", self.config.max_position_embeddings),
+            )));
         }
         let h = self.config.hidden_size;
         let words = self.word.index_select(&ids.flatten_all()?, 0)?.reshape((b, t, h))?;

@@ -2,40 +2,14 @@
 //! frame the ego state q_t and the action a_t, optionally a thumbnail; routes cut into
 //! windows of k frames; features standardised with the training frames' mean and std.
 
-use super::errors::EncodersError;
-use super::hyperparams::{Input, RouteConfig};
-use crate::convert::ImageMode;
-use crate::stats::error::PolarsContext;
-use crate::stats::scan::Dataset;
+use super::error::EncodersError;
+use super::params::{Input, RouteConfig};
+use crate::dataset::columns::str_col;
+use crate::dataset::{Dataset, PolarsContext};
+use crate::ego_state::{StateInputs, ACTION, STATE};
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
-
-/// State features (in this order): speed also relative to the speed limit and to the
-/// expert's target speed; target points turned into the ego frame.
-pub const STATE: [&str; 15] = [
-    "speed_mps",
-    "speed_over_limit",
-    "speed_minus_expert_mps",
-    "accel_lon_mps2",
-    "accel_lat_mps2",
-    "yaw_rate_dps",
-    "speed_limit_kmh",
-    "target_forward_m",
-    "target_left_m",
-    "expert_target_speed_mps",
-    "front_vehicle_distance_m",
-    "front_vehicle_present",
-    "headway_s",
-    "inverse_ttc_per_s",
-    "is_junction",
-];
-pub const ACTION: [&str; 3] = ["throttle", "brake", "steer"];
-/// Distances and headways beyond these caps (or without a front vehicle) read as the cap.
-pub const FRONT_CAP_M: f64 = 100.0;
-pub const HEADWAY_CAP_S: f64 = 10.0;
-pub const INVERSE_TTC_CAP: f64 = 5.0;
 
 const FRAME_COLUMNS: [&str; 15] = [
     "frame",
@@ -54,51 +28,6 @@ const FRAME_COLUMNS: [&str; 15] = [
     "brake",
     "steer",
 ];
-
-/// What the state features of one frame are computed from (NaN where unknown); the
-/// dataset loader and the simulator's policy driver both build them here.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StateInputs {
-    pub speed_mps: f64,
-    pub speed_limit_kmh: f64,
-    pub expert_target_mps: f64,
-    pub accel_lon_mps2: f64,
-    pub accel_lat_mps2: f64,
-    pub yaw_rate_dps: f64,
-    /// The next route target point in the ego frame (x forward, y to the right).
-    pub target_point: [f64; 2],
-    /// To the front vehicle (NaN: none).
-    pub front_distance_m: f64,
-    pub headway_s: f64,
-    pub ttc_s: f64,
-    /// 1 in a junction, 0 outside.
-    pub is_junction: f64,
-}
-
-impl StateInputs {
-    /// The [`STATE`] features, in order.
-    pub fn row(&self) -> [f64; 15] {
-        let present = self.front_distance_m.is_finite();
-        let limit_mps = self.speed_limit_kmh / 3.6;
-        [
-            self.speed_mps,
-            if limit_mps > 0.5 { self.speed_mps / limit_mps } else { f64::NAN },
-            self.speed_mps - self.expert_target_mps,
-            self.accel_lon_mps2,
-            self.accel_lat_mps2,
-            self.yaw_rate_dps,
-            self.speed_limit_kmh,
-            self.target_point[0],
-            -self.target_point[1],
-            self.expert_target_mps,
-            if present { self.front_distance_m.min(FRONT_CAP_M) } else { FRONT_CAP_M },
-            if present { 1.0 } else { 0.0 },
-            if self.headway_s.is_finite() { self.headway_s.min(HEADWAY_CAP_S) } else { HEADWAY_CAP_S },
-            if self.ttc_s.is_finite() && self.ttc_s > 0.0 { (1.0 / self.ttc_s).min(INVERSE_TTC_CAP) } else { 0.0 },
-            self.is_junction,
-        ]
-    }
-}
 
 /// The per-frame feature names of a configuration.
 pub fn feature_names(inputs: &[Input]) -> Vec<&'static str> {
@@ -189,8 +118,8 @@ pub fn load(ds: &Dataset, drivers: &[String], cfg: &RouteConfig) -> Result<Vec<R
         .sort(["driver_id", "route_id", "frame"], SortMultipleOptions::default())
         .collect()
         .at(&path)?;
-    let d_ids = crate::stats::cells::str_col(&df, "driver_id")?;
-    let r_ids = crate::stats::cells::str_col(&df, "route_id")?;
+    let d_ids = str_col(&df, "driver_id")?;
+    let r_ids = str_col(&df, "route_id")?;
     let frame = df.column("frame").at(&path)?.cast(&DataType::Int64).at(&path)?;
     let frame = frame.i64().at(&path)?;
     let c = |n: &str| df.column(n).at(&path);
@@ -244,98 +173,18 @@ pub fn load(ds: &Dataset, drivers: &[String], cfg: &RouteConfig) -> Result<Vec<R
     Ok(routes)
 }
 
-/// The thumbnails of one route's frames (in frame order, `size` = [width, height], RGB
-/// row-major), and how many frames had no readable image (black thumbnails).
-pub fn route_thumbnails(ds: &Dataset, driver: &str, route: &str, size: [usize; 2]) -> Result<(Vec<i64>, Vec<u8>, usize), EncodersError> {
-    let path = ds.root.join(crate::convert::partition("frames", driver, route));
-    let df = ds
-        .table("frames")?
-        .filter(col("driver_id").eq(lit(driver)).and(col("route_id").eq(lit(route))))
-        .select([col("frame").cast(DataType::Int64), col("image_path")])
-        .sort(["frame"], SortMultipleOptions::default())
-        .collect()
-        .at(&path)?;
-    let frames: Vec<i64> = df.column("frame").at(&path)?.i64().at(&path)?.iter().map(|v| v.unwrap_or(-1)).collect();
-    let paths: Vec<Option<String>> = df.column("image_path").at(&path)?.str().at(&path)?.iter().map(|v| v.map(String::from)).collect();
-    let mut routes =
-        [Route { driver: driver.into(), route: route.into(), frames: frames.clone(), features: Vec::new(), thumbs: None, missing_images: 0 }];
-    load_images(ds, &mut routes, &paths, size)?;
-    let [r] = routes;
-    Ok((frames, r.thumbs.unwrap_or_default(), r.missing_images))
-}
-
-/// Thumbnails of every frame: from the images table (`--images thumbnails` or `embed`) or
-/// the source JPEGs. A frame without a readable image gets a black thumbnail (counted).
+/// Thumbnails of every frame of `routes` (`paths`: the frames' `image_path`s, routes
+/// concatenated), from the images table or the source JPEGs ([`crate::dataset::images`]).
 fn load_images(ds: &Dataset, routes: &mut [Route], paths: &[Option<String>], size: [usize; 2]) -> Result<(), EncodersError> {
-    let (w, h) = (size[0] as u32, size[1] as u32);
-    let px = size[0] * size[1] * 3;
-    let source_root = PathBuf::from(&ds.manifest.source_root);
     let mut offset = 0;
     for r in routes.iter_mut() {
         let n = r.frames.len();
-        let mut thumbs = vec![0u8; n * px];
-        let table = match ds.manifest.image_mode {
-            ImageMode::Thumbnails | ImageMode::Embed => Some(images_table(ds, &r.driver, &r.route)?),
-            ImageMode::Ref => None,
-        };
-        for (k, f) in r.frames.iter().enumerate() {
-            let thumb = match &table {
-                Some(t) => t.get(f).and_then(|img| match img {
-                    Image::Rgb(bytes, sw, sh) => Some(crate::convert::images::resize_box(bytes, *sw, *sh, w, h)),
-                    Image::Jpeg(bytes) => crate::convert::images::thumbnail(bytes, w, h).ok(),
-                }),
-                None => paths[offset + k]
-                    .as_ref()
-                    .and_then(|p| std::fs::read(source_root.join(p)).ok())
-                    .and_then(|b| crate::convert::images::thumbnail(&b, w, h).ok()),
-            };
-            match thumb {
-                Some(t) if t.len() == px => thumbs[k * px..(k + 1) * px].copy_from_slice(&t),
-                _ => r.missing_images += 1,
-            }
-        }
-        offset += n;
+        let (thumbs, missing) = crate::dataset::images::thumbnails(ds, &r.driver, &r.route, &r.frames, &paths[offset..offset + n], size)?;
         r.thumbs = Some(thumbs);
+        r.missing_images += missing;
+        offset += n;
     }
     Ok(())
-}
-
-enum Image {
-    Rgb(Vec<u8>, u32, u32),
-    Jpeg(Vec<u8>),
-}
-
-fn images_table(ds: &Dataset, d: &str, r: &str) -> Result<BTreeMap<i64, Image>, EncodersError> {
-    let path: PathBuf = ds.root.join(crate::convert::partition("images", d, r));
-    if !path.is_file() {
-        return Ok(BTreeMap::new());
-    }
-    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.collect().at(&path)?;
-    let frames = df.column("frame").at(&path)?.cast(&DataType::Int64).at(&path)?;
-    let frames = frames.i64().at(&path)?;
-    let mut out = BTreeMap::new();
-    let bad = |reason: &str| EncodersError::Data { path: path.clone(), reason: reason.to_string() };
-    if let Ok(rgb) = df.column("thumbnail_rgb") {
-        let (ws, hs) =
-            (df.column("width").at(&path)?.cast(&DataType::Int64).at(&path)?, df.column("height").at(&path)?.cast(&DataType::Int64).at(&path)?);
-        let (ws, hs) = (ws.i64().at(&path)?, hs.i64().at(&path)?);
-        let rgb = rgb.binary().map_err(|_| bad("thumbnail_rgb is not binary"))?;
-        for i in 0..df.height() {
-            if let (Some(f), Some(b), Some(w), Some(h)) = (frames.get(i), rgb.get(i), ws.get(i), hs.get(i)) {
-                out.insert(f, Image::Rgb(b.to_vec(), w as u32, h as u32));
-            }
-        }
-    } else if let Ok(jpeg) = df.column("jpeg") {
-        let jpeg = jpeg.binary().map_err(|_| bad("jpeg is not binary"))?;
-        for i in 0..df.height() {
-            if let (Some(f), Some(b)) = (frames.get(i), jpeg.get(i)) {
-                out.insert(f, Image::Jpeg(b.to_vec()));
-            }
-        }
-    } else {
-        return Err(bad("no thumbnail_rgb or jpeg column"));
-    }
-    Ok(out)
 }
 
 /// A window: route index and the index of its last frame.

@@ -5,10 +5,10 @@
 
 use super::batch::Corpus;
 use super::data::Window;
-use super::errors::EncodersError;
-use super::hyperparams::EncoderConfig;
+use super::error::EncodersError;
 use super::loss;
 use super::model::Model;
+use super::params::EncoderConfig;
 use super::tokenizer::Batch;
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};

@@ -3,7 +3,7 @@
 //! loss is the cross-entropy on the true driver. Retrieval ranks the candidates by the same
 //! similarity: top-k accuracy is the share of windows whose driver is among the k best.
 
-use super::errors::EncodersError;
+use super::error::EncodersError;
 use super::transformer::l2_normalize;
 use candle_core::Tensor;
 

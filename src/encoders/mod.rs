@@ -14,26 +14,28 @@
 pub mod batch;
 pub mod bert;
 pub mod data;
-pub mod errors;
+pub mod error;
 pub mod evaluate;
-pub mod hyperparams;
 pub mod loss;
 pub mod model;
 pub mod optim;
 pub mod output;
+pub mod params;
 pub mod pooling;
 pub mod tokenizer;
 pub mod train;
 pub mod transformer;
 pub mod weights;
 
-pub use errors::EncodersError;
+pub use error::EncodersError;
 pub use evaluate::Retrieval;
-pub use hyperparams::{EncoderConfig, Input, Pooling};
+pub use params::{EmbedParams, EncoderConfig, Input, Pooling, TrainParams};
 
-use crate::artifact::{ArtifactMeta, Splits, ARTIFACT_FILE};
-use crate::staging::{io_at, Staging};
-use crate::stats::scan::Dataset;
+use crate::dataset::artifact::{ArtifactMeta, ARTIFACT_FILE};
+use crate::dataset::Dataset;
+use crate::dataset::Splits;
+use crate::error::io_at;
+use crate::staging::{Resume, Staging};
 use batch::Corpus;
 use candle_core::Device;
 use model::{Model, TextSource};
@@ -55,21 +57,6 @@ pub mod files {
     pub const LOSS_PLOT: &str = "loss.svg";
     pub const SPLITS: &str = "splits.json";
     pub const WINDOW_EMBEDDINGS: &str = "window_embeddings.parquet";
-}
-
-#[derive(Debug, Clone)]
-pub struct TrainParams {
-    pub dataset: PathBuf,
-    pub out: PathBuf,
-    pub config: EncoderConfig,
-    /// `splits.json`; without it the default split of `pdd split` (seed 7, 5 OOD drivers,
-    /// 3 test routes per type) is made and kept in MODEL_DIR.
-    pub splits: Option<PathBuf>,
-    /// Continue the interrupted run in `MODEL_DIR.partial`.
-    pub resume: bool,
-    /// Train at most this many epochs now and leave `MODEL_DIR.partial` for `--resume`.
-    pub stop_after: Option<usize>,
-    pub force: bool,
 }
 
 /// Metrics of one epoch.
@@ -112,30 +99,10 @@ pub(crate) fn device() -> Result<Device, EncodersError> {
     }
 }
 
-fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), EncodersError> {
-    std::fs::write(path, serde_json::to_vec_pretty(v)?).map_err(io_at(path))?;
-    Ok(())
-}
-
 fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, name: &str) -> Result<T, EncodersError> {
     let path = dir.join(name);
     let text = std::fs::read_to_string(&path).map_err(|e| EncodersError::NotAModel { path: dir.into(), reason: format!("{name}: {e}") })?;
     serde_json::from_str(&text).map_err(|e| EncodersError::NotAModel { path: path.clone(), reason: e.to_string() })
-}
-
-/// The split of a training run: the given file, or the documented default.
-pub(crate) fn split_for(ds: &Dataset, given: Option<&Path>) -> Result<(Splits, Vec<u8>), EncodersError> {
-    match given {
-        Some(p) => {
-            let bytes = std::fs::read(p).map_err(io_at(p))?;
-            Ok((Splits::read(p)?, bytes))
-        }
-        None => {
-            let s = crate::split::compute(&crate::split::SplitParams { dataset: ds.root.clone(), ..Default::default() })?;
-            let bytes = crate::split::to_bytes(&s);
-            Ok((s, bytes))
-        }
-    }
 }
 
 /// `pdd encoders train`.
@@ -143,56 +110,18 @@ pub(crate) fn split_for(ds: &Dataset, given: Option<&Path>) -> Result<(Splits, V
 pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &mut dyn FnMut(&EpochMetrics)) -> Result<TrainReport, EncodersError> {
     p.config.check()?;
     let ds = Dataset::open(&p.dataset)?;
-    let partial = Staging::partial_path(&p.out);
-    let staging = if p.resume {
-        if !partial.join(files::STATE).is_file() {
-            return Err(EncodersError::NotAModel { path: partial, reason: "no interrupted run to resume (state.json missing)".into() });
-        }
-        let saved: EncoderConfig = read_json(&partial, files::CONFIG)?;
-        if saved != p.config {
-            return Err(EncodersError::Params {
-                field: "config",
-                reason: format!("differs from the interrupted run's {}", partial.join(files::CONFIG).display()),
-            });
-        }
-        Staging::resume(&p.out).map_err(io_at(&partial))?
-    } else {
-        crate::staging::refuse_existing(&p.out, p.force)?;
-        Staging::begin(&p.out).map_err(io_at(&partial))?
-    };
+    let resume = if p.resume { Resume::Required { marker: files::STATE } } else { Resume::No };
+    let staging = Staging::start(&p.out, p.force, resume)?;
     let dir = staging.tmp.clone();
     let cfg = &p.config;
-    let (splits, split_bytes) = split_for(&ds, p.splits.as_deref())?;
-    if p.resume && std::fs::read(dir.join(files::SPLITS)).ok().as_deref() != Some(split_bytes.as_slice()) {
-        return Err(EncodersError::Params {
-            field: "splits",
-            reason: format!("differs from the interrupted run's {}", dir.join(files::SPLITS).display()),
-        });
+    let (splits, split_bytes) = crate::split::for_training(&ds, p.splits.as_deref())?;
+    if p.resume {
+        staging.ensure_unchanged(files::CONFIG, &serde_json::to_vec_pretty(cfg).expect("config serializes"), "config")?;
+        staging.ensure_unchanged(files::SPLITS, &split_bytes, "splits")?;
     }
     let profiles = batch::Profiles::read(&ds)?;
     let dev = device()?;
-    // Tokenizer and backbone.
-    let (tok, source) = match &cfg.text.pretrained {
-        Some(folder) => {
-            let f = bert::files(folder)?;
-            let config = bert::read_config(&f.config)?;
-            std::fs::copy(&f.config, dir.join(files::BACKBONE_CONFIG)).map_err(io_at(&f.config))?;
-            let tensors = bert::read_tensors(&f.weights, &dev)?;
-            (tokenizer::load(&f.tokenizer)?, TextSource::Pretrained { config, tensors, origin: folder.clone() })
-        }
-        None => {
-            let tok = match &cfg.text.tokenizer {
-                // An interrupted run continues with the tokenizer it started with.
-                _ if p.resume => tokenizer::load(&dir.join(files::TOKENIZER))?,
-                Some(path) => tokenizer::load(path)?,
-                None => {
-                    let present: Vec<String> = splits.id_drivers.iter().filter(|d| profiles.contains(d)).cloned().collect();
-                    tokenizer::train(&profiles.texts(&present)?, cfg.text.vocab_size)?
-                }
-            };
-            (tok, TextSource::Scratch)
-        }
-    };
+    let (tok, source) = text_source(p, &dir, &splits, &profiles, &dev)?;
     // An interrupted run continues with the normalisation it started with.
     let norm = if p.resume { Some(read_json(&dir, files::NORMALIZATION)?) } else { None };
     let corpus = Corpus::load(&ds, &profiles, &splits, cfg, &tok, norm)?;
@@ -218,28 +147,79 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &
         history,
     };
     if finished {
-        model.save(&dir.join(files::MODEL))?;
-        output::write_metrics(&dir, &report.history)?;
-        let splits_ref = match &p.splits {
-            Some(s) => crate::checksum::absolute_display(s),
-            None => crate::checksum::absolute_display(&p.out.join(files::SPLITS)),
-        };
-        let meta = ArtifactMeta {
-            kind: "encoders".into(),
-            pdd_version: env!("CARGO_PKG_VERSION").into(),
-            splits: splits_ref,
-            splits_sha256: crate::checksum::sha256_hex(&split_bytes),
-            trained_drivers: corpus.id_drivers.clone(),
-            trained_routes: corpus.train_routes.clone(),
-            ood_drivers_allowed: false,
-        };
-        write_json(&dir.join(ARTIFACT_FILE), &meta)?;
-        for name in [files::CHECKPOINT, files::OPTIMIZER, files::STATE] {
-            let _ = std::fs::remove_file(dir.join(name));
-        }
-        staging.finish().map_err(io_at(&p.out))?;
+        finish_train(p, staging, &model, &corpus, &report, &split_bytes)?;
     }
     Ok(report)
+}
+
+/// The tokenizer and the text backbone: a pretrained one from its folder, or the scratch
+/// encoder with the given tokenizer, one trained on the in-distribution drivers' profiles,
+/// or (resuming) the tokenizer the interrupted run started with.
+fn text_source(
+    p: &TrainParams,
+    dir: &Path,
+    splits: &Splits,
+    profiles: &batch::Profiles,
+    dev: &Device,
+) -> Result<(tokenizers::Tokenizer, TextSource), EncodersError> {
+    let cfg = &p.config;
+    Ok(match &cfg.text.pretrained {
+        Some(folder) => {
+            let f = bert::files(folder)?;
+            let config = bert::read_config(&f.config)?;
+            std::fs::copy(&f.config, dir.join(files::BACKBONE_CONFIG)).map_err(io_at(&f.config))?;
+            let tensors = bert::read_tensors(&f.weights, dev)?;
+            (tokenizer::load(&f.tokenizer)?, TextSource::Pretrained { config, tensors, origin: folder.clone() })
+        }
+        None => {
+            let tok = match &cfg.text.tokenizer {
+                _ if p.resume => tokenizer::load(&dir.join(files::TOKENIZER))?,
+                Some(path) => tokenizer::load(path)?,
+                None => {
+                    let present: Vec<String> = splits.id_drivers.iter().filter(|d| profiles.contains(d)).cloned().collect();
+                    tokenizer::train(&profiles.texts(&present)?, cfg.text.vocab_size)?
+                }
+            };
+            (tok, TextSource::Scratch)
+        }
+    })
+}
+
+fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), EncodersError> {
+    Ok(crate::files::write_json(path, v)?)
+}
+
+/// Writes the finished model, its metrics and artifact.json, drops the checkpoint and
+/// renames the staging folder.
+fn finish_train(
+    p: &TrainParams,
+    staging: Staging,
+    model: &Model,
+    corpus: &Corpus,
+    report: &TrainReport,
+    split_bytes: &[u8],
+) -> Result<(), EncodersError> {
+    let dir = staging.tmp.clone();
+    model.save(&dir.join(files::MODEL))?;
+    output::write_metrics(&dir, &report.history)?;
+    let splits_ref = match &p.splits {
+        Some(s) => crate::checksum::absolute_display(s),
+        None => crate::checksum::absolute_display(&p.out.join(files::SPLITS)),
+    };
+    let meta = ArtifactMeta {
+        kind: "encoders".into(),
+        pdd_version: env!("CARGO_PKG_VERSION").into(),
+        splits: splits_ref,
+        splits_sha256: crate::checksum::sha256_hex(split_bytes),
+        trained_drivers: corpus.id_drivers.clone(),
+        trained_routes: corpus.train_routes.clone(),
+        ood_drivers_allowed: false,
+    };
+    write_json(&dir.join(ARTIFACT_FILE), &meta)?;
+    for name in [files::CHECKPOINT, files::OPTIMIZER, files::STATE] {
+        let _ = std::fs::remove_file(dir.join(name));
+    }
+    Ok(staging.finish()?)
 }
 
 /// A trained model read back from MODEL_DIR.
@@ -296,16 +276,6 @@ pub fn run_eval(model_dir: &Path, dataset: &Path) -> Result<EvalReport, Encoders
     Ok(EvalReport { model: model_dir.into(), dataset: dataset.into(), heldout, ood })
 }
 
-#[derive(Debug, Clone)]
-pub struct EmbedParams {
-    pub model: PathBuf,
-    pub dataset: PathBuf,
-    pub out: PathBuf,
-    /// Also z_b of every window (at the evaluation stride) of every driver.
-    pub windows: bool,
-    pub force: bool,
-}
-
 #[derive(Debug, Clone, Serialize)]
 pub struct EmbedReport {
     pub out: PathBuf,
@@ -317,15 +287,16 @@ pub struct EmbedReport {
 }
 
 /// `pdd encoders embed`.
-pub fn run_embed(p: &EmbedParams) -> Result<EmbedReport, EncodersError> {
+pub fn run_embed(p: &EmbedParams, progress: &indicatif::ProgressBar) -> Result<EmbedReport, EncodersError> {
     crate::staging::refuse_existing(&p.out, p.force)?;
     let l = load_model(&p.model)?;
     let ds = Dataset::open(&p.dataset)?;
-    let staging = Staging::begin(&p.out).map_err(io_at(&p.out))?;
+    let staging = Staging::start(&p.out, p.force, Resume::No)?;
+    progress.set_message("embedding");
     let result = output::embed(&l, &ds, &staging.tmp, p.windows);
     match result {
         Ok(mut r) => {
-            staging.finish().map_err(io_at(&p.out))?;
+            staging.finish()?;
             r.out = p.out.clone();
             Ok(r)
         }

@@ -5,8 +5,8 @@
 //! -> AAP over time into L segments -> projection head -> z_b.
 
 use super::bert::{Bert, BertConfig, PREFIX as BACKBONE};
-use super::errors::EncodersError;
-use super::hyperparams::{EncoderConfig, Pooling};
+use super::error::EncodersError;
+use super::params::{EncoderConfig, Pooling};
 use super::pooling;
 use super::tokenizer::Batch;
 use super::transformer::{key_bias, Encoder};
@@ -126,7 +126,7 @@ impl Model {
         };
         let text_head = Head::new(&mut w, "text.head", head_in, cfg.embedding_dim)?;
         let r = &cfg.route;
-        let cnn = if r.inputs.contains(&super::hyperparams::Input::Image) { Some(ImageCnn::new(&mut w, "route.cnn")?) } else { None };
+        let cnn = if r.inputs.contains(&super::params::Input::Image) { Some(ImageCnn::new(&mut w, "route.cnn")?) } else { None };
         let f_in = n_features + if cnn.is_some() { CNN_FEATURES } else { 0 };
         let route_in = w.linear("route.input", f_in, r.d_model)?;
         let route_pos = w.normal("route.positions", &[r.window, r.d_model], 0.02)?;
@@ -167,7 +167,7 @@ impl Model {
         let feats = match &self.text {
             TextBackbone::Scratch { tokens, positions, encoder, d } => {
                 if batch.t > positions.dim(0)? {
-                    return Err(EncodersError::Params { field: "text.max_tokens", reason: format!("a batch of {} tokens", batch.t) });
+                    return Err(EncodersError::Params(crate::error::ParamError::new("text.max_tokens", format!("a batch of {} tokens", batch.t))));
                 }
                 let x = tokens.index_select(&ids.flatten_all()?, 0)?.reshape((n, batch.t, *d))?;
                 let x = x.broadcast_add(&positions.narrow(0, 0, batch.t)?)?;

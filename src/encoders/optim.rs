@@ -3,8 +3,8 @@
 //! Written here rather than taken from candle-nn so that the moments can be saved for
 //! `--resume` and restored exactly.
 
-use super::errors::EncodersError;
-use super::hyperparams::{Schedule, TrainConfig};
+use super::error::EncodersError;
+use super::params::{Schedule, TrainConfig};
 use super::weights::save_tensors;
 use candle_core::backprop::GradStore;
 use candle_core::{Tensor, Var};

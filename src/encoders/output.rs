@@ -3,21 +3,20 @@
 //! list<float32>; `window_embeddings.parquet`: driver_id, route_id, frame_end, split, z_b).
 
 use super::batch::{Corpus, Profiles};
-use super::errors::EncodersError;
+use super::error::EncodersError;
 use super::{files, EmbedReport, EpochMetrics, Loaded};
-use crate::artifact::Splits;
-use crate::staging::io_at;
+use crate::dataset::embeddings::{list_column, write_batch};
+use crate::dataset::Dataset;
+use crate::error::io_at;
 use crate::stats::plots::{header, line_panel as panel};
-use crate::stats::scan::Dataset;
-use arrow::array::{ArrayRef, Float32Builder, Int64Array, ListBuilder, StringArray};
-use arrow::record_batch::RecordBatch;
+use arrow::array::{ArrayRef, Int64Array, StringArray};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::Arc;
 
 pub fn write_metrics(dir: &Path, history: &[EpochMetrics]) -> Result<(), EncodersError> {
     let path = dir.join(files::METRICS);
-    std::fs::write(&path, serde_json::to_vec_pretty(history)?).map_err(io_at(&path))?;
+    crate::files::write_json(&path, history)?;
     let mut csv = String::from("epoch,step,lr,temperature,train_info_nce,heldout_info_nce,heldout_top1,heldout_top5,heldout_chance_top1,heldout_chance_top5,heldout_route_top1,ood_info_nce,ood_top1,ood_top5,ood_chance_top1,ood_chance_top5,ood_route_top1,steps_per_s,windows_per_s\n");
     // The retrieval columns of one evaluation set, empty where it had no windows.
     let cells = |r: Option<&super::Retrieval>| -> String {
@@ -78,50 +77,14 @@ pub fn plot(history: &[EpochMetrics]) -> String {
     s
 }
 
-fn split_of(splits: &Splits, d: &str) -> &'static str {
-    if splits.id_drivers.iter().any(|x| x == d) {
-        "id"
-    } else if splits.is_ood(d) {
-        "ood"
-    } else {
-        "none"
-    }
-}
-
-fn list_column(rows: &[Vec<f32>]) -> ArrayRef {
-    let mut b = ListBuilder::new(Float32Builder::new());
-    for r in rows {
-        b.append_value(r.iter().map(|x| Some(*x)));
-    }
-    Arc::new(b.finish())
-}
-
-fn write_batch(path: &Path, cols: Vec<(&str, ArrayRef)>) -> Result<(), EncodersError> {
-    let bad = |e: String| EncodersError::Data { path: path.into(), reason: e };
-    let batch = RecordBatch::try_from_iter(cols).map_err(|e| bad(e.to_string()))?;
-    let f = std::fs::File::create(path).map_err(io_at(path))?;
-    let props = parquet::file::properties::WriterProperties::builder().set_created_by(format!("pdd {}", env!("CARGO_PKG_VERSION"))).build();
-    let mut w = parquet::arrow::ArrowWriter::try_new(f, batch.schema(), Some(props)).map_err(|e| bad(e.to_string()))?;
-    w.write(&batch).map_err(|e| bad(e.to_string()))?;
-    w.close().map_err(|e| bad(e.to_string()))?;
-    Ok(())
-}
-
 /// Writes the embeddings into `dir`.
 pub fn embed(l: &Loaded, ds: &Dataset, dir: &Path, windows: bool) -> Result<EmbedReport, EncodersError> {
     let profiles = Profiles::read(ds)?;
     let drivers = profiles.drivers();
     let batch = super::tokenizer::encode(&l.tokenizer, &profiles.texts(&drivers)?, l.config.text.max_tokens)?;
     let z: Vec<Vec<f32>> = l.model.profiles(&batch)?.to_vec2()?;
-    let splits: Vec<&str> = drivers.iter().map(|d| split_of(&l.splits, d)).collect();
-    write_batch(
-        &dir.join(crate::augment::EMBEDDINGS_FILE),
-        vec![
-            ("driver_id", Arc::new(StringArray::from_iter_values(&drivers)) as ArrayRef),
-            ("split", Arc::new(StringArray::from_iter_values(&splits)) as ArrayRef),
-            ("z_p", list_column(&z)),
-        ],
-    )?;
+    let splits: Vec<&str> = drivers.iter().map(|d| l.splits.split_of(d)).collect();
+    crate::dataset::embeddings::write(dir, &drivers, &splits, &z)?;
     let mut n_windows = 0;
     if windows {
         // Every driver with a profile is a candidate here; labels are not used.
@@ -136,7 +99,7 @@ pub fn embed(l: &Loaded, ds: &Dataset, dir: &Path, windows: bool) -> Result<Embe
         let d: Vec<&str> = ws.iter().map(|w| corpus.routes[w.route].driver.as_str()).collect();
         let r: Vec<&str> = ws.iter().map(|w| corpus.routes[w.route].route.as_str()).collect();
         let f: Vec<i64> = ws.iter().map(|w| corpus.routes[w.route].frames[w.end]).collect();
-        let sp: Vec<&str> = d.iter().map(|d| split_of(&l.splits, d)).collect();
+        let sp: Vec<&str> = d.iter().map(|d| l.splits.split_of(d)).collect();
         write_batch(
             &dir.join(files::WINDOW_EMBEDDINGS),
             vec![

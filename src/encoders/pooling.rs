@@ -4,7 +4,7 @@
 //! floor(i n / L) .. ceil((i + 1) n / L)) and averages each; padding gets weight zero, so it
 //! cannot change the result. The paper's ablation is the unmasked global mean.
 
-use super::errors::EncodersError;
+use super::error::EncodersError;
 use candle_core::{Device, Tensor};
 
 /// Segment bounds of masked AAP over `n` real positions into `l` segments.

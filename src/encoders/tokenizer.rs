@@ -3,7 +3,7 @@
 //! Encoding wraps the tokens in [CLS] .. [SEP] when the vocabulary has them, truncates, and
 //! pads a batch to its longest sequence.
 
-use super::errors::EncodersError;
+use super::error::EncodersError;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use tokenizers::normalizers::bert::BertNormalizer;

@@ -4,7 +4,7 @@
 //! optimizer moments, state) in `MODEL_DIR.partial` so that `--resume` continues exactly.
 
 use super::batch::Corpus;
-use super::errors::EncodersError;
+use super::error::EncodersError;
 use super::evaluate::{self, Retrieval};
 use super::loss;
 use super::model::Model;
@@ -38,7 +38,7 @@ pub fn run_epochs(
     let mut state = State { epochs_done: 0, step: 0, history: Vec::new() };
     let state_path = dir.join(files::STATE);
     if p.resume && state_path.is_file() {
-        let text = std::fs::read_to_string(&state_path).map_err(crate::staging::io_at(&state_path))?;
+        let text = std::fs::read_to_string(&state_path).map_err(crate::error::io_at(&state_path))?;
         state = serde_json::from_str(&text).map_err(|e| EncodersError::NotAModel { path: state_path.clone(), reason: e.to_string() })?;
         model.load(&dir.join(files::CHECKPOINT))?;
         opt.load(&dir.join(files::OPTIMIZER), state.step)?;
@@ -61,10 +61,10 @@ pub fn run_epochs(
             let l = loss::info_nce(&z_b, &z_p, &corpus.labels(batch), &model.temperature()?)?;
             let value = l.to_scalar::<f32>()? as f64;
             if !value.is_finite() {
-                return Err(EncodersError::Params {
-                    field: "train.lr",
-                    reason: format!("the loss became {value} at step {}; lower the learning rate", opt.step),
-                });
+                return Err(EncodersError::Params(crate::error::ParamError::new(
+                    "train.lr",
+                    format!("the loss became {value} at step {}; lower the learning rate", opt.step),
+                )));
             }
             let grads = l.backward()?;
             opt.step(&grads, lr)?;
@@ -93,9 +93,7 @@ pub fn run_epochs(
         state.step = opt.step;
         model.save(&dir.join(files::CHECKPOINT))?;
         opt.save(&dir.join(files::OPTIMIZER))?;
-        let tmp = state_path.with_extension("json.tmp");
-        std::fs::write(&tmp, serde_json::to_vec_pretty(&state)?).map_err(crate::staging::io_at(&tmp))?;
-        std::fs::rename(&tmp, &state_path).map_err(crate::staging::io_at(&state_path))?;
+        crate::files::write_atomic(&state_path, &serde_json::to_vec_pretty(&state).expect("the training state serializes"))?;
     }
     Ok(state.history)
 }

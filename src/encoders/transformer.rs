@@ -2,7 +2,7 @@
 //! key-padding mask, GELU feed-forward), shared by the scratch profile encoder and the
 //! route processor.
 
-use super::errors::EncodersError;
+use super::error::EncodersError;
 use super::weights::Norm;
 use super::weights::Weights;
 use candle_core::{Module, Tensor, D};

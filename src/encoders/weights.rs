@@ -1,7 +1,7 @@
 //! The trainable weights: named candle `Var`s initialised from the project's seeded RNG
 //! (candle's own CPU initialisers cannot be seeded), saved and loaded as safetensors.
 
-use super::errors::EncodersError;
+use super::error::EncodersError;
 use crate::rng::Rng;
 use candle_core::{DType, Device, Tensor, Var};
 use std::collections::{BTreeMap, HashMap};
@@ -139,8 +139,8 @@ pub fn save_tensors(tensors: impl Iterator<Item = (String, Tensor)>, path: &Path
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o644)).map_err(crate::staging::io_at(&tmp))?;
+        std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o644)).map_err(crate::error::io_at(&tmp))?;
     }
-    std::fs::rename(&tmp, path).map_err(crate::staging::io_at(path))?;
+    std::fs::rename(&tmp, path).map_err(crate::error::io_at(path))?;
     Ok(())
 }

@@ -4,9 +4,9 @@
 
 use super::features::GROUPS;
 use super::ExportError;
-use arrow::array::{Array, BinaryArray, Float64Array, Int64Array, StringArray};
-use arrow::record_batch::RecordBatch;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use crate::dataset::columns::{f64_col, i64_col, opt_str_col};
+use crate::dataset::{Dataset, PolarsContext};
+use crate::error::io_at;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -22,21 +22,6 @@ pub struct RouteData {
     pub thumb_size: Option<(usize, usize)>,
 }
 
-fn read(path: &Path) -> Result<RecordBatch, ExportError> {
-    let f = std::fs::File::open(path).map_err(crate::staging::io_at(path))?;
-    let bad = |e: String| ExportError::Data { path: path.to_path_buf(), reason: e };
-    let builder = ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| bad(e.to_string()))?;
-    let schema = builder.schema().clone();
-    let batches: Vec<RecordBatch> = builder.build().map_err(|e| bad(e.to_string()))?.collect::<Result<_, _>>().map_err(|e| bad(e.to_string()))?;
-    arrow::compute::concat_batches(&schema, &batches).map_err(|e| bad(e.to_string()))
-}
-
-fn column<'a, T: 'static>(b: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a T, ExportError> {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or_else(|| ExportError::Data { path: path.to_path_buf(), reason: format!("column `{name}` missing or of another type") })
-}
-
 /// How images are taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ImageSource {
@@ -47,49 +32,46 @@ pub enum ImageSource {
     Thumbnails,
 }
 
-pub fn load(root: &Path, source_root: &Path, d: &str, r: &str, images: ImageSource) -> Result<RouteData, ExportError> {
-    let path = root.join(crate::convert::partition("frames", d, r));
-    let b = read(&path)?;
-    let frames: Vec<i64> = column::<Int64Array>(&b, "frame", &path)?.values().to_vec();
-    let timestamps: Vec<f64> = column::<Float64Array>(&b, "timestamp_s", &path)?.values().to_vec();
+/// Route `d`/`r` of `ds` (image paths relative to `source_root`), images as `images` says.
+pub fn load(ds: &Dataset, source_root: &Path, d: &str, r: &str, images: ImageSource) -> Result<RouteData, ExportError> {
+    let path = ds.partition_path("frames", d, r);
+    let missing = |what: &str, path: &Path| ExportError::Data { path: path.to_path_buf(), reason: format!("no {what} for this route") };
+    let f = ds.route_table("frames", d, r)?.ok_or_else(|| missing("frames", &path))?;
+    let frames: Vec<i64> = i64_col(&f, "frame")?.into_iter().map(|v| v.unwrap_or(-1)).collect();
+    let timestamps: Vec<f64> = f64_col(&f, "timestamp_s")?.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect();
     let mut groups = Vec::new();
     for g in &GROUPS {
-        let cols: Vec<&Float64Array> = g.columns.iter().map(|c| column::<Float64Array>(&b, c, &path)).collect::<Result<_, _>>()?;
+        let cols: Vec<Vec<Option<f64>>> = g.columns.iter().map(|c| f64_col(&f, c)).collect::<Result<_, _>>()?;
         let mut v = Vec::with_capacity(frames.len() * cols.len());
         for i in 0..frames.len() {
-            for c in &cols {
-                v.push(if c.is_valid(i) { c.value(i) as f32 } else { f32::NAN });
-            }
+            v.extend(cols.iter().map(|c| c[i].map_or(f32::NAN, |x| x as f32)));
         }
         groups.push(v);
     }
     let (images, thumb_size) = match images {
         ImageSource::SourceJpeg => {
-            let paths = column::<StringArray>(&b, "image_path", &path)?;
+            let paths = opt_str_col(&f, "image_path")?;
             let mut out = Vec::new();
-            for (i, f) in frames.iter().enumerate() {
-                if !paths.is_valid(i) {
-                    return Err(ExportError::Data { path: path.clone(), reason: format!("frame {f}: no image_path") });
-                }
-                let p = source_root.join(paths.value(i));
-                out.push(std::fs::read(&p).map_err(crate::staging::io_at(&p))?);
+            for (fr, p) in frames.iter().zip(&paths) {
+                let p = p.as_ref().ok_or_else(|| ExportError::Data { path: path.clone(), reason: format!("frame {fr}: no image_path") })?;
+                let file = source_root.join(p);
+                out.push(std::fs::read(&file).map_err(io_at(&file))?);
             }
             (out, None)
         }
         ImageSource::EmbeddedJpeg | ImageSource::Thumbnails => {
-            let ipath = root.join(crate::convert::partition("images", d, r));
-            let ib = read(&ipath)?;
+            let ipath = ds.partition_path("images", d, r);
+            let ib = ds.route_table("images", d, r)?.ok_or_else(|| missing("images", &ipath))?;
             let data_col = if images == ImageSource::Thumbnails { "thumbnail_rgb" } else { "jpeg" };
-            let data = column::<BinaryArray>(&ib, data_col, &ipath)?;
-            let fr = column::<Int64Array>(&ib, "frame", &ipath)?;
-            let by_frame: BTreeMap<i64, usize> = (0..ib.num_rows()).map(|i| (fr.value(i), i)).collect();
+            let data = ib.column(data_col).at(&ipath)?.binary().at(&ipath)?;
+            let by_frame: BTreeMap<i64, usize> = i64_col(&ib, "frame")?.into_iter().enumerate().filter_map(|(i, f)| Some((f?, i))).collect();
             let mut out = Vec::new();
-            for f in &frames {
-                let i = *by_frame.get(f).ok_or_else(|| ExportError::Data { path: ipath.clone(), reason: format!("frame {f}: no image") })?;
-                out.push(data.value(i).to_vec());
+            for fr in &frames {
+                let bytes = by_frame.get(fr).and_then(|&i| data.get(i));
+                out.push(bytes.ok_or_else(|| ExportError::Data { path: ipath.clone(), reason: format!("frame {fr}: no image") })?.to_vec());
             }
-            let size = if images == ImageSource::Thumbnails && ib.num_rows() > 0 {
-                let (w, h) = (column::<Int64Array>(&ib, "width", &ipath)?.value(0), column::<Int64Array>(&ib, "height", &ipath)?.value(0));
+            let size = if images == ImageSource::Thumbnails && ib.height() > 0 {
+                let (w, h) = (i64_col(&ib, "width")?[0].unwrap_or(0), i64_col(&ib, "height")?[0].unwrap_or(0));
                 Some((w as usize, h as usize))
             } else {
                 None

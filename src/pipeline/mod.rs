@@ -5,50 +5,20 @@
 //! report ([`report`]).
 
 pub mod config;
+pub mod error;
 pub mod report;
 pub mod stages;
+pub mod template;
 
 pub use config::PipelineConfig;
+pub use error::PipelineError;
 
 use crate::checksum::sha256_hex;
+use crate::error::io_at;
 use serde::Serialize;
 use stages::{Ctx, STAGES};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-#[derive(Debug, thiserror::Error)]
-pub enum PipelineError {
-    #[error("config: {0}")]
-    Config(String),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
-    #[error("{0}")]
-    Json(#[from] serde_json::Error),
-    #[error("synth: {0}")]
-    Synth(#[from] crate::synth::SynthError),
-    #[error("convert: {0}")]
-    Convert(#[from] crate::convert::ConvertError),
-    #[error("stats: {0}")]
-    Stats(#[from] crate::stats::StatsError),
-    #[error("split: {0}")]
-    Split(#[from] crate::split::SplitError),
-    #[error("cluster: {0}")]
-    Cluster(#[from] crate::cluster::ClusterError),
-    #[error("align-score: {0}")]
-    Align(#[from] crate::align::AlignError),
-    #[error("encoders: {0}")]
-    Encoders(#[from] crate::encoders::EncodersError),
-    #[error("augment: {0}")]
-    Augment(#[from] crate::augment::AugmentError),
-    #[error("policy: {0}")]
-    Policy(#[from] crate::policy::PolicyError),
-    #[error("export: {0}")]
-    Export(#[from] crate::export::ExportError),
-    #[error("policy-eval: {0}")]
-    PolicyEval(#[from] crate::policy::eval::EvalError),
-    #[error("stage {stage}: output of {dep} is missing; run it first")]
-    MissingInput { stage: String, dep: String },
-}
 
 /// Which stages to run.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -88,7 +58,7 @@ pub fn run(cfg: &PipelineConfig, sel: &Selection, progress: &indicatif::Progress
         }
     }
     let run_dir = cfg.run_dir.clone();
-    std::fs::create_dir_all(run_dir.join(".fingerprints")).map_err(|e| PipelineError::Io { path: run_dir.clone(), source: e })?;
+    std::fs::create_dir_all(run_dir.join(".fingerprints")).map_err(io_at(&run_dir))?;
     let ctx = Ctx { cfg, run_dir: run_dir.clone() };
     let from = sel.from.as_deref().and_then(stages::find);
     let mut fps: BTreeMap<&str, String> = BTreeMap::new();
@@ -98,7 +68,7 @@ pub fn run(cfg: &PipelineConfig, sel: &Selection, progress: &indicatif::Progress
         progress.set_message(s.name);
         let enabled = (s.enabled)(cfg);
         let deps: Vec<String> = s.deps.iter().map(|d| fps.get(d).cloned().unwrap_or_default()).collect();
-        let fp = sha256_hex(serde_json::to_string(&(s.name, (s.params)(cfg), enabled, &deps))?.as_bytes());
+        let fp = sha256_hex(serde_json::to_string(&(s.name, (s.params)(cfg), enabled, &deps)).expect("parameters serialize").as_bytes());
         fps.insert(s.name, fp.clone());
         let mut outcome = StageOutcome { stage: s.name.into(), status: String::new(), summary: String::new(), seconds: 0.0, fingerprint: fp.clone() };
         let stored = std::fs::read_to_string(fingerprint_path(&run_dir, s.name)).ok();
@@ -125,7 +95,7 @@ pub fn run(cfg: &PipelineConfig, sel: &Selection, progress: &indicatif::Progress
             outcome.seconds = t.elapsed().as_secs_f64();
             outcome.status = "ran".into();
             let path = fingerprint_path(&run_dir, s.name);
-            std::fs::write(&path, &fp).map_err(|e| PipelineError::Io { path, source: e })?;
+            std::fs::write(&path, &fp).map_err(io_at(&path))?;
         }
         progress.inc(1);
         outcomes.push(outcome);

@@ -6,27 +6,24 @@
 
 use super::PipelineError;
 use crate::align::{report as align_report, AlignReport};
-use crate::artifact::Splits;
 use crate::cluster::Clusters;
 use crate::convert::Manifest;
-use crate::stats::cells::{f64_col, str_col};
+use crate::dataset::Splits;
+use crate::error::io_at;
+use crate::stats::metrics::METRICS;
 use crate::stats::plots::esc;
-use crate::stats::summary::METRICS;
-use polars::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// A stage's JSON output, or None when the stage did not run.
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
-    serde_json::from_slice(&std::fs::read(path).ok()?).ok()
+    crate::files::read_json(path).ok()
 }
 
 /// Rows of driving_metrics.parquet with scenario_type "all": (driver, values).
 fn driver_metrics(run_dir: &Path) -> Option<Vec<(String, Vec<Option<f64>>)>> {
-    let path = run_dir.join("stats/driving_metrics.parquet");
-    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).ok()?.collect().ok()?;
-    let (d, t) = (str_col(&df, "driver_id").ok()?, str_col(&df, "scenario_type").ok()?);
-    let cols: Vec<Vec<Option<f64>>> = METRICS.iter().map(|(c, _, _)| f64_col(&df, c)).collect::<Result<_, _>>().ok()?;
-    Some((0..df.height()).filter(|&i| t[i] == "all").map(|i| (d[i].clone(), cols.iter().map(|c| c[i]).collect())).collect())
+    let keys: Vec<&str> = METRICS.iter().map(|m| m.key).collect();
+    crate::dataset::stats_tables::driving_metrics(&run_dir.join("stats"), "all", &keys).ok()
 }
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
@@ -46,12 +43,35 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
         align_report::CSS
     );
     let _ = writeln!(md, "# pdd run report\n");
-    let missing = |h: &mut String, md: &mut String, what: &str| {
-        let _ = writeln!(h, "<p><i>{} did not run.</i></p>", esc(what));
-        let _ = writeln!(md, "_{what} did not run._\n");
-    };
 
-    // Dataset.
+    dataset(&mut h, &mut md, run_dir);
+    driving_statistics(&mut h, &mut md, run_dir);
+    split(&mut h, &mut md, run_dir);
+    embeddings_and_augmentation(&mut h, &mut md, run_dir);
+    policy(&mut h, &mut md, run_dir);
+    policy_eval(&mut h, &mut md, run_dir);
+    clusters(&mut h, &mut md, run_dir);
+    alignment(&mut h, &mut md, run_dir);
+    export(&mut h, &mut md, run_dir);
+    h.push_str("</body></html>\n");
+
+    let dir = run_dir.join("report");
+    std::fs::create_dir_all(&dir).map_err(io_at(&dir))?;
+    let html = dir.join("report.html");
+    std::fs::write(&html, h).map_err(io_at(&html))?;
+    let mdp = dir.join("report.md");
+    std::fs::write(&mdp, md).map_err(io_at(&mdp))?;
+    Ok(html)
+}
+
+/// The line that says a stage did not run.
+fn missing(h: &mut String, md: &mut String, what: &str) {
+    let _ = writeln!(h, "<p><i>{} did not run.</i></p>", esc(what));
+    let _ = writeln!(md, "_{what} did not run._\n");
+}
+
+/// Dataset.
+fn dataset(h: &mut String, md: &mut String, run_dir: &Path) {
     let _ = writeln!(h, "<h2>Dataset</h2>");
     let _ = writeln!(md, "## Dataset\n");
     match read_json::<Manifest>(&run_dir.join("dataset/manifest.json")) {
@@ -67,10 +87,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
             let _ = writeln!(h, "<p id=\"dataset\">{}</p>", esc(&line));
             let _ = writeln!(md, "{line}\n");
         }
-        None => missing(&mut h, &mut md, "convert"),
+        None => missing(h, md, "convert"),
     }
+}
 
-    // Driving statistics.
+/// Driving statistics.
+fn driving_statistics(h: &mut String, md: &mut String, run_dir: &Path) {
     let _ = writeln!(h, "<h2>Driving statistics</h2>");
     let _ = writeln!(md, "## Driving statistics\n");
     match driver_metrics(run_dir) {
@@ -78,12 +100,16 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
             let _ = writeln!(
                 h,
                 "<table id=\"driving-metrics\"><tr><th>Driver</th>{}</tr>",
-                METRICS.iter().map(|m| format!("<th>{}</th>", esc(m.1))).collect::<String>()
+                METRICS.iter().map(|m| format!("<th>{}</th>", esc(m.label))).collect::<String>()
             );
-            let _ =
-                writeln!(md, "| Driver | {} |\n|---|{}", METRICS.iter().map(|m| m.1).collect::<Vec<_>>().join(" | "), "---:|".repeat(METRICS.len()));
+            let _ = writeln!(
+                md,
+                "| Driver | {} |\n|---|{}",
+                METRICS.iter().map(|m| m.label).collect::<Vec<_>>().join(" | "),
+                "---:|".repeat(METRICS.len())
+            );
             for (d, vals) in &rows {
-                let cells: Vec<String> = vals.iter().zip(&METRICS).map(|(v, m)| fmt(*v, m.2)).collect();
+                let cells: Vec<String> = vals.iter().zip(&METRICS).map(|(v, m)| fmt(*v, m.decimals)).collect();
                 let _ = writeln!(h, "<tr><td>{}</td>{}</tr>", esc(d), cells.iter().map(|c| format!("<td>{c}</td>")).collect::<String>());
                 let _ = writeln!(md, "| {d} | {} |", cells.join(" | "));
             }
@@ -96,10 +122,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
                 }
             }
         }
-        None => missing(&mut h, &mut md, "stats"),
+        None => missing(h, md, "stats"),
     }
+}
 
-    // Split.
+/// Split.
+fn split(h: &mut String, md: &mut String, run_dir: &Path) {
     let _ = writeln!(h, "<h2>Split</h2>");
     let _ = writeln!(md, "## Split\n");
     match read_json::<Splits>(&run_dir.join("split/splits.json")) {
@@ -116,10 +144,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
             let _ = writeln!(h, "<p>{}</p>", esc(&line));
             let _ = writeln!(md, "{line}\n");
         }
-        None => missing(&mut h, &mut md, "split"),
+        None => missing(h, md, "split"),
     }
+}
 
-    // User embeddings and augmentation.
+/// User embeddings and augmentation.
+fn embeddings_and_augmentation(h: &mut String, md: &mut String, run_dir: &Path) {
     let _ = writeln!(h, "<h2>User embeddings</h2>");
     let _ = writeln!(md, "## User embeddings\n");
     match read_json::<Vec<crate::encoders::EpochMetrics>>(&run_dir.join("encoders/metrics.json")) {
@@ -146,7 +176,7 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
                 let _ = writeln!(h, "<figure>{s}</figure>");
             }
         }
-        _ => missing(&mut h, &mut md, "encoders"),
+        _ => missing(h, md, "encoders"),
     }
     let _ = writeln!(h, "<h2>Counter-driver augmentation</h2>");
     let _ = writeln!(md, "## Counter-driver augmentation\n");
@@ -172,10 +202,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
             let _ = writeln!(h, "<p id=\"augment\">{}</p>", esc(&line));
             let _ = writeln!(md, "{line}\n");
         }
-        None => missing(&mut h, &mut md, "augment"),
+        None => missing(h, md, "augment"),
     }
+}
 
-    // The downstream policy.
+/// The downstream policy.
+fn policy(h: &mut String, md: &mut String, run_dir: &Path) {
     let _ = writeln!(h, "<h2>Personalized policy</h2>");
     let _ = writeln!(md, "## Personalized policy\n");
     match read_json::<serde_json::Value>(&run_dir.join("policy/report.json")) {
@@ -242,10 +274,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
                 let _ = writeln!(h, "<figure>{s}</figure>");
             }
         }
-        None => missing(&mut h, &mut md, "policy-train"),
+        None => missing(h, md, "policy-train"),
     }
+}
 
-    // Policy evaluation.
+/// Policy evaluation.
+fn policy_eval(h: &mut String, md: &mut String, run_dir: &Path) {
     let _ = writeln!(h, "<h2>Policy evaluation</h2>");
     let _ = writeln!(md, "## Policy evaluation\n");
     match read_json::<crate::policy::eval::EvalReport>(&run_dir.join("policy-eval/eval.json")) {
@@ -263,10 +297,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
                 let _ = writeln!(md, "![{n}](../policy-eval/plots/{n}.svg)\n");
             }
         }
-        None => missing(&mut h, &mut md, "policy-eval"),
+        None => missing(h, md, "policy-eval"),
     }
+}
 
-    // Clusters.
+/// Clusters.
+fn clusters(h: &mut String, md: &mut String, run_dir: &Path) {
     let _ = writeln!(h, "<h2>Driver clusters</h2>");
     let _ = writeln!(md, "## Driver clusters\n");
     match read_json::<Clusters>(&run_dir.join("clusters/clusters.json")) {
@@ -285,10 +321,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
                 let _ = writeln!(h, "<figure>{s}</figure>");
             }
         }
-        None => missing(&mut h, &mut md, "cluster"),
+        None => missing(h, md, "cluster"),
     }
+}
 
-    // Alignment Score.
+/// Alignment Score.
+fn alignment(h: &mut String, md: &mut String, run_dir: &Path) {
     let _ = writeln!(h, "<h2>Alignment Score</h2>");
     let _ = writeln!(md, "## Alignment Score\n");
     match read_json::<AlignReport>(&run_dir.join("align/align_score.json")) {
@@ -298,10 +336,12 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
             md.push_str(body.trim_start_matches("# Alignment Score\n").trim_start());
             md.push('\n');
         }
-        None => missing(&mut h, &mut md, "align-score"),
+        None => missing(h, md, "align-score"),
     }
+}
 
-    // Export.
+/// Export.
+fn export(h: &mut String, md: &mut String, run_dir: &Path) {
     let _ = writeln!(h, "<h2>Training shards</h2>");
     let _ = writeln!(md, "## Training shards\n");
     match read_json::<serde_json::Value>(&run_dir.join("export/index.json")) {
@@ -315,15 +355,6 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
             let _ = writeln!(h, "<p>{}</p>", esc(&line));
             let _ = writeln!(md, "{line}\n");
         }
-        None => missing(&mut h, &mut md, "export"),
+        None => missing(h, md, "export"),
     }
-    h.push_str("</body></html>\n");
-
-    let dir = run_dir.join("report");
-    std::fs::create_dir_all(&dir).map_err(|e| PipelineError::Io { path: dir.clone(), source: e })?;
-    let html = dir.join("report.html");
-    std::fs::write(&html, h).map_err(|e| PipelineError::Io { path: html.clone(), source: e })?;
-    let mdp = dir.join("report.md");
-    std::fs::write(&mdp, md).map_err(|e| PipelineError::Io { path: mdp, source: e })?;
-    Ok(html)
 }

@@ -4,6 +4,7 @@
 
 use super::config::PipelineConfig;
 use super::{report, PipelineError};
+use crate::error::io_at;
 use crate::{align, augment, cluster, convert, encoders, export, policy, split, stats, synth};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -61,17 +62,7 @@ pub const STAGES: [StageDef; 14] = [
         enabled: |c| c.synth.enabled,
         output: "raw",
         run: |x| {
-            let s = &x.cfg.synth;
-            let p = synth::SynthParams {
-                out: x.path("raw"),
-                drivers: s.drivers,
-                seed: s.seed,
-                image_width: s.image_width,
-                image_height: s.image_height,
-                duration_scale: s.duration_scale,
-                force: true,
-                ..synth::SynthParams::default()
-            };
+            let p = synth::SynthParams { out: x.path("raw"), force: true, config: x.cfg.synth.config.clone(), ..synth::SynthParams::default() };
             let r = synth::run(&p, &hidden())?;
             Ok(format!("{} drivers, {} episodes, {} frames", r.drivers, r.episodes, r.frames))
         },
@@ -87,11 +78,9 @@ pub const STAGES: [StageDef; 14] = [
             let p = convert::ConvertParams {
                 raw: x.raw()?,
                 out: x.path("dataset"),
-                source: c.source,
-                images: c.images,
-                profiles_csv: c.profiles_csv.clone(),
                 jobs: c.jobs,
                 force: true,
+                config: c.config.clone(),
                 ..convert::ConvertParams::default()
             };
             let r = convert::run(&p, &hidden())?;
@@ -107,9 +96,8 @@ pub const STAGES: [StageDef; 14] = [
         run: |x| {
             let r = convert::validate::run(&x.path("dataset"))?;
             let dir = x.path("validate");
-            std::fs::create_dir_all(&dir).map_err(|e| PipelineError::Io { path: dir.clone(), source: e })?;
-            let path = dir.join("report.json");
-            std::fs::write(&path, serde_json::to_vec_pretty(&r)?).map_err(|e| PipelineError::Io { path, source: e })?;
+            std::fs::create_dir_all(&dir).map_err(io_at(&dir))?;
+            crate::files::write_json(&dir.join("report.json"), &r)?;
             Ok(format!("{} files checked, {} problems", r.files_checked, r.diagnostics.len()))
         },
     },
@@ -120,15 +108,11 @@ pub const STAGES: [StageDef; 14] = [
         enabled: always,
         output: "stats",
         run: |x| {
-            let s = &x.cfg.stats;
             let p = stats::StatsParams {
                 dataset: x.path("dataset"),
                 out: x.path("stats"),
                 force: true,
-                ttc_thresholds_s: s.ttc_thresholds_s.clone(),
-                stop_speed_mps: s.stop_speed_mps,
-                traffic_radius_m: s.traffic_radius_m,
-                comfort_mode: s.comfort_mode,
+                config: x.cfg.stats.clone(),
                 ..stats::StatsParams::default()
             };
             let r = stats::run(&p, &hidden())?;
@@ -142,19 +126,10 @@ pub const STAGES: [StageDef; 14] = [
         enabled: always,
         output: "split",
         run: |x| {
-            let s = &x.cfg.split;
             let dir = x.path("split");
-            std::fs::create_dir_all(&dir).map_err(|e| PipelineError::Io { path: dir.clone(), source: e })?;
-            let p = split::SplitParams {
-                dataset: x.path("dataset"),
-                out: x.splits(),
-                ood: s.ood,
-                ood_drivers: s.ood_drivers.clone(),
-                test_routes_per_type: s.test_routes_per_type,
-                seed: s.seed,
-                force: true,
-            };
-            let r = split::run(&p)?;
+            std::fs::create_dir_all(&dir).map_err(io_at(&dir))?;
+            let p = split::SplitParams { dataset: x.path("dataset"), out: x.splits(), force: true, config: x.cfg.split.clone() };
+            let r = split::run(&p, &hidden())?;
             Ok(format!("{} ID / {} OOD drivers, {} test routes", r.id_drivers.len(), r.ood_drivers.len(), r.test_routes.len()))
         },
     },
@@ -165,22 +140,14 @@ pub const STAGES: [StageDef; 14] = [
         enabled: always,
         output: "clusters",
         run: |x| {
-            let c = &x.cfg.cluster;
             let p = cluster::ClusterParams {
                 dataset: x.path("dataset"),
                 splits: x.splits(),
                 out: x.path("clusters"),
-                k: c.k,
-                k_min: c.k_min,
-                k_max: c.k_max,
-                restarts: c.restarts,
-                seed: c.seed,
-                features: c.features.clone(),
-                route_normalization: c.route_normalization,
                 force: true,
-                ..cluster::ClusterParams::default()
+                config: x.cfg.cluster.clone(),
             };
-            let r = cluster::run(p)?;
+            let r = cluster::run(&p, &hidden())?;
             Ok(format!("k = {}, sizes {:?}", r.k, r.cluster_sizes))
         },
     },
@@ -225,7 +192,7 @@ pub const STAGES: [StageDef; 14] = [
                 windows: x.cfg.encoders.embed_windows,
                 force: true,
             };
-            let r = encoders::run_embed(&p)?;
+            let r = encoders::run_embed(&p, &hidden())?;
             Ok(format!("z_p of {} drivers ({} ID, {} OOD)", r.drivers, r.id_drivers, r.ood_drivers))
         },
     },
@@ -242,10 +209,10 @@ pub const STAGES: [StageDef; 14] = [
                 stats: x.path("stats"),
                 out: x.path("augment"),
                 splits: Some(x.splits()),
-                ratio: x.cfg.augment.ratio,
                 force: true,
+                config: x.cfg.augment.config.clone(),
             };
-            let r = augment::run(&p)?;
+            let r = augment::run(&p, &hidden())?;
             Ok(format!("{} frames of {} routes augmented, {} counter-driver pairs", r.frames, r.routes, r.counter_drivers.len()))
         },
     },
@@ -278,27 +245,22 @@ pub const STAGES: [StageDef; 14] = [
     },
     StageDef {
         name: "policy-eval",
-        deps: &["convert", "split", "embed", "cluster", "policy-train"],
+        deps: &["convert", "stats", "split", "embed", "cluster", "policy-train"],
         params: |c| json!(c.policy_eval),
         enabled: |c| c.policy_eval.enabled && c.policy.enabled && c.encoders.enabled && c.augment.enabled,
         output: "policy-eval",
         run: |x| {
-            let e = &x.cfg.policy_eval;
-            let mut p = policy::eval::EvalParams {
+            let p = policy::eval::EvalParams {
                 policy: x.path("policy"),
                 dataset: x.path("dataset"),
                 splits: Some(x.splits()),
                 embeddings: Some(x.path("embeddings")),
                 clusters: Some(x.path("clusters")),
                 out: x.path("policy-eval"),
-                styles: e.styles.clone(),
-                directness: e.directness,
-                human_replay: e.human_replay,
-                batch: e.batch,
                 force: true,
-                ..policy::eval::EvalParams::default()
+                stats: x.cfg.stats.clone(),
+                config: x.cfg.policy_eval.config.clone(),
             };
-            p.sim.reactive = e.reactive;
             let r = policy::eval::run(&p, &hidden())?;
             let dmw = r
                 .tables
@@ -322,18 +284,18 @@ pub const STAGES: [StageDef; 14] = [
         enabled: always,
         output: "align",
         run: |x| {
-            let a = &x.cfg.align;
+            let eval = x.path("policy-eval");
+            let scored =
+                if x.cfg.policy_eval.enabled && eval.join("eval.json").is_file() { policy::eval::rollout_datasets(&eval)? } else { Vec::new() };
             let p = align::AlignParams {
                 clusters: x.path("clusters"),
-                rollouts: a.rollouts.clone(),
-                rollout_source: a.rollout_source,
-                rollout_name: a.rollout_name.clone(),
                 dataset: Some(x.path("dataset")),
-                policy_eval: (x.path("policy-eval").join("eval.json").is_file() && x.cfg.policy_eval.enabled).then(|| x.path("policy-eval")),
+                scored,
                 out: x.path("align"),
                 force: true,
+                config: x.cfg.align.clone(),
             };
-            let r = align::run(&p)?;
+            let r = align::run(&p, &hidden())?;
             let h = &r.sources[0];
             Ok(format!(
                 "human replay AS {:.2} ID / {:.2} OOD, chance {:.2}",
@@ -350,21 +312,14 @@ pub const STAGES: [StageDef; 14] = [
         enabled: |c| c.export.enabled,
         output: "export",
         run: |x| {
-            let e = &x.cfg.export;
             let p = export::ExportParams {
                 dataset: x.path("dataset"),
                 splits: x.splits(),
                 out: x.path("export"),
-                format: e.format,
-                window: e.window,
-                stride: e.stride,
-                shard_size_bytes: e.shard_size_bytes,
-                images: e.images,
-                seed: e.seed,
                 embeddings: x.cfg.encoders.enabled.then(|| x.path("embeddings")),
                 augment: (x.cfg.encoders.enabled && x.cfg.augment.enabled).then(|| x.path("augment")),
                 force: true,
-                ..export::ExportParams::default()
+                config: x.cfg.export.config.clone(),
             };
             let r = export::run(&p, &hidden())?;
             Ok(format!("{} samples in {} shards", r.samples.values().sum::<u64>(), r.shards.len()))

@@ -4,10 +4,10 @@
 //! the conditioning vector and batch tensors built from them.
 
 use super::data::{Augmented, Frames, Preferences, N_STATE};
-use super::errors::PolicyError;
-use super::hyperparams::{PolicyConfig, Variant};
+use super::error::PolicyError;
 use super::instructions::{InstructionSet, StyleClassifier};
 use super::network::{Obs, PolicyNet};
+use super::params::{PolicyConfig, Variant};
 use super::residual::Controller;
 use super::reward::RewardTable;
 use super::style::Style;
@@ -142,7 +142,7 @@ impl Ctx<'_> {
         for &i in idx {
             state.extend(self.frames.state(self.norm, i, self.cfg.expert_target_input));
         }
-        let images = match (&self.frames.thumbs, self.cfg.inputs.contains(&super::hyperparams::ObsInput::Image)) {
+        let images = match (&self.frames.thumbs, self.cfg.inputs.contains(&super::params::ObsInput::Image)) {
             (Some(t), true) => {
                 let [w, h] = self.cfg.image_size;
                 let px = w * h * 3;

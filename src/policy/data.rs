@@ -5,15 +5,15 @@
 //! each route's scenario. Also the counter-driver actions of `pdd augment` and the MORL-PD
 //! preference vectors derived from the drivers' statistics.
 
-use super::errors::PolicyError;
+use super::error::PolicyError;
 use super::residual::Action;
 use super::reward::Scene;
-use crate::encoders::data::{self as edata, Normalization, ACTION, STATE};
-use crate::encoders::hyperparams::{Input, RouteConfig};
+use crate::dataset::columns::{f64_col, str_col};
+use crate::dataset::{Dataset, PolarsContext};
+use crate::ego_state::{ACTION, STATE};
+use crate::encoders::data::{self as edata, Normalization};
+use crate::encoders::params::{Input, RouteConfig};
 use crate::scenarios::ScenarioType;
-use crate::stats::cells::{f64_col, str_col};
-use crate::stats::error::PolarsContext;
-use crate::stats::scan::Dataset;
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -113,34 +113,14 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
     let cfg = RouteConfig { inputs, image_size: image.unwrap_or([32, 16]), ..RouteConfig::default() };
     let routes = edata::load(ds, drivers, &cfg)?;
     let width = STATE.len() + ACTION.len();
-    // The columns the route processor does not read, in the same (driver, route, frame) order.
-    let dl: Vec<&str> = drivers.iter().map(String::as_str).collect();
-    let path = ds.root.join("frames");
-    let extra = ds
-        .table("frames")?
-        .filter(col("driver_id").is_in(lit(Series::new("d".into(), dl)).implode(false), false))
-        .select([
-            col("driver_id"),
-            col("route_id"),
-            col("frame"),
-            col("expert_steer").cast(DataType::Float64),
-            col("front_vehicle_speed_mps").cast(DataType::Float64),
-            col("target_point_x_m").cast(DataType::Float64),
-            col("target_point_y_m").cast(DataType::Float64),
-            col("target_point_next_x_m").cast(DataType::Float64),
-            col("target_point_next_y_m").cast(DataType::Float64),
-        ])
-        .sort(["driver_id", "route_id", "frame"], SortMultipleOptions::default())
-        .collect()
-        .at(&path)?;
-    let (expert_steer, front_speed) = (f64_col(&extra, "expert_steer")?, f64_col(&extra, "front_vehicle_speed_mps")?);
-    let tps = ["target_point_x_m", "target_point_y_m", "target_point_next_x_m", "target_point_next_y_m"].map(|c| f64_col(&extra, c));
-    let [tx, ty, nx, ny] = tps;
-    let (tx, ty, nx, ny) = (tx?, ty?, nx?, ny?);
+    let Extra { expert_steer, front_speed, targets: [tx, ty, nx, ny], rows } = extra_columns(ds, drivers)?;
     let vehicle = crate::kinematics::VehicleParams::default();
     let n: usize = routes.iter().map(|r| r.frames.len()).sum();
-    if extra.height() != n {
-        return Err(PolicyError::Data { path, reason: format!("{} frames read for the state, {} for the expert's steer", n, extra.height()) });
+    if rows != n {
+        return Err(PolicyError::Data {
+            path: ds.root.join("frames"),
+            reason: format!("{n} frames read for the state, {rows} for the expert's steer"),
+        });
     }
     let info = route_info(ds, drivers)?;
     let mut f = Frames {
@@ -195,6 +175,45 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
     Ok(f)
 }
 
+/// The frame columns the route processor does not read, in the same (driver, route,
+/// frame) order.
+struct Extra {
+    expert_steer: Vec<Option<f64>>,
+    front_speed: Vec<Option<f64>>,
+    /// The logged target points: next x and y, the one after x and y.
+    targets: [Vec<Option<f64>>; 4],
+    rows: usize,
+}
+
+fn extra_columns(ds: &Dataset, drivers: &[String]) -> Result<Extra, PolicyError> {
+    let dl: Vec<&str> = drivers.iter().map(String::as_str).collect();
+    let path = ds.root.join("frames");
+    let extra = ds
+        .table("frames")?
+        .filter(col("driver_id").is_in(lit(Series::new("d".into(), dl)).implode(false), false))
+        .select([
+            col("driver_id"),
+            col("route_id"),
+            col("frame"),
+            col("expert_steer").cast(DataType::Float64),
+            col("front_vehicle_speed_mps").cast(DataType::Float64),
+            col("target_point_x_m").cast(DataType::Float64),
+            col("target_point_y_m").cast(DataType::Float64),
+            col("target_point_next_x_m").cast(DataType::Float64),
+            col("target_point_next_y_m").cast(DataType::Float64),
+        ])
+        .sort(["driver_id", "route_id", "frame"], SortMultipleOptions::default())
+        .collect()
+        .at(&path)?;
+    let [tx, ty, nx, ny] = ["target_point_x_m", "target_point_y_m", "target_point_next_x_m", "target_point_next_y_m"].map(|c| f64_col(&extra, c));
+    Ok(Extra {
+        expert_steer: f64_col(&extra, "expert_steer")?,
+        front_speed: f64_col(&extra, "front_vehicle_speed_mps")?,
+        targets: [tx?, ty?, nx?, ny?],
+        rows: extra.height(),
+    })
+}
+
 fn route_info(ds: &Dataset, drivers: &[String]) -> Result<BTreeMap<(String, String), RouteInfo>, PolicyError> {
     let path = ds.root.join("routes.parquet");
     let df = ds.routes()?.select([col("driver_id"), col("route_id"), col("scenario"), col("scenario_type")]).collect().at(&path)?;
@@ -212,19 +231,10 @@ fn route_info(ds: &Dataset, drivers: &[String]) -> Result<BTreeMap<(String, Stri
 pub type Augmented = BTreeMap<(String, String, i64), (String, Action)>;
 
 pub fn read_augmented(dir: &Path) -> Result<Augmented, PolicyError> {
-    let path = dir.join("augmented.parquet");
-    if !path.is_file() {
-        return Err(PolicyError::Data { path, reason: "missing (the output folder of `pdd augment` is expected)".into() });
-    }
-    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.collect().at(&path)?;
-    let (d, u, r) = (str_col(&df, "driver_id")?, str_col(&df, "counter_driver_id")?, str_col(&df, "route_id")?);
-    let fr = df.column("frame").at(&path)?.cast(&DataType::Int64).at(&path)?;
-    let fr = fr.i64().at(&path)?;
-    let (t, b, s) = (f64_col(&df, "aug_throttle")?, f64_col(&df, "aug_brake")?, f64_col(&df, "aug_steer")?);
     let mut out = BTreeMap::new();
-    for i in 0..df.height() {
-        if let (Some(f), Some(t), Some(b), Some(s)) = (fr.get(i), t[i], b[i], s[i]) {
-            out.insert((d[i].clone(), r[i].clone(), f), (u[i].clone(), Action { throttle: t, brake: b, steer: s }));
+    for row in crate::dataset::augmented::read(dir)? {
+        if let [Some(throttle), Some(brake), Some(steer)] = row.augmented {
+            out.insert((row.driver_id, row.route_id, row.frame), (row.counter_driver_id, Action { throttle, brake, steer }));
         }
     }
     Ok(out)
@@ -281,12 +291,12 @@ mod tests {
     #[test]
     fn the_expert_features_read_as_their_mean_when_left_out() {
         let norm = Normalization {
-            names: crate::encoders::data::STATE.iter().map(|s| s.to_string()).collect(),
+            names: crate::ego_state::STATE.iter().map(|s| s.to_string()).collect(),
             mean: vec![1.0; N_STATE],
             std: vec![2.0; N_STATE],
         };
-        assert_eq!(crate::encoders::data::STATE[EXPERT_FEATURES[0]], "speed_minus_expert_mps");
-        assert_eq!(crate::encoders::data::STATE[EXPERT_FEATURES[1]], "expert_target_speed_mps");
+        assert_eq!(crate::ego_state::STATE[EXPERT_FEATURES[0]], "speed_minus_expert_mps");
+        assert_eq!(crate::ego_state::STATE[EXPERT_FEATURES[1]], "expert_target_speed_mps");
         for j in 0..N_STATE {
             assert_eq!(network_input(&norm, j, 5.0, true), 2.0);
             assert_eq!(network_input(&norm, j, 5.0, false), if EXPERT_FEATURES.contains(&j) { 0.0 } else { 2.0 });

@@ -4,9 +4,9 @@
 //! expected style reward and speed scale under the residual distribution.
 
 use super::context::{Condition, Ctx};
-use super::errors::PolicyError;
-use super::hyperparams::Variant;
+use super::error::PolicyError;
 use super::network::PolicyNet;
+use super::params::Variant;
 use super::residual::{decode, Action, CELLS};
 use super::reward;
 use super::style::Style;

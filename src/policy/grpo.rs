@@ -4,7 +4,7 @@
 //! min(ρA, clip(ρ, 1-ε, 1+ε)A) with ρ = π_θ(a)/π_old(a); and the exact KL divergence
 //! KL(π_θ || π_ref) of the categorical head to the behaviour-cloned reference.
 
-use super::errors::PolicyError;
+use super::error::PolicyError;
 use crate::rng::Rng;
 use candle_core::{Tensor, D};
 

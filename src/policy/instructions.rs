@@ -4,7 +4,7 @@
 //! embedding the policy is conditioned on. Accuracy is measured leave-one-scenario-out: the
 //! nine instructions of each scenario are classified by a model trained on the other 171.
 
-use super::errors::PolicyError;
+use super::error::PolicyError;
 use super::style::{Directness, Style};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};

@@ -4,11 +4,11 @@
 
 use super::context::{decode_base, CondSources, Condition};
 use super::data::{Preferences, N_STATE};
-use super::errors::PolicyError;
+use super::error::PolicyError;
 use super::evaluate::argmax;
-use super::hyperparams::{ObsInput, PolicyConfig, Variant};
 use super::instructions::StyleClassifier;
 use super::network::{Obs, PolicyNet};
+use super::params::{ObsInput, PolicyConfig, Variant};
 use super::residual::{Action, Controller};
 use super::{files, read_json, PolicyNormalization};
 use candle_core::{Device, Tensor};
@@ -103,10 +103,10 @@ impl LoadedPolicy {
                 Some(super::network::image_tensor(px.iter().copied(), n, size, &self.device)?)
             }
             (Some([w, h]), got) => {
-                return Err(PolicyError::Params {
-                    field: "inputs",
-                    reason: format!("the policy reads {w}x{h} thumbnails: {} bytes given for {n} states", got.map_or(0, <[u8]>::len)),
-                });
+                return Err(PolicyError::Params(crate::error::ParamError::new(
+                    "inputs",
+                    format!("the policy reads {w}x{h} thumbnails: {} bytes given for {n} states", got.map_or(0, <[u8]>::len)),
+                )));
             }
         };
         let cond_dim = conds.len() / n;

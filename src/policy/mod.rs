@@ -15,28 +15,32 @@
 pub mod check;
 pub mod context;
 pub mod data;
-pub mod errors;
+pub mod drive;
+pub mod error;
 pub mod eval;
 pub mod evaluate;
 pub mod grpo;
-pub mod hyperparams;
 pub mod instructions;
 pub mod load;
 pub mod network;
 pub mod output;
+pub mod params;
 pub mod residual;
 pub mod reward;
+pub mod sim_driver;
 pub mod style;
 pub mod train;
 
-pub use errors::PolicyError;
-pub use hyperparams::{PolicyConfig, Variant};
+pub use error::PolicyError;
+pub use params::{PolicyConfig, TrainParams, Variant};
 pub use style::Style;
 
-use crate::artifact::{ArtifactMeta, ARTIFACT_FILE};
+use crate::dataset::artifact::{ArtifactMeta, ARTIFACT_FILE};
+use crate::dataset::embeddings::{UserEmbeddings, EMBEDDINGS_FILE};
+use crate::dataset::Dataset;
 use crate::encoders::data::Normalization;
-use crate::staging::{io_at, Staging};
-use crate::stats::scan::Dataset;
+use crate::error::io_at;
+use crate::staging::{Resume, Staging};
 use context::Ctx;
 use data::Preferences;
 use instructions::{ClassifierEval, InstructionSet, StyleClassifier};
@@ -59,29 +63,20 @@ pub mod files {
     pub const CURVES: &str = "curves.svg";
 }
 
-#[derive(Debug, Clone)]
-pub struct TrainParams {
-    pub dataset: PathBuf,
-    /// EMB_DIR of `pdd encoders embed` (user_embeddings.parquet).
-    pub embeddings: PathBuf,
-    /// The output folder of `pdd augment` (augmented.parquet).
-    pub augment: PathBuf,
-    pub out: PathBuf,
-    pub config: PolicyConfig,
-    /// `splits.json`; without it the default split of `pdd split`.
-    pub splits: Option<PathBuf>,
-    pub resume: bool,
-    /// Run at most this many checkpoints (BC epochs or GRPO chunks) now, leaving OUT.partial.
-    pub stop_after: Option<usize>,
-    pub force: bool,
-}
-
 /// The state standardisation and the expert target speed's mean and std.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyNormalization {
     pub state: Normalization,
     pub expert_speed_mean_mps: f64,
     pub expert_speed_std_mps: f64,
+}
+
+impl PolicyNormalization {
+    /// Fitted on the training frames `idx`.
+    fn fit(frames: &data::Frames, idx: &[usize]) -> Self {
+        let (m, s) = mean_std(idx.iter().map(|&i| frames.expert[i][0]));
+        PolicyNormalization { state: frames.fit_normalization(idx), expert_speed_mean_mps: m, expert_speed_std_mps: s.max(1e-3) }
+    }
 }
 
 /// Mean and population standard deviation.
@@ -116,8 +111,7 @@ pub struct TrainReport {
 }
 
 fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), PolicyError> {
-    std::fs::write(path, serde_json::to_vec_pretty(v)?).map_err(io_at(path))?;
-    Ok(())
+    Ok(crate::files::write_json(path, v)?)
 }
 
 pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, PolicyError> {
@@ -139,48 +133,22 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         None => RewardTable::builtin(),
     };
     let ds = Dataset::open(&p.dataset)?;
-    let partial = Staging::partial_path(&p.out);
-    let staging = if p.resume {
-        if !partial.join(files::CONFIG).is_file() {
-            return Err(PolicyError::NotAPolicy { path: partial, reason: "no interrupted run to resume (config.json missing)".into() });
-        }
-        let saved: PolicyConfig = read_json(&partial.join(files::CONFIG))?;
-        if saved != *cfg {
-            return Err(PolicyError::Params {
-                field: "config",
-                reason: format!("differs from the interrupted run's {}", partial.join(files::CONFIG).display()),
-            });
-        }
-        Staging::resume(&p.out).map_err(io_at(&partial))?
-    } else {
-        crate::staging::refuse_existing(&p.out, p.force)?;
-        Staging::begin(&p.out).map_err(io_at(&partial))?
-    };
+    let resume = if p.resume { Resume::Required { marker: files::CONFIG } } else { Resume::No };
+    let staging = Staging::start(&p.out, p.force, resume)?;
     let dir = staging.tmp.clone();
-    let (splits, split_bytes) = crate::encoders::split_for(&ds, p.splits.as_deref())?;
-    if p.resume && std::fs::read(dir.join(files::SPLITS)).ok().as_deref() != Some(split_bytes.as_slice()) {
-        return Err(PolicyError::Params {
-            field: "splits",
-            reason: format!("differs from the interrupted run's {}", dir.join(files::SPLITS).display()),
-        });
+    let (splits, split_bytes) = crate::split::for_training(&ds, p.splits.as_deref())?;
+    if p.resume {
+        staging.ensure_unchanged(files::CONFIG, &serde_json::to_vec_pretty(cfg).expect("config serializes"), "config")?;
+        staging.ensure_unchanged(files::SPLITS, &split_bytes, "splits")?;
     }
-    let z_p = crate::augment::read_embeddings(&p.embeddings)?;
-    let embedding_dim = z_p.values().next().map_or(0, Vec::len);
-    if let Some((d, z)) = z_p.iter().find(|(_, z)| z.len() != embedding_dim) {
-        return Err(PolicyError::Data {
-            path: p.embeddings.join(crate::augment::EMBEDDINGS_FILE),
-            reason: format!("z_p of {d} has {} values, others {embedding_dim}", z.len()),
-        });
-    }
+    let (z_p, embedding_dim) = read_embeddings(&p.embeddings)?;
     let augmented = data::read_augmented(&p.augment)?;
-    let image = cfg.inputs.contains(&hyperparams::ObsInput::Image).then_some(cfg.image_size);
+    let image = cfg.inputs.contains(&params::ObsInput::Image).then_some(cfg.image_size);
     let frames = data::load(&ds, &splits.id_drivers, image)?;
-    let needs_z = cfg.variants.iter().any(|v| matches!(v, Variant::Dmw | Variant::Vanilla));
-    if needs_z {
-        let missing: Vec<&str> = frames.routes.iter().map(|r| r.driver.as_str()).filter(|d| !z_p.contains_key(*d)).collect();
-        if let Some(d) = missing.first() {
+    if cfg.variants.iter().any(|v| matches!(v, Variant::Dmw | Variant::Vanilla)) {
+        if let Some(d) = frames.routes.iter().map(|r| r.driver.as_str()).find(|d| !z_p.contains_key(*d)) {
             return Err(PolicyError::Data {
-                path: p.embeddings.join(crate::augment::EMBEDDINGS_FILE),
+                path: p.embeddings.join(EMBEDDINGS_FILE),
                 reason: format!("no z_p for in-distribution driver {d} (the dmw and vanilla variants need every training driver's embedding)"),
             });
         }
@@ -195,12 +163,8 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
             reason: "no training frames with expert labels for the in-distribution drivers".into(),
         });
     }
-    let norm: PolicyNormalization = if p.resume {
-        read_json(&dir.join(files::NORMALIZATION))?
-    } else {
-        let (m, s) = mean_std(train_idx.iter().map(|&i| frames.expert[i][0]));
-        PolicyNormalization { state: frames.fit_normalization(&train_idx), expert_speed_mean_mps: m, expert_speed_std_mps: s.max(1e-3) }
-    };
+    // An interrupted run continues with the normalisation it started with.
+    let norm = if p.resume { read_json(&dir.join(files::NORMALIZATION))? } else { PolicyNormalization::fit(&frames, &train_idx) };
     let prefs = Preferences::fit(&frames, &train_idx);
     let set = InstructionSet::builtin();
     let classifier = StyleClassifier::train(set.items.iter().map(|i| (i.text.as_str(), i.style)));
@@ -226,30 +190,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         write_json(&dir.join(files::NORMALIZATION), &norm)?;
         std::fs::write(dir.join(files::SPLITS), &split_bytes).map_err(io_at(&dir.join(files::SPLITS)))?;
     }
-    let per_bc = ctx.train.len().div_ceil(cfg.bc.batch_size) * cfg.bc.epochs;
-    progress.set_length(cfg.variants.iter().map(|v| per_bc + if v.grpo() { cfg.grpo.steps } else { 0 }).sum::<usize>() as u64);
-    let mut budget = p.stop_after;
-    let mut reports = Vec::new();
-    let mut finished = true;
-    for &v in &cfg.variants {
-        let vdir = dir.join(v.as_str());
-        if vdir.join(train::MODEL).is_file() {
-            let h: train::History = read_json(&vdir.join(files::METRICS))?;
-            progress.inc((per_bc + if v.grpo() { cfg.grpo.steps } else { 0 }) as u64);
-            reports.push(output::variant_report(v, &h, 0));
-            continue;
-        }
-        std::fs::create_dir_all(&vdir).map_err(io_at(&vdir))?;
-        let net = PolicyNet::new(data::N_STATE, image.is_some(), cfg.hidden, ctx.cond_dim(v), variant_seed(cfg.seed, v), &ctx.device)?;
-        let h = train::run(&ctx, v, &net, &vdir, p.resume, &mut budget, progress)?;
-        reports.push(output::variant_report(v, &h, net.weights.count()));
-        if h.done(&ctx, v) {
-            output::finish_variant(&vdir, &net, &h)?;
-        } else {
-            finished = false;
-            break;
-        }
-    }
+    let (variants, finished) = train_variants(&ctx, p, &dir, image.is_some(), progress)?;
     let report = TrainReport {
         out: p.out.clone(),
         finished,
@@ -257,35 +198,90 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         heldout_frames: ctx.heldout.len(),
         classifier: instructions::evaluate(&set),
         reward_check: check::reward_check(&ctx),
-        variants: reports,
+        variants,
     };
     if finished {
         write_json(&dir.join(files::PREFERENCES), &prefs)?;
         write_json(&dir.join(files::CLASSIFIER), &classifier)?;
         write_json(&dir.join(files::REWARDS), &table)?;
         write_json(&dir.join(files::REPORT), &report)?;
-        let splits_ref = match &p.splits {
-            Some(s) => crate::checksum::absolute_display(s),
-            None => crate::checksum::absolute_display(&p.out.join(files::SPLITS)),
-        };
-        let mut routes: Vec<String> = ctx.train.iter().map(|&i| frames.routes[frames.route_of[i]].route.clone()).collect();
-        routes.sort();
-        routes.dedup();
-        let mut drivers: Vec<String> = frames.routes.iter().map(|r| r.driver.clone()).collect();
-        drivers.dedup();
-        let meta = ArtifactMeta {
-            kind: "policy".into(),
-            pdd_version: env!("CARGO_PKG_VERSION").into(),
-            splits: splits_ref,
-            splits_sha256: crate::checksum::sha256_hex(&split_bytes),
-            trained_drivers: drivers,
-            trained_routes: routes,
-            ood_drivers_allowed: false,
-        };
-        write_json(&dir.join(ARTIFACT_FILE), &meta)?;
-        staging.finish().map_err(io_at(&p.out))?;
+        write_artifact(p, &ctx, &dir, &split_bytes)?;
+        staging.finish()?;
     }
     Ok(report)
+}
+
+/// The user embeddings and their width (every driver's the same).
+fn read_embeddings(dir: &Path) -> Result<(UserEmbeddings, usize), PolicyError> {
+    let z_p = crate::dataset::embeddings::read(dir)?;
+    let embedding_dim = z_p.values().next().map_or(0, Vec::len);
+    if let Some((d, z)) = z_p.iter().find(|(_, z)| z.len() != embedding_dim) {
+        return Err(PolicyError::Data {
+            path: dir.join(EMBEDDINGS_FILE),
+            reason: format!("z_p of {d} has {} values, others {embedding_dim}", z.len()),
+        });
+    }
+    Ok((z_p, embedding_dim))
+}
+
+/// Behaviour cloning then GRPO of every variant not yet trained (a resumed run keeps the
+/// finished ones), within the checkpoint budget: the variants' reports, and whether all
+/// finished.
+fn train_variants(
+    ctx: &Ctx<'_>,
+    p: &TrainParams,
+    dir: &Path,
+    image: bool,
+    progress: &indicatif::ProgressBar,
+) -> Result<(Vec<VariantReport>, bool), PolicyError> {
+    let cfg = ctx.cfg;
+    let per_bc = ctx.train.len().div_ceil(cfg.bc.batch_size) * cfg.bc.epochs;
+    let steps = |v: Variant| per_bc + if v.grpo() { cfg.grpo.steps } else { 0 };
+    progress.set_length(cfg.variants.iter().map(|v| steps(*v)).sum::<usize>() as u64);
+    let mut budget = p.stop_after;
+    let mut reports = Vec::new();
+    for &v in &cfg.variants {
+        let vdir = dir.join(v.as_str());
+        if vdir.join(train::MODEL).is_file() {
+            let h: train::History = read_json(&vdir.join(files::METRICS))?;
+            progress.inc(steps(v) as u64);
+            reports.push(output::variant_report(v, &h, 0));
+            continue;
+        }
+        std::fs::create_dir_all(&vdir).map_err(io_at(&vdir))?;
+        let net = PolicyNet::new(data::N_STATE, image, cfg.hidden, ctx.cond_dim(v), variant_seed(cfg.seed, v), &ctx.device)?;
+        let h = train::run(ctx, v, &net, &vdir, p.resume, &mut budget, progress)?;
+        reports.push(output::variant_report(v, &h, net.weights.count()));
+        if !h.done(ctx, v) {
+            return Ok((reports, false));
+        }
+        output::finish_variant(&vdir, &net, &h)?;
+    }
+    Ok((reports, true))
+}
+
+/// artifact.json: the split and the drivers and routes the variants learned from.
+fn write_artifact(p: &TrainParams, ctx: &Ctx<'_>, dir: &Path, split_bytes: &[u8]) -> Result<(), PolicyError> {
+    let frames = ctx.frames;
+    let splits_ref = match &p.splits {
+        Some(s) => crate::checksum::absolute_display(s),
+        None => crate::checksum::absolute_display(&p.out.join(files::SPLITS)),
+    };
+    let mut routes: Vec<String> = ctx.train.iter().map(|&i| frames.routes[frames.route_of[i]].route.clone()).collect();
+    routes.sort();
+    routes.dedup();
+    let mut drivers: Vec<String> = frames.routes.iter().map(|r| r.driver.clone()).collect();
+    drivers.dedup();
+    let meta = ArtifactMeta {
+        kind: "policy".into(),
+        pdd_version: env!("CARGO_PKG_VERSION").into(),
+        splits: splits_ref,
+        splits_sha256: crate::checksum::sha256_hex(split_bytes),
+        trained_drivers: drivers,
+        trained_routes: routes,
+        ood_drivers_allowed: false,
+    };
+    write_json(&dir.join(ARTIFACT_FILE), &meta)
 }
 
 /// `pdd policy instructions`: the instruction set's held-out classifier accuracy.

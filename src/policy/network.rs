@@ -7,7 +7,7 @@
 //! variant) and gives logits over the 49 residual cells. Weights are named `base.*` and
 //! `residual.*`; GRPO trains only `residual.*`.
 
-use super::errors::PolicyError;
+use super::error::PolicyError;
 use super::residual::CELLS;
 use crate::encoders::model::{ImageCnn, CNN_FEATURES};
 use crate::encoders::weights::Weights;

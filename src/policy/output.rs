@@ -2,12 +2,12 @@
 //! history (metrics.json) and its curves (curves.svg: BC losses per epoch; GRPO mean
 //! reward, KL and the residual head's held-out accuracy per chunk), and its report line.
 
-use super::errors::PolicyError;
-use super::hyperparams::Variant;
+use super::error::PolicyError;
 use super::network::PolicyNet;
+use super::params::Variant;
 use super::train::{History, MODEL};
 use super::{files, VariantReport};
-use crate::staging::io_at;
+use crate::error::io_at;
 use crate::stats::plots::{header, line_panel};
 use std::path::Path;
 
@@ -63,7 +63,7 @@ pub fn curves(v: Variant, h: &History) -> String {
 pub fn finish_variant(dir: &Path, net: &PolicyNet, h: &History) -> Result<(), PolicyError> {
     net.weights.save(&dir.join(MODEL))?;
     let path = dir.join(files::METRICS);
-    std::fs::write(&path, serde_json::to_vec_pretty(h)?).map_err(io_at(&path))?;
+    crate::files::write_json(&path, h)?;
     let v = Variant::ALL.into_iter().find(|v| dir.ends_with(v.as_str())).unwrap_or(Variant::Dmw);
     let path = dir.join(files::CURVES);
     std::fs::write(&path, curves(v, h)).map_err(io_at(&path))?;

@@ -4,7 +4,7 @@
 //! command held for a short horizon) that gives the speed, acceleration and TTC the
 //! reward reads.
 
-use super::errors::PolicyError;
+use super::error::PolicyError;
 use super::style::Style;
 use crate::kinematics::VehicleParams;
 use crate::scenarios::ScenarioType;
@@ -117,7 +117,7 @@ impl RewardTable {
     }
 
     pub fn read(path: &std::path::Path) -> Result<Self, PolicyError> {
-        let text = std::fs::read_to_string(path).map_err(crate::staging::io_at(path))?;
+        let text = std::fs::read_to_string(path).map_err(crate::error::io_at(path))?;
         Self::parse(&text, &path.display().to_string())
     }
 

@@ -4,11 +4,14 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// The three styles of the paper's instruction set.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Style {
+    /// Slower, with larger gaps and gentler accelerations.
     Conservative,
+    /// The driver's usual driving.
     Neutral,
+    /// Faster, with shorter gaps and firmer accelerations.
     Aggressive,
 }
 

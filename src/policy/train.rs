@@ -5,15 +5,15 @@
 //! `eval_every` GRPO steps, so `--resume` continues exactly where a run stopped.
 
 use super::context::{Condition, Ctx};
-use super::errors::PolicyError;
+use super::error::PolicyError;
 use super::evaluate::{self, HeldOut};
 use super::grpo;
-use super::hyperparams::Variant;
 use super::network::{log_softmax, PolicyNet};
+use super::params::Variant;
 use super::residual::{Action, CELLS};
 use super::style::Style;
-use crate::encoders::hyperparams::TrainConfig;
 use crate::encoders::optim::AdamW;
+use crate::encoders::params::TrainConfig;
 use crate::rng::Rng;
 use candle_core::{Tensor, D};
 use serde::{Deserialize, Serialize};
@@ -64,15 +64,11 @@ impl History {
 }
 
 fn adamw(lr: f64, wd: f64) -> TrainConfig {
-    TrainConfig { lr, weight_decay: wd, warmup_steps: 0, schedule: crate::encoders::hyperparams::Schedule::Constant, ..TrainConfig::default() }
+    TrainConfig { lr, weight_decay: wd, warmup_steps: 0, schedule: crate::encoders::params::Schedule::Constant, ..TrainConfig::default() }
 }
 
 fn save_state(dir: &Path, h: &History) -> Result<(), PolicyError> {
-    let path = dir.join(STATE);
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(h)?).map_err(crate::staging::io_at(&tmp))?;
-    std::fs::rename(&tmp, &path).map_err(crate::staging::io_at(&path))?;
-    Ok(())
+    Ok(crate::files::write_atomic(&dir.join(STATE), &serde_json::to_vec_pretty(h).expect("the history serializes"))?)
 }
 
 /// Trains variant `v` in `dir` for at most `budget` more checkpoints; returns the history
@@ -88,24 +84,48 @@ pub fn run(
 ) -> Result<History, PolicyError> {
     let mut h = History::default();
     if resume && dir.join(STATE).is_file() {
-        let text = std::fs::read_to_string(dir.join(STATE)).map_err(crate::staging::io_at(&dir.join(STATE)))?;
+        let text = std::fs::read_to_string(dir.join(STATE)).map_err(crate::error::io_at(&dir.join(STATE)))?;
         h = serde_json::from_str(&text).map_err(|e| PolicyError::NotAPolicy { path: dir.join(STATE), reason: e.to_string() })?;
         net.weights.load(&dir.join(CHECKPOINT))?;
     }
-    let cfg = ctx.cfg;
-    let heldout = evaluate::subsample(&ctx.heldout, HELDOUT_FRAMES);
-    let spend = |b: &mut Option<usize>| -> bool {
-        match b {
-            Some(0) => false,
-            Some(n) => {
-                *n -= 1;
-                true
-            }
-            None => true,
+    let run = Run { ctx, v, net, dir, heldout: evaluate::subsample(&ctx.heldout, HELDOUT_FRAMES) };
+    if h.bc.len() < ctx.cfg.bc.epochs {
+        run.behaviour_cloning(&mut h, budget, progress)?;
+    }
+    if h.bc.len() < ctx.cfg.bc.epochs || !v.grpo() {
+        return Ok(h);
+    }
+    run.grpo(&mut h, budget, progress)?;
+    Ok(h)
+}
+
+/// Takes one checkpoint from the budget (None: unlimited); false when it is spent.
+fn spend(b: &mut Option<usize>) -> bool {
+    match b {
+        Some(0) => false,
+        Some(n) => {
+            *n -= 1;
+            true
         }
-    };
-    // Behaviour cloning.
-    if h.bc.len() < cfg.bc.epochs {
+        None => true,
+    }
+}
+
+/// One variant's training in its folder, evaluated on a subsample of the held-out frames.
+struct Run<'a> {
+    ctx: &'a Ctx<'a>,
+    v: Variant,
+    net: &'a PolicyNet,
+    dir: &'a Path,
+    heldout: Vec<usize>,
+}
+
+impl Run<'_> {
+    /// Behaviour-cloning epochs, a checkpoint after each, until done or the budget is spent.
+    fn behaviour_cloning(&self, h: &mut History, budget: &mut Option<usize>, progress: &indicatif::ProgressBar) -> Result<(), PolicyError> {
+        let Run { ctx, v, net, dir, .. } = *self;
+        let heldout = &self.heldout;
+        let cfg = ctx.cfg;
         let mut opt = AdamW::new(net.weights.trainable(None), &adamw(cfg.bc.lr, cfg.bc.weight_decay))?;
         let per_epoch = ctx.train.len().div_ceil(cfg.bc.batch_size);
         if !h.bc.is_empty() {
@@ -128,7 +148,7 @@ pub fn run(
                 progress.set_message(format!("{} BC epoch {}/{} loss {:.3}", v.as_str(), epoch + 1, cfg.bc.epochs, m + r));
             }
             let seconds = started.elapsed().as_secs_f64();
-            let ho = evaluate::heldout(ctx, v, net, &heldout, 0)?;
+            let ho = evaluate::heldout(ctx, v, net, heldout, 0)?;
             h.bc.push(BcEpoch {
                 epoch: epoch + 1,
                 motion_loss: lm / n.max(1) as f64,
@@ -142,46 +162,59 @@ pub fn run(
             if h.bc.len() == cfg.bc.epochs {
                 net.weights.save(&dir.join(BC_MODEL))?;
             }
-            save_state(dir, &h)?;
+            save_state(dir, h)?;
         }
+        Ok(())
     }
-    if h.bc.len() < cfg.bc.epochs || !v.grpo() {
-        return Ok(h);
-    }
-    // GRPO on the residual decoder, against the behaviour-cloned reference.
-    let reference = PolicyNet::new(crate::policy::data::N_STATE, net.has_image(), cfg.hidden, net.cond_dim, cfg.seed, &ctx.device)?;
-    reference.weights.load(&dir.join(BC_MODEL))?;
-    let reference = reference.residual.frozen_copy()?;
-    let g = &cfg.grpo;
-    let mut opt = AdamW::new(net.weights.trainable(Some("base.")), &adamw(g.lr, g.weight_decay))?;
-    let done = h.grpo.last().map_or(0, |c| c.step);
-    if done > 0 {
-        opt.load(&dir.join(OPTIMIZER), done * g.inner_epochs)?;
-    }
-    let mut step = done;
-    while step < g.steps && spend(budget) {
-        let started = Instant::now();
-        let end = (step + g.eval_every).min(g.steps);
-        let (mut rs, mut kl, mut clip, mut k) = (0.0, 0.0, 0.0, 0usize);
-        while step < end {
-            let s = grpo_step(ctx, v, net, &reference, step, &mut opt)?;
-            rs += s.0;
-            kl += s.1;
-            clip += s.2;
-            k += 1;
-            step += 1;
-            progress.inc(1);
-            progress.set_message(format!("{} GRPO step {step}/{} reward {:.3}", v.as_str(), g.steps, s.0));
+
+    /// GRPO on the residual decoder, against the behaviour-cloned reference: chunks of
+    /// `eval_every` steps, a checkpoint after each, until done or the budget is spent.
+    fn grpo(&self, h: &mut History, budget: &mut Option<usize>, progress: &indicatif::ProgressBar) -> Result<(), PolicyError> {
+        let Run { ctx, v, net, dir, .. } = *self;
+        let heldout = &self.heldout;
+        let cfg = ctx.cfg;
+        let reference = PolicyNet::new(crate::policy::data::N_STATE, net.has_image(), cfg.hidden, net.cond_dim, cfg.seed, &ctx.device)?;
+        reference.weights.load(&dir.join(BC_MODEL))?;
+        let reference = reference.residual.frozen_copy()?;
+        let g = &cfg.grpo;
+        let mut opt = AdamW::new(net.weights.trainable(Some("base.")), &adamw(g.lr, g.weight_decay))?;
+        let done = h.grpo.last().map_or(0, |c| c.step);
+        if done > 0 {
+            opt.load(&dir.join(OPTIMIZER), done * g.inner_epochs)?;
         }
-        let seconds = started.elapsed().as_secs_f64();
-        let ho = evaluate::heldout(ctx, v, net, &heldout, step)?;
-        let kf = k.max(1) as f64;
-        h.grpo.push(GrpoChunk { step, mean_reward: rs / kf, kl: kl / kf, clip_fraction: clip / kf, heldout: ho, seconds, steps_per_s: kf / seconds });
-        net.weights.save(&dir.join(CHECKPOINT))?;
-        opt.save(&dir.join(OPTIMIZER))?;
-        save_state(dir, &h)?;
+        let mut step = done;
+        while step < g.steps && spend(budget) {
+            let started = Instant::now();
+            let end = (step + g.eval_every).min(g.steps);
+            let (mut rs, mut kl, mut clip, mut k) = (0.0, 0.0, 0.0, 0usize);
+            while step < end {
+                let s = grpo_step(ctx, v, net, &reference, step, &mut opt)?;
+                rs += s.0;
+                kl += s.1;
+                clip += s.2;
+                k += 1;
+                step += 1;
+                progress.inc(1);
+                progress.set_message(format!("{} GRPO step {step}/{} reward {:.3}", v.as_str(), g.steps, s.0));
+            }
+            let seconds = started.elapsed().as_secs_f64();
+            let ho = evaluate::heldout(ctx, v, net, heldout, step)?;
+            let kf = k.max(1) as f64;
+            h.grpo.push(GrpoChunk {
+                step,
+                mean_reward: rs / kf,
+                kl: kl / kf,
+                clip_fraction: clip / kf,
+                heldout: ho,
+                seconds,
+                steps_per_s: kf / seconds,
+            });
+            net.weights.save(&dir.join(CHECKPOINT))?;
+            opt.save(&dir.join(OPTIMIZER))?;
+            save_state(dir, h)?;
+        }
+        Ok(())
     }
-    Ok(h)
 }
 
 /// Per training frame: the cell nearest the driver's action around the expert's base.

@@ -5,14 +5,12 @@
 //! time, then box-downscaled (convert's thumbnails are DCT-downscaled from the JPEGs). On
 //! recorded data: the logged frame nearest along the path (an approximation).
 
-use super::engine::Observation;
-use super::errors::SimError;
+use super::error::SimError;
 use super::world::{ActorState, LoggedRoute};
+use crate::dataset::Dataset;
 use crate::kinematics::VehicleState;
-use crate::stats::scan::Dataset;
 use crate::synth::scene::World;
 use std::collections::BTreeMap;
-use std::path::Path;
 
 /// Per-frame RGB thumbnails, row-major, `size` = [width, height].
 #[derive(Debug, Clone, PartialEq)]
@@ -48,13 +46,13 @@ pub struct SynthCamera {
 
 #[derive(serde::Deserialize)]
 struct Truth {
-    settings: crate::synth::ContentSettings,
+    settings: crate::synth::SynthConfig,
 }
 
 impl SynthCamera {
     /// The camera of `route` when the dataset was converted from a synthetic PDD; None otherwise.
     pub fn for_route(ds: &Dataset, route: &LoggedRoute, size: [usize; 2]) -> Result<Option<Self>, SimError> {
-        let path = Path::new(&ds.manifest.source_root).join(crate::synth::TRUTH_FILE);
+        let path = ds.source_root().join(crate::synth::TRUTH_FILE);
         let Ok(bytes) = std::fs::read(&path) else { return Ok(None) };
         let truth: Truth = serde_json::from_slice(&bytes).map_err(|e| SimError::Data { path: path.clone(), reason: e.to_string() })?;
         let Some(index) = crate::scenarios::ROUTES.iter().position(|r| r.route_id == route.route) else { return Ok(None) };
@@ -102,13 +100,23 @@ pub enum Camera {
 }
 
 impl Camera {
-    /// What the ego of `o` sees.
-    pub fn image(&self, o: &Observation<'_>) -> Vec<u8> {
+    /// The camera of `route` for a policy reading `size` thumbnails: re-rendered on a
+    /// synthetic PDD, else the logged frames (the dataset's images table or source JPEGs).
+    pub fn for_route(ds: &Dataset, route: &LoggedRoute, size: [usize; 2]) -> Result<Self, SimError> {
+        if let Some(c) = SynthCamera::for_route(ds, route, size)? {
+            return Ok(Camera::Synth(Box::new(c)));
+        }
+        Ok(Camera::Logged(logged_thumbnails(ds, route, size)?))
+    }
+
+    /// What an ego in `state` at arc length `s_m` sees at frame `step` of the episode
+    /// (`log_frame`: the logged frame nearest along the path, `t_s`: time since the start).
+    pub fn image(&self, route: &LoggedRoute, state: &VehicleState, s_m: f64, step: usize, log_frame: usize, t_s: f64) -> Vec<u8> {
         match self {
-            Camera::Logged(t) => t.frame(o.log_frame).to_vec(),
+            Camera::Logged(t) => t.frame(log_frame).to_vec(),
             Camera::Synth(c) => {
-                let k = o.step.min(o.route.frames.len() - 1);
-                c.render(&o.state, o.s_m, &o.route.actors[k], o.route.frames[0].t_s + o.t_s)
+                let k = step.min(route.frames.len() - 1);
+                c.render(state, s_m, &route.actors[k], route.frames[0].t_s + t_s)
             }
         }
     }
@@ -119,4 +127,14 @@ impl Camera {
             Camera::Synth(c) => c.size,
         }
     }
+}
+
+/// The logged frames' thumbnails of `size`, index-aligned with the route's frames.
+pub fn logged_thumbnails(ds: &Dataset, route: &LoggedRoute, size: [usize; 2]) -> Result<Thumbnails, SimError> {
+    let at = ds.partition_path("frames", &route.driver, &route.route);
+    let (frames, pixels, missing) = crate::dataset::images::route_thumbnails(ds, &route.driver, &route.route, size)?;
+    if frames.len() != route.frames.len() || frames.iter().zip(&route.frames).any(|(a, b)| *a != b.frame) {
+        return Err(SimError::Data { path: at, reason: format!("{} frames with images, {} simulated", frames.len(), route.frames.len()) });
+    }
+    Ok(Thumbnails { size, pixels, missing })
 }

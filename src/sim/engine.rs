@@ -6,31 +6,38 @@
 //! signs passed, progress along the logged path, and the timeout. [`Runner`] is one episode
 //! advanced a frame at a time, so many episodes can share one batched policy call.
 
+use super::camera::Camera;
 use super::obb::Obb;
 use super::reactive::{IdmParams, ReactiveActors};
 use super::score::{self, Infraction, InfractionKind};
-use super::world::{ActorState, Category, LoggedRoute};
+use super::world::{ActorState, LoggedRoute};
 use crate::geometry::to_local;
 use crate::kinematics::{Pedals, VehicleParams, VehicleState, SUBSTEPS_PER_FRAME};
+use crate::record::ActorKind;
 use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// How the closed loop runs: the timeout, completion, stop-sign and front-vehicle rules,
+/// and whether the replayed vehicles react to the ego.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimParams {
-    /// The episode times out after factor x the logged duration + margin. Defaults 2.0, 20 s.
+    /// The episode times out after this factor times the logged duration, plus
+    /// `timeout_margin_s`.
     pub timeout_factor: f64,
+    /// Added to the timeout (s).
     pub timeout_margin_s: f64,
-    /// The route counts as completed within this distance of the path's end (m). Default 1.0.
+    /// The route counts as completed within this distance of the path's end (m).
     pub completion_tolerance_m: f64,
-    /// A stop at a stop sign: speed at or below this (m/s) ... Default 0.3 (pdd stats' stop speed).
+    /// A stop at a stop sign: speed at or below this (m/s; pdd stats' stop speed) within
+    /// `stop_zone_m` before its line.
     pub stop_speed_mps: f64,
-    /// ... within this distance before its line (m). Default 10.
+    /// The zone before a stop sign's line where the ego must stop (m).
     pub stop_zone_m: f64,
     /// A front vehicle: ahead along the logged path and within this offset across it of the
-    /// ego (m; `pdd synth`'s rule). Default 1.75.
+    /// ego (m; `pdd synth`'s rule).
     pub front_lateral_m: f64,
     /// Vehicles that find the ego ahead of them slow down for it (IDM) instead of replaying
-    /// their log through it. Default false (non-reactive, nuPlan's non-reactive closed loop).
+    /// their log through it; off: nuPlan's non-reactive closed loop.
     pub reactive: bool,
     /// The car-following model of the reactive mode.
     pub idm: IdmParams,
@@ -63,8 +70,22 @@ pub struct Observation<'a> {
     /// The logged frame nearest along the path (for its speed limit, expert target, image...).
     pub log_frame: usize,
     pub route: &'a LoggedRoute,
+    /// The route's camera, for drivers that see images.
+    pub camera: Option<&'a Camera>,
     /// The nearest vehicle ahead: (actor id, centre distance m, speed m/s).
     pub front: Option<(i64, f64, f64)>,
+}
+
+impl Observation<'_> {
+    /// What the ego sees through the route's camera (None without one).
+    pub fn image(&self) -> Option<Vec<u8>> {
+        self.camera.map(|c| c.image(self.route, &self.state, self.s_m, self.step, self.log_frame, self.t_s))
+    }
+
+    /// The route target points in the ego's frame ([`LoggedRoute::targets_at`]).
+    pub fn targets(&self) -> ([f64; 2], [f64; 2]) {
+        self.route.targets_at(self.s_m, self.state.pos, self.state.yaw_rad)
+    }
 }
 
 pub trait Driver {
@@ -139,7 +160,7 @@ fn front_of<'x>(
     lateral: f64,
 ) -> Option<(i64, f64, f64)> {
     actors
-        .filter(|a| a.category == Category::Vehicle)
+        .filter(|a| a.kind == ActorKind::Vehicle)
         .filter_map(|a| {
             let p = to_local(a.obb.center, st.pos, st.yaw_rad);
             let dist = (p[0] * p[0] + p[1] * p[1]).sqrt();
@@ -159,6 +180,7 @@ const FRONT_RANGE_M: f64 = 80.0;
 /// One episode in progress.
 pub struct Runner<'a> {
     route: &'a LoggedRoute,
+    camera: Option<&'a Camera>,
     p: &'a SimParams,
     vehicle: &'a VehicleParams,
     st: VehicleState,
@@ -190,6 +212,7 @@ impl<'a> Runner<'a> {
         });
         let mut me = Runner {
             route,
+            camera: None,
             p,
             vehicle,
             st,
@@ -224,6 +247,12 @@ impl<'a> Runner<'a> {
         me
     }
 
+    /// Gives the driver the route's camera.
+    pub fn with_camera(mut self, camera: Option<&'a Camera>) -> Self {
+        self.camera = camera;
+        self
+    }
+
     /// The log's frame index at the current time.
     fn k(&self) -> usize {
         self.step.min(self.route.frames.len() - 1)
@@ -251,6 +280,7 @@ impl<'a> Runner<'a> {
             d_m: self.d,
             log_frame: self.log_frame,
             route: self.route,
+            camera: self.camera,
             front: self.front,
         })
     }
@@ -313,10 +343,10 @@ impl<'a> Runner<'a> {
         // Collisions with the actors at this time.
         let ego = ego_box(vehicle, &st);
         if let Some(a) = self.actors().iter().find(|a| ego.overlaps(&a.obb)) {
-            let kind = match a.category {
-                Category::Pedestrian => InfractionKind::CollisionPedestrian,
-                Category::Vehicle => InfractionKind::CollisionVehicle,
-                Category::Static => InfractionKind::CollisionStatic,
+            let kind = match a.kind {
+                ActorKind::Walker => InfractionKind::CollisionPedestrian,
+                ActorKind::Vehicle => InfractionKind::CollisionVehicle,
+                ActorKind::Static => InfractionKind::CollisionStatic,
             };
             self.infractions.push(Infraction { kind, time_s: now, with_id: Some(a.id) });
             self.end = Some(End::Collision);
@@ -354,7 +384,18 @@ impl<'a> Runner<'a> {
 
 /// Runs one episode of `driver` on `route`.
 pub fn simulate(route: &LoggedRoute, driver: &mut dyn Driver, p: &SimParams, vehicle: &VehicleParams) -> Episode {
-    let mut r = Runner::new(route, p, vehicle);
+    simulate_with_camera(route, None, driver, p, vehicle)
+}
+
+/// Runs one episode of `driver` on `route`, the driver seeing through `camera`.
+pub fn simulate_with_camera(
+    route: &LoggedRoute,
+    camera: Option<&Camera>,
+    driver: &mut dyn Driver,
+    p: &SimParams,
+    vehicle: &VehicleParams,
+) -> Episode {
+    let mut r = Runner::new(route, p, vehicle).with_camera(camera);
     while let Some(o) = r.observation() {
         let a = driver.act(&o);
         r.advance(a);

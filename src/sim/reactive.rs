@@ -7,29 +7,31 @@
 //! objects replay their logs.
 
 use super::obb::Obb;
-use super::world::{ActorState, Category, LoggedRoute};
+use super::world::{ActorState, LoggedRoute};
 use crate::geometry::{to_local, P2};
 use crate::kinematics::VehicleState;
+use crate::record::ActorKind;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// The car-following model (IDM) of the reactive vehicles.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct IdmParams {
-    /// Maximum acceleration a (m/s²). Default 1.5.
+    /// Maximum acceleration a (m/s²).
     pub max_accel_mps2: f64,
-    /// Comfortable deceleration b (m/s²). Default 2.0.
+    /// Comfortable deceleration b (m/s²).
     pub comfortable_decel_mps2: f64,
-    /// Desired time headway T (s). Default 1.5.
+    /// Desired time headway T (s).
     pub time_headway_s: f64,
-    /// Minimum bumper-to-bumper gap s0 (m). Default 2.0.
+    /// Minimum bumper-to-bumper gap s0 (m).
     pub min_gap_m: f64,
-    /// Acceleration exponent δ. Default 4.
+    /// Acceleration exponent δ.
     pub exponent: f64,
     /// The ego is the vehicle's leader when ahead of it within this lateral offset in its
-    /// frame (m)... Default 2.0.
+    /// frame (m) and within `lookahead_m`.
     pub lateral_m: f64,
-    /// ... and this distance (m). Default 50.
+    /// How far ahead a vehicle looks for the ego (m).
     pub lookahead_m: f64,
 }
 
@@ -112,7 +114,7 @@ impl ReactiveActors {
     pub fn new(route: &LoggedRoute) -> Self {
         let mut by_id: BTreeMap<i64, Track> = BTreeMap::new();
         for (k, actors) in route.actors.iter().enumerate() {
-            for a in actors.iter().filter(|a| a.category == Category::Vehicle) {
+            for a in actors.iter().filter(|a| a.kind == ActorKind::Vehicle) {
                 let t = by_id.entry(a.id).or_insert_with(|| Track {
                     id: a.id,
                     half: a.obb.half,
@@ -144,7 +146,7 @@ impl ReactiveActors {
     /// The actors at log frame `k`: the non-vehicles as logged, each vehicle logged at `k`
     /// at the arc length `s_of` gives it.
     fn compose(&self, route: &LoggedRoute, k: usize, s_of: impl Fn(usize, &Track) -> Option<f64>) -> Vec<ActorState> {
-        let mut out: Vec<ActorState> = route.actors[k].iter().filter(|a| a.category != Category::Vehicle).copied().collect();
+        let mut out: Vec<ActorState> = route.actors[k].iter().filter(|a| a.kind != ActorKind::Vehicle).copied().collect();
         for (j, t) in self.tracks.iter().enumerate() {
             if t.frames.binary_search(&k).is_err() {
                 continue;
@@ -153,7 +155,7 @@ impl ReactiveActors {
             let (center, yaw_rad) = t.pose(s);
             out.push(ActorState {
                 id: t.id,
-                category: Category::Vehicle,
+                kind: ActorKind::Vehicle,
                 obb: Obb { center, yaw_rad, half: t.half },
                 speed_mps: self.state.get(j).map_or(0.0, |x| x.1),
             });

@@ -3,13 +3,13 @@
 //! 0.5 m) and states, every other actor's box per frame, the traffic lights that govern
 //! the ego with their state per frame, and the stop signs, each placed on the path.
 
-use super::errors::SimError;
+use super::error::SimError;
 use super::obb::Obb;
-use crate::geometry::{Path, P2};
+use crate::dataset::columns::{bool_col, f64_col, i64_col, str_col};
+use crate::dataset::{Dataset, PolarsContext};
+use crate::geometry::{to_local, Path, P2};
 use crate::kinematics::Pedals;
-use crate::stats::cells::{f64_col, str_col};
-use crate::stats::error::PolarsContext;
-use crate::stats::scan::Dataset;
+use crate::record::ActorKind;
 use polars::prelude::*;
 use std::collections::BTreeMap;
 
@@ -39,17 +39,10 @@ pub struct LoggedFrame {
     pub is_junction: f64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Category {
-    Vehicle,
-    Pedestrian,
-    Static,
-}
-
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActorState {
     pub id: i64,
-    pub category: Category,
+    pub kind: ActorKind,
     pub obb: Obb,
     pub speed_mps: f64,
 }
@@ -80,31 +73,20 @@ pub struct LoggedRoute {
     pub actors: Vec<Vec<ActorState>>,
     pub lights: Vec<Light>,
     pub stop_signs: Vec<StopSign>,
-    /// The camera a policy with the image input sees ([`LoggedRoute::with_camera`]).
-    pub camera: Option<super::camera::Camera>,
 }
 
-impl LoggedRoute {
-    /// Gives the route its camera for a policy reading `size` thumbnails: re-rendered on a
-    /// synthetic PDD, else the logged frames (the dataset's images table or source JPEGs).
-    pub fn with_camera(mut self, ds: &Dataset, size: [usize; 2]) -> Result<Self, SimError> {
-        if let Some(c) = super::camera::SynthCamera::for_route(ds, &self, size)? {
-            self.camera = Some(super::camera::Camera::Synth(Box::new(c)));
-            return Ok(self);
-        }
-        self.camera = Some(super::camera::Camera::Logged(self.logged_thumbnails(ds, size)?));
-        Ok(self)
-    }
+/// Spacing of route target points (m), as in PDD's logs.
+pub const TARGET_SPACING_M: f64 = 10.0;
 
-    /// The logged frames' thumbnails of `size`.
-    pub fn logged_thumbnails(&self, ds: &Dataset, size: [usize; 2]) -> Result<super::camera::Thumbnails, SimError> {
-        let at = ds.root.join(crate::convert::partition("frames", &self.driver, &self.route));
-        let (frames, pixels, missing) = crate::encoders::data::route_thumbnails(ds, &self.driver, &self.route, size)
-            .map_err(|e| SimError::Data { path: at.clone(), reason: e.to_string() })?;
-        if frames.len() != self.frames.len() || frames.iter().zip(&self.frames).any(|(a, b)| *a != b.frame) {
-            return Err(SimError::Data { path: at, reason: format!("{} frames with images, {} simulated", frames.len(), self.frames.len()) });
-        }
-        Ok(super::camera::Thumbnails { size, pixels, missing })
+impl LoggedRoute {
+    /// The route target points of an ego at `pos`, heading `yaw_rad`, at arc length `s_m`:
+    /// on the logged path, the first waypoint of the 10 m grid at least 5 m ahead and the one
+    /// after (the spacing PDD's logs use), in the ego's frame. The ego is thus guided along
+    /// the path the driver drove, lane changes and overtakes included.
+    pub fn targets_at(&self, s_m: f64, pos: P2, yaw_rad: f64) -> ([f64; 2], [f64; 2]) {
+        let first = ((s_m + 5.0) / TARGET_SPACING_M).ceil() * TARGET_SPACING_M;
+        let at = |s: f64| to_local(self.path.world(s, 0.0), pos, yaw_rad);
+        (at(first), at(first + TARGET_SPACING_M))
     }
 
     /// The logged frame for the simulated ego at arc length `s` and time `t_s` (from the
@@ -135,33 +117,15 @@ impl LoggedRoute {
     }
 }
 
-pub(crate) fn partition(ds: &Dataset, table: &str, driver: &str, route: &str) -> Result<Option<DataFrame>, SimError> {
-    let path = ds.root.join(crate::convert::partition(table, driver, route));
-    if !path.is_file() {
-        return Ok(None);
-    }
-    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default())
-        .at(&path)?
-        .sort(["frame"], SortMultipleOptions::default())
-        .collect()
-        .at(&path)?;
-    Ok(Some(df))
-}
-
-pub(crate) fn i64s(df: &DataFrame, name: &str, at: &std::path::Path) -> Result<Vec<Option<i64>>, SimError> {
-    let c = df.column(name).at(at)?.cast(&DataType::Int64).at(at)?;
-    Ok(c.i64().at(at)?.iter().collect())
-}
-
 /// Reads the logged route of `driver` on `route`.
 pub fn load(ds: &Dataset, driver: &str, route: &str) -> Result<LoggedRoute, SimError> {
-    let where_ = ds.root.join(crate::convert::partition("frames", driver, route));
+    let where_ = ds.partition_path("frames", driver, route);
     let bad = |reason: String| SimError::Data { path: where_.clone(), reason };
-    let f = partition(ds, "frames", driver, route)?.ok_or_else(|| bad("no frames for this driver and route".into()))?;
+    let f = ds.route_table("frames", driver, route)?.ok_or_else(|| bad("no frames for this driver and route".into()))?;
     if f.height() < 2 {
         return Err(bad(format!("{} frames: a route needs at least 2", f.height())));
     }
-    let (fr, t) = (i64s(&f, "frame", &where_)?, f64_col(&f, "timestamp_s")?);
+    let (fr, t) = (i64_col(&f, "frame")?, f64_col(&f, "timestamp_s")?);
     let (x, y, yaw, v) = (f64_col(&f, "x_m")?, f64_col(&f, "y_m")?, f64_col(&f, "yaw_deg")?, f64_col(&f, "speed_mps")?);
     let (th, br, st) = (f64_col(&f, "throttle")?, f64_col(&f, "brake")?, f64_col(&f, "steer")?);
     let (lim, exp, tx, ty) = (
@@ -171,7 +135,7 @@ pub fn load(ds: &Dataset, driver: &str, route: &str) -> Result<LoggedRoute, SimE
         f64_col(&f, "target_point_y_m")?,
     );
     let (nx, ny) = (f64_col(&f, "target_point_next_x_m")?, f64_col(&f, "target_point_next_y_m")?);
-    let junction: Vec<Option<bool>> = f.column("is_junction").at(&where_)?.bool().at(&where_)?.iter().collect();
+    let junction = bool_col(&f, "is_junction")?;
     let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let mut frames = Vec::with_capacity(f.height());
     for i in 0..f.height() {
@@ -220,29 +184,22 @@ pub fn load(ds: &Dataset, driver: &str, route: &str) -> Result<LoggedRoute, SimE
         .collect()
         .at(&ds.root.join("routes.parquet"))?;
     let scenario = str_col(&info, "scenario")?.into_iter().next().unwrap_or_default();
-    Ok(LoggedRoute { driver: driver.into(), route: route.into(), scenario, dt_s, path, frames, actors, lights, stop_signs, camera: None })
+    Ok(LoggedRoute { driver: driver.into(), route: route.into(), scenario, dt_s, path, frames, actors, lights, stop_signs })
 }
 
 fn load_actors(ds: &Dataset, driver: &str, route: &str, index: &BTreeMap<i64, usize>, n: usize) -> Result<Vec<Vec<ActorState>>, SimError> {
     let mut out = vec![Vec::new(); n];
-    let Some(a) = partition(ds, "actors", driver, route)? else { return Ok(out) };
-    let at = ds.root.join(crate::convert::partition("actors", driver, route));
-    let (fr, id) = (i64s(&a, "frame", &at)?, i64s(&a, "actor_id", &at)?);
+    let Some(a) = ds.route_table("actors", driver, route)? else { return Ok(out) };
+    let (fr, id) = (i64_col(&a, "frame")?, i64_col(&a, "actor_id")?);
     let (kind, ty) = (str_col(&a, "kind")?, str_col(&a, "type")?);
     let (x, y, yaw, v) = (f64_col(&a, "x_m")?, f64_col(&a, "y_m")?, f64_col(&a, "yaw_deg")?, f64_col(&a, "speed_mps")?);
     let (ex, ey) = (f64_col(&a, "extent_x_m")?, f64_col(&a, "extent_y_m")?);
     for i in 0..a.height() {
         let (Some(f), Some(id), Some(x), Some(y)) = (fr[i], id[i], x[i], y[i]) else { continue };
         let Some(&k) = index.get(&f) else { continue };
-        let category = if kind[i] == "walker" {
-            Category::Pedestrian
-        } else if ty[i].starts_with("static.") {
-            Category::Static
-        } else {
-            Category::Vehicle
-        };
+        let kind = ActorKind::of_row(&kind[i], &ty[i]);
         let obb = Obb { center: [x, y], yaw_rad: yaw[i].unwrap_or(0.0).to_radians(), half: [ex[i].unwrap_or(0.5).abs(), ey[i].unwrap_or(0.5).abs()] };
-        out[k].push(ActorState { id, category, obb, speed_mps: v[i].unwrap_or(0.0) });
+        out[k].push(ActorState { id, kind, obb, speed_mps: v[i].unwrap_or(0.0) });
     }
     Ok(out)
 }
@@ -255,12 +212,11 @@ fn load_signals(
     frames: &[LoggedFrame],
     path: &Path,
 ) -> Result<(Vec<Light>, Vec<StopSign>), SimError> {
-    let Some(s) = partition(ds, "signals", driver, route)? else { return Ok((Vec::new(), Vec::new())) };
-    let at = ds.root.join(crate::convert::partition("signals", driver, route));
-    let (fr, id) = (i64s(&s, "frame", &at)?, i64s(&s, "signal_id", &at)?);
+    let Some(s) = ds.route_table("signals", driver, route)? else { return Ok((Vec::new(), Vec::new())) };
+    let (fr, id) = (i64_col(&s, "frame")?, i64_col(&s, "signal_id")?);
     let (kind, state) = (str_col(&s, "kind")?, str_col(&s, "state")?);
     let (x, y) = (f64_col(&s, "x_m")?, f64_col(&s, "y_m")?);
-    let affects = s.column("affects_ego").at(&at)?.bool().at(&at)?.iter().collect::<Vec<_>>();
+    let affects = bool_col(&s, "affects_ego")?;
     // id -> (kind, position, governs the ego at some frame, red per frame)
     let mut seen: BTreeMap<i64, (bool, P2, bool, Vec<bool>)> = BTreeMap::new();
     for i in 0..s.height() {
@@ -322,7 +278,6 @@ mod tests {
             frames,
             lights: Vec::new(),
             stop_signs: Vec::new(),
-            camera: None,
         };
         assert_eq!(r.frame_near(4.0, 1.0, 0, 1.0), 1);
         assert_eq!(r.frame_near(10.0, 2.5, 1, 1.0), 2);

@@ -3,81 +3,34 @@
 //! test routes per scenario type (3, so 12 of 20), the rest training routes, the same for
 //! every driver. Deterministic for a dataset and seed; written as `splits.json`.
 
-use crate::artifact::{Splits, SPLITS_FORMAT};
+pub mod error;
+pub mod params;
+
+pub use error::SplitError;
+pub use params::{SplitConfig, SplitParams};
+
+use crate::dataset::columns::str_col;
+use crate::dataset::splits::{Splits, SPLITS_FORMAT};
+use crate::dataset::{Dataset, PolarsContext};
 use crate::rng::Rng;
-use crate::stats::cells::str_col;
-use crate::stats::error::{PolarsContext, StatsError};
-use crate::stats::scan::Dataset;
 use polars::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SplitParams {
-    pub dataset: PathBuf,
-    /// Output file. Default `splits.json`.
-    pub out: PathBuf,
-    /// Number of out-of-distribution drivers drawn with the seed. Default 5.
-    pub ood: usize,
-    /// Name the out-of-distribution drivers instead of drawing them.
-    pub ood_drivers: Option<Vec<String>>,
-    /// Test routes per scenario type. Default 3.
-    pub test_routes_per_type: usize,
-    /// Default 7.
-    pub seed: u64,
-    /// Replace an existing output file.
-    pub force: bool,
-}
-
-impl Default for SplitParams {
-    fn default() -> Self {
-        SplitParams {
-            dataset: PathBuf::from("pdd-dataset"),
-            out: PathBuf::from("splits.json"),
-            ood: 5,
-            ood_drivers: None,
-            test_routes_per_type: 3,
-            seed: 7,
-            force: false,
-        }
-    }
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum SplitError {
-    #[error(transparent)]
-    Dataset(#[from] StatsError),
-    #[error("invalid split: {0}")]
-    Invalid(String),
-    #[error(transparent)]
-    Output(#[from] crate::staging::OutputError),
-}
+use std::path::Path;
 
 /// Stream part of the split's random draws.
 const STREAM: &str = "split";
 
-pub fn run(p: &SplitParams) -> Result<Splits, SplitError> {
-    if p.out.exists() && !p.force {
-        return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
-    }
-    let splits = compute(p)?;
-    let bytes = to_bytes(&splits);
-    let tmp = p.out.with_extension("json.tmp");
-    std::fs::write(&tmp, &bytes).map_err(crate::staging::io_at(&tmp))?;
-    std::fs::rename(&tmp, &p.out).map_err(crate::staging::io_at(&p.out))?;
+pub fn run(p: &SplitParams, progress: &indicatif::ProgressBar) -> Result<Splits, SplitError> {
+    p.config.check()?;
+    crate::staging::refuse_existing(&p.out, p.force)?;
+    progress.set_message("reading the routes");
+    let splits = compute(&Dataset::open(&p.dataset)?, &p.config)?;
+    crate::files::write_atomic(&p.out, &splits.to_bytes())?;
     Ok(splits)
 }
 
-/// The bytes of `splits.json`.
-pub fn to_bytes(s: &Splits) -> Vec<u8> {
-    serde_json::to_vec_pretty(s).expect("splits serialize")
-}
-
-/// The split of the dataset `p.dataset`, without writing it.
-pub fn compute(p: &SplitParams) -> Result<Splits, SplitError> {
-    let ds = Dataset::open(&p.dataset)?;
+/// The split of `ds`, without writing it.
+pub fn compute(ds: &Dataset, p: &SplitConfig) -> Result<Splits, SplitError> {
     let routes = ds
         .routes()?
         .select([col("driver_id"), col("route_id"), col("scenario_type")])
@@ -89,7 +42,7 @@ pub fn compute(p: &SplitParams) -> Result<Splits, SplitError> {
 }
 
 /// The split of the given (driver, route, scenario type) rows.
-pub fn make_splits(p: &SplitParams, drivers: &[String], routes: &[String], types: &[String], dataset: &str) -> Result<Splits, SplitError> {
+pub fn make_splits(p: &SplitConfig, drivers: &[String], routes: &[String], types: &[String], dataset: &str) -> Result<Splits, SplitError> {
     let mut all_drivers: Vec<String> = drivers.to_vec();
     all_drivers.sort();
     all_drivers.dedup();
@@ -164,6 +117,22 @@ pub fn make_splits(p: &SplitParams, drivers: &[String], routes: &[String], types
     })
 }
 
+/// The split a training run uses: the given file (and its bytes), or the documented default
+/// split of `ds`.
+pub fn for_training(ds: &Dataset, given: Option<&Path>) -> Result<(Splits, Vec<u8>), SplitError> {
+    match given {
+        Some(p) => {
+            let bytes = std::fs::read(p).map_err(crate::error::io_at(p))?;
+            Ok((Splits::read(p)?, bytes))
+        }
+        None => {
+            let s = compute(ds, &SplitConfig::default())?;
+            let bytes = s.to_bytes();
+            Ok((s, bytes))
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -183,27 +152,27 @@ mod tests {
     #[test]
     fn paper_split_has_25_5_drivers_and_3_test_routes_per_type() {
         let (d, r, t) = table(30);
-        let s = make_splits(&SplitParams::default(), &d, &r, &t, "x").unwrap();
+        let s = make_splits(&SplitConfig::default(), &d, &r, &t, "x").unwrap();
         assert_eq!((s.id_drivers.len(), s.ood_drivers.len()), (25, 5));
         assert_eq!((s.train_routes.len(), s.test_routes.len()), (8, 12));
         assert!(s.test_routes_by_type.values().all(|v| v.len() == 3));
         assert!(s.train_routes.iter().all(|r| !s.test_routes.contains(r)));
-        assert_eq!(s, make_splits(&SplitParams::default(), &d, &r, &t, "x").unwrap(), "deterministic");
-        let other = make_splits(&SplitParams { seed: 8, ..SplitParams::default() }, &d, &r, &t, "x").unwrap();
+        assert_eq!(s, make_splits(&SplitConfig::default(), &d, &r, &t, "x").unwrap(), "deterministic");
+        let other = make_splits(&SplitConfig { seed: 8, ..SplitConfig::default() }, &d, &r, &t, "x").unwrap();
         assert_ne!((s.ood_drivers.clone(), s.test_routes.clone()), (other.ood_drivers, other.test_routes));
     }
 
     #[test]
     fn named_drivers_and_impossible_splits() {
         let (d, r, t) = table(6);
-        let named = SplitParams { ood_drivers: Some(vec!["D06".into(), "D02".into()]), ..SplitParams::default() };
+        let named = SplitConfig { ood_drivers: Some(vec!["D06".into(), "D02".into()]), ..SplitConfig::default() };
         let s = make_splits(&named, &d, &r, &t, "x").unwrap();
         assert_eq!(s.ood_drivers, vec!["D02", "D06"]);
         assert_eq!(s.id_drivers, vec!["D01", "D03", "D04", "D05"]);
-        let missing = SplitParams { ood_drivers: Some(vec!["D99".into()]), ..SplitParams::default() };
+        let missing = SplitConfig { ood_drivers: Some(vec!["D99".into()]), ..SplitConfig::default() };
         assert!(make_splits(&missing, &d, &r, &t, "x").unwrap_err().to_string().contains("D99"));
-        assert!(make_splits(&SplitParams { ood: 6, ..SplitParams::default() }, &d, &r, &t, "x").is_err());
-        let too_many = SplitParams { test_routes_per_type: 5, ..SplitParams::default() };
+        assert!(make_splits(&SplitConfig { ood: 6, ..SplitConfig::default() }, &d, &r, &t, "x").is_err());
+        let too_many = SplitConfig { test_routes_per_type: 5, ..SplitConfig::default() };
         assert!(make_splits(&too_many, &d, &r, &t, "x").unwrap_err().to_string().contains("none to train on"));
     }
 }

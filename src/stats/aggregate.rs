@@ -8,11 +8,12 @@
 //!   averaged over the group's routes (route-weighted), as the paper and Bench2Drive report
 //!   them; `n_routes` says how many.
 
-use super::error::{PolarsContext, StatsError};
-use super::params::StatsParams;
+use super::error::StatsError;
+use super::metrics::METRICS;
+use super::params::StatsConfig;
 use super::route::{frame_aggs, route_only_aggs};
-use super::scan::keys;
 use crate::b2d::comfort::ComfortMode;
+use crate::dataset::{keys, PolarsContext};
 use polars::prelude::*;
 use std::path::Path;
 
@@ -23,9 +24,9 @@ pub struct Tables {
     pub driving_metrics: DataFrame,
 }
 
-/// `frames`: the derived frames ([`super::scan::frames_derived`]); `per_route`: comfort and
+/// `frames`: the derived frames ([`super::derived::frames_derived`]); `per_route`: comfort and
 /// efficiency per route; `routes`: routes.parquet.
-pub fn tables(frames: &DataFrame, per_route: LazyFrame, routes: LazyFrame, p: &StatsParams, root: &Path) -> Result<Tables, StatsError> {
+pub fn tables(frames: &DataFrame, per_route: LazyFrame, routes: LazyFrame, p: &StatsConfig, root: &Path) -> Result<Tables, StatsError> {
     let k = keys();
     let mut route_aggs = frame_aggs(p);
     route_aggs.extend(route_only_aggs());
@@ -45,11 +46,11 @@ pub fn tables(frames: &DataFrame, per_route: LazyFrame, routes: LazyFrame, p: &S
         let by_exprs: Vec<Expr> = by.iter().map(|c| col(*c)).collect();
         let frame_part = frames.clone().lazy().group_by(by_exprs.clone()).agg(frame_aggs(p));
         let route_part = route_stats.clone().lazy().group_by(by_exprs.clone()).agg(route_means());
-        frame_part
+        Ok(frame_part
             .join(route_part, by_exprs.clone(), by_exprs, JoinArgs::new(JoinType::Left))
             .sort(by.clone(), SortMultipleOptions::default())
             .collect()
-            .at(root)
+            .at(root)?)
     };
     let scenario_stats = grouped(vec!["driver_id", "scenario_type"])?;
     let driver_stats = grouped(vec!["driver_id"])?;
@@ -87,26 +88,10 @@ fn route_means() -> Vec<Expr> {
     out
 }
 
-/// The paper's driving metrics (its Tables 1–3): Speed = mean speed, Acceleration = mean
-/// |longitudinal acceleration|, Headway = mean distance to the front vehicle while there is
-/// one, LC = lane changes per route, TT = travel time per route, Efficiency and Comfort as
-/// Bench2Drive defines them, averaged over routes.
+/// The paper's driving metrics ([`super::metrics`]) of a scenario or driver table, as
+/// `driving_metrics.parquet` holds them.
 fn metric_cols(scenario_type: Expr, mode: ComfortMode) -> Vec<Expr> {
-    let comfort = match mode {
-        ComfortMode::Corrected => "comfort_corrected_mean",
-        ComfortMode::B2dCompatible => "comfort_b2d_mean",
-    };
-    vec![
-        col("driver_id"),
-        scenario_type.alias("scenario_type"),
-        col("n_routes"),
-        col("n_frames"),
-        col("speed_mean_mps").alias("speed_mps"),
-        col("abs_accel_lon_mean_mps2").alias("acceleration_mps2"),
-        col("headway_mean_m").alias("headway_m"),
-        col("lane_changes_per_route").alias("lane_changes"),
-        col("travel_time_mean_s").alias("travel_time_s"),
-        col("efficiency_mean_pct").alias("efficiency_pct"),
-        col(comfort).alias("comfort"),
-    ]
+    let mut cols = vec![col("driver_id"), scenario_type.alias("scenario_type"), col("n_routes"), col("n_frames")];
+    cols.extend(METRICS.iter().map(|m| col(m.group_column(mode)).alias(m.key)));
+    cols
 }

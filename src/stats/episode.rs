@@ -3,11 +3,11 @@
 //! ego's mean speed as a percentage of the surrounding traffic's, Bench2Drive's notion,
 //! from the logged actors).
 
-use super::cells::{f64_col, str_col};
-use super::error::{PolarsContext, StatsError};
-use super::params::StatsParams;
-use super::scan::{keys, Dataset};
+use super::error::StatsError;
+use super::params::StatsConfig;
 use crate::b2d::comfort::{comfort, ComfortMode, ComfortSignals};
+use crate::dataset::columns::{f64_col, str_col};
+use crate::dataset::{keys, Dataset, PolarsContext};
 use polars::prelude::*;
 
 /// One row per route: `comfort_corrected`, `comfort_b2d` (null for routes under 3 frames)
@@ -47,14 +47,14 @@ pub fn comfort_table(frames: &DataFrame, ds: &Dataset) -> Result<DataFrame, Stat
         chunks.push(c.map(|c| c.chunks as i64));
         start = end;
     }
-    DataFrame::new_infer_height(vec![
+    Ok(DataFrame::new_infer_height(vec![
         Column::new("driver_id".into(), d_out),
         Column::new("route_id".into(), r_out),
         Column::new("comfort_corrected".into(), corrected),
         Column::new("comfort_b2d".into(), b2d),
         Column::new("comfort_chunks".into(), chunks),
     ])
-    .at(&ds.root)
+    .at(&ds.root)?)
 }
 
 /// Vehicles slower than this are parked or queued, not traffic to keep up with (m/s).
@@ -63,7 +63,7 @@ pub const MOVING_SPEED_MPS: f64 = 0.1;
 /// One row per route with surrounding traffic: `efficiency_pct` = 100 × the ego's mean speed
 /// over the frames with moving vehicles within the radius / those vehicles' mean speed (the
 /// mean over frames of each frame's mean), null when that traffic is slower than the minimum.
-pub fn efficiency_table(ds: &Dataset, p: &StatsParams) -> Result<LazyFrame, StatsError> {
+pub fn efficiency_table(ds: &Dataset, p: &StatsConfig) -> Result<LazyFrame, StatsError> {
     let k = keys();
     let traffic = ds
         .table("actors")?

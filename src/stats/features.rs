@@ -4,8 +4,8 @@
 //! route and merged (count-weighted mean, pooled variance), so a dataset can be updated
 //! route by route; the quantiles are exact over the pooled frames (linear interpolation).
 
-use super::error::{PolarsContext, StatsError};
-use super::scan::{keys, Dataset, KEYS};
+use super::error::StatsError;
+use crate::dataset::{keys, Dataset, PolarsContext, KEYS};
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

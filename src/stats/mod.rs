@@ -10,22 +10,24 @@
 //! and `plots/*.svg`. Column definitions and weighting: `schema/README.md`.
 
 pub mod aggregate;
-pub mod cells;
+pub mod derived;
 pub mod episode;
 pub mod error;
 pub mod features;
+pub mod metrics;
 pub mod params;
 pub mod plots;
 pub mod route;
-pub mod scan;
 pub mod summary;
 
 pub use error::StatsError;
-pub use params::StatsParams;
+pub use params::{StatsConfig, StatsParams};
 
 use crate::b2d::comfort::ComfortMode;
-use crate::staging::Staging;
-use error::PolarsContext;
+use crate::dataset::stats_tables::{write_table, DRIVING_METRICS_FILE, ROUTE_STATS_FILE};
+use crate::dataset::{keys, Dataset, PolarsContext};
+use crate::error::io_at;
+use crate::staging::{Resume, Staging};
 use polars::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -45,45 +47,40 @@ pub struct StatsReport {
     pub files: Vec<String>,
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> crate::staging::OutputError {
-    crate::staging::io_at(path)
-}
-
 fn write(path: &Path, bytes: &[u8]) -> Result<(), StatsError> {
-    Ok(std::fs::write(path, bytes).map_err(io(path))?)
+    Ok(std::fs::write(path, bytes).map_err(io_at(path))?)
 }
 
 pub fn run(p: &StatsParams, progress: &indicatif::ProgressBar) -> Result<StatsReport, StatsError> {
-    p.validate()?;
-    if p.out.exists() && !p.force {
-        return Err(crate::staging::OutputError::Exists(p.out.clone()).into());
-    }
-    let ds = scan::Dataset::open(&p.dataset)?;
+    p.check()?;
+    crate::staging::refuse_existing(&p.out, p.force)?;
+    let c = &p.config;
+    let ds = Dataset::open(&p.dataset)?;
     progress.set_message("reading frames");
-    let frames = scan::frames_derived(&ds, p)?.collect().at(&ds.root)?;
+    let frames = derived::frames_derived(&ds, c)?.collect().at(&ds.root)?;
     progress.set_message("comfort and efficiency per route");
     let comfort = episode::comfort_table(&frames, &ds)?;
-    let k = scan::keys();
-    let per_route = comfort.lazy().join(episode::efficiency_table(&ds, p)?, k.clone(), k, JoinArgs::new(JoinType::Left));
+    let k = keys();
+    let per_route = comfort.lazy().join(episode::efficiency_table(&ds, c)?, k.clone(), k, JoinArgs::new(JoinType::Left));
     progress.set_message("aggregating");
-    let mut t = aggregate::tables(&frames, per_route, ds.routes()?, p, &ds.root)?;
+    let mut t = aggregate::tables(&frames, per_route, ds.routes()?, c, &ds.root)?;
     progress.set_message("feature statistics");
     let feature_stats = features::dataset_stats(&ds)?;
 
-    let staging = Staging::begin(&p.out).map_err(io(&p.out))?;
+    let staging = Staging::start(&p.out, p.force, Resume::No)?;
     let dir = staging.tmp.clone();
-    std::fs::create_dir_all(dir.join("plots")).map_err(io(&dir))?;
+    std::fs::create_dir_all(dir.join("plots")).map_err(io_at(&dir))?;
     let mut files = Vec::new();
     for (name, df) in [
-        ("route_stats.parquet", &mut t.route_stats),
+        (ROUTE_STATS_FILE, &mut t.route_stats),
         ("scenario_stats.parquet", &mut t.scenario_stats),
         ("driver_stats.parquet", &mut t.driver_stats),
-        ("driving_metrics.parquet", &mut t.driving_metrics),
+        (DRIVING_METRICS_FILE, &mut t.driving_metrics),
     ] {
-        cells::write_parquet(df, &dir.join(name))?;
+        write_table(df, &dir.join(name))?;
         files.push(name.to_string());
     }
-    let stats_json = serde_json::to_vec_pretty(&feature_stats)?;
+    let stats_json = serde_json::to_vec_pretty(&feature_stats).expect("feature statistics serialize");
     write(&dir.join("stats.json"), &stats_json)?;
     files.push("stats.json".into());
 
@@ -107,7 +104,7 @@ pub fn run(p: &StatsParams, progress: &indicatif::ProgressBar) -> Result<StatsRe
         drivers: t.driver_stats.height() as u64,
         routes: t.route_stats.height() as u64,
         frames: frames.height() as u64,
-        comfort_mode: match p.comfort_mode {
+        comfort_mode: match c.comfort_mode {
             ComfortMode::Corrected => "corrected".into(),
             ComfortMode::B2dCompatible => "b2d-compatible".into(),
         },
@@ -119,14 +116,11 @@ pub fn run(p: &StatsParams, progress: &indicatif::ProgressBar) -> Result<StatsRe
         },
     };
     write(&dir.join("summary.md"), summary::markdown(&report, &t.driving_metrics)?.as_bytes())?;
-    write(&dir.join("summary.json"), &serde_json::to_vec_pretty(&report)?)?;
-    staging.finish().map_err(io(&p.out))?;
+    crate::files::write_json(&dir.join("summary.json"), &report)?;
+    staging.finish()?;
 
     if p.write_dataset_stats {
-        let path = ds.root.join("stats.json");
-        let tmp = ds.root.join("stats.json.tmp");
-        write(&tmp, &stats_json)?;
-        std::fs::rename(&tmp, &path).map_err(io(&path))?;
+        crate::files::write_atomic(&ds.root.join("stats.json"), &stats_json)?;
     }
     Ok(report)
 }

@@ -3,8 +3,8 @@
 //! × scenario-type heatmap of speed relative to the expert target, and headway against
 //! speed per route, colored by driver.
 
-use super::cells::{f64_col, str_col};
 use super::error::StatsError;
+use crate::dataset::columns::{f64_col, str_col};
 use polars::prelude::DataFrame;
 use std::fmt::Write as _;
 

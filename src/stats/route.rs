@@ -4,7 +4,7 @@
 //! mean of route quantiles. Plus the quantities that only exist per route (travel time,
 //! lane changes, stops).
 
-use super::params::{threshold_tag, StatsParams};
+use super::params::{threshold_tag, StatsConfig};
 use polars::prelude::*;
 
 /// Per-frame signals summarized by mean, std, p5, p50, p95: (column, name, unit suffix).
@@ -31,7 +31,7 @@ pub fn stat_col(name: &str, stat: &str, unit: &str) -> String {
 
 /// Aggregations over frames, valid for any grouping. Nulls (a source without controls)
 /// are left out of each statistic; shares are over all frames of the group unless said.
-pub fn frame_aggs(p: &StatsParams) -> Vec<Expr> {
+pub fn frame_aggs(p: &StatsConfig) -> Vec<Expr> {
     let mut out = vec![col("frame").count().cast(DataType::Int64).alias("n_frames")];
     for (c, name, unit) in SIGNALS {
         out.push(col(c).mean().alias(stat_col(name, "mean", unit)));

@@ -1,26 +1,16 @@
 //! The Markdown summary of a stats run: what was read, the driving metrics per driver, and
 //! the means per scenario type.
 
-use super::cells::{f64_col, str_col};
 use super::error::StatsError;
+use super::metrics::METRICS;
 use super::StatsReport;
+use crate::dataset::columns::{f64_col, str_col};
 use polars::prelude::DataFrame;
 use std::fmt::Write as _;
 
 fn cell(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "–".to_string(), |v| format!("{v:.digits$}"))
 }
-
-/// The paper's driving metrics: (driving_metrics column, label, decimals).
-pub const METRICS: [(&str, &str, usize); 7] = [
-    ("speed_mps", "Speed (m/s)", 2),
-    ("acceleration_mps2", "Acceleration (m/s²)", 2),
-    ("headway_m", "Headway (m)", 1),
-    ("lane_changes", "LC", 2),
-    ("travel_time_s", "TT (s)", 1),
-    ("efficiency_pct", "Efficiency (%)", 1),
-    ("comfort", "Comfort", 3),
-];
 
 pub fn markdown(report: &StatsReport, metrics: &DataFrame) -> Result<String, StatsError> {
     let mut out = String::new();
@@ -32,18 +22,18 @@ pub fn markdown(report: &StatsReport, metrics: &DataFrame) -> Result<String, Sta
     );
     let drivers = str_col(metrics, "driver_id")?;
     let types = str_col(metrics, "scenario_type")?;
-    let cols: Vec<Vec<Option<f64>>> = METRICS.iter().map(|(c, _, _)| f64_col(metrics, c)).collect::<Result<_, _>>()?;
+    let cols: Vec<Vec<Option<f64>>> = METRICS.iter().map(|m| f64_col(metrics, m.key)).collect::<Result<_, _>>()?;
 
     let _ = writeln!(out, "## Driving metrics per driver (all routes)\n");
-    let _ = writeln!(out, "| Driver | {} |", METRICS.iter().map(|m| m.1).collect::<Vec<_>>().join(" | "));
+    let _ = writeln!(out, "| Driver | {} |", METRICS.iter().map(|m| m.label).collect::<Vec<_>>().join(" | "));
     let _ = writeln!(out, "|---|{}", "---:|".repeat(METRICS.len()));
     for i in (0..drivers.len()).filter(|&i| types[i] == "all") {
-        let cells: Vec<String> = METRICS.iter().zip(&cols).map(|((_, _, d), c)| cell(c[i], *d)).collect();
+        let cells: Vec<String> = METRICS.iter().zip(&cols).map(|(m, c)| cell(c[i], m.decimals)).collect();
         let _ = writeln!(out, "| {} | {} |", drivers[i], cells.join(" | "));
     }
 
     let _ = writeln!(out, "\n## Mean over drivers, per scenario type\n");
-    let _ = writeln!(out, "| Scenario type | Drivers | {} |", METRICS.iter().map(|m| m.1).collect::<Vec<_>>().join(" | "));
+    let _ = writeln!(out, "| Scenario type | Drivers | {} |", METRICS.iter().map(|m| m.label).collect::<Vec<_>>().join(" | "));
     let _ = writeln!(out, "|---|---:|{}", "---:|".repeat(METRICS.len()));
     let mut kinds: Vec<&String> = types.iter().filter(|t| *t != "all").collect();
     kinds.sort();
@@ -53,9 +43,9 @@ pub fn markdown(report: &StatsReport, metrics: &DataFrame) -> Result<String, Sta
         let cells: Vec<String> = METRICS
             .iter()
             .zip(&cols)
-            .map(|((_, _, d), c)| {
+            .map(|(m, c)| {
                 let vals: Vec<f64> = rows.iter().filter_map(|&i| c[i]).collect();
-                cell((!vals.is_empty()).then(|| vals.iter().sum::<f64>() / vals.len() as f64), *d)
+                cell((!vals.is_empty()).then(|| vals.iter().sum::<f64>() / vals.len() as f64), m.decimals)
             })
             .collect();
         let _ = writeln!(out, "| {t} | {} | {} |", rows.len(), cells.join(" | "));

@@ -6,13 +6,7 @@
 
 use crate::geometry::{forward, right, Path, P2};
 
-/// What kind of thing an actor is, which decides the list it is logged in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Category {
-    Vehicle,
-    Walker,
-    Static,
-}
+use crate::record::ActorKind;
 
 /// When an actor starts its scripted motion.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,7 +42,7 @@ pub struct ActorSpec {
     pub id: i64,
     /// CARLA blueprint id.
     pub blueprint: &'static str,
-    pub category: Category,
+    pub category: ActorKind,
     /// Bounding box half sizes `[x, y, z]` (m).
     pub extent: [f64; 3],
     pub color: [u8; 3],
@@ -146,9 +140,9 @@ pub mod kinds {
     pub struct Kind {
         pub blueprint: &'static str,
         pub extent: [f64; 3],
-        pub category: super::Category,
+        pub category: super::ActorKind,
     }
-    use super::Category::*;
+    use super::ActorKind::*;
     pub const SEDAN: Kind = Kind { blueprint: "vehicle.lincoln.mkz_2020", extent: [2.45, 1.05, 0.76], category: Vehicle };
     pub const HATCH: Kind = Kind { blueprint: "vehicle.mini.cooper_s_2021", extent: [1.9, 0.98, 0.73], category: Vehicle };
     pub const SUV: Kind = Kind { blueprint: "vehicle.nissan.patrol_2021", extent: [2.78, 1.07, 0.98], category: Vehicle };

@@ -73,16 +73,64 @@ pub fn answers(style: &Style, rng: &mut Rng) -> BTreeMap<String, Value> {
     if rng.bool(0.12) {
         p = -0.5 * p;
     }
+    let mut out = BTreeMap::new();
+    let mut put = |k: &str, v: Value| {
+        out.insert(k.to_string(), v);
+    };
+    let exp = experience(a, rng);
+    let (purposes, roads) = purposes_and_roads(a, rng);
+    let answers = style_answers(style, p, rng);
+    put("age", json!(exp.age));
+    let genders = ["female", "male", "female", "male", "non_binary", "prefer_not_to_say"];
+    let n_genders = if rng.bool(0.9) { 4 } else { 6 };
+    put("gender", json!(*rng.choose(&genders[..n_genders])));
+    put("occupation", json!(*rng.choose(&OCCUPATIONS)));
+    put("years_driving", json!(exp.years));
+    put("hours_per_week", json!(exp.hours));
+    put("driving_frequency", json!(exp.frequency));
+    put("annual_distance_km", json!(exp.km));
+    put("accidents_5y", json!(exp.accidents));
+    put("violations_5y", json!(exp.violations));
+    put("driving_purposes", json!(purposes));
+    if rng.bool(0.1) {
+        put(
+            "driving_purposes_other",
+            json!(*rng.choose(&["hospital shifts at night", "weekend trips to the mountains", "driving my kids to sports"])),
+        );
+    }
+    put("road_types", json!(roads));
+    for (k, v) in answers {
+        put(k, v);
+    }
+    out
+}
+
+/// The driving-experience answers, drawn in this order.
+struct Experience {
+    age: i64,
+    years: i64,
+    hours: i64,
+    frequency: &'static str,
+    km: &'static str,
+    accidents: i64,
+    violations: i64,
+}
+
+fn experience(a: f64, rng: &mut Rng) -> Experience {
     let age = (22.0 + 14.0 * rng.uniform() + 30.0 * rng.uniform() - 4.0 * a).round().clamp(19.0, 75.0) as i64;
     let years = ((age - 17) as f64 * rng.range(0.45, 1.0)).round().max(1.0) as i64;
     let hours = (2.0 + 10.0 * rng.uniform().powi(2) + 2.0 * a.max(0.0) + rng.range(0.0, 3.0)).round() as i64;
-    let freq = ["rarely", "monthly", "weekly", "several_times_a_week", "daily"][level(hours as f64, &[1.5, 3.0, 5.0, 8.0])];
+    let frequency = ["rarely", "monthly", "weekly", "several_times_a_week", "daily"][level(hours as f64, &[1.5, 3.0, 5.0, 8.0])];
     let km = ["under_5000", "5000_to_10000", "10000_to_20000", "20000_to_30000", "over_30000"]
         [level(hours as f64 + rng.normal(), &[3.0, 6.0, 10.0, 14.0])];
     let risk = (0.15 + 0.3 * a.max(-0.5)) * (years as f64 / 10.0).min(1.5);
     let accidents = rng.poisson(risk.max(0.02)) as i64;
     let violations = rng.poisson((0.4 + 0.9 * a.max(-0.4)).max(0.05) * 1.2) as i64;
+    Experience { age, years, hours, frequency, km, accidents, violations }
+}
 
+/// Why and where the driver drives.
+fn purposes_and_roads(a: f64, rng: &mut Rng) -> (Vec<&'static str>, Vec<&'static str>) {
     let mut purposes: Vec<&str> = Vec::new();
     for (opt, prob) in [
         ("commuting", 0.7),
@@ -106,7 +154,12 @@ pub fn answers(style: &Style, rng: &mut Rng) -> BTreeMap<String, Value> {
             roads.push(opt);
         }
     }
+    (purposes, roads)
+}
 
+/// The answers about style and preferences, from the self-perception `p` and the latent
+/// style, with the free-text description; drawn before the demographic answers that follow.
+fn style_answers(style: &Style, p: f64, rng: &mut Rng) -> Vec<(&'static str, Value)> {
     let words = ["cautious", "calm", "relaxed", "confident", "assertive", "sporty", "aggressive"];
     let word_level = level(p + 0.3 * rng.normal(), &[-1.2, -0.6, -0.1, 0.4, 0.9, 1.5]);
     let self_rated = (4.0 + 1.3 * p).round().clamp(1.0, 7.0) as i64;
@@ -119,7 +172,6 @@ pub fn answers(style: &Style, rng: &mut Rng) -> BTreeMap<String, Value> {
     let lane_keeping = likert5(-0.8 * p + 0.6 * rng.normal());
     let lc_comfort = likert5((4.5 - style.gap_acceptance_s) * 0.6 + 0.5 * rng.normal());
     let sim = *rng.choose(&["never", "never", "a_few_times", "regularly"]);
-
     let pool: &[&str] = match level(p, &[-0.5, 0.5]) {
         0 => &CALM,
         1 => &MIDDLE,
@@ -128,38 +180,15 @@ pub fn answers(style: &Style, rng: &mut Rng) -> BTreeMap<String, Value> {
     let first = rng.int(0, pool.len() as i64 - 1) as usize;
     let second = (first + 1 + rng.int(0, pool.len() as i64 - 2) as usize) % pool.len();
     let describe = format!("{} {}", pool[first], pool[second]);
-
-    let mut out = BTreeMap::new();
-    let mut put = |k: &str, v: Value| {
-        out.insert(k.to_string(), v);
-    };
-    put("age", json!(age));
-    let genders = ["female", "male", "female", "male", "non_binary", "prefer_not_to_say"];
-    let n_genders = if rng.bool(0.9) { 4 } else { 6 };
-    put("gender", json!(*rng.choose(&genders[..n_genders])));
-    put("occupation", json!(*rng.choose(&OCCUPATIONS)));
-    put("years_driving", json!(years));
-    put("hours_per_week", json!(hours));
-    put("driving_frequency", json!(freq));
-    put("annual_distance_km", json!(km));
-    put("accidents_5y", json!(accidents));
-    put("violations_5y", json!(violations));
-    put("driving_purposes", json!(purposes));
-    if rng.bool(0.1) {
-        put(
-            "driving_purposes_other",
-            json!(*rng.choose(&["hospital shifts at night", "weekend trips to the mountains", "driving my kids to sports"])),
-        );
-    }
-    put("road_types", json!(roads));
-    put("style_word", json!(words[word_level]));
-    put("self_rated_style", json!(self_rated));
-    put("pref_lane_keeping", json!(lane_keeping));
-    put("pref_overtaking", json!(overtaking));
-    put("pref_following_distance", json!(follow_pref));
-    put("pref_speed_vs_limit", json!(speed_pref));
-    put("comfort_lane_change", json!(lc_comfort));
-    put("simulator_experience", json!(sim));
-    put("describe_driving", json!(describe));
-    out
+    vec![
+        ("style_word", json!(words[word_level])),
+        ("self_rated_style", json!(self_rated)),
+        ("pref_lane_keeping", json!(lane_keeping)),
+        ("pref_overtaking", json!(overtaking)),
+        ("pref_following_distance", json!(follow_pref)),
+        ("pref_speed_vs_limit", json!(speed_pref)),
+        ("comfort_lane_change", json!(lc_comfort)),
+        ("simulator_experience", json!(sim)),
+        ("describe_driving", json!(describe)),
+    ]
 }

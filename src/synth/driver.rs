@@ -7,18 +7,19 @@
 //! stop lines and the end of a lane that must be left. Lateral control is pure pursuit on
 //! a preview point in the target lane; lane changes wait for an accepted gap.
 
-use super::actors::{ActorState, Category, Motion};
+use super::actors::{ActorState, Motion};
 use super::scene::{LightState, World};
 use super::style::Style;
 use crate::geometry::wrap_pi;
 use crate::kinematics::{Idm, Pedals, VehicleParams, VehicleState};
+use crate::record::ActorKind;
 use crate::rng::Rng;
 
 /// What a driver perceives of one actor.
 #[derive(Debug, Clone, Copy)]
 pub struct ActorView {
     pub state: ActorState,
-    pub category: Category,
+    pub category: ActorKind,
     /// Footprint half sizes along and across the route (m).
     pub half_s: f64,
     pub half_d: f64,
@@ -316,7 +317,7 @@ impl Driver {
         if t_out < 0.0 {
             return; // already past the ego's path
         }
-        let margin = if a.category == Category::Walker { 0.8 * self.gap_acceptance() } else { 0.5 * self.gap_acceptance() };
+        let margin = if a.category == ActorKind::Walker { 0.8 * self.gap_acceptance() } else { 0.5 * self.gap_acceptance() };
         let t_arr = gap.max(0.0) / v;
         let t_clear = (gap.max(0.0) + 2.0 * (vp.half_length_m + a.half_s)) / v;
         if t_in - margin < t_clear && t_out + 0.3 * margin > t_arr {

@@ -2,14 +2,16 @@
 //! the expert, and the vehicle model, logged at the route's frame rate as PDD frame
 //! annotations, with the rendered camera frame of each.
 
-use super::actors::{ActorState, Category, Motion, Trigger};
+use super::actors::ActorState;
 use super::driver::{ActorView, Driver, Ego};
 use super::render::{self, Shape};
 use super::scene::{LightState, World};
 use super::style::Style;
+use super::traffic::Traffic;
 use crate::geometry::{forward, right, to_local, wrap_pi};
-use crate::kinematics::{Idm, VehicleParams, VehicleState};
+use crate::kinematics::{VehicleParams, VehicleState};
 use crate::raw::{Actor, ActorTransform, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo, Rotation, StopSign, TrafficLight, Xyz};
+use crate::record::ActorKind;
 use crate::rng::Rng;
 use serde_json::{Map, Value};
 
@@ -59,32 +61,12 @@ pub fn run<E>(
     let mut rng = rng;
     let mut driver = Driver::new(human.clone(), world, Rng::stream(rng.next_u64(), &[1]));
     let mut expert = Driver::new(Style::expert(), world, Rng::stream(0, &[2]));
-    let mut triggers: Vec<Option<f64>> = world
-        .actors
-        .iter()
-        .map(|a| match a.trigger {
-            Trigger::Always => Some(0.0),
-            Trigger::Time(t) => Some(t),
-            Trigger::EgoWithin { .. } => None,
-        })
-        .collect();
+    let mut traffic = Traffic::new(world);
     let mut s_ego = 0.0;
     let mut lane = *world.lane_at(0.0);
     let mut lane_changes = 0i64;
     let mut pixels = Vec::new();
     let mut shapes = Vec::new();
-    // Lane-following traffic (IDM) and crossing actors react to the ego; parked cars and
-    // cut-ins are scripted in closed form. State: (position, speed) along their motion.
-    let mut traffic: Vec<Option<(f64, f64)>> = world
-        .actors
-        .iter()
-        .map(|a| match a.motion {
-            Motion::Lane { s0, .. } => Some((s0, 0.0)),
-            Motion::Cross { .. } => Some((0.0, 0.0)),
-            _ => None,
-        })
-        .collect();
-    let mut history: Vec<Vec<ActorState>> = Vec::new();
     let delay_frames = (human.reaction_delay_s / dt).round() as usize;
     let mut frame = 0usize;
     loop {
@@ -94,33 +76,14 @@ pub fn run<E>(
         if s >= path.length() - 1.0 || t > world.time_limit_s {
             break;
         }
-        for (a, trig) in world.actors.iter().zip(triggers.iter_mut()) {
-            if let (None, Trigger::EgoWithin { gap_m, delay_s }) = (*trig, a.trigger) {
-                // Within the distance, or within 2.6 s at the ego's speed: scenarios stay
-                // urgent but avoidable for fast drivers too.
-                if a.anchor_s() - (s + vp.half_length_m) < gap_m.max(2.6 * ego.speed_mps) {
-                    *trig = Some(t + delay_s);
-                }
-            }
-        }
-        let now: Vec<ActorState> = world
-            .actors
-            .iter()
-            .zip(&triggers)
-            .zip(&traffic)
-            .map(|((a, trig), tr)| match tr {
-                Some((x, v)) if matches!(a.motion, Motion::Cross { .. }) => a.cross_state(path, *x, *v, trig.is_some_and(|tt| t >= tt)),
-                Some((s_a, v_a)) => a.lane_state(path, *s_a, *v_a, trig.is_some_and(|tt| t >= tt)),
-                None => a.state(path, t, *trig),
-            })
-            .collect();
-        history.push(now.clone());
+        traffic.trigger(t, s + vp.half_length_m, ego.speed_mps);
+        let now = traffic.states(t);
         let views_of = |states: &[ActorState]| -> Vec<ActorView> {
             world.actors.iter().zip(states).map(|(a, st)| ActorView::new(a, *st, path.heading_at(st.s))).collect()
         };
         let seen_now = views_of(&now);
         let delay = human.reaction_delay_s;
-        let seen_late = views_of(&history[frame.saturating_sub(delay_frames)]);
+        let seen_late = views_of(&traffic.history[frame.saturating_sub(delay_frames)]);
         let lights_now: Vec<LightState> = world.lights.iter().map(|l| l.state(t)).collect();
         let lights_late: Vec<LightState> = world.lights.iter().map(|l| l.state((t - delay).max(0.0))).collect();
         let e = Ego { state: ego, s, d };
@@ -144,7 +107,7 @@ pub fn run<E>(
         render::render(world, weather, &ego, s, &mut shapes, camera.width, camera.height, camera.fov_deg, &mut pixels);
         sink(&anno, &pixels)?;
 
-        step_traffic(world, &vp, &mut traffic, &triggers, &now, s, d, ego.speed_mps, t, dt);
+        traffic.step(&vp, &now, s, d, ego.speed_mps, t, dt);
 
         // Pedals and road grip are held over the interval, as the logged values say.
         let sub = dt / SUBSTEPS as f64;
@@ -155,65 +118,6 @@ pub fn run<E>(
         frame += 1;
     }
     Ok(frame)
-}
-
-/// Advances lane-following traffic by `dt`: each triggered vehicle follows the nearest
-/// vehicle ahead in its lane, the ego included, with IDM (non-scripted, reactive traffic).
-#[allow(clippy::too_many_arguments)]
-fn step_traffic(
-    world: &World,
-    vp: &VehicleParams,
-    traffic: &mut [Option<(f64, f64)>],
-    triggers: &[Option<f64>],
-    now: &[ActorState],
-    ego_s: f64,
-    ego_d: f64,
-    ego_v: f64,
-    t: f64,
-    dt: f64,
-) {
-    for i in 0..traffic.len() {
-        if !triggers[i].is_some_and(|tt| t >= tt) {
-            continue;
-        }
-        if let (Some((moved, _)), Motion::Cross { s, d0, d1, speed }) = (traffic[i], world.actors[i].motion) {
-            // Crossing actors wait while the ego stands in their way.
-            let dir = (d1 - d0).signum();
-            let (half_len, half_wid) = (world.actors[i].extent[0], world.actors[i].extent[1]);
-            let d_now = d0 + dir * moved;
-            let ahead = (ego_d - d_now) * dir - half_len - vp.half_width_m;
-            let in_strip = (ego_s - s).abs() < vp.half_length_m + half_wid + 0.5;
-            let blocked = in_strip && ahead > -1.0 && ahead < speed.abs() * 1.2 + 1.5;
-            let v = if blocked || moved >= (d1 - d0).abs() { 0.0 } else { speed.abs() };
-            traffic[i] = Some((moved + v * dt, v));
-            continue;
-        }
-        let (Some((s_a, v_a)), Motion::Lane { d, speed, .. }) = (traffic[i], world.actors[i].motion) else { continue };
-        let dir = speed.signum();
-        let half = world.actors[i].extent[0];
-        let hw = world.actors[i].extent[1];
-        let mut leader: Option<(f64, f64)> = None;
-        let mut consider = |s_b: f64, d_b: f64, v_b: f64, half_b: f64, hw_b: f64| {
-            let ahead = (s_b - s_a) * dir;
-            if ahead > 0.0 && (d_b - d).abs() < hw + hw_b + 0.2 {
-                let gap = ahead - half - half_b;
-                if leader.is_none_or(|(g, _)| gap < g) {
-                    leader = Some((gap, v_a.abs() - v_b * dir));
-                }
-            }
-        };
-        consider(ego_s, ego_d, ego_v, vp.half_length_m, vp.half_width_m);
-        for (j, (st, spec)) in now.iter().zip(&world.actors).enumerate() {
-            if j != i {
-                let (hs, hd) = spec.footprint(st.yaw_rad - world.path.heading_at(st.s));
-                consider(st.s, st.d, st.vs, hs, hd);
-            }
-        }
-        let idm = Idm { desired_speed_mps: speed.abs(), time_headway_s: 1.2, max_accel_mps2: 2.0, comfort_decel_mps2: 3.0, min_gap_m: 2.0 };
-        let a = idm.accel(v_a.abs(), leader.map(|(g, c)| (g.max(0.1), c))).clamp(-7.0, 2.0);
-        let v = (v_a.abs() + a * dt).max(0.0);
-        traffic[i] = Some((s_a + dir * 0.5 * (v_a.abs() + v) * dt, dir * v));
-    }
 }
 
 /// Yaw-rate disturbance of a control-loss stretch at `s` (rad/s).
@@ -261,83 +165,9 @@ fn annotate(
         [r(p[0], 3), r(p[1], 3)]
     };
 
-    let mut other_vehicles = Vec::new();
-    let mut walkers = Vec::new();
-    let mut statics = Vec::new();
-    let mut front: Option<(f64, usize)> = None;
-    for (i, (spec, st)) in world.actors.iter().zip(actors).enumerate() {
-        let dist = ((st.pos[0] - ego.pos[0]).powi(2) + (st.pos[1] - ego.pos[1]).powi(2)).sqrt();
-        if dist > LOG_RADIUS_M {
-            continue;
-        }
-        let speed = (st.vel[0].powi(2) + st.vel[1].powi(2)).sqrt();
-        let entry = Actor {
-            id: spec.id,
-            type_id: spec.blueprint.to_string(),
-            // The original logger stores m/s in this field for vehicles; we reproduce that.
-            speed_kmh: r(if spec.category == Category::Walker { speed * 3.6 } else { speed }, 3),
-            transform: ActorTransform {
-                location: xyz(st.pos, z),
-                rotation: Rotation { roll: 0.0, pitch: 0.0, yaw: r(wrap_pi(st.yaw_rad).to_degrees(), 3) },
-            },
-            velocity: Xyz { x: r(st.vel[0], 3), y: r(st.vel[1], 3), z: 0.0 },
-            bounding_box_extent: Xyz { x: spec.extent[0], y: spec.extent[1], z: spec.extent[2] },
-            extra: Map::new(),
-        };
-        match spec.category {
-            Category::Vehicle => {
-                let ahead = st.s - s;
-                if ahead > 0.0 && (st.d - d).abs() < 1.75 && front.is_none_or(|(best, _)| ahead < best) {
-                    front = Some((ahead, i));
-                }
-                other_vehicles.push(entry);
-            }
-            Category::Walker => walkers.push(entry),
-            Category::Static => statics.push(entry),
-        }
-    }
-    let (distance_to_front_vehicle, front_vehicle_info) = match front {
-        Some((_, i)) => {
-            let (spec, st) = (&world.actors[i], &actors[i]);
-            let dist = ((st.pos[0] - ego.pos[0]).powi(2) + (st.pos[1] - ego.pos[1]).powi(2)).sqrt();
-            let speed = (st.vel[0].powi(2) + st.vel[1].powi(2)).sqrt();
-            let info = FrontVehicleInfo {
-                id: spec.id,
-                type_id: spec.blueprint.to_string(),
-                location: [r(st.pos[0], 3), r(st.pos[1], 3), r(z, 3)],
-                velocity: v3(st.vel, 3),
-                speed_kmh: r(speed * 3.6, 3),
-                color: format!("{},{},{}", spec.color[0], spec.color[1], spec.color[2]),
-            };
-            (r(dist, 3), Some(info))
-        }
-        None => (-1.0, None),
-    };
-    let traffic_lights = world
-        .lights
-        .iter()
-        .zip(lights)
-        .filter_map(|(l, state)| {
-            let p = path.world(l.stop_s, l.d);
-            let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
-            (dist <= 80.0).then(|| TrafficLight {
-                id: l.id,
-                state: state.as_str().to_string(),
-                location: xyz(p, z),
-                distance: r(dist, 3),
-                affects_ego: l.governs_ego && front_s < l.stop_s + 0.5,
-            })
-        })
-        .collect();
-    let stop_signs = world
-        .stops
-        .iter()
-        .filter_map(|st| {
-            let p = path.world(st.stop_s, st.d);
-            let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
-            (dist <= 80.0).then(|| StopSign { id: st.id, location: xyz(p, z), distance: r(dist, 3), affects_ego: front_s < st.stop_s + 0.5 })
-        })
-        .collect();
+    let (other_vehicles, walkers, statics, front) = logged_actors(world, ego, s, d, actors);
+    let (distance_to_front_vehicle, front_vehicle_info) = front_vehicle(world, ego, actors, front);
+    let (traffic_lights, stop_signs) = logged_signals(world, ego, front_s, lights);
     let mut extra = Map::new();
     extra.insert("static_objects".into(), serde_json::to_value(statics).unwrap_or(Value::Null));
 
@@ -384,6 +214,103 @@ fn annotate(
         stop_signs,
         extra,
     }
+}
+
+/// The actors within the logger's radius of the ego, as the raw format lists them
+/// (vehicles, walkers, static objects), and the front vehicle: the nearest vehicle ahead
+/// along the route within 1.75 m across it (distance along the route, actor index).
+fn logged_actors(
+    world: &World,
+    ego: &VehicleState,
+    s: f64,
+    d: f64,
+    actors: &[ActorState],
+) -> (Vec<Actor>, Vec<Actor>, Vec<Actor>, Option<(f64, usize)>) {
+    let z = world.origin_z;
+    let (mut other_vehicles, mut walkers, mut statics) = (Vec::new(), Vec::new(), Vec::new());
+    let mut front: Option<(f64, usize)> = None;
+    for (i, (spec, st)) in world.actors.iter().zip(actors).enumerate() {
+        let dist = ((st.pos[0] - ego.pos[0]).powi(2) + (st.pos[1] - ego.pos[1]).powi(2)).sqrt();
+        if dist > LOG_RADIUS_M {
+            continue;
+        }
+        let speed = (st.vel[0].powi(2) + st.vel[1].powi(2)).sqrt();
+        let entry = Actor {
+            id: spec.id,
+            type_id: spec.blueprint.to_string(),
+            // The original logger stores m/s in this field for vehicles; we reproduce that.
+            speed_kmh: r(if spec.category == ActorKind::Walker { speed * 3.6 } else { speed }, 3),
+            transform: ActorTransform {
+                location: xyz(st.pos, z),
+                rotation: Rotation { roll: 0.0, pitch: 0.0, yaw: r(wrap_pi(st.yaw_rad).to_degrees(), 3) },
+            },
+            velocity: Xyz { x: r(st.vel[0], 3), y: r(st.vel[1], 3), z: 0.0 },
+            bounding_box_extent: Xyz { x: spec.extent[0], y: spec.extent[1], z: spec.extent[2] },
+            extra: Map::new(),
+        };
+        match spec.category {
+            ActorKind::Vehicle => {
+                let ahead = st.s - s;
+                if ahead > 0.0 && (st.d - d).abs() < 1.75 && front.is_none_or(|(best, _)| ahead < best) {
+                    front = Some((ahead, i));
+                }
+                other_vehicles.push(entry);
+            }
+            ActorKind::Walker => walkers.push(entry),
+            ActorKind::Static => statics.push(entry),
+        }
+    }
+    (other_vehicles, walkers, statics, front)
+}
+
+/// `distance_to_front_vehicle` (-1 without one) and `front_vehicle_info` of the front
+/// vehicle `front` ([`logged_actors`]).
+fn front_vehicle(world: &World, ego: &VehicleState, actors: &[ActorState], front: Option<(f64, usize)>) -> (f64, Option<FrontVehicleInfo>) {
+    let Some((_, i)) = front else { return (-1.0, None) };
+    let (spec, st) = (&world.actors[i], &actors[i]);
+    let dist = ((st.pos[0] - ego.pos[0]).powi(2) + (st.pos[1] - ego.pos[1]).powi(2)).sqrt();
+    let speed = (st.vel[0].powi(2) + st.vel[1].powi(2)).sqrt();
+    let info = FrontVehicleInfo {
+        id: spec.id,
+        type_id: spec.blueprint.to_string(),
+        location: [r(st.pos[0], 3), r(st.pos[1], 3), r(world.origin_z, 3)],
+        velocity: [r(st.vel[0], 3), r(st.vel[1], 3), 0.0],
+        speed_kmh: r(speed * 3.6, 3),
+        color: format!("{},{},{}", spec.color[0], spec.color[1], spec.color[2]),
+    };
+    (r(dist, 3), Some(info))
+}
+
+/// The traffic lights (in their states `lights`) and stop signs within 80 m of the ego, and
+/// whether each governs it (its line still ahead of the ego's front at `front_s`).
+fn logged_signals(world: &World, ego: &VehicleState, front_s: f64, lights: &[LightState]) -> (Vec<TrafficLight>, Vec<StopSign>) {
+    let (path, z) = (&world.path, world.origin_z);
+    let traffic_lights = world
+        .lights
+        .iter()
+        .zip(lights)
+        .filter_map(|(l, state)| {
+            let p = path.world(l.stop_s, l.d);
+            let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
+            (dist <= 80.0).then(|| TrafficLight {
+                id: l.id,
+                state: state.as_str().to_string(),
+                location: xyz(p, z),
+                distance: r(dist, 3),
+                affects_ego: l.governs_ego && front_s < l.stop_s + 0.5,
+            })
+        })
+        .collect();
+    let stop_signs = world
+        .stops
+        .iter()
+        .filter_map(|st| {
+            let p = path.world(st.stop_s, st.d);
+            let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
+            (dist <= 80.0).then(|| StopSign { id: st.id, location: xyz(p, z), distance: r(dist, 3), affects_ego: front_s < st.stop_s + 0.5 })
+        })
+        .collect();
+    (traffic_lights, stop_signs)
 }
 
 /// The boxes the camera sees: actors, traffic light heads and stop signs.

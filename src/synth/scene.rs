@@ -5,7 +5,7 @@
 use super::actors::{kinds, kinds::Kind, ActorSpec, Motion, Trigger};
 use crate::geometry::{Path, Segment};
 use crate::rng::Rng;
-use crate::scenarios::RouteSpec;
+use crate::scenarios::{RouteSpec, ScenarioType};
 
 /// Width of every lane (m).
 pub const LANE_WIDTH_M: f64 = 3.5;
@@ -141,6 +141,11 @@ struct Builder {
 }
 
 impl Builder {
+    /// A straight segment, its length scaled with the route's duration.
+    fn straight(&self, length_m: f64) -> Segment {
+        Segment::Straight { length_m: length_m * self.scale }
+    }
+
     fn actor(&mut self, kind: Kind, motion: Motion, trigger: Trigger) {
         const PALETTE: [[u8; 3]; 8] =
             [[200, 30, 30], [30, 60, 170], [230, 230, 230], [25, 25, 25], [120, 120, 125], [200, 160, 40], [40, 120, 60], [150, 40, 110]];
@@ -193,101 +198,173 @@ fn two_way() -> Vec<Lane> {
 /// Builds the world of `route` (index `index` in the route table) for `seed`.
 pub fn build(route: &RouteSpec, index: usize, seed: u64, duration_scale: f64) -> World {
     let mut rng = Rng::stream(seed, &[Rng::label("scene"), index as u64]);
-    let k = duration_scale;
     let origin = [rng.range(-3000.0, 3000.0).round(), rng.range(-3000.0, 3000.0).round()];
     let yaw0 = *rng.choose(&[0.0, 90.0, 180.0, -90.0]) + rng.range(-1.0, 1.0);
     let origin_z = rng.range(0.0, 12.0).round();
-    let mut b = Builder { rng: Rng::stream(seed, &[Rng::label("actors"), index as u64]), next_id: 100 * index as i64, scale: k, actors: Vec::new() };
-    let w = LANE_WIDTH_M;
-    let straight = |m: f64| Segment::Straight { length_m: m * k };
-    let turn = |deg: f64, r: f64| Segment::Arc { angle_deg: deg, radius_m: r };
-    let mut lanes = two_lanes_left();
-    let mut bypass_d = Some(-w);
-    let mut mandatory = None;
-    let mut junction = None;
-    let mut lights = Vec::new();
-    let mut stops = Vec::new();
-    let mut control_loss = None;
-    let mut start_speed = 0.0;
-    let light = |id: i64, stop_s: f64, governs: bool, green: f64, offset: f64| LightSpec {
-        id,
-        stop_s,
-        d: 5.0,
-        governs_ego: governs,
-        green_s: green,
-        yellow_s: 3.0,
-        red_s: 14.0,
-        offset_s: offset,
+    let mut b = Builder {
+        rng: Rng::stream(seed, &[Rng::label("actors"), index as u64]),
+        next_id: 100 * index as i64,
+        scale: duration_scale,
+        actors: Vec::new(),
     };
     let lid = 1000 + 10 * index as i64;
+    let l = match route.scenario_type {
+        ScenarioType::Overtaking => overtaking(route, &mut b),
+        ScenarioType::Merging => merging(route, &mut b, lid),
+        ScenarioType::EmergencyBrake => emergency_brake(route, &mut b),
+        ScenarioType::TrafficSign => traffic_sign(route, &mut b, lid),
+    };
+    let path = Path::from_segments(origin, yaw0, &l.segments, 0.5);
+    let time_limit_s = path.length() / 2.5 + 40.0;
+    World {
+        path,
+        origin_z,
+        lanes: l.lanes,
+        bypass_d: l.bypass_d,
+        mandatory: l.mandatory,
+        speed_limit_kmh: l.limit,
+        junction: l.junction,
+        lights: l.lights,
+        stops: l.stops,
+        actors: b.actors,
+        control_loss: l.control_loss,
+        start_speed_mps: l.start_speed_mps,
+        time_limit_s,
+    }
+}
 
-    let (segments, limit): (Vec<Segment>, f64) = match route.scenario {
+/// A route's road and controls, as its scenario lays them out.
+struct Layout {
+    segments: Vec<Segment>,
+    limit: f64,
+    lanes: Vec<Lane>,
+    bypass_d: Option<f64>,
+    mandatory: Option<MandatoryLaneChange>,
+    junction: Option<(f64, f64)>,
+    lights: Vec<LightSpec>,
+    stops: Vec<StopSpec>,
+    control_loss: Option<ControlLoss>,
+    start_speed_mps: f64,
+}
+
+impl Layout {
+    /// Two lanes in the driving direction, the left one free for passing; no junction,
+    /// controls or special events.
+    fn new(segments: Vec<Segment>, limit: f64) -> Self {
+        Layout {
+            segments,
+            limit,
+            lanes: two_lanes_left(),
+            bypass_d: Some(-LANE_WIDTH_M),
+            mandatory: None,
+            junction: None,
+            lights: Vec::new(),
+            stops: Vec::new(),
+            control_loss: None,
+            start_speed_mps: 0.0,
+        }
+    }
+}
+
+/// A traffic light at `stop_s` (governing the ego or not) with its cycle.
+/// A junction arc (not scaled: turns keep their geometry).
+fn turn(angle_deg: f64, radius_m: f64) -> Segment {
+    Segment::Arc { angle_deg, radius_m }
+}
+
+fn light_spec(id: i64, stop_s: f64, governs: bool, green: f64, offset: f64) -> LightSpec {
+    LightSpec { id, stop_s, d: 5.0, governs_ego: governs, green_s: green, yellow_s: 3.0, red_s: 14.0, offset_s: offset }
+}
+
+/// Overtaking routes: an obstacle in the ego lane, passed through the next lane.
+fn overtaking(route: &RouteSpec, b: &mut Builder) -> Layout {
+    let k = b.scale;
+    let w = LANE_WIDTH_M;
+    match route.scenario {
         "Accident" => {
+            let l = Layout::new(vec![b.straight(60.0), turn(15.0, 120.0), b.straight(110.0)], 60.0);
             let s = 75.0 * k;
             b.actor(kinds::POLICE, Motion::Fixed { s, d: 0.3, yaw_deg: 0.0 }, Trigger::Always);
             b.actor(kinds::SEDAN, Motion::Fixed { s: s + 7.0, d: 0.2, yaw_deg: 12.0 }, Trigger::Always);
             b.actor(kinds::HATCH, Motion::Fixed { s: s + 13.0, d: 0.6, yaw_deg: -10.0 }, Trigger::Always);
             b.flow(-w, 10.0, &[-45.0, -10.0, 40.0, 110.0]);
-            (vec![straight(60.0), turn(15.0, 120.0), straight(110.0)], 60.0)
+            l
         }
         "ParkedObstacle" => {
+            let l = Layout::new(vec![b.straight(190.0)], 50.0);
             b.actor(kinds::VAN, Motion::Fixed { s: 85.0 * k, d: 0.5, yaw_deg: 0.0 }, Trigger::Always);
             b.flow(-w, 9.5, &[-50.0, -15.0, 60.0]);
-            (vec![straight(190.0)], 50.0)
+            l
         }
         "ConstructionObstacle" => {
+            let l = Layout::new(vec![b.straight(70.0), turn(-20.0, 150.0), b.straight(110.0)], 50.0);
             let s = 80.0 * k;
             b.actor(kinds::WARNING, Motion::Fixed { s: s - 3.0, d: 0.2, yaw_deg: 0.0 }, Trigger::Always);
             for i in 0..7 {
                 b.actor(kinds::CONE, Motion::Fixed { s: s + 3.0 * i as f64, d: 1.3 - 0.25 * i as f64, yaw_deg: 0.0 }, Trigger::Always);
             }
             b.flow(-w, 9.0, &[-40.0, 0.0, 70.0]);
-            (vec![straight(70.0), turn(-20.0, 150.0), straight(110.0)], 50.0)
+            l
         }
         "HazardAtSideLane" => {
+            let l = Layout::new(vec![b.straight(210.0)], 50.0);
             for off in [0.0, 6.0] {
                 b.actor(kinds::BICYCLE, Motion::Lane { s0: 55.0 * k + off, d: 0.9, speed: 3.0 }, Trigger::Always);
             }
             b.flow(-w, 9.0, &[-60.0, 20.0]);
-            (vec![straight(210.0)], 50.0)
+            l
         }
         "VehicleOpensDoorTwoWays" => {
-            lanes = two_way();
+            let mut l = Layout::new(vec![b.straight(190.0)], 40.0);
+            l.lanes = two_way();
             let s = 85.0 * k;
             b.actor(kinds::SEDAN, Motion::Fixed { s, d: 1.9, yaw_deg: 0.0 }, Trigger::Always);
             b.actor(kinds::PEDESTRIAN, Motion::Cross { s: s - 1.0, d0: 1.5, d1: 1.0, speed: 0.4 }, Trigger::EgoWithin { gap_m: 25.0, delay_s: 0.0 });
             b.flow(-w, -9.0, &[150.0, 200.0, 420.0]);
-            (vec![straight(190.0)], 40.0)
+            l
         }
+        other => unreachable!("scenario {other} is missing from the scene table"),
+    }
+}
+
+/// Merging routes: flows to merge into or cross.
+fn merging(route: &RouteSpec, b: &mut Builder, lid: i64) -> Layout {
+    let k = b.scale;
+    let w = LANE_WIDTH_M;
+    match route.scenario {
         "CrossingBicycleFlow" => {
-            bypass_d = None;
-            junction = Some((46.0 * k, 46.0 * k + 22.0));
+            let mut l = Layout::new(vec![b.straight(50.0), turn(90.0, 9.0), b.straight(70.0)], 30.0);
+            l.bypass_d = None;
+            l.junction = Some((46.0 * k, 46.0 * k + 22.0));
             let s = 50.0 * k + 14.1 + 4.0;
             b.crossing_flow(&[kinds::BICYCLE], s, -30.0, 4.5, &[4.0, 6.5, 9.0, 13.0, 15.0, 20.0]);
-            (vec![straight(50.0), turn(90.0, 9.0), straight(70.0)], 30.0)
+            l
         }
         "EnterActorFlow" => {
-            bypass_d = None;
-            junction = Some((58.0 * k, 58.0 * k + 20.0));
-            lights.push(light(lid, 56.0 * k, true, 60.0, 0.0));
-            lights.push(light(lid + 1, 56.0 * k + 20.0, false, 17.0, 20.0));
+            let mut l = Layout::new(vec![b.straight(150.0)], 50.0);
+            l.bypass_d = None;
+            l.junction = Some((58.0 * k, 58.0 * k + 20.0));
+            l.lights.push(light_spec(lid, 56.0 * k, true, 60.0, 0.0));
+            l.lights.push(light_spec(lid + 1, 56.0 * k + 20.0, false, 17.0, 20.0));
             let s = 68.0 * k;
             b.crossing_flow(&[kinds::POLICE, kinds::AMBULANCE, kinds::FIRETRUCK], s, -70.0, 13.0, &[3.0, 5.0, 7.5, 11.0, 13.0]);
-            (vec![straight(150.0)], 50.0)
+            l
         }
         "HighwayExit" => {
-            lanes = vec![Lane { d: 0.0, lane_id: -1, same_direction: true }, Lane { d: w, lane_id: -2, same_direction: true }];
-            bypass_d = None;
-            mandatory = Some(MandatoryLaneChange { target_d: w, from_s: 30.0 * k, deadline_s: 150.0 * k });
+            let mut l = Layout::new(vec![b.straight(150.0), turn(25.0, 100.0), b.straight(80.0)], 90.0);
+            l.lanes = vec![Lane { d: 0.0, lane_id: -1, same_direction: true }, Lane { d: w, lane_id: -2, same_direction: true }];
+            l.bypass_d = None;
+            l.mandatory = Some(MandatoryLaneChange { target_d: w, from_s: 30.0 * k, deadline_s: 150.0 * k });
             b.flow(w, 17.0, &[-70.0, -30.0, 15.0, 60.0, 115.0, 170.0]);
             b.flow(0.0, 21.0, &[90.0]);
-            start_speed = 16.0;
-            (vec![straight(150.0), turn(25.0, 100.0), straight(80.0)], 90.0)
+            l.start_speed_mps = 16.0;
+            l
         }
         "InterurbanActorFlow" => {
-            bypass_d = None;
-            lanes = two_way();
-            junction = Some((56.0 * k, 56.0 * k + 26.0));
+            let mut l = Layout::new(vec![b.straight(60.0), turn(-90.0, 12.0), b.straight(70.0)], 60.0);
+            l.bypass_d = None;
+            l.lanes = two_way();
+            l.junction = Some((56.0 * k, 56.0 * k + 26.0));
             b.crossing_flow(
                 &[kinds::SEDAN, kinds::SUV, kinds::TRUCK, kinds::HATCH],
                 60.0 * k + 7.0,
@@ -295,35 +372,48 @@ pub fn build(route: &RouteSpec, index: usize, seed: u64, duration_scale: f64) ->
                 16.0,
                 &[2.0, 4.5, 6.0, 9.0, 12.5, 14.0, 18.0],
             );
-            (vec![straight(60.0), turn(-90.0, 12.0), straight(70.0)], 60.0)
+            l
         }
         "MergerIntoSlowTraffic" => {
-            bypass_d = None;
-            mandatory = Some(MandatoryLaneChange { target_d: -w, from_s: 25.0 * k, deadline_s: 115.0 * k });
+            let mut l = Layout::new(vec![turn(-10.0, 200.0), b.straight(175.0)], 50.0);
+            l.bypass_d = None;
+            l.mandatory = Some(MandatoryLaneChange { target_d: -w, from_s: 25.0 * k, deadline_s: 115.0 * k });
             let starts: Vec<f64> = [0.0, 12.0, 22.0, 38.0, 49.0, 64.0, 76.0, 93.0, 104.0, 122.0, 135.0].to_vec();
             b.flow(-w, 4.0, &starts);
-            (vec![turn(-10.0, 200.0), straight(175.0)], 50.0)
+            l
         }
+        other => unreachable!("scenario {other} is missing from the scene table"),
+    }
+}
+
+/// Emergency-brake routes: something appears in front of the ego.
+fn emergency_brake(route: &RouteSpec, b: &mut Builder) -> Layout {
+    let k = b.scale;
+    let w = LANE_WIDTH_M;
+    match route.scenario {
         "BlockedIntersection" => {
-            bypass_d = None;
-            lanes = two_way();
-            junction = Some((46.0 * k, 46.0 * k + 24.0));
+            let mut l = Layout::new(vec![b.straight(50.0), turn(90.0, 10.0), b.straight(90.0)], 40.0);
+            l.bypass_d = None;
+            l.lanes = two_way();
+            l.junction = Some((46.0 * k, 46.0 * k + 24.0));
             let s = 50.0 * k + 15.7 + 12.0;
             b.actor(kinds::SUV, Motion::Lane { s0: s, d: 0.0, speed: 6.0 }, Trigger::EgoWithin { gap_m: 12.0, delay_s: 6.0 });
-            (vec![straight(50.0), turn(90.0, 10.0), straight(90.0)], 40.0)
+            l
         }
         "DynamicObjectCrossing" => {
-            bypass_d = None;
-            lanes = two_way();
+            let mut l = Layout::new(vec![b.straight(180.0)], 40.0);
+            l.bypass_d = None;
+            l.lanes = two_way();
             let s = 80.0 * k;
             b.actor(kinds::VAN, Motion::Fixed { s: s - 3.0, d: 3.1, yaw_deg: 0.0 }, Trigger::Always);
             b.actor(kinds::PEDESTRIAN, Motion::Cross { s: s + 1.0, d0: 3.4, d1: -9.0, speed: 1.7 }, Trigger::EgoWithin { gap_m: 24.0, delay_s: 0.0 });
             b.flow(-w, -9.0, &[230.0]);
-            (vec![straight(180.0)], 40.0)
+            l
         }
         "ParkingCutIn" => {
-            bypass_d = None;
-            lanes = two_way();
+            let mut l = Layout::new(vec![b.straight(180.0)], 40.0);
+            l.bypass_d = None;
+            l.lanes = two_way();
             for s in [48.0, 60.0, 86.0] {
                 let kind = *b.rng.choose(&[kinds::SEDAN, kinds::HATCH]);
                 b.actor(kind, Motion::Fixed { s: s * k, d: 3.0, yaw_deg: 0.0 }, Trigger::Always);
@@ -333,10 +423,11 @@ pub fn build(route: &RouteSpec, index: usize, seed: u64, duration_scale: f64) ->
                 Motion::CutIn { s0: 73.0 * k, d0: 3.0, d1: 0.0, speed_before: 0.0, speed_after: 6.0, lat_speed: 1.0 },
                 Trigger::EgoWithin { gap_m: 22.0, delay_s: 0.0 },
             );
-            (vec![straight(180.0)], 40.0)
+            l
         }
         "StaticCutIn" => {
-            bypass_d = None;
+            let mut l = Layout::new(vec![b.straight(190.0)], 50.0);
+            l.bypass_d = None;
             let q: Vec<f64> = (0..9).map(|i| 40.0 * k + 8.0 * i as f64).collect();
             for (i, &s) in q.iter().enumerate() {
                 if i == 5 {
@@ -350,74 +441,70 @@ pub fn build(route: &RouteSpec, index: usize, seed: u64, duration_scale: f64) ->
                     b.actor(kind, Motion::Fixed { s, d: -w, yaw_deg: 0.0 }, Trigger::Always);
                 }
             }
-            (vec![straight(190.0)], 50.0)
+            l
         }
         "ControlLoss" => {
-            bypass_d = None;
-            control_loss = Some(ControlLoss { from_s: 65.0 * k, to_s: 65.0 * k + 24.0, peak_rad_s: 0.3 });
+            let mut l = Layout::new(vec![b.straight(60.0), turn(10.0, 200.0), b.straight(120.0)], 60.0);
+            l.bypass_d = None;
+            l.control_loss = Some(ControlLoss { from_s: 65.0 * k, to_s: 65.0 * k + 24.0, peak_rad_s: 0.3 });
             b.actor(kinds::SEDAN, Motion::Lane { s0: 35.0 * k, d: 0.0, speed: 11.0 }, Trigger::Always);
             b.flow(-w, 12.0, &[-30.0, 50.0]);
-            (vec![straight(60.0), turn(10.0, 200.0), straight(120.0)], 60.0)
+            l
         }
+        other => unreachable!("scenario {other} is missing from the scene table"),
+    }
+}
+
+/// Traffic-sign routes: junction turns at lights or stop signs, with crossing traffic.
+fn traffic_sign(route: &RouteSpec, b: &mut Builder, lid: i64) -> Layout {
+    let k = b.scale;
+    let w = LANE_WIDTH_M;
+    match route.scenario {
         "SignalizedJunctionLeftTurn" | "NonSignalizedJunctionLeftTurn" => {
-            bypass_d = None;
-            lanes = two_way();
+            let mut l = Layout::new(vec![b.straight(55.0), turn(-90.0, 11.0), b.straight(65.0)], 40.0);
+            l.bypass_d = None;
+            l.lanes = two_way();
             let a = 55.0 * k;
-            junction = Some((a - 2.0, a + 17.3 + 4.0));
+            l.junction = Some((a - 2.0, a + 17.3 + 4.0));
             if route.scenario.starts_with("Signalized") {
-                lights.push(light(lid, a - 2.0, true, 7.0, 0.0));
-                lights.push(light(lid + 1, a + 12.0, false, 14.0, 10.0));
+                l.lights.push(light_spec(lid, a - 2.0, true, 7.0, 0.0));
+                l.lights.push(light_spec(lid + 1, a + 12.0, false, 14.0, 10.0));
                 b.crossing_flow(&[kinds::SEDAN, kinds::SUV], a + 9.0, -60.0, 10.0, &[9.0, 12.0, 26.0, 29.0]);
             } else {
-                stops.push(StopSpec { id: lid + 5, stop_s: a - 2.0, d: 4.5 });
+                l.stops.push(StopSpec { id: lid + 5, stop_s: a - 2.0, d: 4.5 });
                 b.crossing_flow(&[kinds::SEDAN, kinds::VAN, kinds::HATCH], a + 9.0, -60.0, 11.0, &[4.0, 8.0, 9.5, 14.0, 19.0]);
             }
-            (vec![straight(55.0), turn(-90.0, 11.0), straight(65.0)], 40.0)
+            l
         }
         "NonSignalizedJunctionRightTurn" | "SignalizedJunctionRightTurn" => {
-            bypass_d = None;
-            lanes = two_way();
+            let mut l = Layout::new(vec![b.straight(55.0), turn(90.0, 9.0), b.straight(65.0)], 40.0);
+            l.bypass_d = None;
+            l.lanes = two_way();
             let a = 55.0 * k;
-            junction = Some((a - 2.0, a + 14.1 + 4.0));
+            l.junction = Some((a - 2.0, a + 14.1 + 4.0));
             if route.scenario.starts_with("Signalized") {
-                lights.push(light(lid, a - 2.0, true, 5.0, 0.0));
-                lights.push(light(lid + 1, a + 10.0, false, 14.0, 10.0));
+                l.lights.push(light_spec(lid, a - 2.0, true, 5.0, 0.0));
+                l.lights.push(light_spec(lid + 1, a + 10.0, false, 14.0, 10.0));
                 b.crossing_flow(&[kinds::SEDAN, kinds::TRUCK], a + 6.0, -60.0, 10.0, &[8.0, 11.0, 24.0]);
                 b.actor(kinds::PEDESTRIAN, Motion::Cross { s: a + 14.1 + 3.0, d0: 6.0, d1: -9.0, speed: 1.3 }, Trigger::Time(10.0));
             } else {
-                stops.push(StopSpec { id: lid + 5, stop_s: a - 2.0, d: 4.5 });
+                l.stops.push(StopSpec { id: lid + 5, stop_s: a - 2.0, d: 4.5 });
                 b.crossing_flow(&[kinds::SUV, kinds::SEDAN], a + 6.0, -60.0, 11.0, &[3.0, 7.0, 12.5, 17.0]);
             }
-            (vec![straight(55.0), turn(90.0, 9.0), straight(65.0)], 40.0)
+            l
         }
         "VanillaNonSignalizedTurn" => {
-            bypass_d = None;
-            lanes = two_way();
+            let mut l = Layout::new(vec![b.straight(50.0), turn(90.0, 10.0), b.straight(70.0)], 30.0);
+            l.bypass_d = None;
+            l.lanes = two_way();
             let a = 50.0 * k;
-            junction = Some((a - 2.0, a + 15.7 + 4.0));
+            l.junction = Some((a - 2.0, a + 15.7 + 4.0));
             b.actor(kinds::HATCH, Motion::Lane { s0: 22.0 * k, d: 0.0, speed: 7.5 }, Trigger::Time(1.0));
             b.crossing_flow(&[kinds::SEDAN], a + 6.0, -60.0, 10.0, &[6.0, 15.0]);
             b.flow(-w, -8.0, &[200.0]);
-            (vec![straight(50.0), turn(90.0, 10.0), straight(70.0)], 30.0)
+            l
         }
         other => unreachable!("scenario {other} is missing from the scene table"),
-    };
-    let path = Path::from_segments(origin, yaw0, &segments, 0.5);
-    let time_limit_s = path.length() / 2.5 + 40.0;
-    World {
-        path,
-        origin_z,
-        lanes,
-        bypass_d,
-        mandatory,
-        speed_limit_kmh: limit,
-        junction,
-        lights,
-        stops,
-        actors: b.actors,
-        control_loss,
-        start_speed_mps: start_speed,
-        time_limit_s,
     }
 }
 

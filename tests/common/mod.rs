@@ -5,7 +5,7 @@
 use arrow::array::{Array, BooleanArray, Float64Array, Int64Array, StringArray, StringViewArray};
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-use pdd::synth::{self, SynthParams};
+use pdd::synth::{self, SynthConfig, SynthParams};
 use std::path::{Path, PathBuf};
 
 /// Every file below `root` with its bytes, sorted by relative path.
@@ -67,7 +67,8 @@ pub fn hidden() -> indicatif::ProgressBar {
 /// A small synthetic raw PDD (32x16 images, 30 % route length) under `dir/raw`.
 pub fn make_raw(dir: &Path, drivers: usize) -> PathBuf {
     let raw = dir.join("raw");
-    let p = SynthParams { out: raw.clone(), drivers, seed: 21, image_width: 32, image_height: 16, duration_scale: 0.3, ..SynthParams::default() };
+    let config = SynthConfig { drivers, seed: 21, image_width: 32, image_height: 16, duration_scale: 0.3, ..SynthConfig::default() };
+    let p = SynthParams { out: raw.clone(), config, ..SynthParams::default() };
     synth::run(&p, &hidden()).unwrap();
     raw
 }
@@ -77,10 +78,10 @@ pub fn make_raw(dir: &Path, drivers: usize) -> PathBuf {
 /// 1 BC epoch, 20 GRPO steps).
 pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
     let mut c = pdd::pipeline::PipelineConfig { run_dir: run_dir.to_path_buf(), ..Default::default() };
-    c.synth.drivers = 4;
-    c.synth.duration_scale = 0.2;
-    c.synth.image_width = 32;
-    c.synth.image_height = 16;
+    c.synth.config.drivers = 4;
+    c.synth.config.duration_scale = 0.2;
+    c.synth.config.image_width = 32;
+    c.synth.config.image_height = 16;
     c.split.ood = 1;
     c.cluster.k = Some(2);
     let m = &mut c.encoders.model;

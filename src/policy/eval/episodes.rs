@@ -4,15 +4,16 @@
 //! cores), and the roll-outs written in the pdd-raw layout.
 
 use super::params::EvalStyle;
-use crate::artifact::Splits;
+use crate::dataset::{Dataset, Splits};
 use crate::kinematics::VehicleParams;
 use crate::policy::context::Condition;
 use crate::policy::instructions::InstructionSet;
 use crate::policy::load::LoadedPolicy;
+use crate::policy::sim_driver::{drive_many, Job};
 use crate::policy::{PolicyError, Style, Variant};
+use crate::sim::camera::Camera;
 use crate::sim::rollout::{self, LogDetail, RolloutTag};
 use crate::sim::{simulate, world, End, Episode, ReplayDriver, SimError, SimParams};
-use crate::stats::scan::Dataset;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -21,6 +22,8 @@ use std::path::Path;
 /// One driver's log of one test route.
 pub struct Replayed {
     pub route: world::LoggedRoute,
+    /// What an image policy sees on the route.
+    pub camera: Option<Camera>,
     pub detail: LogDetail,
     pub scenario_type: String,
 }
@@ -28,17 +31,8 @@ pub struct Replayed {
 /// The logs of `drivers` on the split's test routes, in (driver, route) order, and the
 /// pairs the dataset lacks; with `image`, each with its thumbnails of that size.
 pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits, image: Option<[usize; 2]>) -> Result<(Vec<Replayed>, Vec<String>), SimError> {
-    let present: std::collections::BTreeSet<(String, String)> = {
-        let df = ds
-            .routes()?
-            .select([polars::prelude::col("driver_id"), polars::prelude::col("route_id")])
-            .collect()
-            .map_err(|e| SimError::Data { path: ds.root.join("routes.parquet"), reason: e.to_string() })?;
-        let (d, r) = (crate::stats::cells::str_col(&df, "driver_id")?, crate::stats::cells::str_col(&df, "route_id")?);
-        d.into_iter().zip(r).collect()
-    };
-    let type_of: BTreeMap<&str, &str> =
-        splits.test_routes_by_type.iter().flat_map(|(t, rs)| rs.iter().map(move |r| (r.as_str(), t.as_str()))).collect();
+    let present: std::collections::BTreeSet<(String, String)> = ds.route_keys()?.into_iter().collect();
+    let type_of = splits.test_route_types();
     let pairs: Vec<(String, String)> = drivers.iter().flat_map(|d| splits.test_routes.iter().map(move |r| (d.clone(), r.clone()))).collect();
     let missing = pairs.iter().filter(|k| !present.contains(*k)).map(|(d, r)| format!("{d}/{r}")).collect();
     // Sequential: polars runs each scan on its own thread pool (called from rayon's
@@ -48,12 +42,10 @@ pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits, image: Opt
         .filter(|k| present.contains(*k))
         .map(|(d, r)| {
             let route = world::load(ds, d, r)?;
-            let route = match image {
-                Some(size) => route.with_camera(ds, size)?,
-                None => route,
-            };
+            let camera = image.map(|size| Camera::for_route(ds, &route, size)).transpose()?;
             let detail = rollout::load_detail(ds, &route)?;
-            Ok(Replayed { scenario_type: type_of.get(r.as_str()).copied().unwrap_or(detail.meta.scenario_type.as_str()).to_string(), route, detail })
+            let scenario_type = type_of.get(r.as_str()).copied().unwrap_or(detail.meta.scenario_type.as_str()).to_string();
+            Ok(Replayed { route, camera, detail, scenario_type })
         })
         .collect();
     Ok((loaded?, missing))
@@ -84,16 +76,15 @@ pub fn drive_policy(
     batch: usize,
 ) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
     let style = if policy.variant.instructed() { style } else { None };
-    let jobs: Vec<(&world::LoggedRoute, Vec<f32>)> = routes
+    let jobs: Vec<Job<'_>> = routes
         .iter()
         .map(|r| {
             let c = Condition { driver: r.route.driver.clone(), instruction: instruction(set, &r.route.scenario, style, directness) };
-            Ok((&r.route, policy.condition(z_p, &c)?))
+            Ok(Job { route: &r.route, camera: r.camera.as_ref(), cond: policy.condition(z_p, &c)? })
         })
         .collect::<Result<_, PolicyError>>()?;
     let veh = VehicleParams::default();
-    let chunks: Result<Vec<Vec<(Episode, Vec<usize>)>>, PolicyError> =
-        jobs.par_chunks(batch).map(|c| crate::sim::policy_driver::drive_many(policy, c, p, &veh)).collect();
+    let chunks: Result<Vec<Vec<(Episode, Vec<usize>)>>, PolicyError> = jobs.par_chunks(batch).map(|c| drive_many(policy, c, p, &veh)).collect();
     Ok(chunks?.into_iter().flatten().collect())
 }
 
@@ -141,7 +132,7 @@ impl EpisodeSummary {
             variant,
             style: super::style_name(style).into(),
             driver_id: e.driver.clone(),
-            split: if splits.is_ood(&e.driver) { "ood".into() } else { "id".into() },
+            split: splits.label(&e.driver).into(),
             route_id: e.route.clone(),
             scenario: r.route.scenario.clone(),
             scenario_type: r.scenario_type.clone(),

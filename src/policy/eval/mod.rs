@@ -13,22 +13,22 @@
 //! `VARIANT/STYLE`) `rollouts/SOURCE/{dataset,stats}` (and `raw` with `keep_raw`).
 
 pub mod episodes;
-pub mod errors;
+pub mod error;
 pub mod params;
 pub mod report;
 pub mod tables;
 
-pub use errors::EvalError;
-pub use params::{style_name, EvalParams, EvalStyle};
+pub use error::EvalError;
+pub use params::{style_name, EvalConfig, EvalParams, EvalStyle};
 
 use crate::align::score::SourceScore;
-use crate::artifact::Splits;
 use crate::cluster::Clusters;
 use crate::convert::{self, ConvertParams};
+use crate::dataset::{Dataset, Splits};
+use crate::error::io_at;
 use crate::policy::load::LoadedPolicy;
 use crate::policy::{files, PolicyError, Variant};
-use crate::staging::{io_at, Staging};
-use crate::stats::scan::Dataset;
+use crate::staging::{Resume, Staging};
 use episodes::{EpisodeSummary, Replayed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -100,6 +100,19 @@ pub struct SourceTiming {
     pub wall_s: f64,
 }
 
+/// The converted roll-outs of each variant's run without an instruction in EVAL_DIR, named
+/// after the variant: what `pdd align-score` scores beside the human replay.
+pub fn rollout_datasets(eval_dir: &Path) -> Result<Vec<crate::align::NamedDataset>, EvalError> {
+    let r: EvalReport = crate::files::read_json(&eval_dir.join("eval.json"))?;
+    Ok(r.sources
+        .iter()
+        .filter(|s| s.style == "none")
+        .filter_map(|s| {
+            s.variant.map(|v| crate::align::NamedDataset { name: v.as_str().to_string(), dataset: source_dir(eval_dir, &s.source).join("dataset") })
+        })
+        .collect())
+}
+
 /// The folder of a source's roll-outs under EVAL_DIR.
 pub fn source_dir(out: &Path, source: &str) -> PathBuf {
     out.join("rollouts").join(source)
@@ -123,160 +136,52 @@ fn extend_preferences(ds: &Dataset, prefs: &mut crate::policy::data::Preferences
 pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalReport, EvalError> {
     p.check()?;
     crate::staging::refuse_existing(&p.out, p.force)?;
+    let c = &p.config;
     let start = Instant::now();
     let splits_path = p.splits.clone().unwrap_or_else(|| p.policy.join(files::SPLITS));
     let splits = Splits::read(&splits_path)?;
     let clusters = p.clusters.as_deref().map(Clusters::read).transpose()?;
     let ds = Dataset::open(&p.dataset)?;
-    let variants: Vec<Variant> = if p.variants.is_empty() {
-        Variant::ALL.into_iter().filter(|v| p.policy.join(v.as_str()).join(crate::policy::train::MODEL).is_file()).collect()
-    } else {
-        p.variants.clone()
-    };
-    if variants.is_empty() && !p.human_replay {
-        return Err(PolicyError::NotAPolicy { path: p.policy.clone(), reason: "no trained variant".into() }.into());
-    }
-    let drivers: Vec<String> = if p.drivers.is_empty() {
-        let mut d: Vec<String> = splits.id_drivers.iter().chain(&splits.ood_drivers).cloned().collect();
-        d.sort();
-        d
-    } else {
-        p.drivers.clone()
-    };
-    let z_p = match &p.embeddings {
-        Some(e) => crate::augment::read_embeddings(e)?,
-        None => BTreeMap::new(),
-    };
+    let variants = variants_of(p)?;
+    let drivers: Vec<String> = if c.drivers.is_empty() { splits.all_drivers() } else { c.drivers.clone() };
+    let z_p = p.embeddings.as_deref().map(crate::dataset::embeddings::read).transpose()?.unwrap_or_default();
 
     progress.set_message("reading the logged test routes");
-    let image = if variants.is_empty() {
-        None
-    } else {
-        let cfg: crate::policy::PolicyConfig = crate::policy::read_json(&p.policy.join(files::CONFIG))?;
-        cfg.inputs.contains(&crate::policy::hyperparams::ObsInput::Image).then_some(cfg.image_size)
+    let (replayed, missing) = episodes::load_routes(&ds, &drivers, &splits, image_input(p, &variants)?)?;
+    let staging = Staging::start(&p.out, p.force, Resume::No)?;
+    let x = Ctx {
+        p,
+        splits: &splits,
+        clusters: clusters.as_ref(),
+        z_p: &z_p,
+        replayed: &replayed,
+        instructions: crate::policy::instructions::InstructionSet::builtin(),
+        dir: staging.tmp.clone(),
     };
-    let (replayed, missing) = episodes::load_routes(&ds, &drivers, &splits, image)?;
-    let staging = Staging::begin(&p.out).map_err(io_at(&p.out))?;
-    let dir = staging.tmp.clone();
-    let mut sources = Vec::new();
-    let mut results: Vec<RouteResult> = Vec::new();
-    let mut summaries: Vec<EpisodeSummary> = Vec::new();
-    let mut profiles: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    let profile_key = replayed.first().map(|r| (r.route.driver.clone(), r.route.route.clone()));
-
-    let mut plan: Vec<(Option<Variant>, EvalStyle)> = Vec::new();
-    if p.human_replay {
-        plan.push((None, None));
-    }
-    for &v in &variants {
-        plan.push((Some(v), None));
-        if v.instructed() {
-            plan.extend(p.styles.iter().map(|&s| (Some(v), Some(s))));
-        }
-    }
+    let plan = plan(c, &variants);
     progress.set_length((plan.len() * replayed.len()) as u64);
     let profile_variant =
         [Variant::Dmw, Variant::Vanilla, Variant::StyleLabel].into_iter().find(|v| variants.contains(v)).or_else(|| variants.first().copied());
-    let mut loaded: Option<(Variant, LoadedPolicy)> = None;
+    let profile_key = replayed.first().map(|r| (r.route.driver.clone(), r.route.route.clone()));
+    let (mut sources, mut results, mut summaries, mut profiles) = (Vec::new(), Vec::new(), Vec::new(), BTreeMap::new());
     let mut timing = Timing::default();
-    let instructions = crate::policy::instructions::InstructionSet::builtin();
+    let mut loaded: Option<(Variant, LoadedPolicy)> = None;
     for (variant, style) in plan {
-        let source = variant.map_or(HUMAN.to_string(), |v| format!("{}/{}", v.as_str(), style_name(style)));
-        progress.set_message(format!("simulating {source}"));
-        let source_start = Instant::now();
         if let Some(v) = variant.filter(|v| loaded.as_ref().map(|l| l.0) != Some(*v)) {
-            let mut policy = LoadedPolicy::load(&p.policy, v)?;
-            if v == Variant::PrefVector {
-                extend_preferences(&ds, &mut policy.prefs, &drivers, &splits)?;
-            }
-            loaded = Some((v, policy));
+            loaded = Some((v, load_variant(p, v, &ds, &drivers, &splits)?));
         }
-        let t = Instant::now();
-        let eps = match variant {
-            None => episodes::replay_human(&replayed, &p.sim),
-            Some(_) => {
-                let policy =
-                    loaded.as_ref().map(|l| &l.1).ok_or_else(|| PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() })?;
-                episodes::drive_policy(policy, &replayed, &z_p, &instructions, style, p.directness, &p.sim, p.batch)?
-            }
-        };
-        let sim_wall_s = t.elapsed().as_secs_f64();
-        progress.inc(replayed.len() as u64);
+        let out = run_source(&x, variant, style, loaded.as_ref().map(|l| &l.1), progress)?;
         // The speed profiles: the human replay and the first instructed variant (dmw when evaluated).
         if variant.is_none() || variant == profile_variant {
-            if let Some((d, r)) = &profile_key {
-                if let Some((e, _)) = eps.iter().find(|(e, _)| &e.driver == d && &e.route == r) {
-                    profiles.insert(
-                        if variant.is_none() { HUMAN.into() } else { style_name(style).into() },
-                        e.trace.iter().map(|row| row.speed_mps).collect(),
-                    );
-                }
+            if let Some((e, _)) = profile_key.as_ref().and_then(|(d, r)| out.episodes.iter().find(|(e, _)| &e.driver == d && &e.route == r)) {
+                let key = if variant.is_none() { HUMAN.into() } else { style_name(style).into() };
+                profiles.insert(key, e.trace.iter().map(|row| row.speed_mps).collect::<Vec<f64>>());
             }
         }
-
-        progress.set_message(format!("writing and converting {source}"));
-        let sdir = source_dir(&dir, &source);
-        let raw = sdir.join("raw");
-        std::fs::create_dir_all(&raw).map_err(io_at(&raw))?;
-        let tag = |e: &crate::sim::Episode, r: &Replayed| crate::sim::rollout::RolloutTag {
-            policy: p.policy.display().to_string(),
-            variant: variant.map_or(HUMAN.to_string(), |v| v.as_str().to_string()),
-            conditioning_driver: r.route.driver.clone(),
-            logged_driver: r.route.driver.clone(),
-            style: style_name(style).into(),
-            instruction: episodes::instruction(&instructions, &r.route.scenario, style, p.directness).map(|i| i.1),
-            reactive: p.sim.reactive,
-            end: e.end,
-            route_completion: e.route_completion,
-            driving_score: e.driving_score,
-            success: e.success,
-            infractions: e.infractions.clone(),
-        };
-        episodes::write_rollouts(&raw, &replayed, &eps, &tag)?;
-        let dataset = sdir.join("dataset");
-        let cr =
-            convert::run(&ConvertParams { raw: raw.clone(), out: dataset.clone(), ..ConvertParams::default() }, &indicatif::ProgressBar::hidden())?;
-        let convert_diagnostics =
-            cr.diagnostics_summary.iter().filter(|(a, _)| **a != convert::diagnostics::Action::DriverIncomplete).map(|(_, n)| n).sum();
-        if !p.keep_raw {
-            std::fs::remove_dir_all(&raw).map_err(io_at(&raw))?;
-        }
-        let stats = sdir.join("stats");
-        let sp = crate::stats::StatsParams {
-            dataset: dataset.clone(),
-            out: stats.clone(),
-            write_dataset_stats: false,
-            ..crate::stats::StatsParams::default()
-        };
-        crate::stats::run(&sp, &indicatif::ProgressBar::hidden())?;
-        let rds = Dataset::open(&dataset)?;
-        let (alignment, assigned) = match &clusters {
-            Some(c) => {
-                let (s, rows) = crate::align::score_dataset(&rds, &source, c, &splits, None)?;
-                (Some(s), rows)
-            }
-            None => (None, Vec::new()),
-        };
-        let rs = tables::route_results(&source, style, &stats, &eps, &replayed, &splits, &assigned)?;
-        summaries.extend(eps.iter().zip(&replayed).map(|((e, cells), r)| EpisodeSummary::of(&source, variant, style, e, cells, r, &splits)));
-        results.extend(rs);
-        let sim_time_s: f64 = eps.iter().map(|(e, _)| e.sim_time_s).sum();
-        timing.sources.push(SourceTiming {
-            source: source.clone(),
-            sim_wall_s,
-            real_time_factor: sim_time_s / sim_wall_s.max(1e-9),
-            wall_s: source_start.elapsed().as_secs_f64(),
-        });
-        sources.push(SourceRun {
-            source,
-            variant,
-            style: style_name(style).into(),
-            episodes: eps.len(),
-            sim_time_s,
-            frames: cr.counts.frames,
-            convert_diagnostics,
-            alignment,
-        });
+        results.extend(out.results);
+        summaries.extend(out.summaries);
+        timing.sources.push(out.timing);
+        sources.push(out.run);
     }
 
     progress.set_message("tables and report");
@@ -287,10 +192,10 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         dataset: p.dataset.display().to_string(),
         splits: splits_path.display().to_string(),
         clusters: p.clusters.as_ref().map(|c| c.display().to_string()),
-        reactive: p.sim.reactive,
-        directness: p.directness,
+        reactive: c.sim.reactive,
+        directness: c.directness,
         ood_drivers: drivers.iter().filter(|d| splits.is_ood(d)).cloned().collect(),
-        drivers,
+        drivers: drivers.clone(),
         test_routes: splits.test_routes.clone(),
         missing,
         sim_time_s: sources.iter().map(|s| s.sim_time_s).sum(),
@@ -304,7 +209,168 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     report.timing.real_time_factor = report.sim_time_s / report.timing.sim_wall_s.max(1e-9);
     let profile_title = profile_key.map(|(d, r)| format!("{d} on {r}"));
     report.timing.wall_s = start.elapsed().as_secs_f64();
-    report::write(&dir, &mut report, &summaries, &profiles, profile_title.as_deref())?;
-    staging.finish().map_err(io_at(&p.out))?;
+    report::write(&x.dir, &mut report, &summaries, &profiles, profile_title.as_deref())?;
+    staging.finish()?;
     Ok(report)
+}
+
+/// The thumbnail size the policy's variants read (None without the image input, or with
+/// no variant to evaluate).
+fn image_input(p: &EvalParams, variants: &[Variant]) -> Result<Option<[usize; 2]>, EvalError> {
+    if variants.is_empty() {
+        return Ok(None);
+    }
+    let cfg: crate::policy::PolicyConfig = crate::policy::read_json(&p.policy.join(files::CONFIG))?;
+    Ok(cfg.inputs.contains(&crate::policy::params::ObsInput::Image).then_some(cfg.image_size))
+}
+
+/// Variant `v` of the policy, with the preference vectors of the evaluated drivers it lacks
+/// (MORL-PD-like).
+fn load_variant(p: &EvalParams, v: Variant, ds: &Dataset, drivers: &[String], splits: &Splits) -> Result<LoadedPolicy, EvalError> {
+    let mut policy = LoadedPolicy::load(&p.policy, v)?;
+    if v == Variant::PrefVector {
+        extend_preferences(ds, &mut policy.prefs, drivers, splits)?;
+    }
+    Ok(policy)
+}
+
+/// The variants to evaluate: those named, else every variant POLICY_DIR holds.
+fn variants_of(p: &EvalParams) -> Result<Vec<Variant>, EvalError> {
+    let c = &p.config;
+    let variants: Vec<Variant> = if c.variants.is_empty() {
+        Variant::ALL.into_iter().filter(|v| p.policy.join(v.as_str()).join(crate::policy::train::MODEL).is_file()).collect()
+    } else {
+        c.variants.clone()
+    };
+    if variants.is_empty() && !c.human_replay {
+        return Err(PolicyError::NotAPolicy { path: p.policy.clone(), reason: "no trained variant".into() }.into());
+    }
+    Ok(variants)
+}
+
+/// The sources in order: the human replay, then each variant without an instruction and,
+/// for the variants that read one, under each style.
+fn plan(c: &EvalConfig, variants: &[Variant]) -> Vec<(Option<Variant>, EvalStyle)> {
+    let mut plan: Vec<(Option<Variant>, EvalStyle)> = Vec::new();
+    if c.human_replay {
+        plan.push((None, None));
+    }
+    for &v in variants {
+        plan.push((Some(v), None));
+        if v.instructed() {
+            plan.extend(c.styles.iter().map(|&s| (Some(v), Some(s))));
+        }
+    }
+    plan
+}
+
+/// What every source of an evaluation shares.
+struct Ctx<'a> {
+    p: &'a EvalParams,
+    splits: &'a Splits,
+    clusters: Option<&'a Clusters>,
+    z_p: &'a crate::dataset::embeddings::UserEmbeddings,
+    replayed: &'a [Replayed],
+    instructions: crate::policy::instructions::InstructionSet,
+    /// The staging folder of EVAL_DIR.
+    dir: PathBuf,
+}
+
+/// One source's episodes and what was measured of them.
+struct SourceOutcome {
+    episodes: Vec<(crate::sim::Episode, Vec<usize>)>,
+    run: SourceRun,
+    results: Vec<RouteResult>,
+    summaries: Vec<EpisodeSummary>,
+    timing: SourceTiming,
+}
+
+/// Simulates one source (the human replay when `variant` is None, else `policy` under
+/// `style`) on every route, then writes, converts, measures and scores its roll-outs.
+fn run_source(
+    x: &Ctx<'_>,
+    variant: Option<Variant>,
+    style: EvalStyle,
+    policy: Option<&LoadedPolicy>,
+    progress: &indicatif::ProgressBar,
+) -> Result<SourceOutcome, EvalError> {
+    let (p, c) = (x.p, &x.p.config);
+    let source = variant.map_or(HUMAN.to_string(), |v| format!("{}/{}", v.as_str(), style_name(style)));
+    progress.set_message(format!("simulating {source}"));
+    let source_start = Instant::now();
+    let t = Instant::now();
+    let eps = match (variant, policy) {
+        (None, _) => episodes::replay_human(x.replayed, &c.sim),
+        (Some(_), Some(policy)) => episodes::drive_policy(policy, x.replayed, x.z_p, &x.instructions, style, c.directness, &c.sim, c.batch)?,
+        (Some(_), None) => return Err(PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() }.into()),
+    };
+    let sim_wall_s = t.elapsed().as_secs_f64();
+    progress.inc(x.replayed.len() as u64);
+
+    progress.set_message(format!("writing and converting {source}"));
+    let sdir = source_dir(&x.dir, &source);
+    let tag = |e: &crate::sim::Episode, r: &Replayed| crate::sim::rollout::RolloutTag {
+        policy: p.policy.display().to_string(),
+        variant: variant.map_or(HUMAN.to_string(), |v| v.as_str().to_string()),
+        conditioning_driver: r.route.driver.clone(),
+        logged_driver: r.route.driver.clone(),
+        style: style_name(style).into(),
+        instruction: episodes::instruction(&x.instructions, &r.route.scenario, style, c.directness).map(|i| i.1),
+        reactive: c.sim.reactive,
+        end: e.end,
+        route_completion: e.route_completion,
+        driving_score: e.driving_score,
+        success: e.success,
+        infractions: e.infractions.clone(),
+    };
+    let (frames, convert_diagnostics) = convert_rollouts(x, &sdir, &eps, &tag)?;
+    let stats = sdir.join("stats");
+    let dataset = sdir.join("dataset");
+    let sp = crate::stats::StatsParams {
+        dataset: dataset.clone(),
+        out: stats.clone(),
+        write_dataset_stats: false,
+        config: p.stats.clone(),
+        ..crate::stats::StatsParams::default()
+    };
+    crate::stats::run(&sp, &indicatif::ProgressBar::hidden())?;
+    let (alignment, assigned) = match x.clusters {
+        Some(cl) => {
+            let (s, rows) = crate::align::score_dataset(&Dataset::open(&dataset)?, &source, cl, x.splits, None)?;
+            (Some(s), rows)
+        }
+        None => (None, Vec::new()),
+    };
+    let results = tables::route_results(&source, style, &stats, p.stats.comfort_mode, &eps, x.replayed, x.splits, &assigned)?;
+    let summaries = eps.iter().zip(x.replayed).map(|((e, cells), r)| EpisodeSummary::of(&source, variant, style, e, cells, r, x.splits)).collect();
+    let sim_time_s: f64 = eps.iter().map(|(e, _)| e.sim_time_s).sum();
+    let timing = SourceTiming {
+        source: source.clone(),
+        sim_wall_s,
+        real_time_factor: sim_time_s / sim_wall_s.max(1e-9),
+        wall_s: source_start.elapsed().as_secs_f64(),
+    };
+    let run = SourceRun { source, variant, style: style_name(style).into(), episodes: eps.len(), sim_time_s, frames, convert_diagnostics, alignment };
+    Ok(SourceOutcome { episodes: eps, run, results, summaries, timing })
+}
+
+/// Writes a source's episodes as raw roll-outs under `sdir/raw` and converts them into
+/// `sdir/dataset` (the raw folder is removed unless kept): (frames converted, diagnostics
+/// other than the expected missing questionnaires).
+fn convert_rollouts(
+    x: &Ctx<'_>,
+    sdir: &Path,
+    eps: &[(crate::sim::Episode, Vec<usize>)],
+    tag: &(dyn Fn(&crate::sim::Episode, &Replayed) -> crate::sim::rollout::RolloutTag + Sync),
+) -> Result<(u64, usize), EvalError> {
+    let raw = sdir.join("raw");
+    std::fs::create_dir_all(&raw).map_err(io_at(&raw))?;
+    episodes::write_rollouts(&raw, x.replayed, eps, tag)?;
+    let cr =
+        convert::run(&ConvertParams { raw: raw.clone(), out: sdir.join("dataset"), ..ConvertParams::default() }, &indicatif::ProgressBar::hidden())?;
+    let diagnostics = cr.diagnostics_summary.iter().filter(|(a, _)| **a != convert::diagnostics::Action::DriverIncomplete).map(|(_, n)| n).sum();
+    if !x.p.config.keep_raw {
+        std::fs::remove_dir_all(&raw).map_err(io_at(&raw))?;
+    }
+    Ok((cr.counts.frames, diagnostics))
 }

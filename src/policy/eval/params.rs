@@ -1,8 +1,12 @@
-//! What `pdd policy eval` runs: which variants, styles and drivers, on which routes, and
-//! how the simulator behaves. Serde with documented defaults, checked before anything runs.
+//! What `pdd policy eval` runs: [`EvalConfig`], which variants, styles and drivers and how
+//! the simulator behaves (the pipeline's `[policy_eval]` section), and [`EvalParams`], the
+//! policy, the datasets and artifacts it reads, and the definitions the roll-outs are
+//! measured with. Checked before anything runs.
 
-use crate::policy::{PolicyError, Style, Variant};
+use crate::error::{ensure, ParamError};
+use crate::policy::{Style, Variant};
 use crate::sim::SimParams;
+use crate::stats::StatsConfig;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -14,6 +18,59 @@ pub fn style_name(s: EvalStyle) -> &'static str {
     s.map_or("none", Style::as_str)
 }
 
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Variants to evaluate; empty: every variant the policy folder holds.
+    pub variants: Vec<Variant>,
+    /// Styles for the variants that read instructions (the others run without one); the
+    /// run without an instruction always comes first.
+    pub styles: Vec<Style>,
+    /// Which of a style's three instructions: 0 explicit, 1 implicit, 2 very implicit.
+    pub directness: usize,
+    /// Conditioning drivers; empty: every in- and out-of-distribution driver of the split.
+    pub drivers: Vec<String>,
+    /// Also replay each driver's logged controls (the human replay: the ceiling row).
+    pub human_replay: bool,
+    /// Episodes advanced in lock step through one batched network call.
+    pub batch: usize,
+    /// Keep the raw roll-outs (pdd-raw layout) beside their converted datasets.
+    pub keep_raw: bool,
+    /// The closed loop.
+    pub sim: SimParams,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            variants: Vec::new(),
+            styles: Style::ALL.to_vec(),
+            directness: 0,
+            drivers: Vec::new(),
+            human_replay: true,
+            batch: 64,
+            keep_raw: false,
+            sim: SimParams::default(),
+        }
+    }
+}
+
+impl EvalConfig {
+    pub fn check(&self) -> Result<(), ParamError> {
+        ensure(self.directness <= 2, "directness", || format!("{} (0 explicit, 1 implicit, 2 very implicit)", self.directness))?;
+        ensure(self.batch > 0, "batch", || "must be at least 1".into())?;
+        let s = &self.sim;
+        ensure(s.timeout_factor >= 0.0, "sim.timeout_factor", || "must be 0 or positive".into())?;
+        ensure(s.timeout_margin_s >= 0.0, "sim.timeout_margin_s", || "must be 0 or positive".into())?;
+        ensure(s.completion_tolerance_m >= 0.0, "sim.completion_tolerance_m", || "must be 0 or positive".into())?;
+        let mut seen = std::collections::BTreeSet::new();
+        if let Some(v) = self.variants.iter().find(|v| !seen.insert(**v)) {
+            return Err(ParamError::new("variants", format!("{} is listed twice", v.as_str())));
+        }
+        Ok(())
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EvalParams {
@@ -21,7 +78,7 @@ pub struct EvalParams {
     pub policy: PathBuf,
     /// The converted dataset whose test routes are replayed.
     pub dataset: PathBuf,
-    /// `splits.json` (test routes, in- and out-of-distribution drivers). Default: the one
+    /// `splits.json` (test routes, in- and out-of-distribution drivers); unset: the one
     /// POLICY_DIR was trained with.
     pub splits: Option<PathBuf>,
     /// EMB_DIR of `pdd encoders embed`: z_p of every conditioning driver (dmw, vanilla).
@@ -29,23 +86,11 @@ pub struct EvalParams {
     /// `pdd cluster`'s output: with it every roll-out gets its Alignment Score.
     pub clusters: Option<PathBuf>,
     pub out: PathBuf,
-    /// Variants to evaluate. Default: every variant POLICY_DIR holds.
-    pub variants: Vec<Variant>,
-    /// Styles for the variants that read instructions (the others run without one).
-    /// Default: all three; the run without an instruction always comes first.
-    pub styles: Vec<Style>,
-    /// Which of a style's three instructions: 0 explicit, 1 implicit, 2 very implicit. Default 0.
-    pub directness: usize,
-    /// Conditioning drivers. Default: every in- and out-of-distribution driver of the split.
-    pub drivers: Vec<String>,
-    /// Also replay each driver's logged controls (the human replay: the ceiling). Default true.
-    pub human_replay: bool,
-    /// Episodes advanced in lock step through one batched network call. Default 64.
-    pub batch: usize,
-    /// Keep the raw roll-outs (pdd-raw layout) beside their converted datasets. Default false.
-    pub keep_raw: bool,
-    pub sim: SimParams,
     pub force: bool,
+    /// The statistics the roll-outs are measured with (the pipeline's `[stats]`).
+    pub stats: StatsConfig,
+    #[serde(flatten)]
+    pub config: EvalConfig,
 }
 
 impl Default for EvalParams {
@@ -57,36 +102,16 @@ impl Default for EvalParams {
             embeddings: None,
             clusters: None,
             out: PathBuf::from("pdd-policy-eval"),
-            variants: Vec::new(),
-            styles: Style::ALL.to_vec(),
-            directness: 0,
-            drivers: Vec::new(),
-            human_replay: true,
-            batch: 64,
-            keep_raw: false,
-            sim: SimParams::default(),
             force: false,
+            stats: StatsConfig::default(),
+            config: EvalConfig::default(),
         }
     }
 }
 
 impl EvalParams {
-    pub fn check(&self) -> Result<(), PolicyError> {
-        let bad = |field: &'static str, reason: String| Err(PolicyError::Params { field, reason });
-        if self.directness > 2 {
-            return bad("directness", format!("{} (0 explicit, 1 implicit, 2 very implicit)", self.directness));
-        }
-        if self.batch == 0 {
-            return bad("batch", "must be at least 1".into());
-        }
-        let s = &self.sim;
-        if !(s.timeout_factor >= 0.0 && s.timeout_margin_s >= 0.0 && s.completion_tolerance_m >= 0.0) {
-            return bad("sim", "timeout_factor, timeout_margin_s and completion_tolerance_m must be >= 0".into());
-        }
-        let mut seen = std::collections::BTreeSet::new();
-        if let Some(v) = self.variants.iter().find(|v| !seen.insert(**v)) {
-            return bad("variants", format!("{} is listed twice", v.as_str()));
-        }
-        Ok(())
+    pub fn check(&self) -> Result<(), ParamError> {
+        self.config.check()?;
+        self.stats.check()
     }
 }

@@ -3,9 +3,10 @@
 //! route under each style (the paper's Fig. 5 kind) and the Alignment Score per driver.
 
 use super::episodes::EpisodeSummary;
-use super::tables::{method_name, Summary, METRICS, TABLE1_METRICS};
+use super::tables::{method_name, Summary};
 use super::{EvalError, EvalReport};
-use crate::staging::io_at;
+use crate::error::io_at;
+use crate::stats::metrics::{in_order, TABLE1_ORDER, TABLE2_ORDER};
 use crate::stats::plots::{esc, header, line_panel};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -55,7 +56,7 @@ fn f(v: Option<f64>, digits: usize) -> String {
 
 fn summary_cells(s: &Summary) -> Vec<String> {
     let mut c = vec![s.episodes.to_string(), f(s.driving_score, 1), f(s.success_rate_pct, 1)];
-    c.extend(METRICS.iter().map(|(_, k, _)| f(s.metrics.get(*k).copied().flatten(), 2)));
+    c.extend(in_order(&TABLE2_ORDER).iter().map(|m| f(s.metrics.get(m.key).copied().flatten(), 2)));
     c.push(f(s.aligned_share, 2));
     c
 }
@@ -63,7 +64,7 @@ fn summary_cells(s: &Summary) -> Vec<String> {
 /// Table 2: per method and style.
 pub fn table2(r: &EvalReport) -> Grid {
     let mut header = vec!["Method".to_string(), "Style".into(), "Episodes".into(), "DS".into(), "SR (%)".into()];
-    header.extend(METRICS.iter().map(|(_, _, l)| l.to_string()));
+    header.extend(in_order(&TABLE2_ORDER).iter().map(|m| m.short_label.to_string()));
     header.push("In own cluster".into());
     let rows = r
         .tables
@@ -87,8 +88,7 @@ pub fn table2(r: &EvalReport) -> Grid {
 pub fn table1(r: &EvalReport) -> Grid {
     let styles = ["none", "conservative", "neutral", "aggressive"];
     let mut header = vec!["Driver".to_string(), "Split".into(), "Scenario type".into(), "DS".into()];
-    let label = |k: &str| METRICS.iter().find(|m| m.1 == k).map_or(k.to_string(), |m| m.2.to_string());
-    header.extend(TABLE1_METRICS.iter().map(|k| label(k)));
+    header.extend(in_order(&TABLE1_ORDER).iter().map(|m| m.short_label.to_string()));
     header.push("AS".into());
     let arrow = |by: &BTreeMap<String, Summary>, get: &dyn Fn(&Summary) -> Option<f64>, digits: usize| {
         let vals: Vec<String> = styles.iter().filter_map(|s| by.get(*s)).map(|s| f(get(s), digits)).collect();
@@ -104,7 +104,7 @@ pub fn table1(r: &EvalReport) -> Grid {
         .iter()
         .map(|t| {
             let mut c = vec![t.driver_id.clone(), t.split.to_uppercase(), t.scenario_type.clone(), arrow(&t.by_style, &|s| s.driving_score, 1)];
-            for k in TABLE1_METRICS {
+            for k in TABLE1_ORDER {
                 c.push(arrow(&t.by_style, &|s| s.metrics.get(k).copied().flatten(), 2));
             }
             c.push(arrow(&t.by_style, &|s| s.aligned_share, 2));
@@ -272,7 +272,7 @@ pub fn write(
     let mut files = Vec::new();
     let mut lines = String::new();
     for e in episodes {
-        lines.push_str(&serde_json::to_string(e)?);
+        lines.push_str(&serde_json::to_string(e).expect("episode summaries serialize"));
         lines.push('\n');
     }
     put("episodes.jsonl", lines.as_bytes())?;
@@ -289,7 +289,7 @@ pub fn write(
         files.push("plots/alignment_by_driver.svg".into());
         plots.push(svg);
     }
-    put("timing.json", &serde_json::to_vec_pretty(&r.timing)?)?;
+    put("timing.json", &serde_json::to_vec_pretty(&r.timing).expect("timing serializes"))?;
     files.push("timing.json".into());
     files.extend(["eval.md".to_string(), "eval.html".into(), "eval.json".into()]);
     r.files = files;
@@ -300,6 +300,6 @@ pub fn write(
         html_body(r, &plots)
     );
     put("eval.html", page.as_bytes())?;
-    put("eval.json", &serde_json::to_vec_pretty(r)?)?;
+    put("eval.json", &serde_json::to_vec_pretty(r).expect("the report serializes"))?;
     Ok(())
 }

@@ -7,29 +7,14 @@ use super::episodes::Replayed;
 use super::params::{style_name, EvalStyle};
 use super::{EvalError, SourceRun, HUMAN};
 use crate::align::score::Assigned;
-use crate::artifact::Splits;
+use crate::b2d::comfort::ComfortMode;
+use crate::dataset::{stats_tables, Splits};
 use crate::policy::Variant;
 use crate::sim::{End, Episode};
-use crate::stats::cells::{f64_col, str_col};
-use crate::stats::error::PolarsContext;
-use polars::prelude::*;
+use crate::stats::metrics::METRICS;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
-
-/// The metrics of the paper's tables: (route_stats column, key, label).
-pub const METRICS: [(&str, &str, &str); 7] = [
-    ("efficiency_pct", "efficiency_pct", "Efficiency (%)"),
-    ("comfort_corrected", "comfort", "Comfort"),
-    ("speed_mean_mps", "speed_mps", "Speed (m/s)"),
-    ("abs_accel_lon_mean_mps2", "acceleration_mps2", "Accel. (m/s²)"),
-    ("lane_changes", "lane_changes", "LC"),
-    ("headway_mean_m", "headway_m", "Headway (m)"),
-    ("travel_time_s", "travel_time_s", "TT (s)"),
-];
-
-/// The metrics of Table 1 (a subset of [`METRICS`] keys).
-pub const TABLE1_METRICS: [&str; 3] = ["speed_mps", "acceleration_mps2", "headway_m"];
 
 /// One roll-out's outcome and statistics.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -49,25 +34,24 @@ pub struct RouteResult {
     pub aligned: Option<bool>,
 }
 
-/// The results of one source from its episodes, its stats folder and its scored roll-outs.
+/// The results of one source from its episodes, its stats folder (the paper's metrics per
+/// roll-out, Comfort as `mode` says) and its scored roll-outs.
+#[allow(clippy::too_many_arguments)]
 pub fn route_results(
     source: &str,
     style: EvalStyle,
     stats: &Path,
+    mode: ComfortMode,
     eps: &[(Episode, Vec<usize>)],
     routes: &[Replayed],
     splits: &Splits,
     assigned: &[Assigned],
 ) -> Result<Vec<RouteResult>, EvalError> {
-    let path = stats.join("route_stats.parquet");
-    let df = LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(&path)?.collect().at(&path)?;
-    let (d, r) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?);
-    let cols: Vec<Vec<Option<f64>>> = METRICS.iter().map(|(c, _, _)| f64_col(&df, c)).collect::<Result<_, _>>()?;
-    let mut by_key: BTreeMap<(String, String), BTreeMap<String, Option<f64>>> = BTreeMap::new();
-    for i in 0..df.height() {
-        let m = METRICS.iter().zip(&cols).map(|((_, k, _), c)| (k.to_string(), c[i].filter(|v| v.is_finite()))).collect();
-        by_key.insert((d[i].clone(), r[i].clone()), m);
-    }
+    let columns: Vec<&str> = METRICS.iter().map(|m| m.route_column(mode)).collect();
+    let by_key: BTreeMap<(String, String), BTreeMap<String, Option<f64>>> = stats_tables::route_values(stats, &columns)?
+        .into_iter()
+        .map(|(k, v)| (k, METRICS.iter().zip(v).map(|(m, x)| (m.key.to_string(), x.filter(|x| x.is_finite()))).collect()))
+        .collect();
     let hits: BTreeMap<(&str, &str), bool> = assigned.iter().map(|a| ((a.driver_id.as_str(), a.route_id.as_str()), a.hit())).collect();
     Ok(eps
         .iter()
@@ -76,7 +60,7 @@ pub fn route_results(
             source: source.into(),
             style: style_name(style).into(),
             driver_id: e.driver.clone(),
-            split: if splits.is_ood(&e.driver) { "ood".into() } else { "id".into() },
+            split: splits.label(&e.driver).into(),
             route_id: e.route.clone(),
             scenario_type: rp.scenario_type.clone(),
             end: e.end,
@@ -125,10 +109,11 @@ fn summary(rs: &[&RouteResult]) -> Summary {
         // Travel time only means something for a route driven to its end.
         metrics: METRICS
             .iter()
-            .map(|(_, k, _)| {
+            .map(|m| m.key)
+            .map(|k| {
                 (
                     k.to_string(),
-                    mean(rs.iter().filter(|r| *k != "travel_time_s" || r.end == End::Completed).map(|r| r.metrics.get(*k).copied().flatten())),
+                    mean(rs.iter().filter(|r| k != "travel_time_s" || r.end == End::Completed).map(|r| r.metrics.get(k).copied().flatten())),
                 )
             })
             .collect(),

@@ -5,15 +5,9 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum EncodersError {
     #[error(transparent)]
-    Dataset(#[from] crate::stats::StatsError),
-    #[error(transparent)]
-    Artifact(#[from] crate::artifact::ArtifactError),
+    Dataset(#[from] crate::dataset::DatasetError),
     #[error(transparent)]
     Split(#[from] crate::split::SplitError),
-    #[error("invalid parameter `{field}`: {reason}")]
-    Params { field: &'static str, reason: String },
-    #[error("{path}: {reason}")]
-    Config { path: PathBuf, reason: String },
     #[error("tokenizer: {0}")]
     Tokenizer(String),
     #[error("{path}: pretrained backbone: {reason}")]
@@ -25,7 +19,7 @@ pub enum EncodersError {
     #[error("tensor computation: {0}")]
     Candle(#[from] candle_core::Error),
     #[error(transparent)]
-    Output(#[from] crate::staging::OutputError),
-    #[error("{0}")]
-    Json(#[from] serde_json::Error),
+    Params(#[from] crate::error::ParamError),
+    #[error(transparent)]
+    Common(#[from] crate::error::CommonError),
 }

@@ -6,6 +6,8 @@ pub enum EvalError {
     Policy(#[from] crate::policy::PolicyError),
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
+    #[error(transparent)]
+    Dataset(#[from] crate::dataset::DatasetError),
     #[error("converting the roll-outs: {0}")]
     Convert(#[from] crate::convert::ConvertError),
     #[error("statistics of the roll-outs: {0}")]
@@ -13,13 +15,7 @@ pub enum EvalError {
     #[error("alignment score: {0}")]
     Align(#[from] crate::align::AlignError),
     #[error(transparent)]
-    Cluster(#[from] crate::cluster::ClusterError),
+    Params(#[from] crate::error::ParamError),
     #[error(transparent)]
-    Artifact(#[from] crate::artifact::ArtifactError),
-    #[error(transparent)]
-    Augment(#[from] crate::augment::AugmentError),
-    #[error(transparent)]
-    Output(#[from] crate::staging::OutputError),
-    #[error("{0}")]
-    Json(#[from] serde_json::Error),
+    Common(#[from] crate::error::CommonError),
 }

@@ -5,19 +5,11 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
     #[error(transparent)]
-    Dataset(#[from] crate::stats::StatsError),
-    #[error(transparent)]
-    Artifact(#[from] crate::artifact::ArtifactError),
+    Dataset(#[from] crate::dataset::DatasetError),
     #[error(transparent)]
     Split(#[from] crate::split::SplitError),
     #[error(transparent)]
-    Augment(#[from] crate::augment::AugmentError),
-    #[error(transparent)]
     Encoders(#[from] crate::encoders::EncodersError),
-    #[error("invalid parameter `{field}`: {reason}")]
-    Params { field: &'static str, reason: String },
-    #[error("{path}: {reason}")]
-    Config { path: PathBuf, reason: String },
     #[error("{path}: {reason}")]
     Table { path: PathBuf, reason: String },
     #[error("{path}: {reason}")]
@@ -27,7 +19,7 @@ pub enum PolicyError {
     #[error("tensor computation: {0}")]
     Candle(#[from] candle_core::Error),
     #[error(transparent)]
-    Output(#[from] crate::staging::OutputError),
-    #[error("{0}")]
-    Json(#[from] serde_json::Error),
+    Params(#[from] crate::error::ParamError),
+    #[error(transparent)]
+    Common(#[from] crate::error::CommonError),
 }

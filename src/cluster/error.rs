@@ -3,17 +3,13 @@
 #[derive(Debug, thiserror::Error)]
 pub enum ClusterError {
     #[error(transparent)]
-    Dataset(#[from] crate::stats::StatsError),
-    #[error(transparent)]
-    Artifact(#[from] crate::artifact::ArtifactError),
-    #[error("invalid parameter `{field}`: {reason}")]
-    Params { field: &'static str, reason: String },
+    Dataset(#[from] crate::dataset::DatasetError),
     #[error("unknown feature `{name}`; available: {available}")]
     UnknownFeature { name: String, available: String },
     #[error("k-means: {0}")]
     KMeans(String),
     #[error(transparent)]
-    Output(#[from] crate::staging::OutputError),
-    #[error("{0}")]
-    Json(#[from] serde_json::Error),
+    Params(#[from] crate::error::ParamError),
+    #[error(transparent)]
+    Common(#[from] crate::error::CommonError),
 }

@@ -1,73 +1,15 @@
-//! The driver / route split (`splits.json`) and the metadata every trained artifact keeps
-//! beside itself (`artifact.json`): which split it names and which drivers and routes it
-//! learned from, so that `pdd validate` can report leakage into the test set.
+//! `artifact.json`, the metadata every trained artifact keeps beside itself: which split it
+//! names and which drivers and routes it learned from, so that `pdd validate` can report
+//! leakage into the test set.
 
+use super::error::DatasetError;
+use super::splits::Splits;
+use crate::error::io_at;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, BTreeSet};
-use std::path::{Path, PathBuf};
+use std::collections::BTreeSet;
+use std::path::Path;
 
-pub const SPLITS_FORMAT: &str = "pdd-splits/1";
 pub const ARTIFACT_FILE: &str = "artifact.json";
-
-/// `splits.json`: in-distribution / out-of-distribution drivers and train / test routes
-/// (the same routes for every driver).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Splits {
-    pub format: String,
-    pub seed: u64,
-    pub dataset: String,
-    pub id_drivers: Vec<String>,
-    pub ood_drivers: Vec<String>,
-    pub train_routes: Vec<String>,
-    pub test_routes: Vec<String>,
-    /// Test routes of each scenario type.
-    pub test_routes_by_type: BTreeMap<String, Vec<String>>,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum ArtifactError {
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
-    #[error("{path}: {reason}")]
-    Invalid { path: PathBuf, reason: String },
-}
-
-/// A configuration file: TOML when it ends in `.toml`, else JSON (a JSON error names the
-/// field). The error is the reason, for the caller to attach to the path.
-pub fn read_config_file<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-    if path.extension().is_some_and(|e| e == "toml") {
-        toml::from_str(&text).map_err(|e| e.to_string())
-    } else {
-        let mut de = serde_json::Deserializer::from_str(&text);
-        serde_path_to_error::deserialize(&mut de).map_err(|e| format!("field `{}`: {}", e.path(), e.inner()))
-    }
-}
-
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ArtifactError> {
-    let bytes = std::fs::read(path).map_err(|e| ArtifactError::Io { path: path.to_path_buf(), source: e })?;
-    let mut de = serde_json::Deserializer::from_slice(&bytes);
-    serde_path_to_error::deserialize(&mut de)
-        .map_err(|e| ArtifactError::Invalid { path: path.to_path_buf(), reason: format!("field `{}`: {}", e.path(), e.inner()) })
-}
-
-impl Splits {
-    pub fn read(path: &Path) -> Result<Self, ArtifactError> {
-        let s: Splits = read_json(path)?;
-        if s.format != SPLITS_FORMAT {
-            return Err(ArtifactError::Invalid { path: path.to_path_buf(), reason: format!("format `{}`, expected `{SPLITS_FORMAT}`", s.format) });
-        }
-        Ok(s)
-    }
-
-    pub fn is_test_route(&self, route: &str) -> bool {
-        self.test_routes.iter().any(|r| r == route)
-    }
-
-    pub fn is_ood(&self, driver: &str) -> bool {
-        self.ood_drivers.iter().any(|d| d == driver)
-    }
-}
 
 /// `artifact.json` of a trained artifact (clusters, encoders, policies).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -87,8 +29,8 @@ pub struct ArtifactMeta {
 }
 
 impl ArtifactMeta {
-    pub fn read(dir: &Path) -> Result<Self, ArtifactError> {
-        read_json(&dir.join(ARTIFACT_FILE))
+    pub fn read(dir: &Path) -> Result<Self, DatasetError> {
+        Ok(crate::files::read_json(&dir.join(ARTIFACT_FILE))?)
     }
 }
 
@@ -123,10 +65,10 @@ pub fn check_leakage(meta: &ArtifactMeta, splits: &Splits, splits_bytes: &[u8]) 
 }
 
 /// Checks the artifact in `dir` against the split file it names.
-pub fn validate_artifact(dir: &Path) -> Result<(ArtifactMeta, Vec<Leak>), ArtifactError> {
+pub fn validate_artifact(dir: &Path) -> Result<(ArtifactMeta, Vec<Leak>), DatasetError> {
     let meta = ArtifactMeta::read(dir)?;
     let path = Path::new(&meta.splits);
-    let bytes = std::fs::read(path).map_err(|e| ArtifactError::Io { path: path.to_path_buf(), source: e })?;
+    let bytes = std::fs::read(path).map_err(io_at(path))?;
     let splits = Splits::read(path)?;
     let leaks = check_leakage(&meta, &splits, &bytes);
     Ok((meta, leaks))
@@ -135,6 +77,8 @@ pub fn validate_artifact(dir: &Path) -> Result<(ArtifactMeta, Vec<Leak>), Artifa
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dataset::splits::SPLITS_FORMAT;
+    use std::collections::BTreeMap;
 
     fn splits() -> Splits {
         Splits {

@@ -1,19 +1,19 @@
-//! A trained policy at the wheel: each frame its state features are built from the
-//! simulated ego (speed, accelerations and yaw rate from the last frame, the front vehicle
-//! among the replayed actors, headway and TTC from them) and from the log at the nearest
-//! place along the path (speed limit, the expert's target speed, junction); route target
-//! points are taken on the logged path (see [`targets_of`]). The same features `pdd policy
-//! train` learned from; a policy with the image input sees the route's camera
-//! ([`super::camera`]).
+//! A trained policy at the wheel of the simulator, through its [`Driver`] trait: each frame
+//! its state features are built from the simulated ego (speed, accelerations and yaw rate
+//! from the last frame, the front vehicle among the replayed actors, headway and TTC from
+//! them) and from the log at the nearest place along the path (speed limit, the expert's
+//! target speed, junction); route target points are taken on the logged path
+//! ([`crate::sim::world::LoggedRoute::targets_at`]). The same features `pdd policy train`
+//! learned from; a policy with the image input sees the route's camera
+//! ([`crate::sim::camera`]).
 
-use super::engine::{Driver, Episode, Observation, Runner, SimParams};
-use super::world::LoggedRoute;
-use crate::encoders::data::StateInputs;
-use crate::geometry::to_local;
-use crate::kinematics::Pedals;
-use crate::kinematics::VehicleParams;
-use crate::policy::errors::PolicyError;
-use crate::policy::load::LoadedPolicy;
+use super::error::PolicyError;
+use super::load::LoadedPolicy;
+use crate::ego_state::StateInputs;
+use crate::kinematics::{Pedals, VehicleParams};
+use crate::sim::camera::Camera;
+use crate::sim::world::LoggedRoute;
+use crate::sim::{Driver, Episode, Observation, Runner, SimParams};
 
 pub struct PolicyDriver<'a> {
     policy: &'a LoadedPolicy,
@@ -31,32 +31,13 @@ impl<'a> PolicyDriver<'a> {
     }
 }
 
-/// Spacing of route target points (m), as in PDD's logs.
-pub const TARGET_SPACING_M: f64 = 10.0;
-
-/// The route target points of `o` in the simulated ego's frame, taken on the logged path:
-/// the first waypoint of the 10 m grid at least 5 m ahead and the one after (the spacing
-/// PDD's logs use). The simulated ego is thus guided along the path the driver drove, lane
-/// changes and overtakes included.
-pub fn targets_of(o: &Observation<'_>) -> ([f64; 2], [f64; 2]) {
-    targets_at(o.route, o.s_m, o.state.pos, o.state.yaw_rad)
-}
-
-/// The route target points of an ego at `pos`, heading `yaw_rad`, at arc length `s_m` on
-/// `route`'s path (see [`targets_of`]).
-pub fn targets_at(route: &LoggedRoute, s_m: f64, pos: crate::geometry::P2, yaw_rad: f64) -> ([f64; 2], [f64; 2]) {
-    let first = ((s_m + 5.0) / TARGET_SPACING_M).ceil() * TARGET_SPACING_M;
-    let at = |s: f64| to_local(route.path.world(s, 0.0), pos, yaw_rad);
-    (at(first), at(first + TARGET_SPACING_M))
-}
-
-/// The state features of `o` (in `encoders::data::STATE` order).
+/// The state features of `o` (in [`crate::ego_state::STATE`] order).
 pub fn state_of(o: &Observation<'_>, prev: Option<(f64, f64)>) -> [f64; 15] {
     let lf = &o.route.frames[o.log_frame];
     let dt = o.route.dt_s;
     let (v, yaw) = (o.state.speed_mps, o.state.yaw_rad);
     let (accel, yaw_rate) = prev.map_or((0.0, 0.0), |(pv, py)| ((v - pv) / dt, (yaw - py) / dt));
-    let tp = targets_of(o).0;
+    let tp = o.targets().0;
     let (dist, closing) = o.front.map_or((f64::NAN, f64::NAN), |(_, d, vf)| (d, v - vf));
     StateInputs {
         speed_mps: v,
@@ -79,14 +60,14 @@ pub fn state_of(o: &Observation<'_>, prev: Option<(f64, f64)>) -> [f64; 15] {
 fn features(policy: &LoadedPolicy, o: &Observation<'_>, prev: &mut Option<(f64, f64)>) -> ([f64; 15], f64) {
     let state = state_of(o, *prev);
     *prev = Some((o.state.speed_mps, o.state.yaw_rad));
-    let (t, n) = targets_of(o);
-    (state, crate::policy::residual::pursuit_steer(&policy.controller.vehicle, t, n))
+    let (t, n) = o.targets();
+    (state, super::residual::pursuit_steer(&policy.controller.vehicle, t, n))
 }
 
 impl Driver for PolicyDriver<'_> {
     fn act(&mut self, o: &Observation<'_>) -> Pedals {
         let (state, pursuit) = features(self.policy, o, &mut self.prev);
-        let image = o.route.camera.as_ref().map(|c| c.image(o));
+        let image = o.image();
         match self.policy.decide(&state, pursuit, &self.cond, image.as_deref()) {
             Ok(d) => {
                 self.cells.push(d.cell);
@@ -100,17 +81,24 @@ impl Driver for PolicyDriver<'_> {
     }
 }
 
+/// One episode of a batch: the route, its camera (for image policies) and the conditioning row.
+pub struct Job<'a> {
+    pub route: &'a LoggedRoute,
+    pub camera: Option<&'a Camera>,
+    pub cond: Vec<f32>,
+}
+
 /// Many episodes of one policy in lock step: every frame, the episodes still running share
-/// one network call. `jobs` are (route, conditioning row) pairs; the result holds each
-/// episode and the residual cell chosen at each of its frames, in the jobs' order. The same
-/// decisions as driving each episode alone with [`PolicyDriver`].
+/// one network call. The result holds each episode and the residual cell chosen at each of
+/// its frames, in the jobs' order. The same decisions as driving each episode alone with
+/// [`PolicyDriver`].
 pub fn drive_many(
     policy: &LoadedPolicy,
-    jobs: &[(&LoggedRoute, Vec<f32>)],
+    jobs: &[Job<'_>],
     p: &SimParams,
     vehicle: &VehicleParams,
 ) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
-    let mut runners: Vec<Runner<'_>> = jobs.iter().map(|(r, _)| Runner::new(r, p, vehicle)).collect();
+    let mut runners: Vec<Runner<'_>> = jobs.iter().map(|j| Runner::new(j.route, p, vehicle).with_camera(j.camera)).collect();
     let mut prev = vec![None; jobs.len()];
     let mut cells = vec![Vec::new(); jobs.len()];
     loop {
@@ -121,9 +109,9 @@ pub fn drive_many(
             who.push(j);
             states.push(st);
             pursuits.push(pu);
-            conds.extend_from_slice(&jobs[j].1);
-            if let Some(c) = &o.route.camera {
-                images.extend(c.image(&o));
+            conds.extend_from_slice(&jobs[j].cond);
+            if let Some(img) = o.image() {
+                images.extend(img);
             }
         }
         if who.is_empty() {

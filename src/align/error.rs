@@ -1,0 +1,13 @@
+//! Errors of `pdd align-score`.
+
+#[derive(Debug, thiserror::Error)]
+pub enum AlignError {
+    #[error(transparent)]
+    Cluster(#[from] crate::cluster::ClusterError),
+    #[error(transparent)]
+    Dataset(#[from] crate::dataset::DatasetError),
+    #[error("converting the roll-outs: {0}")]
+    Convert(#[from] crate::convert::ConvertError),
+    #[error(transparent)]
+    Common(#[from] crate::error::CommonError),
+}

@@ -1,0 +1,124 @@
+//! Parameters of `pdd cluster`: [`ClusterConfig`], the features and the k-means settings
+//! (the pipeline's `[cluster]` section, the command's flags), and [`ClusterParams`], what a
+//! run reads and writes. `check()` validates the config; [`ClusterConfig::ks`] the k values
+//! it leaves to try for a number of drivers.
+
+use crate::error::{ensure, ParamError};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// The default behaviour features: speed relative to the expert target, acceleration and
+/// braking aggressiveness (p95 and p5 of longitudinal acceleration), time headway, TTC
+/// exposure, steering activity. Any column of the statistics tables can be named
+/// (`schema/README.md`), e.g. `lane_changes_per_route`.
+pub const DEFAULT_FEATURES: [&str; 6] =
+    ["speed_over_expert_ratio", "accel_lon_p95_mps2", "accel_lon_p5_mps2", "headway_mean_s", "ttc_under_3s_frac", "abs_steer_p95"];
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, clap::Args)]
+#[serde(default, deny_unknown_fields)]
+pub struct ClusterConfig {
+    /// A fixed number of clusters; unset, k is chosen by silhouette in `k_min..=k_max`.
+    #[arg(long)]
+    #[schemars(example = 3)]
+    pub k: Option<usize>,
+    /// The smallest k the silhouette choice tries.
+    #[arg(long, default_value_t = Self::default().k_min)]
+    pub k_min: usize,
+    /// The largest k the silhouette choice tries.
+    #[arg(long, default_value_t = Self::default().k_max)]
+    pub k_max: usize,
+    /// k-means restarts (k-means++ seeding); the lowest inertia is kept.
+    #[arg(long, default_value_t = Self::default().restarts)]
+    pub restarts: usize,
+    /// k-means iterations at most.
+    #[arg(long, default_value_t = Self::default().max_iterations)]
+    pub max_iterations: u64,
+    /// k-means convergence tolerance.
+    #[arg(long, default_value_t = Self::default().tolerance)]
+    pub tolerance: f64,
+    /// Seed of the k-means++ seeding.
+    #[arg(long, default_value_t = Self::default().seed)]
+    pub seed: u64,
+    /// Behaviour features: columns of the statistics tables (`schema/README.md`;
+    /// comma-separated on the command line).
+    #[arg(long, value_delimiter = ',', default_values_t = Self::default().features)]
+    pub features: Vec<String>,
+    /// Standardize each route's features against how the in-distribution drivers drive that
+    /// route before averaging them per driver (`--no-route-normalization` turns it off).
+    #[arg(long = "no-route-normalization", action = clap::ArgAction::SetFalse)]
+    pub route_normalization: bool,
+}
+
+impl Default for ClusterConfig {
+    fn default() -> Self {
+        ClusterConfig {
+            k: None,
+            k_min: 2,
+            k_max: 6,
+            restarts: 10,
+            max_iterations: 300,
+            tolerance: 1e-6,
+            seed: 7,
+            features: DEFAULT_FEATURES.iter().map(|s| s.to_string()).collect(),
+            route_normalization: true,
+        }
+    }
+}
+
+impl ClusterConfig {
+    pub fn check(&self) -> Result<(), ParamError> {
+        ensure(!self.features.is_empty(), "features", || "name at least one feature".into())?;
+        ensure(self.restarts > 0, "restarts", || "must be at least 1".into())?;
+        ensure(self.tolerance.is_finite() && self.tolerance > 0.0, "tolerance", || format!("must be positive, got {}", self.tolerance))
+    }
+
+    /// The k values to try for `n_drivers` drivers.
+    pub fn ks(&self, n_drivers: usize) -> Result<Vec<usize>, ParamError> {
+        match self.k {
+            Some(k) if k >= 1 && k <= n_drivers => Ok(vec![k]),
+            Some(k) => Err(ParamError::new("k", format!("{k} clusters for {n_drivers} drivers"))),
+            None => {
+                // The silhouette needs 2 <= k <= n - 1.
+                let hi = self.k_max.min(n_drivers.saturating_sub(1));
+                if self.k_min < 2 || self.k_min > hi {
+                    return Err(ParamError::new(
+                        "k_range",
+                        format!("{}..{} is empty for {n_drivers} drivers (silhouette needs 2 <= k < drivers)", self.k_min, self.k_max),
+                    ));
+                }
+                Ok((self.k_min..=hi).collect())
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
+#[serde(default, deny_unknown_fields)]
+pub struct ClusterParams {
+    /// A converted dataset.
+    pub dataset: PathBuf,
+    /// `splits.json` of `pdd split`: features come from the training routes only.
+    #[arg(long, default_value_os_t = Self::default().splits)]
+    pub splits: PathBuf,
+    /// Output folder (clusters.json, pca.svg, artifact.json).
+    #[arg(long, default_value_os_t = Self::default().out)]
+    pub out: PathBuf,
+    /// Replace the output folder if it exists.
+    #[arg(long)]
+    pub force: bool,
+    #[serde(flatten)]
+    #[command(flatten)]
+    pub config: ClusterConfig,
+}
+
+impl Default for ClusterParams {
+    fn default() -> Self {
+        ClusterParams {
+            dataset: PathBuf::from("pdd-dataset"),
+            splits: PathBuf::from("splits.json"),
+            out: PathBuf::from("pdd-clusters"),
+            force: false,
+            config: ClusterConfig::default(),
+        }
+    }
+}

@@ -1,0 +1,149 @@
+//! `clusters.json` of `pdd cluster`: the drivers' clusters, the centroids and the scaler
+//! that standardizes behaviour features, the per-route references features are normalized
+//! against, and the PCA of the plot. Written by `pdd cluster`; read by `pdd align-score`, the
+//! policy evaluation and the report, which assign roll-outs to the nearest centroid.
+
+use super::error::DatasetError;
+use ndarray::{Array2, ArrayView1, Axis};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+pub const CLUSTERS_FORMAT: &str = "pdd-clusters/1";
+pub const CLUSTERS_FILE: &str = "clusters.json";
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KSelection {
+    /// `fixed` or `silhouette`.
+    pub method: String,
+    /// Mean silhouette of each k tried.
+    pub silhouette_by_k: BTreeMap<String, f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DriverAssignment {
+    pub driver_id: String,
+    /// `id` or `ood`.
+    pub split: String,
+    pub cluster: usize,
+    /// Distance to its centroid in standardized units.
+    pub distance: f64,
+    /// The driver's feature vector before standardization: the mean over its training
+    /// routes (of route-normalized values unless that is off); null where undefined
+    /// (imputed with the mean for clustering).
+    pub features: Vec<Option<f64>>,
+    pub pca: [f64; 2],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Pca {
+    pub components: Vec<Vec<f64>>,
+    pub explained_variance_ratio: [f64; 2],
+}
+
+/// `clusters.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Clusters {
+    pub format: String,
+    pub dataset: String,
+    pub splits: String,
+    pub k: usize,
+    pub k_selection: KSelection,
+    pub features: Vec<String>,
+    pub scaler: Scaler,
+    /// Centroids in standardized feature space, one row per cluster.
+    pub centroids: Vec<Vec<f64>>,
+    pub cluster_sizes: Vec<usize>,
+    pub inertia: f64,
+    pub silhouette: Option<f64>,
+    pub seed: u64,
+    pub restarts: usize,
+    pub trained_routes: Vec<String>,
+    /// Per-route references the features are standardized against before clustering
+    /// (absent when route normalization is off).
+    pub route_reference: Option<BTreeMap<String, RouteReference>>,
+    pub drivers: Vec<DriverAssignment>,
+    pub pca: Pca,
+}
+
+impl Clusters {
+    pub fn read(dir: &Path) -> Result<Self, DatasetError> {
+        Ok(crate::files::read_json(&dir.join(CLUSTERS_FILE))?)
+    }
+
+    /// Writes `dir/clusters.json`.
+    pub fn write(&self, dir: &Path) -> Result<(), DatasetError> {
+        Ok(crate::files::write_json(&dir.join(CLUSTERS_FILE), self)?)
+    }
+
+    pub fn centroid_matrix(&self) -> Array2<f64> {
+        let d = self.features.len();
+        Array2::from_shape_fn((self.k, d), |(i, j)| self.centroids[i][j])
+    }
+
+    /// Standardizes raw feature rows with the saved scaler and assigns each its nearest
+    /// centroid: (cluster, distance).
+    pub fn assign(&self, raw: &Array2<f64>) -> Vec<(usize, f64)> {
+        let z = self.scaler.transform(raw);
+        let c = self.centroid_matrix();
+        z.rows().into_iter().map(|r| nearest(&c, r)).collect()
+    }
+
+    pub fn cluster_of(&self, driver: &str) -> Option<usize> {
+        self.drivers.iter().find(|d| d.driver_id == driver).map(|d| d.cluster)
+    }
+}
+
+/// How the reference drivers drive one route: per feature, mean and (population) std over
+/// their logs of it. Features are compared relative to it, so that a route's own demands
+/// (an overtaking route needs more steering than a stop sign) do not pass for style.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RouteReference {
+    pub drivers: usize,
+    /// Null where fewer than two of the drivers have the feature on this route.
+    pub mean: Vec<Option<f64>>,
+    pub std: Vec<Option<f64>>,
+}
+
+/// Per-feature mean and (population) standard deviation of the training rows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scaler {
+    pub mean: Vec<f64>,
+    pub std: Vec<f64>,
+}
+
+impl Scaler {
+    /// Fits on the finite values of each column; a constant column gets std 1.
+    pub fn fit(x: &Array2<f64>) -> Scaler {
+        let (mut mean, mut std) = (Vec::new(), Vec::new());
+        for col in x.axis_iter(Axis(1)) {
+            let vals: Vec<f64> = col.iter().copied().filter(|v| v.is_finite()).collect();
+            let m = if vals.is_empty() { 0.0 } else { vals.iter().sum::<f64>() / vals.len() as f64 };
+            let var = if vals.is_empty() { 0.0 } else { vals.iter().map(|v| (v - m).powi(2)).sum::<f64>() / vals.len() as f64 };
+            mean.push(m);
+            std.push(if var.sqrt() > 1e-12 { var.sqrt() } else { 1.0 });
+        }
+        Scaler { mean, std }
+    }
+
+    /// Standardizes; a missing (non-finite) value becomes the mean, i.e. 0.
+    pub fn transform(&self, x: &Array2<f64>) -> Array2<f64> {
+        let mut out = x.clone();
+        for ((_, j), v) in out.indexed_iter_mut() {
+            *v = if v.is_finite() { (*v - self.mean[j]) / self.std[j] } else { 0.0 };
+        }
+        out
+    }
+}
+
+/// The nearest centroid (lowest index on ties) and the Euclidean distance to it.
+pub fn nearest(centroids: &Array2<f64>, x: ArrayView1<'_, f64>) -> (usize, f64) {
+    let mut best = (0, f64::INFINITY);
+    for (c, row) in centroids.rows().into_iter().enumerate() {
+        let d = row.iter().zip(x.iter()).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+        if d < best.1 {
+            best = (c, d);
+        }
+    }
+    best
+}

@@ -1,0 +1,36 @@
+//! The one error of reading the dataset and the stage artifacts in it: not a dataset, a
+//! query that failed, a table or file whose content is not what its reader expects, or one
+//! of the shared failures (I/O, JSON) at a path.
+
+use crate::error::CommonError;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    #[error("{path}: not a pdd dataset: {reason}")]
+    NotADataset { path: PathBuf, reason: String },
+    #[error("query over {path}: {cause}")]
+    Polars { path: PathBuf, cause: polars::error::PolarsError },
+    /// A table or artifact that is there but not as its reader expects it.
+    #[error("{path}: {reason}")]
+    Data { path: PathBuf, reason: String },
+    #[error(transparent)]
+    Common(#[from] CommonError),
+}
+
+impl DatasetError {
+    pub fn data(path: &Path, reason: impl Into<String>) -> Self {
+        DatasetError::Data { path: path.to_path_buf(), reason: reason.into() }
+    }
+}
+
+/// Polars results with the path they were reading.
+pub trait PolarsContext<T> {
+    fn at(self, path: &Path) -> Result<T, DatasetError>;
+}
+
+impl<T> PolarsContext<T> for polars::error::PolarsResult<T> {
+    fn at(self, path: &Path) -> Result<T, DatasetError> {
+        self.map_err(|cause| DatasetError::Polars { path: path.to_path_buf(), cause })
+    }
+}

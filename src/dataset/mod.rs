@@ -1,0 +1,82 @@
+//! The converted dataset, the one home of its readers: [`Dataset::open`] checks the manifest
+//! (format and schema version); [`tables`] scans the Hive-partitioned per-route tables
+//! (`frames`, `actors`, `signals`, `images`), `routes.parquet` and `drivers.parquet`, and
+//! reads one route's partition; [`images`] gives a route's thumbnails; and the stage
+//! artifacts that other stages read have their type here, with the writer their stage uses
+//! and the reader every other stage uses: the split ([`splits`]), artifact metadata and
+//! leakage checks ([`artifact`]), route statistics ([`stats_tables`]), user embeddings
+//! ([`embeddings`]), augmented actions ([`augmented`]) and driver clusters ([`clusters`]).
+//! Every reader fails with one [`DatasetError`].
+//!
+//! Reading uses polars everywhere (lazy scans, or a whole small file); `pdd convert` stays the
+//! only writer of the dataset's tables and owns their format (the manifest type, the
+//! partition paths, the Parquet writer settings), which this module reads.
+
+pub mod artifact;
+pub mod augmented;
+pub mod clusters;
+pub mod columns;
+pub mod embeddings;
+pub mod error;
+pub mod images;
+pub mod splits;
+pub mod stats_tables;
+pub mod tables;
+
+pub use error::{DatasetError, PolarsContext};
+pub use splits::Splits;
+
+use crate::convert::{Manifest, DATASET_FORMAT, SCHEMA_VERSION};
+use std::path::{Path, PathBuf};
+
+/// Partition keys of the per-route tables.
+pub const KEYS: [&str; 2] = ["driver_id", "route_id"];
+
+/// The partition keys as polars expressions.
+pub fn keys() -> [polars::prelude::Expr; 2] {
+    [polars::prelude::col("driver_id"), polars::prelude::col("route_id")]
+}
+
+/// An opened dataset.
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    pub root: PathBuf,
+    pub manifest: Manifest,
+}
+
+impl Dataset {
+    /// Opens the dataset at `root`: its manifest must parse, have the dataset format and a
+    /// schema version this build reads, and count at least one frame.
+    pub fn open(root: &Path) -> Result<Self, DatasetError> {
+        let path = root.join("manifest.json");
+        let bytes = std::fs::read(&path).map_err(|e| DatasetError::NotADataset {
+            path: root.to_path_buf(),
+            reason: format!("cannot read manifest.json ({e}); run `pdd convert` first"),
+        })?;
+        let manifest: Manifest =
+            serde_json::from_slice(&bytes).map_err(|e| DatasetError::NotADataset { path: path.clone(), reason: e.to_string() })?;
+        if manifest.format != DATASET_FORMAT {
+            return Err(DatasetError::NotADataset { path, reason: format!("format `{}`, expected `{DATASET_FORMAT}`", manifest.format) });
+        }
+        if manifest.schema_version > SCHEMA_VERSION {
+            return Err(DatasetError::NotADataset {
+                path,
+                reason: format!("schema version {} is newer than this pdd reads ({SCHEMA_VERSION})", manifest.schema_version),
+            });
+        }
+        if manifest.counts.frames == 0 {
+            return Err(DatasetError::NotADataset { path, reason: "the dataset has no frames".into() });
+        }
+        Ok(Dataset { root: root.to_path_buf(), manifest })
+    }
+
+    /// The folder the dataset was converted from (image paths are relative to it).
+    pub fn source_root(&self) -> PathBuf {
+        PathBuf::from(&self.manifest.source_root)
+    }
+
+    /// The file of `table`'s partition of one route.
+    pub fn partition_path(&self, table: &str, driver: &str, route: &str) -> PathBuf {
+        self.root.join(crate::convert::partition(table, driver, route))
+    }
+}

@@ -1,0 +1,71 @@
+//! The dataset's tables: the Hive-partitioned per-route tables scanned lazily with their
+//! partition keys as string columns, one route's partition read whole, and the small
+//! `routes.parquet` and `drivers.parquet`.
+
+use super::columns::{opt_str_col, str_col};
+use super::error::{DatasetError, PolarsContext};
+use super::Dataset;
+use polars::prelude::*;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A whole Parquet file, lazily.
+pub fn scan_file(path: &Path) -> Result<LazyFrame, DatasetError> {
+    LazyFrame::scan_parquet(PlRefPath::from(path.to_string_lossy().as_ref()), ScanArgsParquet::default()).at(path)
+}
+
+/// A whole Parquet file, read.
+pub fn read_file(path: &Path) -> Result<DataFrame, DatasetError> {
+    scan_file(path)?.collect().at(path)
+}
+
+impl Dataset {
+    /// A partitioned table (`frames`, `actors`, `signals`, `images`) of every route, with
+    /// `driver_id` and `route_id`.
+    pub fn table(&self, name: &str) -> Result<LazyFrame, DatasetError> {
+        let dir = self.root.join(name);
+        let hive_schema = Schema::from_iter([Field::new("driver_id".into(), DataType::String), Field::new("route_id".into(), DataType::String)]);
+        let args = ScanArgsParquet {
+            hive_options: HiveOptions { enabled: Some(true), hive_start_idx: 0, schema: Some(Arc::new(hive_schema)), try_parse_dates: false },
+            ..Default::default()
+        };
+        let pattern = format!("{}/**/*.parquet", dir.display());
+        LazyFrame::scan_parquet(PlRefPath::from(pattern.as_str()), args).at(&dir)
+    }
+
+    /// One route's partition of `table` in frame order; `None` when the route has none (a
+    /// route without actors has no actors file).
+    pub fn route_table(&self, table: &str, driver: &str, route: &str) -> Result<Option<DataFrame>, DatasetError> {
+        let path = self.partition_path(table, driver, route);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        Ok(Some(scan_file(&path)?.sort(["frame"], SortMultipleOptions::default()).collect().at(&path)?))
+    }
+
+    /// `routes.parquet`: one row per (driver, route).
+    pub fn routes(&self) -> Result<LazyFrame, DatasetError> {
+        scan_file(&self.root.join("routes.parquet"))
+    }
+
+    /// `drivers.parquet`: one row per driver.
+    pub fn drivers(&self) -> Result<LazyFrame, DatasetError> {
+        scan_file(&self.root.join("drivers.parquet"))
+    }
+
+    /// The (driver, route) pairs of `routes.parquet`, sorted.
+    pub fn route_keys(&self) -> Result<Vec<(String, String)>, DatasetError> {
+        let path = self.root.join("routes.parquet");
+        let df = self.routes()?.select([col("driver_id"), col("route_id")]).collect().at(&path)?;
+        let mut keys: Vec<(String, String)> = str_col(&df, "driver_id")?.into_iter().zip(str_col(&df, "route_id")?).collect();
+        keys.sort();
+        Ok(keys)
+    }
+
+    /// Each driver's profile text P^m (None where drivers.parquet has none).
+    pub fn profile_texts(&self) -> Result<BTreeMap<String, Option<String>>, DatasetError> {
+        let path = self.root.join("drivers.parquet");
+        let df = self.drivers()?.select([col("driver_id"), col("profile_text")]).collect().at(&path)?;
+        Ok(str_col(&df, "driver_id")?.into_iter().zip(opt_str_col(&df, "profile_text")?).collect())
+    }
+}

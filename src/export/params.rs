@@ -1,0 +1,132 @@
+//! Parameters of `pdd export`: [`ExportConfig`], how samples are cut, shuffled and sharded
+//! (the pipeline's `[export]` section, the command's flags), and [`ExportParams`], the
+//! inputs and the output.
+
+use crate::error::{ensure, ParamError};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExportImages {
+    /// The original JPEG bytes, one `.jpg` per frame.
+    #[default]
+    Jpeg,
+    /// The dataset's thumbnails (convert --images thumbnails), as a uint8 (K, H, W, 3) array.
+    Thumbnails,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShardFormat {
+    /// `{split}-{000000..}.tar`, the files of a sample sharing a key.
+    #[default]
+    Webdataset,
+    /// `data/{split}-00000-of-000NN.parquet`, one row per sample.
+    Parquet,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, clap::Args)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExportConfig {
+    /// Shard format.
+    #[arg(long, value_enum, default_value_t = Self::default().format)]
+    pub format: ShardFormat,
+    /// Frames per sample.
+    #[arg(long, default_value_t = Self::default().window)]
+    pub window: usize,
+    /// Frames between the starts of consecutive windows of a route.
+    #[arg(long, default_value_t = Self::default().stride)]
+    pub stride: usize,
+    /// Upper bound of a shard's size in bytes (a single larger sample gets a shard of its
+    /// own); on the command line also with a unit, e.g. 256MB, 1GB, 500kB.
+    #[arg(long, alias = "shard-size", value_parser = parse_bytes, default_value_t = Self::default().shard_size_bytes)]
+    pub shard_size_bytes: u64,
+    /// Images: the original JPEGs, or the dataset's thumbnails.
+    #[arg(long, value_enum, default_value_t = Self::default().images)]
+    pub images: ExportImages,
+    /// Seed of the shuffle.
+    #[arg(long, default_value_t = Self::default().seed)]
+    pub seed: u64,
+    /// Routes held in memory and shuffled together.
+    #[arg(long, default_value_t = Self::default().buffer_routes)]
+    pub buffer_routes: usize,
+}
+
+impl Default for ExportConfig {
+    fn default() -> Self {
+        ExportConfig {
+            format: ShardFormat::Webdataset,
+            window: 4,
+            stride: 4,
+            shard_size_bytes: 256 << 20,
+            images: ExportImages::Jpeg,
+            seed: 7,
+            buffer_routes: 16,
+        }
+    }
+}
+
+impl ExportConfig {
+    pub fn check(&self) -> Result<(), ParamError> {
+        ensure(self.window > 0, "window", || "must be positive".into())?;
+        ensure(self.stride > 0, "stride", || "must be positive".into())?;
+        ensure(self.buffer_routes > 0, "buffer_routes", || "must be positive".into())?;
+        ensure(self.shard_size_bytes >= 4096, "shard_size_bytes", || "at least 4096 bytes".into())
+    }
+}
+
+/// A size in bytes, optionally with a unit (k, kB, KiB, M, MB, MiB, G, GB, GiB: powers of 1024).
+pub fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let n: f64 = num.parse().map_err(|_| format!("`{s}`: bad number"))?;
+    let mult = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1.0,
+        "kb" | "k" | "kib" => 1024.0,
+        "mb" | "m" | "mib" => 1024.0 * 1024.0,
+        "gb" | "g" | "gib" => 1024.0 * 1024.0 * 1024.0,
+        u => return Err(format!("`{s}`: unknown unit `{u}`")),
+    };
+    Ok((n * mult) as u64)
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExportParams {
+    /// A converted dataset.
+    pub dataset: PathBuf,
+    /// splits.json of `pdd split`.
+    #[arg(long, default_value_os_t = Self::default().splits)]
+    pub splits: PathBuf,
+    /// Output folder (the shards and index.json).
+    #[arg(long, default_value_os_t = Self::default().out)]
+    pub out: PathBuf,
+    /// A folder with user_embeddings.parquet: each sample gets its driver's z_p.
+    #[arg(long)]
+    pub embeddings: Option<PathBuf>,
+    /// `pdd augment`'s output: each sample gets the augmented actions of its frames.
+    #[arg(long)]
+    pub augment: Option<PathBuf>,
+    /// Replace the output folder if it exists.
+    #[arg(long)]
+    pub force: bool,
+    #[serde(flatten)]
+    #[command(flatten)]
+    pub config: ExportConfig,
+}
+
+impl Default for ExportParams {
+    fn default() -> Self {
+        ExportParams {
+            dataset: PathBuf::from("pdd-dataset"),
+            splits: PathBuf::from("splits.json"),
+            out: PathBuf::from("pdd-shards"),
+            embeddings: None,
+            augment: None,
+            force: false,
+            config: ExportConfig::default(),
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! Reading and writing the JSON and TOML files of the stages' artifacts, with errors that
+//! name the path (and, for a file that parses but has the wrong shape, the field).
+
+use crate::error::{io_at, json_at, CommonError};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::path::Path;
+
+/// Reads a JSON file; a parse error names the path and the field.
+pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, CommonError> {
+    let bytes = std::fs::read(path).map_err(io_at(path))?;
+    let mut de = serde_json::Deserializer::from_slice(&bytes);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| json_at(path, field_reason(&e.path().to_string(), &e.inner().to_string())))
+}
+
+/// Reads a configuration file: TOML when it ends in `.toml`, else JSON. Absent fields keep
+/// their defaults where the type says so.
+pub fn read_config<T: DeserializeOwned>(path: &Path) -> Result<T, CommonError> {
+    if path.extension().is_some_and(|e| e == "toml") {
+        let text = std::fs::read_to_string(path).map_err(io_at(path))?;
+        toml::from_str(&text).map_err(|e| json_at(path, e.to_string()))
+    } else {
+        read_json(path)
+    }
+}
+
+fn field_reason(field: &str, reason: &str) -> String {
+    format!("field `{field}`: {reason}")
+}
+
+/// Writes `value` as pretty-printed JSON (no trailing newline).
+pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<(), CommonError> {
+    let bytes = serde_json::to_vec_pretty(value).map_err(|e| json_at(path, e.to_string()))?;
+    std::fs::write(path, bytes).map_err(io_at(path))
+}
+
+/// Writes `bytes` to `path` through `<path>.tmp` and a rename, so that a reader never sees a
+/// half-written file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CommonError> {
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(".tmp");
+    let tmp = path.with_file_name(name);
+    std::fs::write(&tmp, bytes).map_err(io_at(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io_at(path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, serde::Deserialize, PartialEq)]
+    struct Cfg {
+        #[allow(dead_code)]
+        outer: Inner,
+    }
+
+    #[derive(Debug, serde::Deserialize, PartialEq)]
+    struct Inner {
+        #[allow(dead_code)]
+        n: usize,
+    }
+
+    #[test]
+    fn errors_name_the_path_and_the_field() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("c.json");
+        std::fs::write(&p, r#"{"outer": {"n": "x"}}"#).unwrap();
+        let e = read_json::<Cfg>(&p).unwrap_err().to_string();
+        assert!(e.starts_with(&p.display().to_string()) && e.contains("field `outer.n`"), "{e}");
+        let missing = read_json::<Cfg>(&dir.path().join("nope.json")).unwrap_err().to_string();
+        assert_eq!(missing.matches("No such file").count(), 1, "the cause once: {missing}");
+        let t = dir.path().join("c.toml");
+        std::fs::write(&t, "[outer]\nn = 3\n").unwrap();
+        assert_eq!(read_config::<Cfg>(&t).unwrap(), Cfg { outer: Inner { n: 3 } });
+        let out = dir.path().join("w.json");
+        write_atomic(&out, b"{}").unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"{}");
+        assert!(!dir.path().join("w.json.tmp").exists());
+    }
+}

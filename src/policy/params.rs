@@ -1,0 +1,260 @@
+//! `pdd policy train`'s configuration: the variants to train, the network, behaviour
+//! cloning and GRPO. Every field has a documented default; a TOML or JSON file overrides
+//! any subset. `check()` validates before anything runs.
+
+use crate::error::{ensure, CommonError, ParamError};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The policies of the paper's section 6.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// DMW: user embedding z_p + instruction embedding, GRPO with alignment and
+    /// style-aware rewards.
+    Dmw,
+    /// DMW-Vanilla: as DMW, with the fixed reward weights (0.35, 0.35, 0.30).
+    Vanilla,
+    /// The backbone alone ("SimLingo"-like): no profile, no instruction, behaviour cloning only.
+    NoProfile,
+    /// StyleDrive-like: conditioned on the instruction's style label only.
+    StyleLabel,
+    /// MORL-PD-like: conditioned on a per-driver preference vector (speed, comfort) from
+    /// the driver's statistics; no instruction.
+    PrefVector,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 5] = [Variant::Dmw, Variant::Vanilla, Variant::NoProfile, Variant::StyleLabel, Variant::PrefVector];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Variant::Dmw => "dmw",
+            Variant::Vanilla => "vanilla",
+            Variant::NoProfile => "no-profile",
+            Variant::StyleLabel => "style-label",
+            Variant::PrefVector => "pref-vector",
+        }
+    }
+
+    /// Whether GRPO follows behaviour cloning.
+    pub fn grpo(self) -> bool {
+        self != Variant::NoProfile
+    }
+
+    /// Whether the policy reads an instruction (and is rewarded for its style).
+    pub fn instructed(self) -> bool {
+        matches!(self, Variant::Dmw | Variant::Vanilla | Variant::StyleLabel)
+    }
+
+    /// Whether the conditioning identifies a driver (so the counter-driver's augmented
+    /// actions are a target).
+    pub fn driver_conditioned(self) -> bool {
+        matches!(self, Variant::Dmw | Variant::Vanilla | Variant::PrefVector)
+    }
+}
+
+/// Observation inputs besides the conditioning.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ObsInput {
+    /// Ego state q_t and target point (the route processor's 15 state features, standardised).
+    State,
+    /// A fresh CNN over the frame's thumbnail.
+    Image,
+}
+
+/// Behaviour cloning of the motion head and the residual decoder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct BcConfig {
+    /// Passes over the training frames.
+    pub epochs: usize,
+    /// Frames per step.
+    pub batch_size: usize,
+    /// AdamW learning rate.
+    pub lr: f64,
+    /// AdamW decoupled weight decay.
+    pub weight_decay: f64,
+    /// Label smoothing of the residual head's cross-entropy.
+    pub label_smoothing: f64,
+}
+
+impl Default for BcConfig {
+    fn default() -> Self {
+        BcConfig { epochs: 6, batch_size: 256, lr: 1e-3, weight_decay: 1e-3, label_smoothing: 0.1 }
+    }
+}
+
+/// GRPO of the residual decoder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct GrpoConfig {
+    /// Sampling steps.
+    pub steps: usize,
+    /// States per step.
+    pub batch_states: usize,
+    /// Residual actions sampled per state, G (the paper's 4).
+    pub group: usize,
+    /// Policy-ratio clip ε.
+    pub clip_eps: f64,
+    /// Weight of KL(π_θ || π_BC).
+    pub kl_beta: f64,
+    /// Gradient updates per sampled batch.
+    pub inner_epochs: usize,
+    /// AdamW learning rate.
+    pub lr: f64,
+    /// AdamW decoupled weight decay.
+    pub weight_decay: f64,
+    /// ε of the advantage normalisation (r - mean) / (std + ε).
+    pub advantage_eps: f64,
+    /// Probability of conditioning a state on the counter-driver's profile.
+    pub p_counter: f64,
+    /// Probability that a state carries an instruction (variants that read one).
+    pub p_instruction: f64,
+    /// Weight of the alignment reward -d(a, a_target). With advantages normalised per group
+    /// only the ratio to style_weight matters, and at 1:1 the alignment term's spread drowns
+    /// the style term (measured in the README).
+    pub align_weight: f64,
+    /// Weight of the style-aware reward.
+    pub style_weight: f64,
+    /// Held-out evaluation and a checkpoint every this many steps.
+    pub eval_every: usize,
+}
+
+impl Default for GrpoConfig {
+    fn default() -> Self {
+        GrpoConfig {
+            steps: 1500,
+            batch_states: 128,
+            group: 4,
+            clip_eps: 0.2,
+            kl_beta: 0.05,
+            inner_epochs: 2,
+            lr: 1e-3,
+            weight_decay: 1e-3,
+            advantage_eps: 1e-6,
+            p_counter: 0.5,
+            p_instruction: 0.75,
+            align_weight: 0.25,
+            style_weight: 1.0,
+            eval_every: 250,
+        }
+    }
+}
+
+/// The variants to train, their network, behaviour cloning and GRPO.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolicyConfig {
+    /// The variants to train.
+    pub variants: Vec<Variant>,
+    /// Observation inputs besides the conditioning; add "image" for the thumbnail CNN.
+    pub inputs: Vec<ObsInput>,
+    /// Thumbnail size (width, height).
+    pub image_size: [usize; 2],
+    /// Width of the hidden layers.
+    pub hidden: usize,
+    /// Feed the logged expert target speed (and the speed's difference to it) to the network.
+    /// It is privileged: the expert's plan for the logged situation, which in closed loop is
+    /// read at the nearest logged place, not for the simulated one. Without it the motion head
+    /// barely beats a constant on the synthetic PDD (README).
+    pub expert_target_input: bool,
+    /// Speed controller time constant (s).
+    pub controller_time_constant_s: f64,
+    /// Control interval (s; 5 Hz).
+    pub dt_s: f64,
+    /// The style reward rolls an action's command out for this long (s), the speed
+    /// controller re-applied every dt_s: one interval alone barely changes the speed.
+    pub reward_horizon_s: f64,
+    /// A reward table file of the shape of src/policy/data/rewards.toml; unset: that table.
+    #[schemars(example = "my-rewards.toml")]
+    pub rewards: Option<PathBuf>,
+    /// Behaviour cloning.
+    pub bc: BcConfig,
+    /// GRPO of the residual decoder.
+    pub grpo: GrpoConfig,
+    /// Seed of the weights' initialization, the batches and GRPO's samples.
+    pub seed: u64,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        PolicyConfig {
+            variants: Variant::ALL.to_vec(),
+            inputs: vec![ObsInput::State],
+            image_size: [32, 16],
+            hidden: 128,
+            expert_target_input: true,
+            controller_time_constant_s: 1.0,
+            dt_s: 0.2,
+            reward_horizon_s: 1.0,
+            rewards: None,
+            bc: BcConfig::default(),
+            grpo: GrpoConfig::default(),
+            seed: 7,
+        }
+    }
+}
+
+fn bad(field: &'static str, reason: impl Into<String>) -> ParamError {
+    ParamError::new(field, reason)
+}
+
+impl PolicyConfig {
+    /// Reads a TOML (`.toml`) or JSON config; absent fields keep their defaults.
+    pub fn read(path: &Path) -> Result<Self, CommonError> {
+        crate::files::read_config(path)
+    }
+
+    pub fn check(&self) -> Result<(), ParamError> {
+        if self.variants.is_empty() {
+            return Err(bad("variants", "name at least one variant"));
+        }
+        let mut v = self.variants.clone();
+        v.sort();
+        v.dedup();
+        if v.len() != self.variants.len() {
+            return Err(bad("variants", "a variant is named twice"));
+        }
+        ensure(self.inputs.contains(&ObsInput::State), "inputs", || "the state input is required (the controller needs the speed)".into())?;
+        ensure(!self.image_size.contains(&0), "image_size", || "must be positive".into())?;
+        ensure(self.hidden > 0, "hidden", || "must be positive".into())?;
+        ensure(self.controller_time_constant_s > 0.0, "controller_time_constant_s", || "must be positive".into())?;
+        ensure(self.dt_s > 0.0, "dt_s", || "must be positive".into())?;
+        ensure(self.reward_horizon_s >= self.dt_s, "reward_horizon_s", || format!("at least dt_s ({})", self.dt_s))?;
+        let (b, g) = (&self.bc, &self.grpo);
+        ensure(b.epochs > 0, "bc.epochs", || "must be positive".into())?;
+        ensure(b.batch_size > 0, "bc.batch_size", || "must be positive".into())?;
+        ensure(b.lr > 0.0, "bc.lr", || "must be positive".into())?;
+        ensure((0.0..1.0).contains(&b.label_smoothing), "bc.label_smoothing", || "in [0, 1)".into())?;
+        ensure(g.group >= 2, "grpo.group", || "GRPO needs at least 2 samples per state".into())?;
+        ensure(g.batch_states > 0, "grpo.batch_states", || "must be positive".into())?;
+        ensure(g.inner_epochs > 0, "grpo.inner_epochs", || "must be positive".into())?;
+        ensure(g.eval_every > 0, "grpo.eval_every", || "must be positive".into())?;
+        ensure(g.lr > 0.0, "grpo.lr", || "must be positive".into())?;
+        ensure(g.clip_eps > 0.0 && g.clip_eps < 1.0, "grpo.clip_eps", || "in (0, 1)".into())?;
+        ensure(g.kl_beta >= 0.0, "grpo.kl_beta", || "0 or positive".into())?;
+        ensure(g.advantage_eps > 0.0, "grpo.advantage_eps", || "must be positive".into())?;
+        ensure((0.0..=1.0).contains(&g.p_counter), "grpo.p_counter", || "a probability, in [0, 1]".into())?;
+        ensure((0.0..=1.0).contains(&g.p_instruction), "grpo.p_instruction", || "a probability, in [0, 1]".into())?;
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct TrainParams {
+    pub dataset: PathBuf,
+    /// EMB_DIR of `pdd encoders embed` (user_embeddings.parquet).
+    pub embeddings: PathBuf,
+    /// The output folder of `pdd augment` (augmented.parquet).
+    pub augment: PathBuf,
+    pub out: PathBuf,
+    pub config: PolicyConfig,
+    /// `splits.json`; without it the default split of `pdd split`.
+    pub splits: Option<PathBuf>,
+    pub resume: bool,
+    /// Run at most this many checkpoints (BC epochs or GRPO chunks) now, leaving OUT.partial.
+    pub stop_after: Option<usize>,
+    pub force: bool,
+}
