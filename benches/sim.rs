@@ -1,9 +1,12 @@
-//! Speed of the closed-loop simulator: every test route of every in-distribution driver
-//! (or the first `PDD_BENCH_DRIVERS`), driven once by the replayed human controls and once by
-//! a trained policy conditioned on the driver's own profile; prints the simulated seconds per
-//! wall second of each (the median over `PDD_BENCH_RUNS` runs, default 3), with the routes'
-//! mean Driving Score and success rate; then the same policy episodes batched in lock step
-//! (`pdd policy eval`'s way: 64 episodes per network call), one chunk at a time and chunks on all cores.
+//! Speed of the closed-loop simulator, in each world the dataset allows (the log replay, and
+//! on a synthetic PDD the synthetic world): every test route of every in-distribution driver
+//! (or the first `PDD_BENCH_DRIVERS`), driven one episode at a time by the replayed human
+//! controls, in the synthetic world by synth's expert and by each driver's own style model,
+//! and by a trained policy conditioned on the driver's own profile (and its base action
+//! alone); prints the simulated seconds per wall second of each (the median over
+//! `PDD_BENCH_RUNS` runs, default 3), with the routes' mean Driving Score, success rate and
+//! infractions; then the same policy episodes batched in lock step (`pdd policy eval`'s way:
+//! 64 episodes per network call), one chunk at a time and chunks on all cores.
 //!
 //! Needs a pipeline run directory (`pdd demo` writes one): `PDD_BENCH_RUN=DIR cargo bench
 //! --profile dev --bench sim` (dataset/, split/splits.json, embeddings/, policy/);
@@ -14,13 +17,30 @@ use pdd::policy::context::Condition;
 use pdd::policy::load::LoadedPolicy;
 use pdd::policy::sim_driver::{Job, PolicyDriver};
 use pdd::policy::Variant;
-use pdd::sim::{simulate, world, Driver, Episode, ReplayDriver, SimParams};
+use pdd::sim::models::{ExpertDriver, StyleDriver};
+use pdd::sim::synthetic::{SyntheticRoute, SyntheticSource};
+use pdd::sim::{run_episode, world, Driver, Episode, ReplayDriver, SimParams, WorldRoute};
 use std::path::PathBuf;
 use std::time::Instant;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// A driver's log of a test route, and the route's synthetic world.
+struct Route {
+    log: world::LoggedRoute,
+    synthetic: Option<SyntheticRoute>,
+}
+
+impl Route {
+    fn world(&self, synthetic: bool) -> WorldRoute<'_> {
+        match (&self.synthetic, synthetic) {
+            (Some(s), true) => WorldRoute::Synthetic { route: s, log: Some(&self.log), camera: None },
+            _ => WorldRoute::Replay { route: &self.log, camera: None },
+        }
+    }
 }
 
 fn main() {
@@ -35,49 +55,52 @@ fn main() {
     let splits = pdd::dataset::Splits::read(&run.join("split/splits.json")).expect("splits");
     let z = pdd::dataset::embeddings::read(&run.join("embeddings")).expect("embeddings");
     let policy = LoadedPolicy::load(&run.join("policy"), variant).expect("policy");
+    let source = SyntheticSource::of(&ds).expect("ground truth");
     let mut routes = Vec::new();
     for d in splits.id_drivers.iter().take(drivers) {
         for r in &splits.test_routes {
-            routes.push(world::load(&ds, d, r).expect("route"));
+            let synthetic = source.as_ref().map(|s| s.route(r).expect("synthetic route"));
+            routes.push(Route { log: world::load(&ds, d, r).expect("route"), synthetic });
         }
     }
-    measure("human replay", &routes, runs, |_| ReplayDriver);
-    measure(&format!("policy {}", variant.as_str()), &routes, runs, |r| {
-        let cond = policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition");
-        PolicyDriver::new(&policy, cond)
-    });
-    measure("its base action alone", &routes, runs, |r| {
-        let cond = policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition");
-        BaseOnly { policy: &policy, cond, prev: None }
-    });
-    let jobs: Vec<Job<'_>> = routes
-        .iter()
-        .map(|r| Job {
-            route: r,
-            camera: None,
-            cond: policy.condition(&z, &Condition { driver: r.driver.clone(), instruction: None }).expect("condition"),
-        })
-        .collect();
-    for parallel in [false, true] {
-        let (p, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
-        let mut rates = Vec::new();
-        let mut sim = 0.0;
-        for _ in 0..runs {
-            let start = Instant::now();
-            let eps: Vec<Episode> = if parallel {
-                use rayon::prelude::*;
-                jobs.par_chunks(64)
-                    .flat_map_iter(|c| pdd::policy::sim_driver::drive_many(&policy, c, &p, &veh).expect("drive"))
-                    .map(|(e, _)| e)
-                    .collect()
-            } else {
-                jobs.chunks(64).flat_map(|c| pdd::policy::sim_driver::drive_many(&policy, c, &p, &veh).expect("drive")).map(|(e, _)| e).collect()
-            };
-            sim = eps.iter().map(|e| e.sim_time_s).sum();
-            rates.push(sim / start.elapsed().as_secs_f64());
+    let worlds: &[bool] = if source.is_some() { &[false, true] } else { &[false] };
+    for &synthetic in worlds {
+        let w = if synthetic { "synthetic" } else { "replay" };
+        println!("{w} world:");
+        measure("human replay", &routes, synthetic, runs, |_| Box::new(ReplayDriver));
+        if synthetic {
+            measure("expert", &routes, synthetic, runs, |_| Box::new(ExpertDriver));
+            measure("own style model", &routes, synthetic, runs, |r| {
+                let s = r.synthetic.as_ref().unwrap();
+                let (m, delay) = s.driver_model(&r.log.driver, s.source.settings.seed).expect("model");
+                Box::new(StyleDriver::new(m, delay))
+            });
         }
-        let how = if parallel { "batched, all cores" } else { "batched, in turn" };
-        println!("policy {} {how:<18} {} routes, {sim:.0} simulated s: median {:.0}x real time", variant.as_str(), jobs.len(), median(rates));
+        let cond = |r: &Route| policy.condition(&z, &Condition { driver: r.log.driver.clone(), instruction: None }).expect("condition");
+        measure(&format!("policy {}", variant.as_str()), &routes, synthetic, runs, |r| Box::new(PolicyDriver::new(&policy, cond(r))));
+        measure("its base action alone", &routes, synthetic, runs, |r| Box::new(BaseOnly { policy: &policy, cond: cond(r), prev: None }));
+        let jobs: Vec<Job<'_>> = routes.iter().map(|r| Job { world: r.world(synthetic), driver: r.log.driver.clone(), cond: cond(r) }).collect();
+        for parallel in [false, true] {
+            let (p, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
+            let mut rates = Vec::new();
+            let mut sim = 0.0;
+            for _ in 0..runs {
+                let start = Instant::now();
+                let eps: Vec<Episode> = if parallel {
+                    use rayon::prelude::*;
+                    jobs.par_chunks(64)
+                        .flat_map_iter(|c| pdd::policy::sim_driver::drive_many(&policy, c, &p, &veh).expect("drive"))
+                        .map(|(e, _)| e)
+                        .collect()
+                } else {
+                    jobs.chunks(64).flat_map(|c| pdd::policy::sim_driver::drive_many(&policy, c, &p, &veh).expect("drive")).map(|(e, _)| e).collect()
+                };
+                sim = eps.iter().map(|e| e.sim_time_s).sum();
+                rates.push(sim / start.elapsed().as_secs_f64());
+            }
+            let how = if parallel { "batched, all cores" } else { "batched, in turn" };
+            println!("  policy {} {how:<18} {} routes, {sim:.0} simulated s: median {:.0}x real time", variant.as_str(), jobs.len(), median(rates));
+        }
     }
 }
 
@@ -100,13 +123,13 @@ impl Driver for BaseOnly<'_> {
     }
 }
 
-fn measure<D: Driver>(name: &str, routes: &[world::LoggedRoute], runs: usize, make: impl Fn(&world::LoggedRoute) -> D) {
+fn measure<'a>(name: &str, routes: &'a [Route], synthetic: bool, runs: usize, make: impl Fn(&'a Route) -> Box<dyn Driver + 'a>) {
     let (p, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
     let mut rates = Vec::new();
     let mut last: Vec<Episode> = Vec::new();
     for _ in 0..runs {
         let start = Instant::now();
-        last = routes.iter().map(|r| simulate(r, &mut make(r), &p, &veh)).collect();
+        last = routes.iter().map(|r| run_episode(r.world(synthetic).scene(&p), &r.log.driver, make(r).as_mut(), &p, &veh)).collect();
         let sim: f64 = last.iter().map(|e| e.sim_time_s).sum();
         rates.push(sim / start.elapsed().as_secs_f64());
     }
@@ -115,7 +138,7 @@ fn measure<D: Driver>(name: &str, routes: &[world::LoggedRoute], runs: usize, ma
     let sr = last.iter().filter(|e| e.success).count() as f64 / n;
     let sim: f64 = last.iter().map(|e| e.sim_time_s).sum();
     println!(
-        "{name:<24} {} routes, {sim:.0} simulated s: median {:.0}x real time; DS {:.1}, SR {:.1} %",
+        "  {name:<24} {} routes, {sim:.0} simulated s: median {:.0}x real time; DS {:.1}, SR {:.1} %",
         last.len(),
         median(rates),
         100.0 * ds_mean,
@@ -128,5 +151,5 @@ fn measure<D: Driver>(name: &str, routes: &[world::LoggedRoute], runs: usize, ma
             *kinds.entry(format!("{:?}", i.kind)).or_default() += 1;
         }
     }
-    println!("{:<24} {}", "", kinds.iter().map(|(k, n)| format!("{k}: {n}")).collect::<Vec<_>>().join(", "));
+    println!("  {:<24} {}", "", kinds.iter().map(|(k, n)| format!("{k}: {n}")).collect::<Vec<_>>().join(", "));
 }

@@ -4,7 +4,6 @@
 //! `cargo run --release --example one_episode -- [DRIVER_INDEX] [ROUTE_ID] [SEED]`
 //! (defaults: 0 R12 7).
 
-use pdd::rng::Rng;
 use pdd::scenarios::ROUTES;
 use pdd::synth::{self, episode, scene};
 
@@ -25,10 +24,10 @@ fn main() {
     );
     println!("route {} ({}, {})", route.route_id, route.scenario, route.scenario_type);
     let world = scene::build(route, ri, seed, 1.0);
-    let rng = Rng::stream(seed, &[Rng::label("episode"), driver as u64, ri as u64]);
+    let rng = episode::driver_rng(seed, driver, ri);
     let camera = episode::CameraSpec { width: 32, height: 16, fov_deg: 110.0 };
     println!("{:>6} {:>7} {:>7} {:>6} {:>6} {:>7} {:>9} {:>8}", "t_s", "speed", "target", "thr", "brk", "steer", "front_m", "lane_chg");
-    let frames = episode::run::<()>(&world, route.weather, &style, rng, 5.0, camera, |f, _| {
+    let frames = episode::run::<()>(&world, route.weather, &style, &synth::expert::ExpertConfig::default(), rng, 5.0, camera, |f, _| {
         if f.frame % 5 == 0 {
             println!(
                 "{:>6.1} {:>7.2} {:>7.2} {:>6.2} {:>6.2} {:>7.3} {:>9.1} {:>8}",

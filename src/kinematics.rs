@@ -157,6 +157,31 @@ impl Idm {
         };
         self.max_accel_mps2 * (free - interact)
     }
+
+    /// The speed after `horizon_s` seconds of driving this IDM from speed `v`, integrated
+    /// with classic Runge-Kutta in steps of at most 10 ms; `leader` is `(gap_m, speed_mps)`
+    /// of a leader that keeps its speed. Speeds stay at or above 0.
+    pub fn speed_after(&self, v: f64, leader: Option<(f64, f64)>, horizon_s: f64) -> f64 {
+        let n = (horizon_s / 0.01).ceil().max(1.0) as usize;
+        let h = horizon_s / n as f64;
+        // State: distance driven and speed; the leader's gap shrinks by what the ego drives
+        // beyond what the leader drives.
+        let accel = |t: f64, x: f64, v: f64| {
+            let v = v.max(0.0);
+            self.accel(v, leader.map(|(gap, vl)| (gap + vl * t - x, v - vl)))
+        };
+        let (mut x, mut v) = (0.0, v.max(0.0));
+        for k in 0..n {
+            let t = k as f64 * h;
+            let (k1x, k1v) = (v, accel(t, x, v));
+            let (k2x, k2v) = (v + 0.5 * h * k1v, accel(t + 0.5 * h, x + 0.5 * h * k1x, v + 0.5 * h * k1v));
+            let (k3x, k3v) = (v + 0.5 * h * k2v, accel(t + 0.5 * h, x + 0.5 * h * k2x, v + 0.5 * h * k2v));
+            let (k4x, k4v) = (v + h * k3v, accel(t + h, x + h * k3x, v + h * k3v));
+            x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+            v = (v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)).max(0.0);
+        }
+        v
+    }
 }
 
 #[cfg(test)]
@@ -193,5 +218,21 @@ mod tests {
         let idm = Idm { desired_speed_mps: 15.0, time_headway_s: 1.5, max_accel_mps2: 2.0, comfort_decel_mps2: 3.0, min_gap_m: 2.0 };
         assert!(idm.accel(10.0, None) > 0.0);
         assert!(idm.accel(10.0, Some((8.0, 5.0))) < -2.0);
+    }
+
+    #[test]
+    fn idm_speed_after_follows_the_closed_form_of_free_driving_and_stops_behind_a_wall() {
+        // Free road with exponent 4 far below v0: dv/dt = a, so v grows by a * t.
+        let idm = Idm { desired_speed_mps: 1000.0, time_headway_s: 1.0, max_accel_mps2: 2.0, comfort_decel_mps2: 3.0, min_gap_m: 2.0 };
+        assert!((idm.speed_after(5.0, None, 0.5) - 6.0).abs() < 1e-6);
+        // Approaching a standing obstacle: slower over time, never below 0, never past it.
+        let idm = Idm { desired_speed_mps: 15.0, time_headway_s: 1.0, max_accel_mps2: 2.0, comfort_decel_mps2: 3.0, min_gap_m: 2.0 };
+        let (a, b) = (idm.speed_after(10.0, Some((30.0, 0.0)), 0.5), idm.speed_after(10.0, Some((30.0, 0.0)), 2.0));
+        assert!(b < a && a < 10.0, "{a} {b}");
+        assert_eq!(idm.speed_after(0.0, Some((0.5, 0.0)), 1.0), 0.0);
+        // One step equals the Euler step for a tiny horizon.
+        let h = 1e-4;
+        let euler = 10.0 + h * idm.accel(10.0, Some((30.0, 10.0)));
+        assert!((idm.speed_after(10.0, Some((30.0, 0.0)), h) - euler).abs() < 1e-6);
     }
 }

@@ -121,3 +121,41 @@ fn short_episodes_are_one_chunk_and_tiny_ones_unscored() {
     let tiny = Episode { ax: vec![0.0; 2], ay: vec![0.0; 2], yaw_rate_dps: vec![0.0; 2] };
     assert!(comfort(&tiny.signals(), ComfortMode::Corrected).is_none());
 }
+
+#[test]
+fn the_simulators_multipliers_reproduce_the_penalties_of_pdm_lites_records() {
+    // Every completed record whose only infractions are outside route lanes and minimum speed: the
+    // simulator's multipliers (outside lanes 1 - share, minimum speed none) give the record's
+    // score_penalty, from the percentages in its messages (rounded there to 2 decimals).
+    use pdd::sim::score::Infraction;
+    let merged: serde_json::Value = serde_json::from_slice(&std::fs::read(Path::new(FIXTURE).join("merged.json")).unwrap()).unwrap();
+    let pct = |msg: &str| -> f64 {
+        let end = msg.find('%').unwrap();
+        let start = msg[..end].rfind(|c: char| !(c.is_ascii_digit() || c == '.')).map_or(0, |i| i + 1);
+        msg[start..end].parse().unwrap()
+    };
+    let (mut checked, mut with_lanes) = (0, 0);
+    for r in merged["_checkpoint"]["records"].as_array().unwrap() {
+        if !matches!(r["status"].as_str(), Some("Completed" | "Perfect")) {
+            continue; // a run that failed for the simulator scores 0 whatever it did
+        }
+        let inf = r["infractions"].as_object().unwrap();
+        let listed: Vec<&String> = inf.iter().filter(|(_, v)| !v.as_array().unwrap().is_empty()).map(|(k, _)| k).collect();
+        if !listed.iter().all(|k| *k == "outside_route_lanes" || *k == "min_speed_infractions") {
+            continue;
+        }
+        let mut ours: Vec<Infraction> = Vec::new();
+        for m in inf["outside_route_lanes"].as_array().unwrap() {
+            ours.push(Infraction::outside_lanes(0.0, pct(m.as_str().unwrap())));
+            with_lanes += 1;
+        }
+        for m in inf["min_speed_infractions"].as_array().unwrap() {
+            ours.push(Infraction::min_speed(0.0, pct(m.as_str().unwrap()), None));
+        }
+        let penalty: f64 = ours.iter().map(|i| i.penalty).product();
+        let theirs = r["scores"]["score_penalty"].as_f64().unwrap();
+        assert!((penalty - theirs).abs() < 6e-5, "{}: {penalty} against {theirs}", r["route_id"]);
+        checked += 1;
+    }
+    assert!(checked > 150 && with_lanes > 0, "{checked} records, {with_lanes} with outside-lanes");
+}

@@ -84,7 +84,10 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     // tables in the report, and align-score scoring its roll-outs beside the human replay.
     let eval: pdd::policy::eval::EvalReport = serde_json::from_slice(&std::fs::read(run.join("policy-eval/eval.json")).unwrap()).unwrap();
     let sources: Vec<&str> = eval.sources.iter().map(|s| s.source.as_str()).collect();
-    assert_eq!(sources, ["human-replay", "dmw/none", "dmw/conservative", "dmw/neutral", "dmw/aggressive", "no-profile/none"]);
+    // On a synthetic PDD the evaluation runs in the synthetic world, with the expert and each
+    // driver's own model as reference rows.
+    assert_eq!(eval.world, pdd::sim::WorldKind::Synthetic);
+    assert_eq!(sources, ["human-replay", "expert", "own-model", "dmw/none", "dmw/conservative", "dmw/neutral", "dmw/aggressive", "no-profile/none"]);
     assert!(eval.sources.iter().all(|s| s.episodes == 4 * splits.test_routes.len()));
     assert_eq!(align.sources.iter().map(|s| s.source.as_str()).collect::<Vec<_>>(), ["human replay", "dmw", "no-profile"]);
     for text in [&html, &md] {

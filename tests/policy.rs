@@ -194,18 +194,8 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     assert!(matches!(cam, Camera::Synth(_)));
     for k in [0, r.frames.len() / 2, r.frames.len() - 1] {
         let lf = r.frames[k];
-        let o = pdd::sim::Observation {
-            step: k,
-            t_s: lf.t_s - r.frames[0].t_s,
-            state: pdd::kinematics::VehicleState { pos: lf.pos, yaw_rad: lf.yaw_rad, speed_mps: lf.speed_mps },
-            s_m: lf.s_m,
-            d_m: 0.0,
-            log_frame: k,
-            route: &r,
-            camera: Some(cam),
-            front: None,
-        };
-        let img = o.image().unwrap();
+        let state = pdd::kinematics::VehicleState { pos: lf.pos, yaw_rad: lf.yaw_rad, speed_mps: lf.speed_mps };
+        let img = cam.image(&r, &state, lf.s_m, k, k, lf.t_s - r.frames[0].t_s);
         let diff = img.iter().zip(t.frame(k)).map(|(a, b)| (*a as f64 - *b as f64).abs()).sum::<f64>() / img.len() as f64;
         // Measured: 3.3 to 3.4 (JPEG and downscaling apart).
         assert!(diff < 6.0, "frame {k}: re-rendered differs from the log by {diff:.1} / 255 on average");
@@ -239,7 +229,9 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
         ..Default::default()
     };
     let r = pdd::policy::eval::run(&ep, &hidden()).unwrap();
-    assert_eq!(r.sources.iter().map(|s| s.episodes).collect::<Vec<_>>(), [splits.test_routes.len(); 2]);
+    let names: Vec<&str> = r.sources.iter().map(|s| s.source.as_str()).collect();
+    assert_eq!(names, ["expert", "own-model", "dmw/none", "dmw/aggressive"]);
+    assert_eq!(r.sources.iter().map(|s| s.episodes).collect::<Vec<_>>(), [splits.test_routes.len(); 4]);
 }
 
 #[test]
@@ -247,7 +239,7 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     use pdd::policy::context::Condition;
     use pdd::policy::load::LoadedPolicy;
     use pdd::policy::sim_driver::{state_of, PolicyDriver};
-    use pdd::sim::{simulate, world, Observation, SimParams};
+    use pdd::sim::{simulate, world, SimParams};
     let f = fixture();
     let mut cfg = small(&[Variant::Dmw]);
     (cfg.bc.epochs, cfg.grpo.steps, cfg.grpo.eval_every) = (2, 200, 100);
@@ -266,18 +258,9 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     let frames = policy::data::load(&ds, std::slice::from_ref(&driver), None).unwrap();
     let i0 = (0..frames.len()).find(|&i| frames.routes[frames.route_of[i]].route == route).unwrap();
     let logged = &frames.raw_state[i0 * 15..(i0 + 1) * 15];
-    let (s0, d0) = r.path.project(r.frames[0].pos, 0.0, 5.0);
-    let obs = Observation {
-        step: 0,
-        t_s: 0.0,
-        state: pdd::kinematics::VehicleState { pos: r.frames[0].pos, yaw_rad: r.frames[0].yaw_rad, speed_mps: r.frames[0].speed_mps },
-        s_m: s0,
-        d_m: d0,
-        log_frame: 0,
-        route: &r,
-        camera: None,
-        front: None,
-    };
+    let (sp, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
+    let runner = pdd::sim::Runner::replay(&r, &sp, &veh);
+    let obs = runner.observation().unwrap();
     let built = state_of(&obs, None);
     // The target point is taken on the logged path rather than the route: centimetres apart.
     for (j, tol) in [(0, 1e-3), (1, 1e-3), (2, 1e-3), (6, 1e-3), (7, 0.05), (8, 0.05), (9, 1e-3), (14, 1e-3)] {
@@ -308,7 +291,11 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     assert!(mean(&agg) > mean(&cons), "aggressive {} vs conservative {} m/s over {n} frames", mean(&agg), mean(&cons));
     // Batched in lock step (one network call per frame for all three), each episode makes
     // the decisions it makes alone.
-    let job = |cond: Vec<f32>| pdd::policy::sim_driver::Job { route: &r, camera: None, cond };
+    let job = |cond: Vec<f32>| pdd::policy::sim_driver::Job {
+        world: pdd::sim::WorldRoute::Replay { route: &r, camera: None },
+        driver: r.driver.clone(),
+        cond,
+    };
     let jobs = vec![job(cond_of(None)), job(cond_of(Some(Style::Aggressive))), job(cond_of(Some(Style::Conservative)))];
     let batched = pdd::policy::sim_driver::drive_many(&pol, &jobs, &SimParams::default(), &pdd::kinematics::VehicleParams::default()).unwrap();
     for ((e1, c1), (e2, c2)) in singles.iter().zip(&batched) {
@@ -359,7 +346,11 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     };
     let r = eval::run(&ep, &hidden()).unwrap();
     let names: Vec<&str> = r.sources.iter().map(|s| s.source.as_str()).collect();
-    assert_eq!(names, ["human-replay", "dmw/none", "dmw/aggressive", "dmw/conservative", "no-profile/none", "pref-vector/none"]);
+    assert_eq!(
+        names,
+        ["human-replay", "expert", "own-model", "dmw/none", "dmw/aggressive", "dmw/conservative", "no-profile/none", "pref-vector/none"]
+    );
+    assert_eq!(r.world, pdd::sim::WorldKind::Synthetic);
     let n_routes = splits.test_routes.len();
     assert!(r.missing.is_empty(), "{:?}", r.missing);
     assert_eq!(r.ood_drivers, [splits.ood_drivers[0].clone()]);
@@ -368,7 +359,16 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     // Every episode is a line of episodes.jsonl; Table 2's DS and SR are their means.
     let lines: Vec<serde_json::Value> =
         std::fs::read_to_string(d("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(lines.len(), 6 * 2 * n_routes);
+    assert_eq!(lines.len(), 8 * 2 * n_routes);
+    assert!(lines.iter().all(|l| l["world"] == "synthetic"));
+    // Each driver's own model drives its logged episode again, and the logged controls
+    // replayed in the same world nearly so (they are logged to 4 decimals): the same ends.
+    let end_of = |src: &str| -> std::collections::BTreeMap<(String, String), String> {
+        lines.iter().filter(|l| l["source"] == src).map(|l| ((l["driver_id"].to_string(), l["route_id"].to_string()), l["end"].to_string())).collect()
+    };
+    let (own, human) = (end_of("own-model"), end_of("human-replay"));
+    let same = own.iter().filter(|(k, v)| human.get(*k) == Some(v)).count();
+    assert!(same as f64 >= 0.9 * own.len() as f64, "{same} of {} episodes end alike", own.len());
     for row in &r.tables.table2 {
         let mine: Vec<&serde_json::Value> = lines.iter().filter(|l| l["source"] == row.source.as_str()).collect();
         let ds = 100.0 * mine.iter().map(|l| l["driving_score"].as_f64().unwrap()).sum::<f64>() / mine.len() as f64;
@@ -442,7 +442,7 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     assert_eq!(replayed.len(), 2 * n_routes);
     assert!(agree as f64 >= 0.75 * replayed.len() as f64, "{agree} of {} replayed routes in the logs' cluster", replayed.len());
     let t3 = r.tables.table3.as_ref().unwrap();
-    assert_eq!(t3.columns, ["human-replay", "dmw/none", "no-profile/none", "pref-vector/none"]);
+    assert_eq!(t3.columns, ["human-replay", "expert", "own-model", "dmw/none", "no-profile/none", "pref-vector/none"]);
     // align-score reads the evaluation's roll-outs and gives the same scores.
     let dmw = logs.sources.iter().find(|s| s.source == "dmw").unwrap();
     assert_eq!(dmw.id.score, t3.id_mean["dmw/none"]);

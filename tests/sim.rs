@@ -44,6 +44,7 @@ fn straight(length: f64, seconds: f64, parked_at: Option<f64>) -> LoggedRoute {
         kind: ActorKind::Vehicle,
         obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] },
         speed_mps: 0.0,
+        parked: true,
     });
     LoggedRoute {
         driver: "D01".into(),
@@ -92,7 +93,7 @@ fn kinematics_follow_analytic_cases() {
     let e = simulate(
         &r,
         &mut Scripted { speed: 10.0, steer, stop_at: None },
-        &SimParams { timeout_margin_s: 0.0, timeout_factor: 0.25, ..SimParams::default() },
+        &SimParams { timeout_margin_s: 0.0, timeout_factor: 0.25, offroad_max_m: 1000.0, offroad_min_m: 500.0, ..SimParams::default() },
         &veh,
     );
     let w = 10.0 / veh.wheelbase_m * veh.wheel_angle(steer).tan();
@@ -103,7 +104,9 @@ fn kinematics_follow_analytic_cases() {
     assert!((((row.x_m - cx).powi(2) + (row.y_m - cy).powi(2)).sqrt() - radius).abs() < 0.1, "off the circle: {row:?}");
     assert_eq!(e.end, End::Timeout);
     assert!(e.infractions.iter().any(|i| i.kind == InfractionKind::Timeout));
-    assert!((e.driving_score - e.route_completion * 0.7).abs() < 1e-12);
+    // The circle also leaves the route's lanes (Bench2Drive's share-of-the-route multiplier).
+    let outside = e.infractions.iter().find(|i| i.kind == InfractionKind::OutsideRouteLanes).map_or(1.0, |i| i.penalty);
+    assert!((e.driving_score - e.route_completion * 0.7 * outside).abs() < 1e-12);
 }
 
 #[test]
@@ -190,7 +193,13 @@ fn reactive_vehicles_follow_a_slow_ego_instead_of_driving_through_it() {
     let n = r.frames.len();
     for (k, actors) in r.actors.iter_mut().enumerate() {
         let x = -30.0 + 12.0 * 0.2 * k as f64;
-        actors.push(ActorState { id: 9, kind: ActorKind::Vehicle, obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] }, speed_mps: 12.0 });
+        actors.push(ActorState {
+            id: 9,
+            kind: ActorKind::Vehicle,
+            obb: Obb { center: [x, 0.0], yaw_rad: 0.0, half: [2.3, 1.0] },
+            speed_mps: 12.0,
+            parked: false,
+        });
     }
     // And one in the next lane that never meets the ego.
     for (k, actors) in r.actors.iter_mut().enumerate() {
@@ -199,11 +208,13 @@ fn reactive_vehicles_follow_a_slow_ego_instead_of_driving_through_it() {
             kind: ActorKind::Vehicle,
             obb: Obb { center: [-10.0 + 8.0 * 0.2 * k as f64, 3.5], yaw_rad: 0.0, half: [2.3, 1.0] },
             speed_mps: 8.0,
+            parked: false,
         });
     }
     let veh = VehicleParams::default();
     let e = simulate(&r, &mut Scripted { speed: 6.0, steer: 0.0, stop_at: None }, &SimParams::default(), &veh);
-    assert_eq!((e.end, e.infractions[0].kind, e.infractions[0].with_id), (End::Collision, InfractionKind::CollisionVehicle, Some(9)));
+    let hit = e.infractions.iter().find(|i| i.kind.is_collision()).unwrap();
+    assert_eq!((e.end, hit.kind, hit.with_id), (End::Collision, InfractionKind::CollisionVehicle, Some(9)));
     let p = SimParams { reactive: true, ..SimParams::default() };
     let e = simulate(&r, &mut Scripted { speed: 6.0, steer: 0.0, stop_at: None }, &p, &veh);
     assert_eq!(e.end, End::Completed, "{:?}", e.infractions);
@@ -252,6 +263,7 @@ fn a_rollout_written_in_the_raw_layout_converts_back_to_the_simulated_frames() {
         logged_driver: "D01".into(),
         style: "none".into(),
         instruction: None,
+        world: pdd::sim::WorldKind::Replay,
         reactive: false,
         end: e.end,
         route_completion: e.route_completion,
@@ -299,4 +311,118 @@ fn a_rollout_written_in_the_raw_layout_converts_back_to_the_simulated_frames() {
         &hidden(),
     )
     .unwrap();
+}
+
+/// Bench2Drive's route criteria, each on an episode scripted to trigger it exactly once.
+mod criteria {
+    use super::*;
+
+    /// Keeps `d_want(s)` across the route at `speed_of(s)` along a straight route along +x.
+    struct Lateral<F: Fn(f64) -> f64, G: Fn(f64) -> f64> {
+        d_want: F,
+        speed_of: G,
+    }
+
+    impl<F: Fn(f64) -> f64, G: Fn(f64) -> f64> Driver for Lateral<F, G> {
+        fn act(&mut self, o: &Observation<'_>) -> Pedals {
+            let v = VehicleParams::default();
+            let target = (self.speed_of)(o.s_m);
+            let (throttle, brake) = v.pedals_for_accel(((target - o.state.speed_mps) / 0.5).clamp(-8.0, 3.0), o.state.speed_mps);
+            // Lateral: aim at the wanted offset 12 m ahead (pure pursuit on a straight road).
+            let e_d = (self.d_want)(o.s_m + 12.0) - o.d_m;
+            let heading = o.state.yaw_rad;
+            let k = 2.0 * (e_d - 12.0 * heading) / (12.0 * 12.0);
+            Pedals { throttle, brake, steer: v.steer_for_curvature(k) }
+        }
+    }
+
+    fn count(e: &pdd::sim::Episode, k: InfractionKind) -> usize {
+        e.infractions.iter().filter(|i| i.kind == k).count()
+    }
+
+    #[test]
+    fn an_ego_that_never_moves_is_blocked_once_after_sixty_seconds() {
+        let r = straight(200.0, 100.0, None);
+        let e = simulate(&r, &mut Scripted { speed: 0.0, steer: 0.0, stop_at: None }, &SimParams::default(), &VehicleParams::default());
+        assert_eq!(e.end, End::Blocked);
+        assert_eq!(count(&e, InfractionKind::AgentBlocked), 1);
+        assert_eq!(e.infractions.len(), 1, "{:?}", e.infractions);
+        // Stopped within a couple of seconds from 10 m/s, then 60 s below 0.1 m/s.
+        assert!(e.sim_time_s > 60.0 && e.sim_time_s < 64.0, "{}", e.sim_time_s);
+        assert!(!e.success && (e.driving_score - e.route_completion).abs() < 1e-12);
+    }
+
+    #[test]
+    fn leaving_the_route_ends_it_once() {
+        // Beyond 30 m from the route: a steady turn away from it.
+        let r = straight(200.0, 40.0, None);
+        let e = simulate(&r, &mut Scripted { speed: 10.0, steer: 0.05, stop_at: None }, &SimParams::default(), &VehicleParams::default());
+        // Leaving the route also leaves its lanes: that is the only other infraction.
+        let others = |e: &pdd::sim::Episode| {
+            e.infractions.iter().filter(|i| !matches!(i.kind, InfractionKind::RouteDeviation | InfractionKind::OutsideRouteLanes)).count()
+        };
+        assert_eq!((e.end, count(&e, InfractionKind::RouteDeviation), others(&e)), (End::RouteDeviation, 1, 0), "{:?}", e.infractions);
+        let last = e.trace.last().unwrap();
+        let first_far = e.trace.iter().position(|row| row.y_m.abs() >= 30.0).unwrap();
+        assert_eq!(first_far, e.trace.len() - 1, "ends at the first frame 30 m off ({last:?})");
+        // Between 15 and 30 m off for more than 30 % of the route: a parallel road 20 m away.
+        let e = simulate(
+            &r,
+            &mut Lateral { d_want: |s: f64| if s > 20.0 { 20.0 } else { 0.0 }, speed_of: |_| 10.0 },
+            &SimParams::default(),
+            &VehicleParams::default(),
+        );
+        assert_eq!((e.end, count(&e, InfractionKind::RouteDeviation), others(&e)), (End::RouteDeviation, 1, 0), "{:?}", e.infractions);
+        assert!(e.route_completion > 0.35 && e.route_completion < 0.6, "{}", e.route_completion);
+    }
+
+    #[test]
+    fn driving_beside_the_lane_costs_its_share_of_the_route_once() {
+        let r = straight(200.0, 40.0, None);
+        // 3.5 m to the side from 60 m to 110 m: a quarter of the route, give or take the
+        // lane changes.
+        let e = simulate(
+            &r,
+            &mut Lateral { d_want: |s: f64| if (60.0..110.0).contains(&s) { 3.5 } else { 0.0 }, speed_of: |_| 10.0 },
+            &SimParams::default(),
+            &VehicleParams::default(),
+        );
+        assert_eq!(e.end, End::Completed);
+        assert_eq!((count(&e, InfractionKind::OutsideRouteLanes), e.infractions.len()), (1, 1), "{:?}", e.infractions);
+        let i = &e.infractions[0];
+        let pct = i.percentage.unwrap();
+        assert!((15.0..35.0).contains(&pct), "{pct}");
+        assert!((i.penalty - (1.0 - pct / 100.0)).abs() < 1e-12 && (e.driving_score - i.penalty).abs() < 1e-12);
+        assert!(!e.success);
+    }
+
+    #[test]
+    fn one_slow_stretch_among_faster_traffic_is_one_min_speed_infraction_without_a_penalty() {
+        // Traffic in the next lane at 5 m/s all along (a car every 40 m, wherever the ego is);
+        // the ego at 15 m/s, but 2 m/s over one of the twenty 20 m stretches.
+        let mut r = straight(400.0, 60.0, None);
+        let cars: Vec<ActorState> = (0..11)
+            .map(|j| ActorState {
+                id: 30 + j,
+                kind: ActorKind::Vehicle,
+                obb: Obb { center: [40.0 * j as f64, 3.5], yaw_rad: 0.0, half: [2.3, 1.0] },
+                speed_mps: 5.0,
+                parked: false,
+            })
+            .collect();
+        for a in r.actors.iter_mut() {
+            *a = cars.clone();
+        }
+        let slow = |s: f64| if (200.0..220.0).contains(&s) { 2.0 } else { 15.0 };
+        let e = simulate(&r, &mut Lateral { d_want: |_| 0.0, speed_of: slow }, &SimParams::default(), &VehicleParams::default());
+        assert_eq!(e.end, End::Completed);
+        assert_eq!((count(&e, InfractionKind::MinSpeed), e.infractions.len()), (1, 1), "{:?}", e.infractions);
+        assert!(e.infractions[0].percentage.unwrap() < 100.0);
+        assert!(e.success && e.driving_score == 1.0, "Bench2Drive does not penalize minimum speed");
+        // With leaderboard 2.0's multiplier it costs.
+        let p = SimParams { min_speed_penalty: Some(0.7), ..SimParams::default() };
+        let e = simulate(&r, &mut Lateral { d_want: |_| 0.0, speed_of: slow }, &p, &VehicleParams::default());
+        let pct = e.infractions[0].percentage.unwrap();
+        assert!((e.driving_score - (1.0 - 0.3 * (100.0 - pct) / 100.0)).abs() < 1e-12);
+    }
 }

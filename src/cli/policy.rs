@@ -54,12 +54,19 @@ struct EvalArgs {
     /// Conditioning drivers (repeatable) [default: every ID and OOD driver of the split].
     #[arg(long)]
     driver: Vec<String>,
-    /// Vehicles behind the ego follow it (IDM) instead of replaying their logs.
+    /// The world: auto (the synthetic world on a synthetic PDD, else the log replay),
+    /// replay or synthetic.
+    #[arg(long, value_enum, default_value = "auto")]
+    world: pdd::sim::WorldChoice,
+    /// Log replay: vehicles behind the ego follow it (IDM) instead of replaying their logs.
     #[arg(long)]
     reactive: bool,
-    /// Skip the human replay (the ceiling row).
+    /// Skip the human replay (the logged controls).
     #[arg(long)]
     no_human_replay: bool,
+    /// Skip the expert and the drivers' own models (reference rows of the synthetic world).
+    #[arg(long)]
+    no_references: bool,
     /// Episodes advanced in lock step through one network call.
     #[arg(long, default_value_t = EvalConfig::default().batch)]
     batch: usize,
@@ -146,6 +153,8 @@ fn eval(a: EvalArgs) -> Result<i32> {
         c.styles = a.style;
     }
     c.sim.reactive = a.reactive;
+    c.world = a.world;
+    c.references = !a.no_references;
     let bar = progress_bar(!a.json, "episodes");
     let r = policy::eval::run(&p, &bar).context("policy eval")?;
     bar.finish_and_clear();

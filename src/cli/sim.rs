@@ -1,9 +1,10 @@
-//! `pdd sim`: one closed-loop episode on a logged route, driven by the replayed human
-//! controls or by a trained policy variant.
+//! `pdd sim`: one closed-loop episode on a route, in the log replay or the synthetic world,
+//! driven by the replayed human controls, synth's expert, a driver's own model or a
+//! trained policy variant.
 
 use anyhow::{Context, Result};
 use clap::Args;
-use pdd::policy::drive::{self, DriveParams};
+use pdd::policy::drive::{self, DriveParams, Wheel};
 use pdd::policy::{Style, Variant};
 use std::path::PathBuf;
 
@@ -17,7 +18,19 @@ pub struct SimArgs {
     /// The route (R01 ... R20).
     #[arg(long)]
     route: String,
-    /// A trained policy folder; without it the logged controls are replayed (open loop).
+    /// Who drives: replay (the logged controls), expert (synth's expert), driver:ID (that
+    /// driver's own latent style model) or policy [default: policy with --policy, else replay].
+    #[arg(long)]
+    wheel: Option<Wheel>,
+    /// The world: auto (the synthetic world on a synthetic PDD, else the log replay), replay
+    /// or synthetic.
+    #[arg(long, value_enum, default_value = "auto")]
+    world: pdd::sim::WorldChoice,
+    /// The noise seed of a driver's own model [default: the dataset's seed, which drives the
+    /// logged episode again].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// A trained policy folder.
     #[arg(long)]
     policy: Option<PathBuf>,
     /// The policy variant to drive.
@@ -48,6 +61,9 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
         dataset: a.dataset,
         driver: a.driver,
         route: a.route,
+        wheel: a.wheel,
+        world: a.world,
+        seed: a.seed,
         policy: a.policy,
         variant: a.variant,
         embeddings: a.embeddings,
@@ -63,7 +79,7 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
     }
     let summary = serde_json::json!({
         "driver": episode.driver, "route": episode.route, "scenario": r.scenario,
-        "driven_by": r.driven_by, "instruction": r.instruction,
+        "driven_by": r.driven_by, "world": r.world, "instruction": r.instruction,
         "end": episode.end, "route_completion": episode.route_completion, "driving_score": episode.driving_score,
         "success": episode.success, "sim_time_s": episode.sim_time_s, "infractions": episode.infractions,
     });
@@ -71,10 +87,11 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!(
-            "{}/{} ({}) driven by {}: {:?} after {:.1} s, route completion {:.3}, DS {:.1}, {}",
+            "{}/{} ({}, {} world) driven by {}: {:?} after {:.1} s, route completion {:.3}, DS {:.1}, {}",
             episode.driver,
             episode.route,
             r.scenario,
+            r.world.as_str(),
             r.driven_by,
             episode.end,
             episode.sim_time_s,

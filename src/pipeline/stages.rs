@@ -267,13 +267,21 @@ pub const STAGES: [StageDef; 14] = [
                 .table3
                 .as_ref()
                 .and_then(|t| t.id_mean.get("dmw/none").copied().flatten().zip(t.ood_mean.get("dmw/none").copied().flatten()));
-            let ds = r.tables.table2.iter().find(|t| t.source == "dmw/none").and_then(|t| t.summary.driving_score);
+            let ds_of = |src: &str| r.tables.table2.iter().find(|t| t.source == src).and_then(|t| t.summary.driving_score);
+            let own = r.tables.table3.as_ref().and_then(|t| {
+                t.id_mean.get(policy::eval::OWN_MODEL).copied().flatten().zip(t.ood_mean.get(policy::eval::OWN_MODEL).copied().flatten())
+            });
             Ok(format!(
-                "{} episodes, {:.0}x real time{}{}",
+                "{} episodes in the {} world, {:.0}x real time{}{}{}",
                 r.sources.iter().map(|s| s.episodes).sum::<usize>(),
+                r.world.as_str(),
                 r.timing.real_time_factor,
-                ds.map_or(String::new(), |d| format!("; dmw DS {d:.1}")),
-                dmw.map_or(String::new(), |(i, o)| format!(", AS {i:.2} ID / {o:.2} OOD"))
+                ds_of("dmw/none").map_or(String::new(), |d| format!("; dmw DS {d:.1}")),
+                dmw.map_or(String::new(), |(i, o)| format!(", AS {i:.2} ID / {o:.2} OOD")),
+                own.map_or(String::new(), |(i, o)| format!(
+                    "; own models DS {:.1}, AS {i:.2} / {o:.2}",
+                    ds_of(policy::eval::OWN_MODEL).unwrap_or(f64::NAN)
+                ))
             ))
         },
     },

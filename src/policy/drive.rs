@@ -1,5 +1,6 @@
-//! `pdd sim`: one closed-loop episode on a logged route, driven by the replayed human
-//! controls or by a trained policy variant conditioned on a driver's profile (and an
+//! `pdd sim`: one closed-loop episode on a route, in the log replay or the synthetic world,
+//! with any driver at the wheel: the replayed human controls, synth's expert, a driver's own
+//! latent style model, or a trained policy variant conditioned on a driver's profile (and an
 //! instruction, for the variants that read one).
 
 use super::context::Condition;
@@ -10,17 +11,63 @@ use super::{PolicyError, Style, Variant};
 use crate::dataset::Dataset;
 use crate::error::ParamError;
 use crate::sim::camera::Camera;
-use crate::sim::{simulate, simulate_with_camera, world, Episode, ReplayDriver, SimError, SimParams};
+use crate::sim::models::{ExpertDriver, StyleDriver};
+use crate::sim::synthetic::{SyntheticRoute, SyntheticSource};
+use crate::sim::{run_episode, world, Driver, Episode, ReplayDriver, SimError, SimParams, WorldChoice, WorldKind, WorldRoute};
 use serde::Serialize;
 use std::path::PathBuf;
+
+/// Who drives.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Wheel {
+    /// The logged controls, replayed.
+    Replay,
+    /// synth's expert (synthetic world).
+    Expert,
+    /// That driver's own latent style model (synthetic world).
+    Driver(String),
+    /// The trained policy variant.
+    Policy,
+}
+
+impl std::str::FromStr for Wheel {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "replay" => Ok(Wheel::Replay),
+            "expert" => Ok(Wheel::Expert),
+            "policy" => Ok(Wheel::Policy),
+            _ => match s.strip_prefix("driver:") {
+                Some(id) if !id.is_empty() => Ok(Wheel::Driver(id.to_string())),
+                _ => Err(format!("{s:?}: one of replay, expert, driver:ID, policy")),
+            },
+        }
+    }
+}
+
+impl Wheel {
+    pub fn name(&self) -> String {
+        match self {
+            Wheel::Replay => "human replay".into(),
+            Wheel::Expert => "expert".into(),
+            Wheel::Driver(id) => format!("driver {id}'s model"),
+            Wheel::Policy => "policy".into(),
+        }
+    }
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct DriveParams {
     pub dataset: PathBuf,
-    /// The driver whose logged route is replayed.
+    /// The driver whose route is driven (its log, in the replay world).
     pub driver: String,
     pub route: String,
-    /// A trained policy folder; without it the logged controls are replayed.
+    /// Who drives; None: the policy with `policy`, else the replayed controls.
+    pub wheel: Option<Wheel>,
+    pub world: WorldChoice,
+    /// The noise seed of a driver's own model; None: the dataset's seed (reproduces its log).
+    pub seed: Option<u64>,
+    /// A trained policy folder.
     pub policy: Option<PathBuf>,
     pub variant: Variant,
     /// EMB_DIR of `pdd encoders embed` (dmw and vanilla read z_p from it).
@@ -54,42 +101,103 @@ pub enum DriveError {
 #[derive(Debug, Clone, Serialize)]
 pub struct DriveReport {
     pub scenario: String,
-    /// `human replay` or `policy VARIANT`.
+    /// `human replay`, `expert`, `driver ID's model` or `policy VARIANT`.
     pub driven_by: String,
+    pub world: WorldKind,
     pub instruction: Option<String>,
     pub episode: Episode,
 }
 
-pub fn run(p: &DriveParams) -> Result<DriveReport, DriveError> {
-    let ds = Dataset::open(&p.dataset)?;
-    let route =
-        world::load(&ds, &p.driver, &p.route).map_err(|cause| DriveError::Route { driver: p.driver.clone(), route: p.route.clone(), cause })?;
-    let veh = crate::kinematics::VehicleParams::default();
-    let Some(dir) = &p.policy else {
-        let episode = simulate(&route, &mut ReplayDriver, &p.sim, &veh);
-        return Ok(DriveReport { scenario: route.scenario.clone(), driven_by: "human replay".into(), instruction: None, episode });
-    };
-    let policy = LoadedPolicy::load(dir, p.variant)?;
-    let camera = policy.image_size().map(|size| Camera::for_route(&ds, &route, size)).transpose().map_err(DriveError::Camera)?;
-    let z = match &p.embeddings {
-        Some(e) => crate::dataset::embeddings::read(e)?,
-        None => Default::default(),
-    };
-    let instruction = match p.style {
-        Some(s) => {
-            let set = InstructionSet::builtin();
-            let list = set.of(&route.scenario, s);
-            let text = list.get(p.directness).ok_or_else(|| ParamError::new("directness", "0, 1 or 2"))?.text.clone();
-            Some((s, text))
-        }
-        None => None,
-    };
-    let text = instruction.as_ref().map(|i| i.1.clone());
-    let cond = policy.condition(&z, &Condition { driver: p.condition.clone().unwrap_or_else(|| p.driver.clone()), instruction })?;
-    let mut d = PolicyDriver::new(&policy, cond);
-    let episode = simulate_with_camera(&route, camera.as_ref(), &mut d, &p.sim, &veh);
-    if let Some(err) = d.error {
-        return Err(DriveError::Decision(err));
+/// The synthetic route of `p`, when the world chosen is the synthetic one.
+pub fn synthetic_route(ds: &Dataset, world: WorldChoice, route: &str) -> Result<Option<SyntheticRoute>, SimError> {
+    if world == WorldChoice::Replay {
+        return Ok(None);
     }
-    Ok(DriveReport { scenario: route.scenario.clone(), driven_by: format!("policy {}", p.variant.as_str()), instruction: text, episode })
+    match SyntheticSource::of(ds)? {
+        Some(src) => Ok(Some(src.route(route)?)),
+        None if world == WorldChoice::Synthetic => Err(SimError::Data {
+            path: ds.source_root().join(crate::synth::TRUTH_FILE),
+            reason: "the synthetic world needs a dataset converted from `pdd synth` (its ground truth is missing)".into(),
+        }),
+        None => Ok(None),
+    }
+}
+
+/// The route in its world: synthetic when there is one, else the log replay.
+fn world_of<'a>(
+    synthetic: Option<&'a SyntheticRoute>,
+    route: &'a world::LoggedRoute,
+    camera: Option<&'a Camera>,
+    size: Option<[usize; 2]>,
+) -> WorldRoute<'a> {
+    match synthetic {
+        Some(s) => WorldRoute::Synthetic { route: s, log: Some(route), camera: size },
+        None => WorldRoute::Replay { route, camera },
+    }
+}
+
+pub fn run(p: &DriveParams) -> Result<DriveReport, DriveError> {
+    p.sim.check()?;
+    let ds = Dataset::open(&p.dataset)?;
+    let at = |cause: SimError| DriveError::Route { driver: p.driver.clone(), route: p.route.clone(), cause };
+    let route = world::load(&ds, &p.driver, &p.route).map_err(at)?;
+    let synthetic = synthetic_route(&ds, p.world, &p.route).map_err(at)?;
+    let wheel = p.wheel.clone().unwrap_or(if p.policy.is_some() { Wheel::Policy } else { Wheel::Replay });
+    let veh = crate::kinematics::VehicleParams::default();
+    let needs_synthetic = |what: &str| -> Result<&SyntheticRoute, DriveError> {
+        synthetic.as_ref().ok_or_else(|| {
+            ParamError::new("wheel", format!("{what} drives only in the synthetic world (a synthetic PDD, world auto or synthetic)")).into()
+        })
+    };
+    let report = |driven_by: String, instruction: Option<String>, episode: Episode| DriveReport {
+        scenario: route.scenario.clone(),
+        driven_by,
+        world: episode.world,
+        instruction,
+        episode,
+    };
+    let drive = |w: WorldRoute<'_>, d: &mut dyn Driver| run_episode(w.scene(&p.sim), &p.driver, d, &p.sim, &veh);
+    match wheel {
+        Wheel::Replay => Ok(report(wheel.name(), None, drive(world_of(synthetic.as_ref(), &route, None, None), &mut ReplayDriver))),
+        Wheel::Expert => {
+            needs_synthetic("the expert")?;
+            Ok(report(wheel.name(), None, drive(world_of(synthetic.as_ref(), &route, None, None), &mut ExpertDriver)))
+        }
+        Wheel::Driver(ref id) => {
+            let s = needs_synthetic("a driver's own model")?;
+            let seed = p.seed.unwrap_or(s.source.settings.seed);
+            let (model, delay) = s.driver_model(id, seed).map_err(at)?;
+            Ok(report(wheel.name(), None, drive(world_of(synthetic.as_ref(), &route, None, None), &mut StyleDriver::new(model, delay))))
+        }
+        Wheel::Policy => {
+            let dir = p.policy.as_ref().ok_or_else(|| ParamError::new("policy", "the policy at the wheel needs --policy"))?;
+            let policy = LoadedPolicy::load(dir, p.variant)?;
+            let size = policy.image_size();
+            let camera = match (size, &synthetic) {
+                (Some(size), None) => Some(Camera::for_route(&ds, &route, size).map_err(DriveError::Camera)?),
+                _ => None,
+            };
+            let z = match &p.embeddings {
+                Some(e) => crate::dataset::embeddings::read(e)?,
+                None => Default::default(),
+            };
+            let instruction = match p.style {
+                Some(s) => {
+                    let set = InstructionSet::builtin();
+                    let list = set.of(&route.scenario, s);
+                    let text = list.get(p.directness).ok_or_else(|| ParamError::new("directness", "0, 1 or 2"))?.text.clone();
+                    Some((s, text))
+                }
+                None => None,
+            };
+            let text = instruction.as_ref().map(|i| i.1.clone());
+            let cond = policy.condition(&z, &Condition { driver: p.condition.clone().unwrap_or_else(|| p.driver.clone()), instruction })?;
+            let mut d = PolicyDriver::new(&policy, cond);
+            let episode = drive(world_of(synthetic.as_ref(), &route, camera.as_ref(), size), &mut d);
+            if let Some(err) = d.error {
+                return Err(DriveError::Decision(err));
+            }
+            Ok(report(format!("policy {}", p.variant.as_str()), text, episode))
+        }
+    }
 }

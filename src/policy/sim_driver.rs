@@ -1,19 +1,17 @@
 //! A trained policy at the wheel of the simulator, through its [`Driver`] trait: each frame
 //! its state features are built from the simulated ego (speed, accelerations and yaw rate
-//! from the last frame, the front vehicle among the replayed actors, headway and TTC from
-//! them) and from the log at the nearest place along the path (speed limit, the expert's
-//! target speed, junction); route target points are taken on the logged path
-//! ([`crate::sim::world::LoggedRoute::targets_at`]). The same features `pdd policy train`
-//! learned from; a policy with the image input sees the route's camera
-//! ([`crate::sim::camera`]).
+//! from the last frame, the front vehicle among the other actors, headway and TTC from
+//! them) and from what the world says of the road there ([`crate::sim::Situation`]: the
+//! speed limit, the expert's target speed, junction, route target points; on a recorded
+//! route from the log at the nearest place along the path, in the synthetic world from the
+//! simulated ego's own situation). The same features `pdd policy train` learned from; a
+//! policy with the image input sees the route's camera.
 
 use super::error::PolicyError;
 use super::load::LoadedPolicy;
 use crate::ego_state::StateInputs;
 use crate::kinematics::{Pedals, VehicleParams};
-use crate::sim::camera::Camera;
-use crate::sim::world::LoggedRoute;
-use crate::sim::{Driver, Episode, Observation, Runner, SimParams};
+use crate::sim::{Driver, Episode, Observation, Runner, SimParams, WorldRoute};
 
 pub struct PolicyDriver<'a> {
     policy: &'a LoadedPolicy,
@@ -33,16 +31,16 @@ impl<'a> PolicyDriver<'a> {
 
 /// The state features of `o` (in [`crate::ego_state::STATE`] order).
 pub fn state_of(o: &Observation<'_>, prev: Option<(f64, f64)>) -> [f64; 15] {
-    let lf = &o.route.frames[o.log_frame];
-    let dt = o.route.dt_s;
+    let sit = &o.situation;
+    let dt = o.dt_s;
     let (v, yaw) = (o.state.speed_mps, o.state.yaw_rad);
     let (accel, yaw_rate) = prev.map_or((0.0, 0.0), |(pv, py)| ((v - pv) / dt, (yaw - py) / dt));
     let tp = o.targets().0;
     let (dist, closing) = o.front.map_or((f64::NAN, f64::NAN), |(_, d, vf)| (d, v - vf));
     StateInputs {
         speed_mps: v,
-        speed_limit_kmh: lf.speed_limit_kmh,
-        expert_target_mps: lf.expert_target_mps,
+        speed_limit_kmh: sit.speed_limit_kmh,
+        expert_target_mps: sit.expert_target_mps,
         accel_lon_mps2: accel,
         accel_lat_mps2: v * yaw_rate,
         yaw_rate_dps: yaw_rate.to_degrees(),
@@ -50,7 +48,7 @@ pub fn state_of(o: &Observation<'_>, prev: Option<(f64, f64)>) -> [f64; 15] {
         front_distance_m: dist,
         headway_s: crate::record::headway_s(dist, v).unwrap_or(f64::NAN),
         ttc_s: crate::record::ttc_s(dist, closing).unwrap_or(f64::NAN),
-        is_junction: lf.is_junction,
+        is_junction: sit.is_junction,
     }
     .row()
 }
@@ -81,10 +79,11 @@ impl Driver for PolicyDriver<'_> {
     }
 }
 
-/// One episode of a batch: the route, its camera (for image policies) and the conditioning row.
+/// One episode of a batch: the route in its world (with the camera of image policies), the
+/// driver whose route it is, and the conditioning row.
 pub struct Job<'a> {
-    pub route: &'a LoggedRoute,
-    pub camera: Option<&'a Camera>,
+    pub world: WorldRoute<'a>,
+    pub driver: String,
     pub cond: Vec<f32>,
 }
 
@@ -98,7 +97,7 @@ pub fn drive_many(
     p: &SimParams,
     vehicle: &VehicleParams,
 ) -> Result<Vec<(Episode, Vec<usize>)>, PolicyError> {
-    let mut runners: Vec<Runner<'_>> = jobs.iter().map(|j| Runner::new(j.route, p, vehicle).with_camera(j.camera)).collect();
+    let mut runners: Vec<Runner<'_>> = jobs.iter().map(|j| Runner::new(j.world.scene(p), &j.driver, p, vehicle)).collect();
     let mut prev = vec![None; jobs.len()];
     let mut cells = vec![Vec::new(); jobs.len()];
     loop {

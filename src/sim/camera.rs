@@ -77,7 +77,7 @@ impl SynthCamera {
     /// The thumbnail seen from `ego` (at arc length `s_m` of the logged path) at `t_s` into
     /// the route, with `actors` around it.
     pub fn render(&self, ego: &VehicleState, s_m: f64, actors: &[ActorState], t_s: f64) -> Vec<u8> {
-        use crate::synth::episode::{actor_shape, signal_shapes};
+        use crate::synth::logger::{actor_shape, signal_shapes};
         let w = &self.world;
         let (ego_s, _) = w.path.project(ego.pos, s_m + self.s_offset_m, 20.0);
         let mut shapes: Vec<_> =

@@ -74,6 +74,7 @@ struct Track {
     yaw_rad: Vec<f64>,
     speed_mps: Vec<f64>,
     arc_m: Vec<f64>,
+    parked: bool,
 }
 
 impl Track {
@@ -123,6 +124,7 @@ impl ReactiveActors {
                     yaw_rad: Vec::new(),
                     speed_mps: Vec::new(),
                     arc_m: Vec::new(),
+                    parked: a.parked,
                 });
                 let arc = match t.pos.last() {
                     Some(p) => t.arc_m.last().copied().unwrap_or(0.0) + ((a.obb.center[0] - p[0]).powi(2) + (a.obb.center[1] - p[1]).powi(2)).sqrt(),
@@ -158,6 +160,7 @@ impl ReactiveActors {
                 kind: ActorKind::Vehicle,
                 obb: Obb { center, yaw_rad, half: t.half },
                 speed_mps: self.state.get(j).map_or(0.0, |x| x.1),
+                parked: t.parked,
             });
         }
         out

@@ -1,7 +1,9 @@
 //! Roll-outs as recordings: an episode written in the pdd-raw layout
 //! (`routes/<driver>/<route>/{route.json, anno/NNNN.json}`), so `pdd convert`, `pdd stats`
-//! and `pdd align-score` read it like any log. The ego's keys come from the simulation; what
-//! the simulator does not model comes from the log — at the logged frame nearest along the
+//! and `pdd align-score` read it like any log. In the synthetic world every frame is written
+//! as the world logged it (the expert's controls and target speed planned at the simulated
+//! ego's state, the actors around the simulated ego). In the log replay the ego's keys come
+//! from the simulation; what the simulator does not model comes from the log — at the logged frame nearest along the
 //! path: height, roll and pitch, the speed limit, lane information and lane change count,
 //! the expert's controls and target speed; at the same time of the log: the other actors
 //! (or the reactive vehicles where the simulation moved them) and the signals. Roll-outs
@@ -198,6 +200,8 @@ pub struct RolloutTag {
     /// `none`, `conservative`, `neutral` or `aggressive`.
     pub style: String,
     pub instruction: Option<String>,
+    /// The world the roll-out ran in.
+    pub world: super::WorldKind,
     pub reactive: bool,
     pub end: super::End,
     pub route_completion: f64,
@@ -211,7 +215,9 @@ fn r4(x: f64) -> f64 {
 }
 
 /// Writes `e` (simulated on `route`, with `detail` from its log) under `root` as
-/// `routes/<tag.conditioning_driver>/<route>/` (callers stage the whole root).
+/// `routes/<tag.conditioning_driver>/<route>/` (callers stage the whole root). An episode of
+/// the synthetic world is written as the world logged it ([`Episode::frames`]); a log-replay
+/// episode from its trace and the log.
 pub fn write(
     root: &Path,
     route: &LoggedRoute,
@@ -220,18 +226,37 @@ pub fn write(
     tag: &RolloutTag,
     vehicle_half_length_m: f64,
 ) -> Result<PathBuf, SimError> {
-    let dir = RawLayout::new(root).route_dir(&tag.conditioning_driver, &route.route);
+    let dir = write_route_json(root, &route.route, detail, tag)?;
+    let write_anno = |i: usize, anno: &FrameAnno| {
+        let path = RawLayout::anno(&dir, i, false);
+        std::fs::write(&path, serde_json::to_vec(anno).map_err(|err| bad(&path, err.to_string()))?).map_err(io(&path))
+    };
+    match &e.frames {
+        Some(frames) => {
+            for (i, anno) in frames.iter().enumerate() {
+                write_anno(i, anno)?;
+            }
+        }
+        None => {
+            for (i, row) in e.trace.iter().enumerate() {
+                let anno = frame_anno(route, detail, e, i, row, vehicle_half_length_m).map_err(|err| bad(&dir, err.to_string()))?;
+                write_anno(i, &anno)?;
+            }
+        }
+    }
+    Ok(dir)
+}
+
+/// Creates the roll-out's folder and writes its `route.json`: the log's, as the conditioning
+/// driver's, without images, tagged.
+fn write_route_json(root: &Path, route_id: &str, detail: &LogDetail, tag: &RolloutTag) -> Result<PathBuf, SimError> {
+    let dir = RawLayout::new(root).route_dir(&tag.conditioning_driver, route_id);
     std::fs::create_dir_all(dir.join("anno")).map_err(io(&dir))?;
     let mut meta = detail.meta.clone();
     meta.driver_id = tag.conditioning_driver.clone();
     meta.extra.insert(HAS_IMAGES_KEY.into(), Value::Bool(false));
     meta.extra.insert("rollout".into(), serde_json::to_value(tag).map_err(|err| bad(&dir, err.to_string()))?);
     std::fs::write(RawLayout::route_json(&dir), serde_json::to_vec_pretty(&meta).map_err(|err| bad(&dir, err.to_string()))?).map_err(io(&dir))?;
-    for (i, row) in e.trace.iter().enumerate() {
-        let anno = frame_anno(route, detail, e, i, row, vehicle_half_length_m).map_err(|err| bad(&dir, err.to_string()))?;
-        let path = RawLayout::anno(&dir, i, false);
-        std::fs::write(&path, serde_json::to_vec(&anno).map_err(|err| bad(&path, err.to_string()))?).map_err(io(&path))?;
-    }
     Ok(dir)
 }
 

@@ -45,6 +45,8 @@ pub struct ActorState {
     pub kind: ActorKind,
     pub obb: Obb,
     pub speed_mps: f64,
+    /// Never moves over the episode (parked cars, props): not part of the traffic.
+    pub parked: bool,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -199,7 +201,15 @@ fn load_actors(ds: &Dataset, driver: &str, route: &str, index: &BTreeMap<i64, us
         let Some(&k) = index.get(&f) else { continue };
         let kind = ActorKind::of_row(&kind[i], &ty[i]);
         let obb = Obb { center: [x, y], yaw_rad: yaw[i].unwrap_or(0.0).to_radians(), half: [ex[i].unwrap_or(0.5).abs(), ey[i].unwrap_or(0.5).abs()] };
-        out[k].push(ActorState { id, kind, obb, speed_mps: v[i].unwrap_or(0.0) });
+        out[k].push(ActorState { id, kind, obb, speed_mps: v[i].unwrap_or(0.0), parked: false });
+    }
+    // An actor is parked when its log never shows it moving.
+    let mut moves: BTreeMap<i64, bool> = BTreeMap::new();
+    for a in out.iter().flatten() {
+        *moves.entry(a.id).or_insert(false) |= a.speed_mps > 0.1;
+    }
+    for a in out.iter_mut().flatten() {
+        a.parked = !moves[&a.id];
     }
     Ok(out)
 }

@@ -75,13 +75,59 @@ pub struct Driver {
     noise_a: f64,
     noise_s: f64,
     rng: Rng,
+    /// Predict the own arrival at a crossing path accelerating at the style's maximum
+    /// (the expert) instead of at the current speed, at least 1 m/s (the humans).
+    anticipates_acceleration: bool,
 }
 
-#[derive(Debug)]
-struct Leader {
-    gap: f64,
-    closing: f64,
-    lead_speed: f64,
+/// Something a driver yields to, as the longitudinal laws see it.
+#[derive(Debug, Clone, Copy)]
+pub struct Hazard {
+    /// Distance from the ego's front: to the actor's near end (less a stand-off behind an
+    /// obstacle to pass), to a light's or stop sign's line, to a lane's end, or to where a
+    /// crossing actor's path begins (m).
+    pub gap: f64,
+    /// Ego speed minus the hazard's speed along the route (m/s).
+    pub closing: f64,
+    /// The hazard's speed along the route (m/s; a stop sign's: the driver's stop speed).
+    pub lead_speed: f64,
+    pub kind: HazardKind,
+}
+
+/// What a hazard is (the expert keeps a different distance to each).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HazardKind {
+    /// An actor in the corridor ahead.
+    Actor(ActorHazard),
+    /// A predicted conflict with an actor crossing the route.
+    Crossing {
+        walker: bool,
+    },
+    /// A light the driver stops for (red, or yellow too late to pass).
+    Light,
+    StopSign,
+    /// The end of a lane the route requires to leave.
+    LaneEnd,
+}
+
+/// The kind of an actor in the corridor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActorHazard {
+    Vehicle,
+    Walker,
+    /// Parked cars and props.
+    Obstacle,
+}
+
+impl ActorHazard {
+    fn of(a: &ActorView) -> Self {
+        match a.category {
+            ActorKind::Walker => ActorHazard::Walker,
+            _ if a.fixed => ActorHazard::Obstacle,
+            ActorKind::Static => ActorHazard::Obstacle,
+            ActorKind::Vehicle => ActorHazard::Vehicle,
+        }
+    }
 }
 
 impl Driver {
@@ -99,7 +145,14 @@ impl Driver {
             noise_a: 0.0,
             noise_s: 0.0,
             rng,
+            anticipates_acceleration: false,
         }
+    }
+
+    /// This driver predicting its arrival at crossing paths with its own acceleration.
+    pub fn anticipating_acceleration(mut self) -> Self {
+        self.anticipates_acceleration = true;
+        self
     }
 
     fn gap_acceptance(&self) -> f64 {
@@ -133,7 +186,7 @@ impl Driver {
     }
 
     /// Updates lane-change intentions (overtaking, required lane changes, returning).
-    fn plan_lanes(&mut self, world: &World, views: &[ActorView], ego: &Ego, vp: &VehicleParams, v_free: f64) {
+    pub fn plan_lanes(&mut self, world: &World, views: &[ActorView], ego: &Ego, vp: &VehicleParams, v_free: f64) {
         if let Some(m) = world.mandatory {
             if !self.mandatory_done && ego.s >= m.from_s && self.lane_free(views, ego, vp, m.target_d) {
                 self.home_d = m.target_d;
@@ -179,21 +232,76 @@ impl Driver {
         }
     }
 
-    /// Decides the controls for the next interval of `dt` seconds.
-    #[allow(clippy::too_many_arguments)]
+    /// Decides the controls for the next interval of `dt` seconds: the driver's desired
+    /// speed, its lane plan, what it yields to ([`Driver::hazards`]), then the human
+    /// longitudinal law (IDM over every hazard, with the driver's pedal noise) and steering.
     pub fn decide(&mut self, world: &World, vp: &VehicleParams, dt: f64, ego: &Ego, views: &[ActorView], lights: &[LightState]) -> Decision {
         let st = &self.style;
         let v = ego.state.speed_mps;
         let limit = world.speed_limit_kmh / 3.6;
-        let mut v_free = limit * st.speed_factor;
+        let v_free = self.curve_speed(world, ego, limit * st.speed_factor);
+        self.plan_lanes(world, views, ego, vp, v_free);
+        let leaders = self.hazards(world, vp, dt, ego, views, lights);
+        let st = &self.style;
+        let idm = Idm {
+            desired_speed_mps: v_free,
+            time_headway_s: st.time_headway_s,
+            max_accel_mps2: st.max_accel_mps2,
+            comfort_decel_mps2: st.comfort_decel_mps2,
+            min_gap_m: st.min_gap_m,
+        };
+        let mut a = idm.accel(v, None);
+        let mut target = v_free;
+        for l in &leaders {
+            let gap = self.standstill_gap(l);
+            a = a.min(idm.accel(v, Some((gap, l.closing))));
+            let safe = l.lead_speed + (2.0 * st.comfort_decel_mps2 * (gap - st.min_gap_m - l.lead_speed * st.time_headway_s).max(0.0)).sqrt();
+            target = target.min(safe);
+        }
+        let waiting = v < 1.0 && (self.passing.is_none() && world.bypass_d.is_some() || !self.mandatory_done || !leaders.is_empty());
+        self.stuck_s = if waiting { self.stuck_s + dt } else { (self.stuck_s - dt).max(0.0) };
+
+        self.noise_a = 0.7 * self.noise_a + st.pedal_noise_mps2 * self.rng.normal();
+        self.noise_s = 0.6 * self.noise_s + st.steer_noise * self.rng.normal();
+        let a = (a + self.noise_a).clamp(-vp.max_decel_mps2, st.max_accel_mps2.max(0.5));
+        let (throttle, brake) = if v < 0.05 && a < 0.05 { (0.0, 0.3_f64.max(-a / vp.max_decel_mps2)) } else { vp.pedals_for_accel(a, v) };
+        let steer = self.steer(world, vp, dt, ego);
+        Decision { pedals: Pedals { throttle, brake, steer }, target_speed: target.max(0.0) }
+    }
+
+    /// `v_wanted` (m/s), lowered to what the road's curvature ahead allows at the driver's
+    /// accepted lateral acceleration.
+    pub fn curve_speed(&self, world: &World, ego: &Ego, v_wanted: f64) -> f64 {
+        let v = ego.state.speed_mps;
         let kmax = world.path.max_curvature(ego.s, ego.s + 10.0 + 3.0 * v);
         if kmax > 1e-4 {
-            v_free = v_free.min((st.lat_accel_mps2 / kmax).sqrt());
+            v_wanted.min((self.style.lat_accel_mps2 / kmax).sqrt())
+        } else {
+            v_wanted
         }
-        self.plan_lanes(world, views, ego, vp, v_free);
+    }
+
+    /// The gap at which the human law aims to stand still behind hazard `l`: lines (lights,
+    /// stop signs, a lane's end, a crossing's conflict point) add the driver's standstill gap
+    /// so that it stops at them.
+    fn standstill_gap(&self, l: &Hazard) -> f64 {
+        let m = self.style.min_gap_m;
+        match l.kind {
+            HazardKind::Light => (l.gap + m - 0.5).max(0.1),
+            HazardKind::Crossing { .. } => (l.gap - 1.5 + m).max(0.1),
+            HazardKind::StopSign | HazardKind::LaneEnd => (l.gap + m).max(0.1),
+            HazardKind::Actor(_) => l.gap.max(0.1),
+        }
+    }
+
+    /// What the driver yields to now: vehicles, walkers and props in the corridor it will
+    /// sweep, predicted conflicts with crossing traffic, lights it stops for, stop signs it
+    /// has not yet served (keeping the stop-sign memory) and the end of a lane it must leave.
+    pub fn hazards(&mut self, world: &World, vp: &VehicleParams, dt: f64, ego: &Ego, views: &[ActorView], lights: &[LightState]) -> Vec<Hazard> {
         let st = &self.style;
+        let v = ego.state.speed_mps;
         let front = ego.s + vp.half_length_m;
-        let mut leaders: Vec<Leader> = Vec::new();
+        let mut leaders: Vec<Hazard> = Vec::new();
 
         // Vehicles, walkers and props in the corridor the ego will sweep: its lateral
         // position moves from the current towards the target lane over the steering preview.
@@ -217,7 +325,8 @@ impl Driver {
             }
             // Waiting to pass an obstacle: stay back far enough to pull out around it later.
             let standoff = if a.fixed && world.bypass_d.is_some() && self.target_d == self.home_d { 5.0 } else { 0.0 };
-            leaders.push(Leader { gap: (gap - standoff).max(0.1), closing: v - a.state.vs, lead_speed: a.state.vs.max(0.0) });
+            let kind = HazardKind::Actor(ActorHazard::of(a));
+            leaders.push(Hazard { gap: gap - standoff, closing: v - a.state.vs, lead_speed: a.state.vs.max(0.0), kind });
         }
 
         // Traffic lights governing the ego.
@@ -235,7 +344,7 @@ impl Driver {
                 LightState::Green => false,
             };
             if stop {
-                leaders.push(Leader { gap: (gap + st.min_gap_m - 0.5).max(0.1), closing: v, lead_speed: 0.0 });
+                leaders.push(Hazard { gap, closing: v, lead_speed: 0.0, kind: HazardKind::Light });
             }
         }
 
@@ -258,53 +367,35 @@ impl Driver {
                 }
             }
             let lead = st.stop_speed_mps;
-            leaders.push(Leader { gap: (gap + st.min_gap_m).max(0.1), closing: v - lead, lead_speed: lead });
+            leaders.push(Hazard { gap, closing: v - lead, lead_speed: lead, kind: HazardKind::StopSign });
         }
 
         // The end of a lane that must be left.
         if let (Some(m), false) = (world.mandatory, self.mandatory_done) {
-            let gap = m.deadline_s - front;
-            leaders.push(Leader { gap: (gap + st.min_gap_m).max(0.1), closing: v, lead_speed: 0.0 });
+            leaders.push(Hazard { gap: m.deadline_s - front, closing: v, lead_speed: 0.0, kind: HazardKind::LaneEnd });
         }
+        leaders
+    }
 
-        let idm = Idm {
-            desired_speed_mps: v_free,
-            time_headway_s: st.time_headway_s,
-            max_accel_mps2: st.max_accel_mps2,
-            comfort_decel_mps2: st.comfort_decel_mps2,
-            min_gap_m: st.min_gap_m,
-        };
-        let mut a = idm.accel(v, None);
-        let mut target = v_free;
-        for l in &leaders {
-            a = a.min(idm.accel(v, Some((l.gap, l.closing))));
-            let safe = l.lead_speed + (2.0 * st.comfort_decel_mps2 * (l.gap - st.min_gap_m - l.lead_speed * st.time_headway_s).max(0.0)).sqrt();
-            target = target.min(safe);
-        }
-        let waiting = v < 1.0 && (self.passing.is_none() && world.bypass_d.is_some() || !self.mandatory_done || !leaders.is_empty());
-        self.stuck_s = if waiting { self.stuck_s + dt } else { (self.stuck_s - dt).max(0.0) };
-
-        self.noise_a = 0.7 * self.noise_a + st.pedal_noise_mps2 * self.rng.normal();
-        self.noise_s = 0.6 * self.noise_s + st.steer_noise * self.rng.normal();
-        let a = (a + self.noise_a).clamp(-vp.max_decel_mps2, st.max_accel_mps2.max(0.5));
-        let (throttle, brake) = if v < 0.05 && a < 0.05 { (0.0, 0.3_f64.max(-a / vp.max_decel_mps2)) } else { vp.pedals_for_accel(a, v) };
-
-        // Steering: feedforward of the road curvature a little ahead (drivers anticipate
-        // their own lag), plus linearized pure pursuit on the lateral and heading errors
-        // towards the target lane over the preview distance.
+    /// Steering: feedforward of the road curvature a little ahead (drivers anticipate their
+    /// own lag), plus linearized pure pursuit on the lateral and heading errors towards the
+    /// target lane over the preview distance; the hands follow with a lag and the driver's
+    /// steering noise rides on top without feeding back.
+    pub fn steer(&mut self, world: &World, vp: &VehicleParams, dt: f64, ego: &Ego) -> f64 {
+        let st = &self.style;
+        let v = ego.state.speed_mps;
+        let preview = (v * st.preview_s + 4.0).max(6.0);
         let lag_s = dt * (1.0 / st.steer_smoothing - 1.0);
         let k_ff = world.path.curvature_at(ego.s + v * (lag_s + 0.2));
         let e_d = self.target_d - ego.d;
         let e_h = wrap_pi(world.path.heading_at(ego.s) - ego.state.yaw_rad);
         let want = vp.steer_for_curvature(k_ff + 2.0 * (e_d + preview * e_h) / (preview * preview));
-        // The hands follow the wanted steer with a lag; noise rides on top without feeding back.
         self.steer = (self.steer + st.steer_smoothing * (want - self.steer)).clamp(-1.0, 1.0);
-        let steer = (self.steer + self.noise_s).clamp(-1.0, 1.0);
-        Decision { pedals: Pedals { throttle, brake, steer }, target_speed: target.max(0.0) }
+        (self.steer + self.noise_s).clamp(-1.0, 1.0)
     }
 
     /// Adds a stop before the crossing path of `a` when the ego would meet it inside the accepted gap.
-    fn crossing_conflict(&self, a: &ActorView, ego: &Ego, vp: &VehicleParams, gap: f64, leaders: &mut Vec<Leader>) {
+    fn crossing_conflict(&self, a: &ActorView, ego: &Ego, vp: &VehicleParams, gap: f64, leaders: &mut Vec<Hazard>) {
         let v = ego.state.speed_mps.max(1.0);
         let (lo, hi) = (ego.d - vp.half_width_m - 0.5, ego.d + vp.half_width_m + 0.5);
         let (near, far) = if a.state.vd > 0.0 {
@@ -318,10 +409,18 @@ impl Driver {
             return; // already past the ego's path
         }
         let margin = if a.category == ActorKind::Walker { 0.8 * self.gap_acceptance() } else { 0.5 * self.gap_acceptance() };
-        let t_arr = gap.max(0.0) / v;
-        let t_clear = (gap.max(0.0) + 2.0 * (vp.half_length_m + a.half_s)) / v;
+        let clear = gap.max(0.0) + 2.0 * (vp.half_length_m + a.half_s);
+        let (t_arr, t_clear) = if self.anticipates_acceleration {
+            // Covering x from speed u at acceleration a takes (sqrt(u² + 2 a x) - u) / a.
+            let (u, acc) = (ego.state.speed_mps.max(0.0), self.style.max_accel_mps2);
+            let t = |x: f64| ((u * u + 2.0 * acc * x).sqrt() - u) / acc;
+            (t(gap.max(0.0)), t(clear))
+        } else {
+            (gap.max(0.0) / v, clear / v)
+        };
         if t_in - margin < t_clear && t_out + 0.3 * margin > t_arr {
-            leaders.push(Leader { gap: (gap - 1.5 + self.style.min_gap_m).max(0.1), closing: ego.state.speed_mps, lead_speed: 0.0 });
+            let kind = HazardKind::Crossing { walker: a.category == ActorKind::Walker };
+            leaders.push(Hazard { gap, closing: ego.state.speed_mps, lead_speed: 0.0, kind });
         }
     }
 }

@@ -1,25 +1,15 @@
-//! One (driver, route) episode: the closed loop of perception, the human driver model,
-//! the expert, and the vehicle model, logged at the route's frame rate as PDD frame
-//! annotations, with the rendered camera frame of each.
+//! One (driver, route) episode of `pdd synth`: the human driver model at the wheel of the
+//! route's closed loop ([`ClosedLoop`]), perceiving with its reaction delay, every frame
+//! logged as a PDD frame annotation with the rendered camera frame.
 
-use super::actors::ActorState;
-use super::driver::{ActorView, Driver, Ego};
-use super::render::{self, Shape};
-use super::scene::{LightState, World};
+use super::closed_loop::ClosedLoop;
+use super::driver::Driver;
+use super::expert::ExpertConfig;
+use super::render;
+use super::scene::World;
 use super::style::Style;
-use super::traffic::Traffic;
-use crate::geometry::{forward, right, to_local, wrap_pi};
-use crate::kinematics::{VehicleParams, VehicleState};
-use crate::raw::{Actor, ActorTransform, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo, Rotation, StopSign, TrafficLight, Xyz};
-use crate::record::ActorKind;
+use crate::raw::FrameAnno;
 use crate::rng::Rng;
-use serde_json::{Map, Value};
-
-use crate::kinematics::SUBSTEPS_PER_FRAME as SUBSTEPS;
-/// Actors farther than this from the ego are not logged (m).
-const LOG_RADIUS_M: f64 = 50.0;
-/// Spacing of the route's target points (m).
-const TARGET_SPACING_M: f64 = 10.0;
 
 /// Camera settings of an episode.
 #[derive(Debug, Clone, Copy)]
@@ -29,324 +19,43 @@ pub struct CameraSpec {
     pub fov_deg: f64,
 }
 
-/// Rounds to `dp` decimals, so files stay small and stable.
-fn r(x: f64, dp: i32) -> f64 {
-    let k = 10f64.powi(dp);
-    let y = (x * k).round() / k;
-    if y == 0.0 {
-        0.0
-    } else {
-        y
-    }
+/// The random stream of the human driver model of driver `driver_index` on route
+/// `route_index` (its pedal and steering noise), as `pdd synth` seeds it.
+pub fn driver_rng(seed: u64, driver_index: usize, route_index: usize) -> Rng {
+    let mut rng = Rng::stream(seed, &[Rng::label("episode"), driver_index as u64, route_index as u64]);
+    Rng::stream(rng.next_u64(), &[1])
 }
 
-fn xyz(p: [f64; 2], z: f64) -> Xyz {
-    Xyz { x: r(p[0], 3), y: r(p[1], 3), z: r(z, 3) }
-}
-
-/// Runs one episode, calling `sink` with every frame and its RGB pixels.
+/// Runs one episode of the driver with style `human` and noise stream `rng`
+/// ([`driver_rng`]), calling `sink` with every frame and its RGB pixels.
+#[allow(clippy::too_many_arguments)]
 pub fn run<E>(
     world: &World,
     weather: &str,
     human: &Style,
+    expert: &ExpertConfig,
     rng: Rng,
     fps: f64,
     camera: CameraSpec,
     mut sink: impl FnMut(&FrameAnno, &[u8]) -> Result<(), E>,
 ) -> Result<usize, E> {
-    let vp = VehicleParams::default();
-    let dt = 1.0 / fps;
-    let path = &world.path;
-    let mut ego = VehicleState { pos: path.world(0.0, 0.0), yaw_rad: path.heading_at(0.0), speed_mps: world.start_speed_mps };
-    let mut rng = rng;
-    let mut driver = Driver::new(human.clone(), world, Rng::stream(rng.next_u64(), &[1]));
-    let mut expert = Driver::new(Style::expert(), world, Rng::stream(0, &[2]));
-    let mut traffic = Traffic::new(world);
-    let mut s_ego = 0.0;
-    let mut lane = *world.lane_at(0.0);
-    let mut lane_changes = 0i64;
-    let mut pixels = Vec::new();
-    let mut shapes = Vec::new();
-    let delay_frames = (human.reaction_delay_s / dt).round() as usize;
-    let mut frame = 0usize;
-    loop {
-        let t = frame as f64 * dt;
-        let (s, d) = path.project(ego.pos, s_ego, 8.0);
-        s_ego = s;
-        if s >= path.length() - 1.0 || t > world.time_limit_s {
-            break;
-        }
-        traffic.trigger(t, s + vp.half_length_m, ego.speed_mps);
-        let now = traffic.states(t);
-        let views_of = |states: &[ActorState]| -> Vec<ActorView> {
-            world.actors.iter().zip(states).map(|(a, st)| ActorView::new(a, *st, path.heading_at(st.s))).collect()
-        };
-        let seen_now = views_of(&now);
-        let delay = human.reaction_delay_s;
-        let seen_late = views_of(&traffic.history[frame.saturating_sub(delay_frames)]);
-        let lights_now: Vec<LightState> = world.lights.iter().map(|l| l.state(t)).collect();
-        let lights_late: Vec<LightState> = world.lights.iter().map(|l| l.state((t - delay).max(0.0))).collect();
-        let e = Ego { state: ego, s, d };
-        let act = driver.decide(world, &vp, dt, &e, &seen_late, &lights_late);
-        let exp = expert.decide(world, &vp, dt, &e, &seen_now, &lights_now);
-
-        // Lane bookkeeping with hysteresis: a lane change counts once the ego is well inside the new lane.
-        let nearest = *world.lane_at(d);
-        if nearest.lane_id != lane.lane_id && (d - nearest.d).abs() < 1.2 {
-            lane = nearest;
-            lane_changes += 1;
-        }
-
-        let a_lon = vp.accel_from_pedals(act.pedals.throttle, act.pedals.brake, ego.speed_mps);
-        let a_lon = if ego.speed_mps <= 0.0 { a_lon.max(0.0) } else { a_lon };
-        let yaw_rate = vp.yaw_rate(act.pedals.steer, ego.speed_mps) + disturbance(world, s) * (ego.speed_mps / (ego.speed_mps + 1.0));
-        let anno = annotate(world, &vp, frame, t, &ego, s, d, lane, lane_changes, &act, &exp, a_lon, yaw_rate, &now, &lights_now);
-
+    let mut world_now = ClosedLoop::new(world, expert, fps);
+    let mut driver = Driver::new(human.clone(), world, rng);
+    let delay = human.reaction_delay_s;
+    let delay_frames = (delay / world_now.dt).round() as usize;
+    let (mut pixels, mut shapes) = (Vec::new(), Vec::new());
+    while !world_now.done() {
+        let t = world_now.t_s();
+        let seen = world_now.views_delayed(delay_frames);
+        let lights_seen = world_now.lights_at((t - delay).max(0.0));
+        let act = driver.decide(world, &world_now.vehicle, world_now.dt, &world_now.ego_view(), &seen, &lights_seen);
+        let anno = world_now.annotate(&act.pedals);
         shapes.clear();
-        shapes.extend(shapes_of(world, &now, &lights_now));
-        render::render(world, weather, &ego, s, &mut shapes, camera.width, camera.height, camera.fov_deg, &mut pixels);
+        shapes.extend(world_now.shapes());
+        let e = world_now.ego_view();
+        render::render(world, weather, &e.state, e.s, &mut shapes, camera.width, camera.height, camera.fov_deg, &mut pixels);
         sink(&anno, &pixels)?;
-
-        traffic.step(&vp, &now, s, d, ego.speed_mps, t, dt);
-
-        // Pedals and road grip are held over the interval, as the logged values say.
-        let sub = dt / SUBSTEPS as f64;
-        let grip = disturbance(world, s);
-        for _ in 0..SUBSTEPS {
-            ego = vp.step(ego, act.pedals, grip, sub);
-        }
-        frame += 1;
+        world_now.advance(act.pedals);
     }
-    Ok(frame)
-}
-
-/// Yaw-rate disturbance of a control-loss stretch at `s` (rad/s).
-fn disturbance(world: &World, s: f64) -> f64 {
-    match world.control_loss {
-        Some(c) if s >= c.from_s && s <= c.to_s => {
-            let x = (s - c.from_s) / (c.to_s - c.from_s);
-            c.peak_rad_s * (std::f64::consts::TAU * x).sin() * (std::f64::consts::PI * x).sin()
-        }
-        _ => 0.0,
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn annotate(
-    world: &World,
-    vp: &VehicleParams,
-    frame: usize,
-    t: f64,
-    ego: &VehicleState,
-    s: f64,
-    d: f64,
-    lane: super::scene::Lane,
-    lane_changes: i64,
-    act: &super::driver::Decision,
-    exp: &super::driver::Decision,
-    a_lon: f64,
-    yaw_rate: f64,
-    actors: &[ActorState],
-    lights: &[LightState],
-) -> FrameAnno {
-    let path = &world.path;
-    let z = world.origin_z;
-    let (fw, rt) = (forward(ego.yaw_rad), right(ego.yaw_rad));
-    let vel = vp.velocity(ego);
-    let acc = vp.acceleration(ego, a_lon, yaw_rate);
-    let front_s = s + vp.half_length_m;
-    let v3 = |p: [f64; 2], dp: i32| [r(p[0], dp), r(p[1], dp), 0.0];
-
-    // Route target points: waypoints every TARGET_SPACING_M along the route, in the ego frame.
-    let first = ((s + 5.0) / TARGET_SPACING_M).ceil();
-    let wp = |k: f64| {
-        let sw = k * TARGET_SPACING_M;
-        let p = to_local(path.world(sw, world.route_d(sw)), ego.pos, ego.yaw_rad);
-        [r(p[0], 3), r(p[1], 3)]
-    };
-
-    let (other_vehicles, walkers, statics, front) = logged_actors(world, ego, s, d, actors);
-    let (distance_to_front_vehicle, front_vehicle_info) = front_vehicle(world, ego, actors, front);
-    let (traffic_lights, stop_signs) = logged_signals(world, ego, front_s, lights);
-    let mut extra = Map::new();
-    extra.insert("static_objects".into(), serde_json::to_value(statics).unwrap_or(Value::Null));
-
-    FrameAnno {
-        frame: frame as i64,
-        timestamp: r(t, 3),
-        location: [r(ego.pos[0], 4), r(ego.pos[1], 4), r(z, 4)],
-        rotation: [0.0, 0.0, r(wrap_pi(ego.yaw_rad).to_degrees(), 4)],
-        velocity: v3(vel, 4),
-        acceleration: v3(acc, 4),
-        angular_velocity: [0.0, 0.0, r(yaw_rate.to_degrees(), 4)],
-        forward_vector: [r(fw[0], 6), r(fw[1], 6), 0.0],
-        right_vector: [r(rt[0], 6), r(rt[1], 6), 0.0],
-        speed: r(ego.speed_mps, 4),
-        speed_limit: world.speed_limit_kmh,
-        lane_info: LaneInfo {
-            lane_id: lane.lane_id,
-            lane_type: "Driving".into(),
-            lane_width: super::scene::LANE_WIDTH_M,
-            is_junction: world.in_junction(s),
-        },
-        lane_change_count: lane_changes,
-        control: Control {
-            throttle: r(act.pedals.throttle, 4),
-            brake: r(act.pedals.brake, 4),
-            steer: r(act.pedals.steer, 4),
-            gear: 1,
-            hand_brake: false,
-            reverse: false,
-        },
-        expert: ExpertControl {
-            throttle: r(exp.pedals.throttle, 4),
-            brake: r(exp.pedals.brake, 4),
-            steer: r(exp.pedals.steer, 4),
-            target_speed: r(exp.target_speed, 4),
-        },
-        target_point: wp(first),
-        target_point_next: wp(first + 1.0),
-        distance_to_front_vehicle,
-        front_vehicle_info,
-        other_vehicles,
-        walkers,
-        traffic_lights,
-        stop_signs,
-        extra,
-    }
-}
-
-/// The actors within the logger's radius of the ego, as the raw format lists them
-/// (vehicles, walkers, static objects), and the front vehicle: the nearest vehicle ahead
-/// along the route within 1.75 m across it (distance along the route, actor index).
-fn logged_actors(
-    world: &World,
-    ego: &VehicleState,
-    s: f64,
-    d: f64,
-    actors: &[ActorState],
-) -> (Vec<Actor>, Vec<Actor>, Vec<Actor>, Option<(f64, usize)>) {
-    let z = world.origin_z;
-    let (mut other_vehicles, mut walkers, mut statics) = (Vec::new(), Vec::new(), Vec::new());
-    let mut front: Option<(f64, usize)> = None;
-    for (i, (spec, st)) in world.actors.iter().zip(actors).enumerate() {
-        let dist = ((st.pos[0] - ego.pos[0]).powi(2) + (st.pos[1] - ego.pos[1]).powi(2)).sqrt();
-        if dist > LOG_RADIUS_M {
-            continue;
-        }
-        let speed = (st.vel[0].powi(2) + st.vel[1].powi(2)).sqrt();
-        let entry = Actor {
-            id: spec.id,
-            type_id: spec.blueprint.to_string(),
-            // The original logger stores m/s in this field for vehicles; we reproduce that.
-            speed_kmh: r(if spec.category == ActorKind::Walker { speed * 3.6 } else { speed }, 3),
-            transform: ActorTransform {
-                location: xyz(st.pos, z),
-                rotation: Rotation { roll: 0.0, pitch: 0.0, yaw: r(wrap_pi(st.yaw_rad).to_degrees(), 3) },
-            },
-            velocity: Xyz { x: r(st.vel[0], 3), y: r(st.vel[1], 3), z: 0.0 },
-            bounding_box_extent: Xyz { x: spec.extent[0], y: spec.extent[1], z: spec.extent[2] },
-            extra: Map::new(),
-        };
-        match spec.category {
-            ActorKind::Vehicle => {
-                let ahead = st.s - s;
-                if ahead > 0.0 && (st.d - d).abs() < 1.75 && front.is_none_or(|(best, _)| ahead < best) {
-                    front = Some((ahead, i));
-                }
-                other_vehicles.push(entry);
-            }
-            ActorKind::Walker => walkers.push(entry),
-            ActorKind::Static => statics.push(entry),
-        }
-    }
-    (other_vehicles, walkers, statics, front)
-}
-
-/// `distance_to_front_vehicle` (-1 without one) and `front_vehicle_info` of the front
-/// vehicle `front` ([`logged_actors`]).
-fn front_vehicle(world: &World, ego: &VehicleState, actors: &[ActorState], front: Option<(f64, usize)>) -> (f64, Option<FrontVehicleInfo>) {
-    let Some((_, i)) = front else { return (-1.0, None) };
-    let (spec, st) = (&world.actors[i], &actors[i]);
-    let dist = ((st.pos[0] - ego.pos[0]).powi(2) + (st.pos[1] - ego.pos[1]).powi(2)).sqrt();
-    let speed = (st.vel[0].powi(2) + st.vel[1].powi(2)).sqrt();
-    let info = FrontVehicleInfo {
-        id: spec.id,
-        type_id: spec.blueprint.to_string(),
-        location: [r(st.pos[0], 3), r(st.pos[1], 3), r(world.origin_z, 3)],
-        velocity: [r(st.vel[0], 3), r(st.vel[1], 3), 0.0],
-        speed_kmh: r(speed * 3.6, 3),
-        color: format!("{},{},{}", spec.color[0], spec.color[1], spec.color[2]),
-    };
-    (r(dist, 3), Some(info))
-}
-
-/// The traffic lights (in their states `lights`) and stop signs within 80 m of the ego, and
-/// whether each governs it (its line still ahead of the ego's front at `front_s`).
-fn logged_signals(world: &World, ego: &VehicleState, front_s: f64, lights: &[LightState]) -> (Vec<TrafficLight>, Vec<StopSign>) {
-    let (path, z) = (&world.path, world.origin_z);
-    let traffic_lights = world
-        .lights
-        .iter()
-        .zip(lights)
-        .filter_map(|(l, state)| {
-            let p = path.world(l.stop_s, l.d);
-            let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
-            (dist <= 80.0).then(|| TrafficLight {
-                id: l.id,
-                state: state.as_str().to_string(),
-                location: xyz(p, z),
-                distance: r(dist, 3),
-                affects_ego: l.governs_ego && front_s < l.stop_s + 0.5,
-            })
-        })
-        .collect();
-    let stop_signs = world
-        .stops
-        .iter()
-        .filter_map(|st| {
-            let p = path.world(st.stop_s, st.d);
-            let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
-            (dist <= 80.0).then(|| StopSign { id: st.id, location: xyz(p, z), distance: r(dist, 3), affects_ego: front_s < st.stop_s + 0.5 })
-        })
-        .collect();
-    (traffic_lights, stop_signs)
-}
-
-/// The boxes the camera sees: actors, traffic light heads and stop signs.
-fn shapes_of<'a>(world: &'a World, actors: &'a [ActorState], lights: &'a [LightState]) -> impl Iterator<Item = Shape> + 'a {
-    let actor_shapes = world.actors.iter().zip(actors).map(|(spec, st)| actor_shape(spec, st.pos, st.yaw_rad));
-    actor_shapes.chain(signal_shapes(world, lights))
-}
-
-/// The box of actor `spec` at `pos` heading `yaw_rad`.
-pub fn actor_shape(spec: &super::actors::ActorSpec, pos: crate::geometry::P2, yaw_rad: f64) -> Shape {
-    Shape { center: pos, base_z: 0.0, extent: spec.extent, yaw_rad, color: spec.color }
-}
-
-/// The boxes of the traffic lights (in `lights`' states) and stop signs.
-pub fn signal_shapes<'a>(world: &'a World, lights: &'a [LightState]) -> impl Iterator<Item = Shape> + 'a {
-    let path = &world.path;
-    let light_shapes = world.lights.iter().zip(lights).flat_map(move |(l, state)| {
-        let p = path.world(l.stop_s, l.d);
-        let yaw = path.heading_at(l.stop_s);
-        let lamp = match state {
-            LightState::Green => [40, 230, 60],
-            LightState::Yellow => [250, 200, 30],
-            LightState::Red => [240, 30, 30],
-        };
-        [
-            Shape { center: p, base_z: 0.0, extent: [0.08, 0.08, 1.5], yaw_rad: yaw, color: [50, 50, 50] },
-            Shape { center: p, base_z: 3.0, extent: [0.2, 0.2, 0.5], yaw_rad: yaw, color: lamp },
-        ]
-    });
-    let stop_shapes = world.stops.iter().flat_map(move |st| {
-        let p = path.world(st.stop_s, st.d);
-        let yaw = path.heading_at(st.stop_s);
-        [
-            Shape { center: p, base_z: 0.0, extent: [0.05, 0.05, 1.0], yaw_rad: yaw, color: [120, 120, 120] },
-            Shape { center: p, base_z: 2.0, extent: [0.05, 0.38, 0.38], yaw_rad: yaw, color: [200, 20, 20] },
-        ]
-    });
-    light_shapes.chain(stop_shapes)
+    Ok(world_now.frame())
 }

@@ -9,9 +9,12 @@
 
 pub mod actors;
 pub mod answers;
+pub mod closed_loop;
 pub mod driver;
 pub mod episode;
 pub mod error;
+pub mod expert;
+pub mod logger;
 pub mod params;
 pub mod render;
 pub mod scene;
@@ -172,10 +175,10 @@ fn write_episode(
         extra,
     };
     let mut bytes = write_json(&RawLayout::route_json(&dir), &meta)?;
-    let rng = Rng::stream(c.seed, &[Rng::label("episode"), driver_index as u64, route_index as u64]);
+    let rng = episode::driver_rng(c.seed, driver_index, route_index);
     let camera = episode::CameraSpec { width: c.image_width, height: c.image_height, fov_deg: c.fov_deg };
     let mut jpeg = Vec::new();
-    let frames = episode::run(world, spec.weather, style, rng, c.fps, camera, |anno: &FrameAnno, rgb: &[u8]| {
+    let frames = episode::run(world, spec.weather, style, &c.expert, rng, c.fps, camera, |anno: &FrameAnno, rgb: &[u8]| {
         let idx = anno.frame as usize;
         let img_path = RawLayout::rgb(&dir, idx);
         jpeg.clear();

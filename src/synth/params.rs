@@ -2,6 +2,7 @@
 //! (the pipeline's `[synth]` section, the command's flags, and the `settings` of
 //! `synth_truth.json`), and [`SynthParams`], where it goes and how many threads write it.
 
+use super::expert::ExpertConfig;
 use crate::error::{ensure, ParamError};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -36,6 +37,10 @@ pub struct SynthConfig {
     /// Write annotations as `.json.gz` instead of `.json`.
     #[arg(long)]
     pub gzip: bool,
+    /// The expert logged beside every driver (PDM-Lite's speed planning; set in the
+    /// pipeline's `[synth.expert]` section, no flags).
+    #[arg(skip)]
+    pub expert: ExpertConfig,
 }
 
 impl Default for SynthConfig {
@@ -50,6 +55,7 @@ impl Default for SynthConfig {
             duration_scale: 1.0,
             jpeg_quality: 85,
             gzip: false,
+            expert: ExpertConfig::default(),
         }
     }
 }
@@ -63,7 +69,8 @@ impl SynthConfig {
         ensure(self.fov_deg > 10.0 && self.fov_deg < 170.0, "fov_deg", || "must be in (10, 170)".into())?;
         ensure(self.fps >= 1.0 && self.fps <= 50.0, "fps", || "must be in [1, 50]".into())?;
         ensure(self.duration_scale >= 0.1 && self.duration_scale <= 5.0, "duration_scale", || "must be in [0.1, 5]".into())?;
-        ensure((1..=100).contains(&self.jpeg_quality), "jpeg_quality", || "must be in [1, 100]".into())
+        ensure((1..=100).contains(&self.jpeg_quality), "jpeg_quality", || "must be in [1, 100]".into())?;
+        self.expert.check()
     }
 
     /// Driver ids `D01`, `D02`, ... (wider when there are more than 99 drivers).

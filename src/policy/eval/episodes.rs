@@ -1,7 +1,9 @@
 //! The episodes of an evaluation: each conditioning driver's own logs of the test routes
-//! (with what roll-outs copy from them), the human replay of their controls, a policy
-//! variant at the wheel under one style (episodes batched in lock step, chunks on all
-//! cores), and the roll-outs written in the pdd-raw layout.
+//! (with what roll-outs copy from them) and, on a synthetic PDD, the routes' synthetic
+//! world; the human replay of their controls, the reference drivers (synth's expert and each
+//! driver's own style model, synthetic world only), a policy variant at the wheel under one
+//! style (episodes batched in lock step, chunks on all cores), and the roll-outs written in
+//! the pdd-raw layout.
 
 use super::params::EvalStyle;
 use crate::dataset::{Dataset, Splits};
@@ -12,25 +14,63 @@ use crate::policy::load::LoadedPolicy;
 use crate::policy::sim_driver::{drive_many, Job};
 use crate::policy::{PolicyError, Style, Variant};
 use crate::sim::camera::Camera;
+use crate::sim::models::{ExpertDriver, StyleDriver};
 use crate::sim::rollout::{self, LogDetail, RolloutTag};
-use crate::sim::{simulate, world, End, Episode, ReplayDriver, SimError, SimParams};
+use crate::sim::synthetic::{SyntheticRoute, SyntheticSource};
+use crate::sim::{run_episode, world, Driver, End, Episode, ReplayDriver, SimError, SimParams, WorldChoice, WorldRoute};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// One driver's log of one test route.
+/// One driver's log of one test route, and the route's synthetic world when it runs there.
 pub struct Replayed {
     pub route: world::LoggedRoute,
-    /// What an image policy sees on the route.
+    /// What an image policy sees on the recorded route.
     pub camera: Option<Camera>,
     pub detail: LogDetail,
     pub scenario_type: String,
+    pub synthetic: Option<SyntheticRoute>,
+    /// The thumbnail size an image policy reads.
+    pub image: Option<[usize; 2]>,
+}
+
+impl Replayed {
+    /// The route in the world its episodes run in.
+    pub fn world(&self) -> WorldRoute<'_> {
+        match &self.synthetic {
+            Some(s) => WorldRoute::Synthetic { route: s, log: Some(&self.route), camera: self.image },
+            None => WorldRoute::Replay { route: &self.route, camera: self.camera.as_ref() },
+        }
+    }
 }
 
 /// The logs of `drivers` on the split's test routes, in (driver, route) order, and the
-/// pairs the dataset lacks; with `image`, each with its thumbnails of that size.
-pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits, image: Option<[usize; 2]>) -> Result<(Vec<Replayed>, Vec<String>), SimError> {
+/// pairs the dataset lacks; with `image`, each with its thumbnails of that size. In the
+/// synthetic world (`world`, on a synthetic PDD) each also gets its route's scene.
+pub fn load_routes(
+    ds: &Dataset,
+    drivers: &[String],
+    splits: &Splits,
+    image: Option<[usize; 2]>,
+    world: WorldChoice,
+) -> Result<(Vec<Replayed>, Vec<String>), SimError> {
+    let source = match world {
+        WorldChoice::Replay => None,
+        _ => SyntheticSource::of(ds)?,
+    };
+    if world == WorldChoice::Synthetic && source.is_none() {
+        return Err(SimError::Data {
+            path: ds.source_root().join(crate::synth::TRUTH_FILE),
+            reason: "the synthetic world needs a dataset converted from `pdd synth` (its ground truth is missing)".into(),
+        });
+    }
+    let mut scenes: BTreeMap<String, SyntheticRoute> = BTreeMap::new();
+    if let Some(src) = &source {
+        for r in &splits.test_routes {
+            scenes.insert(r.clone(), src.route(r)?);
+        }
+    }
     let present: std::collections::BTreeSet<(String, String)> = ds.route_keys()?.into_iter().collect();
     let type_of = splits.test_route_types();
     let pairs: Vec<(String, String)> = drivers.iter().flat_map(|d| splits.test_routes.iter().map(move |r| (d.clone(), r.clone()))).collect();
@@ -42,10 +82,14 @@ pub fn load_routes(ds: &Dataset, drivers: &[String], splits: &Splits, image: Opt
         .filter(|k| present.contains(*k))
         .map(|(d, r)| {
             let route = world::load(ds, d, r)?;
-            let camera = image.map(|size| Camera::for_route(ds, &route, size)).transpose()?;
+            let synthetic = scenes.get(r).cloned();
+            let camera = match synthetic {
+                None => image.map(|size| Camera::for_route(ds, &route, size)).transpose()?,
+                Some(_) => None,
+            };
             let detail = rollout::load_detail(ds, &route)?;
             let scenario_type = type_of.get(r.as_str()).copied().unwrap_or(detail.meta.scenario_type.as_str()).to_string();
-            Ok(Replayed { route, camera, detail, scenario_type })
+            Ok(Replayed { route, camera, detail, scenario_type, synthetic, image })
         })
         .collect();
     Ok((loaded?, missing))
@@ -57,10 +101,40 @@ pub fn instruction(set: &InstructionSet, scenario: &str, style: EvalStyle, direc
     set.of(scenario, s).get(directness).map(|i| (s, i.text.clone()))
 }
 
-/// The logged controls replayed on every route.
-pub fn replay_human(routes: &[Replayed], p: &SimParams) -> Vec<(Episode, Vec<usize>)> {
+/// A driver that is not a policy: the replayed human controls, or one of synth's models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reference {
+    /// The logged controls.
+    HumanReplay,
+    /// synth's expert (synthetic world).
+    Expert,
+    /// The route's driver's own latent style model on the dataset's seed (synthetic world).
+    OwnModel,
+}
+
+/// `who` at the wheel of every route (in parallel).
+pub fn drive_reference(routes: &[Replayed], who: Reference, p: &SimParams) -> Result<Vec<(Episode, Vec<usize>)>, SimError> {
     let veh = VehicleParams::default();
-    routes.par_iter().map(|r| (simulate(&r.route, &mut ReplayDriver, p, &veh), Vec::new())).collect()
+    routes
+        .par_iter()
+        .map(|r| {
+            let mut d: Box<dyn Driver> = match (who, &r.synthetic) {
+                (Reference::HumanReplay, _) => Box::new(ReplayDriver),
+                (Reference::Expert, _) => Box::new(ExpertDriver),
+                (Reference::OwnModel, Some(s)) => {
+                    let (model, delay) = s.driver_model(&r.route.driver, s.source.settings.seed)?;
+                    Box::new(StyleDriver::new(model, delay))
+                }
+                (Reference::OwnModel, None) => {
+                    return Err(SimError::Data {
+                        path: r.detail.meta.route_id.clone().into(),
+                        reason: "a driver's own model needs the synthetic world".into(),
+                    })
+                }
+            };
+            Ok((run_episode(r.world().scene(p), &r.route.driver, d.as_mut(), p, &veh), Vec::new()))
+        })
+        .collect()
 }
 
 /// `policy` under `style` on every route, each conditioned on the route's own driver.
@@ -80,7 +154,7 @@ pub fn drive_policy(
         .iter()
         .map(|r| {
             let c = Condition { driver: r.route.driver.clone(), instruction: instruction(set, &r.route.scenario, style, directness) };
-            Ok(Job { route: &r.route, camera: r.camera.as_ref(), cond: policy.condition(z_p, &c)? })
+            Ok(Job { world: r.world(), driver: r.route.driver.clone(), cond: policy.condition(z_p, &c)? })
         })
         .collect::<Result<_, PolicyError>>()?;
     let veh = VehicleParams::default();
@@ -111,6 +185,8 @@ pub struct EpisodeSummary {
     pub route_id: String,
     pub scenario: String,
     pub scenario_type: String,
+    /// The world it ran in.
+    pub world: crate::sim::WorldKind,
     pub end: End,
     pub route_completion: f64,
     pub driving_score: f64,
@@ -136,6 +212,7 @@ impl EpisodeSummary {
             route_id: e.route.clone(),
             scenario: r.route.scenario.clone(),
             scenario_type: r.scenario_type.clone(),
+            world: e.world,
             end: e.end,
             route_completion: e.route_completion,
             driving_score: e.driving_score,

@@ -1,7 +1,11 @@
-//! `pdd policy eval`: the paper's section 6 evaluation, closed loop in the log-replay
-//! simulator. For every variant, every style (none first, then the instructions, for the
-//! variants that read them), every conditioning driver (in- and out-of-distribution) and
-//! every test route, the policy drives the driver's own log of the route ([`episodes`]).
+//! `pdd policy eval`: the paper's section 6 evaluation, closed loop in the simulator: on a
+//! synthetic PDD in the synthetic world (the route's scene simulated again around whoever
+//! drives), on recorded data in the log replay of the driver's own log. For every variant,
+//! every style (none first, then the instructions, for the variants that read them), every
+//! conditioning driver (in- and out-of-distribution) and every test route, the policy drives
+//! the route ([`episodes`]); reference rows beside it: the human replay (the logged controls),
+//! and in the synthetic world synth's expert and each driver's own style model (the
+//! reachable ceiling of alignment and driving score).
 //! The roll-outs are written in the pdd-raw layout, converted with `pdd convert`, measured
 //! with `pdd stats` and scored with `pdd align-score`'s code, then gathered into the
 //! paper's Tables 1–3 ([`tables`]) and written as JSON, Markdown, HTML and plots
@@ -29,7 +33,7 @@ use crate::error::io_at;
 use crate::policy::load::LoadedPolicy;
 use crate::policy::{files, PolicyError, Variant};
 use crate::staging::{Resume, Staging};
-use episodes::{EpisodeSummary, Replayed};
+use episodes::{EpisodeSummary, Reference, Replayed};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -38,6 +42,42 @@ use tables::RouteResult;
 
 /// Name of the human-replay source.
 pub const HUMAN: &str = "human-replay";
+/// Name of the expert's source (synthetic world).
+pub const EXPERT: &str = "expert";
+/// Name of the source of each driver's own style model (synthetic world).
+pub const OWN_MODEL: &str = "own-model";
+
+/// One source of an evaluation: a reference driver, or a variant under one style.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Planned {
+    Reference(Reference),
+    Policy(Variant, EvalStyle),
+}
+
+impl Planned {
+    fn name(self) -> String {
+        match self {
+            Planned::Reference(Reference::HumanReplay) => HUMAN.into(),
+            Planned::Reference(Reference::Expert) => EXPERT.into(),
+            Planned::Reference(Reference::OwnModel) => OWN_MODEL.into(),
+            Planned::Policy(v, style) => format!("{}/{}", v.as_str(), style_name(style)),
+        }
+    }
+
+    fn variant(self) -> Option<Variant> {
+        match self {
+            Planned::Policy(v, _) => Some(v),
+            Planned::Reference(_) => None,
+        }
+    }
+
+    fn style(self) -> EvalStyle {
+        match self {
+            Planned::Policy(_, s) => s,
+            Planned::Reference(_) => None,
+        }
+    }
+}
 
 /// One evaluated source: a variant under one style, or the human replay.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,6 +100,9 @@ pub struct EvalReport {
     pub dataset: String,
     pub splits: String,
     pub clusters: Option<String>,
+    /// The world the episodes ran in.
+    pub world: crate::sim::WorldKind,
+    /// Whether the replayed vehicles reacted to the ego (log replay).
     pub reactive: bool,
     pub directness: usize,
     pub drivers: Vec<String>,
@@ -147,7 +190,8 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     let z_p = p.embeddings.as_deref().map(crate::dataset::embeddings::read).transpose()?.unwrap_or_default();
 
     progress.set_message("reading the logged test routes");
-    let (replayed, missing) = episodes::load_routes(&ds, &drivers, &splits, image_input(p, &variants)?)?;
+    let (replayed, missing) = episodes::load_routes(&ds, &drivers, &splits, image_input(p, &variants)?, c.world)?;
+    let synthetic = replayed.first().is_some_and(|r| r.synthetic.is_some());
     let staging = Staging::start(&p.out, p.force, Resume::No)?;
     let x = Ctx {
         p,
@@ -158,7 +202,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         instructions: crate::policy::instructions::InstructionSet::builtin(),
         dir: staging.tmp.clone(),
     };
-    let plan = plan(c, &variants);
+    let plan = plan(c, &variants, synthetic);
     progress.set_length((plan.len() * replayed.len()) as u64);
     let profile_variant =
         [Variant::Dmw, Variant::Vanilla, Variant::StyleLabel].into_iter().find(|v| variants.contains(v)).or_else(|| variants.first().copied());
@@ -166,15 +210,16 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     let (mut sources, mut results, mut summaries, mut profiles) = (Vec::new(), Vec::new(), Vec::new(), BTreeMap::new());
     let mut timing = Timing::default();
     let mut loaded: Option<(Variant, LoadedPolicy)> = None;
-    for (variant, style) in plan {
-        if let Some(v) = variant.filter(|v| loaded.as_ref().map(|l| l.0) != Some(*v)) {
+    for planned in plan {
+        if let Some(v) = planned.variant().filter(|v| loaded.as_ref().map(|l| l.0) != Some(*v)) {
             loaded = Some((v, load_variant(p, v, &ds, &drivers, &splits)?));
         }
-        let out = run_source(&x, variant, style, loaded.as_ref().map(|l| &l.1), progress)?;
-        // The speed profiles: the human replay and the first instructed variant (dmw when evaluated).
+        let out = run_source(&x, planned, loaded.as_ref().map(|l| &l.1), progress)?;
+        // The speed profiles: the references and the first instructed variant (dmw when evaluated).
+        let variant = planned.variant();
         if variant.is_none() || variant == profile_variant {
             if let Some((e, _)) = profile_key.as_ref().and_then(|(d, r)| out.episodes.iter().find(|(e, _)| &e.driver == d && &e.route == r)) {
-                let key = if variant.is_none() { HUMAN.into() } else { style_name(style).into() };
+                let key = if variant.is_none() { planned.name() } else { style_name(planned.style()).into() };
                 profiles.insert(key, e.trace.iter().map(|row| row.speed_mps).collect::<Vec<f64>>());
             }
         }
@@ -192,7 +237,8 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         dataset: p.dataset.display().to_string(),
         splits: splits_path.display().to_string(),
         clusters: p.clusters.as_ref().map(|c| c.display().to_string()),
-        reactive: c.sim.reactive,
+        world: if synthetic { crate::sim::WorldKind::Synthetic } else { crate::sim::WorldKind::Replay },
+        reactive: c.sim.reactive && !synthetic,
         directness: c.directness,
         ood_drivers: drivers.iter().filter(|d| splits.is_ood(d)).cloned().collect(),
         drivers: drivers.clone(),
@@ -248,17 +294,21 @@ fn variants_of(p: &EvalParams) -> Result<Vec<Variant>, EvalError> {
     Ok(variants)
 }
 
-/// The sources in order: the human replay, then each variant without an instruction and,
-/// for the variants that read one, under each style.
-fn plan(c: &EvalConfig, variants: &[Variant]) -> Vec<(Option<Variant>, EvalStyle)> {
-    let mut plan: Vec<(Option<Variant>, EvalStyle)> = Vec::new();
+/// The sources in order: the human replay, the expert and the drivers' own models (in the
+/// synthetic world, with `references`), then each variant without an instruction and, for
+/// the variants that read one, under each style.
+fn plan(c: &EvalConfig, variants: &[Variant], synthetic: bool) -> Vec<Planned> {
+    let mut plan = Vec::new();
     if c.human_replay {
-        plan.push((None, None));
+        plan.push(Planned::Reference(Reference::HumanReplay));
+    }
+    if c.references && synthetic {
+        plan.extend([Planned::Reference(Reference::Expert), Planned::Reference(Reference::OwnModel)]);
     }
     for &v in variants {
-        plan.push((Some(v), None));
+        plan.push(Planned::Policy(v, None));
         if v.instructed() {
-            plan.extend(c.styles.iter().map(|&s| (Some(v), Some(s))));
+            plan.extend(c.styles.iter().map(|&s| Planned::Policy(v, Some(s))));
         }
     }
     plan
@@ -285,24 +335,21 @@ struct SourceOutcome {
     timing: SourceTiming,
 }
 
-/// Simulates one source (the human replay when `variant` is None, else `policy` under
-/// `style`) on every route, then writes, converts, measures and scores its roll-outs.
-fn run_source(
-    x: &Ctx<'_>,
-    variant: Option<Variant>,
-    style: EvalStyle,
-    policy: Option<&LoadedPolicy>,
-    progress: &indicatif::ProgressBar,
-) -> Result<SourceOutcome, EvalError> {
+/// Simulates one source (a reference driver, or `policy` under a style) on every route,
+/// then writes, converts, measures and scores its roll-outs.
+fn run_source(x: &Ctx<'_>, planned: Planned, policy: Option<&LoadedPolicy>, progress: &indicatif::ProgressBar) -> Result<SourceOutcome, EvalError> {
     let (p, c) = (x.p, &x.p.config);
-    let source = variant.map_or(HUMAN.to_string(), |v| format!("{}/{}", v.as_str(), style_name(style)));
+    let (variant, style) = (planned.variant(), planned.style());
+    let source = planned.name();
     progress.set_message(format!("simulating {source}"));
     let source_start = Instant::now();
     let t = Instant::now();
-    let eps = match (variant, policy) {
-        (None, _) => episodes::replay_human(x.replayed, &c.sim),
-        (Some(_), Some(policy)) => episodes::drive_policy(policy, x.replayed, x.z_p, &x.instructions, style, c.directness, &c.sim, c.batch)?,
-        (Some(_), None) => return Err(PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() }.into()),
+    let eps = match (planned, policy) {
+        (Planned::Reference(who), _) => episodes::drive_reference(x.replayed, who, &c.sim)?,
+        (Planned::Policy(..), Some(policy)) => {
+            episodes::drive_policy(policy, x.replayed, x.z_p, &x.instructions, style, c.directness, &c.sim, c.batch)?
+        }
+        (Planned::Policy(..), None) => return Err(PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() }.into()),
     };
     let sim_wall_s = t.elapsed().as_secs_f64();
     progress.inc(x.replayed.len() as u64);
@@ -311,12 +358,13 @@ fn run_source(
     let sdir = source_dir(&x.dir, &source);
     let tag = |e: &crate::sim::Episode, r: &Replayed| crate::sim::rollout::RolloutTag {
         policy: p.policy.display().to_string(),
-        variant: variant.map_or(HUMAN.to_string(), |v| v.as_str().to_string()),
+        variant: variant.map_or(source.clone(), |v| v.as_str().to_string()),
         conditioning_driver: r.route.driver.clone(),
         logged_driver: r.route.driver.clone(),
         style: style_name(style).into(),
         instruction: episodes::instruction(&x.instructions, &r.route.scenario, style, c.directness).map(|i| i.1),
-        reactive: c.sim.reactive,
+        world: e.world,
+        reactive: c.sim.reactive && e.world == crate::sim::WorldKind::Replay,
         end: e.end,
         route_completion: e.route_completion,
         driving_score: e.driving_score,

@@ -30,8 +30,14 @@ pub struct EvalConfig {
     pub directness: usize,
     /// Conditioning drivers; empty: every in- and out-of-distribution driver of the split.
     pub drivers: Vec<String>,
-    /// Also replay each driver's logged controls (the human replay: the ceiling row).
+    /// The world: auto (the synthetic world on a synthetic PDD, else the log replay),
+    /// replay or synthetic.
+    pub world: crate::sim::WorldChoice,
+    /// Also replay each driver's logged controls (the human replay).
     pub human_replay: bool,
+    /// In the synthetic world, also drive synth's expert and each driver's own style model
+    /// (the reachable ceiling of alignment and driving score).
+    pub references: bool,
     /// Episodes advanced in lock step through one batched network call.
     pub batch: usize,
     /// Keep the raw roll-outs (pdd-raw layout) beside their converted datasets.
@@ -47,7 +53,9 @@ impl Default for EvalConfig {
             styles: Style::ALL.to_vec(),
             directness: 0,
             drivers: Vec::new(),
+            world: crate::sim::WorldChoice::Auto,
             human_replay: true,
+            references: true,
             batch: 64,
             keep_raw: false,
             sim: SimParams::default(),
@@ -59,10 +67,7 @@ impl EvalConfig {
     pub fn check(&self) -> Result<(), ParamError> {
         ensure(self.directness <= 2, "directness", || format!("{} (0 explicit, 1 implicit, 2 very implicit)", self.directness))?;
         ensure(self.batch > 0, "batch", || "must be at least 1".into())?;
-        let s = &self.sim;
-        ensure(s.timeout_factor >= 0.0, "sim.timeout_factor", || "must be 0 or positive".into())?;
-        ensure(s.timeout_margin_s >= 0.0, "sim.timeout_margin_s", || "must be 0 or positive".into())?;
-        ensure(s.completion_tolerance_m >= 0.0, "sim.completion_tolerance_m", || "must be 0 or positive".into())?;
+        self.sim.check()?;
         let mut seen = std::collections::BTreeSet::new();
         if let Some(v) = self.variants.iter().find(|v| !seen.insert(**v)) {
             return Err(ParamError::new("variants", format!("{} is listed twice", v.as_str())));

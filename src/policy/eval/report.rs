@@ -139,7 +139,7 @@ pub fn table3(r: &EvalReport) -> Option<Grid> {
     Some(Grid {
         title: "Table 3 — Alignment Score per driver (no instruction)".into(),
         note: format!(
-            "AS(m): the share of driver m's test-route roll-outs whose behaviour features land in m's cluster. Means weigh drivers equally. Human (log replay) is the ceiling the features allow; chance level (clusters drawn by size): {}.",
+            "AS(m): the share of driver m's test-route roll-outs whose behaviour features land in m's cluster. Means weigh drivers equally. The human replay (and, in the synthetic world, each driver's own style model) is the ceiling the features allow; chance level (clusters drawn by size): {}.",
             f(r.chance, 2)
         ),
         header,
@@ -150,7 +150,9 @@ pub fn table3(r: &EvalReport) -> Option<Grid> {
 fn speed_plot(profiles: &BTreeMap<String, Vec<f64>>, title: &str) -> String {
     let mut s = header(&format!("Speed profiles (m/s), {title}"), 420.0, 390.0);
     let order = [
-        (super::HUMAN, "human (log replay)"),
+        (super::HUMAN, "human (logged controls)"),
+        (super::EXPERT, "expert"),
+        (super::OWN_MODEL, "driver's own model"),
         ("none", "no instruction"),
         ("conservative", "conservative"),
         ("neutral", "neutral"),
@@ -224,13 +226,17 @@ pub fn markdown(r: &EvalReport) -> String {
 
 fn intro(r: &EvalReport) -> String {
     format!(
-        "Policy `{}` on `{}`: {} conditioning drivers ({} out of distribution) × {} test routes, each on the driver's own log, {} log replay, instructions of directness {}; {:.0} simulated seconds in all.{}",
+        "Policy `{}` on `{}`: {} conditioning drivers ({} out of distribution) × {} test routes, {}, instructions of directness {}; {:.0} simulated seconds in all.{}",
         r.policy,
         r.dataset,
         r.drivers.len(),
         r.ood_drivers.len(),
         r.test_routes.len(),
-        if r.reactive { "reactive (IDM)" } else { "non-reactive" },
+        match (r.world, r.reactive) {
+            (crate::sim::WorldKind::Synthetic, _) => "in the synthetic world (each route's scene simulated again around the ego, the expert planning at the ego's state)",
+            (_, true) => "each on the driver's own log, reactive (IDM) log replay",
+            (_, false) => "each on the driver's own log, non-reactive log replay",
+        },
         r.directness,
         r.sim_time_s,
         if r.missing.is_empty() { String::new() } else { format!(" Missing from the dataset: {}.", r.missing.join(", ")) }

@@ -170,7 +170,9 @@ pub struct Tables {
 pub fn method_name(source: &str) -> String {
     let v = source.split('/').next().unwrap_or(source);
     match v {
-        HUMAN => "Human (log replay)".into(),
+        HUMAN => "Human (logged controls)".into(),
+        super::EXPERT => "Expert (PDM-Lite-like)".into(),
+        super::OWN_MODEL => "Own style model".into(),
         "dmw" => "DMW".into(),
         "vanilla" => "DMW-Vanilla".into(),
         "no-profile" => "No profile (SimLingo-like)".into(),
