@@ -187,6 +187,30 @@ fn replaying_the_logged_controls_reproduces_the_logged_trajectory() {
 }
 
 #[test]
+fn a_dataset_opened_from_another_directory_finds_its_relative_source() {
+    // Convert records the source as given; a relative one (convert ran in `dir`) must still
+    // lead to the raw folder, its images and synth's ground truth from here.
+    let dir = tempfile::tempdir().unwrap();
+    let raw = make_raw(dir.path(), 1);
+    let ds_dir = dir.path().join("runs").join("ds");
+    convert::run(&ConvertParams { raw: raw.clone(), out: ds_dir.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
+    let manifest = ds_dir.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
+    m["source_root"] = "raw".into();
+    std::fs::write(&manifest, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+    assert!(!std::path::Path::new("raw").exists(), "the test needs a working directory without ./raw");
+    let ds = Dataset::open(&ds_dir).unwrap();
+    assert_eq!(ds.source_root().canonicalize().unwrap(), raw.canonicalize().unwrap());
+    assert!(pdd::sim::synthetic::SyntheticSource::of(&ds).unwrap().is_some(), "synth_truth.json not found through the relative source");
+    // A relative source that exists nowhere stays as recorded.
+    m["source_root"] = "no-such-raw-folder".into();
+    std::fs::write(&manifest, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+    let ds = Dataset::open(&ds_dir).unwrap();
+    assert_eq!(ds.source_root(), std::path::PathBuf::from("no-such-raw-folder"));
+    assert!(pdd::sim::synthetic::SyntheticSource::of(&ds).unwrap().is_none());
+}
+
+#[test]
 fn reactive_vehicles_follow_a_slow_ego_instead_of_driving_through_it() {
     // A car logged 30 m behind the start at 12 m/s; the ego holds 6 m/s.
     let mut r = straight(300.0, 40.0, None);

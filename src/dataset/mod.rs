@@ -70,9 +70,18 @@ impl Dataset {
         Ok(Dataset { root: root.to_path_buf(), manifest })
     }
 
-    /// The folder the dataset was converted from (image paths are relative to it).
+    /// The folder the dataset was converted from (image paths are relative to it). The
+    /// manifest records it as `pdd convert` was given it; a relative path that does not
+    /// exist from the current directory is looked up from the dataset's own ancestors
+    /// instead (convert ran in one of them), so a dataset opened from elsewhere still finds
+    /// its images and, on a synthetic PDD, its `synth_truth.json`.
     pub fn source_root(&self) -> PathBuf {
-        PathBuf::from(&self.manifest.source_root)
+        let recorded = PathBuf::from(&self.manifest.source_root);
+        if recorded.is_absolute() || recorded.exists() {
+            return recorded;
+        }
+        let root = std::path::absolute(&self.root).unwrap_or_else(|_| self.root.clone());
+        root.ancestors().skip(1).map(|a| a.join(&recorded)).find(|p| p.is_dir()).unwrap_or(recorded)
     }
 
     /// The file of `table`'s partition of one route.
