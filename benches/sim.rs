@@ -78,7 +78,9 @@ fn main() {
         }
         let cond = |r: &Route| policy.condition(&z, &Condition { driver: r.log.driver.clone(), instruction: None }).expect("condition");
         measure(&format!("policy {}", variant.as_str()), &routes, synthetic, runs, |r| Box::new(PolicyDriver::new(&policy, cond(r))));
-        measure("its base action alone", &routes, synthetic, runs, |r| Box::new(BaseOnly { policy: &policy, cond: cond(r), prev: None }));
+        measure("its base action alone", &routes, synthetic, runs, |r| {
+            Box::new(BaseOnly { policy: &policy, cond: cond(r), memory: Default::default() })
+        });
         let jobs: Vec<Job<'_>> = routes.iter().map(|r| Job { world: r.world(synthetic), driver: r.log.driver.clone(), cond: cond(r) }).collect();
         for parallel in [false, true] {
             let (p, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
@@ -108,13 +110,12 @@ fn main() {
 struct BaseOnly<'a> {
     policy: &'a LoadedPolicy,
     cond: Vec<f32>,
-    prev: Option<(f64, f64)>,
+    memory: pdd::policy::sim_driver::Memory,
 }
 
 impl Driver for BaseOnly<'_> {
     fn act(&mut self, o: &pdd::sim::Observation<'_>) -> pdd::kinematics::Pedals {
-        let state = pdd::policy::sim_driver::state_of(o, self.prev);
-        self.prev = Some((o.state.speed_mps, o.state.yaw_rad));
+        let state = pdd::policy::sim_driver::state_of(o, &mut self.memory);
         let (t, n) = o.targets();
         let pursuit = pdd::policy::residual::pursuit_steer(&self.policy.controller.vehicle, t, n);
         let d = self.policy.decide(&state, pursuit, &self.cond, None).expect("decision");

@@ -89,12 +89,18 @@ fn params(out: &str, config: PolicyConfig) -> TrainParams {
 
 #[test]
 fn bc_beats_a_constant_action_and_grpo_follows_the_style_instructions() {
-    let p = params("pol-dmw", small(&[Variant::Dmw]));
+    let mut cfg = small(&[Variant::Dmw]);
+    cfg.bc.epochs = 10;
+    let p = params("pol-dmw", cfg);
     let r = policy::run_train(&p, &hidden()).unwrap();
     assert!(r.finished);
     let v = &r.variants[0];
     let (bc, last) = (v.after_bc.as_ref().unwrap(), v.last.as_ref().unwrap());
-    assert!(bc.speed_rmse_mps < 0.5 * bc.baseline_speed_rmse_mps, "BC speed RMSE {} vs constant {}", bc.speed_rmse_mps, bc.baseline_speed_rmse_mps);
+    // The base label follows the expert's hard braking (its pedals, not its one-step target),
+    // so a constant is beaten by less than the target alone would be (measured on the default
+    // PDD: 1.50 against 3.52); the learned steer correction beats the constant steer.
+    assert!(bc.speed_rmse_mps < 0.6 * bc.baseline_speed_rmse_mps, "BC speed RMSE {} vs constant {}", bc.speed_rmse_mps, bc.baseline_speed_rmse_mps);
+    assert!(bc.steer_rmse < 0.8 * bc.baseline_steer_rmse, "BC steer RMSE {} vs constant {}", bc.steer_rmse, bc.baseline_steer_rmse);
     assert!(bc.frames > 100 && last.step == 1000);
     for s in Style::ALL {
         assert!(last.style[&s].reward > bc.style[&s].reward, "{s}: reward {} after GRPO vs {} after BC", last.style[&s].reward, bc.style[&s].reward);
@@ -171,8 +177,9 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     assert!(r.finished);
     let w = candle_core::safetensors::load(p.out.join("dmw/model.safetensors"), &candle_core::Device::Cpu).unwrap();
     assert!(w.contains_key("base.cnn.conv1.weight") && w.contains_key("residual.l2.weight"), "{:?}", w.keys().collect::<Vec<_>>());
-    // The CNN's features feed the trunk: its first layer is 15 state + 16 image features wide.
-    assert_eq!(w["base.trunk1.weight"].dims(), &[64, 15 + 16]);
+    // The CNN's features feed the trunk: its first layer is as wide as the state features
+    // and the 16 image features.
+    assert_eq!(w["base.trunk1.weight"].dims(), &[64, policy::data::N_STATE + 16]);
     // In the simulator it sees the logged frame nearest along the path.
     use pdd::policy::sim_driver::PolicyDriver;
     use pdd::sim::camera::Camera;
@@ -206,7 +213,9 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     let e = simulate_with_camera(&r, Some(&camera), &mut d, &SimParams::default(), &pdd::kinematics::VehicleParams::default());
     assert!(d.error.is_none() && e.trace.len() > 1, "{:?}", d.error);
     // The image reaches the network: a black frame gives another base speed.
-    let state = [10.0, 0.3, 0.0, 0.0, 0.0, 0.0, 30.0, 10.0, 0.0, 10.0, 100.0, 0.0, 10.0, 0.0, 0.0];
+    let mut state = [0.0; policy::data::N_STATE];
+    state[..15].copy_from_slice(&[10.0, 0.3, 0.0, 0.0, 0.0, 0.0, 30.0, 10.0, 0.0, 10.0, 100.0, 0.0, 10.0, 0.0, 0.0]);
+    state[15..].copy_from_slice(&pdd::policy::surroundings::row(10.0, 0.0, &[], None, None));
     let logged = pol.decide(&state, 0.0, &cond, Some(t.frame(0))).unwrap();
     let black = pol.decide(&state, 0.0, &cond, Some(&vec![0u8; 32 * 16 * 3])).unwrap();
     assert_ne!(logged.base_speed_mps, black.base_speed_mps);
@@ -255,16 +264,34 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     // At the first frame the simulated ego stands where the log does: the features the
     // driver builds equal the dataset's (accelerations and yaw rate start at 0; the front
     // vehicle comes from the replayed boxes).
-    let frames = policy::data::load(&ds, std::slice::from_ref(&driver), None).unwrap();
+    let frames = policy::data::load(&ds, std::slice::from_ref(&driver), None, policy::data::BaseLabel::Plan, 1.0).unwrap();
     let i0 = (0..frames.len()).find(|&i| frames.routes[frames.route_of[i]].route == route).unwrap();
-    let logged = &frames.raw_state[i0 * 15..(i0 + 1) * 15];
+    let n = policy::data::N_STATE;
+    let logged = &frames.raw_state[i0 * n..(i0 + 1) * n];
     let (sp, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
     let runner = pdd::sim::Runner::replay(&r, &sp, &veh);
     let obs = runner.observation().unwrap();
-    let built = state_of(&obs, None);
+    let built = state_of(&obs, &mut Default::default());
     // The target point is taken on the logged path rather than the route: centimetres apart.
     for (j, tol) in [(0, 1e-3), (1, 1e-3), (2, 1e-3), (6, 1e-3), (7, 0.05), (8, 0.05), (9, 1e-3), (14, 1e-3)] {
         assert!((built[j] - logged[j] as f64).abs() < tol || (built[j].is_nan() && logged[j].is_nan()), "feature {j}: {} vs {}", built[j], logged[j]);
+    }
+    // The surroundings: the same actors in the same slots at the same places (the replayed
+    // boxes are the logged ones), the same signals (the simulator measures to the stop
+    // line's point on the logged path, the log to the line's own point: within a metre).
+    let names = policy::data::state_names();
+    for j in 15..policy::data::N_STATE {
+        let (b, l) = (built[j], logged[j] as f64);
+        let tol = if names[j].ends_with("distance_m") {
+            1.0
+        } else if names[j].ends_with("_m") {
+            0.05
+        } else if names[j].contains("rel_vel") {
+            0.5
+        } else {
+            1e-6
+        };
+        assert!((b - l).abs() <= tol, "{}: {b} built vs {l} logged", names[j]);
     }
     let z = pdd::dataset::embeddings::read(&f.embeddings).unwrap();
     let cond_of = |style: Option<Style>| {

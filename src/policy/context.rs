@@ -19,10 +19,12 @@ pub struct Ctx<'a> {
     pub cfg: &'a PolicyConfig,
     pub frames: &'a Frames,
     pub norm: &'a Normalization,
-    /// Mean and std of the expert's target speed on the training frames.
+    /// Mean and std of the base's speed label on the training frames and demonstrations.
     pub speed_norm: (f64, f64),
     /// Training frames: in-distribution drivers, training routes, with expert labels.
     pub train: Vec<usize>,
+    /// The expert's demonstrations (the base's motion loss only).
+    pub demos: Vec<usize>,
     /// Held-out frames: in-distribution drivers' test routes, with expert labels.
     pub heldout: Vec<usize>,
     pub z_p: &'a BTreeMap<String, Vec<f64>>,
@@ -102,11 +104,12 @@ impl CondSources<'_> {
     }
 }
 
-/// Base actions (target speed in m/s, steer) of the motion head's standardised target
-/// speeds and each row's pure-pursuit steer.
+/// Base actions (target speed in m/s, steer) of the motion head's outputs (standardised
+/// target speed, steer correction) and each row's pure-pursuit steer: the steer is the
+/// pursuit steer plus the correction, clipped to [-1, 1].
 pub fn decode_base(motion: &Tensor, pursuit: &[f64], speed_norm: (f64, f64)) -> Result<Vec<(f64, f64)>, PolicyError> {
     let (m, s) = speed_norm;
-    Ok(motion.to_vec2::<f32>()?.into_iter().zip(pursuit).map(|(r, p)| ((m + s * r[0] as f64).max(0.0), p.clamp(-1.0, 1.0))).collect())
+    Ok(motion.to_vec2::<f32>()?.into_iter().zip(pursuit).map(|(r, p)| ((m + s * r[0] as f64).max(0.0), (p + r[1] as f64).clamp(-1.0, 1.0))).collect())
 }
 
 impl Ctx<'_> {

@@ -8,18 +8,22 @@
 use super::error::PolicyError;
 use super::residual::Action;
 use super::reward::Scene;
-use crate::dataset::columns::{f64_col, str_col};
+use super::surroundings::{self, ActorView, StopMemory};
+use crate::dataset::columns::{f64_col, i64_col, str_col};
 use crate::dataset::{Dataset, PolarsContext};
 use crate::ego_state::{ACTION, STATE};
 use crate::encoders::data::{self as edata, Normalization};
 use crate::encoders::params::{Input, RouteConfig};
+use crate::record::ActorKind;
 use crate::scenarios::ScenarioType;
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-pub const N_STATE: usize = STATE.len();
+/// The policy's state features: the route processor's [`STATE`], then the
+/// [`super::surroundings`] features.
+pub const N_STATE: usize = STATE.len() + surroundings::N;
 /// Feature indices inside the route processor's state features.
 const SPEED: usize = 0;
 const LIMIT_KMH: usize = 6;
@@ -40,13 +44,18 @@ pub struct RouteInfo {
 /// `expert_target_input` is off.
 pub const EXPERT_FEATURES: [usize; 2] = [2, 9];
 
-/// Feature `j` of value `v` as the network reads it: standardised, or 0 (its mean) when it
-/// is an expert feature and `expert_input` is off.
+/// Standard deviations below this are taken as 1 (the feature's own unit).
+const MIN_STD: f64 = 1e-3;
+/// Standardised inputs are clipped to this many standard deviations.
+pub const INPUT_CLIP: f32 = 10.0;
+
+/// Feature `j` of value `v` as the network reads it: standardised and clipped to
+/// ±[`INPUT_CLIP`], or 0 (its mean) when it is an expert feature and `expert_input` is off.
 pub fn network_input(norm: &Normalization, j: usize, v: f32, expert_input: bool) -> f32 {
     if !expert_input && EXPERT_FEATURES.contains(&j) {
         0.0
     } else {
-        norm.apply(j, v)
+        norm.apply(j, v).clamp(-INPUT_CLIP, INPUT_CLIP)
     }
 }
 
@@ -60,9 +69,15 @@ pub struct Frames {
     pub scene: Vec<Scene>,
     /// Expert target speed (m/s) and steer; NaN where the log has none.
     pub expert: Vec<[f64; 2]>,
+    /// The speed the base is cloned on (m/s; [`BaseLabel`]); NaN where the log lacks what
+    /// it needs.
+    pub base_speed: Vec<f64>,
     /// The pure-pursuit steer towards the logged target points (the base steer's geometric part).
     pub pursuit: Vec<f64>,
     pub human: Vec<Action>,
+    /// The frame is one of the expert's demonstrations ([`super::demonstrations`]): its
+    /// `human` holds the expert's pedals, and no driver's profile conditions it.
+    pub demo: Vec<bool>,
     pub thumbs: Option<Vec<u8>>,
     pub missing_images: usize,
 }
@@ -81,7 +96,7 @@ impl Frames {
     }
 
     pub fn has_expert(&self, i: usize) -> bool {
-        self.expert[i].iter().all(|v| v.is_finite())
+        self.expert[i].iter().all(|v| v.is_finite()) && self.base_speed[i].is_finite()
     }
 
     /// The standardised state of frame `i`.
@@ -92,7 +107,58 @@ impl Frames {
 
     /// Standardisation fitted on the frames `idx` (the route processor's fit).
     pub fn fit_normalization(&self, idx: &[usize]) -> Normalization {
-        Normalization::fit_rows(idx.iter().map(|&i| &self.raw_state[i * N_STATE..(i + 1) * N_STATE]), &STATE)
+        let names = state_names();
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        let mut norm = Normalization::fit_rows(idx.iter().map(|&i| &self.raw_state[i * N_STATE..(i + 1) * N_STATE]), &names);
+        // A feature (nearly) constant over the training frames, such as a sector nobody ever
+        // occupies there, keeps its scale: otherwise its first other value reads as
+        // thousands of standard deviations.
+        for s in norm.std.iter_mut() {
+            if *s < MIN_STD {
+                *s = 1.0;
+            }
+        }
+        norm
+    }
+}
+
+/// The names of the policy's state features, in order.
+pub fn state_names() -> Vec<String> {
+    STATE.iter().map(|s| s.to_string()).chain(surroundings::names()).collect()
+}
+
+/// What the base's motion head is cloned on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum BaseLabel {
+    /// The expert's target, and where the expert brakes no faster than its pedals take the
+    /// ego one controller time constant ahead: min(target, v + τ·a), with a < 0 the
+    /// deceleration the expert's logged pedals give at the frame's speed through the vehicle
+    /// model. Through the speed controller (a = (v_target − v)/τ) the base then brakes as
+    /// hard as the expert where it brakes (PDM-Lite's target under a hazard is one 0.05 s
+    /// IDM step, a weak brake through a 1 s controller), and cruises at its target elsewhere.
+    #[default]
+    Plan,
+    /// The expert's logged target speed (PDM-Lite's one short IDM step under a hazard: close
+    /// to the current speed, so through the controller a weak brake).
+    Target,
+}
+
+/// The base label of one frame (NaN where the log lacks what it needs).
+pub fn base_label(label: BaseLabel, vehicle: &crate::kinematics::VehicleParams, time_constant_s: f64, speed: f64, expert: [f64; 3]) -> f64 {
+    let [target, throttle, brake] = expert;
+    match label {
+        BaseLabel::Target => target,
+        BaseLabel::Plan if throttle.is_finite() && brake.is_finite() => {
+            let a = vehicle.accel_from_pedals(throttle, brake, speed);
+            let reach = (speed + time_constant_s * a).max(0.0);
+            match target.is_finite() {
+                true if a < 0.0 => reach.min(target),
+                true => target,
+                false => reach,
+            }
+        }
+        BaseLabel::Plan => f64::NAN,
     }
 }
 
@@ -104,8 +170,9 @@ fn finite_or(v: f64, f: f64) -> f64 {
     }
 }
 
-/// Reads the frames of `drivers`.
-pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Result<Frames, PolicyError> {
+/// Reads the frames of `drivers`; the base's labels by `label` with the speed controller's
+/// time constant `time_constant_s`.
+pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>, label: BaseLabel, time_constant_s: f64) -> Result<Frames, PolicyError> {
     let mut inputs = vec![Input::State, Input::Action];
     if image.is_some() {
         inputs.push(Input::Image);
@@ -113,7 +180,8 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
     let cfg = RouteConfig { inputs, image_size: image.unwrap_or([32, 16]), ..RouteConfig::default() };
     let routes = edata::load(ds, drivers, &cfg)?;
     let width = STATE.len() + ACTION.len();
-    let Extra { expert_steer, front_speed, targets: [tx, ty, nx, ny], rows } = extra_columns(ds, drivers)?;
+    let Extra { expert_steer, expert_pedals: [et, eb], yaw_deg, front_speed, targets: [tx, ty, nx, ny], rows } = extra_columns(ds, drivers)?;
+    let seen = Seen::read(ds, drivers)?;
     let vehicle = crate::kinematics::VehicleParams::default();
     let n: usize = routes.iter().map(|r| r.frames.len()).sum();
     if rows != n {
@@ -130,7 +198,9 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
         raw_state: Vec::new(),
         scene: Vec::new(),
         expert: Vec::new(),
+        base_speed: Vec::new(),
         human: Vec::new(),
+        demo: Vec::new(),
         pursuit: Vec::new(),
         thumbs: image.map(|_| Vec::new()),
         missing_images: 0,
@@ -145,6 +215,7 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
         };
         let k = f.routes.len();
         f.routes.push(ri.clone());
+        let mut stops = StopMemory::default();
         for (t, frame) in r.frames.iter().enumerate() {
             let x = &r.features[t * width..(t + 1) * width];
             let g = |j: usize| x[j] as f64;
@@ -155,15 +226,22 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
             let front = (g(FRONT_PRESENT) > 0.5).then_some((g(FRONT_DIST), finite_or(vf.unwrap_or(f64::NAN), 0.0)));
             f.route_of.push(k);
             f.frame.push(*frame);
-            f.raw_state.extend_from_slice(&x[..N_STATE]);
+            f.raw_state.extend_from_slice(&x[..STATE.len()]);
+            let key = (r.driver.clone(), r.route.clone(), *frame);
+            let (actors, light, stop) = seen.at(&key);
+            let pending = stops.pending(stop, speed);
+            let yaw = yaw_deg[row].unwrap_or(0.0).to_radians();
+            f.raw_state.extend(surroundings::row(speed, yaw, actors, light, pending).iter().map(|&v| v as f32));
             f.scene.push(Scene { speed_mps: speed, reference_speed_mps: reference.max(0.0), front });
             f.expert.push([g(EXPERT_SPEED), expert_steer[row].unwrap_or(f64::NAN)]);
             let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+            f.base_speed.push(base_label(label, &vehicle, time_constant_s, speed, [g(EXPERT_SPEED), nan(et[row]), nan(eb[row])]));
             f.pursuit.push(super::residual::pursuit_steer(&vehicle, [nan(tx[row]), nan(ty[row])], [nan(nx[row]), nan(ny[row])]));
+            f.demo.push(false);
             f.human.push(Action {
-                throttle: finite_or(g(N_STATE), 0.0),
-                brake: finite_or(g(N_STATE + 1), 0.0),
-                steer: finite_or(g(N_STATE + 2), 0.0),
+                throttle: finite_or(g(STATE.len()), 0.0),
+                brake: finite_or(g(STATE.len() + 1), 0.0),
+                steer: finite_or(g(STATE.len() + 2), 0.0),
             });
             row += 1;
         }
@@ -179,6 +257,9 @@ pub fn load(ds: &Dataset, drivers: &[String], image: Option<[usize; 2]>) -> Resu
 /// frame) order.
 struct Extra {
     expert_steer: Vec<Option<f64>>,
+    /// The expert's throttle and brake.
+    expert_pedals: [Vec<Option<f64>>; 2],
+    yaw_deg: Vec<Option<f64>>,
     front_speed: Vec<Option<f64>>,
     /// The logged target points: next x and y, the one after x and y.
     targets: [Vec<Option<f64>>; 4],
@@ -196,6 +277,9 @@ fn extra_columns(ds: &Dataset, drivers: &[String]) -> Result<Extra, PolicyError>
             col("route_id"),
             col("frame"),
             col("expert_steer").cast(DataType::Float64),
+            col("expert_throttle").cast(DataType::Float64),
+            col("expert_brake").cast(DataType::Float64),
+            col("yaw_deg").cast(DataType::Float64),
             col("front_vehicle_speed_mps").cast(DataType::Float64),
             col("target_point_x_m").cast(DataType::Float64),
             col("target_point_y_m").cast(DataType::Float64),
@@ -208,10 +292,97 @@ fn extra_columns(ds: &Dataset, drivers: &[String]) -> Result<Extra, PolicyError>
     let [tx, ty, nx, ny] = ["target_point_x_m", "target_point_y_m", "target_point_next_x_m", "target_point_next_y_m"].map(|c| f64_col(&extra, c));
     Ok(Extra {
         expert_steer: f64_col(&extra, "expert_steer")?,
+        expert_pedals: [f64_col(&extra, "expert_throttle")?, f64_col(&extra, "expert_brake")?],
+        yaw_deg: f64_col(&extra, "yaw_deg")?,
         front_speed: f64_col(&extra, "front_vehicle_speed_mps")?,
         targets: [tx?, ty?, nx?, ny?],
         rows: extra.height(),
     })
+}
+
+type FrameKey = (String, String, i64);
+
+/// The other actors and the signals of every frame of some drivers, from the dataset's
+/// `actors` and `signals` tables (a dataset without a table has none of its rows).
+#[derive(Default)]
+struct Seen {
+    actors: std::collections::HashMap<FrameKey, Vec<ActorView>>,
+    /// The governing light: distance to its stop line (m), red.
+    lights: std::collections::HashMap<FrameKey, (f64, bool)>,
+    /// The stop sign ahead of the ego: id, distance to its line (m).
+    stops: std::collections::HashMap<FrameKey, (i64, f64)>,
+}
+
+impl Seen {
+    fn read(ds: &Dataset, drivers: &[String]) -> Result<Seen, PolicyError> {
+        let mut seen = Seen::default();
+        let dl: Vec<&str> = drivers.iter().map(String::as_str).collect();
+        let of_drivers = || col("driver_id").is_in(lit(Series::new("d".into(), dl.clone())).implode(false), false);
+        if ds.root.join("actors").is_dir() {
+            let path = ds.root.join("actors");
+            let f64s = ["rel_x_m", "rel_y_m", "vx_mps", "vy_mps", "extent_x_m"].map(|c| col(c).cast(DataType::Float64));
+            let df = ds
+                .table("actors")?
+                .filter(of_drivers())
+                .select(
+                    [col("driver_id"), col("route_id"), col("frame").cast(DataType::Int64), col("kind")].into_iter().chain(f64s).collect::<Vec<_>>(),
+                )
+                .collect()
+                .at(&path)?;
+            let (d, r, fr, kind) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?, i64_col(&df, "frame")?, str_col(&df, "kind")?);
+            let [x, y, vx, vy, ex] = ["rel_x_m", "rel_y_m", "vx_mps", "vy_mps", "extent_x_m"].map(|c| f64_col(&df, c));
+            let (x, y, vx, vy, ex) = (x?, y?, vx?, vy?, ex?);
+            for i in 0..df.height() {
+                let (Some(f), Some(x), Some(y)) = (fr[i], x[i], y[i]) else { continue };
+                let kind = match kind[i].as_str() {
+                    "walker" => ActorKind::Walker,
+                    "static" => ActorKind::Static,
+                    _ => ActorKind::Vehicle,
+                };
+                let view = ActorView { kind, rel: [x, y], vel: [vx[i].unwrap_or(0.0), vy[i].unwrap_or(0.0)], length_m: 2.0 * ex[i].unwrap_or(0.0) };
+                seen.actors.entry((d[i].clone(), r[i].clone(), f)).or_default().push(view);
+            }
+        }
+        if ds.root.join("signals").is_dir() {
+            let path = ds.root.join("signals");
+            let df = ds
+                .table("signals")?
+                .filter(of_drivers().and(col("affects_ego").eq(lit(true))))
+                .select([
+                    col("driver_id"),
+                    col("route_id"),
+                    col("frame").cast(DataType::Int64),
+                    col("signal_id").cast(DataType::Int64),
+                    col("kind"),
+                    col("state").fill_null(lit("")),
+                    col("distance_m").cast(DataType::Float64),
+                ])
+                .collect()
+                .at(&path)?;
+            let (d, r, kind, state) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?, str_col(&df, "kind")?, str_col(&df, "state")?);
+            let (fr, id, dist) = (i64_col(&df, "frame")?, i64_col(&df, "signal_id")?, f64_col(&df, "distance_m")?);
+            for i in 0..df.height() {
+                let (Some(f), Some(id), Some(dm)) = (fr[i], id[i], dist[i]) else { continue };
+                let key = (d[i].clone(), r[i].clone(), f);
+                if kind[i] == "traffic_light" {
+                    let e = seen.lights.entry(key).or_insert((f64::INFINITY, false));
+                    if dm < e.0 {
+                        *e = (dm, state[i].eq_ignore_ascii_case("red"));
+                    }
+                } else {
+                    let e = seen.stops.entry(key).or_insert((id, f64::INFINITY));
+                    if dm < e.1 {
+                        *e = (id, dm);
+                    }
+                }
+            }
+        }
+        Ok(seen)
+    }
+
+    fn at(&self, key: &FrameKey) -> (&[ActorView], Option<(f64, bool)>, Option<(i64, f64)>) {
+        (self.actors.get(key).map_or(&[][..], Vec::as_slice), self.lights.get(key).copied(), self.stops.get(key).copied())
+    }
 }
 
 fn route_info(ds: &Dataset, drivers: &[String]) -> Result<BTreeMap<(String, String), RouteInfo>, PolicyError> {

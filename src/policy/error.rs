@@ -10,6 +10,8 @@ pub enum PolicyError {
     Split(#[from] crate::split::SplitError),
     #[error(transparent)]
     Encoders(#[from] crate::encoders::EncodersError),
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
     #[error("{path}: {reason}")]
     Table { path: PathBuf, reason: String },
     #[error("{path}: {reason}")]

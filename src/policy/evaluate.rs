@@ -99,7 +99,7 @@ pub fn heldout(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], step: usiz
     let mean_steer = ctx.train.iter().map(|&i| f.expert[i][1]).sum::<f64>() / ctx.train.len().max(1) as f64;
     let (mut se_v, mut se_s, mut be_v, mut be_s, mut hit, mut d_own, mut d_base) = (0.0, 0.0, 0.0, 0.0, 0usize, 0.0, 0.0);
     for (k, &i) in idx.iter().enumerate() {
-        let [ev, es] = f.expert[i];
+        let (ev, es) = (f.base_speed[i], f.expert[i][1]);
         let (bv, bs) = base[k];
         se_v += (bv - ev).powi(2);
         se_s += (bs - es).powi(2);

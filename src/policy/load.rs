@@ -63,7 +63,7 @@ impl LoadedPolicy {
         };
         let net = PolicyNet::new(N_STATE, config.inputs.contains(&ObsInput::Image), config.hidden, cond_dim, 0, &device)?;
         net.weights.set_all(tensors, &weights)?;
-        let controller = Controller { vehicle: crate::kinematics::VehicleParams::default(), time_constant_s: config.controller_time_constant_s };
+        let controller = Controller::of(&config);
         Ok(LoadedPolicy { variant, config, norm, prefs, classifier, net, controller, embedding_dim, device })
     }
 
@@ -122,7 +122,7 @@ impl LoadedPolicy {
             cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)?,
         };
         let h = self.net.hidden(&obs)?;
-        let base = decode_base(&self.net.motion(&h)?, pursuits, (self.norm.expert_speed_mean_mps, self.norm.expert_speed_std_mps))?;
+        let base = decode_base(&self.net.motion(&h)?, pursuits, (self.norm.base_speed_mean_mps, self.norm.base_speed_std_mps))?;
         let logits = self.net.residual_logits(&h, &obs.cond)?.to_vec2::<f32>()?;
         Ok(states
             .iter()

@@ -15,6 +15,7 @@
 pub mod check;
 pub mod context;
 pub mod data;
+pub mod demonstrations;
 pub mod drive;
 pub mod error;
 pub mod eval;
@@ -29,6 +30,7 @@ pub mod residual;
 pub mod reward;
 pub mod sim_driver;
 pub mod style;
+pub mod surroundings;
 pub mod train;
 
 pub use error::PolicyError;
@@ -63,19 +65,19 @@ pub mod files {
     pub const CURVES: &str = "curves.svg";
 }
 
-/// The state standardisation and the expert target speed's mean and std.
+/// The state standardisation and the base speed label's mean and std.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyNormalization {
     pub state: Normalization,
-    pub expert_speed_mean_mps: f64,
-    pub expert_speed_std_mps: f64,
+    pub base_speed_mean_mps: f64,
+    pub base_speed_std_mps: f64,
 }
 
 impl PolicyNormalization {
     /// Fitted on the training frames `idx`.
     fn fit(frames: &data::Frames, idx: &[usize]) -> Self {
-        let (m, s) = mean_std(idx.iter().map(|&i| frames.expert[i][0]));
-        PolicyNormalization { state: frames.fit_normalization(idx), expert_speed_mean_mps: m, expert_speed_std_mps: s.max(1e-3) }
+        let (m, s) = mean_std(idx.iter().map(|&i| frames.base_speed[i]));
+        PolicyNormalization { state: frames.fit_normalization(idx), base_speed_mean_mps: m, base_speed_std_mps: s.max(1e-3) }
     }
 }
 
@@ -104,6 +106,9 @@ pub struct TrainReport {
     pub out: PathBuf,
     pub finished: bool,
     pub train_frames: usize,
+    /// Frames of the expert's demonstrations the base was also cloned on.
+    #[serde(default)]
+    pub demo_frames: usize,
     pub heldout_frames: usize,
     pub classifier: ClassifierEval,
     pub reward_check: Vec<check::RewardCheck>,
@@ -144,9 +149,15 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
     let (z_p, embedding_dim) = read_embeddings(&p.embeddings)?;
     let augmented = data::read_augmented(&p.augment)?;
     let image = cfg.inputs.contains(&params::ObsInput::Image).then_some(cfg.image_size);
-    let frames = data::load(&ds, &splits.id_drivers, image)?;
+    let mut frames = data::load(&ds, &splits.id_drivers, image, cfg.base_label, cfg.controller_time_constant_s)?;
+    let demo_routes: Vec<String> = crate::scenarios::ROUTES
+        .iter()
+        .map(|r| r.route_id.to_string())
+        .filter(|r| cfg.demonstrations.routes == params::DemoRoutes::All || !splits.is_test_route(r))
+        .collect();
+    demonstrations::append(&ds, cfg, &demo_routes, &mut frames)?;
     if cfg.variants.iter().any(|v| matches!(v, Variant::Dmw | Variant::Vanilla)) {
-        if let Some(d) = frames.routes.iter().map(|r| r.driver.as_str()).find(|d| !z_p.contains_key(*d)) {
+        if let Some(d) = frames.routes.iter().map(|r| r.driver.as_str()).find(|d| *d != demonstrations::DEMO_DRIVER && !z_p.contains_key(*d)) {
             return Err(PolicyError::Data {
                 path: p.embeddings.join(EMBEDDINGS_FILE),
                 reason: format!("no z_p for in-distribution driver {d} (the dmw and vanilla variants need every training driver's embedding)"),
@@ -154,9 +165,12 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         }
     }
     let pick = |test: bool| -> Vec<usize> {
-        (0..frames.len()).filter(|&i| splits.is_test_route(&frames.routes[frames.route_of[i]].route) == test && frames.has_expert(i)).collect()
+        (0..frames.len())
+            .filter(|&i| !frames.demo[i] && splits.is_test_route(&frames.routes[frames.route_of[i]].route) == test && frames.has_expert(i))
+            .collect()
     };
     let (train_idx, heldout_idx) = (pick(false), pick(true));
+    let demo_idx: Vec<usize> = (0..frames.len()).filter(|&i| frames.demo[i] && frames.base_speed[i].is_finite()).collect();
     if train_idx.is_empty() {
         return Err(PolicyError::Data {
             path: ds.root.clone(),
@@ -164,7 +178,8 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         });
     }
     // An interrupted run continues with the normalisation it started with.
-    let norm = if p.resume { read_json(&dir.join(files::NORMALIZATION))? } else { PolicyNormalization::fit(&frames, &train_idx) };
+    let fit_idx: Vec<usize> = train_idx.iter().chain(&demo_idx).copied().collect();
+    let norm = if p.resume { read_json(&dir.join(files::NORMALIZATION))? } else { PolicyNormalization::fit(&frames, &fit_idx) };
     let prefs = Preferences::fit(&frames, &train_idx);
     let set = InstructionSet::builtin();
     let classifier = StyleClassifier::train(set.items.iter().map(|i| (i.text.as_str(), i.style)));
@@ -172,8 +187,9 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         cfg,
         frames: &frames,
         norm: &norm.state,
-        speed_norm: (norm.expert_speed_mean_mps, norm.expert_speed_std_mps),
+        speed_norm: (norm.base_speed_mean_mps, norm.base_speed_std_mps),
         train: train_idx,
+        demos: demo_idx,
         heldout: heldout_idx,
         z_p: &z_p,
         embedding_dim,
@@ -182,7 +198,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         instructions: &set,
         classifier: &classifier,
         rewards: &table,
-        controller: Controller { vehicle: crate::kinematics::VehicleParams::default(), time_constant_s: cfg.controller_time_constant_s },
+        controller: Controller::of(cfg),
         device: crate::encoders::device()?,
     };
     if !p.resume {
@@ -195,6 +211,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         out: p.out.clone(),
         finished,
         train_frames: ctx.train.len(),
+        demo_frames: ctx.demos.len(),
         heldout_frames: ctx.heldout.len(),
         classifier: instructions::evaluate(&set),
         reward_check: check::reward_check(&ctx),
@@ -270,7 +287,7 @@ fn write_artifact(p: &TrainParams, ctx: &Ctx<'_>, dir: &Path, split_bytes: &[u8]
     let mut routes: Vec<String> = ctx.train.iter().map(|&i| frames.routes[frames.route_of[i]].route.clone()).collect();
     routes.sort();
     routes.dedup();
-    let mut drivers: Vec<String> = frames.routes.iter().map(|r| r.driver.clone()).collect();
+    let mut drivers: Vec<String> = frames.routes.iter().map(|r| r.driver.clone()).filter(|d| d != demonstrations::DEMO_DRIVER).collect();
     drivers.dedup();
     let meta = ArtifactMeta {
         kind: "policy".into(),

@@ -62,7 +62,7 @@ impl PolicyNet {
         let d_in = n_state + if image { CNN_FEATURES } else { 0 };
         let trunk1 = w.linear("base.trunk1", d_in, hidden)?;
         let trunk2 = w.linear("base.trunk2", hidden, hidden)?;
-        let motion = w.linear("base.motion", hidden, 1)?;
+        let motion = w.linear("base.motion", hidden, 2)?;
         let l1 = w.linear("residual.l1", hidden + cond_dim, hidden)?;
         // The last layer starts at zero: the untrained decoder is uniform over the cells.
         let l2w = w.constant("residual.l2.weight", &[CELLS, hidden], 0.0)?;
@@ -83,7 +83,8 @@ impl PolicyNet {
         Ok(self.trunk2.forward(&self.trunk1.forward(&x)?.relu()?)?.relu()?)
     }
 
-    /// (B, 1): the standardised target speed.
+    /// (B, 2): the standardised target speed and the correction added to the pure-pursuit
+    /// steer.
     pub fn motion(&self, h: &Tensor) -> Result<Tensor, PolicyError> {
         Ok(self.motion.forward(h)?)
     }

@@ -86,6 +86,35 @@ impl Default for BcConfig {
     }
 }
 
+/// Which routes the expert demonstrates the base on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum DemoRoutes {
+    /// Every route of synth's scene set, the test routes included: the base is a generic
+    /// driving model (the paper's SimLingo was trained on PDM-Lite's demonstrations of every
+    /// scenario); no human log of a test route enters training.
+    All,
+    /// The training routes only (a base that has never seen the test routes' scenarios).
+    Training,
+}
+
+/// The base's demonstrations by synth's expert in the synthetic world (synthetic PDD only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct DemoConfig {
+    /// The expert drives each route once per factor, its planned speed scaled by it (the
+    /// residual grid's range, so the states a personalized policy reaches are covered);
+    /// every frame is labelled with the unscaled plan. Empty: no demonstrations.
+    pub speed_factors: Vec<f64>,
+    pub routes: DemoRoutes,
+}
+
+impl Default for DemoConfig {
+    fn default() -> Self {
+        DemoConfig { speed_factors: vec![0.7, 0.85, 1.0, 1.15, 1.3], routes: DemoRoutes::All }
+    }
+}
+
 /// GRPO of the residual decoder.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -155,13 +184,20 @@ pub struct PolicyConfig {
     pub image_size: [usize; 2],
     /// Width of the hidden layers.
     pub hidden: usize,
-    /// Feed the logged expert target speed (and the speed's difference to it) to the network.
-    /// It is privileged: the expert's plan for the logged situation, which in closed loop is
-    /// read at the nearest logged place, not for the simulated one. Without it the motion head
-    /// barely beats a constant on the synthetic PDD (README).
+    /// Feed the logged expert target speed (and the speed's difference to it) to the network:
+    /// an ablation only. It is privileged: the expert's plan for the logged situation (in the
+    /// log replay read at the nearest logged place, not for the simulated one; in the
+    /// synthetic world the expert's own plan at the ego's state, which the base would copy).
     pub expert_target_input: bool,
-    /// Speed controller time constant (s).
+    /// What the base's motion head is cloned on: "plan" (the expert's logged pedals as a
+    /// speed one controller time constant ahead) or "target" (the expert's logged target).
+    pub base_label: super::data::BaseLabel,
+    /// Speed controller time constant (s): a = (v_target − v) / τ.
     pub controller_time_constant_s: f64,
+    /// The controller's largest acceleration (m/s²): a comfort limit within the humans'
+    /// range (their 95th percentile of |a_lon| on the default PDD: 1.57); braking is limited
+    /// by the vehicle only.
+    pub comfort_accel_mps2: f64,
     /// Control interval (s; 5 Hz).
     pub dt_s: f64,
     /// The style reward rolls an action's command out for this long (s), the speed
@@ -170,6 +206,8 @@ pub struct PolicyConfig {
     /// A reward table file of the shape of src/policy/data/rewards.toml; unset: that table.
     #[schemars(example = "my-rewards.toml")]
     pub rewards: Option<PathBuf>,
+    /// The base's demonstrations in the synthetic world.
+    pub demonstrations: DemoConfig,
     /// Behaviour cloning.
     pub bc: BcConfig,
     /// GRPO of the residual decoder.
@@ -185,11 +223,14 @@ impl Default for PolicyConfig {
             inputs: vec![ObsInput::State],
             image_size: [32, 16],
             hidden: 128,
-            expert_target_input: true,
+            expert_target_input: false,
+            base_label: super::data::BaseLabel::Plan,
             controller_time_constant_s: 1.0,
+            comfort_accel_mps2: 2.0,
             dt_s: 0.2,
             reward_horizon_s: 1.0,
             rewards: None,
+            demonstrations: DemoConfig::default(),
             bc: BcConfig::default(),
             grpo: GrpoConfig::default(),
             seed: 7,
@@ -221,6 +262,10 @@ impl PolicyConfig {
         ensure(!self.image_size.contains(&0), "image_size", || "must be positive".into())?;
         ensure(self.hidden > 0, "hidden", || "must be positive".into())?;
         ensure(self.controller_time_constant_s > 0.0, "controller_time_constant_s", || "must be positive".into())?;
+        ensure(self.comfort_accel_mps2 > 0.0, "comfort_accel_mps2", || "must be positive".into())?;
+        ensure(self.demonstrations.speed_factors.iter().all(|f| f.is_finite() && *f > 0.0), "demonstrations.speed_factors", || {
+            "every factor must be positive".into()
+        })?;
         ensure(self.dt_s > 0.0, "dt_s", || "must be positive".into())?;
         ensure(self.reward_horizon_s >= self.dt_s, "reward_horizon_s", || format!("at least dt_s ({})", self.dt_s))?;
         let (b, g) = (&self.bc, &self.grpo);

@@ -60,17 +60,25 @@ impl Action {
     }
 }
 
-/// The longitudinal controller.
+/// The longitudinal controller: a = clamp((v_target − v) / τ, −the vehicle's largest
+/// deceleration, the comfort acceleration), through the inverse powertrain.
 #[derive(Debug, Clone, Copy)]
 pub struct Controller {
     pub vehicle: VehicleParams,
     pub time_constant_s: f64,
+    /// The largest acceleration it asks for (m/s²; never above the vehicle's).
+    pub comfort_accel_mps2: f64,
 }
 
 impl Controller {
+    /// The controller a policy's config describes, on the default vehicle.
+    pub fn of(cfg: &super::params::PolicyConfig) -> Self {
+        Controller { vehicle: VehicleParams::default(), time_constant_s: cfg.controller_time_constant_s, comfort_accel_mps2: cfg.comfort_accel_mps2 }
+    }
+
     pub fn pedals(&self, speed_mps: f64, target_mps: f64) -> (f64, f64) {
         let v = &self.vehicle;
-        let a = ((target_mps - speed_mps) / self.time_constant_s).clamp(-v.max_decel_mps2, v.max_accel_mps2);
+        let a = ((target_mps - speed_mps) / self.time_constant_s).clamp(-v.max_decel_mps2, self.comfort_accel_mps2.min(v.max_accel_mps2));
         v.pedals_for_accel(a, speed_mps)
     }
 
@@ -121,14 +129,18 @@ mod tests {
 
     #[test]
     fn residual_scales_speed_shifts_steer_and_clips() {
-        let c = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0 };
+        let c = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0, comfort_accel_mps2: 4.0 };
         // At 10 m/s with base 10 m/s: identity holds speed (throttle only against resistance).
         let id = c.apply(10.0, 10.0, 0.2, IDENTITY);
         let (t, b) = c.vehicle.pedals_for_accel(0.0, 10.0);
         assert_eq!((id.throttle, id.brake, id.steer), (t, b, 0.2));
-        // Scale 1.3: target 13 m/s -> +3 m/s² (below the 4 m/s² limit).
+        // Scale 1.3: target 13 m/s -> +3 m/s² (below the 4 m/s² limit); a comfort limit of
+        // 2 m/s² caps it, and leaves braking alone.
         let up = c.apply(10.0, 10.0, 0.2, 6 * 7 + 3);
         assert_eq!((up.throttle, up.brake), c.vehicle.pedals_for_accel(3.0, 10.0));
+        let comfort = Controller { comfort_accel_mps2: 2.0, ..c };
+        assert_eq!(comfort.pedals(10.0, 13.0), c.vehicle.pedals_for_accel(2.0, 10.0));
+        assert_eq!(comfort.pedals(10.0, 4.0), c.vehicle.pedals_for_accel(-6.0, 10.0));
         // Scale 0.7: target 7 m/s -> -3 m/s²: braking.
         let down = c.apply(10.0, 10.0, 0.2, 3);
         assert!(down.brake > 0.0 && down.throttle == 0.0);

@@ -1,6 +1,7 @@
-//! Training of one variant: behaviour cloning (the motion head on the expert's target
-//! speed, MSE; the residual head on the cell nearest the driver's own action,
-//! label-smoothed cross-entropy), then GRPO on the residual decoder only. A checkpoint
+//! Training of one variant: behaviour cloning (the motion head on the base's speed label,
+//! MSE, over the drivers' frames and the expert's demonstrations; the residual head on the
+//! cell nearest the driver's own action around the base it drives with, label-smoothed
+//! cross-entropy), then GRPO on the residual decoder only. A checkpoint
 //! (weights, optimizer moments, state) is written after every BC epoch and every
 //! `eval_every` GRPO steps, so `--resume` continues exactly where a run stopped.
 
@@ -131,16 +132,21 @@ impl Run<'_> {
         if !h.bc.is_empty() {
             opt.load(&dir.join(OPTIMIZER), h.bc.len() * per_epoch)?;
         }
-        let labels = bc_labels(ctx);
         while h.bc.len() < cfg.bc.epochs && spend(budget) {
             let epoch = h.bc.len();
             let started = Instant::now();
             let mut order: Vec<usize> = (0..ctx.train.len()).collect();
-            Rng::stream(cfg.seed, &[Rng::label("policy-bc"), Rng::label(v.as_str()), epoch as u64]).shuffle(&mut order);
+            let mut rng = Rng::stream(cfg.seed, &[Rng::label("policy-bc"), Rng::label(v.as_str()), epoch as u64]);
+            rng.shuffle(&mut order);
+            // The demonstrations, shuffled, one batch beside each batch of driver frames.
+            let mut demos = ctx.demos.clone();
+            rng.shuffle(&mut demos);
+            let mut demo_batches = demos.chunks(cfg.bc.batch_size.max(1)).cycle();
             let (mut lm, mut lr_, mut n) = (0.0, 0.0, 0usize);
             for chunk in order.chunks(cfg.bc.batch_size) {
                 let idx: Vec<usize> = chunk.iter().map(|&k| ctx.train[k]).collect();
-                let (m, r) = bc_step(ctx, v, net, &idx, &chunk.iter().map(|&k| labels[k]).collect::<Vec<_>>(), &mut opt)?;
+                let demo = demo_batches.next().unwrap_or(&[]);
+                let (m, r) = bc_step(ctx, v, net, &idx, demo, &mut opt)?;
                 lm += m * idx.len() as f64;
                 lr_ += r * idx.len() as f64;
                 n += idx.len();
@@ -217,24 +223,41 @@ impl Run<'_> {
     }
 }
 
-/// Per training frame: the cell nearest the driver's action around the expert's base.
-fn bc_labels(ctx: &Ctx) -> Vec<u32> {
-    let f = ctx.frames;
-    ctx.train.iter().map(|&i| ctx.controller.best_cell(f.scene[i].speed_mps, f.expert[i][0], f.expert[i][1], &f.human[i]) as u32).collect()
-}
+/// The scale of the base's steer correction in its loss.
+const STEER_SCALE: f64 = 0.1;
 
-fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], labels: &[u32], opt: &mut AdamW) -> Result<(f64, f64), PolicyError> {
+/// One behaviour-cloning step: the motion head on the base labels of the driver frames `idx`
+/// and the demonstration frames `demo`; the residual head on the cell nearest each driver's
+/// action around the base the network gives now (the base it drives with in closed loop).
+fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], demo: &[usize], opt: &mut AdamW) -> Result<(f64, f64), PolicyError> {
     let f = ctx.frames;
     let obs = ctx.obs(idx, ctx.cond_rows(v, &ctx.own_conditions(idx))?, ctx.cond_dim(v))?;
     let hidden = net.hidden(&obs)?;
+    let base = ctx.decode_base(&net.motion(&hidden)?.detach(), idx)?;
+    let labels: Vec<usize> =
+        idx.iter().zip(&base).map(|(&i, &(bv, bs))| ctx.controller.best_cell(f.scene[i].speed_mps, bv, bs, &f.human[i])).collect();
     let (m, s) = ctx.speed_norm;
-    let y: Vec<f32> = idx.iter().map(|&i| ((f.expert[i][0] - m) / s) as f32).collect();
-    let y = Tensor::from_vec(y, (idx.len(), 1), &ctx.device)?;
-    let motion = (net.motion(&hidden)? - y)?.sqr()?.mean_all()?;
+    // Speed standardised; the steer correction (the expert's steer minus the pursuit steer)
+    // in units of STEER_SCALE, so both terms weigh alike.
+    let target = |ix: &[usize]| -> Result<Tensor, PolicyError> {
+        let y: Vec<f32> =
+            ix.iter().flat_map(|&i| [((f.base_speed[i] - m) / s) as f32, ((f.expert[i][1] - f.pursuit[i]) / STEER_SCALE) as f32]).collect();
+        Ok(Tensor::from_vec(y, (ix.len(), 2), &ctx.device)?)
+    };
+    let scale = Tensor::from_vec(vec![1f32, (1.0 / STEER_SCALE) as f32], (1, 2), &ctx.device)?;
+    let mut predicted = net.motion(&hidden)?;
+    let mut y = target(idx)?;
+    if !demo.is_empty() {
+        // No profile conditions the expert's frames (the motion head does not read it).
+        let d_obs = ctx.obs(demo, vec![0.0; demo.len() * ctx.cond_dim(v)], ctx.cond_dim(v))?;
+        predicted = Tensor::cat(&[predicted, net.motion(&net.hidden(&d_obs)?)?], 0)?;
+        y = Tensor::cat(&[y, target(demo)?], 0)?;
+    }
+    let motion = (predicted.broadcast_mul(&scale)? - y)?.sqr()?.mean_all()?;
     let ls = ctx.cfg.bc.label_smoothing;
     let mut q = vec![(ls / CELLS as f64) as f32; idx.len() * CELLS];
     for (k, &l) in labels.iter().enumerate() {
-        q[k * CELLS + l as usize] += (1.0 - ls) as f32;
+        q[k * CELLS + l] += (1.0 - ls) as f32;
     }
     let q = Tensor::from_vec(q, (idx.len(), CELLS), &ctx.device)?;
     let logp = log_softmax(&net.residual_logits(&hidden, &obs.cond)?)?;

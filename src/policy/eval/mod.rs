@@ -168,7 +168,7 @@ fn extend_preferences(ds: &Dataset, prefs: &mut crate::policy::data::Preferences
     if missing.is_empty() {
         return Ok(());
     }
-    let frames = crate::policy::data::load(ds, &missing, None)?;
+    let frames = crate::policy::data::load(ds, &missing, None, crate::policy::data::BaseLabel::Target, 1.0)?;
     let idx: Vec<usize> =
         (0..frames.len()).filter(|&i| !splits.is_test_route(&frames.routes[frames.route_of[i]].route) && frames.has_expert(i)).collect();
     let fitted = crate::policy::data::Preferences::fit(&frames, &idx);
