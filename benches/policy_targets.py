@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""Issue 19's targets, measured on a `pdd policy eval` folder: prints each target, the
+measured value and whether it holds.
+
+    python benches/policy_targets.py EVAL_DIR [DATASET]
+
+EVAL_DIR is `pdd policy eval --out` (the pipeline's `policy-eval/`); DATASET (default: the
+`dataset` folder beside EVAL_DIR) gives the humans' accelerations on the same test routes.
+Needs pyarrow. The base alone (identity residual) is not a source of `pdd policy eval`:
+`benches/sim.rs` prints it ("its base action alone").
+"""
+
+import collections
+import json
+import pathlib
+import sys
+
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.dataset as pads
+
+
+def frames(root, routes=None):
+    t = pads.dataset(root / "frames", format="parquet", partitioning="hive").to_table(columns=["accel_lon_mps2", "route_id"])
+    if routes is not None:
+        t = t.filter(pc.is_in(t["route_id"], value_set=pa.array(sorted(routes))))
+    return t
+
+
+def p95_abs(t):
+    a = pc.abs(t["accel_lon_mps2"]).drop_null()
+    return pc.quantile(a, q=0.95)[0].as_py() if len(a) else float("nan")
+
+
+def main():
+    ev = pathlib.Path(sys.argv[1])
+    ds = pathlib.Path(sys.argv[2]) if len(sys.argv) > 2 else ev.parent / "dataset"
+    eps = [json.loads(l) for l in open(ev / "episodes.jsonl")]
+    by = collections.defaultdict(list)
+    for e in eps:
+        by[e["source"]].append(e)
+    report = json.load(open(ev / "eval.json"))
+    test_routes = {e["route_id"] for e in eps}
+
+    def ds_of(src):
+        return 100 * sum(e["driving_score"] for e in by[src]) / max(1, len(by[src]))
+
+    def sr_of(src):
+        return 100 * sum(e["success"] for e in by[src]) / max(1, len(by[src]))
+
+    def count(src, kind):
+        return sum(1 for e in by[src] for i in e["infractions"] if i["kind"].startswith(kind))
+
+    def speed(src):
+        for row in report["tables"]["table2"]:
+            if row["source"] == src:
+                return row["summary"]["metrics"].get("speed_mps") or float("nan")
+        return float("nan")
+
+    def as_mean(src, split):
+        t3 = report["tables"].get("table3") or {}
+        mean = (t3.get("id_mean") if split == "id" else t3.get("ood_mean")) or {}
+        return mean.get(src, float("nan")) if isinstance(mean, dict) else float("nan")
+
+    def cell07(src):
+        tot = low = 0
+        for e in by[src]:
+            for c, n in e["cells"].items():
+                tot += n
+                low += n if int(c) // 7 == 0 else 0
+        return low / max(1, tot)
+
+    human_p95 = p95_abs(frames(ds, test_routes))
+    rows = []
+    for src in ["no-profile/none", "dmw/none"]:
+        if src not in by:
+            continue
+        roll = ev / "rollouts" / src / "dataset"
+        p95 = p95_abs(frames(roll)) if roll.is_dir() else float("nan")
+        rows.append((f"{src}: p95 |a_lon| within 0.5 of the humans' {human_p95:.2f}", f"{p95:.2f}", abs(p95 - human_p95) <= 0.5))
+    if "dmw/none" in by:
+        n = len(by["dmw/none"])
+        rows += [
+            ("dmw/none: DS >= 90", f"{ds_of('dmw/none'):.1f}", ds_of("dmw/none") >= 90),
+            ("dmw/none: SR >= 80 %", f"{sr_of('dmw/none'):.1f}", sr_of("dmw/none") >= 80),
+            (f"dmw/none: collisions (of {n})", str(count("dmw/none", "collision")), None),
+            ("dmw/none: stop-sign infractions", str(count("dmw/none", "stop_sign")), count("dmw/none", "stop_sign") == 0),
+            ("dmw/none: red lights", str(count("dmw/none", "red_light")), count("dmw/none", "red_light") == 0),
+            ("dmw/none: AS ID >= 0.78", f"{as_mean('dmw/none', 'id'):.2f}", as_mean("dmw/none", "id") >= 0.78),
+            ("dmw/none: residual 0.7 cell share < 30 %", f"{100 * cell07('dmw/none'):.1f} %", cell07("dmw/none") < 0.3),
+        ]
+    if "dmw/aggressive" in by and "dmw/conservative" in by:
+        ratio = speed("dmw/aggressive") / speed("dmw/conservative")
+        rows.append(("dmw: speed aggressive >= 1.15 x conservative", f"{ratio:.2f}", ratio >= 1.15))
+        for st in ["conservative", "neutral", "aggressive"]:
+            rows.append((f"dmw/{st}: DS >= 85", f"{ds_of('dmw/' + st):.1f}", ds_of("dmw/" + st) >= 85))
+    for src in sorted(by):
+        if src.endswith("/none") or "/" not in src:
+            rows.append((f"{src}: DS, SR, collisions", f"{ds_of(src):.1f}, {sr_of(src):.1f} %, {count(src, 'collision')}", None))
+    w = max(len(r[0]) for r in rows)
+    for name, val, ok in rows:
+        mark = "" if ok is None else ("holds" if ok else "MISSED")
+        print(f"{name:<{w}}  {val:>18}  {mark}")
+
+
+if __name__ == "__main__":
+    main()
