@@ -125,8 +125,12 @@ pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T
 }
 
 /// The weight-init seed of a variant.
-fn variant_seed(seed: u64, v: Variant) -> u64 {
-    crate::rng::Rng::stream(seed, &[crate::rng::Rng::label("policy-init"), crate::rng::Rng::label(v.as_str())]).next_u64()
+/// The initial weights' seed, the same for every variant: the base part is drawn first, so
+/// every variant starts from the same base (and, cloned on the same batches with the residual
+/// loss kept out of it, ends with the same base: one base, as the paper's variants share
+/// SimLingo).
+fn init_seed(seed: u64) -> u64 {
+    crate::rng::Rng::stream(seed, &[crate::rng::Rng::label("policy-init")]).next_u64()
 }
 
 /// `pdd policy train`.
@@ -266,7 +270,7 @@ fn train_variants(
             continue;
         }
         std::fs::create_dir_all(&vdir).map_err(io_at(&vdir))?;
-        let net = PolicyNet::new(data::N_STATE, image, cfg.hidden, ctx.cond_dim(v), variant_seed(cfg.seed, v), &ctx.device)?;
+        let net = PolicyNet::new(data::N_STATE, image, cfg.hidden, ctx.cond_dim(v), init_seed(cfg.seed), &ctx.device)?;
         let h = train::run(ctx, v, &net, &vdir, p.resume, &mut budget, progress)?;
         reports.push(output::variant_report(v, &h, net.weights.count()));
         if !h.done(ctx, v) {

@@ -67,7 +67,7 @@ pub fn finish_variant(dir: &Path, net: &PolicyNet, h: &History) -> Result<(), Po
     let v = Variant::ALL.into_iter().find(|v| dir.ends_with(v.as_str())).unwrap_or(Variant::Dmw);
     let path = dir.join(files::CURVES);
     std::fs::write(&path, curves(v, h)).map_err(io_at(&path))?;
-    for name in ["checkpoint.safetensors", "optimizer.safetensors", "state.json"] {
+    for name in ["checkpoint.safetensors", "optimizer.safetensors", super::train::BASE_OPTIMIZER, "state.json"] {
         let _ = std::fs::remove_file(dir.join(name));
     }
     Ok(())

@@ -25,6 +25,9 @@ pub const MODEL: &str = "model.safetensors";
 pub const BC_MODEL: &str = "bc.safetensors";
 const CHECKPOINT: &str = "checkpoint.safetensors";
 const OPTIMIZER: &str = "optimizer.safetensors";
+/// The base's optimizer in behaviour cloning (its own, so that the residual's gradients do
+/// not reach the base through the global gradient-norm clipping).
+pub const BASE_OPTIMIZER: &str = "optimizer-base.safetensors";
 const STATE: &str = "state.json";
 /// Held-out frames evaluated per measurement.
 pub const HELDOUT_FRAMES: usize = 1500;
@@ -127,16 +130,20 @@ impl Run<'_> {
         let Run { ctx, v, net, dir, .. } = *self;
         let heldout = &self.heldout;
         let cfg = ctx.cfg;
-        let mut opt = AdamW::new(net.weights.trainable(None), &adamw(cfg.bc.lr, cfg.bc.weight_decay))?;
+        let base_vars: Vec<_> = net.weights.trainable(None).into_iter().filter(|(n, _)| n.starts_with("base.")).collect();
+        let mut opt_base = AdamW::new(base_vars, &adamw(cfg.bc.lr, cfg.bc.weight_decay))?;
+        let mut opt = AdamW::new(net.weights.trainable(Some("base.")), &adamw(cfg.bc.lr, cfg.bc.weight_decay))?;
         let per_epoch = ctx.train.len().div_ceil(cfg.bc.batch_size);
         if !h.bc.is_empty() {
             opt.load(&dir.join(OPTIMIZER), h.bc.len() * per_epoch)?;
+            opt_base.load(&dir.join(BASE_OPTIMIZER), h.bc.len() * per_epoch)?;
         }
         while h.bc.len() < cfg.bc.epochs && spend(budget) {
             let epoch = h.bc.len();
             let started = Instant::now();
             let mut order: Vec<usize> = (0..ctx.train.len()).collect();
-            let mut rng = Rng::stream(cfg.seed, &[Rng::label("policy-bc"), Rng::label(v.as_str()), epoch as u64]);
+            // The same batches for every variant: their bases are cloned alike.
+            let mut rng = Rng::stream(cfg.seed, &[Rng::label("policy-bc"), epoch as u64]);
             rng.shuffle(&mut order);
             // The demonstrations, shuffled, one batch beside each batch of driver frames.
             let mut demos = ctx.demos.clone();
@@ -146,7 +153,7 @@ impl Run<'_> {
             for chunk in order.chunks(cfg.bc.batch_size) {
                 let idx: Vec<usize> = chunk.iter().map(|&k| ctx.train[k]).collect();
                 let demo = demo_batches.next().unwrap_or(&[]);
-                let (m, r) = bc_step(ctx, v, net, &idx, demo, &mut opt)?;
+                let (m, r) = bc_step(ctx, v, net, &idx, demo, [&mut opt_base, &mut opt])?;
                 lm += m * idx.len() as f64;
                 lr_ += r * idx.len() as f64;
                 n += idx.len();
@@ -165,6 +172,7 @@ impl Run<'_> {
             });
             net.weights.save(&dir.join(CHECKPOINT))?;
             opt.save(&dir.join(OPTIMIZER))?;
+            opt_base.save(&dir.join(BASE_OPTIMIZER))?;
             if h.bc.len() == cfg.bc.epochs {
                 net.weights.save(&dir.join(BC_MODEL))?;
             }
@@ -229,7 +237,7 @@ const STEER_SCALE: f64 = 0.1;
 /// One behaviour-cloning step: the motion head on the base labels of the driver frames `idx`
 /// and the demonstration frames `demo`; the residual head on the cell nearest each driver's
 /// action around the base the network gives now (the base it drives with in closed loop).
-fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], demo: &[usize], opt: &mut AdamW) -> Result<(f64, f64), PolicyError> {
+fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], demo: &[usize], opts: [&mut AdamW; 2]) -> Result<(f64, f64), PolicyError> {
     let f = ctx.frames;
     let obs = ctx.obs(idx, ctx.cond_rows(v, &ctx.own_conditions(idx))?, ctx.cond_dim(v))?;
     let hidden = net.hidden(&obs)?;
@@ -260,11 +268,14 @@ fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], demo: &[usize]
         q[k * CELLS + l] += (1.0 - ls) as f32;
     }
     let q = Tensor::from_vec(q, (idx.len(), CELLS), &ctx.device)?;
-    let logp = log_softmax(&net.residual_logits(&hidden, &obs.cond)?)?;
+    // The residual loss stays out of the base: every variant's base is cloned alike.
+    let logp = log_softmax(&net.residual_logits(&hidden.detach(), &obs.cond)?)?;
     let residual = (q * logp)?.sum(D::Minus1)?.mean_all()?.neg()?;
     let loss = (&motion + &residual)?;
     let grads = loss.backward()?;
-    opt.step(&grads, ctx.cfg.bc.lr)?;
+    for opt in opts {
+        opt.step(&grads, ctx.cfg.bc.lr)?;
+    }
     Ok((motion.to_scalar::<f32>()? as f64, residual.to_scalar::<f32>()? as f64))
 }
 
