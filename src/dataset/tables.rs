@@ -33,6 +33,12 @@ impl Dataset {
         LazyFrame::scan_parquet(PlRefPath::from(pattern.as_str()), args).at(&dir)
     }
 
+    /// [`Self::table`] restricted to the routes of `drivers`.
+    pub fn table_of_drivers(&self, name: &str, drivers: &[String]) -> Result<LazyFrame, DatasetError> {
+        let ids: Vec<&str> = drivers.iter().map(String::as_str).collect();
+        Ok(self.table(name)?.filter(col("driver_id").is_in(lit(Series::new("d".into(), ids)).implode(false), false)))
+    }
+
     /// One route's partition of `table` in frame order; `None` when the route has none (a
     /// route without actors has no actors file).
     pub fn route_table(&self, table: &str, driver: &str, route: &str) -> Result<Option<DataFrame>, DatasetError> {

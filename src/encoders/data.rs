@@ -103,7 +103,6 @@ fn opt(c: &Column, i: usize) -> f64 {
 pub fn load(ds: &Dataset, drivers: &[String], cfg: &RouteConfig) -> Result<Vec<Route>, EncodersError> {
     let names = feature_names(&cfg.inputs);
     let (state, action) = (cfg.inputs.contains(&Input::State), cfg.inputs.contains(&Input::Action));
-    let dl: Vec<&str> = drivers.iter().map(String::as_str).collect();
     let mut sel: Vec<Expr> = vec![col("driver_id"), col("route_id")];
     sel.extend(FRAME_COLUMNS.iter().map(|c| if *c == "frame" { col(*c) } else { col(*c).cast(DataType::Float64) }));
     sel.push(col("is_junction").cast(DataType::Float64));
@@ -112,8 +111,7 @@ pub fn load(ds: &Dataset, drivers: &[String], cfg: &RouteConfig) -> Result<Vec<R
     }
     let path = ds.root.join("frames");
     let df = ds
-        .table("frames")?
-        .filter(col("driver_id").is_in(lit(Series::new("d".into(), dl)).implode(false), false))
+        .table_of_drivers("frames", drivers)?
         .select(sel)
         .sort(["driver_id", "route_id", "frame"], SortMultipleOptions::default())
         .collect()

@@ -267,11 +267,9 @@ struct Extra {
 }
 
 fn extra_columns(ds: &Dataset, drivers: &[String]) -> Result<Extra, PolicyError> {
-    let dl: Vec<&str> = drivers.iter().map(String::as_str).collect();
     let path = ds.root.join("frames");
     let extra = ds
-        .table("frames")?
-        .filter(col("driver_id").is_in(lit(Series::new("d".into(), dl)).implode(false), false))
+        .table_of_drivers("frames", drivers)?
         .select([
             col("driver_id"),
             col("route_id"),
@@ -316,14 +314,11 @@ struct Seen {
 impl Seen {
     fn read(ds: &Dataset, drivers: &[String]) -> Result<Seen, PolicyError> {
         let mut seen = Seen::default();
-        let dl: Vec<&str> = drivers.iter().map(String::as_str).collect();
-        let of_drivers = || col("driver_id").is_in(lit(Series::new("d".into(), dl.clone())).implode(false), false);
         if ds.root.join("actors").is_dir() {
             let path = ds.root.join("actors");
             let f64s = ["rel_x_m", "rel_y_m", "vx_mps", "vy_mps", "extent_x_m"].map(|c| col(c).cast(DataType::Float64));
             let df = ds
-                .table("actors")?
-                .filter(of_drivers())
+                .table_of_drivers("actors", drivers)?
                 .select(
                     [col("driver_id"), col("route_id"), col("frame").cast(DataType::Int64), col("kind")].into_iter().chain(f64s).collect::<Vec<_>>(),
                 )
@@ -346,8 +341,8 @@ impl Seen {
         if ds.root.join("signals").is_dir() {
             let path = ds.root.join("signals");
             let df = ds
-                .table("signals")?
-                .filter(of_drivers().and(col("affects_ego").eq(lit(true))))
+                .table_of_drivers("signals", drivers)?
+                .filter(col("affects_ego").eq(lit(true)))
                 .select([
                     col("driver_id"),
                     col("route_id"),

@@ -96,7 +96,7 @@ fn around(o: &Observation<'_>) -> (Vec<ActorView>, Option<(f64, bool)>, Option<(
         let p = path.world(s_stop, 0.0);
         ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt()
     };
-    let ahead = |s_stop: f64| front_s < s_stop + 0.5 && line(s_stop) <= 80.0;
+    let ahead = |s_stop: f64| front_s < s_stop + 0.5 && line(s_stop) <= crate::synth::logger::SIGNAL_RADIUS_M;
     let light = o.scene.lights().into_iter().filter(|l| ahead(l.1)).map(|l| (line(l.1), l.2)).min_by(|a, b| a.0.total_cmp(&b.0));
     let stop = o.scene.stop_signs().into_iter().filter(|s| ahead(s.1)).map(|s| (s.0, line(s.1))).min_by(|a, b| a.1.total_cmp(&b.1));
     (actors, light, stop)

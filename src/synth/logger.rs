@@ -188,6 +188,9 @@ fn front_vehicle(world: &World, ego: &VehicleState, actors: &[ActorState], front
     (r(dist, 3), Some(info))
 }
 
+/// Traffic lights and stop signs farther than this from the ego are not logged (m).
+pub const SIGNAL_RADIUS_M: f64 = 80.0;
+
 /// The traffic lights (in their states `lights`) and stop signs within 80 m of the ego, and
 /// whether each governs it (its line still ahead of the ego's front at `front_s`).
 fn logged_signals(world: &World, ego: &VehicleState, front_s: f64, lights: &[LightState]) -> (Vec<TrafficLight>, Vec<StopSign>) {
@@ -199,7 +202,7 @@ fn logged_signals(world: &World, ego: &VehicleState, front_s: f64, lights: &[Lig
         .filter_map(|(l, state)| {
             let p = path.world(l.stop_s, l.d);
             let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
-            (dist <= 80.0).then(|| TrafficLight {
+            (dist <= SIGNAL_RADIUS_M).then(|| TrafficLight {
                 id: l.id,
                 state: state.as_str().to_string(),
                 location: xyz(p, z),
@@ -214,7 +217,12 @@ fn logged_signals(world: &World, ego: &VehicleState, front_s: f64, lights: &[Lig
         .filter_map(|st| {
             let p = path.world(st.stop_s, st.d);
             let dist = ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt();
-            (dist <= 80.0).then(|| StopSign { id: st.id, location: xyz(p, z), distance: r(dist, 3), affects_ego: front_s < st.stop_s + 0.5 })
+            (dist <= SIGNAL_RADIUS_M).then(|| StopSign {
+                id: st.id,
+                location: xyz(p, z),
+                distance: r(dist, 3),
+                affects_ego: front_s < st.stop_s + 0.5,
+            })
         })
         .collect();
     (traffic_lights, stop_signs)
