@@ -6,8 +6,8 @@ measured value and whether it holds.
 
 EVAL_DIR is `pdd policy eval --out` (the pipeline's `policy-eval/`); DATASET (default: the
 `dataset` folder beside EVAL_DIR) gives the humans' accelerations on the same test routes.
-Needs pyarrow. The base alone (identity residual) is not a source of `pdd policy eval`:
-`benches/sim.rs` prints it ("its base action alone").
+Needs pyarrow. The base alone (identity residual) is the `base` source; the balanced AS,
+the best constant and the profile bound come from the evaluation's alignment summary.
 """
 
 import collections
@@ -70,9 +70,28 @@ def main():
                 low += n if int(c) // 7 == 0 else 0
         return low / max(1, tot)
 
+    summary = {}
+    for at in report["tables"].get("alignment") or []:
+        summary[at["k"]] = {r["source"]: r for r in at["rows"]}
+    k0 = (report["tables"].get("alignment") or [{}])[0].get("k")
+
+    def bal(src, k=None):
+        row = summary.get(k or k0, {}).get(src) or {}
+        return row.get("balanced_id") if row.get("balanced_id") is not None else float("nan")
+
+    def constant(k=None):
+        rows_k = summary.get(k or k0, {})
+        return next((r for name, r in rows_k.items() if name.startswith("best constant")), {})
+
     human_p95 = p95_abs(frames(ds, test_routes))
     rows = []
-    for src in ["no-profile/none", "dmw/none"]:
+    if "base" in by:
+        rows += [
+            ("base alone: DS >= 85", f"{ds_of('base'):.1f}", ds_of("base") >= 85),
+            (f"base alone: collisions <= 25 (of {len(by['base'])})", str(count("base", "collision")), count("base", "collision") <= 25),
+            ("base alone: stop-sign infractions", str(count("base", "stop_sign")), count("base", "stop_sign") == 0),
+        ]
+    for src in ["base", "no-profile/none", "dmw/none"]:
         if src not in by:
             continue
         roll = ev / "rollouts" / src / "dataset"
@@ -89,6 +108,24 @@ def main():
             ("dmw/none: AS ID >= 0.78", f"{as_mean('dmw/none', 'id'):.2f}", as_mean("dmw/none", "id") >= 0.78),
             ("dmw/none: residual 0.7 cell share < 30 %", f"{100 * cell07('dmw/none'):.1f} %", cell07("dmw/none") < 0.3),
         ]
+        if k0 is not None:
+            b = bal("dmw/none")
+            c = constant()
+            rows += [
+                ("dmw/none: balanced AS ID >= 0.70", f"{b:.2f}", b >= 0.70),
+                ("dmw/none: balanced AS >= no-profile's + 0.15", f"{b:.2f} vs {bal('no-profile/none'):.2f}", b >= bal("no-profile/none") + 0.15),
+                ("dmw/none: balanced AS >= MORL-PD-like's + 0.10", f"{b:.2f} vs {bal('pref-vector/none'):.2f}", b >= bal("pref-vector/none") + 0.10),
+                (
+                    f"dmw/none: AS ID above the {c.get('source', 'best constant')}",
+                    f"{as_mean('dmw/none', 'id'):.2f} vs {c.get('id') or float('nan'):.2f}",
+                    as_mean("dmw/none", "id") > (c.get("id") or float("nan")),
+                ),
+            ]
+            for k, rows_k in sorted(summary.items()):
+                for name in ["dmw/none", "no-profile/none", "pref-vector/none", "profile bound"]:
+                    r = rows_k.get(name)
+                    if r:
+                        rows.append((f"k = {k}: {name} AS ID / OOD, balanced ID / OOD", f"{r['id'] or float('nan'):.2f} / {r['ood'] or float('nan'):.2f}, {r['balanced_id'] or float('nan'):.2f} / {r['balanced_ood'] or float('nan'):.2f}", None))
     if "dmw/aggressive" in by and "dmw/conservative" in by:
         ratio = speed("dmw/aggressive") / speed("dmw/conservative")
         rows.append(("dmw: speed aggressive >= 1.15 x conservative", f"{ratio:.2f}", ratio >= 1.15))

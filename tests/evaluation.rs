@@ -159,6 +159,50 @@ fn alignment_score_of_human_replay_beats_chance() {
     }
     let md = std::fs::read_to_string(out.join("align_score.md")).unwrap();
     assert!(md.contains("## human replay") && md.contains("mean ID") && md.contains("mean OOD"));
+
+    // The summaries at the chosen k and at k = 3 (the default `also_k`) when it differs.
+    let clusters = pdd::cluster::Clusters::read(&f.clusters).unwrap();
+    let ks: Vec<usize> = r.at_k.iter().map(|a| a.k).collect();
+    assert_eq!(ks[0], clusters.k);
+    assert_eq!(ks.contains(&3), true, "{ks:?}");
+    for a in &r.at_k {
+        // The dataset scored as roll-outs is the human replay: the same summary.
+        assert_eq!(a.rows[0].id, a.rows[1].id);
+        assert_eq!(a.rows[0].balanced_ood, a.rows[1].balanced_ood);
+        // The best constant: no driver's drives given to all beat it, and its balanced AS
+        // is 1/k over a split that holds every cluster.
+        let refs = &a.references;
+        let constant = refs.constant.as_ref().unwrap();
+        let view = clusters.views().into_iter().find(|v| v.k == a.k).unwrap();
+        let id_clusters: std::collections::BTreeSet<usize> = view.drivers.iter().filter(|d| d.split == "id").map(|d| d.cluster).collect();
+        if id_clusters.len() == a.k {
+            assert!((constant.id.balanced.unwrap() - 1.0 / a.k as f64).abs() < 1e-9, "{:?}", constant.id.balanced);
+        }
+        let overall = |s: &pdd::align::score::SourceScore| s.drivers.iter().map(|d| d.score).sum::<f64>() / s.drivers.len() as f64;
+        let human_rows = &r.rollouts["human replay"];
+        for c in &view.drivers {
+            let own: Vec<_> = human_rows.iter().filter(|x| x.driver_id == c.driver_id).collect();
+            if a.k == clusters.k {
+                // At the chosen k: c's drives given to every driver d score the share landing in d's cluster.
+                let mean = view
+                    .drivers
+                    .iter()
+                    .map(|d| own.iter().filter(|x| x.assigned_cluster == d.cluster).count() as f64 / own.len() as f64)
+                    .sum::<f64>()
+                    / view.drivers.len() as f64;
+                assert!(mean <= overall(constant) + 1e-12, "{} beats the best constant", c.driver_id);
+            }
+        }
+        // The profile bound gives each driver another driver's drives, from the cluster predicted.
+        let bound = refs.profile_bound.as_ref().expect("the synthetic PDD has questionnaires");
+        assert_eq!(bound.drivers.len(), view.drivers.len());
+        for (m, (predicted, given)) in &refs.profile_reference {
+            assert_ne!(m, given);
+            assert_eq!(view.cluster_of(given), Some(*predicted));
+        }
+        assert!(refs.profile_accuracy.is_some() && refs.answer_columns > 5);
+    }
+    assert!(md.contains("best constant (") && md.contains("profile bound"));
 }
 
 /// Writes user_embeddings.parquet with the given vectors.

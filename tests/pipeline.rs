@@ -87,7 +87,10 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     // On a synthetic PDD the evaluation runs in the synthetic world, with the expert and each
     // driver's own model as reference rows.
     assert_eq!(eval.world, pdd::sim::WorldKind::Synthetic);
-    assert_eq!(sources, ["human-replay", "expert", "own-model", "dmw/none", "dmw/conservative", "dmw/neutral", "dmw/aggressive", "no-profile/none"]);
+    assert_eq!(
+        sources,
+        ["human-replay", "expert", "own-model", "base", "dmw/none", "dmw/conservative", "dmw/neutral", "dmw/aggressive", "no-profile/none"]
+    );
     assert!(eval.sources.iter().all(|s| s.episodes == 4 * splits.test_routes.len()));
     assert_eq!(align.sources.iter().map(|s| s.source.as_str()).collect::<Vec<_>>(), ["human replay", "dmw", "no-profile"]);
     for text in [&html, &md] {

@@ -91,9 +91,13 @@ fn params(out: &str, config: PolicyConfig) -> TrainParams {
 fn bc_beats_a_constant_action_and_grpo_follows_the_style_instructions() {
     let mut cfg = small(&[Variant::Dmw]);
     cfg.bc.epochs = 10;
+    cfg.demonstrations.dagger_rounds = 1;
     let p = params("pol-dmw", cfg);
     let r = policy::run_train(&p, &hidden()).unwrap();
     assert!(r.finished);
+    // The base is cloned on the expert's demonstrations and on its own roll-outs relabelled
+    // by the expert (one DAgger round here).
+    assert!(r.dagger_frames > 0 && r.demo_frames > r.dagger_frames, "{} demonstration frames, {} of DAgger", r.demo_frames, r.dagger_frames);
     let v = &r.variants[0];
     let (bc, last) = (v.after_bc.as_ref().unwrap(), v.last.as_ref().unwrap());
     // The base label follows the expert's hard braking (its pedals, not its one-step target),
@@ -252,7 +256,7 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     };
     let r = pdd::policy::eval::run(&ep, &hidden()).unwrap();
     let names: Vec<&str> = r.sources.iter().map(|s| s.source.as_str()).collect();
-    assert_eq!(names, ["expert", "own-model", "dmw/none", "dmw/aggressive"]);
+    assert_eq!(names, ["expert", "own-model", "base", "dmw/none", "dmw/aggressive"]);
     assert_eq!(r.sources.iter().map(|s| s.episodes).collect::<Vec<_>>(), [splits.test_routes.len(); 4]);
 }
 
@@ -323,6 +327,25 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     };
     let e = run(None);
     assert!(e.sim_time_s >= 5.0, "{:?} after {} s at {:.2} of the route", e.end, e.sim_time_s, e.route_completion);
+    // The safety layer (on by default) only ever lowers the commanded speed: without it the
+    // same policy on the same route runs at least as many lights and stop signs, and is
+    // never slower where both drove.
+    let mut bare = LoadedPolicy::load(&p.out, Variant::Dmw).unwrap();
+    assert!(pol.shield.is_some());
+    bare.shield = None;
+    let mut d = PolicyDriver::new(&bare, cond_of(None));
+    let e_bare = simulate(&r, &mut d, &SimParams::default(), &pdd::kinematics::VehicleParams::default());
+    let signals = |e: &pdd::sim::Episode| {
+        e.infractions
+            .iter()
+            .filter(|i| matches!(i.kind, pdd::sim::score::InfractionKind::RedLight | pdd::sim::score::InfractionKind::StopSign))
+            .count()
+    };
+    assert!(signals(&e) <= signals(&e_bare), "{} signal infractions with the shield, {} without", signals(&e), signals(&e_bare));
+    let first_speed_frames = e.trace.iter().zip(&e_bare.trace).take_while(|(a, b)| (a.speed_mps - b.speed_mps).abs() < 1e-9).count();
+    if let (Some(a), Some(b)) = (e.trace.get(first_speed_frames), e_bare.trace.get(first_speed_frames)) {
+        assert!(a.speed_mps < b.speed_mps, "where they part the shielded ego is the slower: {} vs {}", a.speed_mps, b.speed_mps);
+    }
     // The instruction reaches the wheel: over the frames both episodes drove, the aggressive
     // one is faster.
     let (agg, cons) = (run(Some(Style::Aggressive)), run(Some(Style::Conservative)));
@@ -388,7 +411,7 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     let names: Vec<&str> = r.sources.iter().map(|s| s.source.as_str()).collect();
     assert_eq!(
         names,
-        ["human-replay", "expert", "own-model", "dmw/none", "dmw/aggressive", "dmw/conservative", "no-profile/none", "pref-vector/none"]
+        ["human-replay", "expert", "own-model", "base", "dmw/none", "dmw/aggressive", "dmw/conservative", "no-profile/none", "pref-vector/none"]
     );
     assert_eq!(r.world, pdd::sim::WorldKind::Synthetic);
     let n_routes = splits.test_routes.len();
@@ -475,18 +498,32 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     .unwrap();
     let clusters = pdd::cluster::Clusters::read(&d("eval-clusters")).unwrap();
     let replay = pdd::dataset::Dataset::open(&d("eval/rollouts/human-replay/dataset")).unwrap();
-    let (_, replayed) = align::score_dataset(&replay, "replay", &clusters, &splits, None).unwrap();
+    let no_flags = |_: &str, _: &str| false;
+    let (_, replayed) = align::score_dataset(&replay, "replay", &clusters.views(), &splits, None, &no_flags).unwrap().swap_remove(0);
     let logged: std::collections::BTreeMap<(String, String), usize> =
         logs.rollouts["human replay"].iter().map(|a| ((a.driver_id.clone(), a.route_id.clone()), a.assigned_cluster)).collect();
     let agree = replayed.iter().filter(|a| logged.get(&(a.driver_id.clone(), a.route_id.clone())) == Some(&a.assigned_cluster)).count();
     assert_eq!(replayed.len(), 2 * n_routes);
     assert!(agree as f64 >= 0.75 * replayed.len() as f64, "{agree} of {} replayed routes in the logs' cluster", replayed.len());
     let t3 = r.tables.table3.as_ref().unwrap();
-    assert_eq!(t3.columns, ["human-replay", "expert", "own-model", "dmw/none", "no-profile/none", "pref-vector/none"]);
+    assert_eq!(t3.columns, ["human-replay", "expert", "own-model", "base", "dmw/none", "no-profile/none", "pref-vector/none"]);
     // align-score reads the evaluation's roll-outs and gives the same scores.
     let dmw = logs.sources.iter().find(|s| s.source == "dmw").unwrap();
     assert_eq!(dmw.id.score, t3.id_mean["dmw/none"]);
     assert_eq!(logs.sources.len(), 4);
+    // The summaries: the chosen k first, every scored source, then the two references; the
+    // evaluation's and align-score's agree on a source they both score.
+    let (at, logs_at) = (&r.tables.alignment[0], &logs.at_k[0]);
+    assert_eq!((at.k, logs_at.k), (clusters.k, clusters.k));
+    assert_eq!(r.tables.alignment.len(), clusters.views().len());
+    let names: Vec<&str> = at.rows.iter().map(|a| a.source.as_str()).collect();
+    assert_eq!(names[..7], ["human-replay", "expert", "own-model", "base", "dmw/none", "no-profile/none", "pref-vector/none"]);
+    assert!(names.iter().any(|n| n.starts_with("best constant (")), "{names:?}");
+    let dmw_row = at.rows.iter().find(|a| a.source == "dmw/none").unwrap();
+    assert_eq!(dmw_row.balanced_id, logs_at.rows.iter().find(|a| a.source == "dmw").unwrap().balanced_id);
+    // Collisions are flagged as the episodes ended.
+    let collided = r.tables.table2.iter().find(|t| t.source == "dmw/none").unwrap().summary.collisions;
+    assert_eq!(dmw_row.collided, collided);
 
     // The same inputs give the same outputs.
     let again = eval::run(
@@ -499,4 +536,37 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     }
     assert!(!d("eval2/rollouts/dmw/none/raw").exists() && d("eval2/rollouts/dmw/none/dataset/manifest.json").is_file());
     assert_eq!(again.tables, r.tables);
+
+    // Folds: the same split twice holds its drivers out twice, refused; a second fold that
+    // held out another driver (written as its evaluation would be) merges into one score per
+    // driver, taken from the fold that held it out.
+    use pdd::policy::eval::folds::{self, FoldsParams};
+    let fp = |evals: Vec<std::path::PathBuf>| FoldsParams { evals, out: d("folds"), force: true };
+    let e = folds::run(&fp(vec![d("eval"), d("eval2")])).unwrap_err().to_string();
+    assert!(e.contains("out of distribution in both"), "{e}");
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(d("eval/eval.json")).unwrap()).unwrap();
+    let (old_ood, new_ood) = (r.ood_drivers.clone(), splits.id_drivers[0].clone());
+    v["ood_drivers"] = serde_json::json!([new_ood]);
+    for src in v["sources"].as_array_mut().unwrap() {
+        if src["alignment"].is_null() {
+            continue;
+        }
+        for dr in src["alignment"]["drivers"].as_array_mut().unwrap() {
+            let id = dr["driver_id"].as_str().unwrap().to_string();
+            dr["split"] = serde_json::json!(if id == new_ood { "ood" } else { "id" });
+            dr["score"] = serde_json::json!(if id == new_ood { 0.25 } else { 1.0 });
+        }
+        src["alignment"]["id"]["score"] = serde_json::json!(1.0);
+    }
+    std::fs::create_dir_all(d("fold-b")).unwrap();
+    std::fs::write(d("fold-b/eval.json"), serde_json::to_vec(&v).unwrap()).unwrap();
+    let merged = folds::run(&fp(vec![d("eval"), d("fold-b")])).unwrap();
+    let dmw_fold = merged.sources.iter().find(|s| s.source == "dmw/none").unwrap();
+    let a = r.sources.iter().find(|s| s.source == "dmw/none").unwrap().alignment.as_ref().unwrap();
+    let held: Vec<f64> = a.drivers.iter().filter(|x| old_ood.contains(&x.driver_id)).map(|x| x.score).collect();
+    assert_eq!(dmw_fold.ood_drivers, held.len() + 1);
+    let want = (held.iter().sum::<f64>() + 0.25) / (held.len() + 1) as f64;
+    assert!((dmw_fold.ood.unwrap() - want).abs() < 1e-12, "{:?} vs {want}", dmw_fold.ood);
+    assert!((dmw_fold.id.unwrap() - (a.id.score.unwrap() + 1.0) / 2.0).abs() < 1e-12);
+    assert!(d("folds/folds.md").is_file());
 }

@@ -3,13 +3,17 @@
 //! gets the behaviour features of `pdd cluster` from the same code, goes through the saved
 //! scaler and is assigned its nearest centroid ([`score`]). Every report also scores the
 //! human replay (each driver's own test-route logs: the ceiling the features allow) and
-//! gives the chance level. It scores the datasets it is given: a roll-out folder
+//! gives the chance level, the cluster-balanced AS and the references a method is read
+//! against (the best constant, the profile bound: [`references`]), at the chosen k and at
+//! each alternative k of the clusters. It scores the datasets it is given: a roll-out folder
 //! (`rollouts`, converted first when raw) and any converted roll-out datasets (`scored`,
 //! which the pipeline and `pdd align-score --policy-eval` fill with `pdd policy eval`'s).
 //! Writes align_score.json, .md and .html ([`report`]).
 
 pub mod error;
 pub mod params;
+pub mod profile_bound;
+pub mod references;
 pub mod report;
 pub mod score;
 
@@ -22,6 +26,7 @@ use crate::convert::{self, ConvertParams};
 use crate::dataset::{Dataset, Splits};
 use crate::error::io_at;
 use crate::staging::{Resume, Staging};
+use references::AlignAtK;
 use score::{Assigned, SourceScore};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -39,6 +44,8 @@ pub struct AlignReport {
     pub chance_uniform: f64,
     pub sources: Vec<SourceScore>,
     pub rollouts: BTreeMap<String, Vec<Assigned>>,
+    /// Summaries at the chosen k (first) and at each alternative k, with the references.
+    pub at_k: Vec<AlignAtK>,
 }
 
 pub fn run(p: &AlignParams, progress: &indicatif::ProgressBar) -> Result<AlignReport, AlignError> {
@@ -48,10 +55,10 @@ pub fn run(p: &AlignParams, progress: &indicatif::ProgressBar) -> Result<AlignRe
     let staging = Staging::start(&p.out, p.force, Resume::No)?;
 
     progress.set_message("scoring the human replay");
+    let views = clusters.views();
     let human_ds = Dataset::open(p.dataset.as_deref().unwrap_or(Path::new(&clusters.dataset)))?;
-    let (human, rows) = score_dataset(&human_ds, "human replay", &clusters, &splits, Some(&splits.test_routes))?;
-    let mut sources = vec![human];
-    let mut all_rows = BTreeMap::from([("human replay".to_string(), rows)]);
+    let no_flags = |_: &str, _: &str| false;
+    let human = score_dataset(&human_ds, "human replay", &views, &splits, Some(&splits.test_routes), &no_flags)?;
     let mut named: Vec<NamedDataset> = Vec::new();
     if let Some(r) = &p.config.rollouts {
         let root = if r.join("manifest.json").exists() {
@@ -66,11 +73,28 @@ pub fn run(p: &AlignParams, progress: &indicatif::ProgressBar) -> Result<AlignRe
         named.push(NamedDataset { name: p.config.rollout_name.clone(), dataset: root });
     }
     named.extend(p.scored.iter().cloned());
+    // Per source, its score at every view.
+    let mut scored = vec![human];
     for n in &named {
         progress.set_message(format!("scoring {}", n.name));
-        let (scored, rows) = score_dataset(&Dataset::open(&n.dataset)?, &n.name, &clusters, &splits, None)?;
-        sources.push(scored);
-        all_rows.insert(n.name.clone(), rows);
+        scored.push(score_dataset(&Dataset::open(&n.dataset)?, &n.name, &views, &splits, None, &no_flags)?);
+    }
+    let answers = human_ds.answers()?;
+    let at_k = views
+        .iter()
+        .enumerate()
+        .map(|(v, view)| {
+            let refs = references::references(view, &splits, &scored[0][v].1, Some(&answers), None);
+            AlignAtK::new(view, &scored.iter().map(|s| &s[v].0).collect::<Vec<_>>(), refs)
+        })
+        .collect();
+    let names: Vec<String> = std::iter::once("human replay".to_string()).chain(named.iter().map(|n| n.name.clone())).collect();
+    let mut all_rows = BTreeMap::new();
+    let mut sources = Vec::new();
+    for (name, mut s) in names.into_iter().zip(scored) {
+        let (score, rows) = s.swap_remove(0);
+        sources.push(score);
+        all_rows.insert(name, rows);
     }
 
     let report = AlignReport {
@@ -82,6 +106,7 @@ pub fn run(p: &AlignParams, progress: &indicatif::ProgressBar) -> Result<AlignRe
         chance_uniform: 1.0 / clusters.k as f64,
         sources,
         rollouts: all_rows,
+        at_k,
     };
     let write = |name: &str, bytes: &[u8]| std::fs::write(staging.tmp.join(name), bytes).map_err(io_at(&staging.tmp));
     crate::files::write_json(&staging.tmp.join("align_score.json"), &report)?;
@@ -91,28 +116,39 @@ pub fn run(p: &AlignParams, progress: &indicatif::ProgressBar) -> Result<AlignRe
     Ok(report)
 }
 
-/// The Alignment Score of the recordings of `ds` (restricted to `routes`) as source `name`,
-/// and each scored recording.
+/// The Alignment Score of the recordings of `ds` (restricted to `routes`) as source `name`
+/// at each of `views` (one clustering's fits, [`Clusters::views`]: the same features), and
+/// each scored recording; `collided` flags the roll-outs that ended in a collision.
 pub fn score_dataset(
     ds: &Dataset,
     name: &str,
-    clusters: &Clusters,
+    views: &[Clusters],
     splits: &Splits,
     routes: Option<&[String]>,
-) -> Result<(SourceScore, Vec<Assigned>), AlignError> {
-    let (rows, excluded) = assign(ds, clusters, splits, routes)?;
-    let split_of = |d: &str| splits.label(d).to_string();
-    Ok((score::score(name, &rows, &split_of, excluded), rows))
-}
-
-/// Features and nearest centroid of every (driver, route) of `ds` (restricted to `routes`);
-/// roll-outs of drivers without a cluster, or on routes that are not test routes, are left
-/// out with a note.
-fn assign(ds: &Dataset, clusters: &Clusters, splits: &Splits, routes: Option<&[String]>) -> Result<(Vec<Assigned>, Vec<String>), AlignError> {
-    let mut table = behaviour_features(ds, routes, &["driver_id", "route_id"], &clusters.features)?;
-    if let Some(refs) = &clusters.route_reference {
+    collided: &dyn Fn(&str, &str) -> bool,
+) -> Result<Vec<(SourceScore, Vec<Assigned>)>, AlignError> {
+    let Some(first) = views.first() else { return Ok(Vec::new()) };
+    let mut table = behaviour_features(ds, routes, &["driver_id", "route_id"], &first.features)?;
+    if let Some(refs) = &first.route_reference {
         normalize_by_route(&mut table, refs);
     }
+    let split_of = |d: &str| splits.label(d).to_string();
+    Ok(views
+        .iter()
+        .map(|v| {
+            let (mut rows, excluded) = assign(&table, v, splits);
+            for r in &mut rows {
+                r.collided = collided(&r.driver_id, &r.route_id);
+            }
+            (score::score(name, &rows, &split_of, excluded), rows)
+        })
+        .collect())
+}
+
+/// The nearest centroid of every (driver, route) row of the (route-normalized) feature table;
+/// roll-outs of drivers without a cluster, or on routes that are not test routes, are left
+/// out with a note.
+fn assign(table: &crate::cluster::features::FeatureTable, clusters: &Clusters, splits: &Splits) -> (Vec<Assigned>, Vec<String>) {
     let type_of = splits.test_route_types();
     let assigned = clusters.assign(&table.values);
     let (mut rows, mut excluded) = (Vec::new(), Vec::new());
@@ -137,7 +173,8 @@ fn assign(ds: &Dataset, clusters: &Clusters, splits: &Splits, routes: Option<&[S
             own_cluster: own,
             assigned_cluster: cluster,
             distance,
+            collided: false,
         });
     }
-    Ok((rows, excluded))
+    (rows, excluded)
 }

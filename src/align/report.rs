@@ -2,6 +2,7 @@
 //! the paper's tables: one row per driver, a column per scenario type, then the means over
 //! in- and out-of-distribution drivers, for the human replay and each set of roll-outs.
 
+use super::references::AlignAtK;
 use super::score::{GroupScore, SourceScore};
 use super::AlignReport;
 use crate::stats::plots::esc;
@@ -44,6 +45,86 @@ fn header(types: &[String]) -> Vec<String> {
     h
 }
 
+const SUMMARY_HEADER: [&str; 8] =
+    ["Source", "AS ID", "AS OOD", "balanced ID", "balanced OOD", "AS ID, no collisions", "AS OOD, no collisions", "collided"];
+
+/// The summary of one k: a title, its table's rows and the references' notes.
+fn summary(a: &AlignAtK) -> (String, Vec<Vec<String>>, String) {
+    let title =
+        format!("k = {} ({}): chance {:.2} by size, {:.2} uniform (a constant's balanced AS)", a.k, a.k_method, a.chance_by_size, a.chance_uniform);
+    let rows = a
+        .rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.source.clone(),
+                pct(r.id),
+                pct(r.ood),
+                pct(r.balanced_id),
+                pct(r.balanced_ood),
+                pct(r.id_without_collisions),
+                pct(r.ood_without_collisions),
+                format!("{}/{}", r.collided, r.rollouts),
+            ]
+        })
+        .collect();
+    let refs = &a.references;
+    let mut notes = String::new();
+    if let Some(d) = &refs.constant_driver {
+        let _ = write!(notes, "Best constant: every driver's roll-outs replaced by {d}'s logged drives. ");
+    }
+    match (refs.profile_accuracy, refs.majority_share) {
+        (Some(acc), Some(maj)) => {
+            let _ = write!(
+                notes,
+                "Profile bound: the cluster predicted from the questionnaire ({} answer columns) leave-one-driver-out is right for {:.2} of the drivers (the largest cluster holds {:.2}); each driver is given the drives of its predicted cluster's most central driver.",
+                refs.answer_columns, acc, maj
+            );
+        }
+        _ => notes.push_str("No profile bound: the dataset has no questionnaire answers to predict from."),
+    }
+    (title, rows, notes)
+}
+
+/// The summaries at every k as Markdown (also the policy evaluation's).
+pub fn summaries_markdown(at_k: &[AlignAtK]) -> String {
+    let mut out = String::new();
+    for a in at_k {
+        let (title, rows, notes) = summary(a);
+        let _ = writeln!(
+            out,
+            "### {title}
+"
+        );
+        let _ = writeln!(out, "| {} |", SUMMARY_HEADER.join(" | "));
+        let _ = writeln!(out, "|{}", "---|".repeat(SUMMARY_HEADER.len()));
+        for row in rows {
+            let _ = writeln!(out, "| {} |", row.join(" | "));
+        }
+        let _ = writeln!(out, "\n{notes}\n");
+    }
+    out
+}
+
+/// The summaries at every k as HTML (also the policy evaluation's).
+pub fn summaries_html(at_k: &[AlignAtK]) -> String {
+    let mut out = String::new();
+    for a in at_k {
+        let (title, rows, notes) = summary(a);
+        let _ = writeln!(
+            out,
+            "<h3>{}</h3>\n<table><tr>{}</tr>",
+            esc(&title),
+            SUMMARY_HEADER.iter().map(|h| format!("<th>{}</th>", esc(h))).collect::<String>()
+        );
+        for row in rows {
+            let _ = writeln!(out, "<tr>{}</tr>", row.iter().map(|c| format!("<td>{}</td>", esc(c))).collect::<String>());
+        }
+        let _ = writeln!(out, "</table>\n<p>{}</p>", esc(&notes));
+    }
+    out
+}
+
 pub fn markdown(r: &AlignReport) -> String {
     let mut out = String::new();
     let _ = writeln!(out, "# Alignment Score\n");
@@ -55,6 +136,7 @@ pub fn markdown(r: &AlignReport) -> String {
         r.chance_by_size,
         r.chance_uniform
     );
+    let _ = writeln!(out, "## Summary\n\n{}", summaries_markdown(&r.at_k));
     for s in &r.sources {
         let t = types(s);
         let _ = writeln!(out, "## {}\n", s.source);
@@ -83,6 +165,7 @@ pub fn html_body(r: &AlignReport) -> String {
         r.chance_by_size,
         r.chance_uniform
     );
+    out.push_str(&summaries_html(&r.at_k));
     for s in &r.sources {
         let t = types(s);
         let _ = writeln!(

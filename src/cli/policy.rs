@@ -1,4 +1,4 @@
-//! `pdd policy train|eval|instructions`.
+//! `pdd policy train|eval|folds|instructions`.
 
 use super::progress_bar;
 use anyhow::{Context, Result};
@@ -20,6 +20,9 @@ enum PolicyCmd {
     /// Closed-loop evaluation of the trained variants in the log-replay simulator: roll-outs
     /// on every test route for every driver and style, converted, measured and scored (AS).
     Eval(EvalArgs),
+    /// Merge the evaluations of a driver-level cross-validation (one per `pdd split --fold`):
+    /// every driver's out-of-distribution AS from the fold that held it out.
+    Folds(FoldsArgs),
     /// Held-out accuracy of the instruction -> style classifier on the instruction set.
     Instructions(InstructionsArgs),
 }
@@ -67,6 +70,9 @@ struct EvalArgs {
     /// Skip the expert and the drivers' own models (reference rows of the synthetic world).
     #[arg(long)]
     no_references: bool,
+    /// Skip the base alone (the first variant's base with the identity residual).
+    #[arg(long)]
+    no_base_alone: bool,
     /// Episodes advanced in lock step through one network call.
     #[arg(long, default_value_t = EvalConfig::default().batch)]
     batch: usize,
@@ -121,6 +127,22 @@ struct TrainArgs {
 }
 
 #[derive(Args, Debug)]
+struct FoldsArgs {
+    /// EVAL_DIR of `pdd policy eval`, one per fold.
+    #[arg(required = true, num_args = 2..)]
+    evals: Vec<PathBuf>,
+    /// Output folder (folds.json, folds.md).
+    #[arg(long, default_value = "pdd-folds")]
+    out: PathBuf,
+    /// Replace the output folder if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
 struct InstructionsArgs {
     /// Print the evaluation as JSON.
     #[arg(long)]
@@ -131,8 +153,21 @@ pub fn policy_cmd(a: PolicyArgs) -> Result<i32> {
     match a.cmd {
         PolicyCmd::Train(a) => train(a),
         PolicyCmd::Eval(a) => eval(a),
+        PolicyCmd::Folds(a) => folds(a),
         PolicyCmd::Instructions(a) => instructions(a),
     }
+}
+
+fn folds(a: FoldsArgs) -> Result<i32> {
+    let p = policy::eval::folds::FoldsParams { evals: a.evals, out: a.out.clone(), force: a.force };
+    let r = policy::eval::folds::run(&p).context("policy folds")?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{}", policy::eval::folds::markdown(&r));
+        println!("\nreport: {}", a.out.join("folds.md").display());
+    }
+    Ok(0)
 }
 
 fn eval(a: EvalArgs) -> Result<i32> {
@@ -155,6 +190,7 @@ fn eval(a: EvalArgs) -> Result<i32> {
     c.sim.reactive = a.reactive;
     c.world = a.world;
     c.references = !a.no_references;
+    c.base_alone = !a.no_base_alone;
     let bar = progress_bar(!a.json, "episodes");
     let r = policy::eval::run(&p, &bar).context("policy eval")?;
     bar.finish_and_clear();
@@ -188,6 +224,22 @@ fn eval(a: EvalArgs) -> Result<i32> {
             println!("AS {:<28} ID {}  OOD {}", policy::eval::tables::method_name(c), g(&t3.id_mean), g(&t3.ood_mean));
         }
         println!("AS chance level {:.2}", r.chance.unwrap_or(f64::NAN));
+    }
+    let g = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.2}"));
+    for a in &r.tables.alignment {
+        println!("at k = {} ({}): balanced AS (a constant scores {:.2})", a.k, a.k_method, a.chance_uniform);
+        for row in &a.rows {
+            println!(
+                "  {:<28} AS ID {} OOD {}  balanced ID {} OOD {}  without collisions ID {} OOD {}",
+                row.source,
+                g(row.id),
+                g(row.ood),
+                g(row.balanced_id),
+                g(row.balanced_ood),
+                g(row.id_without_collisions),
+                g(row.ood_without_collisions)
+            );
+        }
     }
     let t = &r.timing;
     println!(

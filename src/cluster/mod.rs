@@ -11,7 +11,7 @@ pub mod features;
 pub mod params;
 pub mod plot;
 
-pub use crate::dataset::clusters::{Clusters, DriverAssignment, KSelection, Pca, RouteReference, CLUSTERS_FILE, CLUSTERS_FORMAT};
+pub use crate::dataset::clusters::{AlternativeFit, Clusters, DriverAssignment, KSelection, Pca, RouteReference, CLUSTERS_FILE, CLUSTERS_FORMAT};
 pub use error::ClusterError;
 pub use params::{ClusterConfig, ClusterParams};
 
@@ -75,6 +75,7 @@ pub fn run(p: &ClusterParams, progress: &indicatif::ProgressBar) -> Result<Clust
         route_reference,
         drivers: assignments,
         pca: Pca { components: components.rows().into_iter().map(|r| r.to_vec()).collect(), explained_variance_ratio: ratio },
+        alternatives: alternatives(&z, c, k)?,
     };
     write(p, &clusters, &splits, &splits_bytes, ratio)?;
     Ok(clusters)
@@ -134,6 +135,32 @@ fn best_k(z: &Array2<f64>, c: &ClusterConfig, ks: &[usize]) -> Result<(usize, Fi
     }
     let (k, fitted, silhouette) = best.expect("at least one k is tried");
     Ok((k, fitted, silhouette, tried))
+}
+
+/// k-means at each k of `also_k` other than the chosen `k` that the drivers allow.
+fn alternatives(z: &Array2<f64>, c: &ClusterConfig, k: usize) -> Result<Vec<AlternativeFit>, ClusterError> {
+    let n = z.nrows();
+    let mut ks: Vec<usize> = c.also_k.iter().copied().filter(|&a| a != k && a >= 1 && a <= n).collect();
+    ks.sort_unstable();
+    ks.dedup();
+    ks.into_iter()
+        .map(|a| {
+            let f = algorithm::kmeans(z, a, c.restarts, c.max_iterations, c.tolerance, c.seed)?;
+            let mut sizes = vec![0; a];
+            for &l in &f.labels {
+                sizes[l] += 1;
+            }
+            Ok(AlternativeFit {
+                k: a,
+                distances: (0..n).map(|i| algorithm::nearest(&f.centroids, z.row(i)).1).collect(),
+                silhouette: (a >= 2 && a < n).then(|| algorithm::silhouette(z, &f.labels)),
+                centroids: f.centroids.rows().into_iter().map(|r| r.to_vec()).collect(),
+                cluster_sizes: sizes,
+                inertia: f.inertia,
+                clusters: f.labels,
+            })
+        })
+        .collect()
 }
 
 /// Writes clusters.json, pca.svg and artifact.json.

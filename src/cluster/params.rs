@@ -47,6 +47,10 @@ pub struct ClusterConfig {
     /// route before averaging them per driver (`--no-route-normalization` turns it off).
     #[arg(long = "no-route-normalization", action = clap::ArgAction::SetFalse)]
     pub route_normalization: bool,
+    /// Other k values also fitted and reported beside the chosen one (the Alignment Score is
+    /// given at each; comma-separated; those the drivers do not allow are skipped).
+    #[arg(long, value_delimiter = ',', default_values_t = Self::default().also_k)]
+    pub also_k: Vec<usize>,
 }
 
 impl Default for ClusterConfig {
@@ -61,6 +65,7 @@ impl Default for ClusterConfig {
             seed: 7,
             features: DEFAULT_FEATURES.iter().map(|s| s.to_string()).collect(),
             route_normalization: true,
+            also_k: vec![3],
         }
     }
 }

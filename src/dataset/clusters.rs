@@ -64,6 +64,23 @@ pub struct Clusters {
     pub route_reference: Option<BTreeMap<String, RouteReference>>,
     pub drivers: Vec<DriverAssignment>,
     pub pca: Pca,
+    /// Fits at the other k values the cluster config asks to report beside the chosen one
+    /// (`also_k`), on the same standardized features.
+    #[serde(default)]
+    pub alternatives: Vec<AlternativeFit>,
+}
+
+/// k-means at another k than the chosen one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AlternativeFit {
+    pub k: usize,
+    pub centroids: Vec<Vec<f64>>,
+    pub cluster_sizes: Vec<usize>,
+    pub inertia: f64,
+    pub silhouette: Option<f64>,
+    /// Each driver's cluster and distance to its centroid, in `drivers`' order.
+    pub clusters: Vec<usize>,
+    pub distances: Vec<f64>,
 }
 
 impl Clusters {
@@ -87,6 +104,27 @@ impl Clusters {
         let z = self.scaler.transform(raw);
         let c = self.centroid_matrix();
         z.rows().into_iter().map(|r| nearest(&c, r)).collect()
+    }
+
+    /// The chosen fit and then each alternative one, each as clusters of its own k (the
+    /// alternatives' own `alternatives` empty).
+    pub fn views(&self) -> Vec<Clusters> {
+        let mut out = vec![Clusters { alternatives: Vec::new(), ..self.clone() }];
+        for a in &self.alternatives {
+            let mut c = out[0].clone();
+            c.k = a.k;
+            c.centroids = a.centroids.clone();
+            c.cluster_sizes = a.cluster_sizes.clone();
+            c.inertia = a.inertia;
+            c.silhouette = a.silhouette;
+            c.k_selection.method = "fixed".into();
+            for (d, (&cl, &dist)) in c.drivers.iter_mut().zip(a.clusters.iter().zip(&a.distances)) {
+                d.cluster = cl;
+                d.distance = dist;
+            }
+            out.push(c);
+        }
+        out
     }
 
     pub fn cluster_of(&self, driver: &str) -> Option<usize> {

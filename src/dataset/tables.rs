@@ -1,6 +1,6 @@
 //! The dataset's tables: the Hive-partitioned per-route tables scanned lazily with their
 //! partition keys as string columns, one route's partition read whole, and the small
-//! `routes.parquet` and `drivers.parquet`.
+//! `routes.parquet` and `drivers.parquet` (with its questionnaire answers, [`Answers`]).
 
 use super::columns::{opt_str_col, str_col};
 use super::error::{DatasetError, PolarsContext};
@@ -74,4 +74,55 @@ impl Dataset {
         let df = self.drivers()?.select([col("driver_id"), col("profile_text")]).collect().at(&path)?;
         Ok(str_col(&df, "driver_id")?.into_iter().zip(opt_str_col(&df, "profile_text")?).collect())
     }
+
+    /// The questionnaire answers of `drivers.parquet`, one column per question, typed as
+    /// the questionnaire stored them.
+    pub fn answers(&self) -> Result<Answers, DatasetError> {
+        let path = self.root.join("drivers.parquet");
+        let df = read_file(&path)?;
+        let drivers = str_col(&df, "driver_id")?;
+        let mut columns = Vec::new();
+        for c in df.columns() {
+            let name = c.name().to_string();
+            if ["driver_id", "questionnaire", "profile_text"].contains(&name.as_str()) {
+                continue;
+            }
+            let values = match c.dtype() {
+                DataType::List(_) => {
+                    let list = c.list().at(&path)?;
+                    let mut rows = Vec::new();
+                    for row in list.amortized_iter() {
+                        rows.push(match row {
+                            Some(r) => Some(r.as_ref().str().at(&path)?.iter().flatten().map(String::from).collect()),
+                            None => None,
+                        });
+                    }
+                    AnswerColumn::Choices(rows)
+                }
+                DataType::String => AnswerColumn::Choice(opt_str_col(&df, &name)?),
+                d if d.is_primitive_numeric() => AnswerColumn::Number(super::columns::f64_col(&df, &name)?),
+                other => return Err(DatasetError::data(&path, format!("column {name}: unexpected type {other} for an answer"))),
+            };
+            columns.push((name, values));
+        }
+        Ok(Answers { drivers, columns })
+    }
+}
+
+/// The questionnaire answers of every driver of `drivers.parquet` (None: unanswered).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Answers {
+    pub drivers: Vec<String>,
+    /// (question id, each driver's answer, in `drivers`' order).
+    pub columns: Vec<(String, AnswerColumn)>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnswerColumn {
+    /// Integer and Likert answers.
+    Number(Vec<Option<f64>>),
+    /// Single-choice and free-text answers.
+    Choice(Vec<Option<String>>),
+    /// Multiple-choice answers.
+    Choices(Vec<Option<Vec<String>>>),
 }

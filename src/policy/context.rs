@@ -7,8 +7,8 @@ use super::data::{Augmented, Frames, Preferences, N_STATE};
 use super::error::PolicyError;
 use super::instructions::{InstructionSet, StyleClassifier};
 use super::network::{Obs, PolicyNet};
-use super::params::{PolicyConfig, Variant};
-use super::residual::Controller;
+use super::params::{PolicyConfig, ResidualTarget, Variant};
+use super::residual::{Action, Controller, DriverTarget, Horizon};
 use super::reward::RewardTable;
 use super::style::Style;
 use crate::encoders::data::Normalization;
@@ -106,10 +106,41 @@ impl CondSources<'_> {
 
 /// Base actions (target speed in m/s, steer) of the motion head's outputs (standardised
 /// target speed, steer correction) and each row's pure-pursuit steer: the steer is the
-/// pursuit steer plus the correction, clipped to [-1, 1].
-pub fn decode_base(motion: &Tensor, pursuit: &[f64], speed_norm: (f64, f64)) -> Result<Vec<(f64, f64)>, PolicyError> {
+/// pursuit steer plus the correction bounded by ±`correction_limit`, clipped to [-1, 1].
+pub fn decode_base(motion: &Tensor, pursuit: &[f64], speed_norm: (f64, f64), correction_limit: f64) -> Result<Vec<(f64, f64)>, PolicyError> {
     let (m, s) = speed_norm;
-    Ok(motion.to_vec2::<f32>()?.into_iter().zip(pursuit).map(|(r, p)| ((m + s * r[0] as f64).max(0.0), (p + r[1] as f64).clamp(-1.0, 1.0))).collect())
+    Ok(motion
+        .to_vec2::<f32>()?
+        .into_iter()
+        .zip(pursuit)
+        .map(|(r, p)| ((m + s * r[0] as f64).max(0.0), (p + (r[1] as f64).clamp(-correction_limit, correction_limit)).clamp(-1.0, 1.0)))
+        .collect())
+}
+
+/// The network's input for frames `idx` of `frames` (standardised with `norm`, thumbnails when
+/// the config reads them) with conditioning rows `cond` (row-major, cond_dim wide).
+pub fn frames_obs(
+    frames: &Frames,
+    norm: &Normalization,
+    cfg: &PolicyConfig,
+    device: &Device,
+    idx: &[usize],
+    cond: Vec<f32>,
+    cond_dim: usize,
+) -> Result<Obs, PolicyError> {
+    let mut state = Vec::with_capacity(idx.len() * N_STATE);
+    for &i in idx {
+        state.extend(frames.state(norm, i, cfg.expert_target_input));
+    }
+    let images = match (&frames.thumbs, cfg.inputs.contains(&super::params::ObsInput::Image)) {
+        (Some(t), true) => {
+            let [w, h] = cfg.image_size;
+            let px = w * h * 3;
+            Some(super::network::image_tensor(idx.iter().flat_map(|&i| t[i * px..(i + 1) * px].iter().copied()), idx.len(), cfg.image_size, device)?)
+        }
+        _ => None,
+    };
+    Ok(Obs { state: Tensor::from_vec(state, (idx.len(), N_STATE), device)?, images, cond: Tensor::from_vec(cond, (idx.len(), cond_dim), device)? })
 }
 
 impl Ctx<'_> {
@@ -141,33 +172,12 @@ impl Ctx<'_> {
 
     /// The batch of frames `idx` with conditioning rows `cond` (row-major, cond_dim wide).
     pub fn obs(&self, idx: &[usize], cond: Vec<f32>, cond_dim: usize) -> Result<Obs, PolicyError> {
-        let mut state = Vec::with_capacity(idx.len() * N_STATE);
-        for &i in idx {
-            state.extend(self.frames.state(self.norm, i, self.cfg.expert_target_input));
-        }
-        let images = match (&self.frames.thumbs, self.cfg.inputs.contains(&super::params::ObsInput::Image)) {
-            (Some(t), true) => {
-                let [w, h] = self.cfg.image_size;
-                let px = w * h * 3;
-                Some(super::network::image_tensor(
-                    idx.iter().flat_map(|&i| t[i * px..(i + 1) * px].iter().copied()),
-                    idx.len(),
-                    self.cfg.image_size,
-                    &self.device,
-                )?)
-            }
-            _ => None,
-        };
-        Ok(Obs {
-            state: Tensor::from_vec(state, (idx.len(), N_STATE), &self.device)?,
-            images,
-            cond: Tensor::from_vec(cond, (idx.len(), cond_dim), &self.device)?,
-        })
+        frames_obs(self.frames, self.norm, self.cfg, &self.device, idx, cond, cond_dim)
     }
 
     pub fn decode_base(&self, motion: &Tensor, idx: &[usize]) -> Result<Vec<(f64, f64)>, PolicyError> {
         let pursuit: Vec<f64> = idx.iter().map(|&i| self.frames.pursuit[i]).collect();
-        decode_base(motion, &pursuit, self.speed_norm)
+        decode_base(motion, &pursuit, self.speed_norm, self.cfg.steer_correction_limit)
     }
 
     /// The base actions of frames `idx`.
@@ -176,6 +186,40 @@ impl Ctx<'_> {
         let h = net.hidden(obs)?.detach();
         let base = self.decode_base(&net.motion(&h)?, idx)?;
         Ok((h, base))
+    }
+
+    /// What the driver of frame `i` did there: its action, and its speed
+    /// `residual_horizon_s` later on the same route (the route's last frame's near its end).
+    pub fn driver_target(&self, i: usize) -> DriverTarget {
+        let f = self.frames;
+        let ahead = (self.cfg.residual_horizon_s / self.cfg.dt_s).round() as usize;
+        let mut j = i;
+        while j + 1 < f.len() && j < i + ahead && f.route_of[j + 1] == f.route_of[i] {
+            j += 1;
+        }
+        DriverTarget { action: f.human[i], speed_mps: f.scene[j].speed_mps }
+    }
+
+    /// A counter-driver action `a` at frame `i` as a target: the speed it would reach
+    /// holding `a` for `residual_horizon_s`.
+    pub fn counter_target(&self, i: usize, a: Action) -> DriverTarget {
+        let v = self.frames.scene[i].speed_mps;
+        let accel = self.controller.vehicle.accel_from_pedals(a.throttle, a.brake, v);
+        DriverTarget { action: a, speed_mps: (v + accel * self.cfg.residual_horizon_s).max(0.0) }
+    }
+
+    /// Frame `i`'s speed and the look-ahead the residual's speed target is compared over.
+    pub fn horizon(&self, i: usize) -> Horizon {
+        Horizon { speed_mps: self.frames.scene[i].speed_mps, horizon_s: self.cfg.residual_horizon_s, dt_s: self.cfg.dt_s }
+    }
+
+    /// The residual cell nearest the driver's target around base (speed, steer), as
+    /// `residual_target` measures it.
+    pub fn target_cell(&self, i: usize, base: (f64, f64), t: &DriverTarget) -> usize {
+        match self.cfg.residual_target {
+            ResidualTarget::Speed => self.controller.best_speed_cell(self.horizon(i), base.0, base.1, t),
+            ResidualTarget::Action => self.controller.best_cell(self.frames.scene[i].speed_mps, base.0, base.1, &t.action),
+        }
     }
 
     /// The instruction of `style` at directness `k` (0..3) for frame `i`'s scenario.

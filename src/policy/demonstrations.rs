@@ -7,7 +7,7 @@
 //! as in closed loop ([`super::sim_driver::state_of`]). On recorded data (no
 //! `synth_truth.json`) there are none and the base is cloned on the logged expert alone.
 
-use super::data::{base_label, Frames, RouteInfo};
+use super::data::{base_label, Frames, RouteInfo, N_STATE};
 use super::error::PolicyError;
 use super::params::PolicyConfig;
 use super::residual::{pursuit_steer, Action, Controller};
@@ -17,7 +17,7 @@ use crate::dataset::Dataset;
 use crate::kinematics::{Pedals, VehicleParams};
 use crate::sim::models::ExpertDriver;
 use crate::sim::synthetic::SyntheticSource;
-use crate::sim::{Driver, Runner, SimParams, WorldRoute};
+use crate::sim::{Driver, Observation, Runner, SimParams, WorldRoute};
 
 /// The driver id demonstration frames carry (no driver's profile conditions them).
 pub const DEMO_DRIVER: &str = "<expert>";
@@ -32,49 +32,15 @@ pub fn append(ds: &Dataset, cfg: &PolicyConfig, routes: &[String], frames: &mut 
     let before = frames.len();
     for route_id in routes {
         let route = source.route(route_id)?;
-        let spec = crate::scenarios::ROUTES.iter().find(|r| r.route_id == route_id).expect("a synthetic route is one of synth's");
         for &factor in &cfg.demonstrations.speed_factors {
-            let k = frames.routes.len();
-            frames.routes.push(RouteInfo {
-                driver: DEMO_DRIVER.into(),
-                route: route_id.clone(),
-                scenario: spec.scenario.into(),
-                scenario_type: spec.scenario_type,
-            });
+            let k = open_route(frames, route_id);
             let world = WorldRoute::Synthetic { route: &route, log: None, camera };
             let mut runner = Runner::new(world.scene(&p), DEMO_DRIVER, &p, &vehicle);
             let mut memory = Memory::default();
             while let Some(o) = runner.observation() {
                 let state = state_of(&o, &mut memory);
-                let plan = ExpertDriver.act(&o);
+                let (plan, label) = record(ds, cfg, frames, k, &o, &state)?;
                 let v = o.state.speed_mps;
-                let target = o.situation.expert_target_mps;
-                let label = base_label(cfg.base_label, &vehicle, cfg.controller_time_constant_s, v, [target, plan.throttle, plan.brake]);
-                let (t, n) = o.targets();
-                frames.route_of.push(k);
-                frames.frame.push(o.step as i64);
-                frames.raw_state.extend(state.iter().map(|&x| x as f32));
-                frames.scene.push(Scene {
-                    speed_mps: v,
-                    reference_speed_mps: if target.is_finite() { target.max(0.0) } else { 0.0 },
-                    front: o.front.map(|(_, d, vf)| (d, vf)),
-                });
-                frames.expert.push([target, plan.steer]);
-                frames.base_speed.push(label);
-                frames.pursuit.push(pursuit_steer(&vehicle, t, n));
-                frames.human.push(Action { throttle: plan.throttle, brake: plan.brake, steer: plan.steer });
-                frames.demo.push(true);
-                if let Some(all) = frames.thumbs.as_mut() {
-                    match o.image() {
-                        Some(img) => all.extend(img),
-                        None => {
-                            return Err(PolicyError::Data {
-                                path: ds.root.clone(),
-                                reason: format!("no camera frame for the demonstration of {route_id}"),
-                            })
-                        }
-                    }
-                }
                 let pedals = if factor == 1.0 || !label.is_finite() {
                     plan
                 } else {
@@ -86,4 +52,59 @@ pub fn append(ds: &Dataset, cfg: &PolicyConfig, routes: &[String], frames: &mut 
         }
     }
     Ok(frames.len() - before)
+}
+
+/// A new route of demonstration frames in `frames` (its index).
+pub(super) fn open_route(frames: &mut Frames, route_id: &str) -> usize {
+    let spec = crate::scenarios::ROUTES.iter().find(|r| r.route_id == route_id).expect("a synthetic route is one of synth's");
+    frames.routes.push(RouteInfo {
+        driver: DEMO_DRIVER.into(),
+        route: route_id.into(),
+        scenario: spec.scenario.into(),
+        scenario_type: spec.scenario_type,
+    });
+    frames.routes.len() - 1
+}
+
+/// Appends observation `o` (state features `state`) to `frames` as a frame of route `k`,
+/// labelled with the expert's plan at that state: returns the plan and its base speed label.
+pub(super) fn record(
+    ds: &Dataset,
+    cfg: &PolicyConfig,
+    frames: &mut Frames,
+    k: usize,
+    o: &Observation<'_>,
+    state: &[f64; N_STATE],
+) -> Result<(Pedals, f64), PolicyError> {
+    let vehicle = VehicleParams::default();
+    let plan = ExpertDriver.act(o);
+    let v = o.state.speed_mps;
+    let target = o.situation.expert_target_mps;
+    let label = base_label(cfg.base_label, &vehicle, cfg.controller_time_constant_s, v, [target, plan.throttle, plan.brake]);
+    let (t, n) = o.targets();
+    frames.route_of.push(k);
+    frames.frame.push(o.step as i64);
+    frames.raw_state.extend(state.iter().map(|&x| x as f32));
+    frames.scene.push(Scene {
+        speed_mps: v,
+        reference_speed_mps: if target.is_finite() { target.max(0.0) } else { 0.0 },
+        front: o.front.map(|(_, d, vf)| (d, vf)),
+    });
+    frames.expert.push([target, plan.steer]);
+    frames.base_speed.push(label);
+    frames.pursuit.push(pursuit_steer(&vehicle, t, n));
+    frames.human.push(Action { throttle: plan.throttle, brake: plan.brake, steer: plan.steer });
+    frames.demo.push(true);
+    if let Some(all) = frames.thumbs.as_mut() {
+        match o.image() {
+            Some(img) => all.extend(img),
+            None => {
+                return Err(PolicyError::Data {
+                    path: ds.root.clone(),
+                    reason: format!("no camera frame for the demonstration of {}", frames.routes[k].route),
+                })
+            }
+        }
+    }
+    Ok((plan, label))
 }

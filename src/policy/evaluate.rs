@@ -6,8 +6,8 @@
 use super::context::{Condition, Ctx};
 use super::error::PolicyError;
 use super::network::PolicyNet;
-use super::params::Variant;
-use super::residual::{decode, Action, CELLS};
+use super::params::{ResidualTarget, Variant};
+use super::residual::{decode, Action, DriverTarget, CELLS};
 use super::reward;
 use super::style::Style;
 use candle_core::Tensor;
@@ -32,13 +32,22 @@ pub fn command(ctx: &Ctx, i: usize, base: (f64, f64), cell: usize) -> (f64, Acti
     ((k * base.0).max(0.0), ctx.controller.apply(ctx.frames.scene[i].speed_mps, base.0, base.1, cell))
 }
 
+/// The distance of cell `cell` around `base` at frame `i` to a driver's target, as
+/// `residual_target` measures it (the speed distance, or the paper's action distance d).
+pub fn target_distance(ctx: &Ctx, i: usize, base: (f64, f64), cell: usize, t: &DriverTarget) -> f64 {
+    match ctx.cfg.residual_target {
+        ResidualTarget::Speed => ctx.controller.speed_distance(ctx.horizon(i), base.0, base.1, cell, t),
+        ResidualTarget::Action => command(ctx, i, base, cell).1.distance(&t.action),
+    }
+}
+
 /// A GRPO sample's reward: alignment -d(a, target) plus the style reward when instructed.
-pub fn sample_reward(ctx: &Ctx, v: Variant, i: usize, target: Option<&Action>, style: Option<Style>, base: (f64, f64), cell: usize) -> f64 {
+pub fn sample_reward(ctx: &Ctx, v: Variant, i: usize, target: Option<&DriverTarget>, style: Option<Style>, base: (f64, f64), cell: usize) -> f64 {
     let g = &ctx.cfg.grpo;
     let (command, a) = command(ctx, i, base, cell);
     let mut r = 0.0;
     if let Some(t) = target {
-        r -= g.align_weight * a.distance(t);
+        r -= g.align_weight * target_distance(ctx, i, base, cell, t);
     }
     if let Some(s) = style {
         r += g.style_weight * style_reward(ctx, v, i, s, command, a.steer);
@@ -65,10 +74,11 @@ pub struct HeldOut {
     pub steer_rmse: f64,
     pub baseline_speed_rmse_mps: f64,
     pub baseline_steer_rmse: f64,
-    /// argmax residual cell == the cell nearest the driver's logged action (own
-    /// conditioning, no instruction).
+    /// argmax residual cell == the cell nearest the driver's target (own conditioning, no
+    /// instruction; as `residual_target` measures it).
     pub residual_accuracy: f64,
-    /// Mean d(argmax action, the driver's action), own conditioning, no instruction.
+    /// Mean distance of the argmax cell to the driver's target (the speed distance, or the
+    /// action distance d), own conditioning, no instruction.
     pub own_action_distance: f64,
     /// The same for the identity residual (the base action alone).
     pub base_action_distance: f64,
@@ -105,12 +115,12 @@ pub fn heldout(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], step: usiz
         se_s += (bs - es).powi(2);
         be_v += (ms - ev).powi(2);
         be_s += (mean_steer - es).powi(2);
-        let speed = f.scene[i].speed_mps;
-        let best = ctx.controller.best_cell(speed, bv, bs, &f.human[i]);
+        let t = ctx.driver_target(i);
+        let best = ctx.target_cell(i, (bv, bs), &t);
         let arg = argmax(&p_own[k]);
         hit += usize::from(arg == best);
-        d_own += ctx.controller.apply(speed, bv, bs, arg).distance(&f.human[i]);
-        d_base += ctx.controller.apply(speed, bv, bs, super::residual::IDENTITY).distance(&f.human[i]);
+        d_own += target_distance(ctx, i, (bv, bs), arg, &t);
+        d_base += target_distance(ctx, i, (bv, bs), super::residual::IDENTITY, &t);
     }
     let mut style = BTreeMap::new();
     for s in Style::ALL {

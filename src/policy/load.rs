@@ -8,8 +8,10 @@ use super::error::PolicyError;
 use super::evaluate::argmax;
 use super::instructions::StyleClassifier;
 use super::network::{Obs, PolicyNet};
+use super::params::ResidualDecode;
 use super::params::{ObsInput, PolicyConfig, Variant};
 use super::residual::{Action, Controller};
+use super::shield::Shield;
 use super::{files, read_json, PolicyNormalization};
 use candle_core::{Device, Tensor};
 use std::collections::BTreeMap;
@@ -25,6 +27,11 @@ pub struct LoadedPolicy {
     pub controller: Controller,
     /// Width of z_p the variant was trained with (0 when it reads none).
     pub embedding_dim: usize,
+    /// The closed loop's safety layer (None when the config turns it off).
+    pub shield: Option<Shield>,
+    /// Whether the residual decoder picks the cell (true, as loaded) or the identity cell
+    /// is kept: the base alone.
+    pub residual: bool,
     device: Device,
 }
 
@@ -64,7 +71,8 @@ impl LoadedPolicy {
         let net = PolicyNet::new(N_STATE, config.inputs.contains(&ObsInput::Image), config.hidden, cond_dim, 0, &device)?;
         net.weights.set_all(tensors, &weights)?;
         let controller = Controller::of(&config);
-        Ok(LoadedPolicy { variant, config, norm, prefs, classifier, net, controller, embedding_dim, device })
+        let shield = Shield::of(&config);
+        Ok(LoadedPolicy { variant, config, norm, prefs, classifier, net, controller, embedding_dim, shield, residual: true, device })
     }
 
     /// The conditioning vector for `c`; `z_p` holds the user embeddings (dmw, vanilla).
@@ -110,29 +118,68 @@ impl LoadedPolicy {
             }
         };
         let cond_dim = conds.len() / n;
-        let rows: Vec<f32> = states
-            .iter()
-            .flat_map(|st| {
-                st.iter().enumerate().map(|(j, &v)| super::data::network_input(&self.norm.state, j, v as f32, self.config.expert_target_input))
-            })
-            .collect();
+        let rows = super::data::network_rows(&self.norm.state, states, self.config.expert_target_input);
         let obs = Obs {
             state: Tensor::from_vec(rows, (n, N_STATE), &self.device)?,
             images,
             cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)?,
         };
         let h = self.net.hidden(&obs)?;
-        let base = decode_base(&self.net.motion(&h)?, pursuits, (self.norm.base_speed_mean_mps, self.norm.base_speed_std_mps))?;
+        let base = decode_base(
+            &self.net.motion(&h)?,
+            pursuits,
+            (self.norm.base_speed_mean_mps, self.norm.base_speed_std_mps),
+            self.config.steer_correction_limit,
+        )?;
         let logits = self.net.residual_logits(&h, &obs.cond)?.to_vec2::<f32>()?;
         Ok(states
             .iter()
             .zip(base)
             .zip(&logits)
             .map(|((st, (v, s)), l)| {
-                let cell = argmax(l);
+                let cell = if self.residual { argmax(l) } else { super::residual::IDENTITY };
                 let speed = if st[0].is_finite() { st[0] } else { 0.0 };
-                Decision { base_speed_mps: v, base_steer: s, cell, action: self.controller.apply(speed, v, s, cell) }
+                let scale = match self.config.residual_decode {
+                    ResidualDecode::Mean if self.residual => expected_cell(l),
+                    _ => super::residual::decode(cell),
+                };
+                let limit = self.shield.as_ref().map_or(f64::INFINITY, |sh| sh.limit(st, &self.controller.vehicle));
+                let action = self.controller.apply_scaled(speed, v, s, scale, limit);
+                Decision { base_speed_mps: v, base_steer: s, cell, action }
             })
             .collect())
+    }
+}
+
+/// The mean speed scale and steer delta under the softmax of `logits`.
+fn expected_cell(logits: &[f32]) -> (f64, f64) {
+    let m = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let w: Vec<f64> = logits.iter().map(|&l| f64::from(l - m).exp()).collect();
+    let total: f64 = w.iter().sum();
+    w.iter().enumerate().fold((0.0, 0.0), |(k, d), (c, &p)| {
+        let (kc, dc) = super::residual::decode(c);
+        (k + p / total * kc, d + p / total * dc)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::residual::{decode, CELLS};
+
+    #[test]
+    fn the_mean_decoding_averages_the_cells_under_the_softmax() {
+        // Uniform: the grid's centre. One dominant cell: that cell's scale and delta.
+        let (k, d) = expected_cell(&[0.0; CELLS]);
+        assert!((k - 1.0).abs() < 1e-6 && d.abs() < 1e-6, "{k} {d}");
+        let mut l = vec![0.0f32; CELLS];
+        l[45] = 40.0;
+        let (k, d) = expected_cell(&l);
+        assert!((k - decode(45).0).abs() < 1e-9 && (d - decode(45).1).abs() < 1e-9);
+        // Two equal cells: halfway.
+        let mut l = vec![-100.0f32; CELLS];
+        (l[0], l[48]) = (0.0, 0.0);
+        let (k, d) = expected_cell(&l);
+        assert!((k - 1.0).abs() < 1e-9 && d.abs() < 1e-9);
     }
 }

@@ -14,6 +14,7 @@
 
 pub mod check;
 pub mod context;
+pub mod dagger;
 pub mod data;
 pub mod demonstrations;
 pub mod drive;
@@ -28,6 +29,7 @@ pub mod output;
 pub mod params;
 pub mod residual;
 pub mod reward;
+pub mod shield;
 pub mod sim_driver;
 pub mod style;
 pub mod surroundings;
@@ -109,6 +111,9 @@ pub struct TrainReport {
     /// Frames of the expert's demonstrations the base was also cloned on.
     #[serde(default)]
     pub demo_frames: usize,
+    /// Of them, those of the DAgger-style rounds (the base's own roll-outs, expert-labelled).
+    #[serde(default)]
+    pub dagger_frames: usize,
     pub heldout_frames: usize,
     pub classifier: ClassifierEval,
     pub reward_check: Vec<check::RewardCheck>,
@@ -168,12 +173,14 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
             });
         }
     }
-    let pick = |test: bool| -> Vec<usize> {
+    let pick = |frames: &data::Frames, test: bool| -> Vec<usize> {
         (0..frames.len())
             .filter(|&i| !frames.demo[i] && splits.is_test_route(&frames.routes[frames.route_of[i]].route) == test && frames.has_expert(i))
             .collect()
     };
-    let (train_idx, heldout_idx) = (pick(false), pick(true));
+    let device = crate::encoders::device()?;
+    let dagger_frames = dagger::relabel(&ds, cfg, &demo_routes, &pick(&frames, false), &mut frames, &device)?;
+    let (train_idx, heldout_idx) = (pick(&frames, false), pick(&frames, true));
     let demo_idx: Vec<usize> = (0..frames.len()).filter(|&i| frames.demo[i] && frames.base_speed[i].is_finite()).collect();
     if train_idx.is_empty() {
         return Err(PolicyError::Data {
@@ -203,7 +210,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         classifier: &classifier,
         rewards: &table,
         controller: Controller::of(cfg),
-        device: crate::encoders::device()?,
+        device,
     };
     if !p.resume {
         write_json(&dir.join(files::CONFIG), cfg)?;
@@ -216,6 +223,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         finished,
         train_frames: ctx.train.len(),
         demo_frames: ctx.demos.len(),
+        dagger_frames,
         heldout_frames: ctx.heldout.len(),
         classifier: instructions::evaluate(&set),
         reward_check: check::reward_check(&ctx),

@@ -86,6 +86,24 @@ impl Default for BcConfig {
     }
 }
 
+/// What the residual is cloned towards and aligned with ([`PolicyConfig::residual_target`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ResidualTarget {
+    /// The driver's speed `residual_horizon_s` later and its steer.
+    Speed,
+    /// The driver's pedals and steer at the frame (the paper's action distance).
+    Action,
+}
+
+/// How the closed loop decodes the residual ([`PolicyConfig::residual_decode`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ResidualDecode {
+    Argmax,
+    Mean,
+}
+
 /// Which routes the expert demonstrates the base on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -107,11 +125,15 @@ pub struct DemoConfig {
     /// every frame is labelled with the unscaled plan. Empty: no demonstrations.
     pub speed_factors: Vec<f64>,
     pub routes: DemoRoutes,
+    /// DAgger-style rounds: a base cloned on the frames so far drives the same routes at the
+    /// same factors and the expert labels every state it reaches ([`super::dagger`]); 0
+    /// turns it off.
+    pub dagger_rounds: usize,
 }
 
 impl Default for DemoConfig {
     fn default() -> Self {
-        DemoConfig { speed_factors: vec![0.7, 0.85, 1.0, 1.15, 1.3], routes: DemoRoutes::All }
+        DemoConfig { speed_factors: vec![0.7, 0.85, 1.0, 1.15, 1.3], routes: DemoRoutes::All, dagger_rounds: 0 }
     }
 }
 
@@ -206,6 +228,33 @@ pub struct PolicyConfig {
     /// A reward table file of the shape of src/policy/data/rewards.toml; unset: that table.
     #[schemars(example = "my-rewards.toml")]
     pub rewards: Option<PathBuf>,
+    /// What the residual is cloned towards and GRPO aligns it with: "speed" (the cell whose
+    /// speed target is nearest the speed the driver reached `residual_horizon_s` later, and
+    /// whose steer is nearest the driver's) or "action" (the paper's: the cell whose final
+    /// pedals and steer are nearest the driver's at that frame, an L1 distance that one
+    /// frame's pedal pulse dominates, which drives the residual to its extreme cells).
+    pub residual_target: ResidualTarget,
+    /// The look-ahead of the speed target (s).
+    pub residual_horizon_s: f64,
+    /// How the closed loop turns the residual distribution into an action: "argmax" (the
+    /// paper's: the most likely cell) or "mean" (the mean speed scale and steer delta under
+    /// the distribution).
+    pub residual_decode: ResidualDecode,
+    /// The learned steer correction is bounded to ±this around the pure-pursuit steer (the
+    /// expert's own correction is within ±0.26 in 98 % of its demonstration frames): an
+    /// out-of-distribution state cannot turn the car around.
+    pub steer_correction_limit: f64,
+    /// The closed loop's safety layer ([`super::shield`]): the commanded speed never exceeds
+    /// the speed from which the ego stops in time, braking at this deceleration (m/s²),
+    /// behind the front vehicle along the route, before a red light's line and before a stop
+    /// sign it has not stopped for; 0 turns it off. Not used in training.
+    pub shield_decel_mps2: f64,
+    /// Where the shield stops behind the front vehicle (m, centre to centre: about a car
+    /// length and two metres).
+    pub shield_stop_distance_m: f64,
+    /// Where the shield stops before a light's or stop sign's line (m from the ego's centre
+    /// to the line: its front bumper about at the line).
+    pub shield_line_margin_m: f64,
     /// The base's demonstrations in the synthetic world.
     pub demonstrations: DemoConfig,
     /// Behaviour cloning.
@@ -229,6 +278,13 @@ impl Default for PolicyConfig {
             comfort_accel_mps2: 2.0,
             dt_s: 0.2,
             reward_horizon_s: 1.0,
+            residual_target: ResidualTarget::Speed,
+            steer_correction_limit: 0.3,
+            shield_decel_mps2: 3.0,
+            shield_stop_distance_m: 7.0,
+            shield_line_margin_m: 3.0,
+            residual_horizon_s: 1.0,
+            residual_decode: ResidualDecode::Argmax,
             rewards: None,
             demonstrations: DemoConfig::default(),
             bc: BcConfig::default(),
@@ -268,6 +324,9 @@ impl PolicyConfig {
         })?;
         ensure(self.dt_s > 0.0, "dt_s", || "must be positive".into())?;
         ensure(self.reward_horizon_s >= self.dt_s, "reward_horizon_s", || format!("at least dt_s ({})", self.dt_s))?;
+        ensure(self.residual_horizon_s >= self.dt_s, "residual_horizon_s", || format!("at least dt_s ({})", self.dt_s))?;
+        ensure(self.steer_correction_limit >= 0.0, "steer_correction_limit", || "must not be negative".into())?;
+        ensure(self.shield_decel_mps2 >= 0.0, "shield_decel_mps2", || "must not be negative (0 turns the shield off)".into())?;
         let (b, g) = (&self.bc, &self.grpo);
         ensure(b.epochs > 0, "bc.epochs", || "must be positive".into())?;
         ensure(b.batch_size > 0, "bc.batch_size", || "must be positive".into())?;

@@ -98,6 +98,81 @@ impl Controller {
     }
 }
 
+impl Controller {
+    /// [`Self::apply`] with the commanded speed bounded by `limit_mps` (the closed loop's
+    /// safety layer, [`super::shield`]).
+    pub fn apply_limited(&self, speed_mps: f64, base_speed_mps: f64, base_steer: f64, cell: usize, limit_mps: f64) -> Action {
+        let (k, d) = decode(cell);
+        self.apply_scaled(speed_mps, base_speed_mps, base_steer, (k, d), limit_mps)
+    }
+
+    /// The final action for a speed scale and steer delta `(k, d)` (a cell's, or their mean
+    /// under the residual distribution), the commanded speed bounded by `limit_mps`.
+    pub fn apply_scaled(&self, speed_mps: f64, base_speed_mps: f64, base_steer: f64, (k, d): (f64, f64), limit_mps: f64) -> Action {
+        let (throttle, brake) = self.pedals(speed_mps, (k * base_speed_mps).max(0.0).min(limit_mps));
+        Action { throttle, brake, steer: (base_steer + d).clamp(-1.0, 1.0) }
+    }
+}
+
+/// Below this reference speed (m/s) the speed distance is taken relative to it.
+pub const SPEED_FLOOR_MPS: f64 = 2.0;
+
+/// What a driver did at a frame, as the residual is aligned with it: its action, and the
+/// speed it reached a horizon later (or, for a counter-driver action, would have reached
+/// holding it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriverTarget {
+    pub action: Action,
+    pub speed_mps: f64,
+}
+
+/// How a cell is compared with a driver's target: the ego's speed now, the look-ahead
+/// and the control interval the command is re-applied at (s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Horizon {
+    pub speed_mps: f64,
+    pub horizon_s: f64,
+    pub dt_s: f64,
+}
+
+impl Controller {
+    /// The speed reached from `speed_mps` after `horizon_s`, commanding `target_mps` with the
+    /// controller re-applied every `dt_s` through the vehicle model.
+    pub fn speed_after(&self, speed_mps: f64, target_mps: f64, horizon_s: f64, dt_s: f64) -> f64 {
+        let steps = (horizon_s / dt_s).round().max(1.0) as usize;
+        let mut v = speed_mps;
+        for _ in 0..steps {
+            let (throttle, brake) = self.pedals(v, target_mps);
+            v = (v + self.vehicle.accel_from_pedals(throttle, brake, v) * dt_s).max(0.0);
+        }
+        v
+    }
+
+    /// The speed distance of cell `cell` around base (speed, steer) to a driver's target:
+    /// |the speed the cell's command reaches after the horizon − the driver's| /
+    /// max(the driver's, [`SPEED_FLOOR_MPS`]) + |final steer − the driver's|. Over a horizon,
+    /// so that one frame's pedal pulse does not decide the cell.
+    pub fn speed_distance(&self, h: Horizon, base_speed_mps: f64, base_steer: f64, cell: usize, t: &DriverTarget) -> f64 {
+        let (k, d) = decode(cell);
+        let steer = (base_steer + d).clamp(-1.0, 1.0);
+        let reached = self.speed_after(h.speed_mps, (k * base_speed_mps).max(0.0), h.horizon_s, h.dt_s);
+        (reached - t.speed_mps).abs() / t.speed_mps.max(SPEED_FLOOR_MPS) + (steer - t.action.steer).abs()
+    }
+
+    /// The cell of least [`Self::speed_distance`]; ties (cells whose commands reach the same
+    /// speed) go to the cell nearest the identity.
+    pub fn best_speed_cell(&self, h: Horizon, base_speed_mps: f64, base_steer: f64, t: &DriverTarget) -> usize {
+        let off = |c: usize| {
+            let (k, d) = decode(c);
+            (k - 1.0).abs() + d.abs()
+        };
+        (0..CELLS)
+            .map(|c| (c, self.speed_distance(h, base_speed_mps, base_steer, c, t) + 1e-9 * off(c)))
+            .fold((IDENTITY, f64::INFINITY), |b, (c, d)| if d < b.1 { (c, d) } else { b })
+            .0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -149,5 +224,26 @@ mod tests {
         // The best cell reproduces an action the grid can express.
         let target = c.apply(10.0, 10.0, 0.0, 5 * 7 + 1);
         assert_eq!(c.best_cell(10.0, 10.0, 0.0, &target), 5 * 7 + 1);
+    }
+
+    #[test]
+    fn the_speed_target_picks_the_cell_that_reaches_the_driver_s_speed() {
+        let c = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0, comfort_accel_mps2: 2.0 };
+        let t = |speed_mps: f64, steer: f64| DriverTarget { action: Action { throttle: 0.3, brake: 0.0, steer }, speed_mps };
+        let h = Horizon { speed_mps: 10.0, horizon_s: 1.0, dt_s: 0.2 };
+        // Cruising at the base's 10 m/s: the identity keeps it; each cell's command reaches
+        // its own speed, so a driver who reached what a cell reaches gets that cell.
+        assert!((c.speed_after(10.0, 10.0, 1.0, 0.2) - 10.0).abs() < 1e-9);
+        let reach = |k: f64| c.speed_after(10.0, k * 10.0, 1.0, 0.2);
+        for (i, k) in [0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3].into_iter().enumerate() {
+            assert_eq!(c.best_speed_cell(h, 10.0, 0.05, &t(reach(k), 0.15)), i * SIDE + 4, "scale {k}");
+        }
+        assert!(reach(0.7) < reach(1.0) && reach(1.0) < reach(1.3));
+        // Beyond the grid: its edge.
+        assert_eq!(decode(c.best_speed_cell(h, 10.0, 0.0, &t(20.0, 0.0))).0, 1.3);
+        // At rest behind a base at rest: every scale commands 0 m/s, the identity is kept.
+        let rest = Horizon { speed_mps: 0.0, ..h };
+        assert_eq!(c.best_speed_cell(rest, 0.0, 0.0, &t(0.0, 0.0)), IDENTITY);
+        assert!((c.speed_distance(h, 10.0, 0.0, IDENTITY, &t(12.0, 0.0)) - (12.0 - reach(1.0)) / 12.0).abs() < 1e-12);
     }
 }

@@ -6,12 +6,13 @@
 //! `eval_every` GRPO steps, so `--resume` continues exactly where a run stopped.
 
 use super::context::{Condition, Ctx};
+use super::data::Frames;
 use super::error::PolicyError;
 use super::evaluate::{self, HeldOut};
 use super::grpo;
 use super::network::{log_softmax, PolicyNet};
 use super::params::Variant;
-use super::residual::{Action, CELLS};
+use super::residual::{DriverTarget, CELLS};
 use super::style::Style;
 use crate::encoders::optim::AdamW;
 use crate::encoders::params::TrainConfig;
@@ -63,11 +64,12 @@ pub struct History {
 
 impl History {
     pub fn done(&self, ctx: &Ctx, v: Variant) -> bool {
-        self.bc.len() == ctx.cfg.bc.epochs && (!v.grpo() || self.grpo.last().is_some_and(|c| c.step == ctx.cfg.grpo.steps))
+        let steps = ctx.cfg.grpo.steps;
+        self.bc.len() == ctx.cfg.bc.epochs && (!v.grpo() || steps == 0 || self.grpo.last().is_some_and(|c| c.step == steps))
     }
 }
 
-fn adamw(lr: f64, wd: f64) -> TrainConfig {
+pub(super) fn adamw(lr: f64, wd: f64) -> TrainConfig {
     TrainConfig { lr, weight_decay: wd, warmup_steps: 0, schedule: crate::encoders::params::Schedule::Constant, ..TrainConfig::default() }
 }
 
@@ -234,6 +236,22 @@ impl Run<'_> {
 /// The scale of the base's steer correction in its loss.
 const STEER_SCALE: f64 = 0.1;
 
+/// The motion head's labels of frames `ix`: the base speed standardised with `speed_norm`,
+/// and the steer correction (the expert's steer minus the pursuit steer) in units of
+/// [`STEER_SCALE`], so both terms weigh alike.
+pub(super) fn motion_target(f: &Frames, speed_norm: (f64, f64), ix: &[usize], device: &candle_core::Device) -> Result<Tensor, PolicyError> {
+    let (m, s) = speed_norm;
+    let y: Vec<f32> = ix.iter().flat_map(|&i| [((f.base_speed[i] - m) / s) as f32, ((f.expert[i][1] - f.pursuit[i]) / STEER_SCALE) as f32]).collect();
+    Ok(Tensor::from_vec(y, (ix.len(), 2), device)?)
+}
+
+/// The motion loss: mean squared error of the motion head's outputs against
+/// [`motion_target`]'s labels.
+pub(super) fn motion_loss(predicted: &Tensor, y: &Tensor) -> Result<Tensor, PolicyError> {
+    let scale = Tensor::from_vec(vec![1f32, (1.0 / STEER_SCALE) as f32], (1, 2), predicted.device())?;
+    Ok((predicted.broadcast_mul(&scale)? - y)?.sqr()?.mean_all()?)
+}
+
 /// One behaviour-cloning step: the motion head on the base labels of the driver frames `idx`
 /// and the demonstration frames `demo`; the residual head on the cell nearest each driver's
 /// action around the base the network gives now (the base it drives with in closed loop).
@@ -242,26 +260,16 @@ fn bc_step(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], demo: &[usize]
     let obs = ctx.obs(idx, ctx.cond_rows(v, &ctx.own_conditions(idx))?, ctx.cond_dim(v))?;
     let hidden = net.hidden(&obs)?;
     let base = ctx.decode_base(&net.motion(&hidden)?.detach(), idx)?;
-    let labels: Vec<usize> =
-        idx.iter().zip(&base).map(|(&i, &(bv, bs))| ctx.controller.best_cell(f.scene[i].speed_mps, bv, bs, &f.human[i])).collect();
-    let (m, s) = ctx.speed_norm;
-    // Speed standardised; the steer correction (the expert's steer minus the pursuit steer)
-    // in units of STEER_SCALE, so both terms weigh alike.
-    let target = |ix: &[usize]| -> Result<Tensor, PolicyError> {
-        let y: Vec<f32> =
-            ix.iter().flat_map(|&i| [((f.base_speed[i] - m) / s) as f32, ((f.expert[i][1] - f.pursuit[i]) / STEER_SCALE) as f32]).collect();
-        Ok(Tensor::from_vec(y, (ix.len(), 2), &ctx.device)?)
-    };
-    let scale = Tensor::from_vec(vec![1f32, (1.0 / STEER_SCALE) as f32], (1, 2), &ctx.device)?;
+    let labels: Vec<usize> = idx.iter().zip(&base).map(|(&i, &b)| ctx.target_cell(i, b, &ctx.driver_target(i))).collect();
     let mut predicted = net.motion(&hidden)?;
-    let mut y = target(idx)?;
+    let mut y = motion_target(f, ctx.speed_norm, idx, &ctx.device)?;
     if !demo.is_empty() {
         // No profile conditions the expert's frames (the motion head does not read it).
         let d_obs = ctx.obs(demo, vec![0.0; demo.len() * ctx.cond_dim(v)], ctx.cond_dim(v))?;
         predicted = Tensor::cat(&[predicted, net.motion(&net.hidden(&d_obs)?)?], 0)?;
-        y = Tensor::cat(&[y, target(demo)?], 0)?;
+        y = Tensor::cat(&[y, motion_target(f, ctx.speed_norm, demo, &ctx.device)?], 0)?;
     }
-    let motion = (predicted.broadcast_mul(&scale)? - y)?.sqr()?.mean_all()?;
+    let motion = motion_loss(&predicted, &y)?;
     let ls = ctx.cfg.bc.label_smoothing;
     let mut q = vec![(ls / CELLS as f64) as f32; idx.len() * CELLS];
     for (k, &l) in labels.iter().enumerate() {
@@ -295,15 +303,15 @@ fn grpo_step(
     let idx: Vec<usize> = (0..g.batch_states).map(|_| ctx.train[rng.int(0, ctx.train.len() as i64 - 1) as usize]).collect();
     // Conditioning and the alignment target of each state.
     let mut conds = Vec::with_capacity(idx.len());
-    let mut targets: Vec<Option<Action>> = Vec::with_capacity(idx.len());
+    let mut targets: Vec<Option<DriverTarget>> = Vec::with_capacity(idx.len());
     for &i in &idx {
         let own = f.driver(i).to_string();
         let route = &f.routes[f.route_of[i]].route;
         let counter =
             if v.driver_conditioned() && rng.bool(g.p_counter) { ctx.augmented.get(&(own.clone(), route.clone(), f.frame[i])) } else { None };
         let (driver, target) = match counter {
-            Some((u, a)) => (u.clone(), Some(*a)),
-            None => (own, if v.driver_conditioned() || v == Variant::StyleLabel { Some(f.human[i]) } else { None }),
+            Some((u, a)) => (u.clone(), Some(ctx.counter_target(i, *a))),
+            None => (own, if v.driver_conditioned() || v == Variant::StyleLabel { Some(ctx.driver_target(i)) } else { None }),
         };
         let instruction = if v.instructed() && rng.bool(g.p_instruction) {
             let s = Style::ALL[rng.int(0, 2) as usize];

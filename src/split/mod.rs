@@ -67,7 +67,17 @@ pub fn make_splits(p: &SplitConfig, drivers: &[String], routes: &[String], types
         None => {
             let mut shuffled = all_drivers.clone();
             Rng::stream(p.seed, &[Rng::label(STREAM), Rng::label("drivers")]).shuffle(&mut shuffled);
-            shuffled.into_iter().take(p.ood).collect()
+            let folds = all_drivers.len().div_ceil(p.ood.max(1));
+            if p.fold >= folds {
+                return Err(SplitError::Invalid(format!(
+                    "--fold {}: {} drivers in blocks of {} make folds 0 to {}",
+                    p.fold,
+                    all_drivers.len(),
+                    p.ood,
+                    folds.saturating_sub(1)
+                )));
+            }
+            shuffled.into_iter().skip(p.fold * p.ood).take(p.ood).collect()
         }
     };
     if ood.len() >= all_drivers.len() {
@@ -174,5 +184,31 @@ mod tests {
         assert!(make_splits(&SplitConfig { ood: 6, ..SplitConfig::default() }, &d, &r, &t, "x").is_err());
         let too_many = SplitConfig { test_routes_per_type: 5, ..SplitConfig::default() };
         assert!(make_splits(&too_many, &d, &r, &t, "x").unwrap_err().to_string().contains("none to train on"));
+    }
+
+    #[test]
+    fn folds_put_every_driver_out_of_distribution_once() {
+        let (d, r, t) = table(30);
+        let default = make_splits(&SplitConfig::default(), &d, &r, &t, "x").unwrap();
+        let mut seen = std::collections::BTreeMap::new();
+        for fold in 0..6 {
+            let s = make_splits(&SplitConfig { fold, ..SplitConfig::default() }, &d, &r, &t, "x").unwrap();
+            assert_eq!((s.id_drivers.len(), s.ood_drivers.len()), (25, 5));
+            assert_eq!(s.test_routes, default.test_routes, "the routes do not depend on the fold");
+            if fold == 0 {
+                assert_eq!(s, default);
+            }
+            for o in &s.ood_drivers {
+                assert!(seen.insert(o.clone(), fold).is_none(), "{o} out twice");
+            }
+        }
+        assert_eq!(seen.len(), 30);
+        let e = make_splits(&SplitConfig { fold: 6, ..SplitConfig::default() }, &d, &r, &t, "x").unwrap_err();
+        assert!(e.to_string().contains("folds 0 to 5"), "{e}");
+        // 7 drivers in blocks of 3: the last fold holds the one left.
+        let (d, r, t) = table(7);
+        let last = make_splits(&SplitConfig { ood: 3, fold: 2, ..SplitConfig::default() }, &d, &r, &t, "x").unwrap();
+        assert_eq!(last.ood_drivers.len(), 1);
+        assert!(SplitConfig { fold: 1, ood_drivers: Some(vec!["D01".into()]), ..SplitConfig::default() }.check().is_err());
     }
 }

@@ -23,11 +23,17 @@ pub struct SplitConfig {
     /// Seed of the drivers' and routes' draws.
     #[arg(long, default_value_t = Self::default().seed)]
     pub seed: u64,
+    /// Driver-level cross-validation: the seeded order of the drivers is cut into blocks of
+    /// `ood` drivers and block `fold` is out of distribution (0 is the default split; with 30
+    /// drivers and 5 out, folds 0–5 put every driver out of distribution once, and
+    /// `pdd policy folds` merges their evaluations).
+    #[arg(long, default_value_t = Self::default().fold)]
+    pub fold: usize,
 }
 
 impl Default for SplitConfig {
     fn default() -> Self {
-        SplitConfig { ood: 5, ood_drivers: None, test_routes_per_type: 3, seed: 7 }
+        SplitConfig { ood: 5, ood_drivers: None, test_routes_per_type: 3, seed: 7, fold: 0 }
     }
 }
 
@@ -36,6 +42,12 @@ impl SplitConfig {
     pub fn check(&self) -> Result<(), ParamError> {
         if self.ood_drivers.as_ref().is_some_and(|d| d.is_empty()) {
             return Err(ParamError::new("ood_drivers", "name at least one driver, or leave it out to draw `ood` drivers"));
+        }
+        if self.ood_drivers.is_some() && self.fold != 0 {
+            return Err(ParamError::new("fold", "folds cut the drawn order of the drivers; leave ood_drivers out to use them"));
+        }
+        if self.ood == 0 && self.fold != 0 {
+            return Err(ParamError::new("fold", "folds of 0 out-of-distribution drivers"));
         }
         Ok(())
     }

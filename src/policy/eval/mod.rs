@@ -18,6 +18,7 @@
 
 pub mod episodes;
 pub mod error;
+pub mod folds;
 pub mod params;
 pub mod report;
 pub mod tables;
@@ -46,11 +47,15 @@ pub const HUMAN: &str = "human-replay";
 pub const EXPERT: &str = "expert";
 /// Name of the source of each driver's own style model (synthetic world).
 pub const OWN_MODEL: &str = "own-model";
+/// Name of the source of the base alone (the identity residual).
+pub const BASE: &str = "base";
 
 /// One source of an evaluation: a reference driver, or a variant under one style.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Planned {
     Reference(Reference),
+    /// The base of this variant with the identity residual.
+    Base(Variant),
     Policy(Variant, EvalStyle),
 }
 
@@ -60,13 +65,23 @@ impl Planned {
             Planned::Reference(Reference::HumanReplay) => HUMAN.into(),
             Planned::Reference(Reference::Expert) => EXPERT.into(),
             Planned::Reference(Reference::OwnModel) => OWN_MODEL.into(),
+            Planned::Base(_) => BASE.into(),
             Planned::Policy(v, style) => format!("{}/{}", v.as_str(), style_name(style)),
         }
     }
 
+    /// The variant the source evaluates (none for the references and the base alone).
     fn variant(self) -> Option<Variant> {
         match self {
             Planned::Policy(v, _) => Some(v),
+            Planned::Reference(_) | Planned::Base(_) => None,
+        }
+    }
+
+    /// The trained variant the source drives with.
+    fn loads(self) -> Option<Variant> {
+        match self {
+            Planned::Policy(v, _) | Planned::Base(v) => Some(v),
             Planned::Reference(_) => None,
         }
     }
@@ -74,7 +89,7 @@ impl Planned {
     fn style(self) -> EvalStyle {
         match self {
             Planned::Policy(_, s) => s,
-            Planned::Reference(_) => None,
+            Planned::Reference(_) | Planned::Base(_) => None,
         }
     }
 }
@@ -92,6 +107,9 @@ pub struct SourceRun {
     pub frames: u64,
     pub convert_diagnostics: usize,
     pub alignment: Option<SourceScore>,
+    /// The same at each alternative k of the clusters, in their order.
+    #[serde(default)]
+    pub alignment_other_k: Vec<SourceScore>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -184,6 +202,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     let splits_path = p.splits.clone().unwrap_or_else(|| p.policy.join(files::SPLITS));
     let splits = Splits::read(&splits_path)?;
     let clusters = p.clusters.as_deref().map(Clusters::read).transpose()?;
+    let views = clusters.as_ref().map_or_else(Vec::new, Clusters::views);
     let ds = Dataset::open(&p.dataset)?;
     let variants = variants_of(p)?;
     let drivers: Vec<String> = if c.drivers.is_empty() { splits.all_drivers() } else { c.drivers.clone() };
@@ -196,7 +215,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     let x = Ctx {
         p,
         splits: &splits,
-        clusters: clusters.as_ref(),
+        views: &views,
         z_p: &z_p,
         replayed: &replayed,
         instructions: crate::policy::instructions::InstructionSet::builtin(),
@@ -211,8 +230,11 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     let mut timing = Timing::default();
     let mut loaded: Option<(Variant, LoadedPolicy)> = None;
     for planned in plan {
-        if let Some(v) = planned.variant().filter(|v| loaded.as_ref().map(|l| l.0) != Some(*v)) {
+        if let Some(v) = planned.loads().filter(|v| loaded.as_ref().map(|l| l.0) != Some(*v)) {
             loaded = Some((v, load_variant(p, v, &ds, &drivers, &splits)?));
+        }
+        if let Some((_, l)) = loaded.as_mut() {
+            l.residual = !matches!(planned, Planned::Base(_));
         }
         let out = run_source(&x, planned, loaded.as_ref().map(|l| &l.1), progress)?;
         // The speed profiles: the references and the first instructed variant (dmw when evaluated).
@@ -231,7 +253,8 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
 
     progress.set_message("tables and report");
     let chance = clusters.as_ref().map(|c| crate::align::score::chance_by_size(&c.cluster_sizes));
-    let tables = tables::build(&results, &sources);
+    let mut tables = tables::build(&results, &sources);
+    tables.alignment = alignment_at_k(&ds, &views, &splits, &drivers, &sources)?;
     let mut report = EvalReport {
         policy: p.policy.display().to_string(),
         dataset: p.dataset.display().to_string(),
@@ -305,6 +328,9 @@ fn plan(c: &EvalConfig, variants: &[Variant], synthetic: bool) -> Vec<Planned> {
     if c.references && synthetic {
         plan.extend([Planned::Reference(Reference::Expert), Planned::Reference(Reference::OwnModel)]);
     }
+    if let Some(&v) = variants.first().filter(|_| c.base_alone) {
+        plan.push(Planned::Base(v));
+    }
     for &v in variants {
         plan.push(Planned::Policy(v, None));
         if v.instructed() {
@@ -318,7 +344,8 @@ fn plan(c: &EvalConfig, variants: &[Variant], synthetic: bool) -> Vec<Planned> {
 struct Ctx<'a> {
     p: &'a EvalParams,
     splits: &'a Splits,
-    clusters: Option<&'a Clusters>,
+    /// The clusters' fits, the chosen k first (none without clusters).
+    views: &'a [Clusters],
     z_p: &'a crate::dataset::embeddings::UserEmbeddings,
     replayed: &'a [Replayed],
     instructions: crate::policy::instructions::InstructionSet,
@@ -346,10 +373,12 @@ fn run_source(x: &Ctx<'_>, planned: Planned, policy: Option<&LoadedPolicy>, prog
     let t = Instant::now();
     let eps = match (planned, policy) {
         (Planned::Reference(who), _) => episodes::drive_reference(x.replayed, who, &c.sim)?,
-        (Planned::Policy(..), Some(policy)) => {
+        (Planned::Policy(..) | Planned::Base(_), Some(policy)) => {
             episodes::drive_policy(policy, x.replayed, x.z_p, &x.instructions, style, c.directness, &c.sim, c.batch)?
         }
-        (Planned::Policy(..), None) => return Err(PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() }.into()),
+        (Planned::Policy(..) | Planned::Base(_), None) => {
+            return Err(PolicyError::NotAPolicy { path: p.policy.clone(), reason: "not loaded".into() }.into())
+        }
     };
     let sim_wall_s = t.elapsed().as_secs_f64();
     progress.inc(x.replayed.len() as u64);
@@ -382,13 +411,12 @@ fn run_source(x: &Ctx<'_>, planned: Planned, policy: Option<&LoadedPolicy>, prog
         ..crate::stats::StatsParams::default()
     };
     crate::stats::run(&sp, &indicatif::ProgressBar::hidden())?;
-    let (alignment, assigned) = match x.clusters {
-        Some(cl) => {
-            let (s, rows) = crate::align::score_dataset(&Dataset::open(&dataset)?, &source, cl, x.splits, None)?;
-            (Some(s), rows)
-        }
-        None => (None, Vec::new()),
-    };
+    let collided: std::collections::BTreeSet<(&str, &str)> =
+        eps.iter().filter(|(e, _)| e.end == crate::sim::End::Collision).map(|(e, _)| (e.driver.as_str(), e.route.as_str())).collect();
+    let flag = |d: &str, r: &str| collided.contains(&(d, r));
+    let mut scored = crate::align::score_dataset(&Dataset::open(&dataset)?, &source, x.views, x.splits, None, &flag)?.into_iter();
+    let (alignment, assigned) = scored.next().map_or((None, Vec::new()), |(s, rows)| (Some(s), rows));
+    let alignment_other_k = scored.map(|s| s.0).collect();
     let results = tables::route_results(&source, style, &stats, p.stats.comfort_mode, &eps, x.replayed, x.splits, &assigned)?;
     let summaries = eps.iter().zip(x.replayed).map(|((e, cells), r)| EpisodeSummary::of(&source, variant, style, e, cells, r, x.splits)).collect();
     let sim_time_s: f64 = eps.iter().map(|(e, _)| e.sim_time_s).sum();
@@ -398,8 +426,50 @@ fn run_source(x: &Ctx<'_>, planned: Planned, policy: Option<&LoadedPolicy>, prog
         real_time_factor: sim_time_s / sim_wall_s.max(1e-9),
         wall_s: source_start.elapsed().as_secs_f64(),
     };
-    let run = SourceRun { source, variant, style: style_name(style).into(), episodes: eps.len(), sim_time_s, frames, convert_diagnostics, alignment };
+    let run = SourceRun {
+        source,
+        variant,
+        style: style_name(style).into(),
+        episodes: eps.len(),
+        sim_time_s,
+        frames,
+        convert_diagnostics,
+        alignment,
+        alignment_other_k,
+    };
     Ok(SourceOutcome { episodes: eps, run, results, summaries, timing })
+}
+
+/// The Alignment Score summaries at each of the clusters' k (none without clusters): every
+/// scored source without an instruction (as Table 3), and the references made from the dataset's logged test routes of the
+/// evaluated drivers.
+fn alignment_at_k(
+    ds: &Dataset,
+    views: &[Clusters],
+    splits: &Splits,
+    drivers: &[String],
+    sources: &[SourceRun],
+) -> Result<Vec<crate::align::references::AlignAtK>, EvalError> {
+    if views.is_empty() {
+        return Ok(Vec::new());
+    }
+    let no_flags = |_: &str, _: &str| false;
+    let logs = crate::align::score_dataset(ds, "human logs", views, splits, Some(&splits.test_routes), &no_flags)?;
+    let answers = ds.answers()?;
+    Ok(views
+        .iter()
+        .zip(logs)
+        .enumerate()
+        .map(|(v, (view, (_, rows)))| {
+            let refs = crate::align::references::references(view, splits, &rows, Some(&answers), Some(drivers));
+            let scores: Vec<&SourceScore> = sources
+                .iter()
+                .filter(|s| s.style == "none")
+                .filter_map(|s| if v == 0 { s.alignment.as_ref() } else { s.alignment_other_k.get(v - 1) })
+                .collect();
+            crate::align::references::AlignAtK::new(view, &scores, refs)
+        })
+        .collect())
 }
 
 /// Writes a source's episodes as raw roll-outs under `sdir/raw` and converts them into

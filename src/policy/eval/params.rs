@@ -38,6 +38,9 @@ pub struct EvalConfig {
     /// In the synthetic world, also drive synth's expert and each driver's own style model
     /// (the reachable ceiling of alignment and driving score).
     pub references: bool,
+    /// Also drive the base alone (the identity residual) of the first evaluated variant:
+    /// the variants share one base, so this row shows what each residual adds to it.
+    pub base_alone: bool,
     /// Episodes advanced in lock step through one batched network call.
     pub batch: usize,
     /// Keep the raw roll-outs (pdd-raw layout) beside their converted datasets.
@@ -56,6 +59,7 @@ impl Default for EvalConfig {
             world: crate::sim::WorldChoice::Auto,
             human_replay: true,
             references: true,
+            base_alone: true,
             batch: 64,
             keep_raw: false,
             sim: SimParams::default(),

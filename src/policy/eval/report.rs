@@ -221,8 +221,14 @@ pub fn markdown(r: &EvalReport) -> String {
     for g in grids(r) {
         g.markdown(&mut out);
     }
+    if !r.tables.alignment.is_empty() {
+        let _ = writeln!(out, "## Alignment Score beside its references\n\n{SUMMARY_NOTE}\n");
+        out.push_str(&crate::align::report::summaries_markdown(&r.tables.alignment));
+    }
     out
 }
+
+const SUMMARY_NOTE: &str = "The paper's AS (drivers weighed equally), the cluster-balanced AS (the mean over clusters of their drivers' AS: a policy that drives the same for everyone scores 1/k on it), both again without the roll-outs that ended in a collision, and the references made from the logged test routes: the best constant (one driver's drives given as everyone's) and the profile bound (the drives of the most central driver of the cluster the questionnaire predicts, leave-one-driver-out).";
 
 fn intro(r: &EvalReport) -> String {
     format!(
@@ -254,6 +260,10 @@ pub fn html_body(r: &EvalReport, plots: &[String]) -> String {
     let mut out = format!("<p>{}</p>\n", esc(&intro(r)));
     for g in grids(r) {
         g.html(&mut out);
+    }
+    if !r.tables.alignment.is_empty() {
+        let _ = writeln!(out, "<h3>Alignment Score beside its references</h3>\n<p>{}</p>", esc(SUMMARY_NOTE));
+        out.push_str(&crate::align::report::summaries_html(&r.tables.alignment));
     }
     for p in plots {
         out.push_str(p);

@@ -164,6 +164,10 @@ pub struct Tables {
     pub table1: Vec<Table1Row>,
     pub table2: Vec<Table2Row>,
     pub table3: Option<Table3>,
+    /// The Alignment Score summaries at the chosen k and each alternative k: every scored
+    /// source, the best constant and the profile bound (filled by the evaluation).
+    #[serde(default)]
+    pub alignment: Vec<crate::align::references::AlignAtK>,
 }
 
 /// The paper's name of a source's method.
@@ -173,6 +177,7 @@ pub fn method_name(source: &str) -> String {
         HUMAN => "Human (logged controls)".into(),
         super::EXPERT => "Expert (PDM-Lite-like)".into(),
         super::OWN_MODEL => "Own style model".into(),
+        super::BASE => "Base alone (identity residual)".into(),
         "dmw" => "DMW".into(),
         "vanilla" => "DMW-Vanilla".into(),
         "no-profile" => "No profile (SimLingo-like)".into(),
@@ -233,5 +238,5 @@ pub fn build(results: &[RouteResult], sources: &[SourceRun]) -> Tables {
         };
         Table3 { id_mean: group("id"), ood_mean: group("ood"), columns, rows: rows.into_values().collect() }
     });
-    Tables { table1_variant: primary.map(|v| v.as_str().to_string()), table1, table2, table3 }
+    Tables { table1_variant: primary.map(|v| v.as_str().to_string()), table1, table2, table3, alignment: Vec::new() }
 }

@@ -1,0 +1,130 @@
+//! The closed loop's safety layer: a bound on the speed the policy commands, from what the
+//! state features report (the same features the network reads, so recorded and simulated
+//! worlds alike), applied after the residual in `pdd policy eval` and `pdd sim`, never in
+//! training. Three rules, each the largest speed from which the ego still stops in time
+//! braking at `decel_mps2`, the room shortened by what the speed controller travels before
+//! its speed follows the bound (its time constant τ times the closing speed):
+//! - behind the front vehicle along the route (distance d centre to centre, speed v_f, from
+//!   the closing speed the inverse TTC gives): v ≤ v_f + √(2·b·(d − stop_distance_m − τ·(v − v_f)));
+//! - before the line of a red light governing the ego and of a stop sign it has not yet
+//!   stopped for: v ≤ √(2·b·(d_line − line_margin_m − τ·v)), unless even the vehicle's
+//!   hardest braking would take its front over the line (then it goes through, as a driver
+//!   would on amber).
+//!
+//! `shield_decel_mps2 = 0` turns it off; the base alone is also reported without it by a
+//! rerun with it off (the README's figures).
+
+use super::data::N_STATE;
+use super::params::PolicyConfig;
+use crate::ego_state::STATE;
+use crate::kinematics::VehicleParams;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shield {
+    pub decel_mps2: f64,
+    /// Front vehicle: the distance to stop at (m, centre to centre).
+    pub stop_distance_m: f64,
+    /// Lights and stop signs: how far before the line (m, from the ego's centre) to stop.
+    pub line_margin_m: f64,
+    /// The speed controller's time constant (s).
+    pub lag_s: f64,
+}
+
+/// Position of a feature in the raw state.
+fn at(name: &str) -> usize {
+    STATE.iter().position(|n| *n == name).expect("an ego-state feature name")
+}
+
+impl Shield {
+    /// The shield a policy's config asks for (None when off).
+    pub fn of(cfg: &PolicyConfig) -> Option<Shield> {
+        (cfg.shield_decel_mps2 > 0.0).then_some(Shield {
+            decel_mps2: cfg.shield_decel_mps2,
+            stop_distance_m: cfg.shield_stop_distance_m,
+            line_margin_m: cfg.shield_line_margin_m,
+            lag_s: cfg.controller_time_constant_s,
+        })
+    }
+
+    /// The largest speed at speed `v` behind a front vehicle (distance, speed).
+    pub fn front_limit(&self, v: f64, front: (f64, f64)) -> f64 {
+        let (d, vf) = front;
+        let room = d - self.stop_distance_m - self.lag_s * (v - vf).max(0.0);
+        vf.max(0.0) + (2.0 * self.decel_mps2 * room.max(0.0)).sqrt()
+    }
+
+    /// The largest speed before a line `d_line` ahead (from the ego's centre) at speed `v`,
+    /// None when even `vehicle`'s hardest braking would take its front over the line.
+    pub fn line_limit(&self, v: f64, d_line: f64, vehicle: &VehicleParams) -> Option<f64> {
+        let late = v * v / (2.0 * vehicle.max_decel_mps2) > d_line - vehicle.half_length_m;
+        let room = d_line - self.line_margin_m - self.lag_s * v;
+        (!late).then(|| (2.0 * self.decel_mps2 * room.max(0.0)).sqrt())
+    }
+
+    /// The bound for raw state `st` (policy state order; infinite when nothing applies).
+    pub fn limit(&self, st: &[f64; N_STATE], vehicle: &VehicleParams) -> f64 {
+        let v = st[at("speed_mps")];
+        if !v.is_finite() {
+            return f64::INFINITY;
+        }
+        let mut limit = f64::INFINITY;
+        let (d, present, inv_ttc) = (st[at("front_vehicle_distance_m")], st[at("front_vehicle_present")], st[at("inverse_ttc_per_s")]);
+        if present > 0.5 && d.is_finite() {
+            let closing = if inv_ttc.is_finite() { (inv_ttc * d).max(0.0) } else { 0.0 };
+            limit = limit.min(self.front_limit(v, (d, v - closing)));
+        }
+        // The signal features close the state: light_red, light_distance_m, stop_pending, stop_distance_m.
+        let s = &st[N_STATE - 4..];
+        for (on, line) in [(s[0], s[1]), (s[2], s[3])] {
+            if on > 0.5 && line.is_finite() {
+                if let Some(l) = self.line_limit(v, line, vehicle) {
+                    limit = limit.min(l);
+                }
+            }
+        }
+        limit
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::residual::{decode, Controller, IDENTITY, SIDE};
+
+    fn state(v: f64, front: Option<(f64, f64)>, red: Option<f64>, stop: Option<f64>) -> [f64; N_STATE] {
+        let mut st = [0.0; N_STATE];
+        st[at("speed_mps")] = v;
+        st[at("front_vehicle_distance_m")] = front.map_or(100.0, |f| f.0);
+        st[at("front_vehicle_present")] = f64::from(front.is_some());
+        st[at("inverse_ttc_per_s")] = front.map_or(0.0, |(d, closing)| if closing > 0.0 { closing / d } else { 0.0 });
+        st[N_STATE - 4..].copy_from_slice(&[f64::from(red.is_some()), red.unwrap_or(80.0), f64::from(stop.is_some()), stop.unwrap_or(80.0)]);
+        st
+    }
+
+    #[test]
+    fn the_shield_bounds_the_speed_behind_a_car_and_before_lines() {
+        let v = VehicleParams::default();
+        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0 };
+        let c = Controller { vehicle: v, time_constant_s: 1.0, comfort_accel_mps2: 2.0 };
+        // Creeping 6.8 m (centre to centre) behind a stopped car: nothing above 0, it brakes
+        // even on the 1.3 cell.
+        let st = state(1.7, Some((6.8, 1.7)), None, None);
+        assert_eq!(sh.limit(&st, &v), 0.0);
+        let a = c.apply_limited(1.7, 5.0, 0.0, 6 * SIDE + 3, sh.limit(&st, &v));
+        assert_eq!(a.throttle, 0.0);
+        assert!(a.brake > 0.0);
+        // Far behind a car as fast (no closing), nothing ahead, or a green light: no bound
+        // that matters; closing on it, the room shrinks by τ·closing.
+        assert!((sh.limit(&state(8.0, Some((57.0, 0.0)), None, None), &v) - (8.0 + (300.0f64).sqrt())).abs() < 1e-9);
+        assert!((sh.limit(&state(8.0, Some((57.0, 8.0)), None, None), &v) - (252.0f64).sqrt()).abs() < 1e-9);
+        assert_eq!(sh.limit(&state(8.0, None, None, None), &v), f64::INFINITY);
+        // A red light 35 m ahead at 8 m/s: at most √(2·3·(35 − 3 − 8)) = 12 m/s; a stop sign
+        // 3 m ahead: stop.
+        assert!((sh.limit(&state(8.0, None, Some(35.0), None), &v) - 12.0).abs() < 1e-9);
+        assert_eq!(sh.limit(&state(0.5, None, None, Some(3.0)), &v), 0.0);
+        // Too late to stop (14 m/s, the line 4 m ahead): it goes through.
+        assert_eq!(sh.limit(&state(14.0, None, Some(4.0), None), &v), f64::INFINITY);
+        assert_eq!(c.apply_limited(8.0, 8.0, 0.1, IDENTITY, f64::INFINITY), c.apply(8.0, 8.0, 0.1, IDENTITY));
+        assert_eq!(decode(IDENTITY), (1.0, 0.0));
+    }
+}
