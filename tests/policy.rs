@@ -257,7 +257,7 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     let r = pdd::policy::eval::run(&ep, &hidden()).unwrap();
     let names: Vec<&str> = r.sources.iter().map(|s| s.source.as_str()).collect();
     assert_eq!(names, ["expert", "own-model", "base", "dmw/none", "dmw/aggressive"]);
-    assert_eq!(r.sources.iter().map(|s| s.episodes).collect::<Vec<_>>(), [splits.test_routes.len(); 4]);
+    assert_eq!(r.sources.iter().map(|s| s.episodes).collect::<Vec<_>>(), [splits.test_routes.len(); 5]);
 }
 
 #[test]
@@ -422,7 +422,7 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     // Every episode is a line of episodes.jsonl; Table 2's DS and SR are their means.
     let lines: Vec<serde_json::Value> =
         std::fs::read_to_string(d("eval/episodes.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(lines.len(), 8 * 2 * n_routes);
+    assert_eq!(lines.len(), 9 * 2 * n_routes);
     assert!(lines.iter().all(|l| l["world"] == "synthetic"));
     // Each driver's own model drives its logged episode again, and the logged controls
     // replayed in the same world nearly so (they are logged to 4 decimals): the same ends.
