@@ -84,8 +84,13 @@ impl Controller {
 
     /// The final action for base (target speed, steer) and a residual cell.
     pub fn apply(&self, speed_mps: f64, base_speed_mps: f64, base_steer: f64, cell: usize) -> Action {
-        let (k, d) = decode(cell);
-        let (throttle, brake) = self.pedals(speed_mps, (k * base_speed_mps).max(0.0));
+        self.apply_scaled(speed_mps, base_speed_mps, base_steer, decode(cell), f64::INFINITY)
+    }
+
+    /// The final action for a speed scale and steer delta `(k, d)` (a cell's, or their mean
+    /// under the residual distribution), the commanded speed bounded by `limit_mps`.
+    pub fn apply_scaled(&self, speed_mps: f64, base_speed_mps: f64, base_steer: f64, (k, d): (f64, f64), limit_mps: f64) -> Action {
+        let (throttle, brake) = self.pedals(speed_mps, (k * base_speed_mps).max(0.0).min(limit_mps));
         Action { throttle, brake, steer: (base_steer + d).clamp(-1.0, 1.0) }
     }
 
@@ -95,22 +100,6 @@ impl Controller {
             .map(|c| (c, self.apply(speed_mps, base_speed_mps, base_steer, c).distance(target)))
             .fold((0, f64::INFINITY), |b, (c, d)| if d < b.1 { (c, d) } else { b })
             .0
-    }
-}
-
-impl Controller {
-    /// [`Self::apply`] with the commanded speed bounded by `limit_mps` (the closed loop's
-    /// safety layer, [`super::shield`]).
-    pub fn apply_limited(&self, speed_mps: f64, base_speed_mps: f64, base_steer: f64, cell: usize, limit_mps: f64) -> Action {
-        let (k, d) = decode(cell);
-        self.apply_scaled(speed_mps, base_speed_mps, base_steer, (k, d), limit_mps)
-    }
-
-    /// The final action for a speed scale and steer delta `(k, d)` (a cell's, or their mean
-    /// under the residual distribution), the commanded speed bounded by `limit_mps`.
-    pub fn apply_scaled(&self, speed_mps: f64, base_speed_mps: f64, base_steer: f64, (k, d): (f64, f64), limit_mps: f64) -> Action {
-        let (throttle, brake) = self.pedals(speed_mps, (k * base_speed_mps).max(0.0).min(limit_mps));
-        Action { throttle, brake, steer: (base_steer + d).clamp(-1.0, 1.0) }
     }
 }
 

@@ -110,7 +110,7 @@ mod tests {
         // even on the 1.3 cell.
         let st = state(1.7, Some((6.8, 1.7)), None, None);
         assert_eq!(sh.limit(&st, &v), 0.0);
-        let a = c.apply_limited(1.7, 5.0, 0.0, 6 * SIDE + 3, sh.limit(&st, &v));
+        let a = c.apply_scaled(1.7, 5.0, 0.0, decode(6 * SIDE + 3), sh.limit(&st, &v));
         assert_eq!(a.throttle, 0.0);
         assert!(a.brake > 0.0);
         // Far behind a car as fast (no closing), nothing ahead, or a green light: no bound
@@ -124,7 +124,6 @@ mod tests {
         assert_eq!(sh.limit(&state(0.5, None, None, Some(3.0)), &v), 0.0);
         // Too late to stop (14 m/s, the line 4 m ahead): it goes through.
         assert_eq!(sh.limit(&state(14.0, None, Some(4.0), None), &v), f64::INFINITY);
-        assert_eq!(c.apply_limited(8.0, 8.0, 0.1, IDENTITY, f64::INFINITY), c.apply(8.0, 8.0, 0.1, IDENTITY));
-        assert_eq!(decode(IDENTITY), (1.0, 0.0));
+        assert_eq!(c.apply_scaled(8.0, 8.0, 0.1, decode(IDENTITY), f64::INFINITY), c.apply(8.0, 8.0, 0.1, IDENTITY));
     }
 }
