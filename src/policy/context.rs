@@ -117,6 +117,13 @@ pub fn decode_base(motion: &Tensor, pursuit: &[f64], speed_norm: (f64, f64), cor
         .collect())
 }
 
+/// Raw states (simulator side, NaN where unknown) as the network reads them: one row each.
+pub fn states_tensor(norm: &Normalization, states: &[[f64; N_STATE]], expert_input: bool, device: &Device) -> Result<Tensor, PolicyError> {
+    let rows: Vec<f32> =
+        states.iter().flat_map(|st| st.iter().enumerate().map(move |(j, &v)| super::data::network_input(norm, j, v as f32, expert_input))).collect();
+    Ok(Tensor::from_vec(rows, (states.len(), N_STATE), device)?)
+}
+
 /// The network's input for frames `idx` of `frames` (standardised with `norm`, thumbnails when
 /// the config reads them) with conditioning rows `cond` (row-major, cond_dim wide).
 pub fn frames_obs(

@@ -8,13 +8,13 @@
 //! plan at that state ([`super::demonstrations::record`]); the frames join the
 //! demonstrations the variants' base is then cloned on. Deterministic.
 
-use super::context::{decode_base, frames_obs};
-use super::data::{network_rows, Frames, N_STATE};
+use super::context::{decode_base, frames_obs, states_tensor};
+use super::data::{Frames, N_STATE};
 use super::demonstrations::{open_route, record, DEMO_DRIVER};
 use super::error::PolicyError;
 use super::network::{Obs, PolicyNet};
 use super::params::PolicyConfig;
-use super::residual::{pursuit_steer, Controller};
+use super::residual::Controller;
 use super::sim_driver::{state_of, Memory};
 use super::train::{adamw, motion_loss, motion_target};
 use super::PolicyNormalization;
@@ -61,7 +61,7 @@ fn clone_base(
     let net = PolicyNet::new(N_STATE, frames.thumbs.is_some(), cfg.hidden, 0, super::init_seed(cfg.seed), device)?;
     let vars: Vec<_> = net.weights.trainable(None).into_iter().filter(|(n, _)| n.starts_with("base.")).collect();
     let mut opt = AdamW::new(vars, &adamw(cfg.bc.lr, cfg.bc.weight_decay))?;
-    let speed_norm = (norm.base_speed_mean_mps, norm.base_speed_std_mps);
+    let speed_norm = norm.speed_norm();
     for epoch in 0..cfg.bc.epochs {
         let mut order = idx.to_vec();
         Rng::stream(cfg.seed, &[Rng::label("policy-dagger"), round as u64, epoch as u64]).shuffle(&mut order);
@@ -106,10 +106,10 @@ fn drive(
             let Some(o) = runner.observation() else { continue };
             let state = state_of(&o, &mut memory[j]);
             record(ds, cfg, frames, jobs[j].2, &o, &state)?;
-            let (t, n) = o.targets();
             who.push(j);
             states.push(state);
-            pursuits.push(pursuit_steer(&vehicle, t, n));
+            // The pursuit steer the recorded frame holds.
+            pursuits.push(frames.pursuit[frames.len() - 1]);
             speeds.push(o.state.speed_mps);
             if let Some(img) = o.image() {
                 images.extend(img);
@@ -120,16 +120,11 @@ fn drive(
         }
         let n = who.len();
         let obs = Obs {
-            state: Tensor::from_vec(network_rows(&norm.state, &states, cfg.expert_target_input), (n, N_STATE), device)?,
+            state: states_tensor(&norm.state, &states, cfg.expert_target_input, device)?,
             images: if images.is_empty() { None } else { Some(super::network::image_tensor(images.into_iter(), n, cfg.image_size, device)?) },
             cond: Tensor::zeros((n, 0), candle_core::DType::F32, device)?,
         };
-        let base = decode_base(
-            &net.motion(&net.hidden(&obs)?)?,
-            &pursuits,
-            (norm.base_speed_mean_mps, norm.base_speed_std_mps),
-            cfg.steer_correction_limit,
-        )?;
+        let base = decode_base(&net.motion(&net.hidden(&obs)?)?, &pursuits, norm.speed_norm(), cfg.steer_correction_limit)?;
         for ((j, (speed, steer)), v) in who.into_iter().zip(base).zip(speeds) {
             let (throttle, brake) = controller.pedals(v, jobs[j].1 * speed);
             runners[j].advance(Pedals { throttle, brake, steer });

@@ -59,11 +59,6 @@ pub fn network_input(norm: &Normalization, j: usize, v: f32, expert_input: bool)
     }
 }
 
-/// Raw state rows (simulator side, NaN where unknown) as the network reads them, row-major.
-pub fn network_rows(norm: &Normalization, states: &[[f64; N_STATE]], expert_input: bool) -> Vec<f32> {
-    states.iter().flat_map(|st| st.iter().enumerate().map(move |(j, &v)| network_input(norm, j, v as f32, expert_input))).collect()
-}
-
 /// Frames of a set of drivers, routes in (driver, route) order.
 pub struct Frames {
     pub routes: Vec<RouteInfo>,

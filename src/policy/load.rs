@@ -118,19 +118,13 @@ impl LoadedPolicy {
             }
         };
         let cond_dim = conds.len() / n;
-        let rows = super::data::network_rows(&self.norm.state, states, self.config.expert_target_input);
         let obs = Obs {
-            state: Tensor::from_vec(rows, (n, N_STATE), &self.device)?,
+            state: super::context::states_tensor(&self.norm.state, states, self.config.expert_target_input, &self.device)?,
             images,
             cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)?,
         };
         let h = self.net.hidden(&obs)?;
-        let base = decode_base(
-            &self.net.motion(&h)?,
-            pursuits,
-            (self.norm.base_speed_mean_mps, self.norm.base_speed_std_mps),
-            self.config.steer_correction_limit,
-        )?;
+        let base = decode_base(&self.net.motion(&h)?, pursuits, self.norm.speed_norm(), self.config.steer_correction_limit)?;
         let logits = self.net.residual_logits(&h, &obs.cond)?.to_vec2::<f32>()?;
         Ok(states
             .iter()

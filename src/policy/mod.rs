@@ -76,6 +76,11 @@ pub struct PolicyNormalization {
 }
 
 impl PolicyNormalization {
+    /// Mean and std of the base's speed label, as [`context::decode_base`] reads them.
+    pub fn speed_norm(&self) -> (f64, f64) {
+        (self.base_speed_mean_mps, self.base_speed_std_mps)
+    }
+
     /// Fitted on the training frames `idx`.
     fn fit(frames: &data::Frames, idx: &[usize]) -> Self {
         let (m, s) = mean_std(idx.iter().map(|&i| frames.base_speed[i]));
@@ -198,7 +203,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         cfg,
         frames: &frames,
         norm: &norm.state,
-        speed_norm: (norm.base_speed_mean_mps, norm.base_speed_std_mps),
+        speed_norm: norm.speed_norm(),
         train: train_idx,
         demos: demo_idx,
         heldout: heldout_idx,
