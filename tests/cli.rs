@@ -385,3 +385,178 @@ fn sim_replays_a_route_from_the_command_line() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("config.json"), "{}", String::from_utf8_lossy(&bad.stderr));
 }
+
+mod common;
+
+/// Runs `pdd ARGS` in `cwd`; (exit code, stdout, stderr).
+fn pdd_in(cwd: &Path, args: &[&std::ffi::OsStr], env: Option<(&str, &Path)>) -> (Option<i32>, String, String) {
+    let mut c = pdd();
+    c.current_dir(cwd).args(args).env_remove(pdd::convert::source_root::ENV);
+    if let Some((k, v)) = env {
+        c.env(k, v);
+    }
+    let out = c.output().unwrap();
+    (out.status.code(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn a_dataset_works_from_any_directory_after_moves_and_with_source_root() {
+    use pdd::policy::{params::ObsInput, PolicyConfig, Variant};
+    use std::ffi::OsStr;
+    let tmp = tempfile::tempdir().unwrap();
+    let base = tmp.path().canonicalize().unwrap();
+    let (a, elsewhere) = (base.join("a"), base.join("elsewhere"));
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    common::make_raw(&a, 3);
+    // Converted from `a` with relative paths, as a user types them.
+    let (code, _, err) = pdd_in(&a, &["convert", "raw", "--out", "ds", "--json"].map(OsStr::new), None);
+    assert_eq!(code, Some(0), "{err}");
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("ds/manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["source_root"].as_str(), Some(a.join("raw").to_str().unwrap()));
+    assert_eq!(manifest["source_root_relative"].as_str(), Some("../raw"));
+    assert!(a.join("ds").join(pdd::synth::TRUTH_FILE).is_file(), "convert copies synth's ground truth into the dataset");
+
+    // The downstream artifacts, made by the library from absolute paths.
+    let d = |s: &str| a.join(s);
+    let h = common::hidden();
+    let config = pdd::split::SplitConfig { ood: 1, ..Default::default() };
+    pdd::split::run(&pdd::split::SplitParams { dataset: d("ds"), out: d("splits.json"), config, ..Default::default() }, &h).unwrap();
+    let mut e = pdd::encoders::EncoderConfig::default();
+    (e.text.d_model, e.text.layers, e.text.heads, e.text.ff, e.text.vocab_size) = (16, 1, 2, 32, 300);
+    (e.route.d_model, e.route.layers, e.route.heads, e.route.ff, e.route.window, e.route.stride) = (16, 1, 2, 32, 4, 4);
+    (e.embedding_dim, e.train.epochs, e.train.warmup_steps) = (16, 1, 2);
+    let train = pdd::encoders::TrainParams {
+        dataset: d("ds"),
+        out: d("enc"),
+        config: e.clone(),
+        splits: Some(d("splits.json")),
+        resume: false,
+        stop_after: None,
+        force: false,
+        source_root: None,
+    };
+    pdd::encoders::run_train(&train, &h, &mut |_| {}).unwrap();
+    let embed = pdd::encoders::EmbedParams { model: d("enc"), dataset: d("ds"), out: d("emb"), windows: false, force: false, source_root: None };
+    pdd::encoders::run_embed(&embed, &h).unwrap();
+    pdd::stats::run(&pdd::stats::StatsParams { dataset: d("ds"), out: d("stats"), ..Default::default() }, &h).unwrap();
+    let aug = pdd::augment::AugmentParams {
+        dataset: d("ds"),
+        embeddings: d("emb"),
+        stats: d("stats"),
+        out: d("aug"),
+        splits: Some(d("splits.json")),
+        ..Default::default()
+    };
+    pdd::augment::run(&aug, &h).unwrap();
+    let mut pc = PolicyConfig { variants: vec![Variant::Dmw], hidden: 16, ..PolicyConfig::default() };
+    pc.inputs = vec![ObsInput::State, ObsInput::Image];
+    (pc.bc.epochs, pc.bc.batch_size, pc.grpo.steps, pc.grpo.eval_every) = (1, 128, 10, 10);
+    let policy = pdd::policy::TrainParams {
+        dataset: d("ds"),
+        embeddings: d("emb"),
+        augment: d("aug"),
+        out: d("pol"),
+        config: pc,
+        splits: Some(d("splits.json")),
+        resume: false,
+        stop_after: None,
+        force: false,
+        source_root: None,
+    };
+    pdd::policy::run_train(&policy, &h).unwrap();
+    let splits = pdd::dataset::Splits::read(&d("splits.json")).unwrap();
+    let (driver, route) = (splits.id_drivers[0].clone(), splits.test_routes[0].clone());
+    let mut image_encoder = e;
+    image_encoder.route.inputs = vec![pdd::encoders::Input::State, pdd::encoders::Input::Image];
+    image_encoder.route.image_size = [16, 8];
+    std::fs::write(base.join("enc-image.json"), serde_json::to_vec(&image_encoder).unwrap()).unwrap();
+
+    // Export with the source JPEGs, the encoders with the image input, and the simulator with
+    // an image policy in the logged world (its camera reads the logged JPEGs) and in the
+    // synthetic one (re-rendered from synth's ground truth), all from another directory.
+    let run_all = |root: &Path, extra: &[&OsStr], env: Option<(&str, &Path)>| -> Vec<(Option<i32>, String)> {
+        let p = |s: &str| root.join(s).into_os_string();
+        let ds = p("ds");
+        let mut runs: Vec<Vec<std::ffi::OsString>> = vec![
+            vec!["export".into(), ds.clone(), "--splits".into(), p("splits.json"), "--images".into(), "jpeg".into(), "--force".into()],
+            vec![
+                "encoders".into(),
+                "train".into(),
+                ds.clone(),
+                "--splits".into(),
+                p("splits.json"),
+                "--config".into(),
+                base.join("enc-image.json").into(),
+            ],
+        ];
+        runs[0].extend(["--out".into(), base.join("shards").into()]);
+        runs[1].extend(["--out".into(), base.join("enc-image").into(), "--force".into(), "--json".into()]);
+        for world in ["replay", "synthetic"] {
+            let mut r: Vec<std::ffi::OsString> = vec!["sim".into(), ds.clone(), "--driver".into(), driver.clone().into()];
+            r.extend(["--route".into(), route.clone().into(), "--policy".into(), p("pol"), "--embeddings".into(), p("emb")]);
+            r.extend(["--world".into(), world.into(), "--json".into()]);
+            runs.push(r);
+        }
+        runs.into_iter()
+            .map(|mut r| {
+                r.extend(extra.iter().map(|s| s.to_os_string()));
+                let args: Vec<&OsStr> = r.iter().map(|s| s.as_os_str()).collect();
+                let (code, out, err) = pdd_in(&elsewhere, &args, env);
+                if r[0] == "encoders" && code == Some(0) {
+                    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+                    assert_eq!(report["missing_images"], 0, "the image input found every frame");
+                }
+                (code, err)
+            })
+            .collect()
+    };
+    for (code, err) in run_all(&a, &[], None) {
+        assert_eq!(code, Some(0), "{err}");
+    }
+    // The dataset moved together with its raw folder: found through the relative path.
+    let b = base.join("moved").join("b");
+    std::fs::create_dir_all(b.parent().unwrap()).unwrap();
+    std::fs::rename(&a, &b).unwrap();
+    for (code, err) in run_all(&b, &[], None) {
+        assert_eq!(code, Some(0), "{err}");
+    }
+    // The raw folder moved alone: the stages that read it fail naming every folder tried
+    // and the option; --source-root or PDD_SOURCE_ROOT makes them work.
+    let raw = base.join("c").join("raw-moved");
+    std::fs::create_dir_all(raw.parent().unwrap()).unwrap();
+    std::fs::rename(b.join("raw"), &raw).unwrap();
+    let results = run_all(&b, &[], None);
+    // On a synthetic PDD the simulator's camera re-renders the scene in either world: it
+    // needs only the dataset (its copy of the ground truth).
+    for (code, err) in &results[2..] {
+        assert_eq!(*code, Some(0), "{err}");
+    }
+    for (code, err) in &results[..2] {
+        assert_eq!(*code, Some(2), "{err}");
+        for needle in [a.join("raw").to_str().unwrap(), b.join("raw").to_str().unwrap(), "--source-root", "PDD_SOURCE_ROOT"] {
+            assert!(err.contains(needle), "the error lacks {needle}: {err}");
+        }
+    }
+    for (code, err) in run_all(&b, &[OsStr::new("--source-root"), raw.as_os_str()], None) {
+        assert_eq!(code, Some(0), "{err}");
+    }
+    for (code, err) in run_all(&b, &[], Some((pdd::convert::source_root::ENV, &raw))) {
+        assert_eq!(code, Some(0), "{err}");
+    }
+    // A stage that reads no source file never looks for it.
+    let (code, _, err) =
+        pdd_in(&elsewhere, &[OsStr::new("stats"), b.join("ds").as_os_str(), OsStr::new("--out"), base.join("stats2").as_os_str()], None);
+    assert_eq!(code, Some(0), "{err}");
+    // validate says where it looked instead of reporting every image missing.
+    let (code, out, _) = pdd_in(&elsewhere, &[OsStr::new("validate"), b.join("ds").as_os_str(), OsStr::new("--json")], None);
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let diags = report["diagnostics"].as_array().unwrap();
+    assert_eq!((code, diags.len()), (Some(1), 1), "{diags:?}");
+    assert_eq!(diags[0]["field"], "source_root");
+    let (code, out, _) = pdd_in(
+        &elsewhere,
+        &[OsStr::new("validate"), b.join("ds").as_os_str(), OsStr::new("--source-root"), raw.as_os_str(), OsStr::new("--json")],
+        None,
+    );
+    assert_eq!(code, Some(0), "{out}");
+}

@@ -296,7 +296,7 @@ fn broken_inputs_become_diagnostics_and_valid_frames_survive() {
     assert_eq!(strs(&drivers, "questionnaire")[2], None, "D03 has no questionnaire");
 
     // `pdd validate` on the raw root makes the same checks, writing nothing.
-    let checked = convert::validate::run(&raw).unwrap();
+    let checked = convert::validate::run(&raw, None).unwrap();
     assert_eq!(checked.kind, "raw");
     assert_eq!(checked.diagnostics, diags);
 
@@ -312,15 +312,15 @@ fn validate_finds_tampered_files_and_missing_images() {
     let raw = make_raw(tmp.path(), 1);
     let ds = tmp.path().join("ds");
     convert(&raw, &ds);
-    let clean = convert::validate::run(&ds).unwrap();
+    let clean = convert::validate::run(&ds, None).unwrap();
     assert_eq!((clean.kind, clean.diagnostics.len(), clean.routes), ("dataset", 0, 20));
-    assert_eq!(clean.frames, convert::validate::run(&raw).unwrap().frames);
+    assert_eq!(clean.frames, convert::validate::run(&raw, None).unwrap().frames);
     let part = ds.join(convert::partition("actors", "D01", "R04"));
     let mut bytes = std::fs::read(&part).unwrap();
     bytes.push(0);
     std::fs::write(&part, bytes).unwrap();
     std::fs::remove_file(raw.join("routes/D01/R07/rgb/0002.jpg")).unwrap();
-    let found = convert::validate::run(&ds).unwrap().diagnostics;
+    let found = convert::validate::run(&ds, None).unwrap().diagnostics;
     assert!(found.iter().any(|d| d.path.ends_with("route_id=R04/part-0.parquet") && d.reason.contains("sha256")), "{found:#?}");
     assert!(found.iter().any(|d| d.frame == Some(2) && d.field.as_deref() == Some("image_path") && d.path.contains("route_id=R07")), "{found:#?}");
     assert!(found.iter().any(|d| d.path.ends_with("route_id=R04/part-0.parquet") && d.reason.contains("Corrupt footer")), "{found:#?}");
@@ -339,7 +339,7 @@ fn validate_finds_tampered_files_and_missing_images() {
     (entry.sha256, entry.bytes, entry.rows) = (pdd::convert::write::sha256_hex(&bytes), bytes.len() as u64, signal_rows);
     manifest.counts.frames = manifest.counts.frames - old_rows + signal_rows;
     std::fs::write(ds2.join("manifest.json"), serde_json::to_vec_pretty(&manifest).unwrap()).unwrap();
-    let found = convert::validate::run(&ds2).unwrap().diagnostics;
+    let found = convert::validate::run(&ds2, None).unwrap().diagnostics;
     assert!(found.iter().any(|d| d.path == frames_rel && d.reason.contains("columns differ from the frames schema")), "{found:#?}");
 }
 
@@ -436,7 +436,7 @@ fn image_modes_store_sizes_thumbnails_and_jpeg_bytes() {
     }
     let manifest: Manifest = serde_json::from_slice(&std::fs::read(ds.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest.image_mode, convert::ImageMode::Thumbnails);
-    assert_eq!(convert::validate::run(&ds).unwrap().diagnostics, vec![]);
+    assert_eq!(convert::validate::run(&ds, None).unwrap().diagnostics, vec![]);
 
     // embed: the original bytes.
     let ds = tmp.path().join("embed");
@@ -656,14 +656,14 @@ fn validate_uses_each_routes_frame_rate() {
     let ds = tmp.path().join("ds");
     let report = convert(&raw, &ds);
     assert_eq!(report.counts.diagnostics, 0);
-    assert_eq!(convert::validate::run(&ds).unwrap().diagnostics, vec![]);
+    assert_eq!(convert::validate::run(&ds, None).unwrap().diagnostics, vec![]);
     // A frame off its 10 Hz grid is found.
     let mut v: Value = serde_json::from_slice(&std::fs::read(route.join("anno/0004.json")).unwrap()).unwrap();
     v["timestamp"] = 0.47.into();
     write_json(&route.join("anno/0004.json"), &v);
     let ds2 = tmp.path().join("ds2");
     convert(&raw, &ds2);
-    let found = convert::validate::run(&ds2).unwrap().diagnostics;
+    let found = convert::validate::run(&ds2, None).unwrap().diagnostics;
     assert!(found.iter().any(|d| d.frame == Some(4) && d.field.as_deref() == Some("timestamp_s") && d.reason.contains("10 Hz")), "{found:#?}");
 }
 

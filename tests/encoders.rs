@@ -55,6 +55,7 @@ fn params(out: &str, cfg: EncoderConfig) -> TrainParams {
         resume: false,
         stop_after: None,
         force: true,
+        source_root: None,
     }
 }
 
@@ -141,12 +142,12 @@ fn retrieval_beats_chance_and_training_is_deterministic_and_resumable() {
     assert!(encoders::run_train(&d, &hidden(), &mut |_| {}).unwrap_err().to_string().contains("splits"));
 
     // eval recomputes the last epoch's metrics from the saved model.
-    let e = encoders::run_eval(&a.out, &fixture().dataset).unwrap();
+    let e = encoders::run_eval(&a.out, &fixture().dataset, None).unwrap();
     assert_eq!(e.heldout.as_ref().unwrap().top1, h.top1);
     // embed: every driver, OOD included, from the saved model; z_b per window on request.
     let emb = fixture().dir.path().join("emb");
     let r = encoders::run_embed(
-        &EmbedParams { model: a.out.clone(), dataset: fixture().dataset.clone(), out: emb.clone(), windows: true, force: true },
+        &EmbedParams { model: a.out.clone(), dataset: fixture().dataset.clone(), out: emb.clone(), windows: true, force: true, source_root: None },
         &hidden(),
     )
     .unwrap();
@@ -283,7 +284,7 @@ fn the_image_input_trains_on_thumbnails() {
     assert!(r.finished && r.missing_images == 0);
     let loaded = encoders::load_model(&p.out).unwrap();
     assert!(loaded.model.weights.vars.keys().any(|k| k.starts_with("route.cnn.")));
-    let e = encoders::run_eval(&p.out, &fixture().dataset).unwrap();
+    let e = encoders::run_eval(&p.out, &fixture().dataset, None).unwrap();
     assert_eq!(e.heldout, r.history[0].heldout);
 }
 
@@ -476,7 +477,7 @@ fn a_tiny_pretrained_bert_loads_matches_a_reference_forward_and_trains_frozen_or
         let saved = candle_core::safetensors::load(p.out.join("model.safetensors"), &dev).unwrap();
         let after = saved[word].flatten_all().unwrap().to_vec1::<f32>().unwrap();
         assert_eq!(after == values["embeddings.word_embeddings.weight"], !fine_tune, "fine_tune {fine_tune}");
-        let e = encoders::run_eval(&p.out, &f.dataset).unwrap();
+        let e = encoders::run_eval(&p.out, &f.dataset, None).unwrap();
         assert_eq!(e.heldout, r.history[0].heldout, "reloaded pretrained model, fine_tune {fine_tune}");
     }
 }

@@ -44,9 +44,14 @@ fn fixture() -> &'static Fixture {
             resume: false,
             stop_after: None,
             force: false,
+            source_root: None,
         };
         encoders::run_train(&tp, &hidden(), &mut |_| {}).unwrap();
-        encoders::run_embed(&EmbedParams { model: d("enc"), dataset: d("ds"), out: d("emb"), windows: false, force: false }, &hidden()).unwrap();
+        encoders::run_embed(
+            &EmbedParams { model: d("enc"), dataset: d("ds"), out: d("emb"), windows: false, force: false, source_root: None },
+            &hidden(),
+        )
+        .unwrap();
         stats::run(&StatsParams { dataset: d("ds"), out: d("stats"), ..StatsParams::default() }, &hidden()).unwrap();
         augment::run(
             &AugmentParams {
@@ -84,6 +89,7 @@ fn params(out: &str, config: PolicyConfig) -> TrainParams {
         resume: false,
         stop_after: None,
         force: true,
+        source_root: None,
     }
 }
 
@@ -257,6 +263,14 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     let r = pdd::policy::eval::run(&ep, &hidden()).unwrap();
     let names: Vec<&str> = r.sources.iter().map(|s| s.source.as_str()).collect();
     assert_eq!(names, ["expert", "own-model", "base", "dmw/none", "dmw/aggressive"]);
+    // Its roll-out datasets record where their sources are once EVAL.partial is renamed.
+    let rollouts = pdd::policy::eval::rollout_datasets(&ep.out).unwrap();
+    assert!(!rollouts.is_empty());
+    for n in rollouts {
+        let m = pdd::dataset::Dataset::open(&n.dataset).unwrap().manifest;
+        assert!(m.source_root.starts_with(&*ep.out.canonicalize().unwrap().to_string_lossy()), "{}", m.source_root);
+        assert!(!m.source_root.contains(".partial") && m.source_root_relative.as_deref() == Some("../raw"), "{m:?}");
+    }
     assert_eq!(r.sources.iter().map(|s| s.episodes).collect::<Vec<_>>(), [splits.test_routes.len(); 5]);
 }
 

@@ -187,26 +187,30 @@ fn replaying_the_logged_controls_reproduces_the_logged_trajectory() {
 }
 
 #[test]
-fn a_dataset_opened_from_another_directory_finds_its_relative_source() {
-    // Convert records the source as given; a relative one (convert ran in `dir`) must still
-    // lead to the raw folder, its images and synth's ground truth from here.
+fn a_dataset_converted_before_absolute_paths_still_finds_its_relative_source() {
+    // Older manifests record the source as convert was given it, relative to where it ran,
+    // and hold no copy of synth's ground truth: the source is still found from the dataset's
+    // parent folders, and so is the truth.
     let dir = tempfile::tempdir().unwrap();
     let raw = make_raw(dir.path(), 1);
     let ds_dir = dir.path().join("runs").join("ds");
     convert::run(&ConvertParams { raw: raw.clone(), out: ds_dir.clone(), ..ConvertParams::default() }, &hidden()).unwrap();
+    std::fs::remove_file(ds_dir.join(pdd::synth::TRUTH_FILE)).unwrap();
     let manifest = ds_dir.join("manifest.json");
     let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
     m["source_root"] = "raw".into();
+    m.as_object_mut().unwrap().remove("source_root_relative");
     std::fs::write(&manifest, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
     assert!(!std::path::Path::new("raw").exists(), "the test needs a working directory without ./raw");
     let ds = Dataset::open(&ds_dir).unwrap();
-    assert_eq!(ds.source_root().canonicalize().unwrap(), raw.canonicalize().unwrap());
+    assert_eq!(ds.source_root("a test").unwrap().canonicalize().unwrap(), raw.canonicalize().unwrap());
     assert!(pdd::sim::synthetic::SyntheticSource::of(&ds).unwrap().is_some(), "synth_truth.json not found through the relative source");
-    // A relative source that exists nowhere stays as recorded.
+    // A relative source that exists nowhere: an error naming where it looked, and no truth.
     m["source_root"] = "no-such-raw-folder".into();
     std::fs::write(&manifest, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
     let ds = Dataset::open(&ds_dir).unwrap();
-    assert_eq!(ds.source_root(), std::path::PathBuf::from("no-such-raw-folder"));
+    let err = ds.source_root("a test").unwrap_err().to_string();
+    assert!(err.contains("no-such-raw-folder") && err.contains("--source-root"), "{err}");
     assert!(pdd::sim::synthetic::SyntheticSource::of(&ds).unwrap().is_none());
 }
 

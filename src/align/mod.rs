@@ -66,7 +66,8 @@ pub fn run(p: &AlignParams, progress: &indicatif::ProgressBar) -> Result<AlignRe
         } else {
             let out = staging.tmp.join("rollouts-dataset");
             let config = convert::ConvertConfig { source: p.config.rollout_source, ..convert::ConvertConfig::default() };
-            let cp = ConvertParams { raw: r.clone(), out: out.clone(), config, ..ConvertParams::default() };
+            let relocation = Some((staging.tmp.clone(), p.out.clone()));
+            let cp = ConvertParams { raw: r.clone(), out: out.clone(), config, relocation, ..ConvertParams::default() };
             convert::run(&cp, &indicatif::ProgressBar::hidden())?;
             out
         };

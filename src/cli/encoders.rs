@@ -67,6 +67,8 @@ struct TrainArgs {
     /// Replace the output folder if it exists.
     #[arg(long)]
     force: bool,
+    #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
+    source_root: Option<PathBuf>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -78,6 +80,8 @@ struct EvalArgs {
     model: PathBuf,
     /// A converted dataset.
     dataset: PathBuf,
+    #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
+    source_root: Option<PathBuf>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -98,6 +102,8 @@ struct EmbedArgs {
     /// Replace the output folder if it exists.
     #[arg(long)]
     force: bool,
+    #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
+    source_root: Option<PathBuf>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -132,8 +138,16 @@ fn train(a: TrainArgs) -> Result<i32> {
         anyhow::ensure!(config.text.pretrained.is_some(), "--backbone needs a pretrained backbone (--pretrained DIR or text.pretrained)");
         config.text.fine_tune = matches!(b, Backbone::FineTune);
     }
-    let p =
-        TrainParams { dataset: a.dataset, out: a.out.clone(), config, splits: a.splits, resume: a.resume, stop_after: a.stop_after, force: a.force };
+    let p = TrainParams {
+        dataset: a.dataset,
+        out: a.out.clone(),
+        config,
+        splits: a.splits,
+        resume: a.resume,
+        stop_after: a.stop_after,
+        force: a.force,
+        source_root: a.source_root,
+    };
     let bar = progress_bar(!a.json, "encoders");
     let json = a.json;
     let mut on_epoch = |m: &encoders::EpochMetrics| {
@@ -170,7 +184,7 @@ fn train(a: TrainArgs) -> Result<i32> {
 }
 
 fn eval(a: EvalArgs) -> Result<i32> {
-    let r = encoders::run_eval(&a.model, &a.dataset).context("encoders eval")?;
+    let r = encoders::run_eval(&a.model, &a.dataset, a.source_root.as_deref()).context("encoders eval")?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
@@ -187,7 +201,7 @@ fn eval(a: EvalArgs) -> Result<i32> {
 }
 
 fn embed(a: EmbedArgs) -> Result<i32> {
-    let p = EmbedParams { model: a.model, dataset: a.dataset, out: a.out, windows: a.windows, force: a.force };
+    let p = EmbedParams { model: a.model, dataset: a.dataset, out: a.out, windows: a.windows, force: a.force, source_root: a.source_root };
     let r = encoders::run_embed(&p, &progress_bar(!a.json, "embed")).context("encoders embed")?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);

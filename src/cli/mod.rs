@@ -85,6 +85,8 @@ struct ValidateArgs {
     /// A raw PDD root, a converted dataset folder, or an artifact folder (with artifact.json:
     /// checked for leakage of test routes and out-of-distribution drivers).
     dir: PathBuf,
+    #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
+    source_root: Option<PathBuf>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -223,7 +225,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<i32> {
     if a.dir.join(pdd::dataset::artifact::ARTIFACT_FILE).exists() {
         return eval::validate_artifact_cmd(&a.dir, a.json);
     }
-    let report = pdd::convert::validate::run(&a.dir)?;
+    let report = pdd::convert::validate::run(&a.dir, a.source_root.as_deref())?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -82,6 +82,8 @@ struct EvalArgs {
     /// Replace the output folder if it exists.
     #[arg(long)]
     force: bool,
+    #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
+    source_root: Option<PathBuf>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -121,6 +123,8 @@ struct TrainArgs {
     /// Replace the output folder if it exists.
     #[arg(long)]
     force: bool,
+    #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
+    source_root: Option<PathBuf>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -179,6 +183,7 @@ fn eval(a: EvalArgs) -> Result<i32> {
         clusters: a.clusters,
         out: a.out.clone(),
         force: a.force,
+        source_root: a.source_root,
         ..policy::eval::EvalParams::default()
     };
     let c = &mut p.config;
@@ -274,6 +279,7 @@ fn train(a: TrainArgs) -> Result<i32> {
         resume: a.resume,
         stop_after: a.stop_after,
         force: a.force,
+        source_root: a.source_root,
     };
     let bar = progress_bar(!a.json, "policy");
     let report = policy::run_train(&p, &bar).context("policy train")?;

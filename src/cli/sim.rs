@@ -51,6 +51,8 @@ pub struct SimArgs {
     /// Write the episode (metrics, infractions and the per-frame trace) as JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
+    #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
+    source_root: Option<PathBuf>,
     /// Print the episode summary as JSON.
     #[arg(long)]
     json: bool,
@@ -71,6 +73,7 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
         style: a.style,
         directness: a.directness,
         sim: pdd::sim::SimParams::default(),
+        source_root: a.source_root,
     };
     let r = drive::run(&p)?;
     let episode = &r.episode;

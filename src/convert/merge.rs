@@ -87,6 +87,11 @@ pub fn run(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeReport, C
     }
     std::fs::copy(manifests[0].0.join("drivers.parquet"), tmp.join("drivers.parquet")).map_err(ConvertError::io(&tmp))?;
     files.push(drivers);
+    if let Some(truth) = first.files.iter().find(|f| f.path == crate::raw::SYNTH_TRUTH_FILE) {
+        let from = manifests[0].0.join(&truth.path);
+        std::fs::copy(&from, tmp.join(&truth.path)).map_err(ConvertError::io(&from))?;
+        files.push(truth.clone());
+    }
 
     // routes.parquet in route order, as a single run writes it.
     let schema = routes[0].schema();
@@ -104,7 +109,9 @@ pub fn run(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeReport, C
     diags.dedup();
     counts.rejected_frames = diags.iter().filter(|d| d.action == super::Action::FrameRejected).count() as u64;
     counts.diagnostics = diags.len() as u64;
-    let head = Manifest { counts: counts.clone(), files: Vec::new(), shard: None, ..first.clone() };
+    // The source as seen from the merged dataset's folder (each shard recorded its own).
+    let (source_root, source_root_relative) = super::source_root::record(Path::new(&first.source_root), out, None);
+    let head = Manifest { counts: counts.clone(), files: Vec::new(), shard: None, source_root, source_root_relative, ..first.clone() };
     finish_dataset(&tmp, &diags, files, head)?;
     staging.finish()?;
     Ok(MergeReport { out: out.to_path_buf(), shards: manifests.len(), counts })

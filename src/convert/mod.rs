@@ -22,6 +22,7 @@ pub mod progress;
 pub mod read;
 pub mod release;
 pub mod source_file;
+pub mod source_root;
 pub mod validate;
 pub mod write;
 
@@ -61,7 +62,12 @@ pub struct Manifest {
     pub format: String,
     pub schema_version: u32,
     pub pdd_version: String,
+    /// The folder convert read, absolute (see [`source_root`]).
     pub source_root: String,
+    /// The same folder relative to the dataset's own, where both sit under one named parent
+    /// and that is shorter; a dataset moved with its raw folder finds it through this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source_root_relative: Option<String>,
     pub source_kind: String,
     pub image_mode: ImageMode,
     pub counts: Counts,
@@ -142,6 +148,13 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         counts.signals += signals;
     }
     let driver_ids = write_drivers(params, &tmp, driver_ids, &mut diags, &mut files)?;
+    // A synthetic PDD's ground truth travels with the dataset: the synthetic world and its
+    // re-rendered camera then never need the source folder.
+    let truth = root.join(crate::raw::SYNTH_TRUTH_FILE);
+    if truth.is_file() {
+        let bytes = std::fs::read(&truth).map_err(ConvertError::io(&truth))?;
+        files.push(write::write_atomic(&tmp, crate::raw::SYNTH_TRUTH_FILE, &bytes, 0)?);
+    }
     let batch = columns::routes_batch(&route_rows).map_err(|cause| ConvertError::Arrow { table: "routes", cause })?;
     files.push(write::write_parquet(&tmp, "routes.parquet", &batch)?);
 
@@ -158,11 +171,13 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     }
     remove_leftovers(&tmp, &files)?;
     let summary = diagnostics::summary(&diags);
+    let (source_root, source_root_relative) = source_root::record(root, &params.out, params.relocation.as_ref());
     let head = Manifest {
         format: DATASET_FORMAT.into(),
         schema_version: SCHEMA_VERSION,
         pdd_version: env!("CARGO_PKG_VERSION").into(),
-        source_root: root.display().to_string(),
+        source_root,
+        source_root_relative,
         source_kind: c.source.as_str().into(),
         image_mode: c.images,
         counts: counts.clone(),

@@ -121,6 +121,11 @@ pub struct ConvertParams {
     #[arg(skip)]
     #[doc(hidden)]
     pub interrupt_after_routes: Option<usize>,
+    /// For a stage that converts inside its own staging folder and then renames it:
+    /// (staging folder, final folder); the source root is recorded as it will be found.
+    #[serde(skip)]
+    #[arg(skip)]
+    pub relocation: Option<super::source_root::Relocation>,
     #[serde(flatten)]
     #[command(flatten)]
     pub config: ConvertConfig,
@@ -136,6 +141,7 @@ impl Default for ConvertParams {
             force: false,
             shard: None,
             interrupt_after_routes: None,
+            relocation: None,
             config: ConvertConfig::default(),
         }
     }

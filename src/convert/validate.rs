@@ -22,10 +22,11 @@ pub struct ValidateReport {
     pub diagnostics: Vec<Diagnostic>,
 }
 
-/// Validates a raw root or a converted dataset, whichever `dir` is.
-pub fn run(dir: &Path) -> Result<ValidateReport, ConvertError> {
+/// Validates a raw root or a converted dataset, whichever `dir` is; a dataset's images are
+/// looked for in its source folder (`source_root` where given, see [`super::source_root`]).
+pub fn run(dir: &Path, source_root: Option<&Path>) -> Result<ValidateReport, ConvertError> {
     if dir.join("manifest.json").is_file() {
-        validate_dataset(dir)
+        validate_dataset(dir, source_root)
     } else if dir.join("routes").is_dir() {
         validate_raw(dir)
     } else {
@@ -72,7 +73,7 @@ fn column<'a, T: 'static>(batch: &'a arrow::record_batch::RecordBatch, name: &st
     batch.column_by_name(name).and_then(|c| c.as_any().downcast_ref::<T>())
 }
 
-fn validate_dataset(dir: &Path) -> Result<ValidateReport, ConvertError> {
+fn validate_dataset(dir: &Path, given_source: Option<&Path>) -> Result<ValidateReport, ConvertError> {
     let bytes = std::fs::read(dir.join("manifest.json")).map_err(ConvertError::io(dir.join("manifest.json")))?;
     let mut diags = Vec::new();
     let manifest: Manifest = match serde_json::from_slice(&bytes) {
@@ -85,9 +86,21 @@ fn validate_dataset(dir: &Path) -> Result<ValidateReport, ConvertError> {
     if manifest.format != DATASET_FORMAT {
         diags.push(Diagnostic::new("manifest.json", None, Some("format"), format!("unknown format `{}`", manifest.format), Action::Kept));
     }
-    let raw_root = Path::new(&manifest.source_root);
+    // The source images are checked where the dataset refers to them (`--images ref`), and
+    // where a dataset that holds its own images still finds its source.
+    let raw_root = match super::source_root::resolve(&manifest, dir, given_source) {
+        Ok(root) => Some(root),
+        Err(tried) => {
+            if manifest.image_mode == super::ImageMode::Ref {
+                let tried: Vec<String> = tried.iter().map(ToString::to_string).collect();
+                let reason = format!("the source folder is not found (tried {}); image paths not checked: pass --source-root", tried.join("; "));
+                diags.push(Diagnostic::new("manifest.json", None, Some("source_root"), reason, Action::Kept));
+            }
+            None
+        }
+    };
     let route_fps = route_frame_rates(dir);
-    let results: Vec<(u64, Vec<Diagnostic>)> = manifest.files.par_iter().map(|f| check_file(dir, f, raw_root, &route_fps)).collect();
+    let results: Vec<(u64, Vec<Diagnostic>)> = manifest.files.par_iter().map(|f| check_file(dir, f, raw_root.as_deref(), &route_fps)).collect();
     let mut frames = 0;
     for (n, d) in results {
         frames += n;
@@ -127,7 +140,12 @@ fn route_frame_rates(dir: &Path) -> std::collections::BTreeMap<String, f64> {
 
 /// One file of the manifest: present, its checksum, and for a Parquet table its schema and
 /// row count, and for a frames partition its frames ([`check_frames`]): (frame rows, findings).
-fn check_file(dir: &Path, f: &write::FileEntry, raw_root: &Path, route_fps: &std::collections::BTreeMap<String, f64>) -> (u64, Vec<Diagnostic>) {
+fn check_file(
+    dir: &Path,
+    f: &write::FileEntry,
+    raw_root: Option<&Path>,
+    route_fps: &std::collections::BTreeMap<String, f64>,
+) -> (u64, Vec<Diagnostic>) {
     let mut out = Vec::new();
     let note = |reason: String| Diagnostic::new(&f.path, None, None, reason, Action::Kept);
     let Ok(data) = std::fs::read(dir.join(&f.path)) else {
@@ -174,7 +192,7 @@ fn check_file(dir: &Path, f: &write::FileEntry, raw_root: &Path, route_fps: &std
 
 /// The frames of one route partition: numbers increasing without gaps, timestamps on the
 /// frame-rate grid, every referenced image present.
-fn check_frames(path: &str, batches: &[arrow::record_batch::RecordBatch], fps: f64, raw_root: &Path, out: &mut Vec<Diagnostic>) {
+fn check_frames(path: &str, batches: &[arrow::record_batch::RecordBatch], fps: f64, raw_root: Option<&Path>, out: &mut Vec<Diagnostic>) {
     let mut prev: Option<(i64, f64)> = None;
     for b in batches {
         let (Some(frame), Some(ts), Some(img)) =
@@ -197,7 +215,7 @@ fn check_frames(path: &str, batches: &[arrow::record_batch::RecordBatch], fps: f
                     out.push(Diagnostic::new(path, Some(n), Some("timestamp_s"), reason, Action::Kept));
                 }
             }
-            if img.is_valid(i) && !raw_root.join(img.value(i)).is_file() {
+            if img.is_valid(i) && raw_root.is_some_and(|root| !root.join(img.value(i)).is_file()) {
                 out.push(Diagnostic::new(path, Some(n), Some("image_path"), format!("image {} does not exist", img.value(i)), Action::Kept));
             }
             prev = Some((n, t));

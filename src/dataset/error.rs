@@ -14,6 +14,13 @@ pub enum DatasetError {
     /// A table or artifact that is there but not as its reader expects it.
     #[error("{path}: {reason}")]
     Data { path: PathBuf, reason: String },
+    /// A stage that reads the source files (images, ...) could not find the source folder.
+    #[error(
+        "{dataset}: {stage} needs the files `pdd convert` read ({why}), but none of these is a folder: {tried}. \
+         Pass --source-root DIR (or set PDD_SOURCE_ROOT) to where that folder is now, or convert with \
+         --images embed so that the dataset holds its images"
+    )]
+    SourceNotFound { dataset: PathBuf, stage: String, why: String, tried: String },
     #[error(transparent)]
     Common(#[from] CommonError),
 }

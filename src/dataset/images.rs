@@ -27,10 +27,11 @@ pub fn thumbnails(
 ) -> Result<(Vec<u8>, usize), DatasetError> {
     let (w, h) = (size[0] as u32, size[1] as u32);
     let px = size[0] * size[1] * 3;
-    let source_root = ds.source_root();
-    let table = match ds.manifest.image_mode {
-        ImageMode::Thumbnails | ImageMode::Embed => Some(images_table(ds, driver, route)?),
-        ImageMode::Ref => None,
+    let (table, source_root) = match ds.manifest.image_mode {
+        ImageMode::Thumbnails | ImageMode::Embed => (Some(images_table(ds, driver, route)?), None),
+        // Frames without an image path (a recording without a camera) need no source.
+        ImageMode::Ref if paths.iter().all(Option::is_none) => (None, None),
+        ImageMode::Ref => (None, Some(ds.source_root("the image input reads the camera frames of an `--images ref` dataset from the source JPEGs")?)),
     };
     let mut thumbs = vec![0u8; frames.len() * px];
     let mut missing = 0;
@@ -40,7 +41,11 @@ pub fn thumbnails(
                 Image::Rgb(bytes, sw, sh) => Some(resize_box(bytes, *sw, *sh, w, h)),
                 Image::Jpeg(bytes) => thumbnail(bytes, w, h).ok(),
             }),
-            None => paths[k].as_ref().and_then(|p| std::fs::read(source_root.join(p)).ok()).and_then(|b| thumbnail(&b, w, h).ok()),
+            None => paths[k]
+                .as_ref()
+                .zip(source_root.as_ref())
+                .and_then(|(p, root)| std::fs::read(root.join(p)).ok())
+                .and_then(|b| thumbnail(&b, w, h).ok()),
         };
         match thumb {
             Some(t) if t.len() == px => thumbs[k * px..(k + 1) * px].copy_from_slice(&t),

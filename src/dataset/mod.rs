@@ -42,6 +42,10 @@ pub fn keys() -> [polars::prelude::Expr; 2] {
 pub struct Dataset {
     pub root: PathBuf,
     pub manifest: Manifest,
+    /// The stage reading it, named in its errors.
+    pub stage: &'static str,
+    /// `--source-root`: where the source folder is now, when the user says.
+    pub source_override: Option<PathBuf>,
 }
 
 impl Dataset {
@@ -67,21 +71,42 @@ impl Dataset {
         if manifest.counts.frames == 0 {
             return Err(DatasetError::NotADataset { path, reason: "the dataset has no frames".into() });
         }
-        Ok(Dataset { root: root.to_path_buf(), manifest })
+        Ok(Dataset { root: root.to_path_buf(), manifest, stage: "this stage", source_override: None })
     }
 
-    /// The folder the dataset was converted from (image paths are relative to it). The
-    /// manifest records it as `pdd convert` was given it; a relative path that does not
-    /// exist from the current directory is looked up from the dataset's own ancestors
-    /// instead (convert ran in one of them), so a dataset opened from elsewhere still finds
-    /// its images and, on a synthetic PDD, its `synth_truth.json`.
-    pub fn source_root(&self) -> PathBuf {
-        let recorded = PathBuf::from(&self.manifest.source_root);
-        if recorded.is_absolute() || recorded.exists() {
-            return recorded;
+    /// Names the stage that opened the dataset (for its errors) and the source folder the
+    /// user gave it (`--source-root`), which then wins over the recorded one.
+    pub fn for_stage(mut self, stage: &'static str, source_root: Option<PathBuf>) -> Self {
+        self.stage = stage;
+        self.source_override = source_root;
+        self
+    }
+
+    /// The folder the dataset was converted from (image paths are relative to it), found as
+    /// [`crate::convert::source_root`] says; `why` says what the stage needs it for, for the
+    /// error that names every folder tried when none is there. Only stages that read source
+    /// files call this: the rest work on a dataset whose source is gone.
+    pub fn source_root(&self, why: &str) -> Result<PathBuf, DatasetError> {
+        crate::convert::source_root::resolve(&self.manifest, &self.root, self.source_override.as_deref()).map_err(|tried| {
+            DatasetError::SourceNotFound {
+                dataset: self.root.clone(),
+                stage: self.stage.to_string(),
+                why: why.to_string(),
+                tried: tried.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "),
+            }
+        })
+    }
+
+    /// A synthetic PDD's ground truth (`synth_truth.json`): the dataset's own copy, or in a
+    /// dataset converted before convert copied it, the source folder's when that is found.
+    /// None on recorded data.
+    pub fn synth_truth(&self) -> Option<PathBuf> {
+        let own = self.root.join(crate::raw::SYNTH_TRUTH_FILE);
+        if own.is_file() {
+            return Some(own);
         }
-        let root = std::path::absolute(&self.root).unwrap_or_else(|_| self.root.clone());
-        root.ancestors().skip(1).map(|a| a.join(&recorded)).find(|p| p.is_dir()).unwrap_or(recorded)
+        let source = crate::convert::source_root::resolve(&self.manifest, &self.root, self.source_override.as_deref()).ok()?;
+        Some(source.join(crate::raw::SYNTH_TRUTH_FILE)).filter(|p| p.is_file())
     }
 
     /// The file of `table`'s partition of one route.

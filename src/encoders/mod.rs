@@ -109,7 +109,7 @@ fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, name: &str) -> Result<T
 /// `on_epoch` sees each epoch's metrics as soon as they are computed.
 pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &mut dyn FnMut(&EpochMetrics)) -> Result<TrainReport, EncodersError> {
     p.config.check()?;
-    let ds = Dataset::open(&p.dataset)?;
+    let ds = Dataset::open(&p.dataset)?.for_stage("pdd encoders train", p.source_root.clone());
     let resume = if p.resume { Resume::Required { marker: files::STATE } } else { Resume::No };
     let staging = Staging::start(&p.out, p.force, resume)?;
     let dir = staging.tmp.clone();
@@ -267,10 +267,11 @@ pub struct EvalReport {
     pub ood: Option<Retrieval>,
 }
 
-/// `pdd encoders eval MODEL_DIR DATASET`: retrieval on the model's split.
-pub fn run_eval(model_dir: &Path, dataset: &Path) -> Result<EvalReport, EncodersError> {
+/// `pdd encoders eval MODEL_DIR DATASET`: retrieval on the model's split (`source_root`:
+/// where the dataset's source folder is now, when it moved).
+pub fn run_eval(model_dir: &Path, dataset: &Path, source_root: Option<&Path>) -> Result<EvalReport, EncodersError> {
     let l = load_model(model_dir)?;
-    let ds = Dataset::open(dataset)?;
+    let ds = Dataset::open(dataset)?.for_stage("pdd encoders eval", source_root.map(Path::to_path_buf));
     let corpus = Corpus::load(&ds, &batch::Profiles::read(&ds)?, &l.splits, &l.config, &l.tokenizer, Some(l.norm.clone()))?;
     let (heldout, ood) = evaluate::both(&l.model, &corpus, &l.config)?;
     Ok(EvalReport { model: model_dir.into(), dataset: dataset.into(), heldout, ood })
@@ -290,7 +291,7 @@ pub struct EmbedReport {
 pub fn run_embed(p: &EmbedParams, progress: &indicatif::ProgressBar) -> Result<EmbedReport, EncodersError> {
     crate::staging::refuse_existing(&p.out, p.force)?;
     let l = load_model(&p.model)?;
-    let ds = Dataset::open(&p.dataset)?;
+    let ds = Dataset::open(&p.dataset)?.for_stage("pdd encoders embed", p.source_root.clone());
     let staging = Staging::start(&p.out, p.force, Resume::No)?;
     progress.set_message("embedding");
     let result = output::embed(&l, &ds, &staging.tmp, p.windows);

@@ -278,6 +278,9 @@ pub struct TrainParams {
     /// Train at most this many epochs now and leave `MODEL_DIR.partial` for `--resume`.
     pub stop_after: Option<usize>,
     pub force: bool,
+    /// Where the dataset's source folder is now, when it moved (`--source-root`; see
+    /// [`crate::convert::source_root`]).
+    pub source_root: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone)]
@@ -288,6 +291,9 @@ pub struct EmbedParams {
     /// Also z_b of every window (at the evaluation stride) of every driver.
     pub windows: bool,
     pub force: bool,
+    /// Where the dataset's source folder is now, when it moved (`--source-root`; see
+    /// [`crate::convert::source_root`]).
+    pub source_root: Option<PathBuf>,
 }
 
 #[cfg(test)]

@@ -114,7 +114,7 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     let c = &p.config;
     c.check()?;
     crate::staging::refuse_existing(&p.out, p.force)?;
-    let ds = Dataset::open(&p.dataset)?;
+    let ds = Dataset::open(&p.dataset)?.for_stage("pdd export", p.source_root.clone());
     let splits_bytes = std::fs::read(&p.splits).map_err(io_at(&p.splits))?;
     let splits = Splits::read(&p.splits)?;
     let image_source = image_source(c.images, ds.manifest.image_mode)?;
@@ -203,10 +203,14 @@ fn write_split(
             Sink::Parquet(hf_parquet::ParquetSink::new(x.dir.to_path_buf(), split, c.shard_size_bytes, c.images == ExportImages::Jpeg))
         }
     };
-    let source_root = x.ds.source_root();
+    let source_root = match x.image_source {
+        source::ImageSource::SourceJpeg => Some(x.ds.source_root("`--images jpeg` copies the original JPEGs of an `--images ref` dataset")?),
+        _ => None,
+    };
     let (mut n_samples, mut thumb_size) = (0u64, None);
     for (chunk_no, chunk) in pairs.chunks(c.buffer_routes).enumerate() {
-        let loaded: Vec<RouteData> = chunk.iter().map(|(d, r)| source::load(x.ds, &source_root, d, r, x.image_source)).collect::<Result<_, _>>()?;
+        let loaded: Vec<RouteData> =
+            chunk.iter().map(|(d, r)| source::load(x.ds, source_root.as_deref(), d, r, x.image_source)).collect::<Result<_, _>>()?;
         let mut windows: Vec<(usize, usize)> = Vec::new();
         for (i, rd) in loaded.iter().enumerate() {
             let mut s = 0;

@@ -112,6 +112,8 @@ pub struct ExportParams {
     /// Replace the output folder if it exists.
     #[arg(long)]
     pub force: bool,
+    #[arg(long, value_name = "DIR", help = crate::convert::source_root::HELP)]
+    pub source_root: Option<PathBuf>,
     #[serde(flatten)]
     #[command(flatten)]
     pub config: ExportConfig,
@@ -125,6 +127,7 @@ impl Default for ExportParams {
             out: PathBuf::from("pdd-shards"),
             embeddings: None,
             augment: None,
+            source_root: None,
             force: false,
             config: ExportConfig::default(),
         }

@@ -32,8 +32,9 @@ pub enum ImageSource {
     Thumbnails,
 }
 
-/// Route `d`/`r` of `ds` (image paths relative to `source_root`), images as `images` says.
-pub fn load(ds: &Dataset, source_root: &Path, d: &str, r: &str, images: ImageSource) -> Result<RouteData, ExportError> {
+/// Route `d`/`r` of `ds` (image paths relative to `source_root`, which [`ImageSource::SourceJpeg`]
+/// needs), images as `images` says.
+pub fn load(ds: &Dataset, source_root: Option<&Path>, d: &str, r: &str, images: ImageSource) -> Result<RouteData, ExportError> {
     let path = ds.partition_path("frames", d, r);
     let missing = |what: &str, path: &Path| ExportError::Data { path: path.to_path_buf(), reason: format!("no {what} for this route") };
     let f = ds.route_table("frames", d, r)?.ok_or_else(|| missing("frames", &path))?;
@@ -50,6 +51,7 @@ pub fn load(ds: &Dataset, source_root: &Path, d: &str, r: &str, images: ImageSou
     }
     let (images, thumb_size) = match images {
         ImageSource::SourceJpeg => {
+            let source_root = source_root.expect("the caller resolves the source root for source JPEGs");
             let paths = opt_str_col(&f, "image_path")?;
             let mut out = Vec::new();
             for (fr, p) in frames.iter().zip(&paths) {

@@ -94,7 +94,7 @@ pub const STAGES: [StageDef; 14] = [
         enabled: always,
         output: "validate",
         run: |x| {
-            let r = convert::validate::run(&x.path("dataset"))?;
+            let r = convert::validate::run(&x.path("dataset"), None)?;
             let dir = x.path("validate");
             std::fs::create_dir_all(&dir).map_err(io_at(&dir))?;
             crate::files::write_json(&dir.join("report.json"), &r)?;
@@ -166,6 +166,7 @@ pub const STAGES: [StageDef; 14] = [
                 resume: false,
                 stop_after: None,
                 force: true,
+                source_root: None,
             };
             let r = encoders::run_train(&p, &hidden(), &mut |_| {})?;
             let last = r.history.last();
@@ -191,6 +192,7 @@ pub const STAGES: [StageDef; 14] = [
                 out: x.path("embeddings"),
                 windows: x.cfg.encoders.embed_windows,
                 force: true,
+                source_root: None,
             };
             let r = encoders::run_embed(&p, &hidden())?;
             Ok(format!("z_p of {} drivers ({} ID, {} OOD)", r.drivers, r.id_drivers, r.ood_drivers))
@@ -233,6 +235,7 @@ pub const STAGES: [StageDef; 14] = [
                 resume: false,
                 stop_after: None,
                 force: true,
+                source_root: None,
             };
             let r = policy::run_train(&p, &hidden())?;
             let dmw = r.variants.iter().find(|v| v.variant == policy::Variant::Dmw).and_then(|v| v.last.as_ref());
@@ -259,6 +262,7 @@ pub const STAGES: [StageDef; 14] = [
                 out: x.path("policy-eval"),
                 force: true,
                 stats: x.cfg.stats.clone(),
+                source_root: None,
                 config: x.cfg.policy_eval.config.clone(),
             };
             let r = policy::eval::run(&p, &hidden())?;
@@ -327,6 +331,7 @@ pub const STAGES: [StageDef; 14] = [
                 embeddings: x.cfg.encoders.enabled.then(|| x.path("embeddings")),
                 augment: (x.cfg.encoders.enabled && x.cfg.augment.enabled).then(|| x.path("augment")),
                 force: true,
+                source_root: None,
                 config: x.cfg.export.config.clone(),
             };
             let r = export::run(&p, &hidden())?;

@@ -79,6 +79,9 @@ pub struct DriveParams {
     /// Which of the style's three instructions: 0 explicit, 1 implicit, 2 very implicit.
     pub directness: usize,
     pub sim: SimParams,
+    /// Where the dataset's source folder is now, when it moved (`--source-root`; see
+    /// [`crate::convert::source_root`]).
+    pub source_root: Option<PathBuf>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -116,7 +119,7 @@ pub fn synthetic_route(ds: &Dataset, world: WorldChoice, route: &str) -> Result<
     match SyntheticSource::of(ds)? {
         Some(src) => Ok(Some(src.route(route)?)),
         None if world == WorldChoice::Synthetic => Err(SimError::Data {
-            path: ds.source_root().join(crate::synth::TRUTH_FILE),
+            path: ds.root.join(crate::synth::TRUTH_FILE),
             reason: "the synthetic world needs a dataset converted from `pdd synth` (its ground truth is missing)".into(),
         }),
         None => Ok(None),
@@ -138,7 +141,7 @@ fn world_of<'a>(
 
 pub fn run(p: &DriveParams) -> Result<DriveReport, DriveError> {
     p.sim.check()?;
-    let ds = Dataset::open(&p.dataset)?;
+    let ds = Dataset::open(&p.dataset)?.for_stage("pdd sim", p.source_root.clone());
     let at = |cause: SimError| DriveError::Route { driver: p.driver.clone(), route: p.route.clone(), cause };
     let route = world::load(&ds, &p.driver, &p.route).map_err(at)?;
     let synthetic = synthetic_route(&ds, p.world, &p.route).map_err(at)?;

@@ -151,7 +151,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         Some(path) => RewardTable::read(path)?,
         None => RewardTable::builtin(),
     };
-    let ds = Dataset::open(&p.dataset)?;
+    let ds = Dataset::open(&p.dataset)?.for_stage("pdd policy train", p.source_root.clone());
     let resume = if p.resume { Resume::Required { marker: files::CONFIG } } else { Resume::No };
     let staging = Staging::start(&p.out, p.force, resume)?;
     let dir = staging.tmp.clone();

@@ -361,4 +361,7 @@ pub struct TrainParams {
     /// Run at most this many checkpoints (BC epochs or GRPO chunks) now, leaving OUT.partial.
     pub stop_after: Option<usize>,
     pub force: bool,
+    /// Where the dataset's source folder is now, when it moved (`--source-root`; see
+    /// [`crate::convert::source_root`]).
+    pub source_root: Option<PathBuf>,
 }

@@ -1,7 +1,12 @@
 //! Paths of the raw directory layout:
-//! `profiles/<driver_id>.json`, `routes/<driver_id>/<route_id>/{route.json,rgb/NNNN.jpg,anno/NNNN.json[.gz]}`.
+//! `profiles/<driver_id>.json`, `routes/<driver_id>/<route_id>/{route.json,rgb/NNNN.jpg,anno/NNNN.json[.gz]}`,
+//! and on a synthetic PDD its ground truth, [`SYNTH_TRUTH_FILE`].
 
 use std::path::{Path, PathBuf};
+
+/// The ground-truth file `pdd synth` writes beside `profiles/` and `routes/` (its settings
+/// and each driver's latent style); `pdd convert` copies it into the dataset.
+pub const SYNTH_TRUTH_FILE: &str = "synth_truth.json";
 
 /// A raw PDD root directory.
 #[derive(Debug, Clone)]

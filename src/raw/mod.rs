@@ -14,6 +14,6 @@ pub mod profile;
 pub mod route;
 
 pub use frame::{Actor, ActorTransform, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo, Rotation, StopSign, TrafficLight, Xyz};
-pub use layout::RawLayout;
+pub use layout::{RawLayout, SYNTH_TRUTH_FILE};
 pub use profile::ProfileFile;
 pub use route::{Camera, RouteMeta, HAS_IMAGES_KEY, RAW_FORMAT};

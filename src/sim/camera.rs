@@ -1,5 +1,5 @@
 //! What a policy with the image input sees in the simulator, as a thumbnail of the policy's
-//! size. On a synthetic PDD (the dataset's source root holds `synth_truth.json`) the route's
+//! size. On a synthetic PDD (the dataset holds `synth_truth.json`) the route's
 //! scene is rebuilt from synth's settings and re-rendered from the simulated ego, with the
 //! other actors where the log has them at that time and the lights in their state at that
 //! time, then box-downscaled (convert's thumbnails are DCT-downscaled from the JPEGs). On
@@ -52,8 +52,8 @@ struct Truth {
 impl SynthCamera {
     /// The camera of `route` when the dataset was converted from a synthetic PDD; None otherwise.
     pub fn for_route(ds: &Dataset, route: &LoggedRoute, size: [usize; 2]) -> Result<Option<Self>, SimError> {
-        let path = ds.source_root().join(crate::synth::TRUTH_FILE);
-        let Ok(bytes) = std::fs::read(&path) else { return Ok(None) };
+        let Some(path) = ds.synth_truth() else { return Ok(None) };
+        let bytes = std::fs::read(&path).map_err(|e| SimError::Data { path: path.clone(), reason: e.to_string() })?;
         let truth: Truth = serde_json::from_slice(&bytes).map_err(|e| SimError::Data { path: path.clone(), reason: e.to_string() })?;
         let Some(index) = crate::scenarios::ROUTES.iter().position(|r| r.route_id == route.route) else { return Ok(None) };
         let spec = &crate::scenarios::ROUTES[index];

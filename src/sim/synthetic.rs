@@ -16,7 +16,7 @@ use crate::synth::closed_loop::ClosedLoop;
 use crate::synth::driver::Driver as ModelDriver;
 use crate::synth::scene::{LightState, World};
 use crate::synth::style::Style;
-use crate::synth::{SynthConfig, Truth, TRUTH_FILE};
+use crate::synth::{SynthConfig, Truth};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -33,8 +33,8 @@ impl SyntheticSource {
     /// The ground truth of `ds`'s source, or None when the dataset was not converted from a
     /// synthetic PDD (recorded data).
     pub fn of(ds: &Dataset) -> Result<Option<Self>, SimError> {
-        let truth_path = ds.source_root().join(TRUTH_FILE);
-        let Ok(bytes) = std::fs::read(&truth_path) else { return Ok(None) };
+        let Some(truth_path) = ds.synth_truth() else { return Ok(None) };
+        let bytes = std::fs::read(&truth_path).map_err(|e| SimError::Data { path: truth_path.clone(), reason: e.to_string() })?;
         let truth: Truth = serde_json::from_slice(&bytes).map_err(|e| SimError::Data { path: truth_path.clone(), reason: e.to_string() })?;
         let drivers = truth.drivers.into_iter().map(|d| (d.driver_id, d.style)).collect();
         Ok(Some(SyntheticSource { truth_path, settings: truth.settings, drivers }))

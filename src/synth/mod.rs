@@ -38,7 +38,7 @@ use std::time::Instant;
 use style::Style;
 
 /// Name of the ground-truth file written beside `profiles/` and `routes/`.
-pub const TRUTH_FILE: &str = "synth_truth.json";
+pub use crate::raw::SYNTH_TRUTH_FILE as TRUTH_FILE;
 
 /// What a synth run produced.
 #[derive(Debug, Clone, Serialize)]

@@ -61,7 +61,7 @@ pub fn load_routes(
     };
     if world == WorldChoice::Synthetic && source.is_none() {
         return Err(SimError::Data {
-            path: ds.source_root().join(crate::synth::TRUTH_FILE),
+            path: ds.root.join(crate::synth::TRUTH_FILE),
             reason: "the synthetic world needs a dataset converted from `pdd synth` (its ground truth is missing)".into(),
         });
     }

@@ -203,7 +203,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     let splits = Splits::read(&splits_path)?;
     let clusters = p.clusters.as_deref().map(Clusters::read).transpose()?;
     let views = clusters.as_ref().map_or_else(Vec::new, Clusters::views);
-    let ds = Dataset::open(&p.dataset)?;
+    let ds = Dataset::open(&p.dataset)?.for_stage("pdd policy eval", p.source_root.clone());
     let variants = variants_of(p)?;
     let drivers: Vec<String> = if c.drivers.is_empty() { splits.all_drivers() } else { c.drivers.clone() };
     let z_p = p.embeddings.as_deref().map(crate::dataset::embeddings::read).transpose()?.unwrap_or_default();
@@ -484,8 +484,10 @@ fn convert_rollouts(
     let raw = sdir.join("raw");
     std::fs::create_dir_all(&raw).map_err(io_at(&raw))?;
     episodes::write_rollouts(&raw, x.replayed, eps, tag)?;
-    let cr =
-        convert::run(&ConvertParams { raw: raw.clone(), out: sdir.join("dataset"), ..ConvertParams::default() }, &indicatif::ProgressBar::hidden())?;
+    // Converted inside EVAL.partial, recorded as found once it is renamed to EVAL.
+    let relocation = Some((x.dir.to_path_buf(), x.p.out.clone()));
+    let cp = ConvertParams { raw: raw.clone(), out: sdir.join("dataset"), relocation, ..ConvertParams::default() };
+    let cr = convert::run(&cp, &indicatif::ProgressBar::hidden())?;
     let diagnostics = cr.diagnostics_summary.iter().filter(|(a, _)| **a != convert::diagnostics::Action::DriverIncomplete).map(|(_, n)| n).sum();
     if !x.p.config.keep_raw {
         std::fs::remove_dir_all(&raw).map_err(io_at(&raw))?;

@@ -98,6 +98,10 @@ pub struct EvalParams {
     pub force: bool,
     /// The statistics the roll-outs are measured with (the pipeline's `[stats]`).
     pub stats: StatsConfig,
+    /// Where the dataset's source folder is now, when it moved (`--source-root`; see
+    /// [`crate::convert::source_root`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub source_root: Option<PathBuf>,
     #[serde(flatten)]
     pub config: EvalConfig,
 }
@@ -113,6 +117,7 @@ impl Default for EvalParams {
             out: PathBuf::from("pdd-policy-eval"),
             force: false,
             stats: StatsConfig::default(),
+            source_root: None,
             config: EvalConfig::default(),
         }
     }
