@@ -227,7 +227,7 @@ fn split_cluster_validate_and_align_from_the_command_line() {
     let al = tmp.path().join("al");
     let a = run(&[&os("align-score"), &os("--clusters"), cl.as_os_str(), &os("--out"), al.as_os_str()]);
     assert_eq!(a.status.code(), Some(0), "{}", String::from_utf8_lossy(&a.stderr));
-    assert!(String::from_utf8_lossy(&a.stdout).contains("human replay"));
+    assert!(String::from_utf8_lossy(&a.stdout).contains("human logs"));
     assert!(al.join("align_score.html").exists());
     assert_eq!(
         run(&[

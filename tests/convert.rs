@@ -477,11 +477,10 @@ fn shards_plus_merge_equal_a_single_run() {
     assert!(convert::merge::run(&[single], &tmp.path().join("m3"), false).is_err());
 }
 
-#[test]
-fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
-    let tmp = tempfile::tempdir().unwrap();
-    let raw = make_raw(tmp.path(), 1);
-    let js = raw_frames(&raw, "D01", "R12");
+/// The frames of D01/R12 of a raw PDD as a metric log's steps (the keys DMW's logger writes;
+/// no controls, expert or target points), and the frames.
+fn metric_steps(raw: &std::path::Path) -> (serde_json::Map<String, Value>, Vec<Value>) {
+    let js = raw_frames(raw, "D01", "R12");
     let keep = [
         "location",
         "rotation",
@@ -502,6 +501,14 @@ fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
         let step: serde_json::Map<String, Value> = keep.iter().map(|k| (k.to_string(), j[*k].clone())).collect();
         steps.insert(i.to_string(), Value::Object(step));
     }
+    (steps, js)
+}
+
+#[test]
+fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 1);
+    let (steps, js) = metric_steps(&raw);
     let runs = tmp.path().join("runs");
     let run = runs.join("policyA/RouteScenario_17752_rep0_Town12_DynamicObjectCrossing_1_0");
     std::fs::create_dir_all(run.join("metric")).unwrap();
@@ -719,4 +726,57 @@ fn ref_mode_reads_jpeg_headers_that_run_past_the_first_64_kib() {
     assert_eq!((i64s(&fr, "image_width")[2], i64s(&fr, "image_height")[2]), (Some(32), Some(16)));
     assert_eq!(i64s(&fr, "image_bytes")[2], Some(big.len() as i64));
     assert_eq!(i64s(&fr, "image_bytes")[1], Some(std::fs::metadata(raw.join("routes/D01/R01/rgb/0001.jpg")).unwrap().len() as i64));
+}
+
+#[test]
+fn dmw_metric_runs_of_any_name_take_their_scenario_from_the_user_or_stay_null() {
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = make_raw(tmp.path(), 1);
+    let (steps, _) = metric_steps(&raw);
+    let write_run = |dir: &std::path::Path| {
+        std::fs::create_dir_all(dir.join("metric")).unwrap();
+        std::fs::write(dir.join("metric/metric_info.json"), serde_json::to_vec(&Value::Object(steps.clone())).unwrap()).unwrap();
+    };
+    let convert_with = |root: &std::path::Path, name: &str, scenario: Option<&str>, routes: Option<std::path::PathBuf>| {
+        let config = convert::ConvertConfig {
+            source: convert::SourceKind::DmwMetric,
+            scenario: scenario.map(String::from),
+            routes_file: routes,
+            ..Default::default()
+        };
+        let out = tmp.path().join(name);
+        let report =
+            convert::run(&ConvertParams { raw: root.to_path_buf(), out: out.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
+        assert_eq!((report.counts.routes, report.counts.rejected_routes), (1, 0), "{name}: converted, not rejected");
+        let routes = read_parquet(&out.join("routes.parquet"));
+        let diags: Vec<Diagnostic> =
+            std::fs::read_to_string(out.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        for d in &diags {
+            assert!(root.join(&d.path).exists(), "{name}: diagnostic path {:?} is not a file or folder under {}", d.path, root.display());
+        }
+        (strs(&routes, "scenario")[0].clone(), strs(&routes, "scenario_type")[0].clone(), strs(&routes, "town")[0].clone(), diags)
+    };
+    // The root itself is the run, and its name names no scenario: kept, null, warned.
+    let run = tmp.path().join("my-policy-run");
+    write_run(&run);
+    let (scenario, kind, _, diags) = convert_with(&run, "plain", None, None);
+    assert_eq!((scenario, kind), (None, None));
+    let warn = diags.iter().find(|d| d.field.as_deref() == Some("scenario")).expect("a warning on the unknown scenario");
+    assert!(warn.action == Action::ValueSetToNull && warn.reason.contains("--scenario") && warn.path == ".", "{warn:?}");
+    assert!(diags.iter().any(|d| d.path == "metric/metric_info.json"), "{diags:?}");
+    // --scenario names it.
+    let (scenario, kind, _, _) = convert_with(&run, "named", Some("ParkedObstacle"), None);
+    assert_eq!((scenario.as_deref(), kind.as_deref()), (Some("ParkedObstacle"), Some("overtaking")));
+    // A Bench2Drive route file maps the route id in the run's folder name to its scenario.
+    let runs = tmp.path().join("runs");
+    write_run(&runs.join("agent").join("eval_1773_rep0"));
+    let xml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/bench2drive/routes/bench2drive_01_ParkedObstacle.xml");
+    let (scenario, kind, town, _) = convert_with(&runs, "routes", None, Some(xml));
+    assert_eq!((scenario.as_deref(), kind.as_deref(), town.as_deref()), (Some("ParkedObstacle"), Some("overtaking"), Some("Town12")));
+    // A route file that is not one is refused, naming it.
+    let bad = tmp.path().join("bad.xml");
+    std::fs::write(&bad, "<routes></routes>").unwrap();
+    let config = convert::ConvertConfig { source: convert::SourceKind::DmwMetric, routes_file: Some(bad), ..Default::default() };
+    let err = convert::run(&ConvertParams { raw: runs, out: tmp.path().join("x"), config, ..ConvertParams::default() }, &hidden()).unwrap_err();
+    assert!(err.to_string().contains("bad.xml") && err.to_string().contains("no <route>"), "{err}");
 }

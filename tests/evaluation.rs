@@ -137,13 +137,13 @@ fn alignment_score_of_human_replay_beats_chance() {
     let p = AlignParams { clusters: f.clusters.clone(), out: out.clone(), config, ..AlignParams::default() };
     let r = align::run(&p, &hidden()).unwrap();
     let (human, policy) = (&r.sources[0], &r.sources[1]);
-    assert_eq!(human.source, "human replay");
+    assert_eq!(human.source, "human logs");
     assert_eq!(human.drivers, policy.drivers);
     let s = Splits::read(&f.splits).unwrap();
     assert_eq!(policy.excluded.len(), 10 * s.train_routes.len());
     assert!(human.excluded.is_empty());
     // Scores are the hits of the listed roll-outs.
-    let rows = &r.rollouts["human replay"];
+    let rows = &r.rollouts["human logs"];
     for d in &human.drivers {
         let mine: Vec<_> = rows.iter().filter(|x| x.driver_id == d.driver_id).collect();
         assert_eq!(mine.len(), 12);
@@ -153,12 +153,12 @@ fn alignment_score_of_human_replay_beats_chance() {
         }
     }
     let all = human.drivers.iter().map(|d| d.score).sum::<f64>() / human.drivers.len() as f64;
-    assert!(all > r.chance_by_size + 0.15, "human replay {all} vs chance {}", r.chance_by_size);
+    assert!(all > r.chance_by_size + 0.15, "human logs {all} vs chance {}", r.chance_by_size);
     for name in ["align_score.json", "align_score.md", "align_score.html"] {
         assert!(out.join(name).exists(), "{name}");
     }
     let md = std::fs::read_to_string(out.join("align_score.md")).unwrap();
-    assert!(md.contains("## human replay") && md.contains("mean ID") && md.contains("mean OOD"));
+    assert!(md.contains("## human logs") && md.contains("mean ID") && md.contains("mean OOD"));
 
     // The summaries at the chosen k and at k = 3 (the default `also_k`) when it differs.
     let clusters = pdd::cluster::Clusters::read(&f.clusters).unwrap();
@@ -179,7 +179,7 @@ fn alignment_score_of_human_replay_beats_chance() {
             assert!((constant.id.balanced.unwrap() - 1.0 / a.k as f64).abs() < 1e-9, "{:?}", constant.id.balanced);
         }
         let overall = |s: &pdd::align::score::SourceScore| s.drivers.iter().map(|d| d.score).sum::<f64>() / s.drivers.len() as f64;
-        let human_rows = &r.rollouts["human replay"];
+        let human_rows = &r.rollouts["human logs"];
         for c in &view.drivers {
             let own: Vec<_> = human_rows.iter().filter(|x| x.driver_id == c.driver_id).collect();
             if a.k == clusters.k {
@@ -369,4 +369,99 @@ fn augmentation_scales_towards_the_counter_driver() {
             assert!((a * b - 1.0).abs() < 1e-9, "{a} {b}");
         }
     }
+}
+
+/// Feature rows of `groups` x `per_group` drivers on `routes` routes: `informative` features
+/// (`groups - 1` of them) put each group at its own corner (plus a per-driver jitter and per-route noise, and a
+/// route effect that route normalization removes), the last feature is pure noise: as large
+/// between a driver's own routes as the informative ones, with no driver effect.
+fn planted(seed: u64, groups: usize, per_group: usize, routes: usize, informative: usize) -> (cluster::features::FeatureTable, Vec<usize>) {
+    let mut rng = pdd::rng::Rng::stream(seed, &[]);
+    let names: Vec<String> = (0..=informative).map(|j| if j < informative { format!("signal_{j}") } else { "noise".into() }).collect();
+    let route_effect: Vec<Vec<f64>> = (0..routes).map(|_| (0..=informative).map(|_| 3.0 * rng.normal()).collect()).collect();
+    let (mut keys, mut values, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    for g in 0..groups {
+        for i in 0..per_group {
+            let driver = format!("D{:02}", g * per_group + i);
+            truth.push(g);
+            let jitter: Vec<f64> = (0..informative).map(|_| 0.1 * rng.normal()).collect();
+            for (r, effect) in route_effect.iter().enumerate() {
+                keys.push(vec![driver.clone(), format!("R{r:02}")]);
+                for j in 0..=informative {
+                    // The groups at the corners of a simplex: group g > 0 high on feature g - 1.
+                    let level = if j < informative { 1.5 * f64::from(u8::from(g == j + 1)) + jitter[j] } else { 0.0 };
+                    values.push(level + effect[j] + 0.6 * rng.normal());
+                }
+            }
+        }
+    }
+    let n = keys.len();
+    (cluster::features::FeatureTable { keys, names, values: ndarray::Array2::from_shape_vec((n, informative + 1), values).unwrap() }, truth)
+}
+
+#[test]
+fn reliability_weighting_keeps_a_noise_feature_from_breaking_the_clusters() {
+    use pdd::cluster::algorithm::adjusted_rand;
+    let drivers: Vec<String> = (0..24).map(|i| format!("D{i:02}")).collect();
+    let routes: Vec<String> = (0..10).map(|r| format!("R{r:02}")).collect();
+    let mut unweighted = Vec::new();
+    for seed in 1..=8 {
+        let (table, truth) = planted(seed, 3, 8, 10, 2);
+        let c = ClusterConfig::default();
+        let ks = c.ks(drivers.len()).unwrap();
+        let f = cluster::fit(table.clone(), &drivers, &routes, &drivers, &c, &ks).unwrap();
+        let ari = adjusted_rand(&truth, &f.fitted.labels);
+        assert!(f.k == 3 && ari >= 0.95, "seed {seed}: k {} ARI {ari:.2} {:?}", f.k, f.k_selection);
+        let noise = f.reliability.iter().find(|r| r.feature == "noise").unwrap();
+        assert!(noise.icc.unwrap() < 0.05 && noise.weight == 0.0, "{noise:?}");
+        assert!(f.reliability[..2].iter().all(|r| r.icc.unwrap() > 0.3 && r.weight > 0.9), "{:?}", f.reliability);
+        assert!(f.warnings.len() == 1 && f.warnings[0].contains("`noise`"), "{:?}", f.warnings);
+        assert_eq!(f.k_selection.stability_by_k.len(), ks.len());
+        // The old behaviour: the noise feature weighs as much as the others.
+        let none = ClusterConfig { feature_weighting: cluster::FeatureWeighting::None, ..ClusterConfig::default() };
+        let g = cluster::fit(table, &drivers, &routes, &drivers, &none, &ks).unwrap();
+        assert!(g.warnings.iter().any(|w| w.contains("`noise`")), "{:?}", g.warnings);
+        unweighted.push(adjusted_rand(&truth, &g.fitted.labels));
+    }
+    // Measured: 0.57 to 1.00, mean 0.76.
+    let failed = unweighted.iter().filter(|&&a| a < 0.95).count();
+    assert!(failed >= 6, "without weighting the groups are recovered too often: {unweighted:?}");
+}
+
+#[test]
+fn align_score_says_why_it_cannot_score_a_roll_out_of_unknown_scenario() {
+    let f = fixture();
+    // A metric log of a conditioning driver's test route in a folder that names no scenario.
+    let s = Splits::read(&f.splits).unwrap();
+    let (driver, route) = (&s.id_drivers[0], &s.test_routes[0]);
+    let dir = f.raw.join("routes").join(driver).join(route).join("anno");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    let keep = ["location", "rotation", "velocity", "acceleration", "angular_velocity", "speed", "lane_info", "other_vehicles"];
+    let steps: serde_json::Map<String, serde_json::Value> = files
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let j: serde_json::Value = serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap();
+            (i.to_string(), serde_json::Value::Object(keep.iter().map(|k| (k.to_string(), j[*k].clone())).collect()))
+        })
+        .collect();
+    let run = f.dir.path().join("unknown-runs").join(driver).join("run-42");
+    std::fs::create_dir_all(run.join("metric")).unwrap();
+    std::fs::write(run.join("metric/metric_info.json"), serde_json::to_vec(&serde_json::Value::Object(steps)).unwrap()).unwrap();
+    let config = pdd::align::AlignConfig {
+        rollouts: Some(f.dir.path().join("unknown-runs")),
+        rollout_source: pdd::convert::SourceKind::DmwMetric,
+        ..Default::default()
+    };
+    let p = AlignParams { clusters: f.clusters.clone(), out: f.dir.path().join("align-unknown"), config, ..AlignParams::default() };
+    let r = align::run(&p, &hidden()).unwrap();
+    let excluded = &r.sources[1].excluded;
+    assert!(
+        excluded.len() == 1
+            && excluded[0].contains(&format!("{driver}/run-42"))
+            && excluded[0].contains("scenario is unknown")
+            && excluded[0].contains("--routes"),
+        "{excluded:?}"
+    );
 }

@@ -50,6 +50,7 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     assert_eq!(total, ia.shards.iter().map(|s| s.samples).sum::<u64>());
     let img = ia.features.iter().find(|f| f.name == "image").unwrap();
     assert_eq!((img.dtype.as_str(), img.shape.len()), ("uint8", 4));
+    target_points_are_in_the_documented_frame(&ds, &ia);
 
     // Parquet shards: the same samples, named {split}-{i}-of-{n}, each closed once it passes
     // the bound (so at most one row group of 64 samples over it).
@@ -79,4 +80,34 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     )
     .unwrap();
     assert_eq!(j.samples, ia.samples, "same windows whatever the images");
+}
+
+/// index.json says the target points are in the ego frame (x forward, y right): placed back in
+/// the world from the ego's pose, each stays put while the ego drives towards it (a route
+/// waypoint), though its ego-frame value changes every frame.
+fn target_points_are_in_the_documented_frame(ds: &std::path::Path, index: &export::ShardIndex) {
+    let doc = &index.features.iter().find(|f| f.name == "target").unwrap().doc;
+    assert!(doc.contains("ego frame") && !doc.contains("world"), "{doc}");
+    let part = std::fs::read_dir(ds.join("frames")).unwrap().next().unwrap().unwrap().path();
+    let file = std::fs::read_dir(&part).unwrap().next().unwrap().unwrap().path().join("part-0.parquet");
+    let b = common::read_parquet(&file);
+    let col = |n: &str| common::f64s(&b, n);
+    let (x, y, yaw, tx, ty) = (col("x_m"), col("y_m"), col("yaw_deg"), col("target_point_x_m"), col("target_point_y_m"));
+    let (mut still, mut moved, mut ahead, mut n) = (0, 0, 0, 0);
+    let mut prev: Option<([f64; 2], [f64; 2])> = None;
+    for i in 0..b.num_rows() {
+        let (Some(px), Some(py), Some(yw), Some(ex), Some(ey)) = (x[i], y[i], yaw[i], tx[i], ty[i]) else { continue };
+        let (s, c) = yw.to_radians().sin_cos();
+        let world = [px + ex * c - ey * s, py + ex * s + ey * c];
+        if let Some((w0, e0)) = prev {
+            n += 1;
+            still += usize::from(((world[0] - w0[0]).powi(2) + (world[1] - w0[1]).powi(2)).sqrt() < 0.5);
+            moved += usize::from(((ex - e0[0]).powi(2) + (ey - e0[1]).powi(2)).sqrt() > 0.05);
+        }
+        ahead += usize::from(ex > 0.0);
+        prev = Some((world, [ex, ey]));
+    }
+    assert!(n > 20 && still * 10 >= n * 8, "{still} of {n} frames keep the waypoint in place");
+    assert!(moved * 2 >= n, "the ego-frame values follow the ego: {moved} of {n} changed");
+    assert!(ahead * 10 >= (n + 1) * 9, "{ahead} of {} targets ahead of the ego", n + 1);
 }

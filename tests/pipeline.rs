@@ -92,7 +92,7 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
         ["human-replay", "expert", "own-model", "base", "dmw/none", "dmw/conservative", "dmw/neutral", "dmw/aggressive", "no-profile/none"]
     );
     assert!(eval.sources.iter().all(|s| s.episodes == 4 * splits.test_routes.len()));
-    assert_eq!(align.sources.iter().map(|s| s.source.as_str()).collect::<Vec<_>>(), ["human replay", "dmw", "no-profile"]);
+    assert_eq!(align.sources.iter().map(|s| s.source.as_str()).collect::<Vec<_>>(), ["human logs", "dmw", "no-profile"]);
     for text in [&html, &md] {
         assert!(text.contains("Table 2") && text.contains("Table 1") && text.contains("Table 3"), "policy-eval tables in the report");
     }

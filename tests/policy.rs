@@ -515,7 +515,7 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     let no_flags = |_: &str, _: &str| false;
     let (_, replayed) = align::score_dataset(&replay, "replay", &clusters.views(), &splits, None, &no_flags).unwrap().swap_remove(0);
     let logged: std::collections::BTreeMap<(String, String), usize> =
-        logs.rollouts["human replay"].iter().map(|a| ((a.driver_id.clone(), a.route_id.clone()), a.assigned_cluster)).collect();
+        logs.rollouts["human logs"].iter().map(|a| ((a.driver_id.clone(), a.route_id.clone()), a.assigned_cluster)).collect();
     let agree = replayed.iter().filter(|a| logged.get(&(a.driver_id.clone(), a.route_id.clone())) == Some(&a.assigned_cluster)).count();
     assert_eq!(replayed.len(), 2 * n_routes);
     assert!(agree as f64 >= 0.75 * replayed.len() as f64, "{agree} of {} replayed routes in the logs' cluster", replayed.len());

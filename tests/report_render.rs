@@ -49,7 +49,7 @@ fn the_report_renders_in_headless_chromium_with_its_numbers() {
     assert!(dom.status.success(), "{}", String::from_utf8_lossy(&dom.stderr));
     let text = String::from_utf8_lossy(&dom.stdout);
     let align: AlignReport = serde_json::from_slice(&std::fs::read(run.join("align/align_score.json")).unwrap()).unwrap();
-    for needle in ["pdd run report", "4 drivers, 80 routes", "k = 2", "human replay", "mean OOD"] {
+    for needle in ["pdd run report", "4 drivers, 80 routes", "k = 2", "human logs", "mean OOD"] {
         assert!(text.contains(needle), "rendered page lacks {needle:?}");
     }
     assert!(text.contains(&format!("{:.2}", align.sources[0].id.score.unwrap())));

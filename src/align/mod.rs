@@ -2,7 +2,9 @@
 //! policy conditioned on driver m's profile on a test route, tagged with m as driver_id)
 //! gets the behaviour features of `pdd cluster` from the same code, goes through the saved
 //! scaler and is assigned its nearest centroid ([`score`]). Every report also scores the
-//! human replay (each driver's own test-route logs: the ceiling the features allow) and
+//! human logs (each driver's own test-route logs as recorded: the ceiling the features
+//! allow; not `pdd policy eval`'s human replay, which drives the logged controls again in the
+//! simulator) and
 //! gives the chance level, the cluster-balanced AS and the references a method is read
 //! against (the best constant, the profile bound: [`references`]), at the chosen k and at
 //! each alternative k of the clusters. It scores the datasets it is given: a roll-out folder
@@ -19,6 +21,9 @@ pub mod score;
 
 pub use error::AlignError;
 pub use params::{AlignConfig, AlignParams, NamedDataset};
+
+/// The source name of the dataset's own test-route logs, scored as recorded.
+pub const HUMAN_LOGS: &str = "human logs";
 
 use crate::cluster::features::{behaviour_features, normalize_by_route};
 use crate::cluster::Clusters;
@@ -54,11 +59,11 @@ pub fn run(p: &AlignParams, progress: &indicatif::ProgressBar) -> Result<AlignRe
     let splits = Splits::read(Path::new(&clusters.splits))?;
     let staging = Staging::start(&p.out, p.force, Resume::No)?;
 
-    progress.set_message("scoring the human replay");
+    progress.set_message("scoring the human logs");
     let views = clusters.views();
     let human_ds = Dataset::open(p.dataset.as_deref().unwrap_or(Path::new(&clusters.dataset)))?;
     let no_flags = |_: &str, _: &str| false;
-    let human = score_dataset(&human_ds, "human replay", &views, &splits, Some(&splits.test_routes), &no_flags)?;
+    let human = score_dataset(&human_ds, HUMAN_LOGS, &views, &splits, Some(&splits.test_routes), &no_flags)?;
     let mut named: Vec<NamedDataset> = Vec::new();
     if let Some(r) = &p.config.rollouts {
         let root = if r.join("manifest.json").exists() {
@@ -89,7 +94,7 @@ pub fn run(p: &AlignParams, progress: &indicatif::ProgressBar) -> Result<AlignRe
             AlignAtK::new(view, &scored.iter().map(|s| &s[v].0).collect::<Vec<_>>(), refs)
         })
         .collect();
-    let names: Vec<String> = std::iter::once("human replay".to_string()).chain(named.iter().map(|n| n.name.clone())).collect();
+    let names: Vec<String> = std::iter::once(HUMAN_LOGS.to_string()).chain(named.iter().map(|n| n.name.clone())).collect();
     let mut all_rows = BTreeMap::new();
     let mut sources = Vec::new();
     for (name, mut s) in names.into_iter().zip(scored) {
@@ -134,10 +139,11 @@ pub fn score_dataset(
         normalize_by_route(&mut table, refs);
     }
     let split_of = |d: &str| splits.label(d).to_string();
+    let unknown = ds.unknown_scenarios()?;
     Ok(views
         .iter()
         .map(|v| {
-            let (mut rows, excluded) = assign(&table, v, splits);
+            let (mut rows, excluded) = assign(&table, v, splits, &unknown);
             for r in &mut rows {
                 r.collided = collided(&r.driver_id, &r.route_id);
             }
@@ -147,14 +153,25 @@ pub fn score_dataset(
 }
 
 /// The nearest centroid of every (driver, route) row of the (route-normalized) feature table;
-/// roll-outs of drivers without a cluster, or on routes that are not test routes, are left
-/// out with a note.
-fn assign(table: &crate::cluster::features::FeatureTable, clusters: &Clusters, splits: &Splits) -> (Vec<Assigned>, Vec<String>) {
+/// roll-outs of drivers without a cluster, of an unknown scenario (`unknown`), or on routes
+/// that are not test routes, are left out with a note.
+fn assign(
+    table: &crate::cluster::features::FeatureTable,
+    clusters: &Clusters,
+    splits: &Splits,
+    unknown: &std::collections::BTreeSet<(String, String)>,
+) -> (Vec<Assigned>, Vec<String>) {
     let type_of = splits.test_route_types();
     let assigned = clusters.assign(&table.values);
     let (mut rows, mut excluded) = (Vec::new(), Vec::new());
     for (key, (cluster, distance)) in table.keys.iter().zip(assigned) {
         let (d, r) = (&key[0], &key[1]);
+        if unknown.contains(&(d.clone(), r.clone())) {
+            excluded.push(format!(
+                "{d}/{r}: its scenario is unknown (a run without route.json whose name names none): convert it with --scenario NAME or --routes FILE.xml"
+            ));
+            continue;
+        }
         let Some(own) = clusters.cluster_of(d) else {
             excluded.push(format!("{d}/{r}: driver {d} has no cluster"));
             continue;

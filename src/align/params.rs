@@ -8,7 +8,7 @@ use std::path::PathBuf;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, clap::Args)]
 #[serde(default, deny_unknown_fields)]
 pub struct AlignConfig {
-    /// Policy roll-outs to score beside the human replay, tagged with their conditioning
+    /// Policy roll-outs to score beside the human logs, tagged with their conditioning
     /// driver (driver_id) and test route: a converted dataset, or raw folders converted first
     /// (`rollout_source`).
     #[arg(long)]
@@ -41,7 +41,7 @@ pub struct AlignParams {
     /// `pdd cluster`'s output folder.
     #[arg(long, default_value_os_t = Self::default().clusters)]
     pub clusters: PathBuf,
-    /// The dataset of the human replay [default: the one the clusters were made from].
+    /// The dataset of the human logs [default: the one the clusters were made from].
     #[arg(long)]
     pub dataset: Option<PathBuf>,
     /// More converted roll-out datasets to score, each under its name (`pdd policy eval`'s

@@ -1,6 +1,6 @@
 //! The Alignment Score report as Markdown and as a self-contained HTML page, laid out like
 //! the paper's tables: one row per driver, a column per scenario type, then the means over
-//! in- and out-of-distribution drivers, for the human replay and each set of roll-outs.
+//! in- and out-of-distribution drivers, for the human logs and each set of roll-outs.
 
 use super::references::AlignAtK;
 use super::score::{GroupScore, SourceScore};

@@ -78,7 +78,7 @@ fn balanced(values: &[(usize, f64)]) -> Option<f64> {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SourceScore {
-    /// `human replay` or the roll-outs' name.
+    /// `human logs` ([`super::HUMAN_LOGS`]) or the roll-outs' name.
     pub source: String,
     pub drivers: Vec<DriverScore>,
     pub id: GroupScore,

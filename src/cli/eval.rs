@@ -137,6 +137,9 @@ pub fn cluster_cmd(a: ClusterArgs) -> Result<i32> {
             c.k_selection.method,
             p.out.display()
         );
+        for line in c.fit_notes() {
+            println!("{line}");
+        }
     }
     Ok(0)
 }

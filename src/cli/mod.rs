@@ -44,7 +44,7 @@ enum Command {
     Split(eval::SplitArgs),
     /// Cluster drivers by behaviour features from their training-route logs (k-means).
     Cluster(eval::ClusterArgs),
-    /// Alignment Score of roll-outs (and of the human replay) against the driver clusters.
+    /// Alignment Score of roll-outs (and of the human logs) against the driver clusters.
     AlignScore(eval::AlignArgs),
     /// Counter-driver augmentation: scale each driver's actions towards the least similar driver's route averages.
     Augment(eval::AugmentArgs),

@@ -37,6 +37,27 @@ fn dist(a: ArrayView1<'_, f64>, b: ArrayView1<'_, f64>) -> f64 {
     a.iter().zip(b.iter()).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
 }
 
+/// The adjusted Rand index of two labelings of the same items (1: the same partition up to
+/// label names; about 0: as alike as chance; 1 when both put everything in one cluster).
+pub fn adjusted_rand(a: &[usize], b: &[usize]) -> f64 {
+    let n = a.len();
+    let choose2 = |x: f64| x * (x - 1.0) / 2.0;
+    let (ka, kb) = (a.iter().max().map_or(0, |m| m + 1), b.iter().max().map_or(0, |m| m + 1));
+    let mut table = vec![vec![0.0f64; kb]; ka];
+    for (&x, &y) in a.iter().zip(b) {
+        table[x][y] += 1.0;
+    }
+    let index: f64 = table.iter().flatten().map(|&c| choose2(c)).sum();
+    let rows: f64 = table.iter().map(|r| choose2(r.iter().sum())).sum();
+    let cols: f64 = (0..kb).map(|j| choose2(table.iter().map(|r| r[j]).sum())).sum();
+    let expected = rows * cols / choose2(n as f64).max(1.0);
+    let max = (rows + cols) / 2.0;
+    if (max - expected).abs() < 1e-12 {
+        return 1.0;
+    }
+    (index - expected) / (max - expected)
+}
+
 /// Mean silhouette coefficient (Euclidean); a point alone in its cluster scores 0.
 pub fn silhouette(x: &Array2<f64>, labels: &[usize]) -> f64 {
     let n = x.nrows();
@@ -166,6 +187,15 @@ mod tests {
         let best = scores.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0 + 2;
         assert_eq!(best, 3, "{scores:?}");
         assert!(scores[1] > 0.7);
+    }
+
+    #[test]
+    fn adjusted_rand_by_hand() {
+        assert_eq!(adjusted_rand(&[0, 0, 1, 1], &[1, 1, 0, 0]), 1.0);
+        // a = {01}{23}, b = {0}{123}: pairs together in both 1 (23); rows 2, columns 3, of
+        // 6 pairs: expected 1, max 2.5: (1 - 1) / (2.5 - 1) = 0.
+        assert!(adjusted_rand(&[0, 0, 1, 1], &[0, 1, 1, 1]).abs() < 1e-12);
+        assert!(adjusted_rand(&[0, 0, 0, 1, 1, 1], &[0, 0, 1, 1, 2, 2]) < 0.5);
     }
 
     #[test]

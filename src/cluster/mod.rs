@@ -1,19 +1,24 @@
 //! `pdd cluster`: drivers clustered by their driving, as the paper's evaluation does. One
 //! behaviour feature vector per driver (the mean over the training routes of the split of
-//! each route's features, [`features`]), standardized, k-means with seeded restarts, k fixed
-//! or chosen by silhouette ([`algorithm`]). Writes `clusters.json` (its type,
+//! each route's features, [`features`]), standardized and weighted by the driver signal each
+//! feature carries ([`reliability`]), k-means with seeded restarts, k fixed or chosen by
+//! silhouette ([`algorithm`]) with the bootstrap stability of each k beside it
+//! ([`stability`]); [`fit`] is all of it on a feature table. Writes `clusters.json` (its type,
 //! [`Clusters`], lives with the dataset's other artifacts), `pca.svg` and `artifact.json`, in
 //! `<out>.partial` renamed when complete.
-
 pub mod algorithm;
 pub mod error;
 pub mod features;
 pub mod params;
 pub mod plot;
+pub mod reliability;
+pub mod stability;
 
-pub use crate::dataset::clusters::{AlternativeFit, Clusters, DriverAssignment, KSelection, Pca, RouteReference, CLUSTERS_FILE, CLUSTERS_FORMAT};
+pub use crate::dataset::clusters::{
+    AlternativeFit, Clusters, DriverAssignment, FeatureReliability, KSelection, Pca, RouteReference, CLUSTERS_FILE, CLUSTERS_FORMAT,
+};
 pub use error::ClusterError;
-pub use params::{ClusterConfig, ClusterParams};
+pub use params::{ClusterConfig, ClusterParams, FeatureWeighting};
 
 use crate::checksum::sha256_hex;
 use crate::dataset::artifact::{ArtifactMeta, ARTIFACT_FILE};
@@ -35,95 +40,151 @@ pub fn run(p: &ClusterParams, progress: &indicatif::ProgressBar) -> Result<Clust
     let ks = c.ks(drivers.len())?;
 
     progress.set_message("behaviour features");
-    let (raw, route_reference) = driver_features(&ds, c, &splits, &drivers)?;
-    let scaler = Scaler::fit(&raw);
-    let z = scaler.transform(&raw);
+    let all = features::behaviour_features(&ds, None, &["driver_id", "route_id"], &c.features)?;
     progress.set_message("k-means");
-    let (k, fitted, silhouette, tried) = best_k(&z, c, &ks)?;
-    let (components, proj, ratio) = algorithm::pca2(&z);
-    let mut sizes = vec![0; k];
-    for &l in &fitted.labels {
-        sizes[l] += 1;
-    }
+    let f = fit(all, &splits.id_drivers, &splits.train_routes, &drivers, c, &ks)?;
     let assignments: Vec<DriverAssignment> = drivers
         .iter()
         .enumerate()
         .map(|(i, d)| DriverAssignment {
             driver_id: d.clone(),
             split: splits.label(d).into(),
-            cluster: fitted.labels[i],
-            distance: algorithm::nearest(&fitted.centroids, z.row(i)).1,
-            features: raw.row(i).iter().map(|v| v.is_finite().then_some(*v)).collect(),
-            pca: [proj[[i, 0]], proj[[i, 1]]],
+            cluster: f.fitted.labels[i],
+            distance: algorithm::nearest(&f.fitted.centroids, f.z.row(i)).1,
+            features: f.raw.row(i).iter().map(|v| v.is_finite().then_some(*v)).collect(),
+            pca: [f.pca.1[[i, 0]], f.pca.1[[i, 1]]],
         })
         .collect();
     let clusters = Clusters {
         format: CLUSTERS_FORMAT.into(),
         dataset: ds.root.display().to_string(),
         splits: crate::checksum::absolute_display(&p.splits),
-        k,
-        k_selection: KSelection { method: if c.k.is_some() { "fixed".into() } else { "silhouette".into() }, silhouette_by_k: tried },
+        k: f.k,
+        k_selection: f.k_selection.clone(),
         features: c.features.clone(),
-        scaler,
-        centroids: fitted.centroids.rows().into_iter().map(|r| r.to_vec()).collect(),
-        cluster_sizes: sizes,
-        inertia: fitted.inertia,
-        silhouette,
+        scaler: f.scaler.clone(),
+        centroids: f.fitted.centroids.rows().into_iter().map(|r| r.to_vec()).collect(),
+        cluster_sizes: sizes(&f.fitted.labels, f.k),
+        inertia: f.fitted.inertia,
+        silhouette: f.silhouette,
         seed: c.seed,
         restarts: c.restarts,
         trained_routes: splits.train_routes.clone(),
-        route_reference,
+        route_reference: f.route_reference.clone(),
         drivers: assignments,
-        pca: Pca { components: components.rows().into_iter().map(|r| r.to_vec()).collect(), explained_variance_ratio: ratio },
-        alternatives: alternatives(&z, c, k)?,
+        pca: Pca { components: f.pca.0.rows().into_iter().map(|r| r.to_vec()).collect(), explained_variance_ratio: f.pca.2 },
+        alternatives: alternatives(&f.z, c, f.k)?,
+        feature_reliability: f.reliability.clone(),
+        warnings: f.warnings.clone(),
     };
-    write(p, &clusters, &splits, &splits_bytes, ratio)?;
+    write(p, &clusters, &splits, &splits_bytes, f.pca.2)?;
     Ok(clusters)
 }
 
-/// Each driver's feature vector (a row of `drivers`' order; all-missing for a driver without
-/// training-route frames, imputed later), and the per-route references when route
-/// normalization is on.
-fn driver_features(
-    ds: &Dataset,
-    c: &ClusterConfig,
-    splits: &Splits,
+/// What the clustering fits from the drivers' (driver, route) feature rows.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    /// Each driver's feature vector (rows in the drivers' order; all-missing for a driver
+    /// without training-route rows, imputed by the scaler).
+    pub raw: Array2<f64>,
+    pub scaler: Scaler,
+    /// `raw` standardized and weighted.
+    pub z: Array2<f64>,
+    pub reliability: Vec<FeatureReliability>,
+    pub warnings: Vec<String>,
+    pub k: usize,
+    pub fitted: Fitted,
+    pub silhouette: Option<f64>,
+    pub k_selection: KSelection,
+    pub route_reference: Option<BTreeMap<String, RouteReference>>,
+    /// PCA of `z`: (components, projections, explained variance ratios).
+    pub pca: (Array2<f64>, Array2<f64>, [f64; 2]),
+}
+
+/// Fits the clusters of `drivers` from `all`, the feature rows of every (driver, route):
+/// route normalization against the in-distribution drivers' rows of each route (when on),
+/// the training routes' rows averaged per driver, each feature's reliability and weight,
+/// standardization, k-means at each k of `ks` (the best by silhouette) with the bootstrap
+/// stability of each.
+pub fn fit(
+    mut all: features::FeatureTable,
+    id_drivers: &[String],
+    train_routes: &[String],
     drivers: &[String],
-) -> Result<(Array2<f64>, Option<BTreeMap<String, RouteReference>>), ClusterError> {
-    let keys = ["driver_id", "route_id"];
-    let (table, route_reference) = if c.route_normalization {
-        // References from the in-distribution drivers' logs of every route (population
-        // statistics of the test routes too: roll-outs are compared with how people drive
-        // the route); the clusters themselves are fitted on training routes only.
-        let mut all = features::behaviour_features(ds, None, &keys, &c.features)?;
-        let refs = features::route_references(&all, &splits.id_drivers);
+    c: &ClusterConfig,
+    ks: &[usize],
+) -> Result<Fit, ClusterError> {
+    // References from the in-distribution drivers' logs of every route (population
+    // statistics of the test routes too: roll-outs are compared with how people drive the
+    // route); the clusters themselves are fitted on training routes only.
+    let route_reference = c.route_normalization.then(|| {
+        let refs = features::route_references(&all, id_drivers);
         features::normalize_by_route(&mut all, &refs);
-        (only_routes(all, &splits.train_routes), Some(refs))
-    } else {
-        (features::behaviour_features(ds, Some(&splits.train_routes), &keys, &c.features)?, None)
-    };
+        refs
+    });
+    let table = only_rows(all, |k| train_routes.contains(&k[1]) && drivers.contains(&k[0]));
     let (with_data, means) = features::mean_by_driver(&table);
     let row_of: BTreeMap<&str, usize> = with_data.iter().enumerate().map(|(i, d)| (d.as_str(), i)).collect();
-    let mut raw = Array2::from_elem((drivers.len(), c.features.len()), f64::NAN);
+    let mut raw = Array2::from_elem((drivers.len(), table.names.len()), f64::NAN);
     for (i, d) in drivers.iter().enumerate() {
         if let Some(&r) = row_of.get(d.as_str()) {
             raw.row_mut(i).assign(&means.row(r));
         }
     }
-    Ok((raw, route_reference))
+    let mut rel = reliability::reliability(&table);
+    let mut scaler = Scaler::fit(&raw);
+    let warnings = match c.feature_weighting {
+        FeatureWeighting::Reliability => {
+            let w = reliability::weights(&mut rel, c.min_icc);
+            scaler.weight = rel.iter().map(|r| r.weight).collect();
+            w
+        }
+        FeatureWeighting::None => reliability::unweighted_warnings(&rel, c.min_icc),
+    };
+    let z = scaler.transform(&raw);
+    let rows = stability::rows_by_driver(&table, drivers);
+    let (k, fitted, silhouette, k_selection) = best_k(&z, c, ks, |k, labels| {
+        if c.bootstrap == 0 || k < 2 {
+            return Ok(None);
+        }
+        stability::stability(&table, &rows, &scaler, c, k, labels).map(Some)
+    })?;
+    let pca = algorithm::pca2(&z);
+    Ok(Fit { raw, scaler, z, reliability: rel, warnings, k, fitted, silhouette, k_selection, route_reference, pca })
 }
 
-/// k-means for every k of `ks`, and the best by silhouette: (k, fit, its silhouette, the
-/// silhouette of every k tried).
-fn best_k(z: &Array2<f64>, c: &ClusterConfig, ks: &[usize]) -> Result<(usize, Fitted, Option<f64>, BTreeMap<String, f64>), ClusterError> {
+fn sizes(labels: &[usize], k: usize) -> Vec<usize> {
+    let mut sizes = vec![0; k];
+    for &l in labels {
+        sizes[l] += 1;
+    }
+    sizes
+}
+
+/// k-means for every k of `ks`, and the best by silhouette: (k, fit, its silhouette, how k
+/// was chosen: the silhouette and the stability of every k tried, and where the most
+/// stable k is another, what each prefers).
+fn best_k(
+    z: &Array2<f64>,
+    c: &ClusterConfig,
+    ks: &[usize],
+    stability_of: impl Fn(usize, &[usize]) -> Result<Option<f64>, ClusterError>,
+) -> Result<(usize, Fitted, Option<f64>, KSelection), ClusterError> {
     let n = z.nrows();
-    let mut tried = BTreeMap::new();
+    let (mut silhouette_by_k, mut stability_by_k) = (BTreeMap::new(), BTreeMap::new());
     let mut best: Option<(usize, Fitted, Option<f64>)> = None;
+    let mut most_stable: Option<(usize, f64)> = None;
     for &k in ks {
         let fitted = algorithm::kmeans(z, k, c.restarts, c.max_iterations, c.tolerance, c.seed)?;
         let sil = (k >= 2 && k < n).then(|| algorithm::silhouette(z, &fitted.labels));
         if let Some(s) = sil {
-            tried.insert(k.to_string(), s);
+            silhouette_by_k.insert(k.to_string(), s);
+        }
+        if let Some(st) = stability_of(k, &fitted.labels)? {
+            stability_by_k.insert(k.to_string(), st);
+            if most_stable.is_none_or(|(_, b)| st > b) {
+                most_stable = Some((k, st));
+            }
         }
         let better = match &best {
             None => true,
@@ -134,7 +195,15 @@ fn best_k(z: &Array2<f64>, c: &ClusterConfig, ks: &[usize]) -> Result<(usize, Fi
         }
     }
     let (k, fitted, silhouette) = best.expect("at least one k is tried");
-    Ok((k, fitted, silhouette, tried))
+    let disagreement = most_stable.filter(|&(sk, _)| sk != k && c.k.is_none()).map(|(sk, st)| {
+        format!(
+            "the silhouette picks k = {k} (stability {:.2}), the bootstrap stability prefers k = {sk} ({st:.2}, silhouette {:.3}): compare both (`--k {sk}`)",
+            stability_by_k.get(&k.to_string()).copied().unwrap_or(f64::NAN),
+            silhouette_by_k.get(&sk.to_string()).copied().unwrap_or(f64::NAN)
+        )
+    });
+    let method = if c.k.is_some() { "fixed" } else { "silhouette" };
+    Ok((k, fitted, silhouette, KSelection { method: method.into(), silhouette_by_k, stability_by_k, disagreement }))
 }
 
 /// k-means at each k of `also_k` other than the chosen `k` that the drivers allow.
@@ -170,7 +239,7 @@ fn write(p: &ClusterParams, clusters: &Clusters, splits: &Splits, splits_bytes: 
     let points: Vec<plot::Point<'_>> =
         clusters.drivers.iter().map(|d| plot::Point { label: &d.driver_id, xy: d.pca, cluster: d.cluster, ood: d.split == "ood" }).collect();
     let svg = staging.tmp.join("pca.svg");
-    std::fs::write(&svg, plot::pca_svg(&points, clusters.k, ratio)).map_err(io_at(&svg))?;
+    std::fs::write(&svg, plot::pca_svg(&points, clusters.k, ratio, &clusters.fit_notes())).map_err(io_at(&svg))?;
     let meta = ArtifactMeta {
         kind: "clusters".into(),
         pdd_version: env!("CARGO_PKG_VERSION").into(),
@@ -184,12 +253,12 @@ fn write(p: &ClusterParams, clusters: &Clusters, splits: &Splits, splits_bytes: 
     Ok(staging.finish()?)
 }
 
-/// The rows of a feature table on the given routes.
-fn only_routes(t: features::FeatureTable, routes: &[String]) -> features::FeatureTable {
-    let keep: Vec<usize> = (0..t.keys.len()).filter(|&i| routes.contains(&t.keys[i][1])).collect();
+/// The rows of a feature table whose keys `keep` accepts.
+fn only_rows(t: features::FeatureTable, keep: impl Fn(&[String]) -> bool) -> features::FeatureTable {
+    let idx: Vec<usize> = (0..t.keys.len()).filter(|&i| keep(&t.keys[i])).collect();
     features::FeatureTable {
-        keys: keep.iter().map(|&i| t.keys[i].clone()).collect(),
+        keys: idx.iter().map(|&i| t.keys[i].clone()).collect(),
         names: t.names.clone(),
-        values: t.values.select(ndarray::Axis(0), &keep),
+        values: t.values.select(ndarray::Axis(0), &idx),
     }
 }

@@ -51,6 +51,31 @@ pub struct ClusterConfig {
     /// given at each; comma-separated; those the drivers do not allow are skipped).
     #[arg(long, value_delimiter = ',', default_values_t = Self::default().also_k)]
     pub also_k: Vec<usize>,
+    /// How the standardized features weigh in the clustering: `reliability` (each by the
+    /// square root of its driver means' reliability; those with ICC(1) under `min_icc` left
+    /// out) or `none` (all equal).
+    #[arg(long, value_enum, default_value_t = Self::default().feature_weighting)]
+    pub feature_weighting: FeatureWeighting,
+    /// A feature whose ICC(1), the share of one route's variance that lies between drivers,
+    /// is below this carries no driver signal: it is named in a warning (and left out under
+    /// `reliability` weighting).
+    #[arg(long, default_value_t = Self::default().min_icc)]
+    pub min_icc: f64,
+    /// Bootstrap resamples of each driver's training routes for the stability of each k
+    /// (mean adjusted Rand index against the clustering of all routes); 0 turns it off.
+    #[arg(long, default_value_t = Self::default().bootstrap)]
+    pub bootstrap: usize,
+}
+
+/// How the behaviour features are weighted after standardization.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureWeighting {
+    /// By the driver signal each feature carries (`clusters.json`'s `feature_reliability`).
+    #[default]
+    Reliability,
+    /// Every standardized feature weighs 1.
+    None,
 }
 
 impl Default for ClusterConfig {
@@ -66,6 +91,9 @@ impl Default for ClusterConfig {
             features: DEFAULT_FEATURES.iter().map(|s| s.to_string()).collect(),
             route_normalization: true,
             also_k: vec![3],
+            feature_weighting: FeatureWeighting::Reliability,
+            min_icc: 0.05,
+            bootstrap: 20,
         }
     }
 }
@@ -74,6 +102,7 @@ impl ClusterConfig {
     pub fn check(&self) -> Result<(), ParamError> {
         ensure(!self.features.is_empty(), "features", || "name at least one feature".into())?;
         ensure(self.restarts > 0, "restarts", || "must be at least 1".into())?;
+        ensure((0.0..1.0).contains(&self.min_icc), "min_icc", || format!("must be in [0, 1), got {}", self.min_icc))?;
         ensure(self.tolerance.is_finite() && self.tolerance > 0.0, "tolerance", || format!("must be positive, got {}", self.tolerance))
     }
 

@@ -179,8 +179,10 @@ pub fn signals_batch(rows: &[SignalRecord]) -> Result<RecordBatch, arrow::error:
 pub struct RouteRow {
     pub driver_id: String,
     pub route_id: String,
-    pub scenario: String,
-    pub scenario_type: String,
+    /// Null for a roll-out whose scenario is unknown (a `dmw-metric` run without route.json,
+    /// `--scenario` or `--routes`).
+    pub scenario: Option<String>,
+    pub scenario_type: Option<String>,
     pub town: Option<String>,
     pub weather: Option<String>,
     pub fps: f64,
@@ -197,8 +199,8 @@ pub fn routes_batch(rows: &[RouteRow]) -> Result<RecordBatch, arrow::error::Arro
     let cols: Vec<Col<RouteRow>> = vec![
         Str("driver_id", |r| &r.driver_id),
         Str("route_id", |r| &r.route_id),
-        Str("scenario", |r| &r.scenario),
-        Str("scenario_type", |r| &r.scenario_type),
+        OptStr("scenario", |r| r.scenario.as_deref()),
+        OptStr("scenario_type", |r| r.scenario_type.as_deref()),
         OptStr("town", |r| r.town.as_deref()),
         OptStr("weather", |r| r.weather.as_deref()),
         F64("fps", |r| r.fps),

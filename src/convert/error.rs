@@ -19,6 +19,9 @@ pub enum ConvertError {
     Questionnaire(#[from] crate::questionnaire::QuestionnaireError),
     #[error("interrupted after {0} routes (crash test); rerun to resume")]
     Interrupted(usize),
+    /// `--routes FILE.xml` cannot be read as a route file.
+    #[error("--routes {0}")]
+    RouteFile(String),
     #[error("cannot start worker threads: {0}")]
     Threads(String),
     #[error(transparent)]

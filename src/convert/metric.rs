@@ -2,13 +2,17 @@
 //! Each run folder (found up to three levels below the root) holds
 //! `metric/metric_info.json`; an optional `route.json` beside it gives the driver, route,
 //! scenario and frame rate. Without it the driver is the parent folder's name (or `agent`),
-//! the route is the run folder's name, the scenario is the longest scenario name the run
-//! name contains, and the frame rate is assumed to be 5 Hz. Columns the log lacks are null,
-//! reported once per run.
+//! the route is the run folder's name, the frame rate is assumed to be 5 Hz, and the
+//! scenario is, in order, the one `--scenario` names, the one a `--routes FILE.xml` route
+//! file gives the route whose id the run's folder name holds, or the longest scenario name
+//! the run name contains; a run whose scenario stays unknown is kept with a null scenario and
+//! a warning. Columns the log lacks are null, reported once per run. Diagnostics name paths
+//! relative to the root (`.` for the root itself).
 
 use super::diagnostics::{Action, Diagnostic};
 use super::read::{name, sorted_entries, RouteData, RouteSource};
 use crate::raw::metric::{MetricStep, METRIC_FILE};
+use crate::raw::route_file::{self, RouteEntry};
 use crate::raw::{Camera, RouteMeta, RAW_FORMAT};
 use crate::record::{actor_rows, signal_rows, FrameParts, FrameRecord};
 use crate::scenarios::ROUTES;
@@ -18,6 +22,58 @@ use std::path::Path;
 
 /// Frame rate assumed when a run has no route.json.
 pub const DEFAULT_FPS: f64 = 5.0;
+
+/// What the user says of runs without a route.json (`--scenario`, `--routes`).
+#[derive(Debug, Clone, Default)]
+pub struct RunHints {
+    pub scenario: Option<String>,
+    /// A route file's routes by id, and its path (for the diagnostics).
+    pub routes: Option<(String, BTreeMap<String, RouteEntry>)>,
+}
+
+impl RunHints {
+    /// The hints of `c`; the route file is read here (an error names it).
+    pub fn of(c: &super::ConvertConfig) -> Result<Self, super::ConvertError> {
+        let routes = match &c.routes_file {
+            Some(p) => Some((p.display().to_string(), route_file::read(p).map_err(super::ConvertError::RouteFile)?)),
+            None => None,
+        };
+        Ok(RunHints { scenario: c.scenario.clone(), routes })
+    }
+
+    /// The scenario of run `src` (its name and folder path), and how it was found.
+    fn scenario_of(&self, src: &RouteSource) -> Option<(String, String, String)> {
+        if let Some(s) = &self.scenario {
+            return Some((s.clone(), String::new(), "--scenario".into()));
+        }
+        if let Some((file, routes)) = &self.routes {
+            let tokens = src.rel_dir.split(|c: char| !c.is_ascii_digit()).filter(|t| !t.is_empty());
+            if let Some((id, e)) = tokens.filter_map(|t| routes.get_key_value(t.trim_start_matches('0')).or(routes.get_key_value(t))).next() {
+                return Some((e.scenario.clone(), e.town.clone(), format!("route {id} of {file}")));
+            }
+        }
+        let spec = ROUTES.iter().filter(|r| src.route_id.contains(r.scenario)).max_by_key(|r| r.scenario.len())?;
+        Some((spec.scenario.into(), String::new(), "the run name".into()))
+    }
+}
+
+/// `name` inside run folder `rel_dir` (relative to the root; empty for the root itself).
+fn in_run(rel_dir: &str, name: &str) -> String {
+    if rel_dir.is_empty() {
+        name.to_string()
+    } else {
+        format!("{rel_dir}/{name}")
+    }
+}
+
+/// The run folder as diagnostics name it.
+fn run_path(rel_dir: &str) -> String {
+    if rel_dir.is_empty() {
+        ".".into()
+    } else {
+        rel_dir.to_string()
+    }
+}
 
 /// A folder or log name made safe for a Hive partition value.
 pub(crate) fn safe_id(s: &str) -> String {
@@ -46,11 +102,11 @@ pub fn discover(root: &Path) -> std::io::Result<Vec<RouteSource>> {
 }
 
 /// Reads one run folder.
-pub fn read_run(root: &Path, src: &RouteSource) -> RouteData {
+pub fn read_run(root: &Path, src: &RouteSource, hints: &RunHints) -> RouteData {
     let dir = root.join(&src.rel_dir);
-    let rel_file = format!("{}/{METRIC_FILE}", src.rel_dir);
+    let rel_file = in_run(&src.rel_dir, METRIC_FILE);
     let mut data = RouteData::empty(&src.driver_id, &src.route_id, &src.rel_dir);
-    let Some(meta) = run_meta(&dir, src, &mut data) else { return data };
+    let Some(meta) = run_meta(&dir, src, hints, &mut data) else { return data };
     let Some(steps) = read_steps(&dir, &rel_file, &mut data.diagnostics) else { return data };
     let mut missing: BTreeMap<&'static str, usize> = BTreeMap::new();
     for (n, v) in steps {
@@ -86,9 +142,10 @@ pub fn read_run(root: &Path, src: &RouteSource) -> RouteData {
     data
 }
 
-/// The run's `route.json`, or without one what the run's name tells (its scenario; the
-/// frame rate assumed); None (noted) when neither exists.
-fn run_meta(dir: &Path, src: &RouteSource, data: &mut RouteData) -> Option<RouteMeta> {
+/// The run's `route.json`, or without one what the hints and the run's name tell (its
+/// scenario, null with a warning when none does; the frame rate assumed); None (noted) when
+/// route.json is there but unreadable.
+fn run_meta(dir: &Path, src: &RouteSource, hints: &RunHints, data: &mut RouteData) -> Option<RouteMeta> {
     match std::fs::read(dir.join("route.json")).ok().map(|b| serde_json::from_slice::<RouteMeta>(&b)) {
         Some(Ok(m)) => {
             data.driver_id = safe_id(&m.driver_id);
@@ -96,24 +153,34 @@ fn run_meta(dir: &Path, src: &RouteSource, data: &mut RouteData) -> Option<Route
             Some(m)
         }
         Some(Err(e)) => {
-            data.diagnostics.push(Diagnostic::new(format!("{}/route.json", src.rel_dir), None, None, e.to_string(), Action::RouteRejected));
+            data.diagnostics.push(Diagnostic::new(in_run(&src.rel_dir, "route.json"), None, None, e.to_string(), Action::RouteRejected));
             None
         }
         None => {
-            let Some(spec) = ROUTES.iter().filter(|r| src.route_id.contains(r.scenario)).max_by_key(|r| r.scenario.len()) else {
-                let reason = "no route.json, and the run name names no known scenario";
-                data.diagnostics.push(Diagnostic::new(&src.rel_dir, None, None, reason, Action::RouteRejected));
-                return None;
+            let run = run_path(&src.rel_dir);
+            let (scenario, town) = match hints.scenario_of(src) {
+                Some((scenario, town, how)) => {
+                    let reason = format!("no route.json: frame rate assumed {DEFAULT_FPS} Hz, scenario {scenario} from {how}");
+                    data.diagnostics.push(Diagnostic::new(&run, None, Some("fps"), reason, Action::Kept));
+                    (scenario, town)
+                }
+                None => {
+                    let reason = format!(
+                        "no route.json and no scenario found (the run name names none): kept with a null scenario, frame rate assumed {DEFAULT_FPS} Hz; \
+                         pass --scenario NAME or --routes FILE.xml so that align-score can score it"
+                    );
+                    data.diagnostics.push(Diagnostic::new(&run, None, Some("scenario"), reason, Action::ValueSetToNull));
+                    (String::new(), String::new())
+                }
             };
-            let reason = format!("no route.json: frame rate assumed {DEFAULT_FPS} Hz, scenario {} from the run name", spec.scenario);
-            data.diagnostics.push(Diagnostic::new(&src.rel_dir, None, Some("fps"), reason, Action::Kept));
+            let scenario_type = ROUTES.iter().find(|r| r.scenario == scenario).map_or(String::new(), |r| r.scenario_type.as_str().into());
             Some(RouteMeta {
                 format: RAW_FORMAT.into(),
                 driver_id: data.driver_id.clone(),
                 route_id: data.route_id.clone(),
-                scenario: spec.scenario.into(),
-                scenario_type: spec.scenario_type.as_str().into(),
-                town: String::new(),
+                scenario,
+                scenario_type,
+                town,
                 weather: String::new(),
                 fps: DEFAULT_FPS,
                 camera: Camera { width: 0, height: 0, fov_deg: 0.0 },

@@ -209,6 +209,7 @@ fn convert_routes(
     start: std::time::Instant,
 ) -> Result<Vec<Result<progress::RouteDone, ConvertError>>, ConvertError> {
     use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+    let hints = metric::RunHints::of(&params.config)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(params.jobs).build().map_err(|e| ConvertError::Threads(e.to_string()))?;
     let done_routes = AtomicUsize::new(0);
     let frames_done = AtomicU64::new(0);
@@ -216,7 +217,7 @@ fn convert_routes(
         routes
             .par_iter()
             .map(|src| {
-                let done = convert_route(params, tmp, src, &done_routes)?;
+                let done = convert_route(params, tmp, src, &hints, &done_routes)?;
                 done_routes.fetch_add(1, Ordering::SeqCst);
                 let total = frames_done.fetch_add(done.rows[0], Ordering::Relaxed) + done.rows[0];
                 progress.set_message(format!("convert: {total} frames, {:.0} frames/s", total as f64 / start.elapsed().as_secs_f64().max(1e-9)));
@@ -233,11 +234,13 @@ fn convert_route(
     params: &ConvertParams,
     tmp: &std::path::Path,
     src: &read::RouteSource,
+    hints: &metric::RunHints,
     done_routes: &std::sync::atomic::AtomicUsize,
 ) -> Result<progress::RouteDone, ConvertError> {
     let (c, root) = (&params.config, &params.raw);
     let (d, r) = (&src.driver_id, &src.route_id);
-    let settings = format!("images={} thumb={}x{}", c.images.as_str(), c.thumb_width, c.thumb_height);
+    let settings =
+        format!("images={} thumb={}x{} scenario={:?} routes={:?}", c.images.as_str(), c.thumb_width, c.thumb_height, c.scenario, c.routes_file);
     let route_dir = root.join(&src.rel_dir);
     if let Some(done) = progress::load(tmp, d, r, || progress::fingerprint(&route_dir, &settings)) {
         return Ok(done);
@@ -248,8 +251,8 @@ fn convert_route(
     let opts = read::ImageOptions { mode: c.images, thumb_width: c.thumb_width, thumb_height: c.thumb_height };
     let data = match c.source {
         SourceKind::PddRaw => read::read_route(root, d, r, opts),
-        SourceKind::DmwMetric => metric::read_run(root, src),
-        SourceKind::PddRelease => release::read(root, src),
+        SourceKind::DmwMetric => metric::read_run(root, src, hints),
+        SourceKind::PddRelease => release::read(root, src, hints),
     };
     // A fresh route's fingerprint comes from the stamps its reader took.
     let fingerprint = match &data.source_files {
@@ -385,8 +388,8 @@ fn write_route(
     let row = RouteRow {
         driver_id: d.clone(),
         route_id: r.clone(),
-        scenario: meta.scenario.clone(),
-        scenario_type: meta.scenario_type.clone(),
+        scenario: Some(meta.scenario.clone()).filter(|s| !s.is_empty()),
+        scenario_type: Some(meta.scenario_type.clone()).filter(|t| !t.is_empty()),
         town: Some(meta.town.clone()).filter(|t| !t.is_empty()),
         weather: Some(meta.weather.clone()).filter(|w| !w.is_empty()),
         fps: meta.fps,

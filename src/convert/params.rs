@@ -71,11 +71,30 @@ pub struct ConvertConfig {
     #[arg(long)]
     #[schemars(example = "survey.csv")]
     pub profiles_csv: Option<PathBuf>,
+    /// `dmw-metric` and `pdd-release` runs without route.json: the scenario they drove (a
+    /// PDD scenario gets its scenario type; any other name is kept with a null type).
+    #[arg(long)]
+    #[schemars(example = &"ParkedObstacle")]
+    pub scenario: Option<String>,
+    /// `dmw-metric` and `pdd-release` runs without route.json: a leaderboard or Bench2Drive
+    /// route file; a run whose folder path holds one of its route ids drove that route's
+    /// (first) scenario.
+    #[arg(long = "routes", value_name = "FILE.xml")]
+    #[schemars(example = "bench2drive220.xml")]
+    pub routes_file: Option<PathBuf>,
 }
 
 impl Default for ConvertConfig {
     fn default() -> Self {
-        ConvertConfig { source: SourceKind::PddRaw, images: ImageMode::Ref, thumb_width: 64, thumb_height: 32, profiles_csv: None }
+        ConvertConfig {
+            source: SourceKind::PddRaw,
+            images: ImageMode::Ref,
+            thumb_width: 64,
+            thumb_height: 32,
+            profiles_csv: None,
+            scenario: None,
+            routes_file: None,
+        }
     }
 }
 

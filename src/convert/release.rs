@@ -59,8 +59,8 @@ fn image_size(bytes: &[u8]) -> Option<(u32, u32)> {
 }
 
 /// Reads one release folder: frames from the metric log, actors and signals from boxes, images by step.
-pub fn read(root: &Path, src: &RouteSource) -> RouteData {
-    let mut data = super::metric::read_run(root, src);
+pub fn read(root: &Path, src: &RouteSource, hints: &super::metric::RunHints) -> RouteData {
+    let mut data = super::metric::read_run(root, src, hints);
     if data.meta.is_none() {
         return data;
     }

@@ -18,6 +18,14 @@ pub struct KSelection {
     pub method: String,
     /// Mean silhouette of each k tried.
     pub silhouette_by_k: BTreeMap<String, f64>,
+    /// Stability of each k tried: the mean adjusted Rand index between the clustering of the
+    /// drivers and the clusterings of bootstrap resamples of each driver's routes (absent
+    /// with `bootstrap = 0`).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub stability_by_k: BTreeMap<String, f64>,
+    /// Where the most stable k is not the one chosen: what each criterion prefers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disagreement: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -68,6 +76,32 @@ pub struct Clusters {
     /// (`also_k`), on the same standardized features.
     #[serde(default)]
     pub alternatives: Vec<AlternativeFit>,
+    /// Per feature, how much of its variance lies between drivers rather than between a
+    /// driver's own training routes, and its weight in the clustering.
+    #[serde(default)]
+    pub feature_reliability: Vec<FeatureReliability>,
+    /// What the run found worth a look (features without driver signal, ...).
+    #[serde(default)]
+    pub warnings: Vec<String>,
+}
+
+/// One feature's variance decomposition over the (driver, training route) rows, drivers as
+/// groups (one-way analysis of variance; `pdd cluster`'s `reliability`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeatureReliability {
+    pub feature: String,
+    /// ICC(1), the share of one route's variance that lies between drivers, clamped to
+    /// [0, 1]; null with fewer than two drivers or no driver with two routes.
+    pub icc: Option<f64>,
+    /// Reliability of a driver's mean over its routes, ICC(k) = 1 - MS_within / MS_between,
+    /// clamped to [0, 1]; null where `icc` is.
+    pub mean_reliability: Option<f64>,
+    /// Variance component between drivers (of one route's value).
+    pub between_var: Option<f64>,
+    /// Variance between a driver's own routes.
+    pub within_var: Option<f64>,
+    /// The weight of the standardized feature in the clustering (1 without weighting).
+    pub weight: f64,
 }
 
 /// k-means at another k than the chosen one.
@@ -127,6 +161,32 @@ impl Clusters {
         out
     }
 
+    /// What a reader should know of how the clusters were found, a line each: every
+    /// feature's weight and reliability, how the criteria for k compare, and the warnings.
+    pub fn fit_notes(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if !self.feature_reliability.is_empty() {
+            let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+            let parts: Vec<String> =
+                self.feature_reliability.iter().map(|r| format!("{} {:.2} ({}, {})", r.feature, r.weight, f(r.icc), f(r.mean_reliability))).collect();
+            out.push(format!("feature weight (ICC(1), reliability of driver means): {}", parts.join("; ")));
+        }
+        if !self.k_selection.stability_by_k.is_empty() {
+            let s = |m: &BTreeMap<String, f64>, k: &String| m.get(k).map_or("-".to_string(), |v| format!("{v:.2}"));
+            let mut ks: Vec<&String> = self.k_selection.stability_by_k.keys().chain(self.k_selection.silhouette_by_k.keys()).collect();
+            ks.sort_by_key(|k| k.parse::<usize>().unwrap_or(0));
+            ks.dedup();
+            let parts: Vec<String> = ks
+                .iter()
+                .map(|k| format!("k={k} {} / {}", s(&self.k_selection.silhouette_by_k, k), s(&self.k_selection.stability_by_k, k)))
+                .collect();
+            out.push(format!("silhouette / bootstrap stability (mean ARI): {}", parts.join(", ")));
+        }
+        out.extend(self.k_selection.disagreement.iter().cloned());
+        out.extend(self.warnings.iter().map(|w| format!("warning: {w}")));
+        out
+    }
+
     pub fn cluster_of(&self, driver: &str) -> Option<usize> {
         self.drivers.iter().find(|d| d.driver_id == driver).map(|d| d.cluster)
     }
@@ -148,6 +208,9 @@ pub struct RouteReference {
 pub struct Scaler {
     pub mean: Vec<f64>,
     pub std: Vec<f64>,
+    /// Each standardized feature's weight (empty: all 1; see [`FeatureReliability`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub weight: Vec<f64>,
 }
 
 impl Scaler {
@@ -161,14 +224,15 @@ impl Scaler {
             mean.push(m);
             std.push(if var.sqrt() > 1e-12 { var.sqrt() } else { 1.0 });
         }
-        Scaler { mean, std }
+        Scaler { mean, std, weight: Vec::new() }
     }
 
-    /// Standardizes; a missing (non-finite) value becomes the mean, i.e. 0.
+    /// Standardizes and weights; a missing (non-finite) value becomes the mean, i.e. 0.
     pub fn transform(&self, x: &Array2<f64>) -> Array2<f64> {
         let mut out = x.clone();
         for ((_, j), v) in out.indexed_iter_mut() {
-            *v = if v.is_finite() { (*v - self.mean[j]) / self.std[j] } else { 0.0 };
+            let w = self.weight.get(j).copied().unwrap_or(1.0);
+            *v = if v.is_finite() { w * (*v - self.mean[j]) / self.std[j] } else { 0.0 };
         }
         out
     }

@@ -68,6 +68,14 @@ impl Dataset {
         Ok(keys)
     }
 
+    /// The (driver, route) keys whose scenario is unknown (null: roll-outs converted without
+    /// route.json, `--scenario` or `--routes`).
+    pub fn unknown_scenarios(&self) -> Result<std::collections::BTreeSet<(String, String)>, DatasetError> {
+        let path = self.root.join("routes.parquet");
+        let df = self.routes()?.filter(col("scenario").is_null()).select([col("driver_id"), col("route_id")]).collect().at(&path)?;
+        Ok(str_col(&df, "driver_id")?.into_iter().zip(str_col(&df, "route_id")?).collect())
+    }
+
     /// Each driver's profile text P^m (None where drivers.parquet has none).
     pub fn profile_texts(&self) -> Result<BTreeMap<String, Option<String>>, DatasetError> {
         let path = self.root.join("drivers.parquet");

@@ -34,7 +34,7 @@ pub const GROUPS: [Group; 4] = [
         name: "target",
         columns: &["target_point_x_m", "target_point_y_m", "target_point_next_x_m", "target_point_next_y_m"],
         units: &["m", "m", "m", "m"],
-        doc: "route target points, CARLA world frame",
+        doc: "the next two route target points in the ego frame (x forward, y right, from the ego's location)",
     },
 ];
 

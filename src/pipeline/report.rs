@@ -316,7 +316,15 @@ fn clusters(h: &mut String, md: &mut String, run_dir: &Path) {
                 c.features.join(", ")
             );
             let _ = writeln!(h, "<p id=\"clusters\">{}</p>", esc(&line));
-            let _ = writeln!(md, "{line}\n\n![clusters](../clusters/pca.svg)\n");
+            let notes = c.fit_notes();
+            if !notes.is_empty() {
+                let _ = writeln!(h, "<ul>{}</ul>", notes.iter().map(|n| format!("<li>{}</li>", esc(n))).collect::<String>());
+            }
+            let _ = writeln!(md, "{line}\n");
+            for n in &notes {
+                let _ = writeln!(md, "- {n}");
+            }
+            let _ = writeln!(md, "\n![clusters](../clusters/pca.svg)\n");
             if let Some(s) = svg(&run_dir.join("clusters/pca.svg")) {
                 let _ = writeln!(h, "<figure>{s}</figure>");
             }

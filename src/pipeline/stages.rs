@@ -310,7 +310,7 @@ pub const STAGES: [StageDef; 14] = [
             let r = align::run(&p, &hidden())?;
             let h = &r.sources[0];
             Ok(format!(
-                "human replay AS {:.2} ID / {:.2} OOD, chance {:.2}",
+                "human logs AS {:.2} ID / {:.2} OOD, chance {:.2}",
                 h.id.score.unwrap_or(f64::NAN),
                 h.ood.score.unwrap_or(f64::NAN),
                 r.chance_by_size

@@ -12,6 +12,7 @@ pub mod layout;
 pub mod metric;
 pub mod profile;
 pub mod route;
+pub mod route_file;
 
 pub use frame::{Actor, ActorTransform, Control, ExpertControl, FrameAnno, FrontVehicleInfo, LaneInfo, Rotation, StopSign, TrafficLight, Xyz};
 pub use layout::{RawLayout, SYNTH_TRUTH_FILE};

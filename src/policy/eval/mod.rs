@@ -3,7 +3,8 @@
 //! drives), on recorded data in the log replay of the driver's own log. For every variant,
 //! every style (none first, then the instructions, for the variants that read them), every
 //! conditioning driver (in- and out-of-distribution) and every test route, the policy drives
-//! the route ([`episodes`]); reference rows beside it: the human replay (the logged controls),
+//! the route ([`episodes`]); reference rows beside it: the human replay (the logged controls
+//! driven again in the simulator; `pdd align-score`'s `human logs` score the logs as recorded),
 //! and in the synthetic world synth's expert and each driver's own style model (the
 //! reachable ceiling of alignment and driving score).
 //! The roll-outs are written in the pdd-raw layout, converted with `pdd convert`, measured

@@ -139,7 +139,7 @@ pub fn table3(r: &EvalReport) -> Option<Grid> {
     Some(Grid {
         title: "Table 3 — Alignment Score per driver (no instruction)".into(),
         note: format!(
-            "AS(m): the share of driver m's test-route roll-outs whose behaviour features land in m's cluster. Means weigh drivers equally. The human replay (and, in the synthetic world, each driver's own style model) is the ceiling the features allow; chance level (clusters drawn by size): {}.",
+            "AS(m): the share of driver m's test-route roll-outs whose behaviour features land in m's cluster. Means weigh drivers equally. The human replay (the logged controls driven again in the simulator, which reacts otherwise than the logged world: not align-score's human logs) and, in the synthetic world, each driver's own style model are the ceiling the features allow; chance level (clusters drawn by size): {}.",
             f(r.chance, 2)
         ),
         header,
