@@ -127,6 +127,10 @@ def main():
         i, oo = s.get("id") or {}, s.get("ood") or {}
         print(f"| {src} | {ds:.1f} | {sr:.1f} | {coll} | {f(speed.get(src))} | {f(i.get('score'))} / {f(oo.get('score'))} | "
               f"{f(i.get('balanced'))} / {f(oo.get('balanced'))} |")
+    for at in report["tables"].get("alignment") or []:
+        refs = [r for r in at["rows"] if r["source"].startswith(("best constant", "profile bound"))]
+        for r in refs:
+            print(f"| {r['source']} (k = {at['k']}) | – | – | – | – | {f(r.get('id'))} / {f(r.get('ood'))} | {f(r.get('balanced_id'))} / {f(r.get('balanced_ood'))} |")
     if stages is None:
         print("\n(read from an existing folder: no timings)")
 

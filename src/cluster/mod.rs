@@ -215,16 +215,12 @@ fn alternatives(z: &Array2<f64>, c: &ClusterConfig, k: usize) -> Result<Vec<Alte
     ks.into_iter()
         .map(|a| {
             let f = algorithm::kmeans(z, a, c.restarts, c.max_iterations, c.tolerance, c.seed)?;
-            let mut sizes = vec![0; a];
-            for &l in &f.labels {
-                sizes[l] += 1;
-            }
             Ok(AlternativeFit {
                 k: a,
                 distances: (0..n).map(|i| algorithm::nearest(&f.centroids, z.row(i)).1).collect(),
                 silhouette: (a >= 2 && a < n).then(|| algorithm::silhouette(z, &f.labels)),
                 centroids: f.centroids.rows().into_iter().map(|r| r.to_vec()).collect(),
-                cluster_sizes: sizes,
+                cluster_sizes: sizes(&f.labels, a),
                 inertia: f.inertia,
                 clusters: f.labels,
             })
