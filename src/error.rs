@@ -20,6 +20,25 @@ impl ParamError {
     pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
         ParamError { field: field.into(), reason: reason.into() }
     }
+
+    /// The field a rendered error message names as invalid, if it holds a `ParamError`
+    /// (stage errors wrap it transparently, so its message is how it shows).
+    pub fn field_in(message: &str) -> Option<String> {
+        let rest = &message[message.find("invalid parameter `")? + "invalid parameter `".len()..];
+        Some(rest[..rest.find('`')?].to_string())
+    }
+}
+
+/// `Err(ParamError)` on `field` unless `path` is a file (`what` says what it should hold).
+pub fn input_file(field: &str, path: &Path, what: &str) -> Result<(), ParamError> {
+    let state = if path.is_file() {
+        return Ok(());
+    } else if path.is_dir() {
+        "is a folder"
+    } else {
+        "does not exist"
+    };
+    Err(ParamError::new(field, format!("{} {state}; expected {what}", path.display())))
 }
 
 /// `Err(ParamError)` unless `ok`.
@@ -42,6 +61,41 @@ pub enum CommonError {
     /// A JSON or TOML file that does not parse, or whose content is not what was expected.
     #[error("{path}: {reason}")]
     Json { path: PathBuf, reason: String },
+    /// An input folder of another kind than the one asked for (`what` it is instead).
+    #[error("{path} {what}, expected {expected}")]
+    WrongKind { path: PathBuf, what: String, expected: String },
+}
+
+/// `given` among `options`: "" when it is one, else ` (did you mean X?)` naming the nearest
+/// by edit distance where one is close, and the options (the first 30).
+pub fn nearest_names(given: &str, options: &[String]) -> String {
+    if options.iter().any(|o| o == given) {
+        return String::new();
+    }
+    let dist = |a: &str, b: &str| {
+        let (a, b): (Vec<char>, Vec<char>) = (a.to_lowercase().chars().collect(), b.to_lowercase().chars().collect());
+        let mut row: Vec<usize> = (0..=b.len()).collect();
+        for i in 1..=a.len() {
+            let mut prev = row[0];
+            row[0] = i;
+            for j in 1..=b.len() {
+                let cur = row[j];
+                row[j] = (row[j] + 1).min(row[j - 1] + 1).min(prev + usize::from(a[i - 1] != b[j - 1]));
+                prev = cur;
+            }
+        }
+        row[b.len()]
+    };
+    let best = options.iter().map(|o| (dist(given, o), o)).min();
+    let mut out = String::new();
+    if let Some((d, o)) = best.filter(|(d, o)| *d <= (o.len() / 3).max(1)) {
+        let _ = d;
+        out.push_str(&format!(" (did you mean {o}?)"));
+    }
+    let shown: Vec<&str> = options.iter().take(30).map(String::as_str).collect();
+    let more = if options.len() > 30 { format!(", ... ({} in all)", options.len()) } else { String::new() };
+    out.push_str(&format!("; there are: {}{more}", shown.join(", ")));
+    out
 }
 
 /// Maps an I/O error to [`CommonError::Io`] at `path`.

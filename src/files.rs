@@ -13,6 +13,51 @@ pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, CommonError> {
     serde_path_to_error::deserialize(&mut de).map_err(|e| json_at(path, field_reason(&e.path().to_string(), &e.inner().to_string())))
 }
 
+/// What a folder holds, told by the files pdd writes there, for an error naming a folder of
+/// another kind than expected; None when it holds none of them.
+pub fn folder_kind(dir: &Path) -> Option<String> {
+    if dir.join("manifest.json").is_file() {
+        return Some("a converted pdd dataset (the output of `pdd convert`)".into());
+    }
+    if let Ok(meta) = read_json::<serde_json::Value>(&dir.join("artifact.json")) {
+        if let Some(kind) = meta["kind"].as_str() {
+            return Some(format!("an artifact of kind `{kind}`"));
+        }
+    }
+    for (file, what) in [
+        ("eval.json", "the output folder of `pdd policy eval`"),
+        ("align_score.json", "the output folder of `pdd align-score`"),
+        ("index.json", "the output folder of `pdd export`"),
+        ("stats.json", "the output folder of `pdd stats`"),
+    ] {
+        if dir.join(file).is_file() {
+            return Some(what.into());
+        }
+    }
+    dir.join("routes").is_dir().then(|| "a raw PDD root".into())
+}
+
+/// Reads `dir/file`, where `dir` must be `expected` (e.g. "the output folder of `pdd
+/// cluster`"): without the file, the error says what the folder is instead (or that it does
+/// not exist).
+pub fn read_json_in<T: DeserializeOwned>(dir: &Path, file: &str, expected: &str) -> Result<T, CommonError> {
+    let path = dir.join(file);
+    if !path.is_file() {
+        let what = if !dir.exists() {
+            "does not exist".to_string()
+        } else if !dir.is_dir() {
+            "is a file".to_string()
+        } else {
+            match folder_kind(dir) {
+                Some(k) => format!("is {k}"),
+                None => format!("holds no {file}"),
+            }
+        };
+        return Err(CommonError::WrongKind { path: dir.to_path_buf(), what, expected: expected.into() });
+    }
+    read_json(&path)
+}
+
 /// Reads a configuration file: TOML when it ends in `.toml`, else JSON. Absent fields keep
 /// their defaults where the type says so.
 pub fn read_config<T: DeserializeOwned>(path: &Path) -> Result<T, CommonError> {

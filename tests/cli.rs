@@ -380,7 +380,8 @@ fn sim_replays_a_route_from_the_command_line() {
     // A route the dataset lacks, or a policy folder that is none: exit 2, named.
     let bad = pdd().arg("sim").arg(&ds).args(["--driver", "D09", "--route", "R06"]).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("D09/R06"));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("D09: no such driver") && err.contains("there are: D01"), "{err}");
     let bad = pdd().arg("sim").arg(&ds).args(["--driver", "D01", "--route", "R06", "--policy"]).arg(tmp.path()).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("config.json"), "{}", String::from_utf8_lossy(&bad.stderr));
@@ -559,4 +560,100 @@ fn a_dataset_works_from_any_directory_after_moves_and_with_source_root() {
         None,
     );
     assert_eq!(code, Some(0), "{out}");
+}
+
+/// One bad input: the arguments (`{DS}`, `{RAW}`, `{EMPTY}`, `{MISSING}`, `{SPLITS}`, `{TMP}`
+/// stand for the fixture's paths), the exit code, and the words the message must contain.
+const BAD_INPUTS: &[(&str, i32, &[&str])] = &[
+    ("encoders train {DS} --out {TMP}/e --epochs 0", 2, &["`train.epochs`", "positive"]),
+    ("split {DS} --out {TMP}/s.json --ood 40", 2, &["--ood 40", "has 3 drivers", "at most 2"]),
+    ("split {DS} --out {TMP}/s.json --ood-drivers D01,D0X", 2, &["D0X", "there are: D01"]),
+    ("cluster {DS} --splits {MISSING}/splits.json --out {TMP}/c", 2, &["`splits`", "does not exist", "pdd split"]),
+    ("align-score --clusters {DS} --out {TMP}/a", 2, &["is a converted pdd dataset", "`pdd cluster`"]),
+    ("align-score --clusters {MISSING} --out {TMP}/a", 2, &["does not exist", "`pdd cluster`"]),
+    ("b2d score {TMP}/other.json", 2, &["not a Bench2Drive", "_checkpoint"]),
+    ("sim {DS} --driver D99 --route R01", 2, &["`driver`", "D99", "there are: D01, D02, D03"]),
+    ("sim {DS} --driver D01 --route R1", 2, &["`route`", "did you mean R01?"]),
+    ("profiles {EMPTY}", 2, &["holds no profiles/", "raw PDD root", "converted dataset"]),
+    ("profiles {MISSING}", 2, &["does not exist"]),
+    ("export {DS} --splits {MISSING}/s.json --out {TMP}/x", 2, &["`splits`", "does not exist"]),
+    ("stats {MISSING}", 2, &["not a pdd dataset", "does not exist"]),
+    ("stats {EMPTY}", 2, &["not a pdd dataset", "manifest.json", "pdd convert"]),
+    ("stats {RAW}", 2, &["is a raw PDD root", "expected a converted dataset"]),
+    ("split {MISSING} --out {TMP}/s.json", 2, &["not a pdd dataset", "does not exist"]),
+    ("split {RAW} --out {TMP}/s.json", 2, &["is a raw PDD root"]),
+    ("cluster {RAW} --splits {SPLITS} --out {TMP}/c", 2, &["is a raw PDD root"]),
+    ("cluster {EMPTY} --splits {SPLITS} --out {TMP}/c", 2, &["not a pdd dataset", "manifest.json"]),
+    ("encoders train {RAW} --out {TMP}/e", 2, &["is a raw PDD root"]),
+    ("encoders train {MISSING} --out {TMP}/e", 2, &["does not exist"]),
+    ("sim {RAW} --driver D01 --route R01", 2, &["is a raw PDD root"]),
+    ("export {EMPTY} --splits {SPLITS} --out {TMP}/x", 2, &["not a pdd dataset"]),
+    ("export {RAW} --splits {SPLITS} --out {TMP}/x", 2, &["is a raw PDD root"]),
+    ("convert {EMPTY} --out {TMP}/d", 2, &["not a raw PDD root"]),
+    ("convert {MISSING} --out {TMP}/d", 2, &["not a raw PDD root"]),
+    ("validate {MISSING}", 2, &["not a raw PDD root"]),
+    ("profiles {DS}", 0, &[]),
+];
+
+#[test]
+fn bad_inputs_get_a_message_that_names_the_right_thing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = tmp.path().canonicalize().unwrap();
+    let raw = common::make_raw(&base, 3);
+    let ds = base.join("ds");
+    pdd::convert::run(&pdd::convert::ConvertParams { raw: raw.clone(), out: ds.clone(), ..Default::default() }, &common::hidden()).unwrap();
+    let splits = base.join("splits.json");
+    let config = pdd::split::SplitConfig { ood: 1, ..Default::default() };
+    pdd::split::run(&pdd::split::SplitParams { dataset: ds.clone(), out: splits.clone(), config, ..Default::default() }, &common::hidden()).unwrap();
+    std::fs::create_dir_all(base.join("empty")).unwrap();
+    std::fs::write(base.join("other.json"), "{\"records\": []}").unwrap();
+    let fill = |s: &str| {
+        s.replace("{DS}", ds.to_str().unwrap())
+            .replace("{RAW}", raw.to_str().unwrap())
+            .replace("{EMPTY}", base.join("empty").to_str().unwrap())
+            .replace("{MISSING}", base.join("missing").to_str().unwrap())
+            .replace("{SPLITS}", splits.to_str().unwrap())
+            .replace("{TMP}", base.to_str().unwrap())
+    };
+    let mut failures = Vec::new();
+    for (args, code, words) in BAD_INPUTS {
+        let args = fill(args);
+        let out = pdd().args(args.split(' ')).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).trim().to_string();
+        if out.status.code() != Some(*code) {
+            failures.push(format!("pdd {args}: exit {:?}, expected {code}: {err}", out.status.code()));
+            continue;
+        }
+        if *code == 0 {
+            continue;
+        }
+        let line = err.lines().last().unwrap_or_default();
+        for w in words.iter().map(|w| fill(w)) {
+            if !line.contains(&w) {
+                failures.push(format!("pdd {args}: the message lacks {w:?}: {line}"));
+            }
+        }
+        // No cause twice: no part of the chain repeats.
+        let parts: Vec<&str> = line.trim_start_matches("error: ").split(": ").filter(|p| p.len() > 12).collect();
+        for (i, p) in parts.iter().enumerate() {
+            if parts[i + 1..].contains(p) {
+                failures.push(format!("pdd {args}: {p:?} is printed twice: {line}"));
+            }
+        }
+        // With --json, the same error as one JSON object on stderr.
+        let out = pdd().args(args.split(' ')).arg("--json").output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        match serde_json::from_str::<serde_json::Value>(stderr.trim().lines().last().unwrap_or_default()) {
+            Ok(v) if out.status.code() == Some(2) && v["error"].as_str().is_some_and(|m| line.ends_with(m)) => {}
+            other => failures.push(format!("pdd {args} --json: exit {:?}, stderr {stderr:?} ({other:?})", out.status.code())),
+        }
+    }
+    assert!(failures.is_empty(), "{} of {} rows fail:\n{}", failures.len(), BAD_INPUTS.len(), failures.join("\n"));
+    // The JSON object names the parameter and the path where the error carries them.
+    let out = pdd().args(fill("cluster {DS} --splits {MISSING}/splits.json --out {TMP}/c --json").split(' ')).output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stderr).unwrap();
+    assert_eq!(v["field"], "splits");
+    let out = pdd().args(fill("stats {RAW} --json").split(' ')).output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stderr).unwrap();
+    assert_eq!(v["path"].as_str(), Some(raw.to_str().unwrap()));
 }

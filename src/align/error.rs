@@ -4,10 +4,10 @@
 pub enum AlignError {
     #[error(transparent)]
     Cluster(#[from] crate::cluster::ClusterError),
-    #[error(transparent)]
+    #[error("{0}")]
     Dataset(#[from] crate::dataset::DatasetError),
     #[error("converting the roll-outs: {0}")]
     Convert(#[from] crate::convert::ConvertError),
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }

@@ -2,8 +2,8 @@
 
 #[derive(Debug, thiserror::Error)]
 pub enum AugmentError {
-    #[error(transparent)]
+    #[error("{0}")]
     Dataset(#[from] crate::dataset::DatasetError),
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }

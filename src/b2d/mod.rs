@@ -13,7 +13,7 @@ use std::path::PathBuf;
 pub enum B2dError {
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("{path}: field `{field}`: {reason}")]
+    #[error("{path}: {}{reason}", if field == "." { String::new() } else { format!("field `{field}`: ") })]
     Parse { path: PathBuf, field: String, reason: String },
     #[error("route {route}: field `{field}`: {reason}")]
     Field { route: String, field: String, reason: String },

@@ -123,10 +123,14 @@ pub fn scenario_type(name: &str) -> &str {
 pub fn score_file(path: &Path, benchmark_routes: usize) -> Result<B2dScores, B2dError> {
     let bytes = std::fs::read(path).map_err(|e| B2dError::Io { path: path.to_path_buf(), source: e })?;
     let mut de = serde_json::Deserializer::from_slice(&bytes);
-    let file: ResultFile = serde_path_to_error::deserialize(&mut de).map_err(|e| B2dError::Parse {
-        path: path.to_path_buf(),
-        field: e.path().to_string(),
-        reason: e.inner().to_string(),
+    let file: ResultFile = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let reason = e.inner().to_string();
+        let reason = if reason.contains("missing field `_checkpoint`") {
+            "not a Bench2Drive / CARLA leaderboard result file (it has no `_checkpoint` with the route records)".to_string()
+        } else {
+            reason
+        };
+        B2dError::Parse { path: path.to_path_buf(), field: e.path().to_string(), reason }
     })?;
     score_records(&file.checkpoint.records, benchmark_routes, &path.display().to_string())
 }

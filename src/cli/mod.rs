@@ -15,7 +15,7 @@ use pdd::questionnaire::{render_profile_text, Questionnaire};
 use pdd::raw::ProfileFile;
 use pdd::synth::{self, SynthParams};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
 #[command(name = "pdd", version, about = "Toolkit for the Personalized Driving Dataset (PDD)")]
@@ -247,7 +247,28 @@ fn validate_cmd(a: ValidateArgs) -> Result<i32> {
     Ok(if report.diagnostics.is_empty() { 0 } else { 1 })
 }
 
+/// The profile texts of a converted dataset (its questionnaires were checked by convert).
+fn dataset_profiles(dir: &Path, json: bool) -> Result<i32> {
+    let ds = pdd::dataset::Dataset::open(dir)?;
+    let texts = ds.profile_texts()?;
+    let source = dir.join("drivers.parquet").display().to_string();
+    let out: Vec<serde_json::Value> =
+        texts.iter().map(|(d, t)| serde_json::json!({"source": source, "driver_id": d, "valid": true, "issues": [], "profile_text": t})).collect();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        for (d, t) in &texts {
+            println!("== {d} ({source})\n{}\n", t.as_deref().unwrap_or("(no profile text)"));
+        }
+        println!("{} profiles of a converted dataset (checked when it was converted)", texts.len());
+    }
+    Ok(0)
+}
+
 fn profiles_cmd(a: ProfilesArgs) -> Result<i32> {
+    if a.input.join("manifest.json").is_file() {
+        return dataset_profiles(&a.input, a.json);
+    }
     let q = match &a.questionnaire {
         Some(p) => Questionnaire::load(p)?,
         None => Questionnaire::builtin(),
@@ -260,6 +281,11 @@ fn profiles_cmd(a: ProfilesArgs) -> Result<i32> {
         }
     } else {
         let dir = a.input.join("profiles");
+        if !dir.is_dir() {
+            let what = pdd::files::folder_kind(&a.input).map_or_else(|| "holds no profiles/ folder".to_string(), |k| format!("is {k}"));
+            let what = if a.input.exists() { what } else { "does not exist".into() };
+            bail!("{} {what}; expected a raw PDD root (profiles/*.json), a converted dataset or a survey CSV export", a.input.display());
+        }
         let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
             .with_context(|| format!("reading {}", dir.display()))?
             .filter_map(|e| e.ok().map(|e| e.path()))
@@ -333,8 +359,51 @@ pub fn main() -> i32 {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            report_error(&e, std::env::args().any(|a| a == "--json"));
             2
         }
     }
+}
+
+/// The error chain as one line, each cause once (a cause a message already quotes is not
+/// repeated).
+pub fn render_error(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let m = cause.to_string();
+        if m.is_empty() || out.contains(&m) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&m);
+    }
+    out
+}
+
+/// Prints a failed command's error on stderr: `error: ...`, or with `--json` one JSON object
+/// `{"error": ..., "field": ..., "path": ...}` (the parameter and the path where the error
+/// names them, else null).
+fn report_error(e: &anyhow::Error, json: bool) {
+    let message = render_error(e);
+    if !json {
+        eprintln!("error: {message}");
+        return;
+    }
+    let field = pdd::error::ParamError::field_in(&message);
+    let path = e.chain().find_map(|c| match c.downcast_ref::<pdd::error::CommonError>() {
+        Some(
+            pdd::error::CommonError::Io { path, .. } | pdd::error::CommonError::Json { path, .. } | pdd::error::CommonError::WrongKind { path, .. },
+        ) => Some(path.display().to_string()),
+        Some(pdd::error::CommonError::Exists(path)) => Some(path.display().to_string()),
+        _ => match c.downcast_ref::<pdd::dataset::DatasetError>() {
+            Some(pdd::dataset::DatasetError::NotADataset { path, .. } | pdd::dataset::DatasetError::Data { path, .. }) => {
+                Some(path.display().to_string())
+            }
+            Some(pdd::dataset::DatasetError::SourceNotFound { dataset, .. }) => Some(dataset.display().to_string()),
+            _ => None,
+        },
+    });
+    eprintln!("{}", serde_json::json!({"error": message, "field": field, "path": path}));
 }

@@ -2,14 +2,14 @@
 
 #[derive(Debug, thiserror::Error)]
 pub enum ClusterError {
-    #[error(transparent)]
+    #[error("{0}")]
     Dataset(#[from] crate::dataset::DatasetError),
     #[error("unknown feature `{name}`; available: {available}")]
     UnknownFeature { name: String, available: String },
     #[error("k-means: {0}")]
     KMeans(String),
-    #[error(transparent)]
+    #[error("{0}")]
     Params(#[from] crate::error::ParamError),
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }

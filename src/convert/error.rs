@@ -24,9 +24,9 @@ pub enum ConvertError {
     RouteFile(String),
     #[error("cannot start worker threads: {0}")]
     Threads(String),
-    #[error(transparent)]
+    #[error("{0}")]
     Params(#[from] crate::error::ParamError),
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }
 

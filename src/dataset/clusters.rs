@@ -119,7 +119,7 @@ pub struct AlternativeFit {
 
 impl Clusters {
     pub fn read(dir: &Path) -> Result<Self, DatasetError> {
-        Ok(crate::files::read_json(&dir.join(CLUSTERS_FILE))?)
+        Ok(crate::files::read_json_in(dir, CLUSTERS_FILE, "the output folder of `pdd cluster` (clusters.json)")?)
     }
 
     /// Writes `dir/clusters.json`.

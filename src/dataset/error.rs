@@ -21,7 +21,7 @@ pub enum DatasetError {
          --images embed so that the dataset holds its images"
     )]
     SourceNotFound { dataset: PathBuf, stage: String, why: String, tried: String },
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] CommonError),
 }
 

@@ -55,7 +55,11 @@ impl Dataset {
         let path = root.join("manifest.json");
         let bytes = std::fs::read(&path).map_err(|e| DatasetError::NotADataset {
             path: root.to_path_buf(),
-            reason: format!("cannot read manifest.json ({e}); run `pdd convert` first"),
+            reason: match crate::files::folder_kind(root) {
+                Some(kind) if root.is_dir() => format!("it is {kind}, expected a converted dataset (the output of `pdd convert`)"),
+                _ if !root.exists() => "it does not exist".into(),
+                _ => format!("cannot read manifest.json ({e}); run `pdd convert` first"),
+            },
         })?;
         let manifest: Manifest =
             serde_json::from_slice(&bytes).map_err(|e| DatasetError::NotADataset { path: path.clone(), reason: e.to_string() })?;

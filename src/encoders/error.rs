@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum EncodersError {
-    #[error(transparent)]
+    #[error("{0}")]
     Dataset(#[from] crate::dataset::DatasetError),
     #[error(transparent)]
     Split(#[from] crate::split::SplitError),
@@ -18,8 +18,8 @@ pub enum EncodersError {
     NotAModel { path: PathBuf, reason: String },
     #[error("tensor computation: {0}")]
     Candle(#[from] candle_core::Error),
-    #[error(transparent)]
+    #[error("{0}")]
     Params(#[from] crate::error::ParamError),
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }

@@ -28,6 +28,6 @@ pub enum PipelineError {
     PolicyEval(#[from] crate::policy::eval::EvalError),
     #[error("stage {stage}: output of {dep} is missing; run it first")]
     MissingInput { stage: String, dep: String },
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }

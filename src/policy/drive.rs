@@ -86,7 +86,7 @@ pub struct DriveParams {
 
 #[derive(Debug, thiserror::Error)]
 pub enum DriveError {
-    #[error(transparent)]
+    #[error("{0}")]
     Dataset(#[from] crate::dataset::DatasetError),
     #[error("{driver}/{route}: {cause}")]
     Route { driver: String, route: String, cause: SimError },
@@ -96,7 +96,7 @@ pub enum DriveError {
     Camera(SimError),
     #[error("the policy failed to decide: {0}")]
     Decision(String),
-    #[error(transparent)]
+    #[error("{0}")]
     Params(#[from] ParamError),
 }
 
@@ -143,6 +143,19 @@ pub fn run(p: &DriveParams) -> Result<DriveReport, DriveError> {
     p.sim.check()?;
     let ds = Dataset::open(&p.dataset)?.for_stage("pdd sim", p.source_root.clone());
     let at = |cause: SimError| DriveError::Route { driver: p.driver.clone(), route: p.route.clone(), cause };
+    // A driver or route the dataset lacks: say which exist, not which file is missing.
+    let keys = ds.route_keys()?;
+    if !keys.iter().any(|(d, r)| *d == p.driver && *r == p.route) {
+        let mut drivers: Vec<String> = keys.iter().map(|(d, _)| d.clone()).collect();
+        drivers.dedup();
+        let reason = if drivers.contains(&p.driver) {
+            let routes: Vec<String> = keys.iter().filter(|(d, _)| *d == p.driver).map(|(_, r)| r.clone()).collect();
+            ("route", format!("{}: driver {} has no log of it{}", p.route, p.driver, crate::error::nearest_names(&p.route, &routes)))
+        } else {
+            ("driver", format!("{}: no such driver in {}{}", p.driver, p.dataset.display(), crate::error::nearest_names(&p.driver, &drivers)))
+        };
+        return Err(ParamError::new(reason.0, reason.1).into());
+    }
     let route = world::load(&ds, &p.driver, &p.route).map_err(at)?;
     let synthetic = synthetic_route(&ds, p.world, &p.route).map_err(at)?;
     let wheel = p.wheel.clone().unwrap_or(if p.policy.is_some() { Wheel::Policy } else { Wheel::Replay });

@@ -2,12 +2,12 @@
 
 #[derive(Debug, thiserror::Error)]
 pub enum SplitError {
-    #[error(transparent)]
+    #[error("{0}")]
     Dataset(#[from] crate::dataset::DatasetError),
     #[error("invalid split: {0}")]
     Invalid(String),
-    #[error(transparent)]
+    #[error("{0}")]
     Params(#[from] crate::error::ParamError),
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }

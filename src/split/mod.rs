@@ -59,7 +59,10 @@ pub fn make_splits(p: &SplitConfig, drivers: &[String], routes: &[String], types
         Some(named) => {
             for d in named {
                 if !all_drivers.contains(d) {
-                    return Err(SplitError::Invalid(format!("--ood-drivers: no driver {d} in the dataset")));
+                    return Err(SplitError::Invalid(format!(
+                        "--ood-drivers: no driver {d} in the dataset{}",
+                        crate::error::nearest_names(d, &all_drivers)
+                    )));
                 }
             }
             named.clone()
@@ -81,10 +84,11 @@ pub fn make_splits(p: &SplitConfig, drivers: &[String], routes: &[String], types
         }
     };
     if ood.len() >= all_drivers.len() {
+        let asked = if p.ood_drivers.is_none() { format!("--ood {}", p.ood) } else { format!("--ood-drivers ({} named)", ood.len()) };
         return Err(SplitError::Invalid(format!(
-            "{} out-of-distribution drivers leave none of the {} in distribution",
-            ood.len(),
-            all_drivers.len()
+            "{asked}: the dataset has {} drivers, so at most {} can be out of distribution",
+            all_drivers.len(),
+            all_drivers.len().saturating_sub(1)
         )));
     }
     let mut ood_sorted = ood;

@@ -2,10 +2,10 @@
 
 #[derive(Debug, thiserror::Error)]
 pub enum StatsError {
-    #[error(transparent)]
+    #[error("{0}")]
     Dataset(#[from] crate::dataset::DatasetError),
-    #[error(transparent)]
+    #[error("{0}")]
     Params(#[from] crate::error::ParamError),
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }

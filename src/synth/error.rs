@@ -10,9 +10,9 @@ pub enum SynthError {
     Json { path: PathBuf, cause: serde_json::Error },
     #[error("cannot start worker threads: {0}")]
     Threads(String),
-    #[error(transparent)]
+    #[error("{0}")]
     Params(#[from] crate::error::ParamError),
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }
 

@@ -6,7 +6,7 @@ pub enum EvalError {
     Policy(#[from] crate::policy::PolicyError),
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
-    #[error(transparent)]
+    #[error("{0}")]
     Dataset(#[from] crate::dataset::DatasetError),
     #[error("converting the roll-outs: {0}")]
     Convert(#[from] crate::convert::ConvertError),
@@ -14,8 +14,8 @@ pub enum EvalError {
     Stats(#[from] crate::stats::StatsError),
     #[error("alignment score: {0}")]
     Align(#[from] crate::align::AlignError),
-    #[error(transparent)]
+    #[error("{0}")]
     Params(#[from] crate::error::ParamError),
-    #[error(transparent)]
+    #[error("{0}")]
     Common(#[from] crate::error::CommonError),
 }
