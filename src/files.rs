@@ -41,6 +41,12 @@ pub fn folder_kind(dir: &Path) -> Option<String> {
 /// cluster`"): without the file, the error says what the folder is instead (or that it does
 /// not exist).
 pub fn read_json_in<T: DeserializeOwned>(dir: &Path, file: &str, expected: &str) -> Result<T, CommonError> {
+    read_json(&expect_file(dir, file, expected)?)
+}
+
+/// `dir/file`, where `dir` must be `expected`; without the file, the error says what the
+/// folder is instead (or that it does not exist).
+pub fn expect_file(dir: &Path, file: &str, expected: &str) -> Result<std::path::PathBuf, CommonError> {
     let path = dir.join(file);
     if !path.is_file() {
         let what = if !dir.exists() {
@@ -55,7 +61,7 @@ pub fn read_json_in<T: DeserializeOwned>(dir: &Path, file: &str, expected: &str)
         };
         return Err(CommonError::WrongKind { path: dir.to_path_buf(), what, expected: expected.into() });
     }
-    read_json(&path)
+    Ok(path)
 }
 
 /// Reads a configuration file: TOML when it ends in `.toml`, else JSON. Absent fields keep

@@ -345,7 +345,8 @@ fn policy_instructions_and_train_config_errors_from_the_command_line() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("directness"), "{}", String::from_utf8_lossy(&bad.stderr));
     let bad = pdd().args(["policy", "eval"]).arg(tmp.path()).arg("nowhere").arg("--out").arg(tmp.path().join("ev")).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("splits.json"), "{}", String::from_utf8_lossy(&bad.stderr));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("holds no config.json") && err.contains("`pdd policy train`"), "{err}");
     assert!(!tmp.path().join("ev").exists() && !tmp.path().join("ev.partial").exists(), "no output left behind");
 }
 
@@ -592,6 +593,14 @@ const BAD_INPUTS: &[(&str, i32, &[&str])] = &[
     ("convert {EMPTY} --out {TMP}/d", 2, &["not a raw PDD root"]),
     ("convert {MISSING} --out {TMP}/d", 2, &["not a raw PDD root"]),
     ("validate {MISSING}", 2, &["not a raw PDD root"]),
+    ("encoders embed {DS} {DS} --out {TMP}/z", 2, &["is a converted pdd dataset", "`pdd encoders train`"]),
+    ("encoders embed {MISSING} {DS} --out {TMP}/z", 2, &["does not exist", "`pdd encoders train`"]),
+    ("policy eval {DS} {DS} --out {TMP}/p", 2, &["is a converted pdd dataset", "`pdd policy train`"]),
+    (
+        "policy train {DS} --splits {SPLITS} --embeddings {DS} --augment {DS} --out {TMP}/p",
+        2,
+        &["is a converted pdd dataset", "`pdd encoders embed`"],
+    ),
     ("profiles {DS}", 0, &[]),
 ];
 

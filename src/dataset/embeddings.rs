@@ -17,10 +17,7 @@ pub type UserEmbeddings = BTreeMap<String, Vec<f64>>;
 
 /// Reads `dir/user_embeddings.parquet`.
 pub fn read(dir: &Path) -> Result<UserEmbeddings, DatasetError> {
-    let path = dir.join(EMBEDDINGS_FILE);
-    if !path.is_file() {
-        return Err(DatasetError::data(&path, "missing (the output folder of `pdd encoders embed` is expected)"));
-    }
+    let path = crate::files::expect_file(dir, EMBEDDINGS_FILE, "the output folder of `pdd encoders embed` (user_embeddings.parquet)")?;
     let df = super::tables::read_file(&path)?;
     let ids = super::columns::str_col(&df, "driver_id")?;
     let z = df.column("z_p").at(&path)?;

@@ -233,7 +233,10 @@ pub struct Loaded {
 
 pub fn load_model(dir: &Path) -> Result<Loaded, EncodersError> {
     if !dir.join(files::MODEL).is_file() {
-        let hint = if Staging::partial_path(dir).exists() { "; an unfinished run is in the .partial folder (use --resume)" } else { "" };
+        if !Staging::partial_path(dir).exists() {
+            crate::files::expect_file(dir, files::MODEL, "the output folder of `pdd encoders train` (model.safetensors)")?;
+        }
+        let hint = "; an unfinished run is in the .partial folder (use --resume)";
         return Err(EncodersError::NotAModel { path: dir.into(), reason: format!("no {}{hint}", files::MODEL) });
     }
     let config: EncoderConfig = read_json(dir, files::CONFIG)?;

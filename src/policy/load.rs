@@ -46,7 +46,7 @@ pub struct Decision {
 
 impl LoadedPolicy {
     pub fn load(dir: &Path, variant: Variant) -> Result<Self, PolicyError> {
-        let config: PolicyConfig = read_json(&dir.join(files::CONFIG))?;
+        let config: PolicyConfig = read_json(&crate::files::expect_file(dir, files::CONFIG, "the output folder of `pdd policy train`")?)?;
         let norm: PolicyNormalization = read_json(&dir.join(files::NORMALIZATION))?;
         let prefs: Preferences = read_json(&dir.join(files::PREFERENCES))?;
         let classifier: StyleClassifier = read_json(&dir.join(files::CLASSIFIER))?;

@@ -200,6 +200,8 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     crate::staging::refuse_existing(&p.out, p.force)?;
     let c = &p.config;
     let start = Instant::now();
+    // POLICY_DIR first: the split defaults to the one it was trained with.
+    crate::files::expect_file(&p.policy, files::CONFIG, "the output folder of `pdd policy train`")?;
     let splits_path = p.splits.clone().unwrap_or_else(|| p.policy.join(files::SPLITS));
     let splits = Splits::read(&splits_path)?;
     let clusters = p.clusters.as_deref().map(Clusters::read).transpose()?;
