@@ -49,19 +49,21 @@ pub fn read_json_in<T: DeserializeOwned>(dir: &Path, file: &str, expected: &str)
 pub fn expect_file(dir: &Path, file: &str, expected: &str) -> Result<std::path::PathBuf, CommonError> {
     let path = dir.join(file);
     if !path.is_file() {
-        let what = if !dir.exists() {
-            "does not exist".to_string()
-        } else if !dir.is_dir() {
-            "is a file".to_string()
-        } else {
-            match folder_kind(dir) {
-                Some(k) => format!("is {k}"),
-                None => format!("holds no {file}"),
-            }
-        };
-        return Err(CommonError::WrongKind { path: dir.to_path_buf(), what, expected: expected.into() });
+        return Err(CommonError::WrongKind { path: dir.to_path_buf(), what: what_it_is(dir, file), expected: expected.into() });
     }
     Ok(path)
+}
+
+/// What `dir` is, for an error about a folder that lacks `lacking`: "does not exist", "is a
+/// file", "is <its kind>" ([`folder_kind`]) or "holds no <lacking>".
+pub fn what_it_is(dir: &Path, lacking: &str) -> String {
+    if !dir.exists() {
+        "does not exist".into()
+    } else if !dir.is_dir() {
+        "is a file".into()
+    } else {
+        folder_kind(dir).map_or_else(|| format!("holds no {lacking}"), |k| format!("is {k}"))
+    }
 }
 
 /// Reads a configuration file: TOML when it ends in `.toml`, else JSON. Absent fields keep

@@ -477,38 +477,11 @@ fn shards_plus_merge_equal_a_single_run() {
     assert!(convert::merge::run(&[single], &tmp.path().join("m3"), false).is_err());
 }
 
-/// The frames of D01/R12 of a raw PDD as a metric log's steps (the keys DMW's logger writes;
-/// no controls, expert or target points), and the frames.
-fn metric_steps(raw: &std::path::Path) -> (serde_json::Map<String, Value>, Vec<Value>) {
-    let js = raw_frames(raw, "D01", "R12");
-    let keep = [
-        "location",
-        "rotation",
-        "velocity",
-        "acceleration",
-        "angular_velocity",
-        "forward_vector",
-        "right_vector",
-        "speed",
-        "lane_info",
-        "lane_change_count",
-        "distance_to_front_vehicle",
-        "front_vehicle_info",
-        "other_vehicles",
-    ];
-    let mut steps = serde_json::Map::new();
-    for (i, j) in js.iter().enumerate() {
-        let step: serde_json::Map<String, Value> = keep.iter().map(|k| (k.to_string(), j[*k].clone())).collect();
-        steps.insert(i.to_string(), Value::Object(step));
-    }
-    (steps, js)
-}
-
 #[test]
 fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
     let tmp = tempfile::tempdir().unwrap();
     let raw = make_raw(tmp.path(), 1);
-    let (steps, js) = metric_steps(&raw);
+    let (steps, js) = common::metric_steps(&raw, "D01", "R12");
     let runs = tmp.path().join("runs");
     let run = runs.join("policyA/RouteScenario_17752_rep0_Town12_DynamicObjectCrossing_1_0");
     std::fs::create_dir_all(run.join("metric")).unwrap();
@@ -732,7 +705,7 @@ fn ref_mode_reads_jpeg_headers_that_run_past_the_first_64_kib() {
 fn dmw_metric_runs_of_any_name_take_their_scenario_from_the_user_or_stay_null() {
     let tmp = tempfile::tempdir().unwrap();
     let raw = make_raw(tmp.path(), 1);
-    let (steps, _) = metric_steps(&raw);
+    let (steps, _) = common::metric_steps(&raw, "D01", "R12");
     let write_run = |dir: &std::path::Path| {
         std::fs::create_dir_all(dir.join("metric")).unwrap();
         std::fs::write(dir.join("metric/metric_info.json"), serde_json::to_vec(&Value::Object(steps.clone())).unwrap()).unwrap();

@@ -434,18 +434,7 @@ fn align_score_says_why_it_cannot_score_a_roll_out_of_unknown_scenario() {
     // A metric log of a conditioning driver's test route in a folder that names no scenario.
     let s = Splits::read(&f.splits).unwrap();
     let (driver, route) = (&s.id_drivers[0], &s.test_routes[0]);
-    let dir = f.raw.join("routes").join(driver).join(route).join("anno");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
-    files.sort();
-    let keep = ["location", "rotation", "velocity", "acceleration", "angular_velocity", "speed", "lane_info", "other_vehicles"];
-    let steps: serde_json::Map<String, serde_json::Value> = files
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let j: serde_json::Value = serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap();
-            (i.to_string(), serde_json::Value::Object(keep.iter().map(|k| (k.to_string(), j[*k].clone())).collect()))
-        })
-        .collect();
+    let (steps, _) = common::metric_steps(&f.raw, driver, route);
     let run = f.dir.path().join("unknown-runs").join(driver).join("run-42");
     std::fs::create_dir_all(run.join("metric")).unwrap();
     std::fs::write(run.join("metric/metric_info.json"), serde_json::to_vec(&serde_json::Value::Object(steps)).unwrap()).unwrap();

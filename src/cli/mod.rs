@@ -282,8 +282,7 @@ fn profiles_cmd(a: ProfilesArgs) -> Result<i32> {
     } else {
         let dir = a.input.join("profiles");
         if !dir.is_dir() {
-            let what = pdd::files::folder_kind(&a.input).map_or_else(|| "holds no profiles/ folder".to_string(), |k| format!("is {k}"));
-            let what = if a.input.exists() { what } else { "does not exist".into() };
+            let what = pdd::files::what_it_is(&a.input, "profiles/ folder");
             bail!("{} {what}; expected a raw PDD root (profiles/*.json), a converted dataset or a survey CSV export", a.input.display());
         }
         let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)

@@ -55,10 +55,10 @@ impl Dataset {
         let path = root.join("manifest.json");
         let bytes = std::fs::read(&path).map_err(|e| DatasetError::NotADataset {
             path: root.to_path_buf(),
-            reason: match crate::files::folder_kind(root) {
-                Some(kind) if root.is_dir() => format!("it is {kind}, expected a converted dataset (the output of `pdd convert`)"),
-                _ if !root.exists() => "it does not exist".into(),
-                _ => format!("cannot read manifest.json ({e}); run `pdd convert` first"),
+            reason: if path.exists() {
+                format!("cannot read manifest.json ({e})")
+            } else {
+                format!("it {}, expected a converted dataset (the output of `pdd convert`)", crate::files::what_it_is(root, "manifest.json"))
             },
         })?;
         let manifest: Manifest =

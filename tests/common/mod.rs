@@ -93,3 +93,33 @@ pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
     (p.hidden, p.bc.epochs, p.grpo.steps, p.grpo.eval_every, p.grpo.batch_states) = (16, 1, 20, 10, 32);
     c
 }
+
+/// The frames of `driver`/`route` of a raw PDD as a metric log's steps (the keys DMW's logger
+/// writes: no controls, expert or target points), and the frames' annotations.
+pub fn metric_steps(raw: &Path, driver: &str, route: &str) -> (serde_json::Map<String, serde_json::Value>, Vec<serde_json::Value>) {
+    let dir = raw.join("routes").join(driver).join(route).join("anno");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    let js: Vec<serde_json::Value> = files.iter().map(|p| serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()).collect();
+    let keep = [
+        "location",
+        "rotation",
+        "velocity",
+        "acceleration",
+        "angular_velocity",
+        "forward_vector",
+        "right_vector",
+        "speed",
+        "lane_info",
+        "lane_change_count",
+        "distance_to_front_vehicle",
+        "front_vehicle_info",
+        "other_vehicles",
+    ];
+    let steps = js
+        .iter()
+        .enumerate()
+        .map(|(i, j)| (i.to_string(), serde_json::Value::Object(keep.iter().map(|k| (k.to_string(), j[*k].clone())).collect())))
+        .collect();
+    (steps, js)
+}
