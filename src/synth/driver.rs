@@ -67,6 +67,9 @@ pub struct Driver {
     target_d: f64,
     /// Index of the actor being passed, while bypassing it.
     passing: Option<usize>,
+    /// Each actor's speed along the route at the previous decision (NaN before the first),
+    /// to tell traffic that keeps a slow speed from traffic still pulling away.
+    seen_vs: Vec<f64>,
     mandatory_done: bool,
     stops_done: Vec<bool>,
     stop_wait_s: f64,
@@ -137,6 +140,7 @@ impl Driver {
             home_d: 0.0,
             target_d: 0.0,
             passing: None,
+            seen_vs: Vec::new(),
             mandatory_done: world.mandatory.is_none(),
             stops_done: vec![false; world.stops.len()],
             stop_wait_s: 0.0,
@@ -185,27 +189,38 @@ impl Driver {
         })
     }
 
-    /// Updates lane-change intentions (overtaking, required lane changes, returning).
-    pub fn plan_lanes(&mut self, world: &World, views: &[ActorView], ego: &Ego, vp: &VehicleParams, v_free: f64) {
+    /// Updates lane-change intentions: overtaking obstacles, and moving traffic the ego has
+    /// caught up with that keeps a speed below the style's share of its cruising speed
+    /// `cruise_mps` (before curves), where the route leaves room to finish the pass;
+    /// required lane changes, started as early or late as the style does them; returning.
+    #[allow(clippy::too_many_arguments)]
+    pub fn plan_lanes(&mut self, world: &World, views: &[ActorView], ego: &Ego, vp: &VehicleParams, cruise_mps: f64, dt: f64) {
         if let Some(m) = world.mandatory {
-            if !self.mandatory_done && ego.s >= m.from_s && self.lane_free(views, ego, vp, m.target_d) {
+            let start_s = m.from_s + self.style.merge_lateness * 0.5 * (m.deadline_s - m.from_s);
+            if !self.mandatory_done && ego.s >= start_s && self.lane_free(views, ego, vp, m.target_d) {
                 self.home_d = m.target_d;
                 self.target_d = m.target_d;
                 self.mandatory_done = true;
             }
         }
+        let settled: Vec<bool> =
+            views.iter().enumerate().map(|(i, a)| self.seen_vs.get(i).is_some_and(|&p| (a.state.vs - p).abs() <= 0.3 * dt)).collect();
+        self.seen_vs = views.iter().map(|a| a.state.vs).collect();
         match self.passing {
             None => {
                 let Some(bypass) = world.bypass_d else { return };
                 if self.target_d != self.home_d {
                     return;
                 }
-                let blocker = views.iter().enumerate().filter(|(_, a)| {
+                let slow = self.style.overtake_speed_ratio * cruise_mps;
+                let room = world.path.length() - ego.s;
+                let blocker = views.iter().enumerate().filter(|&(i, a)| {
                     let rel = a.state.s - ego.s;
+                    let (vs, caught_up) = (a.state.vs, a.state.vs <= ego.state.speed_mps + 0.5);
                     (a.state.d - self.home_d).abs() < a.half_d + vp.half_width_m + 0.2
                         && rel > 0.0
                         && rel < 45.0
-                        && (a.fixed || (a.state.vs >= 0.0 && a.state.vs < 0.45 * v_free))
+                        && (a.fixed || (self.pass_distance_m(a, ego, vp, cruise_mps) < room && vs >= 0.5 && vs < slow && settled[i] && caught_up))
                         && !a.crossing
                 });
                 if let Some((i, _)) = blocker.min_by(|x, y| x.1.state.s.total_cmp(&y.1.state.s)) {
@@ -232,6 +247,14 @@ impl Driver {
         }
     }
 
+    /// Road the ego covers to overtake moving `a` at cruising speed `cruise_mps` and return
+    /// to its lane, with a margin for pulling out and speeding up: drivers do not start a
+    /// pass the road ahead leaves no room to finish.
+    fn pass_distance_m(&self, a: &ActorView, ego: &Ego, vp: &VehicleParams, cruise_mps: f64) -> f64 {
+        let gain = a.state.s - ego.s + a.half_s + vp.half_length_m + self.style.overtake_margin_m;
+        1.3 * gain * cruise_mps / (cruise_mps - a.state.vs).max(0.5) + 3.0 * cruise_mps
+    }
+
     /// Decides the controls for the next interval of `dt` seconds: the driver's desired
     /// speed, its lane plan, what it yields to ([`Driver::hazards`]), then the human
     /// longitudinal law (IDM over every hazard, with the driver's pedal noise) and steering.
@@ -240,7 +263,7 @@ impl Driver {
         let v = ego.state.speed_mps;
         let limit = world.speed_limit_kmh / 3.6;
         let v_free = self.curve_speed(world, ego, limit * st.speed_factor);
-        self.plan_lanes(world, views, ego, vp, v_free);
+        self.plan_lanes(world, views, ego, vp, limit * st.speed_factor, dt);
         let leaders = self.hazards(world, vp, dt, ego, views, lights);
         let st = &self.style;
         let idm = Idm {

@@ -59,3 +59,54 @@ pub fn run<E>(
     }
     Ok(world_now.frame())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenarios::ROUTES;
+    use crate::synth::{driver, scene, SynthConfig};
+
+    /// Each driver's lane changes over every route of the synthetic PDD of `seed`
+    /// (the simulation without its camera), with the driver's latent aggressiveness.
+    fn lane_changes(seed: u64, drivers: usize) -> Vec<(f64, i64)> {
+        let expert = ExpertConfig::default();
+        let camera = CameraSpec { width: 4, height: 2, fov_deg: 110.0 };
+        let worlds: Vec<World> = ROUTES.iter().enumerate().map(|(i, r)| scene::build(r, i, seed, 1.0)).collect();
+        (0..drivers)
+            .map(|d| {
+                let (style, _) = driver(seed, d);
+                let total = worlds.iter().enumerate().map(|(ri, w)| {
+                    let mut last = 0;
+                    run(w, "ClearNoon", &style, &expert, driver_rng(seed, d, ri), 5.0, camera, |a: &FrameAnno, _| {
+                        last = a.lane_change_count;
+                        Ok::<(), ()>(())
+                    })
+                    .unwrap();
+                    last
+                });
+                (style.aggressiveness, total.sum())
+            })
+            .collect()
+    }
+
+    fn pearson(xy: &[(f64, i64)]) -> f64 {
+        let n = xy.len() as f64;
+        let (mx, my) = (xy.iter().map(|p| p.0).sum::<f64>() / n, xy.iter().map(|p| p.1 as f64).sum::<f64>() / n);
+        let cov: f64 = xy.iter().map(|p| (p.0 - mx) * (p.1 as f64 - my)).sum();
+        let vx: f64 = xy.iter().map(|p| (p.0 - mx).powi(2)).sum();
+        let vy: f64 = xy.iter().map(|p| (p.1 as f64 - my).powi(2)).sum();
+        cov / (vx * vy).sqrt()
+    }
+
+    #[test]
+    fn lane_changes_differ_between_drivers_and_follow_their_aggressiveness() {
+        let default = SynthConfig::default();
+        for seed in [default.seed, 1, 2, 3] {
+            let counts = lane_changes(seed, default.drivers);
+            let (lo, hi) = (counts.iter().map(|c| c.1).min().unwrap(), counts.iter().map(|c| c.1).max().unwrap());
+            assert!(hi > lo, "seed {seed}: every driver made {lo} lane changes");
+            let r = pearson(&counts);
+            assert!(r > 0.4, "seed {seed}: lane changes correlate {r:.2} with aggressiveness: {counts:?}");
+        }
+    }
+}

@@ -198,8 +198,9 @@ impl Expert {
     pub fn decide(&mut self, world: &World, vp: &VehicleParams, dt: f64, ego: &Ego, views: &[ActorView], lights: &[LightState]) -> Decision {
         let c = &self.config;
         let v = ego.state.speed_mps.max(0.0);
-        let v0 = self.driver.curve_speed(world, ego, c.free_target(world, ego.s + vp.half_length_m, world.speed_limit_kmh / 3.6));
-        self.driver.plan_lanes(world, views, ego, vp, v0);
+        let cruise = c.free_target(world, ego.s + vp.half_length_m, world.speed_limit_kmh / 3.6);
+        let v0 = self.driver.curve_speed(world, ego, cruise);
+        self.driver.plan_lanes(world, views, ego, vp, cruise, dt);
         let hazards = self.driver.hazards(world, vp, dt, ego, views, lights);
         let relevant: Vec<&Hazard> = hazards.iter().filter(|h| c.relevant(h)).collect();
         let step = |horizon: f64, h: Option<&Hazard>| c.idm_for(v, v0, h.map(|h| h.kind)).speed_after(v, h.map(|h| (h.gap, h.lead_speed)), horizon);

@@ -445,10 +445,10 @@ fn emergency_brake(route: &RouteSpec, b: &mut Builder) -> Layout {
         }
         "ControlLoss" => {
             let mut l = Layout::new(vec![b.straight(60.0), turn(10.0, 200.0), b.straight(120.0)], 60.0);
-            l.bypass_d = None;
             l.control_loss = Some(ControlLoss { from_s: 65.0 * k, to_s: 65.0 * k + 24.0, peak_rad_s: 0.3 });
-            b.actor(kinds::SEDAN, Motion::Lane { s0: 35.0 * k, d: 0.0, speed: 11.0 }, Trigger::Always);
-            b.flow(-w, 12.0, &[-30.0, 50.0]);
+            // A slow van ahead: passed or followed as the driver's style decides.
+            b.actor(kinds::VAN, Motion::Lane { s0: 20.0 * k, d: 0.0, speed: 8.5 }, Trigger::Always);
+            b.flow(-w, 14.0, &[-30.0, 50.0]);
             l
         }
         other => unreachable!("scenario {other} is missing from the scene table"),

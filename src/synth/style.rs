@@ -46,6 +46,19 @@ pub struct Style {
     pub overtake_margin_m: f64,
     /// Largest time-to-line at which the driver still runs a yellow light (s).
     pub yellow_go_s: f64,
+    /// A vehicle ahead moving slower than this fraction of the driver's free speed gets
+    /// overtaken where a passing lane exists (fixed obstacles always do).
+    #[serde(default = "old_overtake_speed_ratio")]
+    pub overtake_speed_ratio: f64,
+    /// How late a required lane change (an exit, a merge) is started: 0 at the start of
+    /// the stretch where it is allowed, 1 half-way to the end of the lane.
+    #[serde(default)]
+    pub merge_lateness: f64,
+}
+
+/// The overtaking threshold of styles written before it was a parameter.
+fn old_overtake_speed_ratio() -> f64 {
+    0.45
 }
 
 impl Style {
@@ -72,6 +85,8 @@ impl Style {
             stop_dwell_s: c(1.2 - 0.5 * a + 0.3 * n(), 0.2, 3.0),
             overtake_margin_m: c(9.0 - 2.0 * a + 1.5 * n(), 3.0, 16.0),
             yellow_go_s: c(1.5 + 0.8 * a + 0.3 * n(), 0.3, 3.5),
+            overtake_speed_ratio: c(0.55 + 0.12 * a + 0.05 * n(), 0.35, 0.9),
+            merge_lateness: c(0.4 + 0.3 * a + 0.15 * n(), 0.0, 1.0),
         }
     }
 
@@ -96,6 +111,8 @@ impl Style {
             stop_dwell_s: 1.0,
             overtake_margin_m: 8.0,
             yellow_go_s: 1.5,
+            overtake_speed_ratio: old_overtake_speed_ratio(),
+            merge_lateness: 0.0,
         }
     }
 }
