@@ -14,11 +14,19 @@ use std::path::{Path, PathBuf};
 pub struct ParamError {
     pub field: String,
     pub reason: String,
+    /// The path the parameter named, where it names one (a missing input file).
+    pub path: Option<PathBuf>,
 }
 
 impl ParamError {
     pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
-        ParamError { field: field.into(), reason: reason.into() }
+        ParamError { field: field.into(), reason: reason.into(), path: None }
+    }
+
+    /// This error about the path `path` the parameter gave.
+    pub fn at(mut self, path: &Path) -> Self {
+        self.path = Some(path.to_path_buf());
+        self
     }
 
     /// The field a rendered error message names as invalid, if it holds a `ParamError`
@@ -38,7 +46,7 @@ pub fn input_file(field: &str, path: &Path, what: &str) -> Result<(), ParamError
     } else {
         "does not exist"
     };
-    Err(ParamError::new(field, format!("{} {state}; expected {what}", path.display())))
+    Err(ParamError::new(field, format!("{} {state}; expected {what}", path.display())).at(path))
 }
 
 /// `Err(ParamError)` unless `ok`.
@@ -72,6 +80,19 @@ pub fn nearest_names(given: &str, options: &[String]) -> String {
     if options.iter().any(|o| o == given) {
         return String::new();
     }
+    let mut out = String::new();
+    if let Some(o) = nearest(given, options) {
+        out.push_str(&format!(" (did you mean {o}?)"));
+    }
+    let shown: Vec<&str> = options.iter().take(30).map(String::as_str).collect();
+    let more = if options.len() > 30 { format!(", ... ({} in all)", options.len()) } else { String::new() };
+    out.push_str(&format!("; there are: {}{more}", shown.join(", ")));
+    out
+}
+
+/// The option nearest to `given` by edit distance (case aside), where one is close: within a
+/// third of its length.
+pub fn nearest<'a>(given: &str, options: &'a [String]) -> Option<&'a String> {
     let dist = |a: &str, b: &str| {
         let (a, b): (Vec<char>, Vec<char>) = (a.to_lowercase().chars().collect(), b.to_lowercase().chars().collect());
         let mut row: Vec<usize> = (0..=b.len()).collect();
@@ -86,16 +107,23 @@ pub fn nearest_names(given: &str, options: &[String]) -> String {
         }
         row[b.len()]
     };
-    let best = options.iter().map(|o| (dist(given, o), o)).min();
-    let mut out = String::new();
-    if let Some((d, o)) = best.filter(|(d, o)| *d <= (o.len() / 3).max(1)) {
-        let _ = d;
-        out.push_str(&format!(" (did you mean {o}?)"));
+    options.iter().map(|o| (dist(given, o), o)).min().filter(|(d, o)| *d <= (o.len() / 3).max(1)).map(|(_, o)| o)
+}
+
+/// A serde message `unknown field `x`, expected one of `a`, `b`` with the nearest expected
+/// name added (` (did you mean `a`?)`) where one is close; other messages unchanged.
+pub fn suggest_field(reason: &str) -> String {
+    let Some((given, tail)) = reason.strip_prefix("unknown field `").and_then(|r| r.split_once('`')) else {
+        return reason.to_string();
+    };
+    let Some(list) = tail.strip_prefix(", expected one of ").or_else(|| tail.strip_prefix(", expected ")) else {
+        return reason.to_string();
+    };
+    let options: Vec<String> = list.split(", ").map(|o| o.trim_matches('`').to_string()).collect();
+    match nearest(given, &options) {
+        Some(o) => format!("{reason} (did you mean `{o}`?)"),
+        None => reason.to_string(),
     }
-    let shown: Vec<&str> = options.iter().take(30).map(String::as_str).collect();
-    let more = if options.len() > 30 { format!(", ... ({} in all)", options.len()) } else { String::new() };
-    out.push_str(&format!("; there are: {}{more}", shown.join(", ")));
-    out
 }
 
 /// Maps an I/O error to [`CommonError::Io`] at `path`.
@@ -107,4 +135,21 @@ pub fn io_at(path: &Path) -> impl FnOnce(std::io::Error) -> CommonError {
 /// A [`CommonError::Json`] at `path`.
 pub fn json_at(path: &Path, reason: impl Into<String>) -> CommonError {
     CommonError::Json { path: path.to_path_buf(), reason: reason.into() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_unknown_field_gets_the_nearest_expected_name() {
+        let m = "unknown field `restart`, expected one of `k`, `restarts`, `seed`";
+        assert_eq!(suggest_field(m), format!("{m} (did you mean `restarts`?)"));
+        let far = "unknown field `zzzzzz`, expected one of `k`, `restarts`";
+        assert_eq!(suggest_field(far), far);
+        assert_eq!(suggest_field("invalid type: string \"x\""), "invalid type: string \"x\"");
+        let options: Vec<String> = ["R01", "R02"].map(String::from).to_vec();
+        assert_eq!(nearest("r1", &options).map(String::as_str), Some("R01"));
+        assert_eq!(nearest_names("R02", &options), "");
+    }
 }

@@ -13,6 +13,12 @@ pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, CommonError> {
     serde_path_to_error::deserialize(&mut de).map_err(|e| json_at(path, field_reason(&e.path().to_string(), &e.inner().to_string())))
 }
 
+/// What [`folder_kind`] calls a folder with a `routes/` folder.
+pub const RAW_ROOT_KIND: &str = "a raw PDD root";
+
+/// The folder a pipeline run keeps its stage fingerprints in: what marks a run directory.
+pub const RUN_DIR_MARKER: &str = ".fingerprints";
+
 /// What a folder holds, told by the files pdd writes there, for an error naming a folder of
 /// another kind than expected; None when it holds none of them.
 pub fn folder_kind(dir: &Path) -> Option<String> {
@@ -34,7 +40,10 @@ pub fn folder_kind(dir: &Path) -> Option<String> {
             return Some(what.into());
         }
     }
-    dir.join("routes").is_dir().then(|| "a raw PDD root".into())
+    if dir.join(RUN_DIR_MARKER).is_dir() {
+        return Some("a pipeline run directory (the `run_dir` of `pdd pipeline run`)".into());
+    }
+    dir.join("routes").is_dir().then(|| RAW_ROOT_KIND.into())
 }
 
 /// Reads `dir/file`, where `dir` must be `expected` (e.g. "the output folder of `pdd
@@ -50,6 +59,15 @@ pub fn expect_file(dir: &Path, file: &str, expected: &str) -> Result<std::path::
     let path = dir.join(file);
     if !path.is_file() {
         return Err(CommonError::WrongKind { path: dir.to_path_buf(), what: what_it_is(dir, file), expected: expected.into() });
+    }
+    Ok(path)
+}
+
+/// `dir/sub`, a folder, where `dir` must be `expected` (see [`expect_file`]).
+pub fn expect_dir(dir: &Path, sub: &str, expected: &str) -> Result<std::path::PathBuf, CommonError> {
+    let path = dir.join(sub);
+    if !path.is_dir() {
+        return Err(CommonError::WrongKind { path: dir.to_path_buf(), what: what_it_is(dir, &format!("{sub}/")), expected: expected.into() });
     }
     Ok(path)
 }
@@ -71,14 +89,39 @@ pub fn what_it_is(dir: &Path, lacking: &str) -> String {
 pub fn read_config<T: DeserializeOwned>(path: &Path) -> Result<T, CommonError> {
     if path.extension().is_some_and(|e| e == "toml") {
         let text = std::fs::read_to_string(path).map_err(io_at(path))?;
-        toml::from_str(&text).map_err(|e| json_at(path, e.to_string()))
+        parse_toml(&text).map_err(|reason| json_at(path, reason))
     } else {
         read_json(path)
     }
 }
 
+/// Parses TOML `text`; an error is one line naming the key where it is one (`field
+/// `synth.drivers`: invalid type ...`) or the line and column of a syntax error, without the
+/// source excerpt `toml` draws under its message.
+pub fn parse_toml<T: DeserializeOwned>(text: &str) -> Result<T, String> {
+    let at = |e: &toml::de::Error| match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            format!("line {line}, column {column}: {}", e.message().trim())
+        }
+        None => e.message().trim().to_string(),
+    };
+    let de = toml::de::Deserializer::parse(text).map_err(|e| at(&e))?;
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let field = e.path().to_string();
+        let reason = e.inner().message().trim().to_string();
+        if field == "." {
+            crate::error::suggest_field(&reason)
+        } else {
+            field_reason(&field, &reason)
+        }
+    })
+}
+
 fn field_reason(field: &str, reason: &str) -> String {
-    format!("field `{field}`: {reason}")
+    format!("field `{field}`: {}", crate::error::suggest_field(reason))
 }
 
 /// Writes `value` as pretty-printed JSON (no trailing newline).

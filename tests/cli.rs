@@ -563,10 +563,13 @@ fn a_dataset_works_from_any_directory_after_moves_and_with_source_root() {
     assert_eq!(code, Some(0), "{out}");
 }
 
-/// One bad input: the arguments (`{DS}`, `{RAW}`, `{EMPTY}`, `{MISSING}`, `{SPLITS}`, `{TMP}`
-/// stand for the fixture's paths), the exit code, and the words the message must contain.
+/// One bad input: the arguments (`{DS}`, `{RAW}`, `{EMPTY}`, `{MISSING}`, `{SPLITS}`, `{STATS}`
+/// (a folder that `pdd stats` wrote), `{TMP}` stand for the fixture's paths), the exit code,
+/// and the words the message must contain.
 const BAD_INPUTS: &[(&str, i32, &[&str])] = &[
-    ("encoders train {DS} --out {TMP}/e --epochs 0", 2, &["`train.epochs`", "positive"]),
+    ("encoders train {DS} --out {TMP}/e --epochs 0", 2, &["`train.epochs`", "positive", "got 0"]),
+    ("synth --out {TMP}/r --fps 0", 2, &["`fps`", "must be in [1, 50], got 0"]),
+    ("export {DS} --splits {SPLITS} --out {TMP}/x --window 0", 2, &["`window`", "must be positive, got 0"]),
     ("split {DS} --out {TMP}/s.json --ood 40", 2, &["--ood 40", "has 3 drivers", "at most 2"]),
     ("split {DS} --out {TMP}/s.json --ood-drivers D01,D0X", 2, &["D0X", "there are: D01"]),
     ("cluster {DS} --splits {MISSING}/splits.json --out {TMP}/c", 2, &["`splits`", "does not exist", "pdd split"]),
@@ -590,9 +593,57 @@ const BAD_INPUTS: &[(&str, i32, &[&str])] = &[
     ("sim {RAW} --driver D01 --route R01", 2, &["is a raw PDD root"]),
     ("export {EMPTY} --splits {SPLITS} --out {TMP}/x", 2, &["not a pdd dataset"]),
     ("export {RAW} --splits {SPLITS} --out {TMP}/x", 2, &["is a raw PDD root"]),
-    ("convert {EMPTY} --out {TMP}/d", 2, &["not a raw PDD root"]),
-    ("convert {MISSING} --out {TMP}/d", 2, &["not a raw PDD root"]),
-    ("validate {MISSING}", 2, &["not a raw PDD root"]),
+    ("convert {EMPTY} --out {TMP}/d", 2, &["holds no routes/ folder", "expected a raw PDD root"]),
+    ("convert {MISSING} --out {TMP}/d", 2, &["does not exist", "expected a raw PDD root"]),
+    ("convert {DS} --out {TMP}/d", 2, &["is a converted pdd dataset", "expected a raw PDD root"]),
+    ("convert {EMPTY} --out {TMP}/d --source dmw-metric", 2, &["holds no recordings", "`--source dmw-metric` reads", "metric_info.json"]),
+    ("convert {DS} --out {TMP}/d --source dmw-metric", 2, &["is a converted pdd dataset", "`--source dmw-metric` reads"]),
+    ("convert {RAW} --out {TMP}/d --source pdd-release", 2, &["is a raw PDD root", "`--source pdd-raw`", "driver_XX/data"]),
+    ("validate {MISSING}", 2, &["does not exist", "expected a raw PDD root or a converted dataset"]),
+    ("validate {EMPTY}", 2, &["holds no routes/ folder or manifest.json"]),
+    ("validate {STATS}", 2, &["is the output folder of `pdd stats`", "expected a raw PDD root"]),
+    ("merge {MISSING} --out {TMP}/m", 2, &["does not exist", "`pdd convert --shard K/N`"]),
+    ("merge {EMPTY} --out {TMP}/m", 2, &["holds no manifest.json", "`pdd convert --shard K/N`"]),
+    ("merge {RAW} --out {TMP}/m", 2, &["is a raw PDD root", "`pdd convert --shard K/N`"]),
+    ("merge {DS} --out {TMP}/m", 2, &["is not a shard"]),
+    ("report {MISSING}", 2, &["does not exist", "expected a pipeline run directory"]),
+    ("report {EMPTY}", 2, &["holds no .fingerprints/", "expected a pipeline run directory"]),
+    ("report {DS}", 2, &["is a converted pdd dataset", "expected a pipeline run directory"]),
+    ("b2d score {MISSING}.json", 2, &["does not exist", "Bench2Drive"]),
+    ("b2d score {EMPTY}", 2, &["is a folder", "Bench2Drive"]),
+    ("split {EMPTY} --out {TMP}/s.json", 2, &["not a pdd dataset", "manifest.json"]),
+    ("cluster {MISSING} --splits {SPLITS} --out {TMP}/c", 2, &["not a pdd dataset", "does not exist"]),
+    ("cluster {DS} --splits {STATS}/stats.json --out {TMP}/c", 2, &["not the splits.json of `pdd split`"]),
+    ("align-score --clusters {EMPTY} --out {TMP}/a", 2, &["holds no clusters.json", "`pdd cluster`"]),
+    ("augment {MISSING} --embeddings {DS} --stats {DS}", 2, &["not a pdd dataset", "does not exist"]),
+    ("augment {EMPTY} --embeddings {DS} --stats {DS}", 2, &["not a pdd dataset", "manifest.json"]),
+    ("augment {RAW} --embeddings {DS} --stats {DS}", 2, &["is a raw PDD root"]),
+    ("augment {DS} --embeddings {DS} --stats {DS} --splits {MISSING}/s.json", 2, &["`splits`", "does not exist"]),
+    ("augment {DS} --embeddings {DS} --stats {MISSING}", 2, &["does not exist", "`pdd stats`"]),
+    ("augment {DS} --embeddings {DS} --stats {DS}", 2, &["is a converted pdd dataset", "`pdd stats`"]),
+    ("augment {DS} --embeddings {DS} --stats {EMPTY}", 2, &["holds no route_stats.parquet", "`pdd stats`"]),
+    ("augment {DS} --embeddings {EMPTY} --stats {STATS}", 2, &["holds no user_embeddings.parquet", "`pdd encoders embed`"]),
+    ("encoders train {EMPTY} --out {TMP}/e", 2, &["not a pdd dataset", "manifest.json"]),
+    ("encoders train {DS} --out {TMP}/e --splits {MISSING}/s.json", 2, &["`splits`", "does not exist"]),
+    ("encoders train {DS} --out {TMP}/e --splits {DS}", 2, &["`splits`", "is a folder", "`pdd split`"]),
+    ("encoders embed {EMPTY} {DS} --out {TMP}/z", 2, &["holds no model.safetensors", "`pdd encoders train`"]),
+    ("encoders eval {DS} {DS}", 2, &["is a converted pdd dataset", "`pdd encoders train`"]),
+    ("encoders eval {MISSING} {DS}", 2, &["does not exist", "`pdd encoders train`"]),
+    ("encoders eval {EMPTY} {DS}", 2, &["holds no model.safetensors"]),
+    ("export {MISSING} --splits {SPLITS} --out {TMP}/x", 2, &["not a pdd dataset", "does not exist"]),
+    ("export {DS} --splits {SPLITS} --augment {MISSING} --out {TMP}/x", 2, &["does not exist", "`pdd augment`"]),
+    ("export {DS} --splits {SPLITS} --embeddings {EMPTY} --out {TMP}/x", 2, &["holds no user_embeddings.parquet"]),
+    ("policy train {MISSING} --splits {SPLITS} --embeddings {DS} --augment {DS} --out {TMP}/p", 2, &["not a pdd dataset", "does not exist"]),
+    ("policy train {DS} --splits {MISSING}/s.json --embeddings {DS} --augment {DS} --out {TMP}/p", 2, &["`splits`", "does not exist"]),
+    ("policy eval {MISSING} {DS} --out {TMP}/p", 2, &["does not exist", "`pdd policy train`"]),
+    ("policy eval {EMPTY} {DS} --out {TMP}/p", 2, &["holds no config.json", "`pdd policy train`"]),
+    ("sim {MISSING} --driver D01 --route R01", 2, &["not a pdd dataset", "does not exist"]),
+    ("sim {EMPTY} --driver D01 --route R01", 2, &["not a pdd dataset", "manifest.json"]),
+    ("sim {DS} --driver D01 --route R01 --policy {DS}", 2, &["is a converted pdd dataset", "`pdd policy train`"]),
+    ("pipeline run --config {MISSING}.toml", 2, &["`config`", "does not exist", "`pdd pipeline init`"]),
+    ("pipeline run --config {SPLITS}", 2, &["not a pipeline config in TOML", "line 1, column 1"]),
+    ("pipeline run --config {TMP}/typo.toml", 2, &["field `cluster.restart`", "unknown field", "(did you mean `restarts`?)"]),
+    ("profiles {STATS}", 2, &["is the output folder of `pdd stats`"]),
     ("encoders embed {DS} {DS} --out {TMP}/z", 2, &["is a converted pdd dataset", "`pdd encoders train`"]),
     ("encoders embed {MISSING} {DS} --out {TMP}/z", 2, &["does not exist", "`pdd encoders train`"]),
     ("policy eval {DS} {DS} --out {TMP}/p", 2, &["is a converted pdd dataset", "`pdd policy train`"]),
@@ -616,12 +667,16 @@ fn bad_inputs_get_a_message_that_names_the_right_thing() {
     pdd::split::run(&pdd::split::SplitParams { dataset: ds.clone(), out: splits.clone(), config, ..Default::default() }, &common::hidden()).unwrap();
     std::fs::create_dir_all(base.join("empty")).unwrap();
     std::fs::write(base.join("other.json"), "{\"records\": []}").unwrap();
+    std::fs::write(base.join("typo.toml"), "[cluster]\nrestart = 3\n").unwrap();
+    let stats = base.join("stats");
+    pdd::stats::run(&pdd::stats::StatsParams { dataset: ds.clone(), out: stats.clone(), ..Default::default() }, &common::hidden()).unwrap();
     let fill = |s: &str| {
         s.replace("{DS}", ds.to_str().unwrap())
             .replace("{RAW}", raw.to_str().unwrap())
             .replace("{EMPTY}", base.join("empty").to_str().unwrap())
             .replace("{MISSING}", base.join("missing").to_str().unwrap())
             .replace("{SPLITS}", splits.to_str().unwrap())
+            .replace("{STATS}", stats.to_str().unwrap())
             .replace("{TMP}", base.to_str().unwrap())
     };
     let mut failures = Vec::new();
@@ -658,10 +713,15 @@ fn bad_inputs_get_a_message_that_names_the_right_thing() {
         }
     }
     assert!(failures.is_empty(), "{} of {} rows fail:\n{}", failures.len(), BAD_INPUTS.len(), failures.join("\n"));
+    // A refused input leaves no output behind, not even a partial one.
+    let mut left: Vec<String> = std::fs::read_dir(&base).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    left.sort();
+    assert_eq!(left, ["ds", "empty", "other.json", "raw", "splits.json", "stats", "typo.toml"], "outputs left by refused commands");
     // The JSON object names the parameter and the path where the error carries them.
     let out = pdd().args(fill("cluster {DS} --splits {MISSING}/splits.json --out {TMP}/c --json").split(' ')).output().unwrap();
     let v: serde_json::Value = serde_json::from_slice(&out.stderr).unwrap();
     assert_eq!(v["field"], "splits");
+    assert_eq!(v["path"].as_str(), Some(fill("{MISSING}/splits.json").as_str()));
     let out = pdd().args(fill("stats {RAW} --json").split(' ')).output().unwrap();
     let v: serde_json::Value = serde_json::from_slice(&out.stderr).unwrap();
     assert_eq!(v["path"].as_str(), Some(raw.to_str().unwrap()));

@@ -13,6 +13,9 @@ use std::path::PathBuf;
 pub enum B2dError {
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
+    /// The result file given does not exist or is a folder.
+    #[error("{path} {what}, expected a Bench2Drive / CARLA leaderboard result file (JSON with `_checkpoint.records`)")]
+    NotAResultFile { path: PathBuf, what: &'static str },
     #[error("{path}: {}{reason}", if field == "." { String::new() } else { format!("field `{field}`: ") })]
     Parse { path: PathBuf, field: String, reason: String },
     #[error("route {route}: field `{field}`: {reason}")]

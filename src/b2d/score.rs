@@ -121,6 +121,10 @@ pub fn scenario_type(name: &str) -> &str {
 
 /// Reads and scores a result file.
 pub fn score_file(path: &Path, benchmark_routes: usize) -> Result<B2dScores, B2dError> {
+    if !path.is_file() {
+        let what = if path.exists() { "is a folder" } else { "does not exist" };
+        return Err(B2dError::NotAResultFile { path: path.to_path_buf(), what });
+    }
     let bytes = std::fs::read(path).map_err(|e| B2dError::Io { path: path.to_path_buf(), source: e })?;
     let mut de = serde_json::Deserializer::from_slice(&bytes);
     let file: ResultFile = serde_path_to_error::deserialize(&mut de).map_err(|e| {

@@ -390,19 +390,25 @@ fn report_error(e: &anyhow::Error, json: bool) {
         eprintln!("error: {message}");
         return;
     }
-    let field = pdd::error::ParamError::field_in(&message);
-    let path = e.chain().find_map(|c| match c.downcast_ref::<pdd::error::CommonError>() {
-        Some(
-            pdd::error::CommonError::Io { path, .. } | pdd::error::CommonError::Json { path, .. } | pdd::error::CommonError::WrongKind { path, .. },
-        ) => Some(path.display().to_string()),
-        Some(pdd::error::CommonError::Exists(path)) => Some(path.display().to_string()),
-        _ => match c.downcast_ref::<pdd::dataset::DatasetError>() {
-            Some(pdd::dataset::DatasetError::NotADataset { path, .. } | pdd::dataset::DatasetError::Data { path, .. }) => {
-                Some(path.display().to_string())
-            }
-            Some(pdd::dataset::DatasetError::SourceNotFound { dataset, .. }) => Some(dataset.display().to_string()),
-            _ => None,
-        },
+    let param = e.chain().find_map(|c| c.downcast_ref::<pdd::error::ParamError>());
+    let field = param.map(|p| p.field.clone()).or_else(|| pdd::error::ParamError::field_in(&message));
+    let param_path = param.and_then(|p| p.path.as_ref()).map(|p| p.display().to_string());
+    let path = param_path.or_else(|| {
+        e.chain().find_map(|c| match c.downcast_ref::<pdd::error::CommonError>() {
+            Some(
+                pdd::error::CommonError::Io { path, .. }
+                | pdd::error::CommonError::Json { path, .. }
+                | pdd::error::CommonError::WrongKind { path, .. },
+            ) => Some(path.display().to_string()),
+            Some(pdd::error::CommonError::Exists(path)) => Some(path.display().to_string()),
+            _ => match c.downcast_ref::<pdd::dataset::DatasetError>() {
+                Some(pdd::dataset::DatasetError::NotADataset { path, .. } | pdd::dataset::DatasetError::Data { path, .. }) => {
+                    Some(path.display().to_string())
+                }
+                Some(pdd::dataset::DatasetError::SourceNotFound { dataset, .. }) => Some(dataset.display().to_string()),
+                _ => None,
+            },
+        })
     });
     eprintln!("{}", serde_json::json!({"error": message, "field": field, "path": path}));
 }

@@ -95,8 +95,10 @@ pub fn pipeline_cmd(a: PipelineArgs) -> Result<i32> {
             Ok(0)
         }
         PipelineCommand::Run { config, from, only, json } => {
+            pdd::error::input_file("config", &config, "a pipeline config in TOML (`pdd pipeline init` writes one)")?;
             let text = std::fs::read_to_string(&config).with_context(|| format!("reading {}", config.display()))?;
-            let cfg: PipelineConfig = toml::from_str(&text).with_context(|| format!("{}", config.display()))?;
+            let cfg: PipelineConfig =
+                pdd::files::parse_toml(&text).map_err(|reason| anyhow::anyhow!("{}: not a pipeline config in TOML: {reason}", config.display()))?;
             run_and_print(&cfg, &Selection { from, only }, json)
         }
     }

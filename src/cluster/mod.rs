@@ -32,7 +32,7 @@ use std::collections::BTreeMap;
 pub fn run(p: &ClusterParams, progress: &indicatif::ProgressBar) -> Result<Clusters, ClusterError> {
     let c = &p.config;
     c.check()?;
-    crate::error::input_file("splits", &p.splits, "the splits.json of `pdd split`")?;
+    crate::error::input_file("splits", &p.splits, crate::dataset::splits::SPLITS_EXPECTED)?;
     crate::staging::refuse_existing(&p.out, p.force)?;
     let splits_bytes = std::fs::read(&p.splits).map_err(io_at(&p.splits))?;
     let splits = Splits::read(&p.splits)?;

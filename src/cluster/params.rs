@@ -101,7 +101,7 @@ impl Default for ClusterConfig {
 impl ClusterConfig {
     pub fn check(&self) -> Result<(), ParamError> {
         ensure(!self.features.is_empty(), "features", || "name at least one feature".into())?;
-        ensure(self.restarts > 0, "restarts", || "must be at least 1".into())?;
+        ensure(self.restarts > 0, "restarts", || format!("must be at least 1, got {:?}", self.restarts))?;
         ensure((0.0..1.0).contains(&self.min_icc), "min_icc", || format!("must be in [0, 1), got {}", self.min_icc))?;
         ensure(self.tolerance.is_finite() && self.tolerance > 0.0, "tolerance", || format!("must be positive, got {}", self.tolerance))
     }

@@ -4,8 +4,9 @@ use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConvertError {
-    #[error("{0} is not a raw PDD root (no routes/ folder)")]
-    NotARawRoot(PathBuf),
+    /// The input folder holds nothing the chosen source reads.
+    #[error("{path} {what}; `--source {kind}` reads {layout}")]
+    NoRecordings { path: PathBuf, what: String, kind: &'static str, layout: &'static str },
     #[error("{path}: writing Parquet failed: {cause}")]
     Parquet { path: PathBuf, cause: parquet::errors::ParquetError },
     #[error("building the {table} table failed: {cause}")]

@@ -37,7 +37,7 @@ pub fn run(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeReport, C
     crate::staging::refuse_existing(out, force)?;
     let mut manifests = Vec::new();
     for dir in shards {
-        let path = dir.join("manifest.json");
+        let path = crate::files::expect_file(dir, "manifest.json", "a shard dataset written by `pdd convert --shard K/N`")?;
         let bytes = std::fs::read(&path).map_err(ConvertError::io(&path))?;
         let m: Manifest = serde_json::from_slice(&bytes).map_err(|e| bad(format!("{}: {e}", path.display())))?;
         let shard = m.shard.ok_or_else(|| bad(format!("{} is not a shard (converted without --shard)", dir.display())))?;

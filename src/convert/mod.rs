@@ -103,6 +103,18 @@ pub fn partition(table: &str, driver_id: &str, route_id: &str) -> String {
     format!("{table}/driver_id={driver_id}/route_id={route_id}/part-0.parquet")
 }
 
+/// What a raw PDD root is, for errors about a folder that is not one.
+pub const RAW_ROOT: &str = "a raw PDD root (profiles/ and routes/, as `pdd synth` writes them)";
+
+/// The error for input folder `dir` that is not `expected` (it lacks `lacking`).
+pub(crate) fn wrong_kind(dir: &std::path::Path, lacking: &str, expected: &str) -> ConvertError {
+    ConvertError::Common(crate::error::CommonError::WrongKind {
+        path: dir.to_path_buf(),
+        what: crate::files::what_it_is(dir, lacking),
+        expected: expected.into(),
+    })
+}
+
 /// Converts `params.raw` into `params.out`.
 pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<ConvertReport, ConvertError> {
     params.check()?;
@@ -110,19 +122,27 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     let start = std::time::Instant::now();
     let root = &params.raw;
     if !root.is_dir() || (c.source == SourceKind::PddRaw && !root.join("routes").is_dir()) {
-        return Err(ConvertError::NotARawRoot(root.clone()));
+        let expected = if c.source == SourceKind::PddRaw { RAW_ROOT } else { "a folder of recordings for `--source`" };
+        return Err(wrong_kind(root, "routes/ folder", expected));
     }
-    // Without --force, a rerun continues an interrupted one.
-    let resume = if params.force { Resume::No } else { Resume::IfInterrupted };
-    let staging = Staging::start(&params.out, params.force, resume)?;
-    let tmp = staging.tmp.clone();
-
     let mut diags = Vec::new();
     let all_routes = match c.source {
         SourceKind::PddRaw => read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?,
         SourceKind::DmwMetric => metric::discover(root).map_err(ConvertError::io(root))?,
         SourceKind::PddRelease => release::discover(root).map_err(ConvertError::io(root))?,
     };
+    if all_routes.is_empty() && diags.is_empty() {
+        let what = match crate::files::folder_kind(root) {
+            Some(kind) if kind != crate::files::RAW_ROOT_KIND => format!("is {kind}"),
+            Some(kind) if c.source != SourceKind::PddRaw => format!("is {kind}, which `--source pdd-raw` (the default) reads"),
+            _ => "holds no recordings".into(),
+        };
+        return Err(ConvertError::NoRecordings { path: root.clone(), what, kind: c.source.as_str(), layout: c.source.layout() });
+    }
+    // Without --force, a rerun continues an interrupted one.
+    let resume = if params.force { Resume::No } else { Resume::IfInterrupted };
+    let staging = Staging::start(&params.out, params.force, resume)?;
+    let tmp = staging.tmp.clone();
     // Drivers with logs are judged on every route folder, so shards agree on them.
     let mut driver_ids: Vec<String> = all_routes.iter().map(|r| r.driver_id.clone()).collect();
     driver_ids.sort();

@@ -43,6 +43,15 @@ pub enum SourceKind {
 }
 
 impl SourceKind {
+    /// The layout this source reads, for errors about a folder that holds none of it.
+    pub fn layout(self) -> &'static str {
+        match self {
+            SourceKind::PddRaw => "routes/<driver>/<route>/ with route.json, rgb/ and anno/",
+            SourceKind::DmwMetric => "roll-out folders with metric/metric_info.json",
+            SourceKind::PddRelease => "driver_XX/data/<Scenario>/ with metric/, boxes/ and images/",
+        }
+    }
+
     pub fn as_str(self) -> &'static str {
         match self {
             SourceKind::PddRaw => "pdd-raw",
@@ -101,8 +110,8 @@ impl Default for ConvertConfig {
 impl ConvertConfig {
     pub fn check(&self) -> Result<(), ParamError> {
         let ok = |v: u32| (8..=1024).contains(&v);
-        ensure(ok(self.thumb_width), "thumb_width", || "must be between 8 and 1024 pixels".into())?;
-        ensure(ok(self.thumb_height), "thumb_height", || "must be between 8 and 1024 pixels".into())
+        ensure(ok(self.thumb_width), "thumb_width", || format!("must be between 8 and 1024 pixels, got {:?}", self.thumb_width))?;
+        ensure(ok(self.thumb_height), "thumb_height", || format!("must be between 8 and 1024 pixels, got {:?}", self.thumb_height))
     }
 }
 

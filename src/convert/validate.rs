@@ -30,7 +30,7 @@ pub fn run(dir: &Path, source_root: Option<&Path>) -> Result<ValidateReport, Con
     } else if dir.join("routes").is_dir() {
         validate_raw(dir)
     } else {
-        Err(ConvertError::NotARawRoot(dir.to_path_buf()))
+        Err(super::wrong_kind(dir, "routes/ folder or manifest.json", "a raw PDD root or a converted dataset"))
     }
 }
 

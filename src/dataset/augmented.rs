@@ -52,10 +52,7 @@ pub fn write(dir: &Path, rows: &[AugmentedRow]) -> Result<(), DatasetError> {
 
 /// Reads `dir/augmented.parquet`.
 pub fn read(dir: &Path) -> Result<Vec<AugmentedRow>, DatasetError> {
-    let path = dir.join(AUGMENTED_FILE);
-    if !path.is_file() {
-        return Err(DatasetError::data(&path, "missing (the output folder of `pdd augment` is expected)"));
-    }
+    let path = crate::files::expect_file(dir, AUGMENTED_FILE, &format!("the output folder of `pdd augment` ({AUGMENTED_FILE})"))?;
     let df = super::tables::read_file(&path)?;
     let (d, u, r) = (str_col(&df, "driver_id")?, str_col(&df, "counter_driver_id")?, str_col(&df, "route_id")?);
     let frames = i64_col(&df, "frame")?;

@@ -9,6 +9,9 @@ use std::path::Path;
 
 pub const SPLITS_FORMAT: &str = "pdd-splits/1";
 
+/// What a splits file is, for errors about an input that is not one.
+pub const SPLITS_EXPECTED: &str = "the splits.json of `pdd split`";
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Splits {
     pub format: String,
@@ -24,7 +27,13 @@ pub struct Splits {
 
 impl Splits {
     pub fn read(path: &Path) -> Result<Self, DatasetError> {
-        let s: Splits = crate::files::read_json(path)?;
+        let not_splits = |e| match e {
+            crate::error::CommonError::Json { path, reason } => {
+                crate::error::CommonError::Json { path, reason: format!("not {SPLITS_EXPECTED} ({reason})") }
+            }
+            other => other,
+        };
+        let s: Splits = crate::files::read_json(path).map_err(not_splits)?;
         if s.format != SPLITS_FORMAT {
             return Err(json_at(path, format!("format `{}`, expected `{SPLITS_FORMAT}`", s.format)).into());
         }

@@ -110,11 +110,12 @@ fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, name: &str) -> Result<T
 pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &mut dyn FnMut(&EpochMetrics)) -> Result<TrainReport, EncodersError> {
     p.config.check()?;
     let ds = Dataset::open(&p.dataset)?.for_stage("pdd encoders train", p.source_root.clone());
+    // Inputs are read before the output folder is started: a bad one leaves nothing behind.
+    let (splits, split_bytes) = crate::split::for_training(&ds, p.splits.as_deref())?;
     let resume = if p.resume { Resume::Required { marker: files::STATE } } else { Resume::No };
     let staging = Staging::start(&p.out, p.force, resume)?;
     let dir = staging.tmp.clone();
     let cfg = &p.config;
-    let (splits, split_bytes) = crate::split::for_training(&ds, p.splits.as_deref())?;
     if p.resume {
         staging.ensure_unchanged(files::CONFIG, &serde_json::to_vec_pretty(cfg).expect("config serializes"), "config")?;
         staging.ensure_unchanged(files::SPLITS, &split_bytes, "splits")?;

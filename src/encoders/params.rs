@@ -228,18 +228,18 @@ impl EncoderConfig {
 
     pub fn check(&self) -> Result<(), ParamError> {
         let (t, r, o) = (&self.text, &self.route, &self.train);
-        let positive = |field: &'static str, v: usize| ensure(v > 0, field, || "must be positive".into());
+        let positive = |field: &'static str, v: usize| ensure(v > 0, field, || format!("must be positive, got {v}"));
         if t.pretrained.is_none() {
             ensure(t.heads > 0 && t.d_model > 0 && t.d_model % t.heads == 0, "text.d_model", || {
                 format!("{} must be a positive multiple of text.heads ({})", t.d_model, t.heads)
             })?;
             positive("text.layers", t.layers)?;
             positive("text.ff", t.ff)?;
-            ensure(t.vocab_size >= 50, "text.vocab_size", || "at least 50 (the alphabet and special tokens)".into())?;
+            ensure(t.vocab_size >= 50, "text.vocab_size", || format!("at least 50 (the alphabet and special tokens), got {:?}", t.vocab_size))?;
         } else if t.tokenizer.is_some() {
             return Err(bad("text.tokenizer", "a pretrained backbone uses the tokenizer.json of its folder"));
         }
-        ensure(t.max_tokens >= 2, "text.max_tokens", || "at least 2".into())?;
+        ensure(t.max_tokens >= 2, "text.max_tokens", || format!("at least 2, got {:?}", t.max_tokens))?;
         positive("route.window", r.window)?;
         positive("route.stride", r.stride)?;
         positive("route.eval_stride", r.eval_stride)?;
@@ -249,19 +249,19 @@ impl EncoderConfig {
         })?;
         positive("route.layers", r.layers)?;
         positive("route.ff", r.ff)?;
-        ensure(r.image_size[0] >= 8 && r.image_size[1] >= 8, "route.image_size", || "at least 8 x 8 pixels".into())?;
+        ensure(r.image_size[0] >= 8 && r.image_size[1] >= 8, "route.image_size", || format!("at least 8 x 8 pixels, got {:?}", r.image_size))?;
         positive("segments", self.segments())?;
         positive("embedding_dim", self.embedding_dim)?;
         ensure((0.01..=1.0).contains(&self.temperature), "temperature", || format!("{} is outside [0.01, 1]", self.temperature))?;
-        ensure(o.lr > 0.0 && o.lr.is_finite(), "train.lr", || "must be positive".into())?;
-        ensure(o.weight_decay >= 0.0, "train.weight_decay", || "must be 0 or positive".into())?;
-        ensure((0.0..1.0).contains(&o.beta1), "train.beta1", || "in [0, 1)".into())?;
-        ensure((0.0..1.0).contains(&o.beta2), "train.beta2", || "in [0, 1)".into())?;
-        ensure(o.eps > 0.0, "train.eps", || "must be positive".into())?;
+        ensure(o.lr > 0.0 && o.lr.is_finite(), "train.lr", || format!("must be positive, got {:?}", o.lr))?;
+        ensure(o.weight_decay >= 0.0, "train.weight_decay", || format!("must be 0 or positive, got {:?}", o.weight_decay))?;
+        ensure((0.0..1.0).contains(&o.beta1), "train.beta1", || format!("in [0, 1), got {}", o.beta1))?;
+        ensure((0.0..1.0).contains(&o.beta2), "train.beta2", || format!("in [0, 1), got {}", o.beta2))?;
+        ensure(o.eps > 0.0, "train.eps", || format!("must be positive, got {:?}", o.eps))?;
         positive("train.batch_size", o.batch_size)?;
         positive("train.epochs", o.epochs)?;
-        ensure((0.0..=1.0).contains(&o.min_lr_ratio), "train.min_lr_ratio", || "in [0, 1]".into())?;
-        ensure(o.grad_clip >= 0.0, "train.grad_clip", || "0 (off) or positive".into())
+        ensure((0.0..=1.0).contains(&o.min_lr_ratio), "train.min_lr_ratio", || format!("in [0, 1], got {:?}", o.min_lr_ratio))?;
+        ensure(o.grad_clip >= 0.0, "train.grad_clip", || format!("0 (off) or positive, got {:?}", o.grad_clip))
     }
 }
 

@@ -113,7 +113,7 @@ fn sample_key(d: &str, r: &str, start: i64) -> String {
 pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardIndex, ExportError> {
     let c = &p.config;
     c.check()?;
-    crate::error::input_file("splits", &p.splits, "the splits.json of `pdd split`")?;
+    crate::error::input_file("splits", &p.splits, crate::dataset::splits::SPLITS_EXPECTED)?;
     crate::staging::refuse_existing(&p.out, p.force)?;
     let ds = Dataset::open(&p.dataset)?.for_stage("pdd export", p.source_root.clone());
     let splits_bytes = std::fs::read(&p.splits).map_err(io_at(&p.splits))?;

@@ -69,10 +69,10 @@ impl Default for ExportConfig {
 
 impl ExportConfig {
     pub fn check(&self) -> Result<(), ParamError> {
-        ensure(self.window > 0, "window", || "must be positive".into())?;
-        ensure(self.stride > 0, "stride", || "must be positive".into())?;
-        ensure(self.buffer_routes > 0, "buffer_routes", || "must be positive".into())?;
-        ensure(self.shard_size_bytes >= 4096, "shard_size_bytes", || "at least 4096 bytes".into())
+        ensure(self.window > 0, "window", || format!("must be positive, got {:?}", self.window))?;
+        ensure(self.stride > 0, "stride", || format!("must be positive, got {:?}", self.stride))?;
+        ensure(self.buffer_routes > 0, "buffer_routes", || format!("must be positive, got {:?}", self.buffer_routes))?;
+        ensure(self.shard_size_bytes >= 4096, "shard_size_bytes", || format!("at least 4096 bytes, got {:?}", self.shard_size_bytes))
     }
 }
 

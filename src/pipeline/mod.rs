@@ -47,7 +47,7 @@ pub struct PipelineReport {
 }
 
 fn fingerprint_path(run_dir: &Path, stage: &str) -> PathBuf {
-    run_dir.join(".fingerprints").join(format!("{stage}.sha256"))
+    run_dir.join(crate::files::RUN_DIR_MARKER).join(format!("{stage}.sha256"))
 }
 
 pub fn run(cfg: &PipelineConfig, sel: &Selection, progress: &indicatif::ProgressBar) -> Result<PipelineReport, PipelineError> {
@@ -58,7 +58,7 @@ pub fn run(cfg: &PipelineConfig, sel: &Selection, progress: &indicatif::Progress
         }
     }
     let run_dir = cfg.run_dir.clone();
-    std::fs::create_dir_all(run_dir.join(".fingerprints")).map_err(io_at(&run_dir))?;
+    std::fs::create_dir_all(run_dir.join(crate::files::RUN_DIR_MARKER)).map_err(io_at(&run_dir))?;
     let ctx = Ctx { cfg, run_dir: run_dir.clone() };
     let from = sel.from.as_deref().and_then(stages::find);
     let mut fps: BTreeMap<&str, String> = BTreeMap::new();

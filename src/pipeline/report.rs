@@ -36,6 +36,7 @@ fn svg(path: &Path) -> Option<String> {
 
 /// Writes `report/report.html` and `report/report.md`; returns the HTML's path.
 pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
+    crate::files::expect_dir(run_dir, crate::files::RUN_DIR_MARKER, "a pipeline run directory (the `run_dir` of `pdd pipeline run` or `pdd demo`)")?;
     let (mut h, mut md) = (String::new(), String::new());
     let _ = writeln!(
         h,

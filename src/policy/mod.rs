@@ -152,16 +152,17 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         None => RewardTable::builtin(),
     };
     let ds = Dataset::open(&p.dataset)?.for_stage("pdd policy train", p.source_root.clone());
+    // Inputs are read before the output folder is started: a bad one leaves nothing behind.
+    let (splits, split_bytes) = crate::split::for_training(&ds, p.splits.as_deref())?;
+    let (z_p, embedding_dim) = read_embeddings(&p.embeddings)?;
+    let augmented = data::read_augmented(&p.augment)?;
     let resume = if p.resume { Resume::Required { marker: files::CONFIG } } else { Resume::No };
     let staging = Staging::start(&p.out, p.force, resume)?;
     let dir = staging.tmp.clone();
-    let (splits, split_bytes) = crate::split::for_training(&ds, p.splits.as_deref())?;
     if p.resume {
         staging.ensure_unchanged(files::CONFIG, &serde_json::to_vec_pretty(cfg).expect("config serializes"), "config")?;
         staging.ensure_unchanged(files::SPLITS, &split_bytes, "splits")?;
     }
-    let (z_p, embedding_dim) = read_embeddings(&p.embeddings)?;
-    let augmented = data::read_augmented(&p.augment)?;
     let image = cfg.inputs.contains(&params::ObsInput::Image).then_some(cfg.image_size);
     let mut frames = data::load(&ds, &splits.id_drivers, image, cfg.base_label, cfg.controller_time_constant_s)?;
     let demo_routes: Vec<String> = crate::scenarios::ROUTES

@@ -314,34 +314,42 @@ impl PolicyConfig {
         if v.len() != self.variants.len() {
             return Err(bad("variants", "a variant is named twice"));
         }
-        ensure(self.inputs.contains(&ObsInput::State), "inputs", || "the state input is required (the controller needs the speed)".into())?;
-        ensure(!self.image_size.contains(&0), "image_size", || "must be positive".into())?;
-        ensure(self.hidden > 0, "hidden", || "must be positive".into())?;
-        ensure(self.controller_time_constant_s > 0.0, "controller_time_constant_s", || "must be positive".into())?;
-        ensure(self.comfort_accel_mps2 > 0.0, "comfort_accel_mps2", || "must be positive".into())?;
+        ensure(self.inputs.contains(&ObsInput::State), "inputs", || {
+            format!("the state input is required (the controller needs the speed), got {:?}", self.inputs)
+        })?;
+        ensure(!self.image_size.contains(&0), "image_size", || format!("must be positive, got {:?}", self.image_size))?;
+        ensure(self.hidden > 0, "hidden", || format!("must be positive, got {:?}", self.hidden))?;
+        ensure(self.controller_time_constant_s > 0.0, "controller_time_constant_s", || {
+            format!("must be positive, got {:?}", self.controller_time_constant_s)
+        })?;
+        ensure(self.comfort_accel_mps2 > 0.0, "comfort_accel_mps2", || format!("must be positive, got {}", self.comfort_accel_mps2))?;
         ensure(self.demonstrations.speed_factors.iter().all(|f| f.is_finite() && *f > 0.0), "demonstrations.speed_factors", || {
             "every factor must be positive".into()
         })?;
-        ensure(self.dt_s > 0.0, "dt_s", || "must be positive".into())?;
+        ensure(self.dt_s > 0.0, "dt_s", || format!("must be positive, got {:?}", self.dt_s))?;
         ensure(self.reward_horizon_s >= self.dt_s, "reward_horizon_s", || format!("at least dt_s ({})", self.dt_s))?;
         ensure(self.residual_horizon_s >= self.dt_s, "residual_horizon_s", || format!("at least dt_s ({})", self.dt_s))?;
-        ensure(self.steer_correction_limit >= 0.0, "steer_correction_limit", || "must not be negative".into())?;
-        ensure(self.shield_decel_mps2 >= 0.0, "shield_decel_mps2", || "must not be negative (0 turns the shield off)".into())?;
+        ensure(self.steer_correction_limit >= 0.0, "steer_correction_limit", || {
+            format!("must not be negative, got {:?}", self.steer_correction_limit)
+        })?;
+        ensure(self.shield_decel_mps2 >= 0.0, "shield_decel_mps2", || {
+            format!("must not be negative (0 turns the shield off), got {}", self.shield_decel_mps2)
+        })?;
         let (b, g) = (&self.bc, &self.grpo);
-        ensure(b.epochs > 0, "bc.epochs", || "must be positive".into())?;
-        ensure(b.batch_size > 0, "bc.batch_size", || "must be positive".into())?;
-        ensure(b.lr > 0.0, "bc.lr", || "must be positive".into())?;
-        ensure((0.0..1.0).contains(&b.label_smoothing), "bc.label_smoothing", || "in [0, 1)".into())?;
-        ensure(g.group >= 2, "grpo.group", || "GRPO needs at least 2 samples per state".into())?;
-        ensure(g.batch_states > 0, "grpo.batch_states", || "must be positive".into())?;
-        ensure(g.inner_epochs > 0, "grpo.inner_epochs", || "must be positive".into())?;
-        ensure(g.eval_every > 0, "grpo.eval_every", || "must be positive".into())?;
-        ensure(g.lr > 0.0, "grpo.lr", || "must be positive".into())?;
-        ensure(g.clip_eps > 0.0 && g.clip_eps < 1.0, "grpo.clip_eps", || "in (0, 1)".into())?;
-        ensure(g.kl_beta >= 0.0, "grpo.kl_beta", || "0 or positive".into())?;
-        ensure(g.advantage_eps > 0.0, "grpo.advantage_eps", || "must be positive".into())?;
-        ensure((0.0..=1.0).contains(&g.p_counter), "grpo.p_counter", || "a probability, in [0, 1]".into())?;
-        ensure((0.0..=1.0).contains(&g.p_instruction), "grpo.p_instruction", || "a probability, in [0, 1]".into())?;
+        ensure(b.epochs > 0, "bc.epochs", || format!("must be positive, got {:?}", b.epochs))?;
+        ensure(b.batch_size > 0, "bc.batch_size", || format!("must be positive, got {:?}", b.batch_size))?;
+        ensure(b.lr > 0.0, "bc.lr", || format!("must be positive, got {:?}", b.lr))?;
+        ensure((0.0..1.0).contains(&b.label_smoothing), "bc.label_smoothing", || format!("in [0, 1), got {:?}", b.label_smoothing))?;
+        ensure(g.group >= 2, "grpo.group", || format!("GRPO needs at least 2 samples per state, got {:?}", g.group))?;
+        ensure(g.batch_states > 0, "grpo.batch_states", || format!("must be positive, got {:?}", g.batch_states))?;
+        ensure(g.inner_epochs > 0, "grpo.inner_epochs", || format!("must be positive, got {:?}", g.inner_epochs))?;
+        ensure(g.eval_every > 0, "grpo.eval_every", || format!("must be positive, got {:?}", g.eval_every))?;
+        ensure(g.lr > 0.0, "grpo.lr", || format!("must be positive, got {:?}", g.lr))?;
+        ensure(g.clip_eps > 0.0 && g.clip_eps < 1.0, "grpo.clip_eps", || format!("in (0, 1), got {:?}", g.clip_eps))?;
+        ensure(g.kl_beta >= 0.0, "grpo.kl_beta", || format!("0 or positive, got {:?}", g.kl_beta))?;
+        ensure(g.advantage_eps > 0.0, "grpo.advantage_eps", || format!("must be positive, got {:?}", g.advantage_eps))?;
+        ensure((0.0..=1.0).contains(&g.p_counter), "grpo.p_counter", || format!("a probability, in [0, 1], got {:?}", g.p_counter))?;
+        ensure((0.0..=1.0).contains(&g.p_instruction), "grpo.p_instruction", || format!("a probability, in [0, 1], got {:?}", g.p_instruction))?;
         Ok(())
     }
 }

@@ -83,19 +83,29 @@ impl SimParams {
     pub fn check(&self) -> Result<(), crate::error::ParamError> {
         use crate::error::ensure;
         let nonneg = |x: f64| x.is_finite() && x >= 0.0;
-        ensure(nonneg(self.timeout_factor), "sim.timeout_factor", || "must be 0 or positive".into())?;
-        ensure(nonneg(self.timeout_margin_s), "sim.timeout_margin_s", || "must be 0 or positive".into())?;
-        ensure(nonneg(self.completion_tolerance_m), "sim.completion_tolerance_m", || "must be 0 or positive".into())?;
-        ensure(nonneg(self.blocked_speed_mps), "sim.blocked_speed_mps", || "must be 0 or positive".into())?;
-        ensure(self.blocked_time_s.is_finite() && self.blocked_time_s > 0.0, "sim.blocked_time_s", || "must be positive".into())?;
-        ensure(self.offroad_max_m.is_finite() && self.offroad_max_m > 0.0, "sim.offroad_max_m", || "must be positive".into())?;
+        ensure(nonneg(self.timeout_factor), "sim.timeout_factor", || format!("must be 0 or positive, got {:?}", self.timeout_factor))?;
+        ensure(nonneg(self.timeout_margin_s), "sim.timeout_margin_s", || format!("must be 0 or positive, got {:?}", self.timeout_margin_s))?;
+        ensure(nonneg(self.completion_tolerance_m), "sim.completion_tolerance_m", || {
+            format!("must be 0 or positive, got {:?}", self.completion_tolerance_m)
+        })?;
+        ensure(nonneg(self.blocked_speed_mps), "sim.blocked_speed_mps", || format!("must be 0 or positive, got {:?}", self.blocked_speed_mps))?;
+        ensure(self.blocked_time_s.is_finite() && self.blocked_time_s > 0.0, "sim.blocked_time_s", || {
+            format!("must be positive, got {:?}", self.blocked_time_s)
+        })?;
+        ensure(self.offroad_max_m.is_finite() && self.offroad_max_m > 0.0, "sim.offroad_max_m", || {
+            format!("must be positive, got {:?}", self.offroad_max_m)
+        })?;
         ensure(nonneg(self.offroad_min_m) && self.offroad_min_m <= self.offroad_max_m, "sim.offroad_min_m", || {
             "must be between 0 and offroad_max_m".into()
         })?;
-        ensure(nonneg(self.offroad_max_route_pct), "sim.offroad_max_route_pct", || "must be 0 or positive".into())?;
-        ensure(self.min_speed_checkpoints >= 1, "sim.min_speed_checkpoints", || "must be at least 1".into())?;
-        ensure(nonneg(self.min_speed_radius_m), "sim.min_speed_radius_m", || "must be 0 or positive".into())?;
-        ensure(self.min_speed_penalty.is_none_or(|m| (0.0..=1.0).contains(&m)), "sim.min_speed_penalty", || "must be in [0, 1]".into())
+        ensure(nonneg(self.offroad_max_route_pct), "sim.offroad_max_route_pct", || {
+            format!("must be 0 or positive, got {:?}", self.offroad_max_route_pct)
+        })?;
+        ensure(self.min_speed_checkpoints >= 1, "sim.min_speed_checkpoints", || format!("must be at least 1, got {:?}", self.min_speed_checkpoints))?;
+        ensure(nonneg(self.min_speed_radius_m), "sim.min_speed_radius_m", || format!("must be 0 or positive, got {:?}", self.min_speed_radius_m))?;
+        ensure(self.min_speed_penalty.is_none_or(|m| (0.0..=1.0).contains(&m)), "sim.min_speed_penalty", || {
+            format!("must be in [0, 1], got {:?}", self.min_speed_penalty)
+        })
     }
 }
 

@@ -117,21 +117,31 @@ impl ExpertConfig {
         ensure(positive(self.ratio_target_speed_limit) && self.ratio_target_speed_limit <= 1.5, "expert.ratio_target_speed_limit", || {
             "must be in (0, 1.5]".into()
         })?;
-        ensure(positive(self.max_speed_mps), "expert.max_speed_mps", || "must be positive".into())?;
-        ensure(positive(self.max_speed_in_junction_mps), "expert.max_speed_in_junction_mps", || "must be positive".into())?;
+        ensure(positive(self.max_speed_mps), "expert.max_speed_mps", || format!("must be positive, got {:?}", self.max_speed_mps))?;
+        ensure(positive(self.max_speed_in_junction_mps), "expert.max_speed_in_junction_mps", || {
+            format!("must be positive, got {:?}", self.max_speed_in_junction_mps)
+        })?;
         ensure(self.junction_lookahead_m.is_finite() && self.junction_lookahead_m >= 0.0, "expert.junction_lookahead_m", || {
             "must be 0 or more".into()
         })?;
-        ensure(self.detection_radius_m.is_finite() && self.detection_radius_m >= 0.0, "expert.detection_radius_m", || "must be 0 or more".into())?;
-        ensure(self.light_radius_m.is_finite() && self.light_radius_m >= 0.0, "expert.light_radius_m", || "must be 0 or more".into())?;
+        ensure(self.detection_radius_m.is_finite() && self.detection_radius_m >= 0.0, "expert.detection_radius_m", || {
+            format!("must be 0 or more, got {:?}", self.detection_radius_m)
+        })?;
+        ensure(self.light_radius_m.is_finite() && self.light_radius_m >= 0.0, "expert.light_radius_m", || {
+            format!("must be 0 or more, got {:?}", self.light_radius_m)
+        })?;
         let i = &self.idm;
-        ensure(positive(i.max_accel_mps2), "expert.idm.max_accel_mps2", || "must be positive".into())?;
-        ensure(positive(i.comfort_decel_high_mps2), "expert.idm.comfort_decel_high_mps2", || "must be positive".into())?;
-        ensure(positive(i.comfort_decel_low_mps2), "expert.idm.comfort_decel_low_mps2", || "must be positive".into())?;
+        ensure(positive(i.max_accel_mps2), "expert.idm.max_accel_mps2", || format!("must be positive, got {}", i.max_accel_mps2))?;
+        ensure(positive(i.comfort_decel_high_mps2), "expert.idm.comfort_decel_high_mps2", || {
+            format!("must be positive, got {}", i.comfort_decel_high_mps2)
+        })?;
+        ensure(positive(i.comfort_decel_low_mps2), "expert.idm.comfort_decel_low_mps2", || {
+            format!("must be positive, got {}", i.comfort_decel_low_mps2)
+        })?;
         ensure(i.braking_threshold_mps.is_finite() && i.braking_threshold_mps >= 0.0, "expert.idm.braking_threshold_mps", || {
             "must be 0 or more".into()
         })?;
-        ensure(positive(i.t_bound_s) && i.t_bound_s <= 1.0, "expert.idm.t_bound_s", || "must be in (0, 1]".into())?;
+        ensure(positive(i.t_bound_s) && i.t_bound_s <= 1.0, "expert.idm.t_bound_s", || format!("must be in (0, 1], got {:?}", i.t_bound_s))?;
         for (name, [s0, t]) in [
             ("vehicle", i.vehicle),
             ("walker", i.walker),

@@ -63,13 +63,15 @@ impl Default for SynthConfig {
 impl SynthConfig {
     /// Checks every parameter, naming the first one out of range.
     pub fn check(&self) -> Result<(), ParamError> {
-        ensure((1..=999).contains(&self.drivers), "drivers", || "must be between 1 and 999".into())?;
-        ensure((16..=4096).contains(&self.image_width), "image_width", || "must be between 16 and 4096".into())?;
-        ensure((16..=4096).contains(&self.image_height), "image_height", || "must be between 16 and 4096".into())?;
-        ensure(self.fov_deg > 10.0 && self.fov_deg < 170.0, "fov_deg", || "must be in (10, 170)".into())?;
-        ensure(self.fps >= 1.0 && self.fps <= 50.0, "fps", || "must be in [1, 50]".into())?;
-        ensure(self.duration_scale >= 0.1 && self.duration_scale <= 5.0, "duration_scale", || "must be in [0.1, 5]".into())?;
-        ensure((1..=100).contains(&self.jpeg_quality), "jpeg_quality", || "must be in [1, 100]".into())?;
+        ensure((1..=999).contains(&self.drivers), "drivers", || format!("must be between 1 and 999, got {:?}", self.drivers))?;
+        ensure((16..=4096).contains(&self.image_width), "image_width", || format!("must be between 16 and 4096, got {:?}", self.image_width))?;
+        ensure((16..=4096).contains(&self.image_height), "image_height", || format!("must be between 16 and 4096, got {:?}", self.image_height))?;
+        ensure(self.fov_deg > 10.0 && self.fov_deg < 170.0, "fov_deg", || format!("must be in (10, 170), got {:?}", self.fov_deg))?;
+        ensure(self.fps >= 1.0 && self.fps <= 50.0, "fps", || format!("must be in [1, 50], got {:?}", self.fps))?;
+        ensure(self.duration_scale >= 0.1 && self.duration_scale <= 5.0, "duration_scale", || {
+            format!("must be in [0.1, 5], got {:?}", self.duration_scale)
+        })?;
+        ensure((1..=100).contains(&self.jpeg_quality), "jpeg_quality", || format!("must be in [1, 100], got {:?}", self.jpeg_quality))?;
         self.expert.check()
     }
 

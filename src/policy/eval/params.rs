@@ -70,7 +70,7 @@ impl Default for EvalConfig {
 impl EvalConfig {
     pub fn check(&self) -> Result<(), ParamError> {
         ensure(self.directness <= 2, "directness", || format!("{} (0 explicit, 1 implicit, 2 very implicit)", self.directness))?;
-        ensure(self.batch > 0, "batch", || "must be at least 1".into())?;
+        ensure(self.batch > 0, "batch", || format!("must be at least 1, got {:?}", self.batch))?;
         self.sim.check()?;
         let mut seen = std::collections::BTreeSet::new();
         if let Some(v) = self.variants.iter().find(|v| !seen.insert(**v)) {
