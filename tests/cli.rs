@@ -634,6 +634,8 @@ const BAD_INPUTS: &[(&str, i32, &[&str])] = &[
     ("export {DS} --splits {SPLITS} --augment {MISSING} --out {TMP}/x", 2, &["does not exist", "`pdd augment`"]),
     ("export {DS} --splits {SPLITS} --embeddings {EMPTY} --out {TMP}/x", 2, &["holds no user_embeddings.parquet"]),
     ("policy train {MISSING} --splits {SPLITS} --embeddings {DS} --augment {DS} --out {TMP}/p", 2, &["not a pdd dataset", "does not exist"]),
+    ("policy train {EMPTY} --splits {SPLITS} --embeddings {DS} --augment {DS} --out {TMP}/p", 2, &["not a pdd dataset", "manifest.json"]),
+    ("policy train {RAW} --splits {SPLITS} --embeddings {DS} --augment {DS} --out {TMP}/p", 2, &["is a raw PDD root"]),
     ("policy train {DS} --splits {MISSING}/s.json --embeddings {DS} --augment {DS} --out {TMP}/p", 2, &["`splits`", "does not exist"]),
     ("policy eval {MISSING} {DS} --out {TMP}/p", 2, &["does not exist", "`pdd policy train`"]),
     ("policy eval {EMPTY} {DS} --out {TMP}/p", 2, &["holds no config.json", "`pdd policy train`"]),
