@@ -1,8 +1,11 @@
-"""Shared helpers of the Python tests: the `pdd` binary (PDD_BIN, default target/debug/pdd)
-and a small converted synthetic dataset."""
+"""Shared helpers of the Python tests: the `pdd` binary (PDD_BIN, default target/debug/pdd),
+a small converted synthetic dataset, its export, and its frames by (driver, route)."""
+import json
 import os
 import pathlib
 import subprocess
+
+import pyarrow.dataset as pads
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PDD = os.environ.get("PDD_BIN", str(ROOT / "target" / "debug" / "pdd"))
@@ -13,3 +16,35 @@ def make_dataset(tmp, drivers=2):
     subprocess.run([PDD, "synth", "--drivers", str(drivers), "--duration-scale", "0.2", "--image-size", "32x16", "--out", str(raw)], check=True, capture_output=True)
     subprocess.run([PDD, "convert", str(raw), "--out", str(out)], check=True, capture_output=True)
     return raw, out
+
+
+# The feature groups of an export window and the dataset columns each holds, in order.
+GROUPS = {
+    "ego": ["x_m", "y_m", "yaw_deg", "speed_mps", "vx_mps", "vy_mps", "accel_lon_mps2", "accel_lat_mps2", "yaw_rate_dps"],
+    "action": ["throttle", "brake", "steer"],
+    "expert": ["expert_throttle", "expert_brake", "expert_steer", "expert_target_speed_mps"],
+    "target": ["target_point_x_m", "target_point_y_m", "target_point_next_x_m", "target_point_next_y_m"],
+}
+
+
+def export(tmp, fmt, drivers=3):
+    """A 3-driver dataset split with one OOD driver and exported as `fmt` in 3-frame windows:
+    (raw root, dataset, the split file's content, the export folder)."""
+    raw, ds = make_dataset(tmp, drivers=drivers)
+    splits = tmp / "splits.json"
+    subprocess.run([PDD, "split", str(ds), "--out", str(splits), "--ood", "1"], check=True, capture_output=True)
+    shards = tmp / "shards"
+    subprocess.run(
+        [PDD, "export", str(ds), "--splits", str(splits), "--out", str(shards), "--window", "3", "--stride", "2", "--shard-size", "200kB", "--format", fmt],
+        check=True,
+        capture_output=True,
+    )
+    return raw, ds, json.loads(splits.read_text()), shards
+
+
+def frames_by_route(ds):
+    """The dataset's frames as pandas frames indexed by frame, one per (driver, route)."""
+    frames = pads.dataset(str(ds / "frames"), format="parquet", partitioning="hive").to_table().to_pandas()
+    frames["driver_id"] = frames["driver_id"].astype(str)
+    frames["route_id"] = frames["route_id"].astype(str)
+    return {k: g.set_index("frame") for k, g in frames.groupby(["driver_id", "route_id"])}

@@ -3,12 +3,10 @@ without torch): sample counts, checksums, and every window's values against the 
 import hashlib
 import importlib.util
 import json
-import subprocess
 
 import numpy as np
-import pyarrow.dataset as pads
 
-from conftest import PDD, ROOT, make_dataset
+from conftest import GROUPS, ROOT, export, frames_by_route
 
 
 def loader():
@@ -18,30 +16,14 @@ def loader():
     return mod
 
 
-GROUPS = {
-    "ego": ["x_m", "y_m", "yaw_deg", "speed_mps", "vx_mps", "vy_mps", "accel_lon_mps2", "accel_lat_mps2", "yaw_rate_dps"],
-    "action": ["throttle", "brake", "steer"],
-    "expert": ["expert_throttle", "expert_brake", "expert_steer", "expert_target_speed_mps"],
-    "target": ["target_point_x_m", "target_point_y_m", "target_point_next_x_m", "target_point_next_y_m"],
-}
-
-
 import pytest
 
 
 @pytest.mark.parametrize("fmt", ["webdataset", "parquet"])
 def test_shards_round_trip_through_the_example_loader(tmp_path, fmt):
-    raw, ds = make_dataset(tmp_path, drivers=3)
-    splits = tmp_path / "splits.json"
-    subprocess.run([PDD, "split", str(ds), "--out", str(splits), "--ood", "1"], check=True, capture_output=True)
-    shards = tmp_path / "shards"
-    subprocess.run([PDD, "export", str(ds), "--splits", str(splits), "--out", str(shards), "--window", "3", "--stride", "2", "--shard-size", "200kB", "--format", fmt], check=True, capture_output=True)
-    split = json.loads(splits.read_text())
+    raw, ds, split, shards = export(tmp_path, fmt)
     index = json.loads((shards / "index.json").read_text())
-    frames = pads.dataset(str(ds / "frames"), format="parquet", partitioning="hive").to_table().to_pandas()
-    frames["driver_id"] = frames["driver_id"].astype(str)
-    frames["route_id"] = frames["route_id"].astype(str)
-    by_key = {k: g.set_index("frame") for k, g in frames.groupby(["driver_id", "route_id"])}
+    by_key = frames_by_route(ds)
 
     L = loader()
     total = {}
