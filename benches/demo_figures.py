@@ -9,7 +9,8 @@ It runs `pdd demo --out DIR --json` (timed: wall clock and the peak RSS of the r
 what the stages wrote: the pipeline's per-stage seconds, the encoders' last epoch
 (`encoders/metrics.json`), the clusters (`clusters/clusters.json`: k, sizes, silhouette and
 stability of each k, feature weights), the Alignment Score of the human logs
-(`align/align_score.json`) and the closed-loop table (`policy-eval/episodes.jsonl` and
+(`align/align_score.json`), the lane changes per driver against the latent aggressiveness (the raw
+logs and `synth_truth.json`) and the closed-loop table (`policy-eval/episodes.jsonl` and
 `eval.json`: DS, SR, collisions, speed, AS and the balanced AS per method without an
 instruction). Standard library only.
 """
@@ -58,6 +59,37 @@ def f(v, fmt="{:.2f}"):
     return "–" if v is None else fmt.format(v)
 
 
+def pearson(xs, ys):
+    n = len(xs)
+    mx, my = sum(xs) / n, sum(ys) / n
+    cov = sum((x - mx) * (y - my) for x, y in zip(xs, ys))
+    vx, vy = sum((x - mx) ** 2 for x in xs), sum((y - my) ** 2 for y in ys)
+    return cov / (vx * vy) ** 0.5 if vx and vy else float("nan")
+
+
+def lane_changes(run):
+    """Each driver's lane changes over its routes (the last frame's `lane_change_count` in the
+    raw logs), against the latent aggressiveness of `synth_truth.json`."""
+    raw = run / "raw"
+    truth = json.load(open(raw / "synth_truth.json"))
+    per_driver, per_route = {}, collections.defaultdict(list)
+    for d in sorted((raw / "routes").iterdir()):
+        for r in sorted(d.iterdir()):
+            last = max((raw / "routes" / d.name / r.name / "anno").iterdir())
+            opener = __import__("gzip").open if last.suffix == ".gz" else open
+            n = json.load(opener(last))["lane_change_count"]
+            per_driver[d.name] = per_driver.get(d.name, 0) + n
+            per_route[r.name].append(n)
+    drivers = [t["driver_id"] for t in truth["drivers"] if t["driver_id"] in per_driver]
+    counts = [per_driver[d] for d in drivers]
+    aggr = [next(t["style"]["aggressiveness"] for t in truth["drivers"] if t["driver_id"] == d) for d in drivers]
+    routes = len(per_route)
+    print(f"\nlane changes: {min(counts)} to {max(counts)} per driver over {routes} routes "
+          f"(LC {min(counts) / routes:.2f} to {max(counts) / routes:.2f} per route), r = {pearson(aggr, counts):.2f} with the latent aggressiveness")
+    varying = {r: sorted(set(v)) for r, v in sorted(per_route.items()) if len(set(v)) > 1}
+    print("  routes where drivers differ: " + (", ".join(f"{r} {v}" for r, v in varying.items()) or "none"))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--pdd", default="target/release/pdd", help="the pdd binary [target/release/pdd]")
@@ -100,6 +132,8 @@ def main():
         print(f"  {r['feature']}: weight {r['weight']:.2f}, ICC(1) {f(r['icc'])}, reliability of means {f(r['mean_reliability'])}")
     for w in c.get("warnings", []) + ([ks["disagreement"]] if ks.get("disagreement") else []):
         print(f"  note: {w}")
+
+    lane_changes(run)
 
     al = json.load(open(run / "align" / "align_score.json"))
     hu = al["sources"][0]

@@ -599,6 +599,9 @@ const BAD_INPUTS: &[(&str, i32, &[&str])] = &[
     ("convert {EMPTY} --out {TMP}/d --source dmw-metric", 2, &["holds no recordings", "`--source dmw-metric` reads", "metric_info.json"]),
     ("convert {DS} --out {TMP}/d --source dmw-metric", 2, &["is a converted pdd dataset", "`--source dmw-metric` reads"]),
     ("convert {RAW} --out {TMP}/d --source pdd-release", 2, &["is a raw PDD root", "`--source pdd-raw`", "driver_XX/data"]),
+    ("inspect {MISSING}", 2, &["does not exist", "expected a folder of recordings"]),
+    ("inspect {EMPTY}", 2, &["holds none of the layouts pdd reads", "pdd-raw: routes/", "dmw-metric: roll-out folders"]),
+    ("inspect {DS}", 2, &["is a converted pdd dataset", "expected a folder of recordings"]),
     ("validate {MISSING}", 2, &["does not exist", "expected a raw PDD root or a converted dataset"]),
     ("validate {EMPTY}", 2, &["holds no routes/ folder or manifest.json"]),
     ("validate {STATS}", 2, &["is the output folder of `pdd stats`", "expected a raw PDD root"]),
@@ -727,4 +730,77 @@ fn bad_inputs_get_a_message_that_names_the_right_thing() {
     let out = pdd().args(fill("stats {RAW} --json").split(' ')).output().unwrap();
     let v: serde_json::Value = serde_json::from_slice(&out.stderr).unwrap();
     assert_eq!(v["path"].as_str(), Some(raw.to_str().unwrap()));
+}
+
+/// Runs `pdd inspect DIR --json`: (exit code, the report or null, stderr).
+fn inspect(dir: &Path) -> (Option<i32>, serde_json::Value, String) {
+    let out = pdd().arg("inspect").arg(dir).arg("--json").output().unwrap();
+    let report = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (out.status.code(), report, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// Runs the convert command an inspect report printed (its leading `pdd` is this build's).
+fn run_printed(command: &str) -> Option<i32> {
+    let mut words = command.split(' ');
+    assert_eq!(words.next(), Some("pdd"), "{command}");
+    pdd().args(words).output().unwrap().status.code()
+}
+
+#[test]
+fn inspect_names_the_layout_and_prints_a_convert_command_that_works() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = tmp.path();
+    // A raw PDD root.
+    let raw = common::make_raw(base, 2);
+    let (code, r, err) = inspect(&raw);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(r["layout"], "pdd-raw");
+    assert_eq!(r["drivers"], serde_json::json!(["D01", "D02"]));
+    assert_eq!((r["routes"].as_u64(), r["fps"]["5"].as_u64()), (Some(40), Some(40)));
+    assert_eq!(r["image_size"], serde_json::json!([32, 16]));
+    let anno = &r["files"]["anno"];
+    assert_eq!(anno["sampled"], 80, "the first and last step file of each route");
+    assert_eq!(anno["fields"]["control"], anno["sampled"]);
+    assert_eq!(r["profiles"]["files"], 2);
+    let frames = r["steps"]["total"].as_u64().unwrap();
+    assert_eq!(run_printed(r["convert_command"].as_str().unwrap()), Some(0));
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(base.join("raw-dataset/manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["counts"]["frames"].as_u64(), Some(frames), "inspect counts the frames convert converts");
+
+    // A release-shaped folder: a 20 Hz metric log keyed from "1", an image every 5th step.
+    let rel = base.join("release");
+    let (steps, _) = common::metric_steps(&raw, "D01", "R13");
+    let run = rel.join("driver_07/data/ParkingCutIn");
+    std::fs::create_dir_all(run.join("metric")).unwrap();
+    std::fs::create_dir_all(run.join("images")).unwrap();
+    let mut ordered: Vec<(usize, serde_json::Value)> = steps.into_iter().map(|(k, v)| (k.parse().unwrap(), v)).collect();
+    ordered.sort_by_key(|(k, _)| *k);
+    let keyed: serde_json::Map<String, serde_json::Value> = ordered.into_iter().map(|(i, v)| ((i + 1).to_string(), v)).collect();
+    let n = keyed.len();
+    std::fs::write(run.join("metric/metric_info.json"), serde_json::to_vec(&keyed).unwrap()).unwrap();
+    let jpeg = std::fs::read(raw.join("routes/D01/R13/rgb/0000.jpg")).unwrap();
+    for step in (5..=n).step_by(5) {
+        std::fs::write(run.join(format!("images/{step}.jpg")), &jpeg).unwrap();
+    }
+    let (code, r, err) = inspect(&rel);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!((r["layout"].as_str(), r["drivers"][0].as_str()), (Some("pdd-release"), Some("driver_07")));
+    assert_eq!(r["scenarios"], serde_json::json!({"ParkingCutIn": 1}));
+    assert_eq!(r["steps"]["total"].as_u64(), Some(n as u64));
+    let per_image = r["steps_per_image"].as_f64().unwrap();
+    assert!((per_image - n as f64 / (n / 5) as f64).abs() < 1e-9, "{per_image}");
+    assert_eq!(r["files"]["metric step"]["fields"]["location"], 2);
+    assert!(r["files"]["metric step"]["fields"].get("control").is_none());
+    assert!(r["convert_command"].as_str().unwrap().contains("--source pdd-release"));
+    assert!(matches!(run_printed(r["convert_command"].as_str().unwrap()), Some(0 | 1)));
+    assert!(base.join("release-dataset/manifest.json").is_file());
+
+    // Nothing pdd reads: exit 2 with what each layout looks for; a dataset says what it is.
+    std::fs::create_dir_all(base.join("unrelated/notes")).unwrap();
+    let (code, r, err) = inspect(&base.join("unrelated"));
+    assert_eq!((code, r), (Some(2), serde_json::Value::Null));
+    assert!(err.contains("holds none of the layouts pdd reads") && err.contains("metric_info.json"), "{err}");
+    let (code, _, err) = inspect(&base.join("raw-dataset"));
+    assert_eq!(code, Some(2));
+    assert!(err.contains("is a converted pdd dataset"), "{err}");
 }

@@ -5,6 +5,7 @@ mod analysis;
 mod encoders;
 mod eval;
 mod export;
+mod inspect;
 mod pipeline;
 mod policy;
 mod sim;
@@ -32,6 +33,8 @@ enum Command {
     Convert(ConvertArgs),
     /// Combine the outputs of `convert --shard K/N` into one dataset.
     Merge(MergeArgs),
+    /// Describe a folder of recordings without converting it: its layout, drivers, routes, steps, fields, and the convert command.
+    Inspect(inspect::InspectArgs),
     /// Check a raw PDD (every check convert makes, writing nothing), a converted dataset, or an artifact for leakage.
     Validate(ValidateArgs),
     /// Validate driver questionnaires and print their profile texts.
@@ -340,6 +343,7 @@ pub fn main() -> i32 {
         Command::Convert(a) => convert_cmd(a),
         Command::Merge(a) => merge_cmd(a),
         Command::Validate(a) => validate_cmd(a),
+        Command::Inspect(a) => inspect::inspect_cmd(a),
         Command::Profiles(a) => profiles_cmd(a),
         Command::Stats(a) => analysis::stats_cmd(a),
         Command::B2d(a) => analysis::b2d_cmd(a),

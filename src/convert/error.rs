@@ -7,6 +7,9 @@ pub enum ConvertError {
     /// The input folder holds nothing the chosen source reads.
     #[error("{path} {what}; `--source {kind}` reads {layout}")]
     NoRecordings { path: PathBuf, what: String, kind: &'static str, layout: &'static str },
+    /// `pdd inspect` on a folder that matches no layout.
+    #[error("{path} holds none of the layouts pdd reads ({layouts})")]
+    Unrecognized { path: PathBuf, layouts: String },
     #[error("{path}: writing Parquet failed: {cause}")]
     Parquet { path: PathBuf, cause: parquet::errors::ParquetError },
     #[error("building the {table} table failed: {cause}")]

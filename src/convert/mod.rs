@@ -15,6 +15,7 @@ pub mod diagnostics;
 pub mod drivers;
 pub mod error;
 pub mod images;
+pub mod inspect;
 pub mod merge;
 pub mod metric;
 pub mod params;

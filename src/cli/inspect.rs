@@ -1,0 +1,53 @@
+//! `pdd inspect`: what a folder of recordings holds, without converting it.
+
+use anyhow::Result;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    /// A folder of recordings: a raw PDD root, the PDD release (`driver_XX/data/<Scenario>/`)
+    /// or CARLA roll-outs (`metric/metric_info.json`).
+    dir: PathBuf,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn inspect_cmd(a: InspectArgs) -> Result<i32> {
+    let r = pdd::convert::inspect::run(&a.dir)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(0);
+    }
+    let join = |m: &std::collections::BTreeMap<String, usize>| m.iter().map(|(k, n)| format!("{k} ({n})")).collect::<Vec<_>>().join(", ");
+    println!("{}: layout {} (`--source {}`)", r.path.display(), r.layout, r.layout);
+    println!("  {} drivers, {} routes: {}", r.drivers.len(), r.routes, join(&r.scenarios));
+    if !r.unknown_scenarios.is_empty() {
+        println!("  not PDD scenarios (converted with a null scenario type): {}", r.unknown_scenarios.join(", "));
+    }
+    let s = &r.steps;
+    println!("  steps per route: {} to {} (median {}), {} in all", s.min, s.max, s.median, s.total);
+    let fps = if r.fps.is_empty() {
+        "not stated by the files".to_string()
+    } else {
+        r.fps.iter().map(|(k, n)| format!("{k} fps ({n} routes)")).collect::<Vec<_>>().join(", ")
+    };
+    println!("  logging rate: {fps}");
+    if let Some([w, h]) = r.image_size {
+        let every = r.steps_per_image.map(|k| format!(", one image per {k:.1} steps")).unwrap_or_default();
+        println!("  images: {w}x{h}{every}");
+    }
+    for (kind, f) in &r.files {
+        let fields = f.fields.iter().map(|(k, n)| if *n == f.sampled { k.clone() } else { format!("{k} ({n}/{})", f.sampled) });
+        let fields: Vec<String> = fields.collect();
+        let shown = if fields.is_empty() { String::new() } else { format!("; fields: {}", fields.join(", ")) };
+        println!("  {kind}: {} files{shown}", f.files);
+    }
+    match &r.profiles.dir {
+        Some(d) => println!("  profiles: {} files in {d}/ (keys: {})", r.profiles.files, join(&r.profiles.keys)),
+        None => println!("  profiles: none found (looked in profiles/, personal_info/, user_profile_data/personal_info/)"),
+    }
+    println!("convert with: {}", r.convert_command);
+    Ok(0)
+}

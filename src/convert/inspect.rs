@@ -1,0 +1,242 @@
+//! `pdd inspect`: describes a folder of recordings without converting it — the layout it
+//! matches (the sources `pdd convert` reads: pdd-raw, pdd-release, dmw-metric roll-outs) or
+//! why none, its drivers, scenarios and routes, the steps per route, the logging rate where
+//! the files state it, the files of each kind with the top-level fields they hold (how many
+//! of the sampled files hold each), the image size, the profiles, and the `pdd convert`
+//! command to run. Reads at most the first and last step file of each route, so it stays
+//! fast on a full download.
+
+use super::params::SourceKind;
+use super::read::{name, sorted_entries, RouteSource};
+use super::{metric, release, ConvertError};
+use crate::raw::metric::METRIC_FILE;
+use serde::Serialize;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// What `pdd inspect` found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InspectReport {
+    pub path: PathBuf,
+    /// The `--source` of `pdd convert` that reads this folder.
+    pub layout: &'static str,
+    pub drivers: Vec<String>,
+    pub routes: usize,
+    /// Routes per scenario (the folder or `route.json` name; unknown ones as given).
+    pub scenarios: BTreeMap<String, usize>,
+    /// Scenario names that are not PDD's (convert gives them a null scenario type).
+    pub unknown_scenarios: Vec<String>,
+    /// Logged steps per route: min, median, max and the total.
+    pub steps: StepCounts,
+    /// Logging rates stated by the files (`route.json` `fps`), with the routes stating each;
+    /// empty where no file states one (DMW's metric logger writes every 20 Hz CARLA tick).
+    pub fps: BTreeMap<String, usize>,
+    /// Per file kind (`anno`, `rgb`, `metric`, `boxes`, `images`, `route.json`): files and
+    /// the top-level fields of the sampled files.
+    pub files: BTreeMap<String, FileKind>,
+    /// Width x height of the first image found.
+    pub image_size: Option<[u32; 2]>,
+    /// Steps per image where a route logs fewer images than steps (median over routes).
+    pub steps_per_image: Option<f64>,
+    pub profiles: Profiles,
+    /// The command that converts this folder.
+    pub convert_command: String,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct StepCounts {
+    pub min: usize,
+    pub median: usize,
+    pub max: usize,
+    pub total: usize,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct FileKind {
+    pub files: usize,
+    pub sampled: usize,
+    /// Field -> sampled files holding it.
+    pub fields: BTreeMap<String, usize>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Profiles {
+    /// The folder holding them, relative to the inspected one (None: none found).
+    pub dir: Option<String>,
+    pub files: usize,
+    /// Top-level keys of the profile files, with the files holding each.
+    pub keys: BTreeMap<String, usize>,
+}
+
+/// Where profiles may be, in the order they are looked for.
+const PROFILE_DIRS: [&str; 3] = ["profiles", "personal_info", "user_profile_data/personal_info"];
+
+/// Describes `dir`; an error when it is no folder of recordings (naming what it is instead,
+/// or what each layout looks for).
+pub fn run(dir: &Path) -> Result<InspectReport, ConvertError> {
+    if !dir.is_dir() || crate::files::folder_kind(dir).is_some_and(|k| k != crate::files::RAW_ROOT_KIND) {
+        return Err(super::wrong_kind(dir, "recordings", "a folder of recordings (a raw PDD root, the PDD release or CARLA roll-outs)"));
+    }
+    let io = |e| ConvertError::io(dir)(e);
+    let (layout, routes) = if dir.join("routes").is_dir() {
+        (SourceKind::PddRaw, super::read::discover(dir, &mut Vec::new()).map_err(io)?)
+    } else {
+        match release::discover(dir).map_err(io)? {
+            r if !r.is_empty() => (SourceKind::PddRelease, r),
+            _ => (SourceKind::DmwMetric, metric::discover(dir).map_err(io)?),
+        }
+    };
+    if routes.is_empty() {
+        let layouts =
+            [SourceKind::PddRaw, SourceKind::PddRelease, SourceKind::DmwMetric].map(|k| format!("{}: {}", k.as_str(), k.layout())).join("; ");
+        return Err(ConvertError::Unrecognized { path: dir.to_path_buf(), layouts });
+    }
+    let mut r = Survey::default();
+    for src in &routes {
+        r.route(dir, layout, src);
+    }
+    let mut drivers: Vec<String> = routes.iter().map(|s| s.driver_id.clone()).collect();
+    drivers.sort();
+    drivers.dedup();
+    let mut steps = r.steps.clone();
+    steps.sort_unstable();
+    let mut ratios = r.steps_per_image.clone();
+    ratios.sort_by(f64::total_cmp);
+    let unknown_scenarios = r.scenarios.keys().filter(|s| crate::scenarios::scenario_type_of(s).is_none()).cloned().collect();
+    let out = format!("{}-dataset", dir.display().to_string().trim_end_matches('/'));
+    let source = if layout == SourceKind::PddRaw { String::new() } else { format!(" --source {}", layout.as_str()) };
+    Ok(InspectReport {
+        path: dir.to_path_buf(),
+        layout: layout.as_str(),
+        drivers,
+        routes: routes.len(),
+        scenarios: r.scenarios,
+        unknown_scenarios,
+        steps: StepCounts { min: steps[0], median: steps[steps.len() / 2], max: steps[steps.len() - 1], total: steps.iter().sum() },
+        fps: r.fps,
+        files: r.files,
+        image_size: r.image_size,
+        steps_per_image: ratios.get(ratios.len() / 2).copied(),
+        profiles: profiles(dir),
+        convert_command: format!("pdd convert {}{source} --out {out}", dir.display()),
+    })
+}
+
+/// What the routes hold, summed.
+#[derive(Default)]
+struct Survey {
+    scenarios: BTreeMap<String, usize>,
+    steps: Vec<usize>,
+    steps_per_image: Vec<f64>,
+    fps: BTreeMap<String, usize>,
+    files: BTreeMap<String, FileKind>,
+    image_size: Option<[u32; 2]>,
+}
+
+impl Survey {
+    fn route(&mut self, root: &Path, layout: SourceKind, src: &RouteSource) {
+        let dir = root.join(&src.rel_dir);
+        let (steps, images, image_dir) = match layout {
+            SourceKind::PddRaw => {
+                let meta_path = crate::raw::RawLayout::route_json(&dir);
+                self.count("route.json", usize::from(meta_path.is_file()));
+                let meta = read_json(&meta_path);
+                self.sample("route.json", meta.as_ref());
+                let scenario = meta.as_ref().and_then(|m| m["scenario"].as_str()).unwrap_or("(no route.json)").to_string();
+                *self.scenarios.entry(scenario).or_default() += 1;
+                if let Some(fps) = meta.as_ref().and_then(|m| m["fps"].as_f64()) {
+                    *self.fps.entry(fps.to_string()).or_default() += 1;
+                }
+                let anno = self.step_files("anno", &dir.join("anno"));
+                let rgb = files(&dir.join("rgb")).len();
+                self.count("rgb", rgb);
+                (anno, rgb, dir.join("rgb"))
+            }
+            SourceKind::PddRelease | SourceKind::DmwMetric => {
+                *self.scenarios.entry(name(&dir)).or_default() += 1;
+                let log = read_json(&dir.join(METRIC_FILE));
+                let steps: Vec<&Value> = log.as_ref().and_then(Value::as_object).map(|o| o.values().collect()).unwrap_or_default();
+                self.count("metric", 1);
+                for s in [steps.first(), steps.last()].into_iter().flatten() {
+                    self.sample("metric step", Some(s));
+                }
+                self.step_files("boxes", &dir.join("boxes"));
+                let images = files(&dir.join("images")).len();
+                self.count("images", images);
+                (steps.len(), images, dir.join("images"))
+            }
+        };
+        self.steps.push(steps);
+        if images > 0 && images < steps {
+            self.steps_per_image.push(steps as f64 / images as f64);
+        }
+        if self.image_size.is_none() {
+            if let Some(first) = files(&image_dir).first() {
+                self.image_size = image::image_dimensions(first).ok().map(|(w, h)| [w, h]);
+            }
+        }
+    }
+
+    /// Counts the step files in `dir` as kind `kind`, sampling the first and the last.
+    fn step_files(&mut self, kind: &str, dir: &Path) -> usize {
+        let all = files(dir);
+        self.count(kind, all.len());
+        for f in [all.first(), all.last()].into_iter().flatten().collect::<std::collections::BTreeSet<_>>() {
+            self.sample(kind, read_json(f).as_ref());
+        }
+        all.len()
+    }
+
+    fn count(&mut self, kind: &str, n: usize) {
+        self.files.entry(kind.into()).or_default().files += n;
+    }
+
+    /// Adds the top-level fields of one sampled file (a list: of its first element).
+    fn sample(&mut self, kind: &str, v: Option<&Value>) {
+        let e = self.files.entry(kind.into()).or_default();
+        let Some(v) = v else { return };
+        e.sampled += 1;
+        let obj = match v {
+            Value::Array(a) => a.first().and_then(Value::as_object),
+            v => v.as_object(),
+        };
+        for k in obj.into_iter().flat_map(|o| o.keys()) {
+            *e.fields.entry(k.clone()).or_default() += 1;
+        }
+    }
+}
+
+/// The files in `dir`, sorted (none when it is missing).
+fn files(dir: &Path) -> Vec<PathBuf> {
+    sorted_entries(dir).map(|v| v.into_iter().filter(|p| p.is_file()).collect()).unwrap_or_default()
+}
+
+/// A JSON file, gzipped where its name ends in `.gz`; None where it does not parse.
+fn read_json(path: &Path) -> Option<Value> {
+    let bytes = std::fs::read(path).ok()?;
+    if path.extension().is_some_and(|e| e == "gz") {
+        let mut s = Vec::new();
+        std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(&bytes[..]), &mut s).ok()?;
+        serde_json::from_slice(&s).ok()
+    } else {
+        serde_json::from_slice(&bytes).ok()
+    }
+}
+
+fn profiles(root: &Path) -> Profiles {
+    for d in PROFILE_DIRS {
+        let all: Vec<PathBuf> = files(&root.join(d)).into_iter().filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
+        if all.is_empty() {
+            continue;
+        }
+        let mut keys = BTreeMap::new();
+        for f in &all {
+            for k in read_json(f).as_ref().and_then(Value::as_object).into_iter().flat_map(|o| o.keys()) {
+                *keys.entry(k.clone()).or_default() += 1;
+            }
+        }
+        return Profiles { dir: Some(d.into()), files: all.len(), keys };
+    }
+    Profiles::default()
+}
