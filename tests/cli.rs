@@ -793,7 +793,13 @@ fn inspect_names_the_layout_and_prints_a_convert_command_that_works() {
     assert!(r["files"]["metric step"]["fields"].get("control").is_none());
     assert!(r["convert_command"].as_str().unwrap().contains("--source pdd-release"));
     assert!(matches!(run_printed(r["convert_command"].as_str().unwrap()), Some(0 | 1)));
-    assert!(base.join("release-dataset/manifest.json").is_file());
+    let manifest =
+        |dir: &str| -> serde_json::Value { serde_json::from_slice(&std::fs::read(base.join(dir).join("manifest.json")).unwrap()).unwrap() };
+    // `convert --source auto` detects the same layout and converts the same frames.
+    let out = pdd().arg("convert").arg(&rel).args(["--source", "auto", "--out"]).arg(base.join("release-auto")).output().unwrap();
+    assert!(matches!(out.status.code(), Some(0 | 1)), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(manifest("release-auto")["source_kind"], "pdd-release");
+    assert_eq!(manifest("release-auto")["counts"], manifest("release-dataset")["counts"]);
 
     // Nothing pdd reads: exit 2 with what each layout looks for; a dataset says what it is.
     std::fs::create_dir_all(base.join("unrelated/notes")).unwrap();
@@ -803,4 +809,7 @@ fn inspect_names_the_layout_and_prints_a_convert_command_that_works() {
     let (code, _, err) = inspect(&base.join("raw-dataset"));
     assert_eq!(code, Some(2));
     assert!(err.contains("is a converted pdd dataset"), "{err}");
+    let out = pdd().arg("convert").arg(base.join("unrelated")).args(["--source", "auto", "--out"]).arg(base.join("x")).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!base.join("x").exists() && !base.join("x.partial").exists());
 }

@@ -75,23 +75,7 @@ const PROFILE_DIRS: [&str; 3] = ["profiles", "personal_info", "user_profile_data
 /// Describes `dir`; an error when it is no folder of recordings (naming what it is instead,
 /// or what each layout looks for).
 pub fn run(dir: &Path) -> Result<InspectReport, ConvertError> {
-    if !dir.is_dir() || crate::files::folder_kind(dir).is_some_and(|k| k != crate::files::RAW_ROOT_KIND) {
-        return Err(super::wrong_kind(dir, "recordings", "a folder of recordings (a raw PDD root, the PDD release or CARLA roll-outs)"));
-    }
-    let io = |e| ConvertError::io(dir)(e);
-    let (layout, routes) = if dir.join("routes").is_dir() {
-        (SourceKind::PddRaw, super::read::discover(dir, &mut Vec::new()).map_err(io)?)
-    } else {
-        match release::discover(dir).map_err(io)? {
-            r if !r.is_empty() => (SourceKind::PddRelease, r),
-            _ => (SourceKind::DmwMetric, metric::discover(dir).map_err(io)?),
-        }
-    };
-    if routes.is_empty() {
-        let layouts =
-            [SourceKind::PddRaw, SourceKind::PddRelease, SourceKind::DmwMetric].map(|k| format!("{}: {}", k.as_str(), k.layout())).join("; ");
-        return Err(ConvertError::Unrecognized { path: dir.to_path_buf(), layouts });
-    }
+    let (layout, routes) = detect(dir)?;
     let mut r = Survey::default();
     for src in &routes {
         r.route(dir, layout, src);
@@ -121,6 +105,30 @@ pub fn run(dir: &Path) -> Result<InspectReport, ConvertError> {
         profiles: profiles(dir),
         convert_command: format!("pdd convert {}{source} --out {out}", dir.display()),
     })
+}
+
+/// The layout `dir` holds and its route folders: a raw PDD root (`routes/`), the release
+/// (`driver_XX/data/<Scenario>/`) or roll-outs (`metric/metric_info.json`), in that order;
+/// an error naming what it is instead, or what each layout looks for.
+pub fn detect(dir: &Path) -> Result<(SourceKind, Vec<RouteSource>), ConvertError> {
+    if !dir.is_dir() || crate::files::folder_kind(dir).is_some_and(|k| k != crate::files::RAW_ROOT_KIND) {
+        return Err(super::wrong_kind(dir, "recordings", "a folder of recordings (a raw PDD root, the PDD release or CARLA roll-outs)"));
+    }
+    let io = |e| ConvertError::io(dir)(e);
+    let (layout, routes) = if dir.join("routes").is_dir() {
+        (SourceKind::PddRaw, super::read::discover(dir, &mut Vec::new()).map_err(io)?)
+    } else {
+        match release::discover(dir).map_err(io)? {
+            r if !r.is_empty() => (SourceKind::PddRelease, r),
+            _ => (SourceKind::DmwMetric, metric::discover(dir).map_err(io)?),
+        }
+    };
+    if routes.is_empty() {
+        let layouts =
+            [SourceKind::PddRaw, SourceKind::PddRelease, SourceKind::DmwMetric].map(|k| format!("{}: {}", k.as_str(), k.layout())).join("; ");
+        return Err(ConvertError::Unrecognized { path: dir.to_path_buf(), layouts });
+    }
+    Ok((layout, routes))
 }
 
 /// What the routes hold, summed.
@@ -153,7 +161,7 @@ impl Survey {
                 self.count("rgb", rgb);
                 (anno, rgb, dir.join("rgb"))
             }
-            SourceKind::PddRelease | SourceKind::DmwMetric => {
+            SourceKind::PddRelease | SourceKind::DmwMetric | SourceKind::Auto => {
                 *self.scenarios.entry(name(&dir)).or_default() += 1;
                 let log = read_json(&dir.join(METRIC_FILE));
                 let steps: Vec<&Value> = log.as_ref().and_then(Value::as_object).map(|o| o.values().collect()).unwrap_or_default();

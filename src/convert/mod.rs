@@ -120,6 +120,10 @@ pub(crate) fn wrong_kind(dir: &std::path::Path, lacking: &str, expected: &str) -
 pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<ConvertReport, ConvertError> {
     params.check()?;
     let c = &params.config;
+    if c.source == SourceKind::Auto {
+        let (source, _) = inspect::detect(&params.raw)?;
+        return run(&ConvertParams { config: ConvertConfig { source, ..c.clone() }, ..params.clone() }, progress);
+    }
     let start = std::time::Instant::now();
     let root = &params.raw;
     if !root.is_dir() || (c.source == SourceKind::PddRaw && !root.join("routes").is_dir()) {
@@ -131,6 +135,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         SourceKind::PddRaw => read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?,
         SourceKind::DmwMetric => metric::discover(root).map_err(ConvertError::io(root))?,
         SourceKind::PddRelease => release::discover(root).map_err(ConvertError::io(root))?,
+        SourceKind::Auto => unreachable!("run resolves --source auto first"),
     };
     if all_routes.is_empty() && diags.is_empty() {
         let what = match crate::files::folder_kind(root) {
@@ -274,6 +279,7 @@ fn convert_route(
         SourceKind::PddRaw => read::read_route(root, d, r, opts),
         SourceKind::DmwMetric => metric::read_run(root, src, hints),
         SourceKind::PddRelease => release::read(root, src, hints),
+        SourceKind::Auto => unreachable!("run resolves --source auto first"),
     };
     // A fresh route's fingerprint comes from the stamps its reader took.
     let fingerprint = match &data.source_files {

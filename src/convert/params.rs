@@ -40,6 +40,8 @@ pub enum SourceKind {
     DmwMetric,
     /// The public release's layout: `driver_XX/data/<Scenario>/{metric,boxes,images}`.
     PddRelease,
+    /// Whichever of the above the folder holds, as `pdd inspect` detects it.
+    Auto,
 }
 
 impl SourceKind {
@@ -49,6 +51,7 @@ impl SourceKind {
             SourceKind::PddRaw => "routes/<driver>/<route>/ with route.json, rgb/ and anno/",
             SourceKind::DmwMetric => "roll-out folders with metric/metric_info.json",
             SourceKind::PddRelease => "driver_XX/data/<Scenario>/ with metric/, boxes/ and images/",
+            SourceKind::Auto => "any of the layouts of pdd-raw, pdd-release and dmw-metric",
         }
     }
 
@@ -57,6 +60,7 @@ impl SourceKind {
             SourceKind::PddRaw => "pdd-raw",
             SourceKind::DmwMetric => "dmw-metric",
             SourceKind::PddRelease => "pdd-release",
+            SourceKind::Auto => "auto",
         }
     }
 }
