@@ -67,8 +67,8 @@ pub struct Driver {
     target_d: f64,
     /// Index of the actor being passed, while bypassing it.
     passing: Option<usize>,
-    /// Each actor's speed along the route at the previous decision (NaN before the first),
-    /// to tell traffic that keeps a slow speed from traffic still pulling away.
+    /// Each actor's speed along the route at the previous decision (empty before the
+    /// first), to tell traffic that keeps a slow speed from traffic still pulling away.
     seen_vs: Vec<f64>,
     mandatory_done: bool,
     stops_done: Vec<bool>,
@@ -193,7 +193,6 @@ impl Driver {
     /// caught up with that keeps a speed below the style's share of its cruising speed
     /// `cruise_mps` (before curves), where the route leaves room to finish the pass;
     /// required lane changes, started as early or late as the style does them; returning.
-    #[allow(clippy::too_many_arguments)]
     pub fn plan_lanes(&mut self, world: &World, views: &[ActorView], ego: &Ego, vp: &VehicleParams, cruise_mps: f64, dt: f64) {
         if let Some(m) = world.mandatory {
             let start_s = m.from_s + self.style.merge_lateness * 0.5 * (m.deadline_s - m.from_s);
@@ -203,9 +202,8 @@ impl Driver {
                 self.mandatory_done = true;
             }
         }
-        let settled: Vec<bool> =
-            views.iter().enumerate().map(|(i, a)| self.seen_vs.get(i).is_some_and(|&p| (a.state.vs - p).abs() <= 0.3 * dt)).collect();
-        self.seen_vs = views.iter().map(|a| a.state.vs).collect();
+        let before = std::mem::replace(&mut self.seen_vs, views.iter().map(|a| a.state.vs).collect());
+        let settled = |i: usize, vs: f64| before.get(i).is_some_and(|&p| (vs - p).abs() <= 0.3 * dt);
         match self.passing {
             None => {
                 let Some(bypass) = world.bypass_d else { return };
@@ -220,7 +218,7 @@ impl Driver {
                     (a.state.d - self.home_d).abs() < a.half_d + vp.half_width_m + 0.2
                         && rel > 0.0
                         && rel < 45.0
-                        && (a.fixed || (self.pass_distance_m(a, ego, vp, cruise_mps) < room && vs >= 0.5 && vs < slow && settled[i] && caught_up))
+                        && (a.fixed || (self.pass_distance_m(a, ego, vp, cruise_mps) < room && vs >= 0.5 && vs < slow && settled(i, vs) && caught_up))
                         && !a.crossing
                 });
                 if let Some((i, _)) = blocker.min_by(|x, y| x.1.state.s.total_cmp(&y.1.state.s)) {
