@@ -6,6 +6,4 @@ pub enum AugmentError {
     Dataset(#[from] crate::dataset::DatasetError),
     #[error("{0}")]
     Common(#[from] crate::error::CommonError),
-    #[error("{0}")]
-    Params(#[from] crate::error::ParamError),
 }

@@ -125,10 +125,7 @@ type Scales = BTreeMap<(String, String), Option<([f64; 3], [bool; 3])>>;
 pub fn run(p: &AugmentParams, progress: &indicatif::ProgressBar) -> Result<AugmentReport, AugmentError> {
     crate::staging::refuse_existing(&p.out, p.force)?;
     let ds = Dataset::open(&p.dataset)?;
-    if let Some(s) = &p.splits {
-        crate::error::input_file("splits", s, crate::dataset::splits::SPLITS_EXPECTED)?;
-    }
-    let splits = p.splits.as_deref().map(Splits::read).transpose()?;
+    let splits = p.splits.as_deref().map(Splits::read_given).transpose()?;
     let averages = route_averages(&p.stats)?;
     let mut z = embeddings::read(&p.embeddings)?;
     if let Some(s) = &splits {

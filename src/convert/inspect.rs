@@ -3,8 +3,8 @@
 //! why none, its drivers, scenarios and routes, the steps per route, the logging rate where
 //! the files state it, the files of each kind with the top-level fields they hold (how many
 //! of the sampled files hold each), the image size, the profiles, and the `pdd convert`
-//! command to run. Reads at most the first and last step file of each route, so it stays
-//! fast on a full download.
+//! command to run. Reads a route's metric log, or the first and last of its step files,
+//! so it stays fast on a full download.
 
 use super::params::SourceKind;
 use super::read::{name, sorted_entries, RouteSource};

@@ -23,6 +23,8 @@ pub enum DatasetError {
     SourceNotFound { dataset: PathBuf, stage: String, why: String, tried: String },
     #[error("{0}")]
     Common(#[from] CommonError),
+    #[error("{0}")]
+    Params(#[from] crate::error::ParamError),
 }
 
 impl DatasetError {

@@ -40,6 +40,13 @@ impl Splits {
         Ok(s)
     }
 
+    /// The splits file the user gave as `--splits`: a parameter error naming the option where
+    /// it is missing or a folder, else [`Splits::read`].
+    pub fn read_given(path: &Path) -> Result<Self, DatasetError> {
+        crate::error::input_file("splits", path, SPLITS_EXPECTED)?;
+        Self::read(path)
+    }
+
     /// The bytes of `splits.json`.
     pub fn to_bytes(&self) -> Vec<u8> {
         serde_json::to_vec_pretty(self).expect("splits serialize")

@@ -10,7 +10,7 @@ pub use error::SplitError;
 pub use params::{SplitConfig, SplitParams};
 
 use crate::dataset::columns::str_col;
-use crate::dataset::splits::{Splits, SPLITS_EXPECTED, SPLITS_FORMAT};
+use crate::dataset::splits::{Splits, SPLITS_FORMAT};
 use crate::dataset::{Dataset, PolarsContext};
 use crate::rng::Rng;
 use polars::prelude::*;
@@ -136,9 +136,8 @@ pub fn make_splits(p: &SplitConfig, drivers: &[String], routes: &[String], types
 pub fn for_training(ds: &Dataset, given: Option<&Path>) -> Result<(Splits, Vec<u8>), SplitError> {
     match given {
         Some(p) => {
-            crate::error::input_file("splits", p, SPLITS_EXPECTED)?;
-            let bytes = std::fs::read(p).map_err(crate::error::io_at(p))?;
-            Ok((Splits::read(p)?, bytes))
+            let splits = Splits::read_given(p)?;
+            Ok((splits, std::fs::read(p).map_err(crate::error::io_at(p))?))
         }
         None => {
             let s = compute(ds, &SplitConfig::default())?;
