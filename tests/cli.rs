@@ -278,6 +278,49 @@ fn split_cluster_validate_and_align_from_the_command_line() {
         run(&[&os("encoders"), &os("train"), ds.as_os_str(), &os("--config"), cfg.as_os_str(), &os("--out"), tmp.path().join("enc2").as_os_str()]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("windoww"));
+    lerobot_videos_from_the_command_line(tmp.path(), &ds, &splits);
+}
+
+/// `pdd export --format lerobot --images video`: without an ffmpeg a clear error and nothing
+/// left behind; for a shard format a refusal; with one (Debian's, as .ci/run installs; where
+/// none is found and PDD_REQUIRE_FFMPEG is unset, only the errors are checked) one MP4 per
+/// bound, the same bytes twice.
+fn lerobot_videos_from_the_command_line(tmp: &Path, ds: &Path, splits: &Path) {
+    let export = |out: &Path, fmt: &str, ffmpeg: Option<&Path>| {
+        let mut c = pdd();
+        c.args(["export".as_ref(), ds.as_os_str(), "--splits".as_ref(), splits.as_os_str(), "--out".as_ref(), out.as_os_str()]);
+        c.args(["--format", fmt, "--images", "video", "--json"]);
+        if let Some(f) = ffmpeg {
+            c.env("PDD_FFMPEG", f);
+        }
+        c.output().unwrap()
+    };
+    let none = export(&tmp.join("v0"), "lerobot", Some(&tmp.join("no-ffmpeg")));
+    let err = String::from_utf8_lossy(&none.stderr);
+    assert_eq!(none.status.code(), Some(2), "{err}");
+    assert!(err.contains("apt-get install ffmpeg") && err.contains("PDD_FFMPEG") && err.contains("images"), "{err}");
+    assert!(!tmp.join("v0").exists() && !tmp.join("v0.partial").exists());
+    let shards = export(&tmp.join("v1"), "webdataset", None);
+    assert_eq!(shards.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&shards.stderr).contains("video is written for --format lerobot only, got --format webdataset"));
+    if pdd::export::lerobot::video::find_ffmpeg().is_err() && std::env::var_os("PDD_REQUIRE_FFMPEG").is_none() {
+        eprintln!("no ffmpeg with libx264: the video export itself is not checked");
+        return;
+    }
+    let (a, b) = (tmp.join("va"), tmp.join("vb"));
+    for out in [&a, &b] {
+        let o = export(out, "lerobot", None);
+        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let info: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("meta/info.json")).unwrap()).unwrap();
+    let image = &info["features"]["observation.images.front"];
+    assert_eq!(
+        (image["dtype"].as_str(), image["info"]["video.codec"].as_str(), image["info"]["video.fps"].as_u64()),
+        (Some("video"), Some("h264"), Some(5))
+    );
+    let video = a.join("videos/observation.images.front/chunk-000/file-000.mp4");
+    assert!(std::fs::read(&video).unwrap().windows(4).any(|w| w == b"ftyp"), "an MP4");
+    assert_eq!(common::tree_bytes(&a), common::tree_bytes(&b), "the same inputs, the same bytes");
 }
 
 #[test]

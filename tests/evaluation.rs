@@ -324,7 +324,7 @@ fn augmentation_scales_towards_the_counter_driver() {
         augment: Some(out.clone()),
         ..Default::default()
     };
-    let index = pdd::export::run(&ep, &hidden()).unwrap();
+    let index = pdd::export::run(&ep, &hidden()).unwrap().into_shards().unwrap();
     assert!(index.features.iter().any(|x| x.name == "z_p") && index.features.iter().any(|x| x.name == "aug_action"));
     let aug_of: std::collections::BTreeMap<(String, String, i64), f64> = (0..aug.num_rows())
         .map(|i| ((ad[i].clone().unwrap(), ar[i].clone().unwrap(), i64s(&aug, "frame")[i].unwrap()), augd[0][i].unwrap()))
@@ -356,6 +356,7 @@ fn augmentation_scales_towards_the_counter_driver() {
         }
     }
     assert!(seen > 0);
+    lerobot_export_carries_the_embedding_and_augmented_actions(&ep, &zmap, &aug_of);
 
     // The paper's literal ratio is the reciprocal.
     let paper =
@@ -453,4 +454,47 @@ fn align_score_says_why_it_cannot_score_a_roll_out_of_unknown_scenario() {
             && excluded[0].contains("--routes"),
         "{excluded:?}"
     );
+}
+
+/// The LeRobot export of the same inputs: each frame's `observation.user_embedding` is its
+/// driver's z_p, its `action.augmented` the augmented actions of its frame (NaN off the
+/// augmented routes).
+fn lerobot_export_carries_the_embedding_and_augmented_actions(
+    shards: &pdd::export::ExportParams,
+    zmap: &std::collections::BTreeMap<&str, &Vec<f32>>,
+    aug_of: &std::collections::BTreeMap<(String, String, i64), f64>,
+) {
+    use arrow::array::{Array, FixedSizeListArray, Float32Array};
+    use common::{i64s, read_parquet, strs};
+    let out = shards.out.with_file_name("lerobot-aug");
+    let config = pdd::export::ExportConfig { format: pdd::export::ShardFormat::Lerobot, ..Default::default() };
+    let r = pdd::export::run(&pdd::export::ExportParams { out: out.clone(), config, ..shards.clone() }, &hidden()).unwrap();
+    let pdd::export::ExportReport::Lerobot(summary) = r else { panic!("a LeRobot summary") };
+    let eps = read_parquet(&out.join("meta/episodes/chunk-000/file-000.parquet"));
+    let (ed, er) = (strs(&eps, "driver_id"), strs(&eps, "route_id"));
+    let (mut frames, mut augmented) = (0, 0);
+    for f in &summary.data_files {
+        let b = read_parquet(&out.join(&f.file));
+        let fixed = |name: &str| b.column_by_name(name).unwrap().as_any().downcast_ref::<FixedSizeListArray>().unwrap().clone();
+        let (z, a) = (fixed("observation.user_embedding"), fixed("action.augmented"));
+        let (ep, fr) = (i64s(&b, "episode_index"), i64s(&b, "pdd.frame"));
+        for i in 0..b.num_rows() {
+            let e = ep[i].unwrap() as usize;
+            let (d, route) = (ed[e].clone().unwrap(), er[e].clone().unwrap());
+            let zv = z.value(i);
+            assert_eq!(zv.as_any().downcast_ref::<Float32Array>().unwrap().values().to_vec(), *zmap[d.as_str()]);
+            let av = a.value(i);
+            let throttle = av.as_any().downcast_ref::<Float32Array>().unwrap().value(0);
+            match aug_of.get(&(d, route, fr[i].unwrap())) {
+                Some(v) => {
+                    assert_eq!(throttle, *v as f32);
+                    augmented += 1;
+                }
+                None => assert!(throttle.is_nan()),
+            }
+            frames += 1;
+        }
+    }
+    assert_eq!(frames, summary.total_frames);
+    assert!(augmented > 0 && augmented < frames, "{augmented} of {frames}");
 }

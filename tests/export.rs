@@ -23,7 +23,7 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     let with = |c: ExportConfig| ExportParams { config: c, ..base.clone() };
 
     let a = tmp.path().join("a");
-    let ia = export::run(&ExportParams { out: a.clone(), ..base.clone() }, &hidden()).unwrap();
+    let ia = export::run(&ExportParams { out: a.clone(), ..base.clone() }, &hidden()).unwrap().into_shards().unwrap();
     let b = tmp.path().join("b");
     export::run(&ExportParams { out: b.clone(), ..base.clone() }, &hidden()).unwrap();
     let (ta, tb) = (tree_bytes(&a), tree_bytes(&b));
@@ -56,6 +56,8 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     // the bound (so at most one row group of 64 samples over it).
     let pq = tmp.path().join("pq");
     let ip = export::run(&ExportParams { out: pq.clone(), ..with(ExportConfig { format: ShardFormat::Parquet, ..base.config.clone() }) }, &hidden())
+        .unwrap()
+        .into_shards()
         .unwrap();
     assert_eq!(ip.samples, ia.samples);
     for split in ["train", "id_test", "ood_test"] {
@@ -78,8 +80,48 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
         &ExportParams { dataset: ref_ds, out: tmp.path().join("j"), ..with(ExportConfig { images: ExportImages::Jpeg, ..base.config.clone() }) },
         &hidden(),
     )
+    .unwrap()
+    .into_shards()
     .unwrap();
     assert_eq!(j.samples, ia.samples, "same windows whatever the images");
+    lerobot_thumbnails_are_pngs_of_the_stored_pixels(&ds, &with(ExportConfig { format: ShardFormat::Lerobot, ..base.config.clone() }), tmp.path());
+}
+
+/// `--format lerobot` of a thumbnails dataset: one row per frame of the exported routes,
+/// thumbnails as PNGs that decode to the stored pixels, data files closed at an episode's end
+/// once past the bound (so every file but the last passes it, by less than one episode).
+fn lerobot_thumbnails_are_pngs_of_the_stored_pixels(ds: &std::path::Path, p: &ExportParams, tmp: &std::path::Path) {
+    use arrow::array::{Array, BinaryArray, StructArray};
+    let out = tmp.join("lr");
+    let r = export::run(&ExportParams { out: out.clone(), ..p.clone() }, &hidden()).unwrap();
+    let export::ExportReport::Lerobot(s) = r else { panic!("a LeRobot summary") };
+    let info: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("meta/info.json")).unwrap()).unwrap();
+    assert_eq!(info["total_frames"], s.total_frames);
+    assert!(s.data_files.len() > 2, "small files: {}", s.data_files.len());
+    let limit = p.config.shard_size_bytes;
+    for (i, f) in s.data_files.iter().enumerate() {
+        assert_eq!(std::fs::metadata(out.join(&f.file)).unwrap().len(), f.bytes);
+        assert_eq!(f.file, format!("data/chunk-000/file-{i:03}.parquet"));
+        assert!(i + 1 == s.data_files.len() || f.bytes >= limit, "{} closed early", f.file);
+    }
+    let dataset = pdd::dataset::Dataset::open(ds).unwrap();
+    let eps = common::read_parquet(&out.join("meta/episodes/chunk-000/file-000.parquet"));
+    let (ed, er) = (common::strs(&eps, "driver_id"), common::strs(&eps, "route_id"));
+    let b = common::read_parquet(&out.join(&s.data_files[1].file));
+    let (ep, fr) = (common::i64s(&b, "episode_index"), common::i64s(&b, "pdd.frame"));
+    let img = b.column_by_name("observation.images.front").unwrap().as_any().downcast_ref::<StructArray>().unwrap().clone();
+    let bytes = img.column_by_name("bytes").unwrap().as_any().downcast_ref::<BinaryArray>().unwrap().clone();
+    let shape = info["features"]["observation.images.front"]["shape"].as_array().unwrap().clone();
+    for i in [0, b.num_rows() / 2, b.num_rows() - 1] {
+        let e = ep[i].unwrap() as usize;
+        let (d, r) = (ed[e].clone().unwrap(), er[e].clone().unwrap());
+        let thumbs = common::read_parquet(&dataset.partition_path("images", &d, &r));
+        let k = common::i64s(&thumbs, "frame").iter().position(|f| *f == fr[i]).unwrap();
+        let stored = thumbs.column_by_name("thumbnail_rgb").unwrap().as_any().downcast_ref::<BinaryArray>().unwrap().value(k).to_vec();
+        let png = image::load_from_memory(bytes.value(i)).unwrap().to_rgb8();
+        assert_eq!((png.height() as u64, png.width() as u64), (shape[0].as_u64().unwrap(), shape[1].as_u64().unwrap()));
+        assert_eq!(png.into_raw(), stored, "{d}/{r} frame {:?}", fr[i]);
+    }
 }
 
 /// index.json says the target points are in the ego frame (x forward, y right): placed back in

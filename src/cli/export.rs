@@ -9,28 +9,19 @@ use pdd::export::{self, ExportParams};
 pub struct ExportArgs {
     #[command(flatten)]
     params: ExportParams,
-    /// Print index.json.
+    /// Print index.json (the LeRobot export's summary for --format lerobot).
     #[arg(long)]
     json: bool,
 }
 
 pub fn export_cmd(a: ExportArgs) -> Result<i32> {
     let bar = progress_bar(!a.json, "export");
-    let index = export::run(&a.params, &bar)?;
+    let report = export::run(&a.params, &bar)?;
     bar.finish_and_clear();
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&index)?);
+        println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        let per: Vec<String> = index.samples.iter().map(|(s, n)| format!("{s} {n}")).collect();
-        let bytes: u64 = index.shards.iter().map(|s| s.bytes).sum();
-        println!(
-            "{} samples ({}) in {} shards, {:.1} MB, written to {}",
-            index.samples.values().sum::<u64>(),
-            per.join(", "),
-            index.shards.len(),
-            bytes as f64 / 1e6,
-            a.params.out.display()
-        );
+        println!("{}, written to {}", report.summary(), a.params.out.display());
     }
     Ok(0)
 }

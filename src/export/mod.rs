@@ -5,11 +5,13 @@
 //! deterministically for a seed within a bounded buffer of routes, and written as
 //! WebDataset tar shards ([`webdataset`]) or Hugging Face style Parquet shards
 //! ([`hf_parquet`]) of bounded size, with `index.json` listing every shard (samples, bytes,
-//! sha256) and describing every feature ([`features`]).
+//! sha256) and describing every feature ([`features`]). `--format lerobot` writes the
+//! dataset in LeRobot's v3.0 layout instead, one row per frame ([`lerobot`]).
 
 pub mod error;
 pub mod features;
 pub mod hf_parquet;
+pub mod lerobot;
 pub mod params;
 pub mod sample;
 pub mod source;
@@ -82,13 +84,72 @@ impl Sink {
     }
 }
 
-/// Route rows of the dataset: (driver, route) -> (scenario, scenario type).
-type RouteMeta = BTreeMap<(String, String), (String, String)>;
+/// What export needs of a route's row of the dataset (scenario names empty where unknown).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RouteInfo {
+    pub scenario: String,
+    pub scenario_type: String,
+    pub fps: f64,
+}
+
+/// Route rows of the dataset by (driver, route).
+type RouteMeta = BTreeMap<(String, String), RouteInfo>;
 
 fn route_meta(ds: &Dataset) -> Result<RouteMeta, ExportError> {
     let df = ds.routes()?.collect().at(&ds.root.join("routes.parquet"))?;
     let (d, r, s, t) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?, str_col(&df, "scenario")?, str_col(&df, "scenario_type")?);
-    Ok((0..df.height()).map(|i| ((d[i].clone(), r[i].clone()), (s[i].clone(), t[i].clone()))).collect())
+    let fps = crate::dataset::columns::f64_col(&df, "fps")?;
+    Ok((0..df.height())
+        .map(|i| {
+            let info = RouteInfo { scenario: s[i].clone(), scenario_type: t[i].clone(), fps: fps[i].unwrap_or(f64::NAN) };
+            ((d[i].clone(), r[i].clone()), info)
+        })
+        .collect())
+}
+
+/// What `pdd export` wrote: shards and their index, or a LeRobot dataset.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum ExportReport {
+    Shards(ShardIndex),
+    Lerobot(lerobot::LerobotSummary),
+}
+
+impl ExportReport {
+    /// The shard index, for shard formats.
+    pub fn into_shards(self) -> Option<ShardIndex> {
+        match self {
+            ExportReport::Shards(i) => Some(i),
+            ExportReport::Lerobot(_) => None,
+        }
+    }
+
+    /// One line for summaries.
+    pub fn summary(&self) -> String {
+        match self {
+            ExportReport::Shards(index) => {
+                let per: Vec<String> = index.samples.iter().map(|(s, n)| format!("{s} {n}")).collect();
+                let bytes: u64 = index.shards.iter().map(|s| s.bytes).sum();
+                let n: u64 = index.samples.values().sum();
+                format!("{n} samples ({}) in {} shards, {:.1} MB", per.join(", "), index.shards.len(), bytes as f64 / 1e6)
+            }
+            ExportReport::Lerobot(l) => {
+                let per: Vec<String> = l.episodes.iter().map(|(s, n)| format!("{s} {n}")).collect();
+                let bytes: u64 = l.data_files.iter().map(|f| f.bytes).sum();
+                format!(
+                    "LeRobot {}: {} episodes ({}), {} frames at {} fps, {} tasks, {} data files, {:.1} MB",
+                    lerobot::CODEBASE_VERSION,
+                    l.total_episodes,
+                    per.join(", "),
+                    l.total_frames,
+                    l.fps,
+                    l.total_tasks,
+                    l.data_files.len(),
+                    bytes as f64 / 1e6
+                )
+            }
+        }
+    }
 }
 
 /// The (driver, route) pairs of each split group.
@@ -110,7 +171,7 @@ fn sample_key(d: &str, r: &str, start: i64) -> String {
     format!("{d}_{r}_{start:06}").replace('.', "-")
 }
 
-pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardIndex, ExportError> {
+pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ExportReport, ExportError> {
     let c = &p.config;
     c.check()?;
     crate::error::input_file("splits", &p.splits, crate::dataset::splits::SPLITS_EXPECTED)?;
@@ -129,8 +190,17 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     let z_dim = extras.z.as_ref().and_then(|z| z.values().next().map(Vec::len));
     progress.set_length(groups.values().map(|v| v.len() as u64).sum());
 
+    let ffmpeg = match c.images {
+        ExportImages::Video => Some(lerobot::video::find_ffmpeg().map_err(|e| crate::error::ParamError::new("images", e))?),
+        _ => None,
+    };
     let staging = Staging::start(&p.out, p.force, Resume::No)?;
     let ctx = Ctx { p, ds: &ds, image_source, routes: &routes, texts: &texts, extras: &extras, dir: &staging.tmp };
+    if c.format == ShardFormat::Lerobot {
+        let summary = lerobot::write(&ctx, &groups, ffmpeg, progress)?;
+        staging.finish()?;
+        return Ok(ExportReport::Lerobot(summary));
+    }
     let mut shards = Vec::new();
     let mut samples = BTreeMap::new();
     let mut thumb_size = None;
@@ -156,7 +226,7 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<ShardI
     };
     crate::files::write_json(&staging.tmp.join("index.json"), &index)?;
     staging.finish()?;
-    Ok(index)
+    Ok(ExportReport::Shards(index))
 }
 
 /// Where the images of the samples come from.
@@ -171,8 +241,8 @@ fn image_source(wanted: ExportImages, stored: crate::convert::ImageMode) -> Resu
             )
             .into())
         }
-        (ExportImages::Jpeg, ImageMode::Embed) => ImageSource::EmbeddedJpeg,
-        (ExportImages::Jpeg, _) => ImageSource::SourceJpeg,
+        (ExportImages::Jpeg | ExportImages::Video, ImageMode::Embed) => ImageSource::EmbeddedJpeg,
+        (ExportImages::Jpeg | ExportImages::Video, _) => ImageSource::SourceJpeg,
     })
 }
 
@@ -199,6 +269,7 @@ fn write_split(
     Rng::stream(c.seed, &[Rng::label("export"), Rng::label(split)]).shuffle(&mut pairs);
     let mut sink = match c.format {
         ShardFormat::Webdataset => Sink::Tar(webdataset::TarSink::new(x.dir.to_path_buf(), split, c.shard_size_bytes, c.window)),
+        ShardFormat::Lerobot => unreachable!("LeRobot exports are written by lerobot::write"),
         ShardFormat::Parquet => {
             std::fs::create_dir_all(x.dir.join("data")).map_err(io_at(x.dir))?;
             Sink::Parquet(hf_parquet::ParquetSink::new(x.dir.to_path_buf(), split, c.shard_size_bytes, c.images == ExportImages::Jpeg))
@@ -242,6 +313,7 @@ fn feature_docs(c: &ExportConfig, thumb_size: Option<(usize, usize)>, z_dim: Opt
             vec![c.window.to_string()],
             "the original front-camera JPEG of each frame of the window",
         ),
+        ExportImages::Video => unreachable!("ExportConfig::check: videos are for --format lerobot"),
         ExportImages::Thumbnails => {
             let (w, h) = thumb_size.unwrap_or((0, 0));
             (
@@ -264,6 +336,24 @@ pub type AugmentedActions = BTreeMap<(String, String), BTreeMap<i64, [f32; 3]>>;
 pub struct Extras {
     pub z: Option<UserEmbeddings>,
     pub aug: Option<AugmentedActions>,
+}
+
+impl Extras {
+    /// Driver `d`'s user embedding, when export was given embeddings.
+    pub fn embedding(&self, d: &str) -> Result<Option<Vec<f32>>, ExportError> {
+        let Some(z) = &self.z else { return Ok(None) };
+        let v = z.get(d).ok_or_else(|| ExportError::Data { path: PathBuf::from(d), reason: format!("no user embedding for driver {d}") })?;
+        Ok(Some(v.iter().map(|v| *v as f32).collect()))
+    }
+
+    /// The augmented (throttle, brake, steer) of `frames` of route `d`/`r`, row-major, NaN for
+    /// frames without; when export was given augmented actions.
+    pub fn augmented(&self, d: &str, r: &str, frames: &[i64]) -> Option<Vec<f32>> {
+        self.aug.as_ref().map(|a| {
+            let route = a.get(&(d.to_string(), r.to_string()));
+            frames.iter().flat_map(|f| route.and_then(|m| m.get(f)).copied().unwrap_or([f32::NAN; 3])).collect()
+        })
+    }
 }
 
 /// The augmented actions of `pdd augment`'s output, by route and frame.
@@ -290,7 +380,7 @@ fn make_sample(
     extras: &Extras,
 ) -> Result<sample::Sample, ExportError> {
     let k = p.config.window;
-    let (scenario, scenario_type) = routes.get(&(d.to_string(), r.to_string())).cloned().unwrap_or_default();
+    let RouteInfo { scenario, scenario_type, .. } = routes.get(&(d.to_string(), r.to_string())).cloned().unwrap_or_default();
     let meta = sample::Meta {
         driver_id: d.into(),
         route_id: r.into(),
@@ -304,6 +394,7 @@ fn make_sample(
     let groups = GROUPS.iter().zip(&rd.groups).map(|(g, vals)| vals[s * g.columns.len()..(s + k) * g.columns.len()].to_vec()).collect();
     let images = match p.config.images {
         ExportImages::Jpeg => sample::Images::Jpeg(rd.images[s..s + k].to_vec()),
+        ExportImages::Video => unreachable!("ExportConfig::check: videos are for --format lerobot"),
         ExportImages::Thumbnails => {
             let (width, height) = rd.thumb_size.unwrap_or((0, 0));
             let data: Vec<u8> = rd.images[s..s + k].concat();
@@ -313,19 +404,7 @@ fn make_sample(
             sample::Images::Thumbs { width, height, data }
         }
     };
-    let z_p = match &extras.z {
-        None => None,
-        Some(z) => Some(
-            z.get(d)
-                .ok_or_else(|| ExportError::Data { path: PathBuf::from(d), reason: format!("no user embedding for driver {d}") })?
-                .iter()
-                .map(|v| *v as f32)
-                .collect(),
-        ),
-    };
-    let aug_action = extras.aug.as_ref().map(|a| {
-        let route = a.get(&(d.to_string(), r.to_string()));
-        rd.frames[s..s + k].iter().flat_map(|f| route.and_then(|m| m.get(f)).copied().unwrap_or([f32::NAN; 3])).collect()
-    });
+    let z_p = extras.embedding(d)?;
+    let aug_action = extras.augmented(d, r, &rd.frames[s..s + k]);
     Ok(sample::Sample { key: sample_key(d, r, rd.frames[s]), meta, groups, images, z_p, aug_action })
 }

@@ -14,6 +14,9 @@ pub enum ExportImages {
     Jpeg,
     /// The dataset's thumbnails (convert --images thumbnails), as a uint8 (K, H, W, 3) array.
     Thumbnails,
+    /// `--format lerobot` only: the original JPEGs encoded into MP4 videos (H.264, by an
+    /// ffmpeg with libx264: `PDD_FFMPEG` or `ffmpeg` on PATH).
+    Video,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
@@ -24,6 +27,10 @@ pub enum ShardFormat {
     Webdataset,
     /// `data/{split}-00000-of-000NN.parquet`, one row per sample.
     Parquet,
+    /// A LeRobot v3.0 dataset (meta/, data/chunk-000/file-000.parquet), one row per frame and
+    /// one episode per (driver, route); window, stride, seed and buffer_routes do not apply,
+    /// and the shard size bounds a data file.
+    Lerobot,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema, clap::Args)]
@@ -72,6 +79,10 @@ impl ExportConfig {
         ensure(self.window > 0, "window", || format!("must be positive, got {:?}", self.window))?;
         ensure(self.stride > 0, "stride", || format!("must be positive, got {:?}", self.stride))?;
         ensure(self.buffer_routes > 0, "buffer_routes", || format!("must be positive, got {:?}", self.buffer_routes))?;
+        ensure(self.images != ExportImages::Video || self.format == ShardFormat::Lerobot, "images", || {
+            let format = serde_json::to_value(self.format).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default();
+            format!("video is written for --format lerobot only, got --format {format}")
+        })?;
         ensure(self.shard_size_bytes >= 4096, "shard_size_bytes", || format!("at least 4096 bytes, got {:?}", self.shard_size_bytes))
     }
 }

@@ -334,8 +334,7 @@ pub const STAGES: [StageDef; 14] = [
                 source_root: None,
                 config: x.cfg.export.config.clone(),
             };
-            let r = export::run(&p, &hidden())?;
-            Ok(format!("{} samples in {} shards", r.samples.values().sum::<u64>(), r.shards.len()))
+            Ok(export::run(&p, &hidden())?.summary())
         },
     },
     StageDef {

@@ -23,13 +23,8 @@ pub struct RewardCheck {
 }
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
     v.sort_by(f64::total_cmp);
-    let pos = q * (v.len() - 1) as f64;
-    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+    crate::stats::features::quantile_sorted(v, q)
 }
 
 pub fn reward_check(ctx: &Ctx) -> Vec<RewardCheck> {

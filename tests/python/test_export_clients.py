@@ -10,16 +10,7 @@ import datasets
 import numpy as np
 import webdataset as wds
 
-from conftest import GROUPS, export, frames_by_route
-
-
-def expected_split(split, driver, route):
-    """The export split of a (driver, route) log: None for an OOD driver's training route,
-    which no split holds."""
-    test = route in split["test_routes"]
-    if driver in split["ood_drivers"]:
-        return "ood_test" if test else None
-    return "id_test" if test else "train"
+from conftest import GROUPS, expected_split, export, frames_by_route
 
 
 def check_window(rows, sample, images, raw):
