@@ -518,7 +518,7 @@ fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
     assert!(f64s(&fr, "target_point_x_m").iter().all(Option::is_none));
     assert_eq!(i64s(&fr, "lane_id"), js.iter().map(|j| j["lane_info"]["lane_id"].as_i64()).collect::<Vec<_>>());
     let ts = f64s(&fr, "timestamp_s");
-    assert_eq!(ts[5], Some(1.0), "5 Hz assumed without route.json");
+    assert_eq!(ts[5], Some(1.0), "without route.json, 5 Hz: the rate the log moves at");
     let heads = f64s(&fr, "headway_s");
     for (i, j) in js.iter().enumerate() {
         let speed = j["speed"].as_f64().unwrap();
@@ -534,7 +534,8 @@ fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
     assert_eq!(f64s(&fr2, "timestamp_s")[5], Some(0.5), "10 Hz from route.json");
     let diags: Vec<Diagnostic> =
         std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert!(diags.iter().any(|d| d.field.as_deref() == Some("fps") && d.action == Action::Kept && d.path.contains(route_id)));
+    let fps = diags.iter().find(|d| d.field.as_deref() == Some("fps") && d.action == Action::Kept && d.path.contains(route_id)).unwrap();
+    assert!(fps.reason.starts_with("no route.json: frame rate 5 Hz, from the log"), "{fps:?}");
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("control")
         && d.action == Action::ValueSetToNull
         && d.reason.contains(&format!("absent in {} steps", js.len()))));
@@ -752,4 +753,79 @@ fn dmw_metric_runs_of_any_name_take_their_scenario_from_the_user_or_stay_null() 
     let config = convert::ConvertConfig { source: convert::SourceKind::DmwMetric, routes_file: Some(bad), ..Default::default() };
     let err = convert::run(&ConvertParams { raw: runs, out: tmp.path().join("x"), config, ..ConvertParams::default() }, &hidden()).unwrap_err();
     assert!(err.to_string().contains("bad.xml") && err.to_string().contains("no <route>"), "{err}");
+}
+
+/// A release-shaped run: a metric log keyed from "1" with the ego accelerating (speed 0.2 x
+/// step), and box files every 5th step, named `step / 5` (as carla_garage writes them) or by
+/// the step itself, each with the ego box and a car 10 m ahead; `ego_speed` sets the ego box's
+/// speed from its step.
+fn release_run(run: &Path, steps: i64, by_step: bool, ego_speed: impl Fn(i64) -> f64) {
+    for sub in ["metric", "boxes"] {
+        std::fs::create_dir_all(run.join(sub)).unwrap();
+    }
+    let log: serde_json::Map<String, Value> = (1..=steps)
+        .map(|s| {
+            let v = 0.2 * s as f64;
+            let step = serde_json::json!({
+                "location": [100.0 + 0.1 * (s * s) as f64 / 20.0, 50.0, 0.5], "rotation": [0.0, 0.0, 0.0], "velocity": [v, 0.0, 0.0],
+                "acceleration": [0.2, 0.0, 0.0], "angular_velocity": [0.0, 0.0, 0.0], "speed": v, "lane_change_count": 0,
+                "lane_info": {"lane_id": -1, "lane_type": "Driving", "lane_width": 3.5, "is_junction": false},
+                "distance_to_front_vehicle": -1.0, "front_vehicle_info": null, "other_vehicles": []
+            });
+            (s.to_string(), step)
+        })
+        .collect();
+    std::fs::write(run.join("metric/metric_info.json"), serde_json::to_vec(&Value::Object(log)).unwrap()).unwrap();
+    for step in (0..=steps).step_by(5) {
+        let boxes = serde_json::json!([
+            {"class": "ego_car", "position": [0.0, 0.0, 0.0], "extent": [2.4, 1.0, 0.8], "yaw": 0.0, "speed": ego_speed(step), "id": 0},
+            {"class": "car", "position": [10.0, 0.0, 0.0], "extent": [2.0, 0.9, 0.7], "yaw": 0.0, "speed": 3.0, "id": 42}
+        ]);
+        let name = if by_step { format!("{step:04}.json.gz") } else { format!("{:04}.json.gz", step / 5) };
+        let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        std::io::Write::write_all(&mut gz, &serde_json::to_vec(&boxes).unwrap()).unwrap();
+        std::fs::write(run.join("boxes").join(name), gz.finish().unwrap()).unwrap();
+    }
+}
+
+#[test]
+fn release_boxes_land_on_the_step_their_ego_speed_matches_whatever_their_names() {
+    let tmp = tempfile::tempdir().unwrap();
+    let convert_at = |root: &Path, out: &str| {
+        let ds = tmp.path().join(out);
+        let config = convert::ConvertConfig { source: convert::SourceKind::PddRelease, ..Default::default() };
+        convert::run(&ConvertParams { raw: root.to_path_buf(), out: ds.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
+        ds
+    };
+    let actors_of = |ds: &Path, d: &str, r: &str| {
+        let a = read_parquet(&ds.join(convert::partition("actors", d, r)));
+        (i64s(&a, "frame"), f64s(&a, "x_m"))
+    };
+    let diagnostics = |ds: &Path| -> Vec<Diagnostic> {
+        std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    };
+    // Named step / 5, as carla_garage writes them; the same boxes named by step.
+    let (named, by_step) = (tmp.path().join("named"), tmp.path().join("by-step"));
+    release_run(&named.join("driver_01/data/Accident"), 60, false, |s| 0.2 * s as f64);
+    release_run(&by_step.join("driver_01/data/Accident"), 60, true, |s| 0.2 * s as f64);
+    // A run whose ego speeds fit no stride.
+    release_run(&named.join("driver_01/data/HardBreakRoute"), 60, false, |s| 12.0 - 0.1 * s as f64);
+    let (a, b) = (convert_at(&named, "ds-named"), convert_at(&by_step, "ds-by-step"));
+    let (frames, x) = actors_of(&a, "driver_01", "Accident");
+    assert_eq!(frames, (5..=60).step_by(5).map(Some).collect::<Vec<_>>(), "box n at step 5n (box 0's step 0 is not logged)");
+    let fr = read_parquet(&a.join(convert::partition("frames", "driver_01", "Accident")));
+    let ego_x: std::collections::BTreeMap<i64, f64> =
+        i64s(&fr, "frame").into_iter().zip(f64s(&fr, "x_m")).map(|(f, x)| (f.unwrap(), x.unwrap())).collect();
+    for (f, x) in frames.iter().zip(&x) {
+        assert!((x.unwrap() - ego_x[&f.unwrap()] - 10.0).abs() < 0.01, "the car 10 m ahead of the ego at its own step");
+    }
+    assert_eq!(actors_of(&b, "driver_01", "Accident"), (frames, x), "the same actors whatever the names");
+    let da = diagnostics(&a);
+    assert!(da.iter().any(|d| d.action == Action::Kept && d.reason.starts_with("box file n holds step n x 5")), "{da:#?}");
+    assert!(diagnostics(&b).iter().any(|d| d.reason.starts_with("box file n holds step n x 1")));
+    let rejected = da.iter().find(|d| d.action == Action::RouteRejected).expect("the route whose boxes fit nothing");
+    assert!(rejected.path.ends_with("HardBreakRoute/boxes") && rejected.reason.contains("no stride places the box files"), "{rejected:?}");
+    let routes = read_parquet(&a.join("routes.parquet"));
+    assert_eq!(strs(&routes, "route_id"), vec![Some("Accident".into())], "the other route converts");
+    assert_eq!(f64s(&routes, "fps"), vec![Some(20.0)], "the log moves at 20 Hz");
 }

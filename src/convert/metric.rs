@@ -20,7 +20,8 @@ use serde_json::{Map, Value};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Frame rate assumed when a run has no route.json.
+/// Frame rate assumed when a run has no route.json and its log does not tell
+/// ([`super::rate`]).
 pub const DEFAULT_FPS: f64 = 5.0;
 
 /// What the user says of runs without a route.json (`--scenario`, `--routes`).
@@ -106,8 +107,21 @@ pub fn read_run(root: &Path, src: &RouteSource, hints: &RunHints) -> RouteData {
     let dir = root.join(&src.rel_dir);
     let rel_file = in_run(&src.rel_dir, METRIC_FILE);
     let mut data = RouteData::empty(&src.driver_id, &src.route_id, &src.rel_dir);
-    let Some(meta) = run_meta(&dir, src, hints, &mut data) else { return data };
+    let Some(mut meta) = run_meta(&dir, src, hints, &mut data) else { return data };
     let Some(steps) = read_steps(&dir, &rel_file, &mut data.diagnostics) else { return data };
+    if !dir.join("route.json").is_file() {
+        let reason = match super::rate::infer(&steps) {
+            Ok(r) => {
+                meta.fps = r.fps;
+                format!(
+                    "no route.json: frame rate {} Hz, from the log (median |Δlocation| / speed {:.4} s over {} step pairs)",
+                    r.fps, r.median_dt_s, r.pairs
+                )
+            }
+            Err(why) => format!("no route.json: frame rate assumed {DEFAULT_FPS} Hz ({why})"),
+        };
+        data.diagnostics.push(Diagnostic::new(run_path(&src.rel_dir), None, Some("fps"), reason, Action::Kept));
+    }
     let mut missing: BTreeMap<&'static str, usize> = BTreeMap::new();
     for (n, v) in steps {
         let step: MetricStep = match serde_path_to_error::deserialize(v) {
@@ -160,13 +174,13 @@ fn run_meta(dir: &Path, src: &RouteSource, hints: &RunHints, data: &mut RouteDat
             let run = run_path(&src.rel_dir);
             let (scenario, town) = match hints.scenario_of(src) {
                 Some((scenario, town, how)) => {
-                    let reason = format!("no route.json: frame rate assumed {DEFAULT_FPS} Hz, scenario {scenario} from {how}");
-                    data.diagnostics.push(Diagnostic::new(&run, None, Some("fps"), reason, Action::Kept));
+                    let reason = format!("no route.json: scenario {scenario} from {how}");
+                    data.diagnostics.push(Diagnostic::new(&run, None, Some("scenario"), reason, Action::Kept));
                     (scenario, town)
                 }
                 None => {
                     let reason = format!(
-                        "no route.json and no scenario found (the run name names none): kept with a null scenario, frame rate assumed {DEFAULT_FPS} Hz; \
+                        "no route.json and no scenario found (the run name names none): kept with a null scenario; \
                          pass --scenario NAME or --routes FILE.xml so that align-score can score it"
                     );
                     data.diagnostics.push(Diagnostic::new(&run, None, Some("scenario"), reason, Action::ValueSetToNull));

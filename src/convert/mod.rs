@@ -10,6 +10,7 @@
 //! Sources: `pdd-raw` ([`read`]), `dmw-metric` roll-outs ([`metric`]) and the public
 //! release's layout ([`release`]).
 
+pub mod box_stride;
 pub mod columns;
 pub mod diagnostics;
 pub mod drivers;
@@ -20,6 +21,7 @@ pub mod merge;
 pub mod metric;
 pub mod params;
 pub mod progress;
+pub mod rate;
 pub mod read;
 pub mod release;
 pub mod source_file;

@@ -1,6 +1,7 @@
 //! The `pdd-release` source: the layout of the public PDD release as far as it is known
 //! here. `driver_XX/data/<ScenarioName>/` holds `metric/metric_info.json` (read as in
-//! [`super::metric`]), `boxes/` (one file per step: a list of carla_garage-style boxes with
+//! [`super::metric`]), `boxes/` (one file per saved step, numbered by step or by
+//! step / save_freq, which [`super::box_stride`] infers: a list of carla_garage-style boxes with
 //! `class` ego_car/car/walker/traffic_light/stop_sign, `id`, `position` in the ego frame,
 //! `yaw` in radians, `extent` as half sizes, `speed`, and for lights `state` and
 //! `affects_ego`) and `images/`. Profiles are in `personal_info/<driver_id>.json` where
@@ -76,20 +77,18 @@ pub fn read(root: &Path, src: &RouteSource, hints: &super::metric::RunHints) -> 
     data
 }
 
-/// The actors and signals of every step's boxes file, placed in the world by the ego's
-/// logged pose at that step (they replace the metric log's).
+/// The actors and signals of every boxes file, each file placed on the metric step its
+/// number stands for ([`super::box_stride`]: step n or n x k) and in the world by the ego's
+/// logged pose at that step (they replace the metric log's). A route whose box files fit no
+/// stride is rejected with the reason.
 fn read_boxes(boxes_dir: &Path, src: &RouteSource, data: &mut RouteData) {
     let ego: BTreeMap<i64, ([f64; 3], f64)> = data.frames.iter().map(|r| (r.frame, ([r.x_m, r.y_m, r.z_m], r.yaw_deg))).collect();
-    let (mut actors, mut signals) = (Vec::new(), Vec::new());
+    let mut files: Vec<(i64, String, Vec<Value>)> = Vec::new();
     for p in sorted_entries(boxes_dir).unwrap_or_default() {
         let file = name(&p);
         let rel = format!("{}/boxes/{file}", src.rel_dir);
         let Some(n) = step_of(&file) else {
             data.diagnostics.push(Diagnostic::new(&rel, None, None, "not a step file name", Action::FileSkipped));
-            continue;
-        };
-        let Some(&(loc, yaw_deg)) = ego.get(&n) else {
-            data.diagnostics.push(Diagnostic::new(&rel, Some(n), None, "boxes of a step without a valid metric entry", Action::FileSkipped));
             continue;
         };
         let mut bytes = Vec::new();
@@ -100,17 +99,35 @@ fn read_boxes(boxes_dir: &Path, src: &RouteSource, data: &mut RouteData) {
                 fh.read_to_end(&mut bytes)
             }
         });
-        let list = match read.map_err(|e| e.to_string()).and_then(|_| serde_json::from_slice::<Value>(&bytes).map_err(|e| e.to_string())) {
-            Ok(Value::Array(l)) => l,
-            Ok(Value::Object(o)) => o.get("boxes").and_then(Value::as_array).cloned().unwrap_or_default(),
-            Ok(_) => Vec::new(),
-            Err(e) => {
-                data.diagnostics.push(Diagnostic::new(&rel, Some(n), None, e, Action::FileSkipped));
-                continue;
-            }
+        match read.map_err(|e| e.to_string()).and_then(|_| serde_json::from_slice::<Value>(&bytes).map_err(|e| e.to_string())) {
+            Ok(Value::Array(l)) => files.push((n, rel, l)),
+            Ok(Value::Object(o)) => files.push((n, rel, o.get("boxes").and_then(Value::as_array).cloned().unwrap_or_default())),
+            Ok(_) => files.push((n, rel, Vec::new())),
+            Err(e) => data.diagnostics.push(Diagnostic::new(&rel, Some(n), None, e, Action::FileSkipped)),
+        }
+    }
+    let speed: BTreeMap<i64, f64> = data.frames.iter().map(|r| (r.frame, r.speed_mps)).collect();
+    let boxes_rel = format!("{}/boxes", src.rel_dir);
+    let stride = match super::box_stride::infer(&files.iter().map(|(n, _, l)| (*n, l.as_slice())).collect::<Vec<_>>(), &speed) {
+        Ok(s) => s,
+        Err(reason) => {
+            data.diagnostics.push(Diagnostic::new(&boxes_rel, None, None, reason, Action::RouteRejected));
+            (data.frames, data.actors, data.signals) = (Vec::new(), Vec::new(), Vec::new());
+            return;
+        }
+    };
+    if !files.is_empty() {
+        data.diagnostics.push(Diagnostic::new(&boxes_rel, None, None, stride.reason, Action::Kept));
+    }
+    let (mut actors, mut signals) = (Vec::new(), Vec::new());
+    for (n, rel, list) in &files {
+        let step = n * stride.k;
+        let Some(&(loc, yaw_deg)) = ego.get(&step) else {
+            data.diagnostics.push(Diagnostic::new(rel, Some(step), None, "boxes of a step without a valid metric entry", Action::FileSkipped));
+            continue;
         };
-        for b in &list {
-            box_record(b, n, loc, yaw_deg.to_radians(), &mut actors, &mut signals);
+        for b in list {
+            box_record(b, step, loc, yaw_deg.to_radians(), &mut actors, &mut signals);
         }
     }
     data.actors = actors;
