@@ -4,7 +4,7 @@
 //! a module of the same layer that imports it back):
 //! - floor 1, the vocabulary: [`raw`] (the raw format), [`record`] (the normalized frame
 //!   record and the actor kind), [`questionnaire`], [`scenarios`], [`geometry`],
-//!   [`kinematics`], [`rng`], [`ego_state`] (the ego-state features models share),
+//!   [`kinematics`], [`rng`], [`ego_state`] (the ego-state features models share), [`quantile`],
 //!   [`b2d`] (Bench2Drive's metrics), and the plumbing every stage shares: [`error`],
 //!   [`files`], [`staging`], [`checksum`]
 //! - floor 2, the data: [`synth`] (the synthetic PDD generator), [`convert`] (raw into
@@ -41,6 +41,7 @@ pub mod geometry;
 pub mod kinematics;
 pub mod pipeline;
 pub mod policy;
+pub mod quantile;
 pub mod questionnaire;
 pub mod raw;
 pub mod record;

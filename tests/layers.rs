@@ -21,6 +21,7 @@ const FLOORS: &[(&str, u8)] = &[
     ("files", 1),
     ("staging", 1),
     ("checksum", 1),
+    ("quantile", 1),
     ("synth", 2),
     ("convert", 2),
     ("dataset", 2),

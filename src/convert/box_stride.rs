@@ -60,7 +60,7 @@ pub struct Stride {
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
     v.sort_by(f64::total_cmp);
-    (!v.is_empty()).then(|| crate::stats::features::quantile_sorted(&v, 0.5))
+    (!v.is_empty()).then(|| crate::quantile::quantile_sorted(&v, 0.5))
 }
 
 /// The stride of box files `files` ((file number, its boxes)) against the metric log's speed

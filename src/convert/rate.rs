@@ -45,7 +45,7 @@ pub fn infer(steps: &BTreeMap<i64, Value>) -> Result<Inferred, String> {
         return Err(format!("{} consecutive steps driven at {MIN_SPEED_MPS} m/s or more, {MIN_PAIRS} needed to tell the rate", dts.len()));
     }
     dts.sort_by(f64::total_cmp);
-    let dt = crate::stats::features::quantile_sorted(&dts, 0.5);
+    let dt = crate::quantile::quantile_sorted(&dts, 0.5);
     let measured = 1.0 / dt;
     match RATES_HZ.iter().find(|r| (measured / **r - 1.0).abs() <= TOLERANCE) {
         Some(r) => Ok(Inferred { fps: *r, median_dt_s: dt, pairs: dts.len() }),

@@ -24,7 +24,7 @@ pub struct RewardCheck {
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
-    crate::stats::features::quantile_sorted(v, q)
+    crate::quantile::quantile_sorted(v, q)
 }
 
 pub fn reward_check(ctx: &Ctx) -> Vec<RewardCheck> {

@@ -6,7 +6,8 @@
 //! of the exported feature groups); a feature that is constant over an episode (the user
 //! embedding, the episode and task index) is pooled as one run per episode.
 
-use crate::stats::features::{quantile_of_runs, Moments, FEATURE_QUANTILES};
+use crate::quantile::quantile_of_runs;
+use crate::stats::features::{Moments, FEATURE_QUANTILES};
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
 
