@@ -187,7 +187,11 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<Export
         z: p.embeddings.as_deref().map(crate::dataset::embeddings::read).transpose()?,
         aug: p.augment.as_deref().map(read_augmented).transpose()?,
     };
-    let z_dim = extras.z.as_ref().and_then(|z| z.values().next().map(Vec::len));
+    let z_dim = extras.embedding_dim();
+    let source_root = match image_source {
+        ImageSource::SourceJpeg => Some(ds.source_root("`--images jpeg` copies the original JPEGs of an `--images ref` dataset")?),
+        _ => None,
+    };
     progress.set_length(groups.values().map(|v| v.len() as u64).sum());
 
     let ffmpeg = match c.images {
@@ -195,7 +199,7 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<Export
         _ => None,
     };
     let staging = Staging::start(&p.out, p.force, Resume::No)?;
-    let ctx = Ctx { p, ds: &ds, image_source, routes: &routes, texts: &texts, extras: &extras, dir: &staging.tmp };
+    let ctx = Ctx { p, ds: &ds, image_source, source_root, routes: &routes, texts: &texts, extras: &extras, dir: &staging.tmp };
     if c.format == ShardFormat::Lerobot {
         let summary = lerobot::write(&ctx, &groups, ffmpeg, progress)?;
         staging.finish()?;
@@ -251,6 +255,8 @@ struct Ctx<'a> {
     p: &'a ExportParams,
     ds: &'a Dataset,
     image_source: ImageSource,
+    /// Where source JPEGs are read from ([`ImageSource::SourceJpeg`]).
+    source_root: Option<PathBuf>,
     routes: &'a RouteMeta,
     texts: &'a BTreeMap<String, Option<String>>,
     extras: &'a Extras,
@@ -275,14 +281,10 @@ fn write_split(
             Sink::Parquet(hf_parquet::ParquetSink::new(x.dir.to_path_buf(), split, c.shard_size_bytes, c.images == ExportImages::Jpeg))
         }
     };
-    let source_root = match x.image_source {
-        source::ImageSource::SourceJpeg => Some(x.ds.source_root("`--images jpeg` copies the original JPEGs of an `--images ref` dataset")?),
-        _ => None,
-    };
     let (mut n_samples, mut thumb_size) = (0u64, None);
     for (chunk_no, chunk) in pairs.chunks(c.buffer_routes).enumerate() {
         let loaded: Vec<RouteData> =
-            chunk.iter().map(|(d, r)| source::load(x.ds, source_root.as_deref(), d, r, x.image_source)).collect::<Result<_, _>>()?;
+            chunk.iter().map(|(d, r)| source::load(x.ds, x.source_root.as_deref(), d, r, x.image_source)).collect::<Result<_, _>>()?;
         let mut windows: Vec<(usize, usize)> = Vec::new();
         for (i, rd) in loaded.iter().enumerate() {
             let mut s = 0;
@@ -339,6 +341,11 @@ pub struct Extras {
 }
 
 impl Extras {
+    /// The user embeddings' dimension, when export was given embeddings.
+    pub fn embedding_dim(&self) -> Option<usize> {
+        self.z.as_ref().and_then(|z| z.values().next().map(Vec::len))
+    }
+
     /// Driver `d`'s user embedding, when export was given embeddings.
     pub fn embedding(&self, d: &str) -> Result<Option<Vec<f32>>, ExportError> {
         let Some(z) = &self.z else { return Ok(None) };

@@ -125,12 +125,7 @@ pub(super) fn write(
     let ordered: Vec<(&str, &(String, String))> = SPLIT_NAMES.iter().flat_map(|s| groups[s].iter().map(move |k| (*s, k))).collect();
     let all: Vec<(String, String)> = ordered.iter().map(|(_, k)| (*k).clone()).collect();
     let fps = integer_fps(x, &all)?;
-    let source_root = match x.image_source {
-        ImageSource::SourceJpeg => Some(x.ds.source_root("`--images jpeg` copies the original JPEGs of an `--images ref` dataset")?),
-        _ => None,
-    };
-    let z_dim = x.extras.z.as_ref().and_then(|z| z.values().next().map(Vec::len));
-    let opt = Optional { embedding_dim: z_dim, augmented: x.extras.aug.is_some(), video_fps: ffmpeg.is_some().then_some(fps) };
+    let opt = Optional { embedding_dim: x.extras.embedding_dim(), augmented: x.extras.aug.is_some(), video_fps: ffmpeg.is_some().then_some(fps) };
     let mut writer = data::DataWriter::new(x.dir, c.shard_size_bytes);
     let mut videos = ffmpeg.map(|f| {
         video::VideoWriter::new(x.dir, features::IMAGE_KEY, f, x.image_source == ImageSource::Thumbnails, fps, VIDEO_FILES_SIZE_IN_MB << 20)
@@ -143,7 +138,7 @@ pub(super) fn write(
     let (mut features, mut hf_meta, mut gaps, mut next_index): (Option<BTreeMap<String, Feature>>, HashMap<String, String>, u64, i64) =
         (None, HashMap::new(), 0, 0);
     for (split, (d, r)) in &ordered {
-        let mut rd = source::load(x.ds, source_root.as_deref(), d, r, x.image_source)?;
+        let mut rd = source::load(x.ds, x.source_root.as_deref(), d, r, x.image_source)?;
         progress.inc(1);
         if rd.frames.is_empty() {
             continue; // LeRobot has no empty episodes
