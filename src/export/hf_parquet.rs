@@ -6,7 +6,7 @@
 
 use super::features::GROUPS;
 use super::sample::{Images, Sample};
-use super::ShardEntry;
+use super::{io_err, ShardEntry};
 use arrow::array::{ArrayRef, BinaryBuilder, Float32Builder, Float64Builder, Int64Builder, ListBuilder, StringBuilder};
 use arrow::datatypes::{DataType, Field, Schema};
 use arrow::record_batch::RecordBatch;
@@ -17,10 +17,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 const ROWS_PER_GROUP: usize = 64;
-
-fn err(e: impl std::fmt::Display) -> std::io::Error {
-    std::io::Error::other(e.to_string())
-}
 
 fn list(item: DataType) -> DataType {
     DataType::List(Arc::new(Field::new("item", item, true)))
@@ -116,7 +112,7 @@ fn batch(rows: &[Sample], jpeg: bool) -> std::io::Result<RecordBatch> {
             cols.push(Arc::new(b.finish()));
         }
     }
-    RecordBatch::try_new(schema(jpeg, z, aug), cols).map_err(err)
+    RecordBatch::try_new(schema(jpeg, z, aug), cols).map_err(io_err)
 }
 
 /// The shards of one split.
@@ -153,13 +149,13 @@ impl ParquetSink {
             let first = &self.pending[0];
             let w =
                 ArrowWriter::try_new(std::fs::File::create(&path)?, schema(self.jpeg, first.z_p.is_some(), first.aug_action.is_some()), Some(props))
-                    .map_err(err)?;
+                    .map_err(io_err)?;
             self.writer = Some((w, path, 0));
         }
         let b = batch(&self.pending, self.jpeg)?;
         let (w, _, n) = self.writer.as_mut().expect("open writer");
-        w.write(&b).map_err(err)?;
-        w.flush().map_err(err)?;
+        w.write(&b).map_err(io_err)?;
+        w.flush().map_err(io_err)?;
         *n += self.pending.len() as u64;
         self.pending.clear();
         if w.bytes_written() as u64 >= self.limit {
@@ -170,7 +166,7 @@ impl ParquetSink {
 
     fn close(&mut self) -> std::io::Result<()> {
         if let Some((w, path, n)) = self.writer.take() {
-            w.close().map_err(err)?;
+            w.close().map_err(io_err)?;
             self.written.push((path, n));
         }
         Ok(())

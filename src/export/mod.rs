@@ -233,6 +233,11 @@ pub fn run(p: &ExportParams, progress: &indicatif::ProgressBar) -> Result<Export
     Ok(ExportReport::Shards(index))
 }
 
+/// An Arrow or Parquet error as an I/O error of the writer that met it.
+fn io_err(e: impl std::fmt::Display) -> std::io::Error {
+    std::io::Error::other(e.to_string())
+}
+
 /// Where the images of the samples come from.
 fn image_source(wanted: ExportImages, stored: crate::convert::ImageMode) -> Result<ImageSource, ExportError> {
     use crate::convert::ImageMode;

@@ -7,6 +7,7 @@
 use super::features::{Feature, AUGMENTED_KEY, EMBEDDING_KEY, GROUP_KEYS, IMAGE_KEY, SOURCE_FRAME_KEY, SOURCE_TIME_KEY};
 use super::CHUNKS_SIZE;
 use crate::export::features::GROUPS;
+use crate::export::io_err;
 use arrow::array::{ArrayRef, BinaryArray, FixedSizeListArray, Float32Array, Float64Array, Int64Array, StringArray, StructArray};
 use arrow::datatypes::{DataType, Field, Fields, Schema};
 use arrow::record_batch::RecordBatch;
@@ -20,6 +21,15 @@ use std::sync::Arc;
 /// The path of data (or episodes) file `file` of chunk `chunk` under `dir`.
 pub fn chunk_file(dir: &str, chunk: usize, file: usize) -> String {
     format!("{dir}/chunk-{chunk:03}/file-{file:03}.parquet")
+}
+
+/// The (chunk, file) after `at`: the next file, in the next chunk after [`CHUNKS_SIZE`] files.
+pub fn next_file(at: (usize, usize)) -> (usize, usize) {
+    if at.1 + 1 == CHUNKS_SIZE {
+        (at.0 + 1, 0)
+    } else {
+        (at.0, at.1 + 1)
+    }
 }
 
 /// One episode's rows.
@@ -41,20 +51,16 @@ pub struct Episode<'a> {
     pub augmented: Option<&'a [f32]>,
 }
 
-fn err(e: impl std::fmt::Display) -> std::io::Error {
-    std::io::Error::other(e.to_string())
-}
-
 fn fixed_list(values: Vec<f32>, n: usize) -> std::io::Result<ArrayRef> {
     let item = Arc::new(Field::new("item", DataType::Float32, true));
-    Ok(Arc::new(FixedSizeListArray::try_new(item, n as i32, Arc::new(Float32Array::from(values)), None).map_err(err)?))
+    Ok(Arc::new(FixedSizeListArray::try_new(item, n as i32, Arc::new(Float32Array::from(values)), None).map_err(io_err)?))
 }
 
 fn image_struct(images: &[Vec<u8>]) -> std::io::Result<ArrayRef> {
     let fields = Fields::from(vec![Field::new("bytes", DataType::Binary, true), Field::new("path", DataType::Utf8, true)]);
     let bytes: ArrayRef = Arc::new(BinaryArray::from_iter_values(images.iter()));
     let path: ArrayRef = Arc::new(StringArray::new_null(images.len()));
-    Ok(Arc::new(StructArray::try_new(fields, vec![bytes, path], None).map_err(err)?))
+    Ok(Arc::new(StructArray::try_new(fields, vec![bytes, path], None).map_err(io_err)?))
 }
 
 /// Rows of an episode handed to the Parquet writer at a time (the row group is the episode):
@@ -77,10 +83,10 @@ pub fn batch(
         let col: ArrayRef = match key.as_str() {
             IMAGE_KEY => image_struct(&e.images[rows.clone()])?,
             EMBEDDING_KEY => {
-                let z = e.embedding.ok_or_else(|| err("no user embedding for an episode"))?;
+                let z = e.embedding.ok_or_else(|| io_err("no user embedding for an episode"))?;
                 fixed_list(rows.clone().flat_map(|_| z.iter().copied()).collect(), z.len())?
             }
-            AUGMENTED_KEY => group(e.augmented.ok_or_else(|| err("no augmented actions for an episode"))?, 3)?,
+            AUGMENTED_KEY => group(e.augmented.ok_or_else(|| io_err("no augmented actions for an episode"))?, 3)?,
             SOURCE_FRAME_KEY => Arc::new(Int64Array::from(e.frames[rows.clone()].to_vec())),
             SOURCE_TIME_KEY => Arc::new(Float64Array::from(e.timestamps_s[rows.clone()].to_vec())),
             "timestamp" => Arc::new(Float32Array::from_iter_values(rows.clone().map(|i| (i as f64 / e.fps as f64) as f32))),
@@ -90,13 +96,13 @@ pub fn batch(
             "task_index" => ints(&|_| e.task_index),
             k => match GROUP_KEYS.iter().position(|g| *g == k) {
                 Some(g) => group(&e.groups[g], GROUPS[g].columns.len())?,
-                None => return Err(err(format!("no column for feature {k}"))),
+                None => return Err(io_err(format!("no column for feature {k}"))),
             },
         };
         fields.push(Field::new(key, col.data_type().clone(), true));
         cols.push(col);
     }
-    RecordBatch::try_new(Arc::new(Schema::new(fields).with_metadata(metadata.clone())), cols).map_err(err)
+    RecordBatch::try_new(Arc::new(Schema::new(fields).with_metadata(metadata.clone())), cols).map_err(io_err)
 }
 
 /// A written data file.
@@ -137,16 +143,16 @@ impl DataWriter {
             let path = self.root.join(&file);
             std::fs::create_dir_all(path.parent().expect("a chunk folder"))?;
             let props = WriterProperties::builder().set_compression(Compression::SNAPPY).set_max_row_group_row_count(None).build();
-            self.open = Some(ArrowWriter::try_new(std::fs::File::create(&path)?, first.schema(), Some(props)).map_err(err)?);
+            self.open = Some(ArrowWriter::try_new(std::fs::File::create(&path)?, first.schema(), Some(props)).map_err(io_err)?);
             self.files.push(DataFile { file, episodes: 0, frames: 0, bytes: 0 });
         }
         let w = self.open.as_mut().expect("an open file");
-        w.write(&first).map_err(err)?;
+        w.write(&first).map_err(io_err)?;
         drop(first);
         for start in (BATCH_ROWS..n).step_by(BATCH_ROWS) {
-            w.write(&batch(e, start..n.min(start + BATCH_ROWS), features, metadata)?).map_err(err)?;
+            w.write(&batch(e, start..n.min(start + BATCH_ROWS), features, metadata)?).map_err(io_err)?;
         }
-        w.flush().map_err(err)?;
+        w.flush().map_err(io_err)?;
         let at = self.at;
         let f = self.files.last_mut().expect("the open file's entry");
         f.episodes += 1;
@@ -159,10 +165,10 @@ impl DataWriter {
 
     fn close(&mut self) -> std::io::Result<()> {
         if let Some(w) = self.open.take() {
-            w.close().map_err(err)?;
+            w.close().map_err(io_err)?;
             let f = self.files.last_mut().expect("the closed file's entry");
             f.bytes = std::fs::metadata(self.root.join(&f.file))?.len();
-            self.at = if self.at.1 + 1 == CHUNKS_SIZE { (self.at.0 + 1, 0) } else { (self.at.0, self.at.1 + 1) };
+            self.at = next_file(self.at);
         }
         Ok(())
     }

@@ -5,6 +5,7 @@
 
 use super::data::chunk_file;
 use super::features::Feature;
+use crate::export::io_err;
 use arrow::array::{ArrayRef, Float64Array, Int64Array, ListBuilder, StringArray, StringBuilder};
 use arrow::datatypes::{DataType, Field, Schema};
 use arrow::record_batch::RecordBatch;
@@ -46,7 +47,6 @@ pub struct EpisodeRow {
     pub data_chunk: i64,
     pub data_file: i64,
     pub from_index: i64,
-    pub to_index: i64,
     pub driver_id: String,
     pub route_id: String,
     pub scenario: Option<String>,
@@ -55,15 +55,11 @@ pub struct EpisodeRow {
     pub video: Option<super::video::Placed>,
 }
 
-fn err(e: impl std::fmt::Display) -> std::io::Error {
-    std::io::Error::other(e.to_string())
-}
-
 fn write_parquet(path: &Path, batch: &RecordBatch) -> std::io::Result<()> {
     std::fs::create_dir_all(path.parent().expect("a meta folder"))?;
-    let mut w = ArrowWriter::try_new(std::fs::File::create(path)?, batch.schema(), None).map_err(err)?;
-    w.write(batch).map_err(err)?;
-    w.close().map_err(err)?;
+    let mut w = ArrowWriter::try_new(std::fs::File::create(path)?, batch.schema(), None).map_err(io_err)?;
+    w.write(batch).map_err(io_err)?;
+    w.close().map_err(io_err)?;
     Ok(())
 }
 
@@ -84,7 +80,7 @@ pub fn write_tasks(root: &Path, tasks: &[String]) -> std::io::Result<()> {
         .with_metadata(HashMap::from([("pandas".to_string(), pandas.to_string())]));
     let cols: Vec<ArrayRef> =
         vec![Arc::new(Int64Array::from_iter_values(0..tasks.len() as i64)), Arc::new(StringArray::from_iter_values(tasks.iter()))];
-    write_parquet(&root.join(TASKS_FILE), &RecordBatch::try_new(Arc::new(schema), cols).map_err(err)?)
+    write_parquet(&root.join(TASKS_FILE), &RecordBatch::try_new(Arc::new(schema), cols).map_err(io_err)?)
 }
 
 /// `meta/episodes/chunk-000/file-000.parquet`.
@@ -95,14 +91,14 @@ pub fn write_episodes(root: &Path, rows: &[EpisodeRow]) -> std::io::Result<()> {
     for r in rows {
         tasks.append_value([Some(r.task.as_str())]);
     }
-    let cols: Vec<(String, ArrayRef)> = vec![
+    let mut cols: Vec<(String, ArrayRef)> = vec![
         ("episode_index", int(|r| r.episode_index)),
         ("tasks", Arc::new(tasks.finish())),
         ("length", int(|r| r.length)),
         ("data/chunk_index", int(|r| r.data_chunk)),
         ("data/file_index", int(|r| r.data_file)),
         ("dataset_from_index", int(|r| r.from_index)),
-        ("dataset_to_index", int(|r| r.to_index)),
+        ("dataset_to_index", int(|r| r.from_index + r.length)),
         ("meta/episodes/chunk_index", int(|_| 0)),
         ("meta/episodes/file_index", int(|_| 0)),
         ("driver_id", text(|r| Some(&r.driver_id))),
@@ -113,7 +109,6 @@ pub fn write_episodes(root: &Path, rows: &[EpisodeRow]) -> std::io::Result<()> {
     .into_iter()
     .map(|(n, c)| (n.to_string(), c))
     .collect();
-    let mut cols = cols;
     if rows.first().is_some_and(|r| r.video.is_some()) {
         let key = super::features::IMAGE_KEY;
         let placed = |f: fn(&super::video::Placed) -> f64| -> ArrayRef {
@@ -125,6 +120,6 @@ pub fn write_episodes(root: &Path, rows: &[EpisodeRow]) -> std::io::Result<()> {
         cols.push((format!("videos/{key}/to_timestamp"), placed(|v| v.to_timestamp)));
     }
     let schema = Schema::new(cols.iter().map(|(n, c)| Field::new(n, c.data_type().clone(), true)).collect::<Vec<_>>());
-    let batch = RecordBatch::try_new(Arc::new(schema), cols.into_iter().map(|(_, c)| c).collect()).map_err(err)?;
+    let batch = RecordBatch::try_new(Arc::new(schema), cols.into_iter().map(|(_, c)| c).collect()).map_err(io_err)?;
     write_parquet(&root.join(chunk_file("meta/episodes", 0, 0)), &batch)
 }

@@ -127,9 +127,7 @@ pub(super) fn write(
     let fps = integer_fps(x, &all)?;
     let opt = Optional { embedding_dim: x.extras.embedding_dim(), augmented: x.extras.aug.is_some(), video_fps: ffmpeg.is_some().then_some(fps) };
     let mut writer = data::DataWriter::new(x.dir, c.shard_size_bytes);
-    let mut videos = ffmpeg.map(|f| {
-        video::VideoWriter::new(x.dir, features::IMAGE_KEY, f, x.image_source == ImageSource::Thumbnails, fps, VIDEO_FILES_SIZE_IN_MB << 20)
-    });
+    let mut videos = ffmpeg.map(|f| video::VideoWriter::new(x.dir, features::IMAGE_KEY, f, fps, VIDEO_FILES_SIZE_IN_MB << 20));
     let (mut tasks, mut task_index): (Vec<String>, BTreeMap<String, i64>) = (Vec::new(), BTreeMap::new());
     let mut episodes: Vec<meta::EpisodeRow> = Vec::new();
     let mut pool = stats::StatsPool::default();
@@ -199,7 +197,6 @@ pub(super) fn write(
             data_chunk: chunk as i64,
             data_file: file as i64,
             from_index: next_index,
-            to_index: next_index + n as i64,
             driver_id: d.clone(),
             route_id: r.clone(),
             scenario: (!info.scenario.is_empty()).then(|| info.scenario.clone()),

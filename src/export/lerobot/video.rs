@@ -6,8 +6,7 @@
 //! an episode once the images fed to it pass the bound (so the video itself, smaller than its
 //! JPEGs, stays under it); an episode's frames start at `from_timestamp` in its file.
 
-use super::data::chunk_file;
-use super::CHUNKS_SIZE;
+use super::data::{chunk_file, next_file};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, Command, Stdio};
@@ -57,8 +56,6 @@ pub struct VideoWriter {
     root: PathBuf,
     dir: String,
     ffmpeg: PathBuf,
-    /// ffmpeg's decoder of the images fed: `mjpeg` or `png`.
-    input_codec: &'static str,
     fps: u32,
     limit: u64,
     open: Option<Open>,
@@ -67,13 +64,13 @@ pub struct VideoWriter {
 }
 
 impl VideoWriter {
-    /// Videos of feature `key` under `root`, from JPEG (`png` false) or PNG images.
-    pub fn new(root: &Path, key: &str, ffmpeg: PathBuf, png: bool, fps: u32, limit_bytes: u64) -> Self {
+    /// Videos of feature `key` under `root`, from JPEG images (the originals: `--images
+    /// video` reads no thumbnails).
+    pub fn new(root: &Path, key: &str, ffmpeg: PathBuf, fps: u32, limit_bytes: u64) -> Self {
         VideoWriter {
             root: root.to_path_buf(),
             dir: format!("videos/{key}"),
             ffmpeg,
-            input_codec: if png { "png" } else { "mjpeg" },
             fps,
             limit: limit_bytes,
             open: None,
@@ -89,7 +86,7 @@ impl VideoWriter {
         let fps = self.fps.to_string();
         let gop = GOP.to_string();
         let mut child = Command::new(&self.ffmpeg)
-            .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-f", "image2pipe", "-c:v", self.input_codec, "-framerate", &fps, "-i", "-"])
+            .args(["-hide_banner", "-loglevel", "error", "-nostdin", "-f", "image2pipe", "-c:v", "mjpeg", "-framerate", &fps, "-i", "-"])
             .args(["-c:v", "libx264", "-pix_fmt", PIX_FMT, "-g", &gop, "-crf", "23", "-preset", "veryfast", "-threads", "1"])
             .args(["-fflags", "+bitexact", "-flags:v", "+bitexact", "-map_metadata", "-1", "-y"])
             .arg(&path)
@@ -102,7 +99,7 @@ impl VideoWriter {
         Ok(())
     }
 
-    /// Encodes an episode's frames (JPEG or PNG files, one per frame).
+    /// Encodes an episode's frames (JPEG files, one per frame).
     pub fn write(&mut self, images: &[Vec<u8>]) -> std::io::Result<Placed> {
         if self.open.is_none() {
             self.start()?;
@@ -133,7 +130,7 @@ impl VideoWriter {
                 return Err(std::io::Error::other(format!("ffmpeg writing {}: {}", o.file, String::from_utf8_lossy(&out.stderr).trim())));
             }
             self.files.push(o.file);
-            self.at = if self.at.1 + 1 == CHUNKS_SIZE { (self.at.0 + 1, 0) } else { (self.at.0, self.at.1 + 1) };
+            self.at = next_file(self.at);
         }
         Ok(())
     }
