@@ -3,6 +3,7 @@
 # camera) as a LeRobot v3.0 dataset and, for comparison, as WebDataset shards: median wall
 # time and peak RSS over RUNS runs of each, alternating, plus the frames and bytes written.
 # usage: benches/export_bench.sh [DRIVERS=30] [RUNS=3] [IMAGE_SIZE=1024x512]
+# PDD_BENCH_DIR=DIR keeps the synthetic dataset in DIR and reuses it when it is there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 drivers=${1:-30}
@@ -10,12 +11,21 @@ runs=${2:-3}
 size=${3:-1024x512}
 cargo build --release --quiet
 source benches/compare_lib.sh
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+if [ -n "${PDD_BENCH_DIR:-}" ]; then
+    work=$PDD_BENCH_DIR
+    mkdir -p "$work"
+    rm -f "$work"/*.wall "$work"/*.rss
+else
+    work=$(mktemp -d)
+    trap 'rm -rf "$work"' EXIT
+fi
 pdd=./target/release/pdd
-$pdd synth --out "$work/raw" --drivers "$drivers" --image-size "$size" --json > /dev/null
-$pdd convert "$work/raw" --out "$work/ds" --json > /dev/null
-$pdd split "$work/ds" --out "$work/splits.json" --json > /dev/null
+if [ ! -f "$work/splits.json" ]; then
+    rm -rf "$work/raw" "$work/ds"
+    $pdd synth --out "$work/raw" --drivers "$drivers" --image-size "$size" --json > /dev/null
+    $pdd convert "$work/raw" --out "$work/ds" --json > /dev/null
+    $pdd split "$work/ds" --out "$work/splits.json" --json > /dev/null
+fi
 for i in $(seq "$runs"); do
     for fmt in lerobot webdataset; do
         rm -rf "$work/out"

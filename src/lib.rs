@@ -5,7 +5,7 @@
 //! - floor 1, the vocabulary: [`raw`] (the raw format), [`record`] (the normalized frame
 //!   record and the actor kind), [`questionnaire`], [`scenarios`], [`geometry`],
 //!   [`kinematics`], [`rng`], [`ego_state`] (the ego-state features models share), [`quantile`],
-//!   [`b2d`] (Bench2Drive's metrics), and the plumbing every stage shares: [`error`],
+//!   [`instructions`] (the driving styles and the paper's style instructions), [`b2d`] (Bench2Drive's metrics), and the plumbing every stage shares: [`error`],
 //!   [`files`], [`staging`], [`checksum`]
 //! - floor 2, the data: [`synth`] (the synthetic PDD generator), [`convert`] (raw into
 //!   Parquet: the dataset's writer and format), then [`dataset`] (every reader of the
@@ -17,7 +17,7 @@
 //! - floor 4: [`align`] (the Alignment Score of the roll-out datasets it is given), [`sim`]
 //!   (the closed loop: worlds, the [`sim::Driver`] trait, infractions, Driving Score; it knows
 //!   no policy)
-//! - floor 5: [`policy`] (the downstream personalized policy: instructions, style-aware
+//! - floor 5: [`policy`] (the downstream personalized policy: the instruction classifier, style-aware
 //!   rewards, behaviour cloning and GRPO; its driver in the simulator; its closed-loop
 //!   evaluation)
 //! - floor 6: [`pipeline`] (every stage from one config, and the report)
@@ -38,6 +38,7 @@ pub mod error;
 pub mod export;
 pub mod files;
 pub mod geometry;
+pub mod instructions;
 pub mod kinematics;
 pub mod pipeline;
 pub mod policy;

@@ -85,6 +85,146 @@ fn shards_are_deterministic_bounded_and_grouped_by_split() {
     .unwrap();
     assert_eq!(j.samples, ia.samples, "same windows whatever the images");
     lerobot_thumbnails_are_pngs_of_the_stored_pixels(&ds, &with(ExportConfig { format: ShardFormat::Lerobot, ..base.config.clone() }), tmp.path());
+    lerobot_tasks_carry_the_instruction_of_each_episodes_style(
+        &ds,
+        &with(ExportConfig { format: ShardFormat::Lerobot, ..base.config.clone() }),
+        tmp.path(),
+    );
+}
+
+/// `--instructions`: each episode's task is its scenario and the instruction of the style
+/// its source gives, in the wording asked for, recomputed here from the dataset's own files
+/// (mean speed ranked among a route's drivers; the self-rating; a CSV file); the frames'
+/// `task_index` names that task, and an episode without a style keeps the scenario alone.
+fn lerobot_tasks_carry_the_instruction_of_each_episodes_style(ds: &std::path::Path, p: &ExportParams, tmp: &std::path::Path) {
+    use arrow::array::Array;
+    use export::params::{StyleSource, Wording};
+    use pdd::instructions::{Directness, InstructionSet, Style};
+    use std::collections::BTreeMap;
+    let dataset = pdd::dataset::Dataset::open(ds).unwrap();
+    let set = InstructionSet::builtin();
+    let routes = common::read_parquet(&ds.join("routes.parquet"));
+    let (rd, rr, rs, rt) = (
+        common::strs(&routes, "driver_id"),
+        common::strs(&routes, "route_id"),
+        common::strs(&routes, "scenario"),
+        common::strs(&routes, "scenario_type"),
+    );
+    let scenario: BTreeMap<(String, String), (String, String)> = (0..routes.num_rows())
+        .map(|i| ((rd[i].clone().unwrap(), rr[i].clone().unwrap()), (rs[i].clone().unwrap(), rt[i].clone().unwrap())))
+        .collect();
+    // Checks one export against the expected style of each (driver, route).
+    let check = |name: &str, source: StyleSource, wording: Wording, want: &dyn Fn(&str, &str) -> Option<Style>| {
+        let out = tmp.join(name);
+        let config = ExportConfig { instructions: Some(source), directness: wording, ..p.config.clone() };
+        let r = export::run(&ExportParams { out: out.clone(), config, ..p.clone() }, &hidden()).unwrap();
+        let export::ExportReport::Lerobot(summary) = r else { panic!("a LeRobot summary") };
+        let eps = common::read_parquet(&out.join("meta/episodes/chunk-000/file-000.parquet"));
+        let (ed, er, es, edir) = (
+            common::strs(&eps, "driver_id"),
+            common::strs(&eps, "route_id"),
+            common::strs(&eps, "style"),
+            common::strs(&eps, "instruction_directness"),
+        );
+        let tasks_col = eps.column_by_name("tasks").unwrap().as_any().downcast_ref::<arrow::array::ListArray>().unwrap().clone();
+        let tasks = common::read_parquet(&out.join("meta/tasks.parquet"));
+        let task_text = common::strs(&tasks, "task");
+        let mut by_style: BTreeMap<String, u64> = Style::ALL.iter().map(|s| (s.to_string(), 0)).collect();
+        let mut without = 0;
+        let mut task_of_episode = Vec::new();
+        for e in 0..eps.num_rows() {
+            let (d, r) = (ed[e].clone().unwrap(), er[e].clone().unwrap());
+            let (sc, ty) = &scenario[&(d.clone(), r.clone())];
+            let directness = match wording {
+                Wording::Mixed => Directness::ALL[e % 3],
+                Wording::Explicit => Directness::Explicit,
+                Wording::Implicit => Directness::Implicit,
+                Wording::VeryImplicit => Directness::VeryImplicit,
+            };
+            let expected = match want(&d, &r) {
+                Some(style) => {
+                    *by_style.get_mut(style.as_str()).unwrap() += 1;
+                    assert_eq!((es[e].as_deref(), edir[e].as_deref()), (Some(style.as_str()), Some(directness.as_str())), "{name} {d}/{r}");
+                    let text = &set.of(sc, style).into_iter().find(|i| i.directness == directness).unwrap().text;
+                    format!("{sc} ({ty}): {text}")
+                }
+                None => {
+                    without += 1;
+                    assert_eq!((es[e].as_deref(), edir[e].as_deref()), (None, None), "{name} {d}/{r}");
+                    format!("{sc} ({ty})")
+                }
+            };
+            let listed = tasks_col.value(e);
+            let listed = listed.as_any().downcast_ref::<arrow::array::StringArray>().unwrap();
+            assert_eq!((listed.len(), listed.value(0)), (1, expected.as_str()), "{name} episode {e}");
+            task_of_episode.push(expected);
+        }
+        for f in &summary.data_files {
+            let b = common::read_parquet(&out.join(&f.file));
+            let (ep, ti) = (common::i64s(&b, "episode_index"), common::i64s(&b, "task_index"));
+            for i in 0..b.num_rows() {
+                let task = task_text[ti[i].unwrap() as usize].as_deref().unwrap();
+                assert_eq!(task, task_of_episode[ep[i].unwrap() as usize], "{name}: row {i} of {}", f.file);
+            }
+        }
+        let counts = summary.instructions.expect("instruction counts");
+        assert_eq!(counts.unmatched, if name == "lr-file-driver" { vec!["D99".to_string()] } else { Vec::new() }, "{name}");
+        assert_eq!((counts.episodes, counts.episodes_without), (by_style, without), "{name}");
+        assert_eq!(summary.total_tasks as usize, task_of_episode.iter().collect::<std::collections::BTreeSet<_>>().len());
+        (without, summary.total_episodes)
+    };
+
+    // behaviour: mean speed_mps of each log, ranked among the route's drivers (ties by id).
+    let mut speeds: BTreeMap<String, Vec<(f64, String)>> = BTreeMap::new();
+    for (d, r) in scenario.keys() {
+        let frames = common::read_parquet(&dataset.partition_path("frames", d, r));
+        let v: Vec<f64> = common::f64s(&frames, "speed_mps").into_iter().flatten().collect();
+        speeds.entry(r.clone()).or_default().push((v.iter().sum::<f64>() / v.len() as f64, d.clone()));
+    }
+    let mut ranked: BTreeMap<(String, String), Style> = BTreeMap::new();
+    for (r, mut v) in speeds {
+        v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let n = v.len();
+        assert!(n >= 3, "every route has the 3 drivers");
+        for (k, (_, d)) in v.into_iter().enumerate() {
+            ranked.insert((d, r.clone()), [Style::Conservative, Style::Neutral, Style::Aggressive][3 * k / n]);
+        }
+    }
+    let (without, _) = check("lr-behaviour", StyleSource::Behaviour, Wording::Mixed, &|d, r| ranked.get(&(d.to_string(), r.to_string())).copied());
+    assert_eq!(without, 0);
+    assert!(ranked.values().any(|s| *s == Style::Conservative) && ranked.values().any(|s| *s == Style::Aggressive));
+
+    // questionnaire: the self-rating in three bands.
+    let drivers = common::read_parquet(&ds.join("drivers.parquet"));
+    let rating: BTreeMap<String, i64> = common::strs(&drivers, "driver_id")
+        .into_iter()
+        .zip(common::i64s(&drivers, "self_rated_style"))
+        .map(|(d, r)| (d.unwrap(), r.unwrap()))
+        .collect();
+    let band = |r: i64| match r {
+        1..=3 => Style::Conservative,
+        4 => Style::Neutral,
+        _ => Style::Aggressive,
+    };
+    check("lr-questionnaire", StyleSource::Questionnaire, Wording::Implicit, &|d, _| Some(band(rating[d])));
+
+    // A file: one exported episode's (driver, route) by route, another driver by driver; the
+    // rest absent.
+    let eps = common::read_parquet(&tmp.join("lr-behaviour/meta/episodes/chunk-000/file-000.parquet"));
+    let (first, route) = (common::strs(&eps, "driver_id")[0].clone().unwrap(), common::strs(&eps, "route_id")[0].clone().unwrap());
+    let other = rating.keys().find(|d| **d != first).unwrap().clone();
+    let csv = tmp.join("styles.csv");
+    std::fs::write(&csv, format!("driver_id,route_id,style\n{first},{route},aggressive\n")).unwrap();
+    let by_route = |d: &str, r: &str| (d == first && r == route).then_some(Style::Aggressive);
+    let (without, total) = check("lr-file", StyleSource::File(csv.clone()), Wording::Explicit, &by_route);
+    assert_eq!(without + 1, total);
+    std::fs::write(&csv, format!("driver_id,style\n{other},conservative\nD99,aggressive\n")).unwrap();
+    check("lr-file-driver", StyleSource::File(csv.clone()), Wording::VeryImplicit, &|d, _| (d == other).then_some(Style::Conservative));
+
+    // Shard formats have no tasks.
+    let shards = ExportConfig { format: ShardFormat::Webdataset, instructions: Some(StyleSource::Behaviour), ..p.config.clone() };
+    let e = export::run(&ExportParams { out: tmp.join("lr-x"), config: shards, ..p.clone() }, &hidden()).unwrap_err();
+    assert!(e.to_string().contains("instructions") && e.to_string().contains("lerobot"), "{e}");
 }
 
 /// `--format lerobot` of a thumbnails dataset: one row per frame of the exported routes,

@@ -22,6 +22,7 @@ const FLOORS: &[(&str, u8)] = &[
     ("staging", 1),
     ("checksum", 1),
     ("quantile", 1),
+    ("instructions", 1),
     ("synth", 2),
     ("convert", 2),
     ("dataset", 2),

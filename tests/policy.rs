@@ -326,8 +326,7 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     }
     let z = pdd::dataset::embeddings::read(&f.embeddings).unwrap();
     let cond_of = |style: Option<Style>| {
-        let instruction =
-            style.and_then(|s| pdd::policy::instructions::InstructionSet::builtin().of(&r.scenario, s).first().map(|i| (s, i.text.clone())));
+        let instruction = style.and_then(|s| pdd::instructions::InstructionSet::builtin().of(&r.scenario, s).first().map(|i| (s, i.text.clone())));
         pol.condition(&z, &Condition { driver: driver.clone(), instruction }).unwrap()
     };
     let mut singles = Vec::new();
@@ -490,10 +489,7 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
         (Some("dmw"), Some("aggressive"), Some(d0.as_str()))
     );
     let scenario = meta["scenario"].as_str().unwrap();
-    assert_eq!(
-        tag["instruction"].as_str(),
-        Some(pdd::policy::instructions::InstructionSet::builtin().of(scenario, Style::Aggressive)[0].text.as_str())
-    );
+    assert_eq!(tag["instruction"].as_str(), Some(pdd::instructions::InstructionSet::builtin().of(scenario, Style::Aggressive)[0].text.as_str()));
 
     // The human replay through simulate -> raw -> convert lands where the logs do (the
     // simulator's front-vehicle rule follows the logged path, the logger's the lanes: a

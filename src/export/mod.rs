@@ -136,8 +136,19 @@ impl ExportReport {
             ExportReport::Lerobot(l) => {
                 let per: Vec<String> = l.episodes.iter().map(|(s, n)| format!("{s} {n}")).collect();
                 let bytes: u64 = l.data_files.iter().map(|f| f.bytes).sum();
+                let styles = l.instructions.as_ref().map_or(String::new(), |k| {
+                    let per: Vec<String> = k.episodes.iter().map(|(s, n)| format!("{s} {n}")).collect();
+                    let unmatched = match k.unmatched.len() {
+                        0 => String::new(),
+                        n => format!(
+                            " ({n} of the file's keys match no exported episode: {})",
+                            k.unmatched.iter().take(5).cloned().collect::<Vec<_>>().join(", ")
+                        ),
+                    };
+                    format!("; instructions from {}: {}, none {}{unmatched}", k.source, per.join(", "), k.episodes_without)
+                });
                 format!(
-                    "LeRobot {}: {} episodes ({}), {} frames at {} fps, {} tasks, {} data files, {:.1} MB",
+                    "LeRobot {}: {} episodes ({}), {} frames at {} fps, {} tasks, {} data files, {:.1} MB{styles}",
                     lerobot::CODEBASE_VERSION,
                     l.total_episodes,
                     per.join(", "),

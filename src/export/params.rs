@@ -58,6 +58,93 @@ pub struct ExportConfig {
     /// Routes held in memory and shuffled together.
     #[arg(long, default_value_t = Self::default().buffer_routes)]
     pub buffer_routes: usize,
+    /// `--format lerobot` only: each episode's task is its scenario and a style instruction
+    /// of the paper's set (src/instructions/instructions.toml) for the style its driver drove
+    /// it in, taken from `questionnaire` (the self-rated style: 1-3 conservative, 4 neutral,
+    /// 5-7 aggressive), `behaviour` (the log's mean speed among the drivers of its route:
+    /// lowest, middle or highest third; routes with fewer than 3 drivers get none) or a CSV
+    /// file with the columns driver_id,style or driver_id,route_id,style (a route's row wins
+    /// over its driver's). An episode without a style keeps the scenario alone. Unset: no
+    /// instructions.
+    #[arg(long, value_name = "SOURCE", value_parser = StyleSource::parse)]
+    #[schemars(with = "Option<String>", example = &"behaviour")]
+    pub instructions: Option<StyleSource>,
+    /// The wording of the instructions (`--instructions`): how directly they state the style.
+    #[arg(long, value_enum, default_value_t = Self::default().directness)]
+    pub directness: Wording,
+}
+
+/// Where `--instructions` takes each episode's driving style from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum StyleSource {
+    /// The driver's answer to `self_rated_style`.
+    Questionnaire,
+    /// The log's mean speed ranked among the route's drivers.
+    Behaviour,
+    /// A CSV file of styles by driver, or by driver and route.
+    File(PathBuf),
+}
+
+impl StyleSource {
+    /// `questionnaire`, `behaviour` (or `behavior`), else a file's path.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "" => Err("give questionnaire, behaviour or a CSV file".into()),
+            "questionnaire" => Ok(StyleSource::Questionnaire),
+            "behaviour" | "behavior" => Ok(StyleSource::Behaviour),
+            path => Ok(StyleSource::File(PathBuf::from(path))),
+        }
+    }
+
+    pub fn name(&self) -> String {
+        match self {
+            StyleSource::Questionnaire => "questionnaire".into(),
+            StyleSource::Behaviour => "behaviour".into(),
+            StyleSource::File(p) => p.display().to_string(),
+        }
+    }
+}
+
+impl TryFrom<String> for StyleSource {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        StyleSource::parse(&s)
+    }
+}
+
+impl From<StyleSource> for String {
+    fn from(s: StyleSource) -> String {
+        s.name()
+    }
+}
+
+/// How directly the exported instructions word their style.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum, schemars::JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum Wording {
+    /// Names the behaviour ("please drive faster").
+    #[default]
+    Explicit,
+    /// States a need the behaviour follows from ("I'm running late").
+    Implicit,
+    /// Describes a situation the need must be inferred from.
+    VeryImplicit,
+    /// Episode i takes explicit, implicit and very implicit in turn (i mod 3).
+    Mixed,
+}
+
+impl Wording {
+    /// The directness of episode `episode_index`'s instruction.
+    pub fn directness(self, episode_index: usize) -> crate::instructions::Directness {
+        use crate::instructions::Directness;
+        match self {
+            Wording::Explicit => Directness::Explicit,
+            Wording::Implicit => Directness::Implicit,
+            Wording::VeryImplicit => Directness::VeryImplicit,
+            Wording::Mixed => Directness::ALL[episode_index % 3],
+        }
+    }
 }
 
 impl Default for ExportConfig {
@@ -70,6 +157,8 @@ impl Default for ExportConfig {
             images: ExportImages::Jpeg,
             seed: 7,
             buffer_routes: 16,
+            instructions: None,
+            directness: Wording::Explicit,
         }
     }
 }
@@ -82,6 +171,9 @@ impl ExportConfig {
         ensure(self.images != ExportImages::Video || self.format == ShardFormat::Lerobot, "images", || {
             let format = serde_json::to_value(self.format).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default();
             format!("video is written for --format lerobot only, got --format {format}")
+        })?;
+        ensure(self.instructions.is_none() || self.format == ShardFormat::Lerobot, "instructions", || {
+            "episode tasks are written for --format lerobot only".to_string()
         })?;
         ensure(self.shard_size_bytes >= 4096, "shard_size_bytes", || format!("at least 4096 bytes, got {:?}", self.shard_size_bytes))
     }

@@ -5,7 +5,7 @@
 
 use super::context::Ctx;
 use super::data::N_STATE;
-use super::style::Style;
+use crate::instructions::Style;
 use crate::scenarios::ScenarioType;
 use serde::Serialize;
 use std::collections::BTreeMap;

@@ -3,15 +3,16 @@
 //! preference vectors, counter-driver actions), the reward table and the controller; and
 //! the conditioning vector and batch tensors built from them.
 
+use super::classifier::StyleClassifier;
 use super::data::{Augmented, Frames, Preferences, N_STATE};
 use super::error::PolicyError;
-use super::instructions::{InstructionSet, StyleClassifier};
 use super::network::{Obs, PolicyNet};
 use super::params::{PolicyConfig, ResidualTarget, Variant};
 use super::residual::{Action, Controller, DriverTarget, Horizon};
 use super::reward::RewardTable;
-use super::style::Style;
 use crate::encoders::data::Normalization;
+use crate::instructions::InstructionSet;
+use crate::instructions::Style;
 use candle_core::{Device, Tensor};
 use std::collections::BTreeMap;
 

@@ -4,12 +4,12 @@
 //! instruction, for the variants that read one).
 
 use super::context::Condition;
-use super::instructions::InstructionSet;
 use super::load::LoadedPolicy;
 use super::sim_driver::PolicyDriver;
 use super::{PolicyError, Style, Variant};
 use crate::dataset::Dataset;
 use crate::error::ParamError;
+use crate::instructions::InstructionSet;
 use crate::sim::camera::Camera;
 use crate::sim::models::{ExpertDriver, StyleDriver};
 use crate::sim::synthetic::{SyntheticRoute, SyntheticSource};

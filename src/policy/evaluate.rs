@@ -9,7 +9,7 @@ use super::network::PolicyNet;
 use super::params::{ResidualTarget, Variant};
 use super::residual::{decode, Action, DriverTarget, CELLS};
 use super::reward;
-use super::style::Style;
+use crate::instructions::Style;
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

@@ -2,11 +2,11 @@
 //! the residual cell the decoder ranks first, and the final action. The simulator's policy
 //! driver calls this every frame.
 
+use super::classifier::StyleClassifier;
 use super::context::{decode_base, CondSources, Condition};
 use super::data::{Preferences, N_STATE};
 use super::error::PolicyError;
 use super::evaluate::argmax;
-use super::instructions::StyleClassifier;
 use super::network::{Obs, PolicyNet};
 use super::params::ResidualDecode;
 use super::params::{ObsInput, PolicyConfig, Variant};

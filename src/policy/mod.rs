@@ -6,13 +6,15 @@
 //! instruction embedding (DMW, DMW-Vanilla), a style label (StyleDrive-like), a preference
 //! vector (MORL-PD-like) or nothing (the backbone alone), and is fine-tuned by GRPO with
 //! the alignment reward (the driver's own or the counter-driver's augmented action) and the
-//! style-aware reward. Also the instruction set and its classifier, and the reward table.
+//! style-aware reward. Also the instruction classifier (the set is [`crate::instructions`]) and
+//! the reward table.
 //!
 //! `train` writes POLICY_DIR: config.json, normalization.json, preferences.json,
 //! instruction_classifier.json, rewards.json, splits.json, artifact.json, report.json and
 //! per variant VARIANT/{model.safetensors, bc.safetensors, metrics.json, curves.svg}.
 
 pub mod check;
+pub mod classifier;
 pub mod context;
 pub mod dagger;
 pub mod data;
@@ -22,7 +24,6 @@ pub mod error;
 pub mod eval;
 pub mod evaluate;
 pub mod grpo;
-pub mod instructions;
 pub mod load;
 pub mod network;
 pub mod output;
@@ -31,23 +32,23 @@ pub mod residual;
 pub mod reward;
 pub mod shield;
 pub mod sim_driver;
-pub mod style;
 pub mod surroundings;
 pub mod train;
 
+pub use crate::instructions::Style;
 pub use error::PolicyError;
 pub use params::{PolicyConfig, TrainParams, Variant};
-pub use style::Style;
 
 use crate::dataset::artifact::{ArtifactMeta, ARTIFACT_FILE};
 use crate::dataset::embeddings::{UserEmbeddings, EMBEDDINGS_FILE};
 use crate::dataset::Dataset;
 use crate::encoders::data::Normalization;
 use crate::error::io_at;
+use crate::instructions::InstructionSet;
 use crate::staging::{Resume, Staging};
+use classifier::{ClassifierEval, StyleClassifier};
 use context::Ctx;
 use data::Preferences;
-use instructions::{ClassifierEval, InstructionSet, StyleClassifier};
 use network::PolicyNet;
 use residual::Controller;
 use reward::RewardTable;
@@ -231,7 +232,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         demo_frames: ctx.demos.len(),
         dagger_frames,
         heldout_frames: ctx.heldout.len(),
-        classifier: instructions::evaluate(&set),
+        classifier: classifier::evaluate(&set),
         reward_check: check::reward_check(&ctx),
         variants,
     };
@@ -321,5 +322,5 @@ fn write_artifact(p: &TrainParams, ctx: &Ctx<'_>, dir: &Path, split_bytes: &[u8]
 
 /// `pdd policy instructions`: the instruction set's held-out classifier accuracy.
 pub fn run_instructions() -> ClassifierEval {
-    instructions::evaluate(&InstructionSet::builtin())
+    classifier::evaluate(&InstructionSet::builtin())
 }

@@ -5,7 +5,7 @@
 //! reward reads.
 
 use super::error::PolicyError;
-use super::style::Style;
+use crate::instructions::Style;
 use crate::kinematics::VehicleParams;
 use crate::scenarios::ScenarioType;
 use serde::{Deserialize, Serialize};

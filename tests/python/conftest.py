@@ -27,15 +27,16 @@ GROUPS = {
 }
 
 
-def export(tmp, fmt, drivers=3):
-    """A 3-driver dataset split with one OOD driver and exported as `fmt` in 3-frame windows:
-    (raw root, dataset, the split file's content, the export folder)."""
+def export(tmp, fmt, drivers=3, extra=()):
+    """A 3-driver dataset split with one OOD driver and exported as `fmt` in 3-frame windows
+    (with `extra` export flags): (raw root, dataset, the split file's content, the export
+    folder)."""
     raw, ds = make_dataset(tmp, drivers=drivers)
     splits = tmp / "splits.json"
     subprocess.run([PDD, "split", str(ds), "--out", str(splits), "--ood", "1"], check=True, capture_output=True)
     shards = tmp / "shards"
     subprocess.run(
-        [PDD, "export", str(ds), "--splits", str(splits), "--out", str(shards), "--window", "3", "--stride", "2", "--shard-size", "200kB", "--format", fmt],
+        [PDD, "export", str(ds), "--splits", str(splits), "--out", str(shards), "--window", "3", "--stride", "2", "--shard-size", "200kB", "--format", fmt, *extra],
         check=True,
         capture_output=True,
     )

@@ -132,13 +132,19 @@ def problems(root):
 
     stats = json.loads((root / "meta/stats.json").read_text())
     for k, f in features.items():
-        if f["dtype"] in ("image", "video", "string"):
+        if f["dtype"] == "string":
             continue
         if k not in stats:
             out.append(f"meta/stats.json: no statistics of `{k}`")
             continue
         for s in STATS_KEYS:
             v = stats[k].get(s)
+            if f["dtype"] in ("image", "video") and s != "count":
+                # Per channel, shaped (3, 1, 1), in [0, 1].
+                ok = isinstance(v, list) and len(v) == 3 and all(isinstance(c, list) and len(c) == 1 and isinstance(c[0], list) and len(c[0]) == 1 and 0 <= c[0][0] <= 1 for c in v)
+                if not ok:
+                    out.append(f"meta/stats.json: `{k}`.{s} is not 3 channels of [[value]] in [0, 1]")
+                continue
             want = 1 if s == "count" else math.prod(f["shape"])
             if not isinstance(v, list) or len(v) != want:
                 out.append(f"meta/stats.json: `{k}`.{s} is not a list of {want}")

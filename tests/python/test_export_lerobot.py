@@ -2,7 +2,8 @@
 alone (the real `lerobot` client is test_lerobot_client.py): the contract holds and each
 corruption of it is found; every episode's rows equal the dataset's (JPEG bytes the source
 files); episodes by split are the split file's pairs; tasks read the way LeRobot reads them;
-stats.json equals numpy's statistics of the data; the same inputs give the same bytes; a
+stats.json equals numpy's statistics of the data (the camera's over the frames LeRobot samples);
+the same inputs give the same bytes; a
 `--images video` export keeps the contract too."""
 import json
 import shutil
@@ -52,6 +53,7 @@ def test_the_contract_holds_and_each_corruption_is_found(lerobot_export):
         "codebase_version 'v2.1'": lambda d: edit_json(d / "meta/info.json", lambda j: j.update(codebase_version="v2.1")),
         "does not follow": lambda d: edit_table(d / "meta/episodes/chunk-000/file-000.parquet", lambda rows: rows[3].update(dataset_to_index=rows[3]["dataset_to_index"] + 1)),
         "is not frame_index / fps": lambda d: edit_table(d / "data/chunk-000/file-001.parquet", lambda rows: rows[5].update(timestamp=rows[5]["timestamp"] + 0.1)),
+        "is not 3 channels": lambda d: edit_json(d / "meta/stats.json", lambda j: j["observation.images.front"].update(mean=[0.5, 0.5, 0.5])),
     }
     assert (out / "data/chunk-000/file-001.parquet").exists(), "several data files"
     for i, (want, edit) in enumerate(cases.items()):
@@ -122,6 +124,40 @@ def test_stats_equal_numpys_over_the_exported_frames(lerobot_export):
         for q in ["q01", "q10", "q50", "q90", "q99"]:
             want = np.quantile(x.astype(np.float32).astype(np.float64), int(q[1:]) / 100, axis=0)
             np.testing.assert_allclose(s[q], want, rtol=1e-9, atol=1e-9, err_msg=f"{key} {q}")
+
+
+def lerobot_sample_indices(n):
+    """LeRobot's compute_stats.sample_indices, restated."""
+    k = max(min(n, 100), min(int(n**0.75), 10_000))
+    return np.round(np.linspace(0, n - 1, k)).astype(int).tolist()
+
+
+def test_image_stats_are_per_channel_over_the_frames_lerobot_samples(lerobot_export):
+    """The camera's statistics: per channel over the pixels of the frames LeRobot's
+    sample_indices picks from each episode, in [0, 1], count the sampled frames. Decoded here
+    with PIL (libjpeg), pdd with zune-jpeg: pixels may differ by a unit or two."""
+    import io
+
+    from PIL import Image
+
+    _, _, _, _, out = lerobot_export
+    stats = json.loads((out / "meta/stats.json").read_text())["observation.images.front"]
+    pixels, count = [], 0
+    for e in lerobot_episodes(out):
+        rows = lerobot_rows(out, e)
+        images = rows.column("observation.images.front").to_pylist()
+        for i in lerobot_sample_indices(len(images)):
+            img = np.asarray(Image.open(io.BytesIO(images[i]["bytes"])).convert("RGB"), dtype=np.float64) / 255
+            pixels.append(img.reshape(-1, 3))  # 32x16: under 300 pixels, no stride
+            count += 1
+    x = np.concatenate(pixels)
+    assert stats["count"] == [count]
+    got = {k: np.asarray(stats[k]).reshape(3) for k in ["min", "max", "mean", "std", "q01", "q50", "q99"]}
+    np.testing.assert_allclose(got["mean"], x.mean(axis=0), atol=1.5 / 255)
+    np.testing.assert_allclose(got["std"], x.std(axis=0), atol=1.5 / 255)
+    for q in ["q01", "q50", "q99"]:
+        np.testing.assert_allclose(got[q], np.quantile(x, int(q[1:]) / 100, axis=0), atol=3 / 255, err_msg=q)
+    assert (got["min"] <= got["q01"]).all() and (got["q99"] <= got["max"]).all()
 
 
 def test_the_same_inputs_give_the_same_bytes(lerobot_export, tmp_path):

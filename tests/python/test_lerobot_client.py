@@ -2,7 +2,8 @@
 of lerobot 0.6.1 (Python >= 3.12 and torch; .ci/run installs it in its own environment, see
 requirements-lerobot.txt; skipped where lerobot is not installed). Its length is
 total_frames, its items carry the state, actions, image and task of the dataset's rows,
-every timestamp is frame_index / fps, and it finds the stats."""
+every timestamp is frame_index / fps, and it finds the stats. The export carries style
+instructions (`--instructions behaviour`), so the tasks are the scenario and an instruction."""
 import json
 import os
 
@@ -11,12 +12,12 @@ import pytest
 
 lerobot_dataset = pytest.importorskip("lerobot.datasets.lerobot_dataset")
 
-from conftest import GROUPS, LEROBOT_KEYS, export, export_video, frames_by_route, lerobot_episodes, needs_ffmpeg  # noqa: E402
+from conftest import GROUPS, LEROBOT_KEYS, export, export_video, frames_by_route, lerobot_episodes, lerobot_rows, needs_ffmpeg  # noqa: E402
 
 
 def test_lerobot_dataset_loads_the_export(tmp_path):
     os.environ["HF_HUB_OFFLINE"] = "1"
-    raw, ds, _, out = export(tmp_path, "lerobot")
+    raw, ds, _, out = export(tmp_path, "lerobot", extra=["--instructions", "behaviour", "--directness", "mixed"])
     info = json.loads((out / "meta/info.json").read_text())
     lr = lerobot_dataset.LeRobotDataset("pdd/synthetic", root=out)
     assert len(lr) == info["total_frames"] and lr.num_episodes == info["total_episodes"] and lr.fps == info["fps"] == 5
@@ -38,8 +39,29 @@ def test_lerobot_dataset_loads_the_export(tmp_path):
                 want = row[GROUPS[group]].to_numpy(dtype=np.float64).astype(np.float32)
                 np.testing.assert_array_equal(x[key].numpy(), want, err_msg=key)
             assert x["task"] == e["tasks"][0] and int(x["episode_index"]) == e["episode_index"]
+        # Every route has the 3 drivers, so every episode has a style and its instruction.
+        assert e["style"] in ("conservative", "neutral", "aggressive") and f"{e['scenario']} (" in e["tasks"][0] and "): " in e["tasks"][0], e
     stats = lr.meta.stats
     assert stats["observation.state"]["mean"].shape == (9,) and stats["action"]["q99"].shape == (3,)
+    # The camera's stats equal LeRobot's own: compute_episode_stats over each episode's
+    # images (its sampling, its decoder), aggregate_stats over the episodes.
+    from lerobot.datasets.compute_stats import aggregate_stats, compute_episode_stats
+
+    image_feature = {"observation.images.front": lr.meta.features["observation.images.front"]}
+    per_episode = []
+    for e in lerobot_episodes(out):
+        files = []
+        for i, image in enumerate(lerobot_rows(out, e).column("observation.images.front").to_pylist()):
+            f = tmp_path / "frames" / f"{e['dataset_from_index'] + i:06}.jpg"
+            f.parent.mkdir(exist_ok=True)
+            f.write_bytes(image["bytes"])
+            files.append(str(f))
+        per_episode.append(compute_episode_stats({"observation.images.front": files}, image_feature))
+    theirs = aggregate_stats(per_episode)["observation.images.front"]
+    ours = stats["observation.images.front"]
+    assert ours["mean"].shape == (3, 1, 1) and int(ours["count"][0]) == int(theirs["count"][0])
+    for k in ["min", "max", "mean", "std"]:
+        np.testing.assert_allclose(np.asarray(ours[k]), np.asarray(theirs[k]), atol=2 / 255, err_msg=k)
 
 
 def test_lerobot_decodes_the_video_export(tmp_path):

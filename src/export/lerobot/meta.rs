@@ -1,7 +1,8 @@
 //! The metadata of a LeRobot export: `meta/info.json` ([`Info`]), `meta/tasks.parquet` (the
 //! task strings as the pandas index, with `task_index`, as LeRobot reads it with pandas) and
 //! `meta/episodes/chunk-000/file-000.parquet` (one row per episode: where its rows are, its
-//! tasks, and pdd's driver, route, scenario and split).
+//! tasks, and pdd's driver, route, scenario, split and, with `--instructions`, the style of
+//! its instruction).
 
 use super::data::chunk_file;
 use super::features::Feature;
@@ -51,6 +52,8 @@ pub struct EpisodeRow {
     pub route_id: String,
     pub scenario: Option<String>,
     pub split: String,
+    /// The style and wording of its task's instruction (`--instructions`).
+    pub style: Option<(crate::instructions::Style, crate::instructions::Directness)>,
     /// Where its frames are in the videos, when the camera is exported as videos.
     pub video: Option<super::video::Placed>,
 }
@@ -83,8 +86,9 @@ pub fn write_tasks(root: &Path, tasks: &[String]) -> std::io::Result<()> {
     write_parquet(&root.join(TASKS_FILE), &RecordBatch::try_new(Arc::new(schema), cols).map_err(io_err)?)
 }
 
-/// `meta/episodes/chunk-000/file-000.parquet`.
-pub fn write_episodes(root: &Path, rows: &[EpisodeRow]) -> std::io::Result<()> {
+/// `meta/episodes/chunk-000/file-000.parquet`; with `styles`, each episode's instruction
+/// style and directness too (null where it has none).
+pub fn write_episodes(root: &Path, rows: &[EpisodeRow], styles: bool) -> std::io::Result<()> {
     let int = |f: fn(&EpisodeRow) -> i64| -> ArrayRef { Arc::new(Int64Array::from_iter_values(rows.iter().map(f))) };
     let text = |f: fn(&EpisodeRow) -> Option<&str>| -> ArrayRef { Arc::new(rows.iter().map(f).collect::<StringArray>()) };
     let mut tasks = ListBuilder::new(StringBuilder::new());
@@ -109,6 +113,10 @@ pub fn write_episodes(root: &Path, rows: &[EpisodeRow]) -> std::io::Result<()> {
     .into_iter()
     .map(|(n, c)| (n.to_string(), c))
     .collect();
+    if styles {
+        cols.push(("style".into(), text(|r| r.style.map(|s| s.0.as_str()))));
+        cols.push(("instruction_directness".into(), text(|r| r.style.map(|s| s.1.as_str()))));
+    }
     if rows.first().is_some_and(|r| r.video.is_some()) {
         let key = super::features::IMAGE_KEY;
         let placed = |f: fn(&super::video::Placed) -> f64| -> ArrayRef {

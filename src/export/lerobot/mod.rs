@@ -14,6 +14,7 @@ pub mod data;
 pub mod features;
 pub mod meta;
 pub mod stats;
+pub mod styles;
 pub mod video;
 
 use super::source::{self, ImageSource, RouteData};
@@ -48,6 +49,9 @@ pub struct LerobotSummary {
     pub data_files: Vec<data::DataFile>,
     /// The MP4 files of `--images video`.
     pub video_files: Vec<String>,
+    /// What `--instructions` gave the episodes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub instructions: Option<styles::InstructionCounts>,
 }
 
 /// The route's task string: its scenario and scenario type.
@@ -131,6 +135,10 @@ pub(super) fn write(
     let (mut tasks, mut task_index): (Vec<String>, BTreeMap<String, i64>) = (Vec::new(), BTreeMap::new());
     let mut episodes: Vec<meta::EpisodeRow> = Vec::new();
     let mut pool = stats::StatsPool::default();
+    let mut image_stats = stats::ImageStats::default();
+    let styles = c.instructions.as_ref().map(|s| styles::Styles::read(x.ds, s)).transpose()?;
+    let set = crate::instructions::InstructionSet::builtin();
+    let mut counts = c.instructions.as_ref().zip(styles.as_ref()).map(|(src, s)| styles::InstructionCounts::new(src, c.directness, s, &all));
     let (mut per_split_eps, mut per_split_frames): (BTreeMap<String, u64>, BTreeMap<String, u64>) =
         SPLIT_NAMES.iter().map(|s| ((s.to_string(), 0), (s.to_string(), 0))).unzip();
     let (mut features, mut hf_meta, mut gaps, mut next_index): (Option<BTreeMap<String, Feature>>, HashMap<String, String>, u64, i64) =
@@ -156,7 +164,17 @@ pub(super) fn write(
             hf_meta.insert("huggingface".into(), features::hf_features(feats).to_string());
         }
         let info = x.routes.get(&(d.clone(), r.clone())).cloned().unwrap_or_default();
-        let task = task_of(&info.scenario, &info.scenario_type);
+        let directness = c.directness.directness(ep);
+        let (task, style) = styles::instructed_task(
+            task_of(&info.scenario, &info.scenario_type),
+            &info.scenario,
+            styles.as_ref().and_then(|s| s.of(d, r)),
+            directness,
+            &set,
+        );
+        if let Some(k) = counts.as_mut() {
+            k.count(style);
+        }
         let ti = *task_index.entry(task.clone()).or_insert_with(|| {
             tasks.push(task.clone());
             tasks.len() as i64 - 1
@@ -185,6 +203,7 @@ pub(super) fn write(
         };
         let (chunk, file) = writer.write(&e, feats, &hf_meta).map_err(io_at(x.dir))?;
         add_stats(&mut pool, &e, n);
+        image_stats.add_episode(&images).map_err(|reason| ExportError::Data { path: where_.clone(), reason })?;
         let t0 = rd.timestamps.first().copied().unwrap_or(0.0);
         let off_grid = |(i, t): (usize, &f64)| ((t - t0) - i as f64 / fps as f64).abs() >= 0.5 / fps as f64 || !t.is_finite();
         if rd.timestamps.iter().enumerate().any(off_grid) {
@@ -201,6 +220,7 @@ pub(super) fn write(
             route_id: r.clone(),
             scenario: (!info.scenario.is_empty()).then(|| info.scenario.clone()),
             split: split.to_string(),
+            style: style.map(|s| (s, directness)),
             video,
         });
         next_index += n as i64;
@@ -233,9 +253,13 @@ pub(super) fn write(
         features,
     };
     meta::write_tasks(x.dir, &tasks).map_err(io_at(x.dir))?;
-    meta::write_episodes(x.dir, &episodes).map_err(io_at(x.dir))?;
+    meta::write_episodes(x.dir, &episodes, counts.is_some()).map_err(io_at(x.dir))?;
     crate::files::write_json(&x.dir.join(meta::INFO_FILE), &info)?;
-    crate::files::write_json(&x.dir.join(meta::STATS_FILE), &pool.finish())?;
+    let mut stats_json = pool.finish();
+    if let (Some(image), Some(all)) = (image_stats.finish(), stats_json.as_object_mut()) {
+        all.insert(features::IMAGE_KEY.into(), image);
+    }
+    crate::files::write_json(&x.dir.join(meta::STATS_FILE), &stats_json)?;
     Ok(LerobotSummary {
         format: format!("lerobot {CODEBASE_VERSION}"),
         out: x.p.out.display().to_string(),
@@ -248,6 +272,7 @@ pub(super) fn write(
         episodes_with_gaps: gaps,
         data_files,
         video_files,
+        instructions: counts,
     })
 }
 

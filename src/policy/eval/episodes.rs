@@ -7,9 +7,9 @@
 
 use super::params::EvalStyle;
 use crate::dataset::{Dataset, Splits};
+use crate::instructions::InstructionSet;
 use crate::kinematics::VehicleParams;
 use crate::policy::context::Condition;
-use crate::policy::instructions::InstructionSet;
 use crate::policy::load::LoadedPolicy;
 use crate::policy::sim_driver::{drive_many, Job};
 use crate::policy::{PolicyError, Style, Variant};

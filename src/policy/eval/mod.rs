@@ -221,7 +221,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         views: &views,
         z_p: &z_p,
         replayed: &replayed,
-        instructions: crate::policy::instructions::InstructionSet::builtin(),
+        instructions: crate::instructions::InstructionSet::builtin(),
         dir: staging.tmp.clone(),
     };
     let plan = plan(c, &variants, synthetic);
@@ -351,7 +351,7 @@ struct Ctx<'a> {
     views: &'a [Clusters],
     z_p: &'a crate::dataset::embeddings::UserEmbeddings,
     replayed: &'a [Replayed],
-    instructions: crate::policy::instructions::InstructionSet,
+    instructions: crate::instructions::InstructionSet,
     /// The staging folder of EVAL_DIR.
     dir: PathBuf,
 }
