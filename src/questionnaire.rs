@@ -368,6 +368,42 @@ fn purposes_line(answers: &BTreeMap<String, Value>) -> Option<String> {
     Some(line + ".")
 }
 
+/// The profile text of a profile file in a shape pdd does not know (not a questionnaire of
+/// answers): every field as a line `Field name: value.`, nested fields as `Outer, inner:`,
+/// lists joined by commas, in the file's order (keys sorted: serde_json's maps are), empty
+/// values left out. A bare string is the text itself.
+pub fn render_free_text(profile: &Value) -> String {
+    fn value(v: &Value) -> Option<String> {
+        match v {
+            Value::Null => None,
+            Value::String(s) => Some(s.trim().to_string()).filter(|s| !s.is_empty()),
+            Value::Array(items) => Some(items.iter().filter_map(value).collect::<Vec<_>>().join(", ")).filter(|s| !s.is_empty()),
+            Value::Object(_) => None,
+            other => Some(other.to_string()),
+        }
+    }
+    fn walk(prefix: &str, v: &Value, out: &mut Vec<String>) {
+        match v {
+            Value::Object(m) => {
+                for (k, x) in m {
+                    let name = human(k.trim());
+                    let key = if prefix.is_empty() { capitalize(&name) } else { format!("{prefix}, {name}") };
+                    walk(&key, x, out);
+                }
+            }
+            other => {
+                if let Some(text) = value(other) {
+                    let end = if text.ends_with(['.', '!', '?']) { "" } else { "." };
+                    out.push(if prefix.is_empty() { format!("{text}{end}") } else { format!("{prefix}: {text}{end}") });
+                }
+            }
+        }
+    }
+    let mut lines = Vec::new();
+    walk("", profile, &mut lines);
+    lines.join("\n")
+}
+
 fn capitalize(s: &str) -> String {
     let mut c = s.chars();
     match c.next() {
@@ -391,6 +427,14 @@ mod tests {
             "simulator_experience": "never", "describe_driving": "I leave early so I never have to rush."
         }))
         .unwrap()
+    }
+
+    #[test]
+    fn a_profile_of_unknown_shape_is_rendered_field_by_field() {
+        let v = json!({"age": 41, "driving_years": "20", "habits": {"likes_speed": true, "roads": ["city", "highway"]}, "note": "", "x": null});
+        assert_eq!(render_free_text(&v), "Age: 41.\nDriving years: 20.\nHabits, likes speed: true.\nHabits, roads: city, highway.");
+        assert_eq!(render_free_text(&json!("I drive calmly.")), "I drive calmly.");
+        assert_eq!(render_free_text(&json!({})), "");
     }
 
     #[test]

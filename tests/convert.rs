@@ -829,3 +829,50 @@ fn release_boxes_land_on_the_step_their_ego_speed_matches_whatever_their_names()
     assert_eq!(strs(&routes, "route_id"), vec![Some("Accident".into())], "the other route converts");
     assert_eq!(f64s(&routes, "fps"), vec![Some(20.0)], "the log moves at 20 Hz");
 }
+
+/// Profiles wherever they are: the release's `personal_info/`, DMW's
+/// `user_profile_data/personal_info/`, or `--profiles DIR`; a file in pdd's questionnaire shape
+/// keeps its answers, one in another shape becomes its driver's profile text field by field,
+/// with a `kept` diagnostic naming the fields it saw.
+#[test]
+fn profiles_are_found_wherever_they_are_and_unknown_shapes_become_free_text() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("release");
+    for d in ["driver_01", "driver_02"] {
+        release_run(&root.join(d).join("data/Accident"), 20, true, |s| 0.2 * s as f64);
+    }
+    let unknown = serde_json::json!({"age": 41, "driving_style": "calm", "habits": {"roads": ["city", "highway"]}});
+    let answers = serde_json::json!({"driver_id": "driver_02", "questionnaire": "pdd-profile-v1", "answers": {"age": 29, "self_rated_style": 6}});
+    let convert_with = |name: &str, profiles: Option<PathBuf>| {
+        let ds = tmp.path().join(name);
+        let config = convert::ConvertConfig { source: convert::SourceKind::PddRelease, profiles, ..Default::default() };
+        convert::run(&ConvertParams { raw: root.clone(), out: ds.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
+        let diagnostics: Vec<Value> =
+            std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        let d = read_parquet(&ds.join("drivers.parquet"));
+        let rows: std::collections::BTreeMap<String, (Option<String>, Option<String>, Option<i64>)> = strs(&d, "driver_id")
+            .into_iter()
+            .zip(strs(&d, "questionnaire").into_iter().zip(strs(&d, "profile_text")).zip(i64s(&d, "age")))
+            .map(|(id, ((q, t), age))| (id.unwrap(), (q, t, age)))
+            .collect();
+        (diagnostics, rows)
+    };
+    let free = "Age: 41.\nDriving style: calm.\nHabits, roads: city, highway.";
+    for dir in ["personal_info", "user_profile_data/personal_info", "elsewhere"] {
+        let folder = root.join(dir);
+        std::fs::create_dir_all(&folder).unwrap();
+        write_json(&folder.join("driver_01.json"), &unknown);
+        write_json(&folder.join("driver_02.json"), &answers);
+        let given = (dir == "elsewhere").then(|| folder.clone());
+        let (r, rows) = convert_with(&dir.replace('/', "-"), given);
+        assert_eq!(rows["driver_01"], (None, Some(free.to_string()), None), "{dir}");
+        let (q, text, age) = &rows["driver_02"];
+        assert_eq!((q.as_deref(), *age), (Some("pdd-profile-v1"), Some(29)), "{dir}");
+        assert!(text.as_deref().unwrap().starts_with("A 29-year-old"), "{dir}: {text:?}");
+        let d = r.iter().find(|d| d["path"].as_str().unwrap().ends_with("driver_01.json")).unwrap_or_else(|| panic!("{dir}: no diagnostic"));
+        let reason = d["reason"].as_str().unwrap();
+        assert!(reason.contains("age, driving_style, habits") && reason.contains("free text") && d["action"] == "kept", "{d}");
+        // Found folders are used in order: move this one aside for the next.
+        std::fs::rename(&folder, tmp.path().join(format!("done-{}", dir.replace('/', "-")))).unwrap();
+    }
+}

@@ -45,7 +45,12 @@ pub fn inspect_cmd(a: InspectArgs) -> Result<i32> {
         println!("  {kind}: {} files{shown}", f.files);
     }
     match &r.profiles.dir {
-        Some(d) => println!("  profiles: {} files in {d}/ (keys: {})", r.profiles.files, join(&r.profiles.keys)),
+        Some(d) => println!(
+            "  profiles: {} files in {d}/, {} in pdd's questionnaire shape, the others read as free text (keys: {})",
+            r.profiles.files,
+            r.profiles.questionnaires,
+            join(&r.profiles.keys)
+        ),
         None => println!("  profiles: none found (looked in profiles/, personal_info/, user_profile_data/personal_info/)"),
     }
     println!("convert with: {}", r.convert_command);

@@ -67,10 +67,10 @@ pub struct Profiles {
     pub files: usize,
     /// Top-level keys of the profile files, with the files holding each.
     pub keys: BTreeMap<String, usize>,
+    /// The files in pdd's questionnaire shape (`driver_id`, `questionnaire`, `answers`); convert
+    /// reads the others as free text.
+    pub questionnaires: usize,
 }
-
-/// Where profiles may be, in the order they are looked for.
-const PROFILE_DIRS: [&str; 3] = ["profiles", "personal_info", "user_profile_data/personal_info"];
 
 /// Describes `dir`; an error when it is no folder of recordings (naming what it is instead,
 /// or what each layout looks for).
@@ -233,18 +233,17 @@ fn read_json(path: &Path) -> Option<Value> {
 }
 
 fn profiles(root: &Path) -> Profiles {
-    for d in PROFILE_DIRS {
+    if let Some(d) = super::drivers::profile_dir(root) {
         let all: Vec<PathBuf> = files(&root.join(d)).into_iter().filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
-        if all.is_empty() {
-            continue;
-        }
-        let mut keys = BTreeMap::new();
+        let (mut keys, mut questionnaires) = (BTreeMap::new(), 0);
         for f in &all {
-            for k in read_json(f).as_ref().and_then(Value::as_object).into_iter().flat_map(|o| o.keys()) {
+            let v = read_json(f);
+            questionnaires += usize::from(v.clone().is_some_and(|v| serde_json::from_value::<crate::raw::ProfileFile>(v).is_ok()));
+            for k in v.as_ref().and_then(Value::as_object).into_iter().flat_map(|o| o.keys()) {
                 *keys.entry(k.clone()).or_default() += 1;
             }
         }
-        return Profiles { dir: Some(d.into()), files: all.len(), keys };
+        return Profiles { dir: Some(d.into()), files: all.len(), keys, questionnaires };
     }
     Profiles::default()
 }

@@ -305,21 +305,21 @@ fn write_drivers(
 ) -> Result<Vec<String>, ConvertError> {
     let c = &params.config;
     let q = Questionnaire::builtin();
-    // Roll-out logs have no questionnaires of their own (unless a CSV is given).
-    let profiles = if c.source != SourceKind::DmwMetric || c.profiles_csv.is_some() {
-        let folder = if c.source == SourceKind::PddRelease { "personal_info" } else { "profiles" };
-        drivers::read_profiles(&params.raw, folder, c.profiles_csv.as_deref(), &q, diags)
-    } else {
-        BTreeMap::new()
+    let profiles = drivers::read_profiles(&params.raw, c.profiles.as_deref(), &q, diags);
+    let folder = match &c.profiles {
+        Some(p) => p.display().to_string(),
+        None => drivers::profile_dir(&params.raw).unwrap_or("profiles").to_string(),
     };
+    // Roll-out runs have no questionnaires of their own: only pdd's raw layout expects one
+    // per driver.
     for d in driver_ids.iter().filter(|_| c.source == SourceKind::PddRaw) {
         if !profiles.contains_key(d) {
-            diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));
+            diags.push(Diagnostic::new(format!("{folder}/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));
         }
     }
     for d in profiles.keys() {
         if !driver_ids.contains(d) {
-            diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "questionnaire without logs", Action::DriverIncomplete));
+            diags.push(Diagnostic::new(format!("{folder}/{d}.json"), None, None, "questionnaire without logs", Action::DriverIncomplete));
             driver_ids.push(d.clone());
         }
     }

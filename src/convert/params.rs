@@ -80,10 +80,14 @@ pub struct ConvertConfig {
     /// Thumbnail height in the `thumbnails` mode (px).
     #[arg(long, default_value_t = Self::default().thumb_height)]
     pub thumb_height: u32,
-    /// Questionnaires from a survey CSV export instead of `profiles/*.json`.
-    #[arg(long)]
+    /// The questionnaires: a folder of profile JSON files or a survey CSV export. Unset: the
+    /// first of `profiles/`, `personal_info/` and `user_profile_data/personal_info/` under the
+    /// raw root that holds JSON files. A JSON file not in pdd's questionnaire shape is the
+    /// profile of the driver it is named after, read as free text.
+    #[arg(long, alias = "profiles-csv", value_name = "DIR|CSV")]
+    #[serde(alias = "profiles_csv")]
     #[schemars(example = "survey.csv")]
-    pub profiles_csv: Option<PathBuf>,
+    pub profiles: Option<PathBuf>,
     /// `dmw-metric` and `pdd-release` runs without route.json: the scenario they drove (a
     /// PDD scenario gets its scenario type; any other name is kept with a null type).
     #[arg(long)]
@@ -104,7 +108,7 @@ impl Default for ConvertConfig {
             images: ImageMode::Ref,
             thumb_width: 64,
             thumb_height: 32,
-            profiles_csv: None,
+            profiles: None,
             scenario: None,
             routes_file: None,
         }

@@ -55,7 +55,7 @@ fn validate_raw(root: &Path) -> Result<ValidateReport, ConvertError> {
         diags.extend(d);
     }
     let q = crate::questionnaire::Questionnaire::builtin();
-    let profiles = super::drivers::read_profiles(root, "profiles", None, &q, &mut diags);
+    let profiles = super::drivers::read_profiles(root, None, &q, &mut diags);
     let with_logs: std::collections::BTreeSet<&String> = routes.iter().map(|r| &r.driver_id).collect();
     for d in &with_logs {
         if !profiles.contains_key(*d) {
