@@ -370,8 +370,8 @@ fn purposes_line(answers: &BTreeMap<String, Value>) -> Option<String> {
 
 /// The profile text of a profile file in a shape pdd does not know (not a questionnaire of
 /// answers): every field as a line `Field name: value.`, nested fields as `Outer, inner:`,
-/// lists joined by commas, in the file's order (keys sorted: serde_json's maps are), empty
-/// values left out. A bare string is the text itself.
+/// lists joined by commas, in key order (serde_json's maps are sorted), empty values left
+/// out. A bare string is the text itself.
 pub fn render_free_text(profile: &Value) -> String {
     fn value(v: &Value) -> Option<String> {
         match v {

@@ -94,7 +94,9 @@ pub fn read_profiles(root: &Path, given: Option<&Path>, q: &Questionnaire, diags
     }
     let mut out = BTreeMap::new();
     for (src, (driver_id, mut p)) in found {
-        for issue in q.validate(&p.answers).into_iter().filter(|_| p.free_text.is_none()) {
+        // A free-text profile has no answers to check.
+        let issues = if p.free_text.is_none() { q.validate(&p.answers) } else { Vec::new() };
+        for issue in issues {
             let known = q.question(&issue.question).is_some();
             diags.push(Diagnostic::new(
                 &src,

@@ -154,14 +154,14 @@ fn file(path: &Path) -> Result<Styles, ExportError> {
     let text = std::fs::read_to_string(path).map_err(crate::error::io_at(path))?;
     let bad = |line: usize, reason: String| ExportError::Data { path: path.to_path_buf(), reason: format!("line {line}: {reason}") };
     let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty());
-    let Some((_, header)) = lines.next() else {
+    let Some((header_line, header)) = lines.next() else {
         return Err(bad(1, "empty file; expected the header driver_id,style or driver_id,route_id,style".into()));
     };
     let columns: Vec<&str> = header.split(',').map(str::trim).collect();
     let with_route = match columns.as_slice() {
         ["driver_id", "style"] => false,
         ["driver_id", "route_id", "style"] => true,
-        _ => return Err(bad(1, format!("header `{header}`: expected driver_id,style or driver_id,route_id,style"))),
+        _ => return Err(bad(header_line, format!("header `{header}`: expected driver_id,style or driver_id,route_id,style"))),
     };
     let mut styles = Styles::default();
     for (n, line) in lines {
@@ -205,8 +205,8 @@ mod tests {
         std::fs::write(&p, "driver_id,style\nD01,conservative\nD02,wild\n").unwrap();
         let e = file(&p).unwrap_err().to_string();
         assert!(e.contains("s.csv") && e.contains("line 3") && e.contains("`wild`"), "{e}");
-        std::fs::write(&p, "driver,style\n").unwrap();
-        assert!(file(&p).unwrap_err().to_string().contains("line 1: header"));
+        std::fs::write(&p, "\ndriver,style\n").unwrap();
+        assert!(file(&p).unwrap_err().to_string().contains("line 2: header"));
         std::fs::write(&p, "driver_id,style\nD01,neutral\nD01,aggressive\n").unwrap();
         assert!(file(&p).unwrap_err().to_string().contains("line 3"));
     }
