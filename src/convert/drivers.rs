@@ -43,12 +43,20 @@ impl DriverProfile {
     }
 }
 
+/// The questionnaires read, and where from as diagnostics name it (the given path, else the
+/// folder found under the root, else `profiles`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Profiles {
+    pub by_driver: BTreeMap<String, DriverProfile>,
+    pub shown: String,
+}
+
 /// Reads every questionnaire from `given` (a folder of JSON files, or a survey CSV export) or
 /// else from the first of [`PROFILE_DIRS`] under `root`; invalid answers are set to null and
 /// reported. A JSON file that is not a questionnaire (no `driver_id`, `questionnaire` and
 /// `answers`) is the profile of the driver its file is named after, read as free text, with a
 /// diagnostic naming the fields seen.
-pub fn read_profiles(root: &Path, given: Option<&Path>, q: &Questionnaire, diags: &mut Vec<Diagnostic>) -> BTreeMap<String, DriverProfile> {
+pub fn read_profiles(root: &Path, given: Option<&Path>, q: &Questionnaire, diags: &mut Vec<Diagnostic>) -> Profiles {
     // (where from, (driver id, profile)).
     let mut found: Vec<(String, (String, DriverProfile))> = Vec::new();
     let folder = match given {
@@ -64,6 +72,11 @@ pub fn read_profiles(root: &Path, given: Option<&Path>, q: &Questionnaire, diags
         }
         Some(dir) => Some((dir.to_path_buf(), dir.display().to_string())),
         None => profile_dir(root).map(|d| (root.join(d), d.to_string())),
+    };
+    let shown = match (&folder, given) {
+        (Some((_, shown)), _) => shown.clone(),
+        (None, Some(csv)) => csv.display().to_string(),
+        (None, None) => PROFILE_DIRS[0].to_string(),
     };
     if let Some((dir, shown)) = folder {
         let mut paths: Vec<_> = std::fs::read_dir(&dir).map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).collect()).unwrap_or_default();
@@ -115,7 +128,7 @@ pub fn read_profiles(root: &Path, given: Option<&Path>, q: &Questionnaire, diags
         }
         out.insert(driver_id, p);
     }
-    out
+    Profiles { by_driver: out, shown }
 }
 
 fn known(p: ProfileFile) -> (String, DriverProfile) {

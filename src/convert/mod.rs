@@ -305,11 +305,7 @@ fn write_drivers(
 ) -> Result<Vec<String>, ConvertError> {
     let c = &params.config;
     let q = Questionnaire::builtin();
-    let profiles = drivers::read_profiles(&params.raw, c.profiles.as_deref(), &q, diags);
-    let folder = match &c.profiles {
-        Some(p) => p.display().to_string(),
-        None => drivers::profile_dir(&params.raw).unwrap_or("profiles").to_string(),
-    };
+    let drivers::Profiles { by_driver: profiles, shown: folder } = drivers::read_profiles(&params.raw, c.profiles.as_deref(), &q, diags);
     // Roll-out runs have no questionnaires of their own: only pdd's raw layout expects one
     // per driver.
     for d in driver_ids.iter().filter(|_| c.source == SourceKind::PddRaw) {

@@ -55,15 +55,15 @@ fn validate_raw(root: &Path) -> Result<ValidateReport, ConvertError> {
         diags.extend(d);
     }
     let q = crate::questionnaire::Questionnaire::builtin();
-    let profiles = super::drivers::read_profiles(root, None, &q, &mut diags);
+    let super::drivers::Profiles { by_driver: profiles, shown: folder } = super::drivers::read_profiles(root, None, &q, &mut diags);
     let with_logs: std::collections::BTreeSet<&String> = routes.iter().map(|r| &r.driver_id).collect();
     for d in &with_logs {
         if !profiles.contains_key(*d) {
-            diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));
+            diags.push(Diagnostic::new(format!("{folder}/{d}.json"), None, None, "driver has logs but no questionnaire", Action::DriverIncomplete));
         }
     }
     for d in profiles.keys().filter(|d| !with_logs.contains(d)) {
-        diags.push(Diagnostic::new(format!("profiles/{d}.json"), None, None, "questionnaire without logs", Action::DriverIncomplete));
+        diags.push(Diagnostic::new(format!("{folder}/{d}.json"), None, None, "questionnaire without logs", Action::DriverIncomplete));
     }
     diags.sort();
     Ok(ValidateReport { kind: "raw", routes: routes.len(), frames, files_checked: frames as usize, diagnostics: diags })
