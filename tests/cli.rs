@@ -844,6 +844,20 @@ fn inspect_names_the_layout_and_prints_a_convert_command_that_works() {
     assert_eq!(manifest("release-auto")["source_kind"], "pdd-release");
     assert_eq!(manifest("release-auto")["counts"], manifest("release-dataset")["counts"]);
 
+    // The release's inferred rate and strides, and PDM-Lite training data.
+    assert_eq!(r["inferred_fps"], serde_json::json!({"5": 1}), "the synthetic 5 Hz frames, keyed from 1");
+    assert_eq!(r["image_stride"], serde_json::json!({"1": 1}), "images named by step");
+    let pdm = base.join("pdm");
+    common::pdm_lite::write(&pdm.join("Town12_Rep0_ParkingCutIn_route0"), 12, 8);
+    let (code, r, err) = inspect(&pdm);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!((r["layout"].as_str(), r["routes"].as_u64(), r["steps"]["total"].as_u64()), (Some("pdm-lite"), Some(1), Some(12)));
+    assert_eq!(r["files"]["results.json.gz"]["files"], 1);
+    let command = r["convert_command"].as_str().unwrap();
+    assert!(command.contains("--source pdm-lite"), "{command}");
+    assert!(matches!(run_printed(command), Some(0 | 1)));
+    assert_eq!(manifest("pdm-dataset")["counts"]["frames"], 12);
+
     // Nothing pdd reads: exit 2 with what each layout looks for; a dataset says what it is.
     std::fs::create_dir_all(base.join("unrelated/notes")).unwrap();
     let (code, r, err) = inspect(&base.join("unrelated"));

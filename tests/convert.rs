@@ -8,6 +8,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 mod common;
+use common::release::{self, Names};
 use common::{bools, f64s, hidden, i64s, make_raw, read_parquet, strs, tree_bytes};
 
 fn convert(raw: &Path, out: &Path) -> convert::ConvertReport {
@@ -755,37 +756,11 @@ fn dmw_metric_runs_of_any_name_take_their_scenario_from_the_user_or_stay_null() 
     assert!(err.to_string().contains("bad.xml") && err.to_string().contains("no <route>"), "{err}");
 }
 
-/// A release-shaped run: a metric log keyed from "1" with the ego accelerating (speed 0.2 x
-/// step), and box files every 5th step, named `step / 5` (as carla_garage writes them) or by
-/// the step itself, each with the ego box and a car 10 m ahead; `ego_speed` sets the ego box's
-/// speed from its step.
-fn release_run(run: &Path, steps: i64, by_step: bool, ego_speed: impl Fn(i64) -> f64) {
-    for sub in ["metric", "boxes"] {
-        std::fs::create_dir_all(run.join(sub)).unwrap();
-    }
-    let log: serde_json::Map<String, Value> = (1..=steps)
-        .map(|s| {
-            let v = 0.2 * s as f64;
-            let step = serde_json::json!({
-                "location": [100.0 + 0.1 * (s * s) as f64 / 20.0, 50.0, 0.5], "rotation": [0.0, 0.0, 0.0], "velocity": [v, 0.0, 0.0],
-                "acceleration": [0.2, 0.0, 0.0], "angular_velocity": [0.0, 0.0, 0.0], "speed": v, "lane_change_count": 0,
-                "lane_info": {"lane_id": -1, "lane_type": "Driving", "lane_width": 3.5, "is_junction": false},
-                "distance_to_front_vehicle": -1.0, "front_vehicle_info": null, "other_vehicles": []
-            });
-            (s.to_string(), step)
-        })
-        .collect();
-    std::fs::write(run.join("metric/metric_info.json"), serde_json::to_vec(&Value::Object(log)).unwrap()).unwrap();
-    for step in (0..=steps).step_by(5) {
-        let boxes = serde_json::json!([
-            {"class": "ego_car", "position": [0.0, 0.0, 0.0], "extent": [2.4, 1.0, 0.8], "yaw": 0.0, "speed": ego_speed(step), "id": 0},
-            {"class": "car", "position": [10.0, 0.0, 0.0], "extent": [2.0, 0.9, 0.7], "yaw": 0.0, "speed": 3.0, "id": 42}
-        ]);
-        let name = if by_step { format!("{step:04}.json.gz") } else { format!("{:04}.json.gz", step / 5) };
-        let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-        std::io::Write::write_all(&mut gz, &serde_json::to_vec(&boxes).unwrap()).unwrap();
-        std::fs::write(run.join("boxes").join(name), gz.finish().unwrap()).unwrap();
-    }
+/// A release run of 60 steps with box files every 5th step named as given; `ego_speed` sets
+/// the ego box's speed from its step.
+fn release_run(run: &Path, steps: i64, by_step: bool, ego_speed: fn(i64) -> f64) {
+    let boxes = if by_step { Names::Step } else { Names::Saved };
+    release::Run { steps, boxes, ego_speed, ..release::Run::default() }.write(run)
 }
 
 #[test]
@@ -875,4 +850,221 @@ fn profiles_are_found_wherever_they_are_and_unknown_shapes_become_free_text() {
         // Found folders are used in order: move this one aside for the next.
         std::fs::rename(&folder, tmp.path().join(format!("done-{}", dir.replace('/', "-")))).unwrap();
     }
+}
+
+/// Every box class has a home: `static_car` boxes become static actors where they stand, the
+/// ego box gives the ego's extent and, the log having no control, its brake, weather and
+/// landmark boxes stay in their frame's `extra_json`; images named by step or by step / 5
+/// land on the same frames; the routes row records both strides and where the rate came from.
+#[test]
+fn release_boxes_of_every_class_and_images_of_either_naming_land_on_their_steps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("release");
+    for (route, images) in [("Accident", Names::Step), ("ParkedObstacle", Names::Saved)] {
+        let run = release::Run { images: Some(images), statics: vec![[112.0, 50.0]], weather_and_landmark: true, ..release::Run::default() };
+        run.write(&root.join("driver_01/data").join(route));
+    }
+    let ds = tmp.path().join("ds");
+    let config = convert::ConvertConfig { source: convert::SourceKind::PddRelease, ..Default::default() };
+    convert::run(&ConvertParams { raw: root.clone(), out: ds.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
+    let routes = read_parquet(&ds.join("routes.parquet"));
+    assert_eq!(strs(&routes, "route_id"), vec![Some("Accident".into()), Some("ParkedObstacle".into())]);
+    assert_eq!(i64s(&routes, "box_stride"), vec![Some(5), Some(5)]);
+    assert_eq!(i64s(&routes, "image_stride"), vec![Some(1), Some(5)], "images named by step, then by step / 5");
+    assert_eq!(strs(&routes, "fps_source"), vec![Some("inferred".into()); 2]);
+    assert_eq!(f64s(&routes, "fps"), vec![Some(20.0); 2]);
+    for (c, want) in [("ego_extent_x_m", 2.4), ("ego_extent_y_m", 1.0), ("ego_extent_z_m", 0.8)] {
+        assert_eq!(f64s(&routes, c), vec![Some(want); 2], "{c}");
+    }
+    let box_steps: Vec<i64> = (5..=60).step_by(5).collect();
+    for (route, image_of_10) in [("Accident", "10.png"), ("ParkedObstacle", "2.png")] {
+        let fr = read_parquet(&ds.join(convert::partition("frames", "driver_01", route)));
+        let frames: Vec<i64> = i64s(&fr, "frame").into_iter().map(Option::unwrap).collect();
+        assert_eq!(frames, (1..=60).collect::<Vec<_>>(), "{route}: every metric step, at 20 Hz");
+        let at = |f: i64| (f - 1) as usize;
+        let images = strs(&fr, "image_path");
+        let with_image: Vec<i64> = frames.iter().copied().filter(|f| images[at(*f)].is_some()).collect();
+        assert_eq!(with_image, box_steps, "{route}: an image on every 5th step");
+        assert!(images[at(10)].as_deref().unwrap().ends_with(&format!("images/{image_of_10}")), "{route}: {:?}", images[at(10)]);
+        assert_eq!((i64s(&fr, "image_width")[at(10)], i64s(&fr, "image_height")[at(10)]), (Some(16), Some(8)));
+        let brake = f64s(&fr, "brake");
+        for f in &frames {
+            assert_eq!(brake[at(*f)], box_steps.contains(f).then_some(0.25), "{route} frame {f}: the ego box's brake where a box is");
+        }
+        assert!(f64s(&fr, "throttle").iter().chain(&f64s(&fr, "steer")).all(Option::is_none), "no control key: throttle and steer null");
+        let extra: Value = serde_json::from_str(strs(&fr, "extra_json")[at(10)].as_deref().unwrap()).unwrap();
+        let kept: Vec<&str> = extra["boxes"].as_array().unwrap().iter().map(|b| b["class"].as_str().unwrap()).collect();
+        assert_eq!(kept, ["weather", "landmark"], "{route}");
+        assert!(extra["forward_vector"].is_array(), "the log's own extra keys stay beside them");
+        let a = read_parquet(&ds.join(convert::partition("actors", "driver_01", route)));
+        let kinds = strs(&a, "kind");
+        let statics: Vec<usize> = (0..kinds.len()).filter(|&i| kinds[i].as_deref() == Some("static")).collect();
+        let (af, ax, ay, av) = (i64s(&a, "frame"), f64s(&a, "x_m"), f64s(&a, "y_m"), f64s(&a, "speed_mps"));
+        assert_eq!(statics.iter().map(|&i| af[i].unwrap()).collect::<Vec<_>>(), box_steps, "{route}: the static car at every box step");
+        for &i in &statics {
+            assert!((ax[i].unwrap() - 112.0).abs() < 0.01 && (ay[i].unwrap() - 50.0).abs() < 0.01, "{route}: it stays where it stands");
+            assert_eq!((av[i], strs(&a, "type")[i].as_deref()), (Some(0.0), Some("static_car")));
+        }
+    }
+    let diagnostics = std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap();
+    let d: Vec<Diagnostic> = diagnostics.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let find = |field: &str, text: &str| d.iter().filter(|x| x.field.as_deref() == Some(field) && x.reason.contains(text)).count();
+    assert_eq!(find("brake", "brake from the ego box at 12 steps"), 2, "{d:#?}");
+    assert_eq!(find("extra_json", "landmark (12), weather (12)"), 2, "{d:#?}");
+    assert_eq!(find("control", "absent in 60 steps"), 2, "one diagnostic per route for the missing control key: {d:#?}");
+    assert_eq!(find("image_path", "image file n holds step n x 5"), 1);
+
+    // No human actions: stats writes what needs none and names what it left out; the stages
+    // that need actions refuse, naming the columns; --derive-actions gives them actions.
+    let routes = read_parquet(&ds.join("routes.parquet"));
+    assert_eq!(strs(&routes, "action_source"), vec![Some("none".into()); 2]);
+    let st = tmp.path().join("stats");
+    let report = pdd::stats::run(&pdd::stats::StatsParams { dataset: ds.clone(), out: st.clone(), ..Default::default() }, &hidden()).unwrap();
+    for c in ["throttle", "steer", "expert_throttle"] {
+        assert!(report.columns_without_values.contains(&c.to_string()), "{c}: {:?}", report.columns_without_values);
+    }
+    assert!(!report.columns_without_values.iter().any(|c| c == "speed_mps" || c == "brake"), "{:?}", report.columns_without_values);
+    let feature_stats: Value = serde_json::from_slice(&std::fs::read(st.join("stats.json")).unwrap()).unwrap();
+    assert!(feature_stats["columns"]["speed_mps"]["count"].as_u64() == Some(120) && feature_stats["columns"].get("throttle").is_none());
+    assert!(std::fs::read_to_string(st.join("summary.md")).unwrap().contains("Left out, having no value in this dataset: throttle,"));
+    let aug = pdd::augment::AugmentParams { dataset: ds.clone(), out: tmp.path().join("aug"), ..Default::default() };
+    let err = pdd::augment::run(&aug, &hidden()).unwrap_err().to_string();
+    assert!(err.contains("pdd augment needs the actions (columns throttle, brake, steer)") && err.contains("driver_01/Accident"), "{err}");
+    assert!(err.contains("--derive-actions") && !tmp.path().join("aug").exists(), "{err}");
+    let derived = tmp.path().join("ds-derived");
+    let config = convert::ConvertConfig { source: convert::SourceKind::PddRelease, derive_actions: true, ..Default::default() };
+    convert::run(&ConvertParams { raw: root, out: derived.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
+    assert_eq!(strs(&read_parquet(&derived.join("routes.parquet")), "action_source"), vec![Some("derived".into()); 2]);
+    pdd::dataset::Dataset::open(&derived).unwrap().require_actions("a stage").unwrap();
+}
+
+/// PDM-Lite / carla_garage training data (`--source pdm-lite`, or found by `--source auto`):
+/// an expert dataset whose actions and expert columns are the expert's controls, posed by
+/// `ego_matrix`, at the 4 Hz its positions move at, with the boxes and rgb images of each
+/// measurement and the leaderboard's score of the route.
+#[test]
+fn pdm_lite_training_data_converts_as_an_expert_dataset() {
+    use common::pdm_lite::{self, xy, YAW};
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("pdm");
+    let route = "Town12_Rep0_1005_ParkedObstacle_route0_01_12";
+    pdm_lite::write(&root.join("data/training_1_scenario").join(route), 16, 12);
+    let r = convert::inspect::run(&root).unwrap();
+    assert_eq!((r.layout, r.routes, r.steps.total), ("pdm-lite", 1, 16));
+    assert!(r.files["measurements"].fields.contains_key("ego_matrix") && r.files["rgb"].files == 16, "{:?}", r.files);
+    assert!(r.convert_command.contains("--source pdm-lite"), "{}", r.convert_command);
+    let convert_with = |out: &str, driver: Option<&str>| {
+        let ds = tmp.path().join(out);
+        let config = convert::ConvertConfig { source: convert::SourceKind::Auto, driver: driver.map(String::from), ..Default::default() };
+        convert::run(&ConvertParams { raw: root.clone(), out: ds.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
+        ds
+    };
+    let ds = convert_with("ds", None);
+    let routes = read_parquet(&ds.join("routes.parquet"));
+    assert_eq!((strs(&routes, "driver_id")[0].as_deref(), strs(&routes, "route_id")[0].as_deref()), (Some("pdm"), Some(route)));
+    assert_eq!(strs(&routes, "scenario")[0].as_deref(), Some("ParkedObstacle"), "from the route folder's name");
+    assert_eq!((f64s(&routes, "fps")[0], strs(&routes, "fps_source")[0].as_deref()), (Some(4.0), Some("inferred")));
+    assert_eq!(strs(&routes, "action_source")[0].as_deref(), Some("logged"));
+    assert_eq!((i64s(&routes, "box_stride")[0], i64s(&routes, "image_stride")[0]), (Some(1), Some(1)));
+    assert_eq!(strs(&routes, "logged_status")[0].as_deref(), Some("Completed"));
+    let score = ["logged_driving_score", "logged_route_completion_pct", "logged_infraction_penalty"].map(|c| f64s(&routes, c)[0]);
+    assert_eq!(score, [Some(80.0), Some(100.0), Some(0.8)]);
+    assert_eq!(f64s(&routes, "ego_extent_x_m")[0], Some(2.45), "from the ego box");
+    let fr = read_parquet(&ds.join(convert::partition("frames", "pdm", route)));
+    assert_eq!(i64s(&fr, "frame"), (0..16).map(Some).collect::<Vec<_>>());
+    let (x, y, z, yaw) = (f64s(&fr, "x_m"), f64s(&fr, "y_m"), f64s(&fr, "z_m"), f64s(&fr, "yaw_deg"));
+    let (throttle, brake, expert_brake) = (f64s(&fr, "throttle"), f64s(&fr, "brake"), f64s(&fr, "expert_brake"));
+    let accel = f64s(&fr, "accel_lon_mps2");
+    for n in 0..16usize {
+        let [wx, wy] = xy(n as i64);
+        assert!((x[n].unwrap() - wx).abs() < 1e-9 && (y[n].unwrap() - wy).abs() < 1e-9 && z[n] == Some(0.3), "frame {n}");
+        assert!((yaw[n].unwrap() - YAW.to_degrees()).abs() < 1e-9);
+        assert_eq!((throttle[n], brake[n]), if n >= 12 { (Some(0.0), Some(1.0)) } else { (Some(0.6), Some(0.0)) }, "frame {n}");
+        assert_eq!(expert_brake[n], brake[n], "the expert drove: its controls are the actions");
+        assert!((accel[n].unwrap() - 4.0).abs() < 1e-9, "frame {n}: the speeds' central difference, {:?}", accel[n]);
+    }
+    assert_eq!(f64s(&fr, "expert_target_speed_mps")[3], Some(8.0));
+    assert_eq!((f64s(&fr, "target_point_x_m")[3], f64s(&fr, "target_point_next_y_m")[3]), (Some(30.0), Some(1.0)));
+    assert!(strs(&fr, "image_path")[3].as_deref().unwrap().ends_with("/rgb/0003.jpg"));
+    let extra: Value = serde_json::from_str(strs(&fr, "extra_json")[3].as_deref().unwrap()).unwrap();
+    assert!(extra["command"] == 4 && extra["junction"] == false && extra.get("throttle").is_none(), "{extra}");
+    let a = read_parquet(&ds.join(convert::partition("actors", "pdm", route)));
+    let (af, ax) = (i64s(&a, "frame"), f64s(&a, "x_m"));
+    assert_eq!(af.len(), 16);
+    for (f, ax) in af.iter().zip(&ax) {
+        assert!((ax.unwrap() - xy(f.unwrap())[0] - 10.0 * YAW.cos()).abs() < 1e-6, "the car 10 m ahead along the heading");
+    }
+    // --driver names the expert; the stats run on it.
+    let named = convert_with("ds-named", Some("pdm_lite_expert"));
+    assert_eq!(strs(&read_parquet(&named.join("routes.parquet")), "driver_id")[0].as_deref(), Some("pdm_lite_expert"));
+    let st = tmp.path().join("stats");
+    let report = pdd::stats::run(&pdd::stats::StatsParams { dataset: ds, out: st, ..Default::default() }, &hidden()).unwrap();
+    assert_eq!((report.drivers, report.routes, report.frames), (1, 1, 16));
+    assert!(!report.columns_without_values.contains(&"throttle".to_string()));
+}
+
+/// `--resample 5` on a 20 Hz release run gives the 5 Hz log of the same drive: every 4th step,
+/// renumbered step / 4, with the same timestamps, actors, signals and images.
+#[test]
+fn resampling_a_20_hz_log_to_5_hz_gives_the_5_hz_log_of_the_same_drive() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (fast, slow) = (tmp.path().join("20hz"), tmp.path().join("5hz"));
+    let run20 = fast.join("driver_01/data/Accident");
+    let run = release::Run {
+        steps: 80,
+        save_every: 4,
+        images: Some(Names::Saved),
+        statics: vec![[112.0, 50.0]],
+        weather_and_landmark: true,
+        ..release::Run::default()
+    };
+    run.write(&run20);
+    // The 5 Hz log: every 4th step of the 20 Hz one keyed step / 4; its box and image files
+    // (saved every 4th step, named step / 4) are the same files.
+    let run5 = slow.join("driver_01/data/Accident");
+    std::fs::create_dir_all(run5.join("metric")).unwrap();
+    let log: serde_json::Map<String, Value> = serde_json::from_slice(&std::fs::read(run20.join("metric/metric_info.json")).unwrap()).unwrap();
+    let every4: serde_json::Map<String, Value> = log
+        .into_iter()
+        .filter_map(|(k, v)| {
+            let s: i64 = k.parse().unwrap();
+            (s % 4 == 0).then(|| ((s / 4).to_string(), v))
+        })
+        .collect();
+    std::fs::write(run5.join("metric/metric_info.json"), serde_json::to_vec(&Value::Object(every4)).unwrap()).unwrap();
+    for sub in ["boxes", "images"] {
+        std::fs::create_dir_all(run5.join(sub)).unwrap();
+        for e in std::fs::read_dir(run20.join(sub)).unwrap() {
+            let p = e.unwrap().path();
+            std::fs::copy(&p, run5.join(sub).join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    let convert_at = |root: &Path, out: &str, resample: Option<f64>| {
+        let ds = tmp.path().join(out);
+        let config = convert::ConvertConfig { source: convert::SourceKind::PddRelease, resample, ..Default::default() };
+        let report = convert::run(&ConvertParams { raw: root.to_path_buf(), out: ds.clone(), config, ..ConvertParams::default() }, &hidden());
+        (ds, report)
+    };
+    let (a, _) = convert_at(&fast, "resampled", Some(5.0));
+    let (b, _) = convert_at(&slow, "logged-5hz", None);
+    for table in ["frames", "actors", "signals"] {
+        let (x, y) = (
+            read_parquet(&a.join(convert::partition(table, "driver_01", "Accident"))),
+            read_parquet(&b.join(convert::partition(table, "driver_01", "Accident"))),
+        );
+        assert!(x.num_rows() > 0 || table == "signals", "{table}");
+        assert_eq!(x, y, "{table}: the resampled 20 Hz log and the 5 Hz log differ");
+    }
+    let fr = read_parquet(&a.join(convert::partition("frames", "driver_01", "Accident")));
+    assert_eq!(i64s(&fr, "frame"), (1..=20).map(Some).collect::<Vec<_>>());
+    let (ra, rb) = (read_parquet(&a.join("routes.parquet")), read_parquet(&b.join("routes.parquet")));
+    assert_eq!((f64s(&ra, "fps"), f64s(&ra, "source_fps")), (vec![Some(5.0)], vec![Some(20.0)]));
+    assert_eq!((f64s(&rb, "fps"), f64s(&rb, "source_fps")), (vec![Some(5.0)], vec![None]));
+    assert_eq!((i64s(&ra, "box_stride"), i64s(&rb, "box_stride")), (vec![Some(4)], vec![Some(1)]), "strides of the source files");
+    // A rate that is no multiple: the route is rejected, naming both.
+    let (c, report) = convert_at(&fast, "thirds", Some(3.0));
+    let report = report.unwrap();
+    assert_eq!((report.counts.routes, report.counts.rejected_routes), (0, 1));
+    let d = std::fs::read_to_string(c.join("diagnostics.jsonl")).unwrap();
+    assert!(d.contains("--resample 3: the route is logged at 20 Hz, not a multiple of 3 Hz"), "{d}");
 }

@@ -454,3 +454,106 @@ mod criteria {
         assert!((e.driving_score - (1.0 - 0.3 * (100.0 - pct) / 100.0)).abs() < 1e-12);
     }
 }
+
+/// A release run's `static_car` box, converted into a static actor, is an obstacle the
+/// closed loop collides with: a scripted ego that drives on along the logged path hits it.
+#[test]
+fn a_static_box_of_a_release_run_is_an_obstacle_the_simulator_collides_with() {
+    use common::release;
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("release");
+    for (route, statics) in [("Accident", vec![[112.0, 50.0]]), ("ParkedObstacle", vec![])] {
+        release::Run { statics, ..release::Run::default() }.write(&root.join("driver_01/data").join(route));
+    }
+    let ds_dir = dir.path().join("ds");
+    let config = convert::ConvertConfig { source: convert::SourceKind::PddRelease, ..Default::default() };
+    convert::run(&ConvertParams { raw: root, out: ds_dir.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
+    let ds = Dataset::open(&ds_dir).unwrap();
+    let drive = |route: &str| {
+        let r = world::load(&ds, "driver_01", route).unwrap();
+        simulate(&r, &mut Scripted { speed: 5.0, steer: 0.0, stop_at: None }, &SimParams::default(), &VehicleParams::default())
+    };
+    // The box files hold every 5th 20 Hz step: between two, the route sees the last ones'
+    // actors, the moving car moved on at its speed, the static one where it stands.
+    let r = world::load(&ds, "driver_01", "Accident").unwrap();
+    assert!((r.dt_s - 0.05).abs() < 1e-9 && r.frames[4].frame == 5);
+    assert!(r.actors[..4].iter().all(Vec::is_empty) && r.actors[4..].iter().all(|a| a.len() == 2), "held between box files");
+    let car = |k: usize| r.actors[k].iter().find(|a| a.id == 42).unwrap().obb.center[0];
+    let cone = |k: usize| r.actors[k].iter().find(|a| a.id == 900).unwrap().obb.center[0];
+    assert!((car(6) - car(4) - 3.0 * 0.1).abs() < 1e-9 && cone(6) == cone(4), "{} {}", car(6), car(4));
+    assert!((car(9) - release::ego_x(10) - 10.0).abs() < 1e-9, "frame 10 is the next box file's own: {}", car(9));
+    let e = drive("Accident");
+    assert_eq!(e.end, End::Collision, "{:?}", e.infractions);
+    let hits: Vec<_> = e.infractions.iter().filter(|i| i.kind.is_collision()).map(|i| (i.kind, i.with_id)).collect();
+    assert_eq!(hits, vec![(InfractionKind::CollisionStatic, Some(900))], "{:?}", e.infractions);
+    // Bumper to bumper: the ego's centre about 112 - 2.0 - 2.45 m along +x when it hits.
+    let hit = e.trace.last().unwrap().x_m;
+    assert!(hit > 112.0 - 2.0 - 2.45 - 0.1 && hit < 112.0 - 2.0 - 2.45 + 1.5, "hit at x = {hit}");
+    // The same run without the static box completes.
+    let free = drive("ParkedObstacle");
+    assert!(free.infractions.iter().all(|i| i.kind != InfractionKind::CollisionStatic) && free.route_completion > 0.95, "{free:?}");
+}
+
+/// `pdd convert --derive-actions` on a metric log without controls (a synthetic driver's log
+/// with its controls dropped, as DMW's logger writes it): the derived throttle, brake and steer
+/// are the dropped controls again (synth drives pdd's vehicle model), and replaying them
+/// retraces the logged path.
+#[test]
+fn actions_derived_from_a_log_without_controls_are_its_controls_and_replay_its_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = make_raw(dir.path(), 1);
+    let runs = dir.path().join("runs");
+    let mut annos = Vec::new();
+    for route in ["R01", "R12"] {
+        let (steps, js) = common::metric_steps(&raw, "D01", route);
+        let run = runs.join("agent").join(format!("{route}_Accident"));
+        std::fs::create_dir_all(run.join("metric")).unwrap();
+        std::fs::write(run.join("metric/metric_info.json"), serde_json::to_vec(&serde_json::Value::Object(steps)).unwrap()).unwrap();
+        annos.push(js);
+    }
+    let convert_with = |derive_actions: bool, out: &str| {
+        let config = convert::ConvertConfig { source: convert::SourceKind::DmwMetric, derive_actions, ..Default::default() };
+        let ds = dir.path().join(out);
+        convert::run(&ConvertParams { raw: runs.clone(), out: ds.clone(), config, ..ConvertParams::default() }, &hidden()).unwrap();
+        ds
+    };
+    let plain = convert_with(false, "plain");
+    let routes = common::read_parquet(&plain.join("routes.parquet"));
+    assert_eq!(common::strs(&routes, "action_source"), vec![Some("none".into()); 2]);
+    let ds_dir = convert_with(true, "derived");
+    let routes = common::read_parquet(&ds_dir.join("routes.parquet"));
+    assert_eq!(common::strs(&routes, "action_source"), vec![Some("derived".into()); 2]);
+    let ds = Dataset::open(&ds_dir).unwrap();
+    for (route, js) in ["R01_Accident", "R12_Accident"].iter().zip(&annos) {
+        let fr = common::read_parquet(&ds_dir.join(convert::partition("frames", "agent", route)));
+        let derived = [common::f64s(&fr, "throttle"), common::f64s(&fr, "brake"), common::f64s(&fr, "steer")];
+        // The last frame has no next one to move to: it repeats the one before.
+        let mut worst = [0.0f64; 3];
+        for (k, anno) in js.iter().enumerate().take(js.len() - 1) {
+            // Where the car stops or starts within the frame, every brake beyond the one that
+            // stops it (or the throttle under the clamp at 0 m/s) moves it alike: not comparable.
+            if anno["speed"].as_f64().unwrap().min(js[k + 1]["speed"].as_f64().unwrap()) < 0.1 {
+                continue;
+            }
+            for (c, key) in ["throttle", "brake", "steer"].iter().enumerate() {
+                worst[c] = worst[c].max((derived[c][k].unwrap() - anno["control"][key].as_f64().unwrap()).abs());
+            }
+        }
+        // The log rounds speed, yaw and the controls to 4 decimals (measured: within 1.5e-4).
+        if std::env::var("PDD_PRINT_WORST").is_ok() {
+            eprintln!("{route}: worst |derived - logged| throttle, brake, steer {worst:?}");
+        }
+        assert!(worst.iter().all(|w| *w < 1e-3), "{route}: derived actions off the logged ones by {worst:?}");
+        let r = world::load(&ds, "agent", route).unwrap();
+        let e = simulate(&r, &mut ReplayDriver, &SimParams::default(), &VehicleParams::default());
+        // trace[k] is the state at frame k (trace[0] the start).
+        let n = e.trace.len().min(r.frames.len());
+        let drift = (0..n).map(|k| (e.trace[k].x_m - r.frames[k].pos[0]).hypot(e.trace[k].y_m - r.frames[k].pos[1])).fold(0.0, f64::max);
+        if std::env::var("PDD_PRINT_WORST").is_ok() {
+            eprintln!("{route}: replay drift {drift:.4} m over {n} frames");
+        }
+        // Measured: 0.1 mm (the schema README's documented tolerance is 1 cm on such logs).
+        assert!(drift < 0.01, "{route}: the replay of the derived actions drifted {drift:.3} m from the log");
+        assert_eq!(e.end, End::Completed, "{route}");
+    }
+}

@@ -125,6 +125,7 @@ type Scales = BTreeMap<(String, String), Option<([f64; 3], [bool; 3])>>;
 pub fn run(p: &AugmentParams, progress: &indicatif::ProgressBar) -> Result<AugmentReport, AugmentError> {
     crate::staging::refuse_existing(&p.out, p.force)?;
     let ds = Dataset::open(&p.dataset)?;
+    ds.require_actions("pdd augment")?;
     let splits = p.splits.as_deref().map(Splits::read_given).transpose()?;
     let averages = route_averages(&p.stats)?;
     let mut z = embeddings::read(&p.embeddings)?;

@@ -65,6 +65,9 @@ pub fn stats_cmd(a: StatsArgs) -> Result<i32> {
             params.out.display(),
             started.elapsed().as_secs_f64()
         );
+        if !report.columns_without_values.is_empty() {
+            println!("left out, having no value in this dataset: {}", report.columns_without_values.join(", "));
+        }
     }
     Ok(0)
 }

@@ -34,6 +34,21 @@ pub fn inspect_cmd(a: InspectArgs) -> Result<i32> {
         r.fps.iter().map(|(k, n)| format!("{k} fps ({n} routes)")).collect::<Vec<_>>().join(", ")
     };
     println!("  logging rate: {fps}");
+    if !r.inferred_fps.is_empty() {
+        println!(
+            "  rate the logs move at (no route.json): {}",
+            r.inferred_fps.iter().map(|(k, n)| format!("{k} Hz ({n} routes)")).collect::<Vec<_>>().join(", ")
+        );
+    }
+    for (kind, m) in [("box", &r.box_stride), ("image", &r.image_stride)] {
+        if !m.is_empty() {
+            let strides = m.iter().map(|(k, n)| if k == "none" { format!("none fits ({n} routes)") } else { format!("k = {k} ({n} routes)") });
+            println!("  {kind} stride (file n holds step n x k): {}", strides.collect::<Vec<_>>().join(", "));
+        }
+    }
+    for u in &r.unfit {
+        println!("  no stride fits {u}");
+    }
     if let Some([w, h]) = r.image_size {
         let every = r.steps_per_image.map(|k| format!(", one image per {k:.1} steps")).unwrap_or_default();
         println!("  images: {w}x{h}{every}");
@@ -52,6 +67,11 @@ pub fn inspect_cmd(a: InspectArgs) -> Result<i32> {
             join(&r.profiles.keys)
         ),
         None => println!("  profiles: none found (looked in profiles/, personal_info/, user_profile_data/personal_info/)"),
+    }
+    if r.files.get("metric step").is_some_and(|f| f.sampled > 0 && !f.fields.contains_key("control")) {
+        println!(
+            "  the metric logs have no control key: human actions will be null (add --derive-actions for actions derived from the logged motion)"
+        );
     }
     println!("convert with: {}", r.convert_command);
     Ok(0)

@@ -192,6 +192,22 @@ pub struct RouteRow {
     pub camera_height: Option<i64>,
     pub camera_fov_deg: Option<f64>,
     pub source_path: String,
+    /// Where the actions come from: `logged`, `derived` (`--derive-actions`), `none` or `partial`.
+    pub action_source: String,
+    /// Where `fps` came from: `stated` (route.json), `inferred` (the log's motion) or `assumed`.
+    pub fps_source: String,
+    /// The logged rate where `--resample` changed it.
+    pub source_fps: Option<f64>,
+    /// Box and image file n hold step n x these (release runs that have such files).
+    pub box_stride: Option<i64>,
+    pub image_stride: Option<i64>,
+    /// The ego's bounding-box half extents, where the log or its ego boxes give them.
+    pub ego_extent_m: Option<[f64; 3]>,
+    /// The leaderboard's record of the route, where the recording carries one (`pdm-lite`).
+    pub logged_status: Option<String>,
+    pub logged_driving_score: Option<f64>,
+    pub logged_route_completion_pct: Option<f64>,
+    pub logged_infraction_penalty: Option<f64>,
 }
 
 pub fn routes_batch(rows: &[RouteRow]) -> Result<RecordBatch, arrow::error::ArrowError> {
@@ -210,6 +226,18 @@ pub fn routes_batch(rows: &[RouteRow]) -> Result<RecordBatch, arrow::error::Arro
         OptI64("camera_height", |r| r.camera_height),
         OptF64("camera_fov_deg", |r| r.camera_fov_deg),
         Str("source_path", |r| &r.source_path),
+        Str("action_source", |r| &r.action_source),
+        Str("fps_source", |r| &r.fps_source),
+        OptF64("source_fps", |r| r.source_fps),
+        OptI64("box_stride", |r| r.box_stride),
+        OptI64("image_stride", |r| r.image_stride),
+        OptF64("ego_extent_x_m", |r| r.ego_extent_m.map(|e| e[0])),
+        OptF64("ego_extent_y_m", |r| r.ego_extent_m.map(|e| e[1])),
+        OptF64("ego_extent_z_m", |r| r.ego_extent_m.map(|e| e[2])),
+        OptStr("logged_status", |r| r.logged_status.as_deref()),
+        OptF64("logged_driving_score", |r| r.logged_driving_score),
+        OptF64("logged_route_completion_pct", |r| r.logged_route_completion_pct),
+        OptF64("logged_infraction_penalty", |r| r.logged_infraction_penalty),
     ];
     build(&cols, rows)
 }

@@ -1,10 +1,12 @@
 //! `pdd inspect`: describes a folder of recordings without converting it — the layout it
-//! matches (the sources `pdd convert` reads: pdd-raw, pdd-release, dmw-metric roll-outs) or
+//! matches (the sources `pdd convert` reads: pdd-raw, pdd-release, pdm-lite training data,
+//! dmw-metric roll-outs) or
 //! why none, its drivers, scenarios and routes, the steps per route, the logging rate where
 //! the files state it, the files of each kind with the top-level fields they hold (how many
-//! of the sampled files hold each), the image size, the profiles, and the `pdd convert`
-//! command to run. Reads a route's metric log, or the first and last of its step files,
-//! so it stays fast on a full download.
+//! of the sampled files hold each), the image size, the box and image strides and the
+//! frame rates convert would infer, the profiles, and the `pdd convert` command to run.
+//! Reads a route's metric log, and the first and last of its step files (of a release run's
+//! box files, [`STRIDE_SAMPLES`] spread over it), so it stays fast on a full download.
 
 use super::params::SourceKind;
 use super::read::{name, sorted_entries, RouteSource};
@@ -14,6 +16,9 @@ use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// Box files decoded per run for their ego speed when inferring the stride.
+pub const STRIDE_SAMPLES: usize = 16;
 
 /// What `pdd inspect` found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -32,6 +37,16 @@ pub struct InspectReport {
     /// Logging rates stated by the files (`route.json` `fps`), with the routes stating each;
     /// empty where no file states one (DMW's metric logger writes every 20 Hz CARLA tick).
     pub fps: BTreeMap<String, usize>,
+    /// Rates the metric logs without a `route.json` move at ([`super::rate`], as convert
+    /// infers them), with the routes at each; `unknown` where the log does not tell.
+    pub inferred_fps: BTreeMap<String, usize>,
+    /// Box and image file n hold step n x k ([`super::stride`], as convert infers it): k with
+    /// its routes, `none` for routes whose files fit no stride.
+    pub box_stride: BTreeMap<String, usize>,
+    pub image_stride: BTreeMap<String, usize>,
+    /// Routes whose box or image files fit no stride, with the reason (convert rejects such a
+    /// route, or leaves its images unattached).
+    pub unfit: Vec<String>,
     /// Per file kind (`anno`, `rgb`, `metric`, `boxes`, `images`, `route.json`): files and
     /// the top-level fields of the sampled files.
     pub files: BTreeMap<String, FileKind>,
@@ -99,6 +114,10 @@ pub fn run(dir: &Path) -> Result<InspectReport, ConvertError> {
         unknown_scenarios,
         steps: StepCounts { min: steps[0], median: steps[steps.len() / 2], max: steps[steps.len() - 1], total: steps.iter().sum() },
         fps: r.fps,
+        inferred_fps: r.inferred_fps,
+        box_stride: r.box_stride,
+        image_stride: r.image_stride,
+        unfit: r.unfit,
         files: r.files,
         image_size: r.image_size,
         steps_per_image: ratios.get(ratios.len() / 2).copied(),
@@ -112,7 +131,11 @@ pub fn run(dir: &Path) -> Result<InspectReport, ConvertError> {
 /// an error naming what it is instead, or what each layout looks for.
 pub fn detect(dir: &Path) -> Result<(SourceKind, Vec<RouteSource>), ConvertError> {
     if !dir.is_dir() || crate::files::folder_kind(dir).is_some_and(|k| k != crate::files::RAW_ROOT_KIND) {
-        return Err(super::wrong_kind(dir, "recordings", "a folder of recordings (a raw PDD root, the PDD release or CARLA roll-outs)"));
+        return Err(super::wrong_kind(
+            dir,
+            "recordings",
+            "a folder of recordings (a raw PDD root, the PDD release, PDM-Lite training data or CARLA roll-outs)",
+        ));
     }
     let io = |e| ConvertError::io(dir)(e);
     let (layout, routes) = if dir.join("routes").is_dir() {
@@ -120,12 +143,16 @@ pub fn detect(dir: &Path) -> Result<(SourceKind, Vec<RouteSource>), ConvertError
     } else {
         match release::discover(dir).map_err(io)? {
             r if !r.is_empty() => (SourceKind::PddRelease, r),
-            _ => (SourceKind::DmwMetric, metric::discover(dir).map_err(io)?),
+            _ => match super::pdm_lite::discover(dir, None).map_err(io)? {
+                r if !r.is_empty() => (SourceKind::PdmLite, r),
+                _ => (SourceKind::DmwMetric, metric::discover(dir).map_err(io)?),
+            },
         }
     };
     if routes.is_empty() {
-        let layouts =
-            [SourceKind::PddRaw, SourceKind::PddRelease, SourceKind::DmwMetric].map(|k| format!("{}: {}", k.as_str(), k.layout())).join("; ");
+        let layouts = [SourceKind::PddRaw, SourceKind::PddRelease, SourceKind::PdmLite, SourceKind::DmwMetric]
+            .map(|k| format!("{}: {}", k.as_str(), k.layout()))
+            .join("; ");
         return Err(ConvertError::Unrecognized { path: dir.to_path_buf(), layouts });
     }
     Ok((layout, routes))
@@ -138,6 +165,10 @@ struct Survey {
     steps: Vec<usize>,
     steps_per_image: Vec<f64>,
     fps: BTreeMap<String, usize>,
+    inferred_fps: BTreeMap<String, usize>,
+    box_stride: BTreeMap<String, usize>,
+    image_stride: BTreeMap<String, usize>,
+    unfit: Vec<String>,
     files: BTreeMap<String, FileKind>,
     image_size: Option<[u32; 2]>,
 }
@@ -161,15 +192,35 @@ impl Survey {
                 self.count("rgb", rgb);
                 (anno, rgb, dir.join("rgb"))
             }
+            SourceKind::PdmLite => {
+                *self.scenarios.entry(name(&dir)).or_default() += 1;
+                let steps = self.step_files("measurements", &dir.join(super::pdm_lite::MEASUREMENTS));
+                self.step_files("boxes", &dir.join("boxes"));
+                let results = ["results.json.gz", "results.json"].iter().map(|f| dir.join(f)).find(|p| p.is_file());
+                self.count("results.json.gz", usize::from(results.is_some()));
+                self.sample("results.json.gz", results.and_then(|p| read_json(&p)).as_ref());
+                let rgb = files(&dir.join("rgb")).len();
+                self.count("rgb", rgb);
+                (steps, rgb, dir.join("rgb"))
+            }
             SourceKind::PddRelease | SourceKind::DmwMetric | SourceKind::Auto => {
                 *self.scenarios.entry(name(&dir)).or_default() += 1;
                 let log = read_json(&dir.join(METRIC_FILE));
-                let steps: Vec<&Value> = log.as_ref().and_then(Value::as_object).map(|o| o.values().collect()).unwrap_or_default();
+                let steps: BTreeMap<i64, Value> = log
+                    .and_then(|v| if let Value::Object(o) = v { Some(o) } else { None })
+                    .map(|o| o.into_iter().filter_map(|(k, v)| Some((k.trim().parse().ok()?, v))).collect())
+                    .unwrap_or_default();
                 self.count("metric", 1);
-                for s in [steps.first(), steps.last()].into_iter().flatten() {
+                for s in [steps.values().next(), steps.values().next_back()].into_iter().flatten() {
                     self.sample("metric step", Some(s));
                 }
+                if !dir.join("route.json").is_file() {
+                    let rate = super::rate::infer(&steps).map_or("unknown".to_string(), |r| r.fps.to_string());
+                    *self.inferred_fps.entry(rate).or_default() += 1;
+                }
+                let speed: BTreeMap<i64, f64> = steps.iter().filter_map(|(n, v)| Some((*n, v.get("speed")?.as_f64()?))).collect();
                 self.step_files("boxes", &dir.join("boxes"));
+                self.strides(src, &dir, &speed);
                 let images = files(&dir.join("images")).len();
                 self.count("images", images);
                 (steps.len(), images, dir.join("images"))
@@ -182,6 +233,36 @@ impl Survey {
         if self.image_size.is_none() {
             if let Some(first) = files(&image_dir).first() {
                 self.image_size = image::image_dimensions(first).ok().map(|(w, h)| [w, h]);
+            }
+        }
+    }
+
+    /// The strides of a release run's box and image files, as convert infers them; box files
+    /// are decoded for their ego speed at [`STRIDE_SAMPLES`] places spread over the run.
+    fn strides(&mut self, src: &RouteSource, dir: &Path, speed: &BTreeMap<i64, f64>) {
+        for kind in ["boxes", "images"] {
+            let numbered: Vec<(i64, PathBuf)> = files(&dir.join(kind)).into_iter().filter_map(|p| Some((release::step_of(&name(&p))?, p))).collect();
+            if numbered.is_empty() {
+                continue;
+            }
+            let every = numbered.len().div_ceil(STRIDE_SAMPLES);
+            let evidence: Vec<(i64, Option<f64>)> = numbered
+                .iter()
+                .enumerate()
+                .map(|(i, (n, p))| {
+                    let boxes = (kind == "boxes" && i % every == 0).then(|| release::read_json(p).ok()).flatten();
+                    let list = boxes.map(|b| if let Value::Array(l) = b { l } else { b["boxes"].as_array().cloned().unwrap_or_default() });
+                    (*n, list.and_then(|l| super::stride::ego_speed(&l)))
+                })
+                .collect();
+            let noun = if kind == "boxes" { "box" } else { "image" };
+            let tally = if kind == "boxes" { &mut self.box_stride } else { &mut self.image_stride };
+            match super::stride::infer(noun, &evidence, numbered.len(), speed) {
+                Ok(s) => *tally.entry(s.k.to_string()).or_default() += 1,
+                Err(why) => {
+                    *tally.entry("none".into()).or_default() += 1;
+                    self.unfit.push(format!("{}/{kind}: {why}", src.rel_dir));
+                }
             }
         }
     }

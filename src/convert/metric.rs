@@ -10,7 +10,7 @@
 //! relative to the root (`.` for the root itself).
 
 use super::diagnostics::{Action, Diagnostic};
-use super::read::{name, sorted_entries, RouteData, RouteSource};
+use super::read::{name, FpsSource, RouteData, RouteSource};
 use crate::raw::metric::{MetricStep, METRIC_FILE};
 use crate::raw::route_file::{self, RouteEntry};
 use crate::raw::{Camera, RouteMeta, RAW_FORMAT};
@@ -43,7 +43,7 @@ impl RunHints {
     }
 
     /// The scenario of run `src` (its name and folder path), and how it was found.
-    fn scenario_of(&self, src: &RouteSource) -> Option<(String, String, String)> {
+    pub(crate) fn scenario_of(&self, src: &RouteSource) -> Option<(String, String, String)> {
         if let Some(s) = &self.scenario {
             return Some((s.clone(), String::new(), "--scenario".into()));
         }
@@ -83,21 +83,14 @@ pub(crate) fn safe_id(s: &str) -> String {
 
 /// Finds run folders, sorted by path.
 pub fn discover(root: &Path) -> std::io::Result<Vec<RouteSource>> {
-    let mut out = Vec::new();
-    let mut stack = vec![(root.to_path_buf(), 0usize)];
-    while let Some((dir, depth)) = stack.pop() {
-        if dir.join(METRIC_FILE).is_file() {
-            let rel = dir.strip_prefix(root).map(|p| p.to_string_lossy().replace('\\', "/")).unwrap_or_default();
+    let runs = super::read::find_runs(root, 3, |d| d.join(METRIC_FILE).is_file())?;
+    let mut out: Vec<RouteSource> = runs
+        .into_iter()
+        .map(|(dir, rel_dir)| {
             let parent = dir.parent().filter(|p| *p != root).map(name);
-            out.push(RouteSource { driver_id: safe_id(&parent.unwrap_or_else(|| "agent".into())), route_id: safe_id(&name(&dir)), rel_dir: rel });
-            continue;
-        }
-        if depth < 3 {
-            for e in sorted_entries(&dir)?.into_iter().filter(|p| p.is_dir()) {
-                stack.push((e, depth + 1));
-            }
-        }
-    }
+            RouteSource { driver_id: safe_id(&parent.unwrap_or_else(|| "agent".into())), route_id: safe_id(&name(&dir)), rel_dir }
+        })
+        .collect();
     out.sort();
     Ok(out)
 }
@@ -110,17 +103,7 @@ pub fn read_run(root: &Path, src: &RouteSource, hints: &RunHints) -> RouteData {
     let Some(mut meta) = run_meta(&dir, src, hints, &mut data) else { return data };
     let Some(steps) = read_steps(&dir, &rel_file, &mut data.diagnostics) else { return data };
     if !dir.join("route.json").is_file() {
-        let reason = match super::rate::infer(&steps) {
-            Ok(r) => {
-                meta.fps = r.fps;
-                format!(
-                    "no route.json: frame rate {} Hz, from the log (median |Δlocation| / speed {:.4} s over {} step pairs)",
-                    r.fps, r.median_dt_s, r.pairs
-                )
-            }
-            Err(why) => format!("no route.json: frame rate assumed {DEFAULT_FPS} Hz ({why})"),
-        };
-        data.diagnostics.push(Diagnostic::new(run_path(&src.rel_dir), None, Some("fps"), reason, Action::Kept));
+        meta.fps = rate_from_log(&steps, src, &mut data);
     }
     let mut missing: BTreeMap<&'static str, usize> = BTreeMap::new();
     for (n, v) in steps {
@@ -143,6 +126,9 @@ pub fn read_run(root: &Path, src: &RouteSource, hints: &RunHints) -> RouteData {
                 *missing.entry(key).or_insert(0) += 1;
             }
         }
+        if data.inferred.ego_extent_m.is_none() {
+            data.inferred.ego_extent_m = step.extra.get("bounding_box_extent").and_then(extent_of);
+        }
         push_step(&mut data, n, &step, meta.fps);
     }
     for (key, count) in missing {
@@ -154,6 +140,26 @@ pub fn read_run(root: &Path, src: &RouteSource, hints: &RunHints) -> RouteData {
     }
     data.meta = Some(meta);
     data
+}
+
+/// The frame rate of a log that states none, from its motion ([`super::rate`]), or
+/// [`DEFAULT_FPS`] where the motion does not tell; noted in a `kept` diagnostic on `fps`.
+/// `steps` hold `location` and `speed` by step.
+pub(crate) fn rate_from_log(steps: &BTreeMap<i64, Value>, src: &RouteSource, data: &mut RouteData) -> f64 {
+    let (fps, reason) = match super::rate::infer(steps) {
+        Ok(r) => {
+            data.inferred.fps_source = FpsSource::Inferred;
+            let why =
+                format!("frame rate {} Hz, from the log (median |Δlocation| / speed {:.4} s over {} step pairs)", r.fps, r.median_dt_s, r.pairs);
+            (r.fps, why)
+        }
+        Err(why) => {
+            data.inferred.fps_source = FpsSource::Assumed;
+            (DEFAULT_FPS, format!("frame rate assumed {DEFAULT_FPS} Hz ({why})"))
+        }
+    };
+    data.diagnostics.push(Diagnostic::new(run_path(&src.rel_dir), None, Some("fps"), format!("no route.json: {reason}"), Action::Kept));
+    fps
 }
 
 /// The run's `route.json`, or without one what the hints and the run's name tell (its
@@ -170,37 +176,39 @@ fn run_meta(dir: &Path, src: &RouteSource, hints: &RunHints, data: &mut RouteDat
             data.diagnostics.push(Diagnostic::new(in_run(&src.rel_dir, "route.json"), None, None, e.to_string(), Action::RouteRejected));
             None
         }
-        None => {
-            let run = run_path(&src.rel_dir);
-            let (scenario, town) = match hints.scenario_of(src) {
-                Some((scenario, town, how)) => {
-                    let reason = format!("no route.json: scenario {scenario} from {how}");
-                    data.diagnostics.push(Diagnostic::new(&run, None, Some("scenario"), reason, Action::Kept));
-                    (scenario, town)
-                }
-                None => {
-                    let reason = format!(
-                        "no route.json and no scenario found (the run name names none): kept with a null scenario; \
-                         pass --scenario NAME or --routes FILE.xml so that align-score can score it"
-                    );
-                    data.diagnostics.push(Diagnostic::new(&run, None, Some("scenario"), reason, Action::ValueSetToNull));
-                    (String::new(), String::new())
-                }
-            };
-            let scenario_type = ROUTES.iter().find(|r| r.scenario == scenario).map_or(String::new(), |r| r.scenario_type.as_str().into());
-            Some(RouteMeta {
-                format: RAW_FORMAT.into(),
-                driver_id: data.driver_id.clone(),
-                route_id: data.route_id.clone(),
-                scenario,
-                scenario_type,
-                town,
-                weather: String::new(),
-                fps: DEFAULT_FPS,
-                camera: Camera { width: 0, height: 0, fov_deg: 0.0 },
-                extra: Map::new(),
-            })
+        None => Some(meta_without_route_json(src, hints, data)),
+    }
+}
+
+/// What the hints and the run's name tell of a run without route.json: its scenario (null
+/// with a warning when none does) and the frame rate assumed ([`DEFAULT_FPS`]).
+pub(crate) fn meta_without_route_json(src: &RouteSource, hints: &RunHints, data: &mut RouteData) -> RouteMeta {
+    let run = run_path(&src.rel_dir);
+    let (scenario, town) = match hints.scenario_of(src) {
+        Some((scenario, town, how)) => {
+            let reason = format!("no route.json: scenario {scenario} from {how}");
+            data.diagnostics.push(Diagnostic::new(&run, None, Some("scenario"), reason, Action::Kept));
+            (scenario, town)
         }
+        None => {
+            let reason = "no route.json and no scenario found (the run name names none): kept with a null scenario; \
+                 pass --scenario NAME or --routes FILE.xml so that align-score can score it";
+            data.diagnostics.push(Diagnostic::new(&run, None, Some("scenario"), reason, Action::ValueSetToNull));
+            (String::new(), String::new())
+        }
+    };
+    let scenario_type = ROUTES.iter().find(|r| r.scenario == scenario).map_or(String::new(), |r| r.scenario_type.as_str().into());
+    RouteMeta {
+        format: RAW_FORMAT.into(),
+        driver_id: data.driver_id.clone(),
+        route_id: data.route_id.clone(),
+        scenario,
+        scenario_type,
+        town,
+        weather: String::new(),
+        fps: DEFAULT_FPS,
+        camera: Camera { width: 0, height: 0, fov_deg: 0.0 },
+        extra: Map::new(),
     }
 }
 
@@ -227,6 +235,12 @@ fn read_steps(dir: &Path, rel_file: &str, diags: &mut Vec<Diagnostic>) -> Option
         }
     }
     Some(steps)
+}
+
+/// Half extents `[x, y, z]` (m) written as a list or as CARLA's `{x, y, z}`; None unless all three are finite.
+pub(crate) fn extent_of(v: &Value) -> Option<[f64; 3]> {
+    let get = |i: usize, k: &str| v.get(i).or_else(|| v.get(k)).and_then(Value::as_f64).filter(|x| x.is_finite());
+    Some([get(0, "x")?, get(1, "y")?, get(2, "z")?])
 }
 
 /// Step `n` as a frame record with its actors and signals.

@@ -10,8 +10,8 @@
 //! Sources: `pdd-raw` ([`read`]), `dmw-metric` roll-outs ([`metric`]) and the public
 //! release's layout ([`release`]).
 
-pub mod box_stride;
 pub mod columns;
+pub mod derive_actions;
 pub mod diagnostics;
 pub mod drivers;
 pub mod error;
@@ -20,12 +20,15 @@ pub mod inspect;
 pub mod merge;
 pub mod metric;
 pub mod params;
+pub mod pdm_lite;
 pub mod progress;
 pub mod rate;
 pub mod read;
 pub mod release;
+pub mod resample;
 pub mod source_file;
 pub mod source_root;
+pub mod stride;
 pub mod validate;
 pub mod write;
 
@@ -137,6 +140,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
         SourceKind::PddRaw => read::discover(root, &mut diags).map_err(ConvertError::io(root.join("routes")))?,
         SourceKind::DmwMetric => metric::discover(root).map_err(ConvertError::io(root))?,
         SourceKind::PddRelease => release::discover(root).map_err(ConvertError::io(root))?,
+        SourceKind::PdmLite => pdm_lite::discover(root, c.driver.as_deref()).map_err(ConvertError::io(root))?,
         SourceKind::Auto => unreachable!("run resolves --source auto first"),
     };
     if all_routes.is_empty() && diags.is_empty() {
@@ -267,8 +271,17 @@ fn convert_route(
 ) -> Result<progress::RouteDone, ConvertError> {
     let (c, root) = (&params.config, &params.raw);
     let (d, r) = (&src.driver_id, &src.route_id);
-    let settings =
-        format!("images={} thumb={}x{} scenario={:?} routes={:?}", c.images.as_str(), c.thumb_width, c.thumb_height, c.scenario, c.routes_file);
+    let settings = format!(
+        "images={} thumb={}x{} scenario={:?} routes={:?} derive_actions={} resample={:?} driver={:?}",
+        c.images.as_str(),
+        c.thumb_width,
+        c.thumb_height,
+        c.scenario,
+        c.routes_file,
+        c.derive_actions,
+        c.resample,
+        c.driver
+    );
     let route_dir = root.join(&src.rel_dir);
     if let Some(done) = progress::load(tmp, d, r, || progress::fingerprint(&route_dir, &settings)) {
         return Ok(done);
@@ -277,12 +290,24 @@ fn convert_route(
         return Err(ConvertError::Interrupted(done_routes.load(std::sync::atomic::Ordering::SeqCst)));
     }
     let opts = read::ImageOptions { mode: c.images, thumb_width: c.thumb_width, thumb_height: c.thumb_height };
-    let data = match c.source {
+    let mut data = match c.source {
         SourceKind::PddRaw => read::read_route(root, d, r, opts),
         SourceKind::DmwMetric => metric::read_run(root, src, hints),
         SourceKind::PddRelease => release::read(root, src, hints),
+        SourceKind::PdmLite => pdm_lite::read(root, src, hints),
         SourceKind::Auto => unreachable!("run resolves --source auto first"),
     };
+    if let Some(hz) = c.resample {
+        data.inferred.source_fps = resample::apply(&mut data, hz);
+    }
+    if let (true, Some(fps)) = (c.derive_actions, data.meta.as_ref().map(|m| m.fps)) {
+        let filled = derive_actions::fill(&mut data.frames, fps, &crate::kinematics::VehicleParams::default());
+        if filled > 0 {
+            data.inferred.actions_derived = true;
+            let reason = format!("--derive-actions: throttle, brake and steer of {filled} frames derived from the logged speed and yaw");
+            data.diagnostics.push(Diagnostic::new(&src.rel_dir, None, Some("throttle"), reason, Action::Kept));
+        }
+    }
     // A fresh route's fingerprint comes from the stamps its reader took.
     let fingerprint = match &data.source_files {
         Some(seen) => progress::fingerprint_of(&route_dir, &settings, seen),
@@ -387,6 +412,18 @@ pub(crate) fn finish_dataset(
     Ok(manifest)
 }
 
+/// Where a route's actions come from: `logged` (every frame has throttle, brake and steer),
+/// `derived` (`--derive-actions` filled some), `none` (no frame has them) or `partial`.
+fn action_source(frames: &[crate::record::FrameRecord], derived: bool) -> &'static str {
+    let complete = frames.iter().filter(|r| r.throttle.is_some() && r.brake.is_some() && r.steer.is_some()).count();
+    match (derived, complete) {
+        (true, _) => "derived",
+        (false, n) if n == frames.len() => "logged",
+        (false, 0) => "none",
+        _ => "partial",
+    }
+}
+
 /// Writes the three partition files of one route; returns its routes row (None when rejected).
 fn write_route(
     tmp: &std::path::Path,
@@ -424,6 +461,16 @@ fn write_route(
         camera_height: Some(i64::from(meta.camera.height)).filter(|h| *h > 0),
         camera_fov_deg: Some(meta.camera.fov_deg).filter(|f| *f > 0.0),
         source_path: data.rel_dir.clone(),
+        action_source: action_source(&data.frames, data.inferred.actions_derived).into(),
+        fps_source: data.inferred.fps_source.as_str().into(),
+        source_fps: data.inferred.source_fps,
+        box_stride: data.inferred.box_stride,
+        image_stride: data.inferred.image_stride,
+        ego_extent_m: data.inferred.ego_extent_m,
+        logged_status: data.logged_score.as_ref().and_then(|s| s.status.clone()),
+        logged_driving_score: data.logged_score.as_ref().and_then(|s| s.driving_score),
+        logged_route_completion_pct: data.logged_score.as_ref().and_then(|s| s.route_completion_pct),
+        logged_infraction_penalty: data.logged_score.as_ref().and_then(|s| s.infraction_penalty),
     };
     let n = [data.frames.len() as u64, data.actors.len() as u64, data.signals.len() as u64];
     Ok((Some(row), files, data.diagnostics, n))

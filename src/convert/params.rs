@@ -40,6 +40,9 @@ pub enum SourceKind {
     DmwMetric,
     /// The public release's layout: `driver_XX/data/<Scenario>/{metric,boxes,images}`.
     PddRelease,
+    /// PDM-Lite / carla_garage expert training data: route folders with
+    /// `measurements/`, `boxes/`, `rgb/` and `results.json.gz`.
+    PdmLite,
     /// Whichever of the above the folder holds, as `pdd inspect` detects it.
     Auto,
 }
@@ -51,7 +54,8 @@ impl SourceKind {
             SourceKind::PddRaw => "routes/<driver>/<route>/ with route.json, rgb/ and anno/",
             SourceKind::DmwMetric => "roll-out folders with metric/metric_info.json",
             SourceKind::PddRelease => "driver_XX/data/<Scenario>/ with metric/, boxes/ and images/",
-            SourceKind::Auto => "any of the layouts of pdd-raw, pdd-release and dmw-metric",
+            SourceKind::PdmLite => "route folders with measurements/*.json.gz (and boxes/, rgb/, results.json.gz)",
+            SourceKind::Auto => "any of the layouts of pdd-raw, pdd-release, pdm-lite and dmw-metric",
         }
     }
 
@@ -60,6 +64,7 @@ impl SourceKind {
             SourceKind::PddRaw => "pdd-raw",
             SourceKind::DmwMetric => "dmw-metric",
             SourceKind::PddRelease => "pdd-release",
+            SourceKind::PdmLite => "pdm-lite",
             SourceKind::Auto => "auto",
         }
     }
@@ -99,6 +104,23 @@ pub struct ConvertConfig {
     #[arg(long = "routes", value_name = "FILE.xml")]
     #[schemars(example = "bench2drive220.xml")]
     pub routes_file: Option<PathBuf>,
+    /// Frames without human controls (DMW's metric log has none) get the throttle, brake and
+    /// steer that take pdd's default vehicle model from the frame's logged speed and yaw to the
+    /// next frame's (what the simulator needs to replay the log, not the human's pedals);
+    /// recorded as `action_source` = `derived` in routes.parquet. Off: such actions stay null
+    /// and the stages that need actions say so.
+    #[arg(long)]
+    pub derive_actions: bool,
+    /// Resample every route to this rate (Hz; e.g. 5, the PDD's, for DMW's 20 Hz metric logs):
+    /// a route logged at k times it keeps every step whose number is a multiple of k, renumbered
+    /// step / k; nothing is aggregated (schema/README.md). Unset: the logged rate.
+    #[arg(long, value_name = "HZ")]
+    #[schemars(example = 5.0)]
+    pub resample: Option<f64>,
+    /// `pdm-lite`: the driver id of the expert's routes (unset: the raw folder's name).
+    #[arg(long)]
+    #[schemars(example = &"pdm_lite")]
+    pub driver: Option<String>,
 }
 
 impl Default for ConvertConfig {
@@ -111,6 +133,9 @@ impl Default for ConvertConfig {
             profiles: None,
             scenario: None,
             routes_file: None,
+            derive_actions: false,
+            resample: None,
+            driver: None,
         }
     }
 }
@@ -119,7 +144,10 @@ impl ConvertConfig {
     pub fn check(&self) -> Result<(), ParamError> {
         let ok = |v: u32| (8..=1024).contains(&v);
         ensure(ok(self.thumb_width), "thumb_width", || format!("must be between 8 and 1024 pixels, got {:?}", self.thumb_width))?;
-        ensure(ok(self.thumb_height), "thumb_height", || format!("must be between 8 and 1024 pixels, got {:?}", self.thumb_height))
+        ensure(ok(self.thumb_height), "thumb_height", || format!("must be between 8 and 1024 pixels, got {:?}", self.thumb_height))?;
+        ensure(self.resample.is_none_or(|hz| hz.is_finite() && hz > 0.0), "resample", || {
+            format!("must be a positive rate in Hz, got {:?}", self.resample)
+        })
     }
 }
 

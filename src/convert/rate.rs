@@ -1,13 +1,14 @@
 //! The frame rate of a metric log that states none (a run without `route.json`): from the
 //! log's own consistency, |Δlocation| ≈ speed x Δt between consecutive steps. The median Δt
 //! over step pairs driven at [`MIN_SPEED_MPS`] or more gives a rate, taken when it lies within
-//! [`TOLERANCE`] of one of [`RATES_HZ`] (CARLA's 20 Hz ticks, which DMW's logger dumps, PDD's
-//! 5 Hz, and 10 Hz).
+//! [`TOLERANCE`] of one of [`RATES_HZ`] (the nearest where two are: CARLA's 20 Hz ticks, which
+//! DMW's logger dumps, PDD's 5 Hz, 10 Hz, and the 4 Hz and 2 Hz of PDM-Lite's and carla_garage's
+//! training data, saved every 5th or 10th tick).
 
 use serde_json::Value;
 use std::collections::BTreeMap;
 
-pub const RATES_HZ: [f64; 3] = [5.0, 10.0, 20.0];
+pub const RATES_HZ: [f64; 5] = [2.0, 4.0, 5.0, 10.0, 20.0];
 /// Step pairs slower than this on average say little about Δt.
 pub const MIN_SPEED_MPS: f64 = 1.0;
 /// Relative distance of the measured rate to a known one.
@@ -47,7 +48,8 @@ pub fn infer(steps: &BTreeMap<i64, Value>) -> Result<Inferred, String> {
     dts.sort_by(f64::total_cmp);
     let dt = crate::quantile::quantile_sorted(&dts, 0.5);
     let measured = 1.0 / dt;
-    match RATES_HZ.iter().find(|r| (measured / **r - 1.0).abs() <= TOLERANCE) {
+    let off = |r: f64| (measured / r - 1.0).abs();
+    match RATES_HZ.iter().filter(|r| off(**r) <= TOLERANCE).min_by(|a, b| off(**a).total_cmp(&off(**b))) {
         Some(r) => Ok(Inferred { fps: *r, median_dt_s: dt, pairs: dts.len() }),
         None => Err(format!("|Δlocation| / speed gives {measured:.2} Hz (median over {} step pairs), not one of {RATES_HZ:?}", dts.len())),
     }
@@ -76,6 +78,8 @@ mod tests {
             assert_eq!(r.fps, hz);
             assert!((r.median_dt_s - 1.0 / hz).abs() < 0.03 / hz, "{r:?}");
         }
+        // Within the tolerance of both 4 and 5 Hz: the nearer.
+        assert_eq!(infer(&log(4.4, |_| 8.0)).unwrap().fps, 4.0);
         let e = infer(&log(7.0, |_| 8.0)).unwrap_err();
         assert!(e.contains("7.00 Hz"), "{e}");
         let e = infer(&log(20.0, |_| 0.2)).unwrap_err();

@@ -32,6 +32,61 @@ pub struct RouteData {
     /// What the reader learnt of the route folder's files, for the resume fingerprint
     /// (`None` for sources that fingerprint by stat-ing their folder).
     pub source_files: Option<SourceFiles>,
+    /// What the reader inferred rather than read (columns of the routes row).
+    pub inferred: Inferred,
+    /// The leaderboard's score of the route where the recording carries it (`pdm-lite`).
+    pub logged_score: Option<LoggedScore>,
+}
+
+/// A route's score as the leaderboard recorded it (`results.json.gz`: `status`, `scores`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoggedScore {
+    pub status: Option<String>,
+    /// `score_composed`: the driving score (0-100).
+    pub driving_score: Option<f64>,
+    /// `score_route`: route completion (%).
+    pub route_completion_pct: Option<f64>,
+    /// `score_penalty`: the infraction multiplier.
+    pub infraction_penalty: Option<f64>,
+}
+
+/// Where a route's frame rate came from (the routes table's `fps_source`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum FpsSource {
+    /// Written in the route's `route.json`.
+    #[default]
+    Stated,
+    /// From the metric log's motion ([`super::rate`]).
+    Inferred,
+    /// Neither: [`super::metric::DEFAULT_FPS`].
+    Assumed,
+}
+
+impl FpsSource {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FpsSource::Stated => "stated",
+            FpsSource::Inferred => "inferred",
+            FpsSource::Assumed => "assumed",
+        }
+    }
+}
+
+/// What a reader inferred of a route from its files ([`super::rate`], [`super::stride`],
+/// the ego boxes), recorded in its routes row.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Inferred {
+    pub fps_source: FpsSource,
+    /// Box file n holds step n x this (release runs with box files).
+    pub box_stride: Option<i64>,
+    /// Image file n holds step n x this (release runs with images).
+    pub image_stride: Option<i64>,
+    /// The ego's bounding-box half extents (m), from the metric log or the ego boxes.
+    pub ego_extent_m: Option<[f64; 3]>,
+    /// `--derive-actions` filled some frames' actions.
+    pub actions_derived: bool,
+    /// The logged rate where `--resample` changed it (Hz).
+    pub source_fps: Option<f64>,
 }
 
 impl RouteData {
@@ -48,8 +103,32 @@ impl RouteData {
             images: Vec::new(),
             diagnostics: Vec::new(),
             source_files: None,
+            inferred: Inferred::default(),
+            logged_score: None,
         }
     }
+}
+
+/// The folders below `root` (itself included, at most `max_depth` levels down) for which
+/// `is_run` holds, not looking inside them, with their paths relative to `root` (`/`
+/// separated; empty for the root itself), sorted.
+pub fn find_runs(root: &Path, max_depth: usize, is_run: impl Fn(&Path) -> bool) -> std::io::Result<Vec<(PathBuf, String)>> {
+    let mut out = Vec::new();
+    let mut stack = vec![(root.to_path_buf(), 0usize)];
+    while let Some((dir, depth)) = stack.pop() {
+        if is_run(&dir) {
+            let rel = dir.strip_prefix(root).map(|p| p.to_string_lossy().replace('\\', "/")).unwrap_or_default();
+            out.push((dir, rel));
+            continue;
+        }
+        if depth < max_depth {
+            for e in sorted_entries(&dir)?.into_iter().filter(|p| p.is_dir()) {
+                stack.push((e, depth + 1));
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
 }
 
 /// How images are read.

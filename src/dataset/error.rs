@@ -21,6 +21,13 @@ pub enum DatasetError {
          --images embed so that the dataset holds its images"
     )]
     SourceNotFound { dataset: PathBuf, stage: String, why: String, tried: String },
+    /// A stage that needs the human actions, on routes that have none.
+    #[error(
+        "{dataset}: {stage} needs the actions (columns throttle, brake, steer), but {routes} routes have none \
+         (action_source = none in routes.parquet: their logs have no control key; e.g. {examples}). \
+         Convert again with --derive-actions to derive them from the logged speed and yaw"
+    )]
+    NoActions { dataset: PathBuf, stage: String, routes: usize, examples: String },
     #[error("{0}")]
     Common(#[from] CommonError),
     #[error("{0}")]

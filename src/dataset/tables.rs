@@ -68,6 +68,24 @@ impl Dataset {
         Ok(keys)
     }
 
+    /// Fails, naming `stage` and the action columns, where routes have no actions
+    /// (`action_source` = `none` in routes.parquet: logs without a control key, converted
+    /// without `--derive-actions`). Datasets from before that column pass.
+    pub fn require_actions(&self, stage: &str) -> Result<(), DatasetError> {
+        let path = self.root.join("routes.parquet");
+        let mut routes = self.routes()?;
+        if !routes.collect_schema().at(&path)?.contains("action_source") {
+            return Ok(());
+        }
+        let df = routes.filter(col("action_source").eq(lit("none"))).select([col("driver_id"), col("route_id")]).collect().at(&path)?;
+        if df.height() == 0 {
+            return Ok(());
+        }
+        let keys: Vec<String> = str_col(&df, "driver_id")?.into_iter().zip(str_col(&df, "route_id")?).map(|(d, r)| format!("{d}/{r}")).collect();
+        let shown = keys.iter().take(3).cloned().collect::<Vec<_>>().join(", ");
+        Err(DatasetError::NoActions { dataset: self.root.clone(), stage: stage.into(), routes: keys.len(), examples: shown })
+    }
+
     /// The (driver, route) keys whose scenario is unknown (null: roll-outs converted without
     /// route.json, `--scenario` or `--routes`).
     pub fn unknown_scenarios(&self) -> Result<std::collections::BTreeSet<(String, String)>, DatasetError> {

@@ -110,6 +110,9 @@ fn read_json<T: serde::de::DeserializeOwned>(dir: &Path, name: &str) -> Result<T
 pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &mut dyn FnMut(&EpochMetrics)) -> Result<TrainReport, EncodersError> {
     p.config.check()?;
     let ds = Dataset::open(&p.dataset)?.for_stage("pdd encoders train", p.source_root.clone());
+    if p.config.route.inputs.contains(&params::Input::Action) {
+        ds.require_actions("pdd encoders train (the route processor's `action` input)")?;
+    }
     // Inputs are read before the output folder is started: a bad one leaves nothing behind.
     let (splits, split_bytes) = crate::split::for_training(&ds, p.splits.as_deref())?;
     let resume = if p.resume { Resume::Required { marker: files::STATE } } else { Resume::No };

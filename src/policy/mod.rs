@@ -153,6 +153,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         None => RewardTable::builtin(),
     };
     let ds = Dataset::open(&p.dataset)?.for_stage("pdd policy train", p.source_root.clone());
+    ds.require_actions("pdd policy train")?;
     // Inputs are read before the output folder is started: a bad one leaves nothing behind.
     let (splits, split_bytes) = crate::split::for_training(&ds, p.splits.as_deref())?;
     let (z_p, embedding_dim) = read_embeddings(&p.embeddings)?;

@@ -62,7 +62,7 @@ pub struct StatsFile {
 }
 
 /// The numeric columns of the frames table (partition keys excluded).
-fn numeric_columns(lf: &mut LazyFrame, ds: &Dataset) -> Result<Vec<String>, StatsError> {
+pub(crate) fn numeric_columns(lf: &mut LazyFrame, ds: &Dataset) -> Result<Vec<String>, StatsError> {
     let schema = lf.collect_schema().at(&ds.root)?;
     Ok(schema.iter().filter(|(name, dt)| !KEYS.contains(&name.as_str()) && dt.is_primitive_numeric()).map(|(name, _)| name.to_string()).collect())
 }

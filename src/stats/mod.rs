@@ -44,6 +44,9 @@ pub struct StatsReport {
     pub routes_without_comfort: u64,
     /// Routes without surrounding traffic, so without Efficiency.
     pub routes_without_efficiency: u64,
+    /// Numeric frame columns with no value in the dataset (a log without a control key, an
+    /// expert or target points): left out of stats.json, their route statistics null.
+    pub columns_without_values: Vec<String>,
     pub files: Vec<String>,
 }
 
@@ -110,6 +113,10 @@ pub fn run(p: &StatsParams, progress: &indicatif::ProgressBar) -> Result<StatsRe
         },
         routes_without_comfort: count_null("comfort_corrected")?,
         routes_without_efficiency: count_null("efficiency_pct")?,
+        columns_without_values: features::numeric_columns(&mut ds.table("frames")?, &ds)?
+            .into_iter()
+            .filter(|c| !feature_stats.columns.contains_key(c))
+            .collect(),
         files: {
             files.extend(["summary.md".to_string(), "summary.json".to_string()]);
             files

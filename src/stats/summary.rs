@@ -20,6 +20,13 @@ pub fn markdown(report: &StatsReport, metrics: &DataFrame) -> Result<String, Sta
         "Dataset `{}`: {} drivers, {} routes, {} frames. Comfort mode: {}.\n",
         report.dataset, report.drivers, report.routes, report.frames, report.comfort_mode
     );
+    if !report.columns_without_values.is_empty() {
+        let _ = writeln!(
+            out,
+            "Left out, having no value in this dataset: {} (not in stats.json; their per-route statistics are null).\n",
+            report.columns_without_values.join(", ")
+        );
+    }
     let drivers = str_col(metrics, "driver_id")?;
     let types = str_col(metrics, "scenario_type")?;
     let cols: Vec<Vec<Option<f64>>> = METRICS.iter().map(|m| f64_col(metrics, m.key)).collect::<Result<_, _>>()?;

@@ -8,6 +8,9 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use pdd::synth::{self, SynthConfig, SynthParams};
 use std::path::{Path, PathBuf};
 
+pub mod pdm_lite;
+pub mod release;
+
 /// Every file below `root` with its bytes, sorted by relative path.
 pub fn tree_bytes(root: &Path) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();

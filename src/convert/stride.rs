@@ -1,11 +1,12 @@
-//! Which metric step a release `boxes/` file holds, inferred from the files themselves:
-//! carla_garage and PDM-Lite name a box file by `step // save_freq`, so file n may hold step
-//! n (files named by step) or step n x k. Each candidate k is tried: it must place nearly
-//! every file on a logged step, and where the files carry an ego box with a speed, the ego
-//! speeds must agree with the metric log's at the placed steps (median within
+//! Which metric step a release `boxes/` or `images/` file holds, inferred from the files
+//! themselves: carla_garage and PDM-Lite name a box file by `step // save_freq`, so file n
+//! may hold step n (files named by step) or step n x k. Each candidate k is tried: it must
+//! place nearly every file on a logged step, and where the files carry an ego box with a
+//! speed, the ego speeds must agree with the metric log's at the placed steps (median within
 //! [`SPEED_TOLERANCE_MPS`]); of the ks that fit equally well, the one whose file count
-//! matches the log's length at that stride wins (then the smaller). No fitting k is an error
-//! naming what each k gave, never a silent pairing.
+//! matches the log's length at that stride wins (then the smaller). Images carry no speed,
+//! so for them placement and the count decide. No fitting k is an error naming what each k
+//! gave, never a silent pairing.
 
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -63,17 +64,19 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     (!v.is_empty()).then(|| crate::quantile::quantile_sorted(&v, 0.5))
 }
 
-/// The stride of box files `files` ((file number, its boxes)) against the metric log's speed
-/// by step.
-pub fn infer(files: &[(i64, &[Value])], speed_by_step: &BTreeMap<i64, f64>) -> Result<Stride, String> {
+/// The stride of numbered files `files` ((file number, the ego speed it holds, if any))
+/// against the metric log's speed by step. `total` is the number of such files (`files` may be
+/// a sample of them: `pdd inspect` decodes a few); `kind` names them in the reasons (`box`,
+/// `image`).
+pub fn infer(kind: &str, files: &[(i64, Option<f64>)], total: usize, speed_by_step: &BTreeMap<i64, f64>) -> Result<Stride, String> {
     if files.is_empty() {
-        return Ok(Stride { k: 1, reason: "no box files".into() });
+        return Ok(Stride { k: 1, reason: format!("no {kind} files") });
     }
     let trials: Vec<Trial> = STRIDES
         .iter()
         .map(|&k| {
-            let placed: Vec<&(i64, &[Value])> = files.iter().filter(|(n, _)| speed_by_step.contains_key(&(n * k))).collect();
-            let errors: Vec<f64> = placed.iter().filter_map(|(n, b)| ego_speed(b).map(|v| (v - speed_by_step[&(n * k)]).abs())).collect();
+            let placed: Vec<&(i64, Option<f64>)> = files.iter().filter(|(n, _)| speed_by_step.contains_key(&(n * k))).collect();
+            let errors: Vec<f64> = placed.iter().filter_map(|(n, v)| v.map(|v| (v - speed_by_step[&(n * k)]).abs())).collect();
             Trial { k, placed: placed.len() as f64 / files.len() as f64, speed_samples: errors.len(), speed_error_mps: median(errors) }
         })
         .collect();
@@ -85,11 +88,11 @@ pub fn infer(files: &[(i64, &[Value])], speed_by_step: &BTreeMap<i64, f64>) -> R
         fits.retain(|t| t.speed_error_mps.is_some_and(|e| e <= best + TIE_MPS));
     }
     let steps = speed_by_step.len() as i64;
-    let chosen = fits.into_iter().min_by_key(|t| ((files.len() as i64 * t.k - steps).abs(), t.k));
+    let chosen = fits.into_iter().min_by_key(|t| ((total as i64 * t.k - steps).abs(), t.k));
     let all = trials.iter().map(Trial::describe).collect::<Vec<_>>().join("; ");
     match chosen {
-        Some(t) => Ok(Stride { k: t.k, reason: format!("box file n holds step n x {} ({all})", t.k) }),
-        None => Err(format!("no stride places the box files on the metric log's steps: {all}")),
+        Some(t) => Ok(Stride { k: t.k, reason: format!("{kind} file n holds step n x {} ({all})", t.k) }),
+        None => Err(format!("no stride places the {kind} files on the metric log's steps: {all}")),
     }
 }
 
@@ -103,7 +106,7 @@ mod tests {
     }
 
     fn run(f: &[(i64, Vec<Value>)], log: &BTreeMap<i64, f64>) -> Result<Stride, String> {
-        infer(&f.iter().map(|(n, b)| (*n, b.as_slice())).collect::<Vec<_>>(), log)
+        infer("box", &f.iter().map(|(n, b)| (*n, ego_speed(b))).collect::<Vec<_>>(), f.len(), log)
     }
 
     #[test]
@@ -130,5 +133,9 @@ mod tests {
         // A constant speed fits every stride equally: the count decides again.
         assert_eq!(run(&files(12, |_| 5.0), &log).unwrap().k, 5);
         assert_eq!(run(&[], &log).unwrap().k, 1);
+        // A sample of 4 of the 12 files still counts as 12.
+        let sample: Vec<(i64, Option<f64>)> = [0, 4, 8, 11].iter().map(|&n| (n, None)).collect();
+        assert_eq!(infer("image", &sample, 12, &log).unwrap().k, 5);
+        assert_eq!(infer("image", &sample, 60, &log).unwrap().k, 1);
     }
 }
