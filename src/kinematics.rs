@@ -118,6 +118,12 @@ impl VehicleParams {
         VehicleState { pos: [s.pos[0] + vm * dt * ym.cos(), s.pos[1] + vm * dt * ym.sin()], yaw_rad: s.yaw_rad + w * dt, speed_mps: v1 }
     }
 
+    /// Advances the state by one frame interval `dt` with pedals held, in
+    /// [`SUBSTEPS_PER_FRAME`] substeps, as the simulator does.
+    pub fn step_frame(&self, s: VehicleState, p: Pedals, dt: f64) -> VehicleState {
+        (0..SUBSTEPS_PER_FRAME).fold(s, |s, _| self.step(s, p, 0.0, dt / SUBSTEPS_PER_FRAME as f64))
+    }
+
     /// World-frame velocity vector.
     pub fn velocity(&self, s: &VehicleState) -> P2 {
         let f = forward(s.yaw_rad);

@@ -87,6 +87,22 @@ fn profiles_exit_codes(raw: &Path) {
     let text = String::from_utf8(bad.stdout).unwrap();
     assert!(text.contains("D02") && text.contains("invalid answer `age`") && text.contains("1 with invalid answers"), "{text}");
 
+    // The release's personal_info/ is found too, and a file of another shape is read as
+    // free text, as convert reads it.
+    let release = raw.parent().unwrap().join("release-profiles");
+    std::fs::create_dir_all(release.join("personal_info")).unwrap();
+    std::fs::copy(raw.join("profiles/D01.json"), release.join("personal_info/D01.json")).unwrap();
+    std::fs::write(release.join("personal_info/driver_09.json"), br#"{"age": 41, "driving_style": "calm"}"#).unwrap();
+    let out = pdd().arg("profiles").arg(&release).output().unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    assert!(
+        text.contains("== driver_09")
+            && text.contains("Age: 41.\nDriving style: calm.")
+            && text.contains("2 profiles, 0 with invalid answers, 1 read as free text"),
+        "{text}"
+    );
+
     // The CSV export form is read too.
     let csv = raw.join("survey.csv");
     std::fs::write(&csv, "driver_id,age,style_word,driving_purposes\nP1,40,calm,commuting;leisure\n").unwrap();

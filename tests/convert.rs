@@ -476,6 +476,17 @@ fn shards_plus_merge_equal_a_single_run() {
     let err = convert::merge::run(&shard_dirs[..2], &tmp.path().join("m2"), false).unwrap_err();
     assert!(err.to_string().contains("need shards 1..3"), "{err}");
     assert!(convert::merge::run(&[single], &tmp.path().join("m3"), false).is_err());
+    // A shard from another build of pdd, whose routes lack a column, is refused by name.
+    let routes = shard_dirs[2].join("routes.parquet");
+    let batch = read_parquet(&routes);
+    let keep: Vec<usize> = (0..batch.num_columns()).filter(|&i| batch.schema().field(i).name() != "action_source").collect();
+    let older = batch.project(&keep).unwrap();
+    let mut w = parquet::arrow::ArrowWriter::try_new(std::fs::File::create(&routes).unwrap(), older.schema(), None).unwrap();
+    w.write(&older).unwrap();
+    w.close().unwrap();
+    let err = convert::merge::run(&shard_dirs, &tmp.path().join("m4"), false).unwrap_err().to_string();
+    assert!(err.contains("only in shard 1: [action_source]") && err.contains("another build of pdd"), "{err}");
+    assert!(!tmp.path().join("m4").exists() && !tmp.path().join("m4.partial").exists());
 }
 
 #[test]

@@ -121,7 +121,8 @@ struct SynthArgs {
 
 #[derive(Args, Debug)]
 struct ProfilesArgs {
-    /// A raw PDD root (reads profiles/*.json) or a survey CSV export.
+    /// A folder of recordings (its profiles/, personal_info/ or user_profile_data/personal_info/
+    /// JSON files), a converted dataset, or a survey CSV export.
     input: PathBuf,
     /// Questionnaire definition (TOML); defaults to the built-in pdd-profile-v1.
     #[arg(long)]
@@ -277,17 +278,23 @@ fn profiles_cmd(a: ProfilesArgs) -> Result<i32> {
         None => Questionnaire::builtin(),
     };
     let mut profiles: Vec<(String, ProfileFile)> = Vec::new();
+    // Files of another shape: (file, the driver it is named after, its free text), as convert reads them.
+    let mut free: Vec<(String, String, String)> = Vec::new();
     if a.input.is_file() {
         let text = std::fs::read_to_string(&a.input).with_context(|| format!("reading {}", a.input.display()))?;
         for p in q.parse_csv(&text, &a.input.display().to_string())? {
             profiles.push((a.input.display().to_string(), p));
         }
     } else {
-        let dir = a.input.join("profiles");
-        if !dir.is_dir() {
+        let Some(sub) = pdd::convert::drivers::profile_dir(&a.input) else {
             let what = pdd::files::what_it_is(&a.input, "profiles/ folder");
-            bail!("{} {what}; expected a raw PDD root (profiles/*.json), a converted dataset or a survey CSV export", a.input.display());
-        }
+            let looked = pdd::convert::drivers::PROFILE_DIRS.join("/, ");
+            bail!(
+                "{} {what}; expected a raw PDD root or another folder of recordings with profile JSON files (looked in {looked}/), a converted dataset or a survey CSV export",
+                a.input.display()
+            );
+        };
+        let dir = a.input.join(sub);
         let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
             .with_context(|| format!("reading {}", dir.display()))?
             .filter_map(|e| e.ok().map(|e| e.path()))
@@ -296,11 +303,17 @@ fn profiles_cmd(a: ProfilesArgs) -> Result<i32> {
         paths.sort();
         for path in paths {
             let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-            let p: ProfileFile = serde_json::from_str(&text).with_context(|| format!("{}: not a profile file", path.display()))?;
-            profiles.push((path.display().to_string(), p));
+            let v: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+            match serde_json::from_value::<ProfileFile>(v.clone()) {
+                Ok(p) => profiles.push((path.display().to_string(), p)),
+                Err(_) => {
+                    let stem = path.file_stem().unwrap_or_default().to_string_lossy().to_string();
+                    free.push((path.display().to_string(), stem, pdd::questionnaire::render_free_text(&v)));
+                }
+            }
         }
     }
-    if profiles.is_empty() {
+    if profiles.is_empty() && free.is_empty() {
         bail!("{}: no profiles found", a.input.display());
     }
     let mut rejected = 0;
@@ -328,10 +341,19 @@ fn profiles_cmd(a: ProfilesArgs) -> Result<i32> {
             println!("{}\n", render_profile_text(&p.answers));
         }
     }
+    for (source, driver_id, text) in &free {
+        out.push(serde_json::json!({
+            "source": source, "driver_id": driver_id, "valid": true, "issues": [], "profile_text": text, "free_text": true,
+        }));
+        if !a.json {
+            println!("== {driver_id} ({source}; not a questionnaire of answers: read as free text, as convert does)\n{text}\n");
+        }
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!("{} profiles, {} with invalid answers", profiles.len(), rejected);
+        let read_free = if free.is_empty() { String::new() } else { format!(", {} read as free text", free.len()) };
+        println!("{} profiles, {} with invalid answers{read_free}", profiles.len() + free.len(), rejected);
     }
     Ok(if rejected > 0 { 1 } else { 0 })
 }

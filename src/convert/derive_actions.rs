@@ -8,7 +8,7 @@
 //! replay the log; they are not the human's pedal positions, and the routes row says which
 //! routes have them (`action_source` = `derived`).
 
-use crate::kinematics::{Pedals, VehicleParams, VehicleState, SUBSTEPS_PER_FRAME};
+use crate::kinematics::{Pedals, VehicleParams, VehicleState};
 use crate::record::FrameRecord;
 
 /// Bisection steps (the interval [-1, 1] shrinks to 2^-40).
@@ -16,11 +16,7 @@ const ITERATIONS: usize = 40;
 
 /// The state after one frame interval `dt` with `p` held, as the simulator integrates it.
 fn after(vehicle: &VehicleParams, speed_mps: f64, p: Pedals, dt: f64) -> VehicleState {
-    let mut s = VehicleState { pos: [0.0, 0.0], yaw_rad: 0.0, speed_mps };
-    for _ in 0..SUBSTEPS_PER_FRAME {
-        s = vehicle.step(s, p, 0.0, dt / SUBSTEPS_PER_FRAME as f64);
-    }
-    s
+    vehicle.step_frame(VehicleState { pos: [0.0, 0.0], yaw_rad: 0.0, speed_mps }, p, dt)
 }
 
 /// The u in [-1, 1] where the increasing function `f` crosses `target` (an end when it does

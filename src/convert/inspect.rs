@@ -250,7 +250,7 @@ impl Survey {
                 .iter()
                 .enumerate()
                 .map(|(i, (n, p))| {
-                    let boxes = (kind == "boxes" && i % every == 0).then(|| release::read_json(p).ok()).flatten();
+                    let boxes = (kind == "boxes" && i % every == 0).then(|| read_json(p)).flatten();
                     let list = boxes.map(|b| if let Value::Array(l) = b { l } else { b["boxes"].as_array().cloned().unwrap_or_default() });
                     (*n, list.and_then(|l| super::stride::ego_speed(&l)))
                 })
@@ -303,14 +303,7 @@ fn files(dir: &Path) -> Vec<PathBuf> {
 
 /// A JSON file, gzipped where its name ends in `.gz`; None where it does not parse.
 fn read_json(path: &Path) -> Option<Value> {
-    let bytes = std::fs::read(path).ok()?;
-    if path.extension().is_some_and(|e| e == "gz") {
-        let mut s = Vec::new();
-        std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(&bytes[..]), &mut s).ok()?;
-        serde_json::from_slice(&s).ok()
-    } else {
-        serde_json::from_slice(&bytes).ok()
-    }
+    release::read_json(path).ok()
 }
 
 fn profiles(root: &Path) -> Profiles {

@@ -61,6 +61,24 @@ pub fn run(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeReport, C
         return Err(bad("the shards disagree on drivers.parquet (different questionnaires?)".into()));
     }
 
+    // Shards converted by different builds of pdd may hold different columns: refused, named.
+    let columns = |dir: &Path| -> Result<Vec<String>, ConvertError> {
+        Ok(read_batch(&dir.join("routes.parquet"))?.schema().fields().iter().map(|f| f.name().clone()).collect())
+    };
+    let reference = columns(&manifests[0].0)?;
+    for (dir, _, _) in &manifests[1..] {
+        let these = columns(dir)?;
+        if these != reference {
+            let only = |a: &[String], b: &[String]| a.iter().filter(|c| !b.contains(c)).cloned().collect::<Vec<_>>().join(", ");
+            return Err(bad(format!(
+                "{}'s routes.parquet has other columns than shard 1's (only here: [{}]; only in shard 1: [{}]): \
+                 converted by another build of pdd; convert every shard with one",
+                dir.display(),
+                only(&these, &reference),
+                only(&reference, &these)
+            )));
+        }
+    }
     let staging = Staging::start(out, force, Resume::No)?;
     let tmp = staging.tmp.clone();
     let mut files: Vec<FileEntry> = Vec::new();

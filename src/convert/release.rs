@@ -79,8 +79,6 @@ pub fn read(root: &Path, src: &RouteSource, hints: &super::metric::RunHints) -> 
 
 /// The box classes that become static actors (PDM-Lite's parked cars, props and warning signs).
 pub const STATIC_CLASSES: [&str; 3] = ["static_car", "static", "static_trafficwarning"];
-/// The classes of the ego's own box.
-pub const EGO_CLASSES: [&str; 3] = ["ego_car", "ego_info", "ego"];
 /// The frame's `extra_json` key holding the boxes of other classes (`landmark`, `weather`, ...).
 pub const KEPT_BOXES_KEY: &str = "boxes";
 
@@ -157,7 +155,7 @@ pub(crate) fn read_boxes(boxes_dir: &Path, src: &RouteSource, data: &mut RouteDa
         let mut kept = Vec::new();
         for b in list {
             let class = b["class"].as_str().unwrap_or_default();
-            if EGO_CLASSES.contains(&class) {
+            if super::stride::EGO_CLASSES.contains(&class) {
                 extents.extend(super::metric::extent_of(&b["extent"]));
                 if let (None, Some(v)) = (frame.brake, b["brake"].as_f64().filter(|v| v.is_finite())) {
                     frame.brake = Some(v);
@@ -172,9 +170,9 @@ pub(crate) fn read_boxes(boxes_dir: &Path, src: &RouteSource, data: &mut RouteDa
             keep_in_extra(&mut frame.extra_json, kept);
         }
     }
-    if data.inferred.ego_extent_m.is_none() && !extents.is_empty() {
-        let median = |d: usize| crate::quantile::quantile_sorted(&sorted(extents.iter().map(|e| e[d])), 0.5);
-        data.inferred.ego_extent_m = Some([median(0), median(1), median(2)]);
+    if data.inferred.ego_extent_m.is_none() {
+        let median = |d: usize| super::stride::median(extents.iter().map(|e: &[f64; 3]| e[d]).collect());
+        data.inferred.ego_extent_m = median(0).zip(median(1)).zip(median(2)).map(|((x, y), z)| [x, y, z]);
     }
     if brakes > 0 {
         let reason = format!("brake from the ego box at {brakes} steps where the metric log has no control");
@@ -187,12 +185,6 @@ pub(crate) fn read_boxes(boxes_dir: &Path, src: &RouteSource, data: &mut RouteDa
     }
     data.actors = actors;
     data.signals = signals;
-}
-
-fn sorted(v: impl Iterator<Item = f64>) -> Vec<f64> {
-    let mut v: Vec<f64> = v.collect();
-    v.sort_by(f64::total_cmp);
-    v
 }
 
 /// Adds `boxes` under [`KEPT_BOXES_KEY`] to a frame's extra JSON object.
@@ -261,6 +253,11 @@ fn box_record(b: &Value, n: i64, loc: [f64; 3], yaw: f64, actors: &mut Vec<Actor
 /// n x k ([`super::stride`]: placement and the file count decide, images carrying no speed);
 /// images that fit no stride are left unattached, with the reason.
 pub(crate) fn attach_images(root: &Path, dir: &Path, sub: &str, src: &RouteSource, data: &mut RouteData) {
+    if !dir.join(sub).is_dir() {
+        let reason = format!("no {sub}/: the image columns are null");
+        data.diagnostics.push(Diagnostic::new(format!("{}/{sub}", src.rel_dir), None, Some("image_path"), reason, Action::ValueSetToNull));
+        return;
+    }
     let files: Vec<(i64, String)> = sorted_entries(&dir.join(sub))
         .unwrap_or_default()
         .into_iter()

@@ -22,13 +22,12 @@ const MIN_SPEED_SAMPLES: usize = 3;
 /// Strides whose median speed error is within this of the best one's fit equally well.
 const TIE_MPS: f64 = 0.05;
 
-/// The ego box's speed in a box file's list (`ego_car`, `ego_info` or `ego` class).
+/// The classes of the ego's own box in a box file.
+pub const EGO_CLASSES: [&str; 3] = ["ego_car", "ego_info", "ego"];
+
+/// The ego box's speed in a box file's list (a box of one of [`EGO_CLASSES`]).
 pub fn ego_speed(boxes: &[Value]) -> Option<f64> {
-    boxes
-        .iter()
-        .find(|b| matches!(b["class"].as_str(), Some("ego_car" | "ego_info" | "ego")))
-        .and_then(|b| b["speed"].as_f64())
-        .filter(|v| v.is_finite())
+    boxes.iter().find(|b| b["class"].as_str().is_some_and(|c| EGO_CLASSES.contains(&c))).and_then(|b| b["speed"].as_f64()).filter(|v| v.is_finite())
 }
 
 /// What one stride gave.
@@ -59,7 +58,8 @@ pub struct Stride {
     pub reason: String,
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
+/// The median of `v` (None when empty).
+pub(crate) fn median(mut v: Vec<f64>) -> Option<f64> {
     v.sort_by(f64::total_cmp);
     (!v.is_empty()).then(|| crate::quantile::quantile_sorted(&v, 0.5))
 }

@@ -13,7 +13,7 @@ use super::reactive::ReactiveActors;
 use super::synthetic::{self, SyntheticRoute};
 use super::world::{ActorState, LoggedRoute};
 use crate::geometry::Path;
-use crate::kinematics::{Pedals, VehicleParams, VehicleState, SUBSTEPS_PER_FRAME};
+use crate::kinematics::{Pedals, VehicleParams, VehicleState};
 use crate::raw::FrameAnno;
 use crate::synth::closed_loop::ClosedLoop;
 use serde::{Deserialize, Serialize};
@@ -328,9 +328,7 @@ impl<'a> Scene<'a> {
             Scene::Replay(r) => {
                 let route = r.route;
                 let dt = route.dt_s;
-                for _ in 0..SUBSTEPS_PER_FRAME {
-                    r.ego = vehicle.step(r.ego, pedals, 0.0, dt / SUBSTEPS_PER_FRAME as f64);
-                }
+                r.ego = vehicle.step_frame(r.ego, pedals, dt);
                 (r.s, r.d) = route.path.project(r.ego.pos, r.s, 10.0);
                 r.step += 1;
                 r.log_frame = route.frame_near(r.s, r.step as f64 * dt, r.log_frame, 1.0);

@@ -215,40 +215,36 @@ fn load_actors(ds: &Dataset, driver: &str, route: &str, index: &BTreeMap<i64, us
     Ok(out)
 }
 
-/// The frames of `observed` that saw anything, and their median spacing.
-fn observation_gap(observed: &[bool]) -> (Vec<usize>, usize) {
+/// Surroundings logged every few frames only (a release's or PDM-Lite's box files, saved every
+/// 5th 20 Hz tick): the (frame, observation) pairs where a frame between two observations
+/// takes the last one, for at most the median spacing of the frames that observed anything;
+/// none where that spacing is one (surroundings logged every frame).
+fn held_frames(observed: &[bool]) -> Vec<(usize, usize)> {
     let at: Vec<usize> = (0..observed.len()).filter(|&k| observed[k]).collect();
     let mut gaps: Vec<usize> = at.windows(2).map(|w| w[1] - w[0]).collect();
     gaps.sort_unstable();
     let gap = gaps.get(gaps.len() / 2).copied().unwrap_or(1);
-    (at, gap)
+    let mut out = Vec::new();
+    for &j in at.iter().filter(|_| gap > 1) {
+        out.extend((j + 1..(j + gap).min(observed.len())).take_while(|&k| !observed[k]).map(|k| (k, j)));
+    }
+    out
 }
 
-/// Surroundings logged every few frames only (a release's or PDM-Lite's box files, saved every
-/// 5th 20 Hz tick): a frame between two observations sees the last observed actors, moved
-/// along their heading at their speed for the time since (parked ones stay), so the ego cannot
-/// pass through a car between two box files. Applies where the frames that saw actors are
-/// spaced more than one apart (median), for at most one spacing after each observation.
+/// Between two observations a frame sees the last observed actors moved along their heading at
+/// their speed for the time since (parked ones stay), so that the ego cannot pass through a car
+/// between two box files.
 fn hold_between_observations(actors: &mut [Vec<ActorState>], frames: &[LoggedFrame]) {
-    let (at, gap) = observation_gap(&actors.iter().map(|a| !a.is_empty()).collect::<Vec<_>>());
-    if gap <= 1 {
-        return;
-    }
-    for &j in &at {
-        for k in j + 1..(j + gap).min(actors.len()) {
-            if !actors[k].is_empty() {
-                break;
-            }
-            let dt = frames[k].t_s - frames[j].t_s;
-            actors[k] = actors[j]
-                .iter()
-                .map(|a| {
-                    let step = if a.parked || !dt.is_finite() { 0.0 } else { a.speed_mps * dt };
-                    let c = [a.obb.center[0] + step * a.obb.yaw_rad.cos(), a.obb.center[1] + step * a.obb.yaw_rad.sin()];
-                    ActorState { obb: Obb { center: c, ..a.obb }, ..*a }
-                })
-                .collect();
-        }
+    for (k, j) in held_frames(&actors.iter().map(|a| !a.is_empty()).collect::<Vec<_>>()) {
+        let dt = frames[k].t_s - frames[j].t_s;
+        actors[k] = actors[j]
+            .iter()
+            .map(|a| {
+                let step = if a.parked || !dt.is_finite() { 0.0 } else { a.speed_mps * dt };
+                let c = [a.obb.center[0] + step * a.obb.yaw_rad.cos(), a.obb.center[1] + step * a.obb.yaw_rad.sin()];
+                ActorState { obb: Obb { center: c, ..a.obb }, ..*a }
+            })
+            .collect();
     }
 }
 
@@ -276,20 +272,9 @@ fn load_signals(
         e.2 |= affects[i].unwrap_or(false);
         e.3[k] = state[i].eq_ignore_ascii_case("red");
     }
-    // Light states logged every few frames only: held until the next observation (at most
-    // one spacing), as the actors are.
-    let (at, gap) = observation_gap(&observed);
-    if gap > 1 {
-        for e in seen.values_mut() {
-            for &j in &at {
-                for k in j + 1..(j + gap).min(frames.len()) {
-                    if observed[k] {
-                        break;
-                    }
-                    e.3[k] = e.3[j];
-                }
-            }
-        }
+    // Light states logged every few frames only are held as the actors are.
+    for (k, j) in held_frames(&observed) {
+        seen.values_mut().for_each(|e| e.3[k] = e.3[j]);
     }
     let (mut lights, mut stops) = (Vec::new(), Vec::new());
     for (id, (is_light, p, governs, red)) in seen {

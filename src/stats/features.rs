@@ -62,12 +62,14 @@ pub struct StatsFile {
 }
 
 /// The numeric columns of the frames table (partition keys excluded).
-pub(crate) fn numeric_columns(lf: &mut LazyFrame, ds: &Dataset) -> Result<Vec<String>, StatsError> {
+fn numeric_columns(lf: &mut LazyFrame, ds: &Dataset) -> Result<Vec<String>, StatsError> {
     let schema = lf.collect_schema().at(&ds.root)?;
     Ok(schema.iter().filter(|(name, dt)| !KEYS.contains(&name.as_str()) && dt.is_primitive_numeric()).map(|(name, _)| name.to_string()).collect())
 }
 
-pub fn dataset_stats(ds: &Dataset) -> Result<StatsFile, StatsError> {
+/// The feature statistics of every numeric frame column, and the numeric columns left out for
+/// having no value.
+pub fn dataset_stats(ds: &Dataset) -> Result<(StatsFile, Vec<String>), StatsError> {
     let mut frames = ds.table("frames")?;
     let cols = numeric_columns(&mut frames, ds)?;
     let mut aggs = Vec::new();
@@ -122,7 +124,8 @@ pub fn dataset_stats(ds: &Dataset) -> Result<StatsFile, StatsError> {
         }
         columns.insert(c.clone(), FeatureStats { moments, quantiles: qs });
     }
-    Ok(StatsFile { format: STATS_FORMAT.into(), table: "frames".into(), routes: per_route.height() as u64, columns })
+    let without_values = cols.into_iter().filter(|c| !columns.contains_key(c)).collect();
+    Ok((StatsFile { format: STATS_FORMAT.into(), table: "frames".into(), routes: per_route.height() as u64, columns }, without_values))
 }
 
 #[cfg(test)]

@@ -68,7 +68,7 @@ pub fn run(p: &StatsParams, progress: &indicatif::ProgressBar) -> Result<StatsRe
     progress.set_message("aggregating");
     let mut t = aggregate::tables(&frames, per_route, ds.routes()?, c, &ds.root)?;
     progress.set_message("feature statistics");
-    let feature_stats = features::dataset_stats(&ds)?;
+    let (feature_stats, columns_without_values) = features::dataset_stats(&ds)?;
 
     let staging = Staging::start(&p.out, p.force, Resume::No)?;
     let dir = staging.tmp.clone();
@@ -113,10 +113,7 @@ pub fn run(p: &StatsParams, progress: &indicatif::ProgressBar) -> Result<StatsRe
         },
         routes_without_comfort: count_null("comfort_corrected")?,
         routes_without_efficiency: count_null("efficiency_pct")?,
-        columns_without_values: features::numeric_columns(&mut ds.table("frames")?, &ds)?
-            .into_iter()
-            .filter(|c| !feature_stats.columns.contains_key(c))
-            .collect(),
+        columns_without_values,
         files: {
             files.extend(["summary.md".to_string(), "summary.json".to_string()]);
             files
