@@ -796,6 +796,9 @@ fn release_boxes_land_on_the_step_their_ego_speed_matches_whatever_their_names()
     release_run(&by_step.join("driver_01/data/Accident"), 60, true, |s| 0.2 * s as f64);
     // A run whose ego speeds fit no stride.
     release_run(&named.join("driver_01/data/HardBreakRoute"), 60, false, |s| 12.0 - 0.1 * s as f64);
+    // The other accepted box files: plain 6-digit `.json` objects `{"boxes": [...]}`.
+    let plain = tmp.path().join("plain");
+    release::Run { plain_box_objects: true, ..release::Run::default() }.write(&plain.join("driver_01/data/Accident"));
     let (a, b) = (convert_at(&named, "ds-named"), convert_at(&by_step, "ds-by-step"));
     let (frames, x) = actors_of(&a, "driver_01", "Accident");
     assert_eq!(frames, (5..=60).step_by(5).map(Some).collect::<Vec<_>>(), "box n at step 5n (box 0's step 0 is not logged)");
@@ -805,7 +808,8 @@ fn release_boxes_land_on_the_step_their_ego_speed_matches_whatever_their_names()
     for (f, x) in frames.iter().zip(&x) {
         assert!((x.unwrap() - ego_x[&f.unwrap()] - 10.0).abs() < 0.01, "the car 10 m ahead of the ego at its own step");
     }
-    assert_eq!(actors_of(&b, "driver_01", "Accident"), (frames, x), "the same actors whatever the names");
+    assert_eq!(actors_of(&b, "driver_01", "Accident"), (frames.clone(), x.clone()), "the same actors whatever the names");
+    assert_eq!(actors_of(&convert_at(&plain, "ds-plain"), "driver_01", "Accident"), (frames, x), "and whatever the file form");
     let da = diagnostics(&a);
     assert!(da.iter().any(|d| d.action == Action::Kept && d.reason.starts_with("box file n holds step n x 5")), "{da:#?}");
     assert!(diagnostics(&b).iter().any(|d| d.reason.starts_with("box file n holds step n x 1")));

@@ -39,6 +39,9 @@ pub struct Run {
     pub statics: Vec<[f64; 2]>,
     /// Adds a `weather` and a `landmark` box to every box file.
     pub weather_and_landmark: bool,
+    /// Writes box files the other accepted way: plain `.json` with 6-digit names, each an
+    /// object `{"boxes": [...]}`.
+    pub plain_box_objects: bool,
 }
 
 impl Default for Run {
@@ -52,6 +55,7 @@ impl Default for Run {
             ego_brake: 0.25,
             statics: Vec::new(),
             weather_and_landmark: false,
+            plain_box_objects: false,
         }
     }
 }
@@ -94,9 +98,14 @@ impl Run {
                 boxes.push(json!({"class": "weather", "cloudiness": 10.0, "precipitation": 0.0, "sun_altitude_angle": 45.0}));
                 boxes.push(json!({"class": "landmark", "name": "Speed_50", "position": [30.0, 4.0, 0.0], "id": 7001}));
             }
-            let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-            std::io::Write::write_all(&mut gz, &serde_json::to_vec(&Value::Array(boxes)).unwrap()).unwrap();
-            std::fs::write(dir.join("boxes").join(format!("{:04}.json.gz", name(self.boxes, step))), gz.finish().unwrap()).unwrap();
+            let n = name(self.boxes, step);
+            if self.plain_box_objects {
+                std::fs::write(dir.join("boxes").join(format!("{n:06}.json")), serde_json::to_vec(&json!({"boxes": boxes})).unwrap()).unwrap();
+            } else {
+                let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+                std::io::Write::write_all(&mut gz, &serde_json::to_vec(&Value::Array(boxes)).unwrap()).unwrap();
+                std::fs::write(dir.join("boxes").join(format!("{n:04}.json.gz")), gz.finish().unwrap()).unwrap();
+            }
             if let Some(names) = self.images {
                 std::fs::create_dir_all(dir.join("images")).unwrap();
                 let shade = (step % 256) as u8;
