@@ -196,9 +196,9 @@ impl Survey {
                 *self.scenarios.entry(name(&dir)).or_default() += 1;
                 let steps = self.step_files("measurements", &dir.join(super::pdm_lite::MEASUREMENTS));
                 self.step_files("boxes", &dir.join("boxes"));
-                let results = ["results.json.gz", "results.json"].iter().map(|f| dir.join(f)).find(|p| p.is_file());
+                let results = super::pdm_lite::results_file(&dir);
                 self.count("results.json.gz", usize::from(results.is_some()));
-                self.sample("results.json.gz", results.and_then(|p| read_json(&p)).as_ref());
+                self.sample("results.json.gz", results.and_then(|(_, p)| read_json(&p)).as_ref());
                 let rgb = files(&dir.join("rgb")).len();
                 self.count("rgb", rgb);
                 (steps, rgb, dir.join("rgb"))
@@ -250,9 +250,8 @@ impl Survey {
                 .iter()
                 .enumerate()
                 .map(|(i, (n, p))| {
-                    let boxes = (kind == "boxes" && i % every == 0).then(|| read_json(p)).flatten();
-                    let list = boxes.map(|b| if let Value::Array(l) = b { l } else { b["boxes"].as_array().cloned().unwrap_or_default() });
-                    (*n, list.and_then(|l| super::stride::ego_speed(&l)))
+                    let boxes = (kind == "boxes" && i % every == 0).then(|| read_json(p)).flatten().map(release::box_list);
+                    (*n, boxes.and_then(|l| super::stride::ego_speed(&l)))
                 })
                 .collect();
             let noun = if kind == "boxes" { "box" } else { "image" };

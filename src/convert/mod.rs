@@ -7,8 +7,10 @@
 //! complete, so an interrupted run never looks finished, and a rerun resumes it
 //! ([`progress`]).
 //!
-//! Sources: `pdd-raw` ([`read`]), `dmw-metric` roll-outs ([`metric`]) and the public
-//! release's layout ([`release`]).
+//! Sources: `pdd-raw` ([`read`]), `dmw-metric` roll-outs ([`metric`]), the public
+//! release's layout ([`release`]) and PDM-Lite training data ([`pdm_lite`]); what they leave
+//! to infer is inferred in [`rate`] and [`stride`], and [`resample`] and [`derive_actions`]
+//! apply `--resample` and `--derive-actions`.
 
 pub mod columns;
 pub mod derive_actions;

@@ -184,9 +184,14 @@ fn push_frames(data: &mut RouteData, steps: &BTreeMap<i64, (Value, [f64; 3], f64
     }
 }
 
-/// The leaderboard's record of the route in `results.json.gz` (or `results.json`), where present.
+/// The route folder's leaderboard record (`results.json.gz`, or `results.json`): its name and path.
+pub fn results_file(dir: &Path) -> Option<(&'static str, std::path::PathBuf)> {
+    ["results.json.gz", "results.json"].into_iter().map(|f| (f, dir.join(f))).find(|(_, p)| p.is_file())
+}
+
+/// The leaderboard's record of the route ([`results_file`]), where present.
 fn read_results(dir: &Path, src: &RouteSource, diags: &mut Vec<Diagnostic>) -> Option<LoggedScore> {
-    let (file, path) = ["results.json.gz", "results.json"].into_iter().map(|f| (f, dir.join(f))).find(|(_, p)| p.is_file())?;
+    let (file, path) = results_file(dir)?;
     match super::release::read_json(&path) {
         Ok(r) => Some(LoggedScore {
             status: r["status"].as_str().map(str::to_string),

@@ -94,13 +94,20 @@ fn read_box_files(boxes_dir: &Path, src: &RouteSource, diags: &mut Vec<Diagnosti
             continue;
         };
         match read_json(&p) {
-            Ok(Value::Array(l)) => files.push((n, rel, l)),
-            Ok(Value::Object(o)) => files.push((n, rel, o.get("boxes").and_then(Value::as_array).cloned().unwrap_or_default())),
-            Ok(_) => files.push((n, rel, Vec::new())),
+            Ok(v) => files.push((n, rel, box_list(v))),
             Err(e) => diags.push(Diagnostic::new(&rel, Some(n), None, e, Action::FileSkipped)),
         }
     }
     files
+}
+
+/// The boxes of a parsed box file: a list, or an object's `boxes` list (none otherwise).
+pub(crate) fn box_list(v: Value) -> Vec<Value> {
+    match v {
+        Value::Array(l) => l,
+        Value::Object(o) => o.get("boxes").and_then(Value::as_array).cloned().unwrap_or_default(),
+        _ => Vec::new(),
+    }
 }
 
 /// A JSON file, gunzipped where its name ends in `.gz`.
