@@ -546,7 +546,7 @@ fn dmw_metric_roll_outs_convert_with_nulls_for_what_they_lack() {
     assert_eq!(f64s(&fr2, "timestamp_s")[5], Some(0.5), "10 Hz from route.json");
     let diags: Vec<Diagnostic> =
         std::fs::read_to_string(ds.join("diagnostics.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    let fps = diags.iter().find(|d| d.field.as_deref() == Some("fps") && d.action == Action::Kept && d.path.contains(route_id)).unwrap();
+    let fps = diags.iter().find(|d| d.field.as_deref() == Some("fps") && d.action == Action::Info && d.path.contains(route_id)).unwrap();
     assert!(fps.reason.starts_with("no route.json: frame rate 5 Hz, from the log"), "{fps:?}");
     assert!(diags.iter().any(|d| d.field.as_deref() == Some("control")
         && d.action == Action::ValueSetToNull
@@ -811,8 +811,13 @@ fn release_boxes_land_on_the_step_their_ego_speed_matches_whatever_their_names()
     assert_eq!(actors_of(&b, "driver_01", "Accident"), (frames.clone(), x.clone()), "the same actors whatever the names");
     assert_eq!(actors_of(&convert_at(&plain, "ds-plain"), "driver_01", "Accident"), (frames, x), "and whatever the file form");
     let da = diagnostics(&a);
-    assert!(da.iter().any(|d| d.action == Action::Kept && d.reason.starts_with("box file n holds step n x 5")), "{da:#?}");
+    assert!(da.iter().any(|d| d.action == Action::Info && d.reason.starts_with("box file n holds step n x 5")), "{da:#?}");
     assert!(diagnostics(&b).iter().any(|d| d.reason.starts_with("box file n holds step n x 1")));
+    // The box file of step 0, written before the metric log's first step 1: an info record,
+    // not a skipped file (a release conversion must not end with exit code 1 for it).
+    let early = da.iter().find(|d| d.path.ends_with("Accident/boxes") && d.reason.contains("before the metric log's first step 1"));
+    assert!(early.is_some_and(|d| d.action == Action::Info && d.reason.starts_with("box file 0000.json.gz")), "{da:#?}");
+    assert!(!da.iter().any(|d| d.action == Action::FileSkipped), "{da:#?}");
     let rejected = da.iter().find(|d| d.action == Action::RouteRejected).expect("the route whose boxes fit nothing");
     assert!(rejected.path.ends_with("HardBreakRoute/boxes") && rejected.reason.contains("no stride places the box files"), "{rejected:?}");
     let routes = read_parquet(&a.join("routes.parquet"));
@@ -861,7 +866,7 @@ fn profiles_are_found_wherever_they_are_and_unknown_shapes_become_free_text() {
         assert!(text.as_deref().unwrap().starts_with("A 29-year-old"), "{dir}: {text:?}");
         let d = r.iter().find(|d| d["path"].as_str().unwrap().ends_with("driver_01.json")).unwrap_or_else(|| panic!("{dir}: no diagnostic"));
         let reason = d["reason"].as_str().unwrap();
-        assert!(reason.contains("age, driving_style, habits") && reason.contains("free text") && d["action"] == "kept", "{d}");
+        assert!(reason.contains("age, driving_style, habits") && reason.contains("free text") && d["action"] == "info", "{d}");
         // Found folders are used in order: move this one aside for the next.
         std::fs::rename(&folder, tmp.path().join(format!("done-{}", dir.replace('/', "-")))).unwrap();
     }

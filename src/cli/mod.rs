@@ -201,8 +201,8 @@ fn convert_cmd(a: ConvertArgs) -> Result<i32> {
         );
         if c.diagnostics > 0 {
             println!(
-                "{} diagnostics ({} frames and {} routes rejected); see diagnostics.jsonl, first ones:",
-                c.diagnostics, c.rejected_frames, c.rejected_routes
+                "{} diagnostics ({} of them info, {} frames and {} routes rejected); see diagnostics.jsonl, first ones:",
+                c.diagnostics, c.info, c.rejected_frames, c.rejected_routes
             );
             for d in &report.first_diagnostics {
                 let frame = d.frame.map(|f| format!(" frame {f}")).unwrap_or_default();
@@ -211,7 +211,7 @@ fn convert_cmd(a: ConvertArgs) -> Result<i32> {
             }
         }
     }
-    Ok(if report.counts.diagnostics > 0 { 1 } else { 0 })
+    Ok(if report.counts.problems() > 0 { 1 } else { 0 })
 }
 
 fn merge_cmd(a: MergeArgs) -> Result<i32> {
@@ -222,7 +222,7 @@ fn merge_cmd(a: MergeArgs) -> Result<i32> {
         let c = &report.counts;
         println!("merged {} shards: {} drivers, {} routes, {} frames into {}", report.shards, c.drivers, c.routes, c.frames, report.out.display());
     }
-    Ok(if report.counts.diagnostics > 0 { 1 } else { 0 })
+    Ok(if report.counts.problems() > 0 { 1 } else { 0 })
 }
 
 fn validate_cmd(a: ValidateArgs) -> Result<i32> {

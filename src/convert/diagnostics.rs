@@ -19,6 +19,20 @@ pub enum Action {
     FileSkipped,
     /// A driver's questionnaire is missing or has no logs.
     DriverIncomplete,
+    /// Nothing wrong with the input: what the converter worked out from the files (a stride,
+    /// a frame rate, a scenario from a folder name, a profile read as free text) or did as
+    /// asked or as the layout implies (a resampling, derived actions, a box file written
+    /// before the metric log's first step), for the record. It does not make the exit code 1
+    /// and `--strict` does not refuse it.
+    Info,
+}
+
+impl Action {
+    /// Whether a diagnostic of this action reports a problem with the input (all but
+    /// [`Action::Info`]).
+    pub fn is_problem(self) -> bool {
+        self != Action::Info
+    }
 }
 
 /// One diagnostic record.

@@ -96,7 +96,7 @@ pub fn read_profiles(root: &Path, given: Option<&Path>, q: &Questionnaire, diags
                             None,
                             None,
                             format!("not a questionnaire of answers ({seen}): read as free text into the profile text of {stem}"),
-                            Action::Kept,
+                            Action::Info,
                         ));
                         let text = render_free_text(&v);
                         found.push((rel, (stem, DriverProfile { questionnaire: None, answers: BTreeMap::new(), free_text: Some(text) })));

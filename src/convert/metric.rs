@@ -143,22 +143,23 @@ pub fn read_run(root: &Path, src: &RouteSource, hints: &RunHints) -> RouteData {
 }
 
 /// The frame rate of a log that states none, from its motion ([`super::rate`]), or
-/// [`DEFAULT_FPS`] where the motion does not tell; noted in a `kept` diagnostic on `fps`.
+/// [`DEFAULT_FPS`] where the motion does not tell; noted in a diagnostic on `fps` (`info`
+/// when inferred, `kept` when assumed).
 /// `steps` hold `location` and `speed` by step.
 pub(crate) fn rate_from_log(steps: &BTreeMap<i64, Value>, src: &RouteSource, data: &mut RouteData) -> f64 {
-    let (fps, reason) = match super::rate::infer(steps) {
+    let (fps, reason, action) = match super::rate::infer(steps) {
         Ok(r) => {
             data.inferred.fps_source = FpsSource::Inferred;
             let why =
                 format!("frame rate {} Hz, from the log (median |Δlocation| / speed {:.4} s over {} step pairs)", r.fps, r.median_dt_s, r.pairs);
-            (r.fps, why)
+            (r.fps, why, Action::Info)
         }
         Err(why) => {
             data.inferred.fps_source = FpsSource::Assumed;
-            (DEFAULT_FPS, format!("frame rate assumed {DEFAULT_FPS} Hz ({why})"))
+            (DEFAULT_FPS, format!("frame rate assumed {DEFAULT_FPS} Hz ({why})"), Action::Kept)
         }
     };
-    data.diagnostics.push(Diagnostic::new(run_path(&src.rel_dir), None, Some("fps"), format!("no route.json: {reason}"), Action::Kept));
+    data.diagnostics.push(Diagnostic::new(run_path(&src.rel_dir), None, Some("fps"), format!("no route.json: {reason}"), action));
     fps
 }
 
@@ -187,7 +188,7 @@ pub(crate) fn meta_without_route_json(src: &RouteSource, hints: &RunHints, data:
     let (scenario, town) = match hints.scenario_of(src) {
         Some((scenario, town, how)) => {
             let reason = format!("no route.json: scenario {scenario} from {how}");
-            data.diagnostics.push(Diagnostic::new(&run, None, Some("scenario"), reason, Action::Kept));
+            data.diagnostics.push(Diagnostic::new(&run, None, Some("scenario"), reason, Action::Info));
             (scenario, town)
         }
         None => {

@@ -62,6 +62,17 @@ pub struct Counts {
     pub rejected_routes: u64,
     pub rejected_frames: u64,
     pub diagnostics: u64,
+    /// How many of the diagnostics are [`Action::Info`] records (what was inferred), not
+    /// problems with the input.
+    #[serde(default)]
+    pub info: u64,
+}
+
+impl Counts {
+    /// The diagnostics that report a problem with the input (exit code 1 when any).
+    pub fn problems(&self) -> u64 {
+        self.diagnostics - self.info
+    }
 }
 
 /// `manifest.json`.
@@ -198,10 +209,16 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     counts.routes = route_rows.len() as u64;
     counts.rejected_frames = diags.iter().filter(|d| d.action == Action::FrameRejected).count() as u64;
     counts.diagnostics = diags.len() as u64;
-    if params.strict && !diags.is_empty() {
+    counts.info = diags.iter().filter(|d| !d.action.is_problem()).count() as u64;
+    if params.strict && counts.problems() > 0 {
         staging.abandon()?;
-        let first: Vec<String> = diags.iter().take(5).map(|d| format!("{} frame {:?} field {:?}: {}", d.path, d.frame, d.field, d.reason)).collect();
-        return Err(ConvertError::Strict(diags.len(), first.join("; ")));
+        let first: Vec<String> = diags
+            .iter()
+            .filter(|d| d.action.is_problem())
+            .take(5)
+            .map(|d| format!("{} frame {:?} field {:?}: {}", d.path, d.frame, d.field, d.reason))
+            .collect();
+        return Err(ConvertError::Strict(counts.problems() as usize, first.join("; ")));
     }
     remove_leftovers(&tmp, &files)?;
     let summary = diagnostics::summary(&diags);
@@ -307,7 +324,7 @@ fn convert_route(
         if filled > 0 {
             data.inferred.actions_derived = true;
             let reason = format!("--derive-actions: throttle, brake and steer of {filled} frames derived from the logged speed and yaw");
-            data.diagnostics.push(Diagnostic::new(&src.rel_dir, None, Some("throttle"), reason, Action::Kept));
+            data.diagnostics.push(Diagnostic::new(&src.rel_dir, None, Some("throttle"), reason, Action::Info));
         }
     }
     // A fresh route's fingerprint comes from the stamps its reader took.

@@ -146,15 +146,23 @@ pub(crate) fn read_boxes(boxes_dir: &Path, src: &RouteSource, data: &mut RouteDa
     if files.is_empty() {
         return;
     }
-    data.diagnostics.push(Diagnostic::new(&boxes_rel, None, None, stride.reason, Action::Kept));
+    data.diagnostics.push(Diagnostic::new(&boxes_rel, None, None, stride.reason, Action::Info));
     data.inferred.box_stride = Some(stride.k);
     let index: BTreeMap<i64, usize> = data.frames.iter().enumerate().map(|(i, r)| (r.frame, i)).collect();
     let (mut actors, mut signals) = (Vec::new(), Vec::new());
     let (mut extents, mut brakes, mut kept_classes) = (Vec::new(), 0usize, BTreeMap::<String, usize>::new());
+    // The loggers write a box file at step 0, the metric log starts at step 1: box files
+    // before the log's first step have no frame to go to, by design, not by damage.
+    let first_step = index.keys().next().copied().unwrap_or(0);
+    let mut before_log = Vec::new();
     for (n, rel, list) in &files {
         let step = n * stride.k;
         let Some(&i) = index.get(&step) else {
-            data.diagnostics.push(Diagnostic::new(rel, Some(step), None, "boxes of a step without a valid metric entry", Action::FileSkipped));
+            if step < first_step {
+                before_log.push(rel.rsplit('/').next().unwrap_or(rel).to_string());
+            } else {
+                data.diagnostics.push(Diagnostic::new(rel, Some(step), None, "boxes of a step without a valid metric entry", Action::FileSkipped));
+            }
             continue;
         };
         let frame = &mut data.frames[i];
@@ -181,14 +189,18 @@ pub(crate) fn read_boxes(boxes_dir: &Path, src: &RouteSource, data: &mut RouteDa
         let median = |d: usize| super::stride::median(extents.iter().map(|e: &[f64; 3]| e[d]).collect());
         data.inferred.ego_extent_m = median(0).zip(median(1)).zip(median(2)).map(|((x, y), z)| [x, y, z]);
     }
+    if !before_log.is_empty() {
+        let reason = format!("box file {} holds a step before the metric log's first step {first_step}: left out", before_log.join(", "));
+        data.diagnostics.push(Diagnostic::new(&boxes_rel, None, None, reason, Action::Info));
+    }
     if brakes > 0 {
         let reason = format!("brake from the ego box at {brakes} steps where the metric log has no control");
-        data.diagnostics.push(Diagnostic::new(&boxes_rel, None, Some("brake"), reason, Action::Kept));
+        data.diagnostics.push(Diagnostic::new(&boxes_rel, None, Some("brake"), reason, Action::Info));
     }
     if !kept_classes.is_empty() {
         let classes = kept_classes.iter().map(|(c, k)| format!("{c} ({k})")).collect::<Vec<_>>().join(", ");
         let reason = format!("boxes of class {classes} kept verbatim in the frames' extra_json under `{KEPT_BOXES_KEY}`");
-        data.diagnostics.push(Diagnostic::new(&boxes_rel, None, Some("extra_json"), reason, Action::Kept));
+        data.diagnostics.push(Diagnostic::new(&boxes_rel, None, Some("extra_json"), reason, Action::Info));
     }
     data.actors = actors;
     data.signals = signals;
@@ -276,7 +288,7 @@ pub(crate) fn attach_images(root: &Path, dir: &Path, sub: &str, src: &RouteSourc
     let images: BTreeMap<i64, String> = match super::stride::infer("image", &numbers, files.len(), &speed) {
         Ok(_) if files.is_empty() => BTreeMap::new(),
         Ok(stride) => {
-            data.diagnostics.push(Diagnostic::new(&images_rel, None, Some("image_path"), stride.reason, Action::Kept));
+            data.diagnostics.push(Diagnostic::new(&images_rel, None, Some("image_path"), stride.reason, Action::Info));
             data.inferred.image_stride = Some(stride.k);
             files.into_iter().map(|(n, rel)| (n * stride.k, rel)).collect()
         }

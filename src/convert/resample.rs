@@ -43,7 +43,7 @@ pub fn apply(data: &mut RouteData, hz: f64) -> Option<f64> {
         data.frames.len(),
         with_actors.len()
     );
-    data.diagnostics.push(Diagnostic::new(&run, None, Some("frame"), reason, Action::Kept));
+    data.diagnostics.push(Diagnostic::new(&run, None, Some("frame"), reason, Action::Info));
     if let Some(m) = data.meta.as_mut() {
         m.fps = hz;
     }

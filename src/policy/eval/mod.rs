@@ -491,7 +491,8 @@ fn convert_rollouts(
     let relocation = Some((x.dir.to_path_buf(), x.p.out.clone()));
     let cp = ConvertParams { raw: raw.clone(), out: sdir.join("dataset"), relocation, ..ConvertParams::default() };
     let cr = convert::run(&cp, &indicatif::ProgressBar::hidden())?;
-    let diagnostics = cr.diagnostics_summary.iter().filter(|(a, _)| **a != convert::diagnostics::Action::DriverIncomplete).map(|(_, n)| n).sum();
+    let diagnostics =
+        cr.diagnostics_summary.iter().filter(|(a, _)| a.is_problem() && **a != convert::diagnostics::Action::DriverIncomplete).map(|(_, n)| n).sum();
     if !x.p.config.keep_raw {
         std::fs::remove_dir_all(&raw).map_err(io_at(&raw))?;
     }
