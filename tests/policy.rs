@@ -191,6 +191,25 @@ fn every_variant_trains_deterministically_and_resumes_exactly() {
 }
 
 #[test]
+fn the_route_target_clones_the_residual_towards_the_drivers_route_scales() {
+    // The route target is one speed row per (driver, route) (the driver's speed over the base
+    // label there), the steer column per frame: after BC the residual is nearer it on the
+    // held-out routes than the identity cell, for both variants, measured around one shared
+    // base. (Whether the profile brings DMW nearer than no-profile is not asserted: on this
+    // 5-driver set it does not, 0.1954 against 0.1949; the demo's figures are in the README.)
+    let mut cfg = small(&[Variant::Dmw, Variant::NoProfile]);
+    cfg.residual_target = pdd::policy::params::ResidualTarget::Route;
+    (cfg.bc.epochs, cfg.grpo.steps) = (6, 0);
+    let r = policy::run_train(&params("pol-route", cfg), &hidden()).unwrap();
+    let held = |v: Variant| r.variants.iter().find(|x| x.variant == v).unwrap().after_bc.clone().unwrap();
+    let (dmw, none) = (held(Variant::Dmw), held(Variant::NoProfile));
+    for (name, h) in [("dmw", &dmw), ("no-profile", &none)] {
+        assert!(h.own_action_distance < h.base_action_distance, "{name}: {} vs the identity's {}", h.own_action_distance, h.base_action_distance);
+    }
+    assert_eq!(dmw.base_action_distance, none.base_action_distance, "one base, one target");
+}
+
+#[test]
 fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     let mut cfg = small(&[Variant::Dmw]);
     cfg.inputs = vec![policy::params::ObsInput::State, policy::params::ObsInput::Image];

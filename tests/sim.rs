@@ -15,6 +15,7 @@ use pdd::sim::reactive::IdmParams;
 use pdd::sim::score::InfractionKind;
 use pdd::sim::world::{self, ActorState, Light, LoggedFrame, LoggedRoute, StopSign};
 use pdd::sim::{simulate, Driver, End, Observation, ReplayDriver, SimParams};
+use pdd::synth::scene::LightState;
 
 /// A straight route along +x of `length` m logged at 5 Hz for `seconds`, optionally with a
 /// parked car ahead.
@@ -141,7 +142,11 @@ fn red_lights_and_unstopped_stop_signs_are_infractions() {
     let mut r = straight(150.0, 30.0, None);
     let n = r.frames.len();
     // Red for the first 20 s at 50 m; a stop sign at 100 m.
-    r.lights.push(Light { id: 3, s_stop_m: 50.0, red: (0..n).map(|i| (i as f64) * 0.2 < 20.0).collect() });
+    r.lights.push(Light {
+        id: 3,
+        s_stop_m: 50.0,
+        state: (0..n).map(|i| if (i as f64) * 0.2 < 20.0 { LightState::Red } else { LightState::Green }).collect(),
+    });
     r.stop_signs.push(StopSign { id: 4, s_stop_m: 100.0 });
     let e = simulate(&r, &mut Scripted { speed: 10.0, steer: 0.0, stop_at: None }, &SimParams::default(), &VehicleParams::default());
     let kinds: Vec<_> = e.infractions.iter().map(|i| (i.kind, i.with_id)).collect();
@@ -150,7 +155,7 @@ fn red_lights_and_unstopped_stop_signs_are_infractions() {
     assert!((e.driving_score - 0.7 * 0.8).abs() < 1e-12 && !e.success);
     // Stopping at the sign clears it; the light crossed after it turned green is fine.
     let mut r2 = r.clone();
-    r2.lights[0].red = vec![false; n];
+    r2.lights[0].state = vec![LightState::Green; n];
     let e = simulate(&r2, &mut Scripted { speed: 10.0, steer: 0.0, stop_at: Some(100.0) }, &SimParams::default(), &VehicleParams::default());
     assert!(e.infractions.is_empty(), "{:?}", e.infractions);
     assert!(e.success);

@@ -8,7 +8,7 @@ use super::data::{Augmented, Frames, Preferences, N_STATE};
 use super::error::PolicyError;
 use super::network::{Obs, PolicyNet};
 use super::params::{PolicyConfig, ResidualTarget, Variant};
-use super::residual::{Action, Controller, DriverTarget, Horizon};
+use super::residual::{Action, Controller, DriverTarget, Horizon, SPEED_FLOOR_MPS};
 use super::reward::RewardTable;
 use crate::encoders::data::Normalization;
 use crate::instructions::InstructionSet;
@@ -36,7 +36,24 @@ pub struct Ctx<'a> {
     pub classifier: &'a StyleClassifier,
     pub rewards: &'a RewardTable,
     pub controller: Controller,
+    /// Each route's (`frames.routes` index) driver speed scale ([`route_scales`]).
+    pub route_scale: Vec<f64>,
     pub device: Device,
+}
+
+/// Each route's (`frames.routes` index) speed scale of its driver: the driver's speed summed
+/// over the route's frames where the base label is at least [`SPEED_FLOOR_MPS`], over the
+/// base label summed there (1 where no frame counts, e.g. a route of demonstrations only).
+pub fn route_scales(frames: &Frames) -> Vec<f64> {
+    let mut sums = vec![(0.0, 0.0); frames.routes.len()];
+    for i in 0..frames.len() {
+        let label = frames.base_speed[i];
+        if !frames.demo[i] && label.is_finite() && label >= SPEED_FLOOR_MPS && frames.scene[i].speed_mps.is_finite() {
+            let s = &mut sums[frames.route_of[i]];
+            (s.0, s.1) = (s.0 + frames.scene[i].speed_mps, s.1 + label);
+        }
+    }
+    sums.into_iter().map(|(v, b)| if b > 0.0 { v / b } else { 1.0 }).collect()
 }
 
 /// Whose profile a state is conditioned on, and the instruction it carries.
@@ -205,15 +222,20 @@ impl Ctx<'_> {
         while j + 1 < f.len() && j < i + ahead && f.route_of[j + 1] == f.route_of[i] {
             j += 1;
         }
-        DriverTarget { action: f.human[i], speed_mps: f.scene[j].speed_mps }
+        DriverTarget { action: f.human[i], speed_mps: f.scene[j].speed_mps, route_scale: self.route_scale[f.route_of[i]] }
     }
 
     /// A counter-driver action `a` at frame `i` as a target: the speed it would reach
     /// holding `a` for `residual_horizon_s`.
+    /// Its route scale: the own driver's, times the speed it reaches over the speed the own
+    /// driver reached (the counter-driver would drive that much faster or slower here).
     pub fn counter_target(&self, i: usize, a: Action) -> DriverTarget {
         let v = self.frames.scene[i].speed_mps;
         let accel = self.controller.vehicle.accel_from_pedals(a.throttle, a.brake, v);
-        DriverTarget { action: a, speed_mps: (v + accel * self.cfg.residual_horizon_s).max(0.0) }
+        let speed_mps = (v + accel * self.cfg.residual_horizon_s).max(0.0);
+        let own = self.driver_target(i);
+        let route_scale = own.route_scale * speed_mps.max(SPEED_FLOOR_MPS) / own.speed_mps.max(SPEED_FLOOR_MPS);
+        DriverTarget { action: a, speed_mps, route_scale }
     }
 
     /// Frame `i`'s speed and the look-ahead the residual's speed target is compared over.
@@ -227,6 +249,10 @@ impl Ctx<'_> {
         match self.cfg.residual_target {
             ResidualTarget::Speed => self.controller.best_speed_cell(self.horizon(i), base.0, base.1, t),
             ResidualTarget::Action => self.controller.best_cell(self.frames.scene[i].speed_mps, base.0, base.1, &t.action),
+            ResidualTarget::Route if t.action.brake > super::residual::ROUTE_BRAKE_THRESHOLD => {
+                self.controller.best_speed_cell(self.horizon(i), base.0, base.1, t)
+            }
+            ResidualTarget::Route => super::residual::nearest_cell(|c| super::residual::scale_distance(base.1, c, t)),
         }
     }
 
@@ -234,5 +260,55 @@ impl Ctx<'_> {
     pub fn instruction(&self, i: usize, style: Style, k: usize) -> Option<(Style, String)> {
         let scenario = &self.frames.routes[self.frames.route_of[i]].scenario;
         self.instructions.of(scenario, style).get(k % 3).map(|x| (style, x.text.clone()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::data::RouteInfo;
+    use crate::policy::reward::Scene;
+    use crate::scenarios::ScenarioType;
+
+    /// Frames of `routes` (route index, driver speed, base label, demonstration).
+    fn frames(routes: usize, rows: &[(usize, f64, f64, bool)]) -> Frames {
+        let info = |r: usize| RouteInfo { driver: format!("D{r}"), route: "R01".into(), scenario: "s".into(), scenario_type: ScenarioType::Merging };
+        let n = rows.len();
+        Frames {
+            routes: (0..routes).map(info).collect(),
+            route_of: rows.iter().map(|r| r.0).collect(),
+            frame: (0..n as i64).collect(),
+            raw_state: vec![0.0; n * N_STATE],
+            scene: rows.iter().map(|r| Scene { speed_mps: r.1, reference_speed_mps: r.2, front: None }).collect(),
+            expert: vec![[0.0, 0.0]; n],
+            base_speed: rows.iter().map(|r| r.2).collect(),
+            pursuit: vec![0.0; n],
+            human: vec![Action::default(); n],
+            demo: rows.iter().map(|r| r.3).collect(),
+            thumbs: None,
+            missing_images: 0,
+        }
+    }
+
+    #[test]
+    fn a_route_s_scale_is_its_driver_s_speed_over_the_base_label_where_the_label_moves() {
+        let f = frames(
+            3,
+            &[
+                // Route 0: 8 and 10 m/s against labels of 10 and 10: 0.9; the stop (label 0) and
+                // a NaN label do not count.
+                (0, 8.0, 10.0, false),
+                (0, 10.0, 10.0, false),
+                (0, 0.5, 0.0, false),
+                (0, 30.0, f64::NAN, false),
+                // Route 1: 12 over 10, and a demonstration frame that is not the driver's.
+                (1, 12.0, 10.0, false),
+                (1, 5.0, 10.0, true),
+                // Route 2: demonstrations only: 1.
+                (2, 5.0, 10.0, true),
+            ],
+        );
+        let s = route_scales(&f);
+        assert!((s[0] - 0.9).abs() < 1e-12 && (s[1] - 1.2).abs() < 1e-12 && s[2] == 1.0, "{s:?}");
     }
 }

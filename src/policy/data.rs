@@ -16,6 +16,7 @@ use crate::encoders::data::{self as edata, Normalization};
 use crate::encoders::params::{Input, RouteConfig};
 use crate::record::ActorKind;
 use crate::scenarios::ScenarioType;
+use crate::synth::scene::LightState;
 use polars::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -305,8 +306,8 @@ type FrameKey = (String, String, i64);
 #[derive(Default)]
 struct Seen {
     actors: std::collections::HashMap<FrameKey, Vec<ActorView>>,
-    /// The governing light: distance to its stop line (m), red.
-    lights: std::collections::HashMap<FrameKey, (f64, bool)>,
+    /// The governing light: distance to its stop line (m), state.
+    lights: std::collections::HashMap<FrameKey, (f64, LightState)>,
     /// The stop sign ahead of the ego: id, distance to its line (m).
     stops: std::collections::HashMap<FrameKey, (i64, f64)>,
 }
@@ -360,9 +361,9 @@ impl Seen {
                 let (Some(f), Some(id), Some(dm)) = (fr[i], id[i], dist[i]) else { continue };
                 let key = (d[i].clone(), r[i].clone(), f);
                 if kind[i] == "traffic_light" {
-                    let e = seen.lights.entry(key).or_insert((f64::INFINITY, false));
+                    let e = seen.lights.entry(key).or_insert((f64::INFINITY, LightState::Green));
                     if dm < e.0 {
-                        *e = (dm, state[i].eq_ignore_ascii_case("red"));
+                        *e = (dm, LightState::parse_logged(&state[i]));
                     }
                 } else {
                     let e = seen.stops.entry(key).or_insert((id, f64::INFINITY));
@@ -375,7 +376,7 @@ impl Seen {
         Ok(seen)
     }
 
-    fn at(&self, key: &FrameKey) -> (&[ActorView], Option<(f64, bool)>, Option<(i64, f64)>) {
+    fn at(&self, key: &FrameKey) -> (&[ActorView], Option<(f64, LightState)>, Option<(i64, f64)>) {
         (self.actors.get(key).map_or(&[][..], Vec::as_slice), self.lights.get(key).copied(), self.stops.get(key).copied())
     }
 }

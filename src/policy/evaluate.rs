@@ -37,7 +37,11 @@ pub fn command(ctx: &Ctx, i: usize, base: (f64, f64), cell: usize) -> (f64, Acti
 pub fn target_distance(ctx: &Ctx, i: usize, base: (f64, f64), cell: usize, t: &DriverTarget) -> f64 {
     match ctx.cfg.residual_target {
         ResidualTarget::Speed => ctx.controller.speed_distance(ctx.horizon(i), base.0, base.1, cell, t),
+        ResidualTarget::Route if t.action.brake > super::residual::ROUTE_BRAKE_THRESHOLD => {
+            ctx.controller.speed_distance(ctx.horizon(i), base.0, base.1, cell, t)
+        }
         ResidualTarget::Action => command(ctx, i, base, cell).1.distance(&t.action),
+        ResidualTarget::Route => super::residual::scale_distance(base.1, cell, t),
     }
 }
 

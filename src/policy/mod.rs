@@ -218,6 +218,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         classifier: &classifier,
         rewards: &table,
         controller: Controller::of(cfg),
+        route_scale: context::route_scales(&frames),
         device,
     };
     if !p.resume {

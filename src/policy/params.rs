@@ -94,6 +94,12 @@ pub enum ResidualTarget {
     Speed,
     /// The driver's pedals and steer at the frame (the paper's action distance).
     Action,
+    /// The driver's speed scale over the whole route (its speed summed over the route's
+    /// moving frames over the base label's: one speed row for every frame of a (driver,
+    /// route)) and its steer at the frame: a driver-level label, where the per-frame targets
+    /// are mostly the situation and the driver's preference a small offset; frames where the
+    /// driver brakes keep the speed target.
+    Route,
 }
 
 /// How the closed loop decodes the residual ([`PolicyConfig::residual_decode`]).
@@ -232,7 +238,9 @@ pub struct PolicyConfig {
     /// speed target is nearest the speed the driver reached `residual_horizon_s` later, and
     /// whose steer is nearest the driver's) or "action" (the paper's: the cell whose final
     /// pedals and steer are nearest the driver's at that frame, an L1 distance that one
-    /// frame's pedal pulse dominates, which drives the residual to its extreme cells).
+    /// frame's pedal pulse dominates, which drives the residual to its extreme cells) or
+    /// "route" (the cell whose speed scale is nearest the driver's route-level speed over
+    /// the base label's, and whose steer is nearest the driver's).
     pub residual_target: ResidualTarget,
     /// The look-ahead of the speed target (s).
     pub residual_horizon_s: f64,

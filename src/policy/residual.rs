@@ -113,6 +113,30 @@ pub const SPEED_FLOOR_MPS: f64 = 2.0;
 pub struct DriverTarget {
     pub action: Action,
     pub speed_mps: f64,
+    /// The driver's speed scale over the route ([`super::context::route_scales`]; 1 where
+    /// unknown).
+    pub route_scale: f64,
+}
+
+/// Above this brake pedal a driver's frame is aligned by its own speed target even under the
+/// route target: where the driver brakes (for a light turning amber, a leader, a stop) the
+/// situation, not the driver's cruising preference, sets the speed.
+pub const ROUTE_BRAKE_THRESHOLD: f64 = 0.05;
+
+/// The route-scale distance of cell `cell` around a base steer to a driver's target:
+/// |the cell's speed scale − the driver's route scale| + |final steer − the driver's|.
+pub fn scale_distance(base_steer: f64, cell: usize, t: &DriverTarget) -> f64 {
+    let (k, d) = decode(cell);
+    (k - t.route_scale).abs() + ((base_steer + d).clamp(-1.0, 1.0) - t.action.steer).abs()
+}
+
+/// The cell of least `distance`; ties go to the cell nearest the identity.
+pub fn nearest_cell(distance: impl Fn(usize) -> f64) -> usize {
+    let off = |c: usize| {
+        let (k, d) = decode(c);
+        (k - 1.0).abs() + d.abs()
+    };
+    (0..CELLS).map(|c| (c, distance(c) + 1e-9 * off(c))).fold((IDENTITY, f64::INFINITY), |b, (c, d)| if d < b.1 { (c, d) } else { b }).0
 }
 
 /// How a cell is compared with a driver's target: the ego's speed now, the look-ahead
@@ -151,14 +175,7 @@ impl Controller {
     /// The cell of least [`Self::speed_distance`]; ties (cells whose commands reach the same
     /// speed) go to the cell nearest the identity.
     pub fn best_speed_cell(&self, h: Horizon, base_speed_mps: f64, base_steer: f64, t: &DriverTarget) -> usize {
-        let off = |c: usize| {
-            let (k, d) = decode(c);
-            (k - 1.0).abs() + d.abs()
-        };
-        (0..CELLS)
-            .map(|c| (c, self.speed_distance(h, base_speed_mps, base_steer, c, t) + 1e-9 * off(c)))
-            .fold((IDENTITY, f64::INFINITY), |b, (c, d)| if d < b.1 { (c, d) } else { b })
-            .0
+        nearest_cell(|c| self.speed_distance(h, base_speed_mps, base_steer, c, t))
     }
 }
 
@@ -218,7 +235,7 @@ mod tests {
     #[test]
     fn the_speed_target_picks_the_cell_that_reaches_the_driver_s_speed() {
         let c = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0, comfort_accel_mps2: 2.0 };
-        let t = |speed_mps: f64, steer: f64| DriverTarget { action: Action { throttle: 0.3, brake: 0.0, steer }, speed_mps };
+        let t = |speed_mps: f64, steer: f64| DriverTarget { action: Action { throttle: 0.3, brake: 0.0, steer }, speed_mps, route_scale: 1.0 };
         let h = Horizon { speed_mps: 10.0, horizon_s: 1.0, dt_s: 0.2 };
         // Cruising at the base's 10 m/s: the identity keeps it; each cell's command reaches
         // its own speed, so a driver who reached what a cell reaches gets that cell.
@@ -234,5 +251,17 @@ mod tests {
         let rest = Horizon { speed_mps: 0.0, ..h };
         assert_eq!(c.best_speed_cell(rest, 0.0, 0.0, &t(0.0, 0.0)), IDENTITY);
         assert!((c.speed_distance(h, 10.0, 0.0, IDENTITY, &t(12.0, 0.0)) - (12.0 - reach(1.0)) / 12.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_route_target_picks_the_driver_s_scale_row_whatever_the_frame() {
+        let t = |route_scale: f64, steer: f64| DriverTarget { action: Action { throttle: 0.0, brake: 0.7, steer }, speed_mps: 3.0, route_scale };
+        for (i, k) in [0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3].into_iter().enumerate() {
+            // Between two rows the nearer wins; the steer column is the one nearest the driver's.
+            assert_eq!(nearest_cell(|c| scale_distance(0.05, c, &t(k + 0.03, 0.15))), i * SIDE + 4, "scale {k}");
+        }
+        assert_eq!(decode(nearest_cell(|c| scale_distance(0.0, c, &t(1.6, 0.0)))), (1.3, 0.0), "beyond the grid: its edge");
+        assert_eq!(nearest_cell(|c| scale_distance(0.0, c, &t(1.0, 0.0))), IDENTITY);
+        assert!((scale_distance(0.0, IDENTITY, &t(0.88, 0.1)) - 0.22).abs() < 1e-12);
     }
 }

@@ -9,7 +9,11 @@
 //! - before the line of a red light governing the ego and of a stop sign it has not yet
 //!   stopped for: v ≤ √(2·b·(d_line − line_margin_m − τ·v)), unless even the vehicle's
 //!   hardest braking would take its front over the line (then it goes through, as a driver
-//!   would on amber).
+//!   would on amber);
+//! - before the line of an amber light governing the ego: the same bound, unless braking at
+//!   [`AMBER_DECEL_FACTOR`] times `decel_mps2` would take its front over the line (then it
+//!   goes through: the drivers' and the expert's rule; the light's `light_stop` feature is
+//!   0.5 on amber, 1 on red).
 //!
 //! `shield_decel_mps2 = 0` turns it off; the base alone is also reported without it by a
 //! rerun with it off (the README's figures).
@@ -18,6 +22,10 @@ use super::data::N_STATE;
 use super::params::PolicyConfig;
 use crate::ego_state::STATE;
 use crate::kinematics::VehicleParams;
+
+/// An amber light is stopped for where braking at this many times the shield's deceleration
+/// stops the ego's front before the line; a light turning amber nearer is driven through.
+pub const AMBER_DECEL_FACTOR: f64 = 1.5;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shield {
@@ -56,7 +64,19 @@ impl Shield {
     /// The largest speed before a line `d_line` ahead (from the ego's centre) at speed `v`,
     /// None when even `vehicle`'s hardest braking would take its front over the line.
     pub fn line_limit(&self, v: f64, d_line: f64, vehicle: &VehicleParams) -> Option<f64> {
-        let late = v * v / (2.0 * vehicle.max_decel_mps2) > d_line - vehicle.half_length_m;
+        self.stop_limit(v, d_line, vehicle, vehicle.max_decel_mps2)
+    }
+
+    /// The largest speed before an amber light's line: as [`Self::line_limit`], but None where
+    /// braking at [`AMBER_DECEL_FACTOR`] x `decel_mps2` would take the front over the line.
+    pub fn amber_limit(&self, v: f64, d_line: f64, vehicle: &VehicleParams) -> Option<f64> {
+        self.stop_limit(v, d_line, vehicle, AMBER_DECEL_FACTOR * self.decel_mps2)
+    }
+
+    /// The stopping bound before a line, None where braking at `go_decel_mps2` would take the
+    /// front over it (too late: go through).
+    fn stop_limit(&self, v: f64, d_line: f64, vehicle: &VehicleParams, go_decel_mps2: f64) -> Option<f64> {
+        let late = v * v / (2.0 * go_decel_mps2) > d_line - vehicle.half_length_m;
         let room = d_line - self.line_margin_m - self.lag_s * v;
         (!late).then(|| (2.0 * self.decel_mps2 * room.max(0.0)).sqrt())
     }
@@ -73,13 +93,21 @@ impl Shield {
             let closing = if inv_ttc.is_finite() { (inv_ttc * d).max(0.0) } else { 0.0 };
             limit = limit.min(self.front_limit(v, (d, v - closing)));
         }
-        // The signal features close the state: light_red, light_distance_m, stop_pending, stop_distance_m.
+        // The signal features close the state: light_stop, light_distance_m, stop_pending, stop_distance_m.
         let s = &st[N_STATE - 4..];
         for (on, line) in [(s[0], s[1]), (s[2], s[3])] {
-            if on > 0.5 && line.is_finite() {
-                if let Some(l) = self.line_limit(v, line, vehicle) {
-                    limit = limit.min(l);
-                }
+            if !line.is_finite() {
+                continue;
+            }
+            let bound = if on > 0.75 {
+                self.line_limit(v, line, vehicle)
+            } else if on > 0.25 {
+                self.amber_limit(v, line, vehicle)
+            } else {
+                None
+            };
+            if let Some(l) = bound {
+                limit = limit.min(l);
             }
         }
         limit
@@ -92,12 +120,22 @@ mod tests {
     use crate::policy::residual::{decode, Controller, IDENTITY, SIDE};
 
     fn state(v: f64, front: Option<(f64, f64)>, red: Option<f64>, stop: Option<f64>) -> [f64; N_STATE] {
+        lit(v, front, red.map(|d| (d, 1.0)), stop)
+    }
+
+    /// A state with a light at (distance, `light_stop` value).
+    fn lit(v: f64, front: Option<(f64, f64)>, light: Option<(f64, f64)>, stop: Option<f64>) -> [f64; N_STATE] {
         let mut st = [0.0; N_STATE];
         st[at("speed_mps")] = v;
         st[at("front_vehicle_distance_m")] = front.map_or(100.0, |f| f.0);
         st[at("front_vehicle_present")] = f64::from(front.is_some());
         st[at("inverse_ttc_per_s")] = front.map_or(0.0, |(d, closing)| if closing > 0.0 { closing / d } else { 0.0 });
-        st[N_STATE - 4..].copy_from_slice(&[f64::from(red.is_some()), red.unwrap_or(80.0), f64::from(stop.is_some()), stop.unwrap_or(80.0)]);
+        st[N_STATE - 4..].copy_from_slice(&[
+            light.map_or(0.0, |l| l.1),
+            light.map_or(80.0, |l| l.0),
+            f64::from(stop.is_some()),
+            stop.unwrap_or(80.0),
+        ]);
         st
     }
 
@@ -125,5 +163,32 @@ mod tests {
         // Too late to stop (14 m/s, the line 4 m ahead): it goes through.
         assert_eq!(sh.limit(&state(14.0, None, Some(4.0), None), &v), f64::INFINITY);
         assert_eq!(c.apply_scaled(8.0, 8.0, 0.1, decode(IDENTITY), f64::INFINITY), c.apply(8.0, 8.0, 0.1, IDENTITY));
+    }
+
+    #[test]
+    fn an_amber_light_is_stopped_for_where_that_is_comfortable_and_driven_through_where_not() {
+        let v = VehicleParams::default();
+        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0 };
+        // 8 m/s, amber 35 m ahead: braking at 4.5 m/s² stops in 7.1 m: the red bound holds.
+        let red = sh.limit(&lit(8.0, None, Some((35.0, 1.0)), None), &v);
+        assert!(red.is_finite());
+        assert_eq!(sh.limit(&lit(8.0, None, Some((35.0, 0.5)), None), &v), red);
+        // 12 m/s, amber 15 m ahead: 4.5 m/s² needs 16 m, more than the front's 12.6: through
+        // (red would brake, the vehicle's 8 m/s² stopping it in 9 m).
+        assert_eq!(sh.limit(&lit(12.0, None, Some((15.0, 0.5)), None), &v), f64::INFINITY);
+        assert!(sh.limit(&lit(12.0, None, Some((15.0, 1.0)), None), &v) < 12.0);
+        // Through the speed controller (a = (bound − v) / τ), the stop is kept to the end.
+        let (mut speed, mut d) = (8.0f64, 35.0f64);
+        while speed > 0.05 {
+            let l = sh.limit(&lit(speed, None, Some((d, 0.5)), None), &v);
+            assert!(l.is_finite(), "the stop was abandoned at {speed:.2} m/s, {d:.2} m before the line");
+            let a = ((l.min(speed) - speed) / 1.0).max(-v.max_decel_mps2);
+            d -= speed * 0.05;
+            speed = (speed + a * 0.05).max(0.0);
+        }
+        assert!(d > v.half_length_m, "the front stopped {:.2} m before the line", d - v.half_length_m);
+        // Stopped at the line: stays stopped; green: no bound.
+        assert_eq!(sh.limit(&lit(0.0, None, Some((3.0, 0.5)), None), &v), 0.0);
+        assert_eq!(sh.limit(&lit(8.0, None, Some((35.0, 0.0)), None), &v), f64::INFINITY);
     }
 }

@@ -17,6 +17,7 @@ use crate::ego_state::{StateInputs, STATE};
 use crate::geometry::{forward, to_local};
 use crate::kinematics::{Pedals, VehicleParams};
 use crate::sim::{Driver, Episode, Observation, Runner, SimParams, WorldRoute};
+use crate::synth::scene::LightState;
 
 pub struct PolicyDriver<'a> {
     policy: &'a LoadedPolicy,
@@ -73,11 +74,11 @@ pub fn state_of(o: &Observation<'_>, memory: &mut Memory) -> [f64; N_STATE] {
     out
 }
 
-/// The other actors, the governing light (distance to its stop line, red) and the stop sign
+/// The other actors, the governing light (distance to its stop line, state) and the stop sign
 /// ahead (id, distance) around the simulated ego, as the logger records them: signals whose
 /// line is still ahead of the ego's front, distances from its centre to the line's point on
 /// the route.
-fn around(o: &Observation<'_>) -> (Vec<ActorView>, Option<(f64, bool)>, Option<(i64, f64)>) {
+fn around(o: &Observation<'_>) -> (Vec<ActorView>, Option<(f64, LightState)>, Option<(i64, f64)>) {
     let ego = &o.state;
     let actors = o
         .scene

@@ -1,13 +1,14 @@
 //! What the policy's base sees around the ego besides the route processor's ego-state
 //! features ([`crate::ego_state::STATE`]): the nearest actors in six sectors of the ego's
 //! frame (their relative position and velocity, length and kind), the traffic light that
-//! governs the ego (whether it is red, the distance to its stop line) and the next stop
+//! governs the ego (its state: red, amber or neither; the distance to its stop line) and the next stop
 //! sign the ego has not stopped for yet. Built the same way from a converted dataset's
 //! `actors` and `signals` tables (training, [`super::data`]) and from the simulated scene
 //! (closed loop, [`super::sim_driver`]), through [`ActorView`], [`StopMemory`] and [`row`].
 
 use crate::geometry::{dot, forward, right, P2};
 use crate::record::ActorKind;
+use crate::synth::scene::LightState;
 
 /// Actors farther than this from the ego are not seen (m): the logger's radius.
 pub const RANGE_M: f64 = 50.0;
@@ -30,7 +31,17 @@ pub const SECTORS: [(&str, usize); 6] = [("ahead", 2), ("ahead_left", 2), ("ahea
 pub const SLOT_FIELDS: [&str; 8] = ["present", "forward_m", "right_m", "rel_vel_forward_mps", "rel_vel_right_mps", "length_m", "walker", "static"];
 const SLOTS: usize = 9;
 /// The signal features, after the slots.
-pub const SIGNAL_FIELDS: [&str; 4] = ["light_red", "light_distance_m", "stop_pending", "stop_distance_m"];
+pub const SIGNAL_FIELDS: [&str; 4] = ["light_stop", "light_distance_m", "stop_pending", "stop_distance_m"];
+
+/// The `light_stop` feature of a governing light's state: 1 red, 0.5 amber (the drivers and
+/// the expert stop for it where they comfortably can), 0 green; no light reads 0.
+pub fn light_stop(state: LightState) -> f64 {
+    match state {
+        LightState::Red => 1.0,
+        LightState::Yellow => 0.5,
+        LightState::Green => 0.0,
+    }
+}
 /// Features in all.
 pub const N: usize = SLOTS * SLOT_FIELDS.len() + SIGNAL_FIELDS.len();
 
@@ -93,8 +104,8 @@ fn sector(rel: P2) -> usize {
 }
 
 /// The features: the ego (speed, yaw) among `actors`, the governing light (distance to its
-/// stop line, red) and the pending stop sign's distance ([`StopMemory::pending`]).
-pub fn row(speed_mps: f64, yaw_rad: f64, actors: &[ActorView], light: Option<(f64, bool)>, stop_pending_m: Option<f64>) -> [f64; N] {
+/// stop line, state) and the pending stop sign's distance ([`StopMemory::pending`]).
+pub fn row(speed_mps: f64, yaw_rad: f64, actors: &[ActorView], light: Option<(f64, LightState)>, stop_pending_m: Option<f64>) -> [f64; N] {
     let mut by_sector: [Vec<(f64, &ActorView)>; 6] = Default::default();
     for a in actors {
         let d = (a.rel[0] * a.rel[0] + a.rel[1] * a.rel[1]).sqrt();
@@ -132,7 +143,7 @@ pub fn row(speed_mps: f64, yaw_rad: f64, actors: &[ActorView], light: Option<(f6
     }
     let signals = &mut out[SLOTS * SLOT_FIELDS.len()..];
     let cap = |d: f64| if d.is_finite() { d.clamp(0.0, SIGNAL_CAP_M) } else { SIGNAL_CAP_M };
-    signals[0] = f64::from(light.is_some_and(|l| l.1));
+    signals[0] = light.map_or(0.0, |l| light_stop(l.1));
     signals[1] = light.map_or(SIGNAL_CAP_M, |l| cap(l.0));
     signals[2] = f64::from(stop_pending_m.is_some());
     signals[3] = stop_pending_m.map_or(SIGNAL_CAP_M, cap);
@@ -160,7 +171,7 @@ mod tests {
             car([60.0, 0.0], [0.0, 0.0]),
             car([-10.0, 3.0], [12.0, 0.0]),
         ];
-        let r = row(10.0, 0.0, &actors, Some((30.0, true)), None);
+        let r = row(10.0, 0.0, &actors, Some((30.0, LightState::Red)), None);
         let slot = |k: usize| &r[k * 8..(k + 1) * 8];
         assert_eq!(slot(0), &[1.0, 8.0, -0.5, 0.0, 0.0, 4.8, 0.0, 0.0]);
         assert_eq!(slot(1), &[1.0, 20.0, 0.5, -4.0, 0.0, 4.8, 0.0, 0.0]);
@@ -170,6 +181,10 @@ mod tests {
         assert_eq!(slot(6)[1], -RANGE_M);
         assert_eq!(slot(8), &[1.0, -10.0, 3.0, 2.0, 0.0, 4.8, 0.0, 0.0]);
         assert_eq!(&r[72..], &[1.0, 30.0, 0.0, SIGNAL_CAP_M]);
+        // An amber light reads half way; a green one or none, 0.
+        assert_eq!(row(10.0, 0.0, &[], Some((30.0, LightState::Yellow)), None)[72..74], [0.5, 30.0]);
+        assert_eq!(row(10.0, 0.0, &[], Some((30.0, LightState::Green)), None)[72..74], [0.0, 30.0]);
+        assert_eq!(row(10.0, 0.0, &[], None, None)[72..74], [0.0, SIGNAL_CAP_M]);
     }
 
     #[test]

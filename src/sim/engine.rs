@@ -16,6 +16,7 @@ use super::world::{ActorState, LoggedRoute};
 use crate::geometry::to_local;
 use crate::kinematics::{Pedals, VehicleParams, VehicleState};
 use crate::record::ActorKind;
+use crate::synth::scene::LightState;
 use serde::Serialize;
 
 /// What a driver sees at one frame.
@@ -143,7 +144,7 @@ pub struct Runner<'a> {
     driver: String,
     p: &'a SimParams,
     vehicle: &'a VehicleParams,
-    lights: Vec<(i64, f64, bool)>,
+    lights: Vec<(i64, f64, LightState)>,
     stop_signs: Vec<(i64, f64)>,
     best_s: f64,
     infractions: Vec<Infraction>,
@@ -283,8 +284,8 @@ impl<'a> Runner<'a> {
     /// sign's line without having stopped within the zone before it.
     fn signals(&mut self, front_before: f64, front_now: f64, speed: f64, now: f64) {
         let p = self.p;
-        for &(id, s_stop, red) in &self.lights {
-            if front_before < s_stop && front_now >= s_stop && red && !self.infractions.iter().any(|i| i.with_id == Some(id)) {
+        for &(id, s_stop, state) in &self.lights {
+            if front_before < s_stop && front_now >= s_stop && state == LightState::Red && !self.infractions.iter().any(|i| i.with_id == Some(id)) {
                 self.infractions.push(Infraction::new(InfractionKind::RedLight, now, Some(id)));
             }
         }

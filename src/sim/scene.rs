@@ -16,6 +16,7 @@ use crate::geometry::Path;
 use crate::kinematics::{Pedals, VehicleParams, VehicleState};
 use crate::raw::FrameAnno;
 use crate::synth::closed_loop::ClosedLoop;
+use crate::synth::scene::LightState;
 use serde::{Deserialize, Serialize};
 
 /// Which world ran an episode.
@@ -202,11 +203,11 @@ impl<'a> Scene<'a> {
     }
 
     /// The lights that govern the ego: id, stop line along the path, red now.
-    pub fn lights(&self) -> Vec<(i64, f64, bool)> {
+    pub fn lights(&self) -> Vec<(i64, f64, LightState)> {
         match self {
             Scene::Replay(r) => {
                 let k = r.step.min(r.route.frames.len() - 1);
-                r.route.lights.iter().map(|l| (l.id, l.s_stop_m, l.red[k])).collect()
+                r.route.lights.iter().map(|l| (l.id, l.s_stop_m, l.state[k])).collect()
             }
             Scene::Synthetic(x) => synthetic::governing_lights(x.cl.world, x.cl.lights()),
         }

@@ -106,9 +106,9 @@ pub fn actor_boxes(cl: &ClosedLoop<'_>) -> Vec<ActorState> {
         .collect()
 }
 
-/// The lights that govern the ego (id and stop line along the route) and whether each is red now.
-pub fn governing_lights(world: &World, lights: &[LightState]) -> Vec<(i64, f64, bool)> {
-    world.lights.iter().zip(lights).filter(|(l, _)| l.governs_ego).map(|(l, st)| (l.id, l.stop_s, *st == LightState::Red)).collect()
+/// The lights that govern the ego (id and stop line along the route) and the state of each now.
+pub fn governing_lights(world: &World, lights: &[LightState]) -> Vec<(i64, f64, LightState)> {
+    world.lights.iter().zip(lights).filter(|(l, _)| l.governs_ego).map(|(l, st)| (l.id, l.stop_s, *st)).collect()
 }
 
 /// The route target points of the ego now, in its frame, as synth's logger gives them.

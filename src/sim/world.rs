@@ -10,6 +10,7 @@ use crate::dataset::{Dataset, PolarsContext};
 use crate::geometry::{to_local, Path, P2};
 use crate::kinematics::Pedals;
 use crate::record::ActorKind;
+use crate::synth::scene::LightState;
 use polars::prelude::*;
 use std::collections::BTreeMap;
 
@@ -53,8 +54,8 @@ pub struct ActorState {
 pub struct Light {
     pub id: i64,
     pub s_stop_m: f64,
-    /// Red at each logged frame (index-aligned with `frames`).
-    pub red: Vec<bool>,
+    /// Its state at each logged frame (index-aligned with `frames`).
+    pub state: Vec<LightState>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -261,30 +262,30 @@ fn load_signals(
     let (kind, state) = (str_col(&s, "kind")?, str_col(&s, "state")?);
     let (x, y) = (f64_col(&s, "x_m")?, f64_col(&s, "y_m")?);
     let affects = bool_col(&s, "affects_ego")?;
-    // id -> (kind, position, governs the ego at some frame, red per frame)
-    let mut seen: BTreeMap<i64, (bool, P2, bool, Vec<bool>)> = BTreeMap::new();
+    // id -> (kind, position, governs the ego at some frame, state per frame)
+    let mut seen: BTreeMap<i64, (bool, P2, bool, Vec<LightState>)> = BTreeMap::new();
     let mut observed = vec![false; frames.len()];
     for i in 0..s.height() {
         let (Some(f), Some(id), Some(x), Some(y)) = (fr[i], id[i], x[i], y[i]) else { continue };
         let Some(&k) = index.get(&f) else { continue };
         observed[k] = true;
-        let e = seen.entry(id).or_insert_with(|| (kind[i] == "traffic_light", [x, y], false, vec![false; frames.len()]));
+        let e = seen.entry(id).or_insert_with(|| (kind[i] == "traffic_light", [x, y], false, vec![LightState::Green; frames.len()]));
         e.2 |= affects[i].unwrap_or(false);
-        e.3[k] = state[i].eq_ignore_ascii_case("red");
+        e.3[k] = LightState::parse_logged(&state[i]);
     }
     // Light states logged every few frames only are held as the actors are.
     for (k, j) in held_frames(&observed) {
         seen.values_mut().for_each(|e| e.3[k] = e.3[j]);
     }
     let (mut lights, mut stops) = (Vec::new(), Vec::new());
-    for (id, (is_light, p, governs, red)) in seen {
+    for (id, (is_light, p, governs, state)) in seen {
         let s_hint = frames.iter().min_by(|a, b| dist2(a.pos, p).total_cmp(&dist2(b.pos, p))).map_or(0.0, |f| f.s_m);
         let (s, d) = path.project(p, s_hint, 40.0);
         if !governs || d.abs() > SIGNAL_MAX_OFFSET_M || s <= 0.0 || s >= path.length() {
             continue;
         }
         if is_light {
-            lights.push(Light { id, s_stop_m: s, red });
+            lights.push(Light { id, s_stop_m: s, state });
         } else {
             stops.push(StopSign { id, s_stop_m: s });
         }

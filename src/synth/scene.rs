@@ -55,6 +55,18 @@ pub enum LightState {
 }
 
 impl LightState {
+    /// A logged light state (`Red`, `Yellow` or `Amber` in any case); anything else (green,
+    /// off, unknown) asks nothing of the ego.
+    pub fn parse_logged(s: &str) -> LightState {
+        if s.eq_ignore_ascii_case("red") {
+            LightState::Red
+        } else if s.eq_ignore_ascii_case("yellow") || s.eq_ignore_ascii_case("amber") {
+            LightState::Yellow
+        } else {
+            LightState::Green
+        }
+    }
+
     pub fn as_str(self) -> &'static str {
         match self {
             LightState::Green => "Green",
