@@ -8,7 +8,7 @@ use super::data::{Augmented, Frames, Preferences, N_STATE};
 use super::error::PolicyError;
 use super::network::{Obs, PolicyNet};
 use super::params::{PolicyConfig, ResidualTarget, Variant};
-use super::residual::{Action, Controller, DriverTarget, Horizon, SPEED_FLOOR_MPS};
+use super::residual::{nearest_cell, scale_distance, Action, Controller, DriverTarget, Horizon, ROUTE_BRAKE_THRESHOLD, SPEED_FLOOR_MPS};
 use super::reward::RewardTable;
 use crate::encoders::data::Normalization;
 use crate::instructions::InstructionSet;
@@ -243,16 +243,26 @@ impl Ctx<'_> {
         Horizon { speed_mps: self.frames.scene[i].speed_mps, horizon_s: self.cfg.residual_horizon_s, dt_s: self.cfg.dt_s }
     }
 
+    /// The distance of cell `cell` around base (speed, steer) at frame `i` to a driver's
+    /// target, as `residual_target` measures it: the speed distance, the paper's action
+    /// distance d, or the route-scale distance (the speed distance where the driver brakes).
+    pub fn target_distance(&self, i: usize, base: (f64, f64), cell: usize, t: &DriverTarget) -> f64 {
+        let speed = || self.controller.speed_distance(self.horizon(i), base.0, base.1, cell, t);
+        match self.cfg.residual_target {
+            ResidualTarget::Speed => speed(),
+            ResidualTarget::Action => self.controller.apply(self.frames.scene[i].speed_mps, base.0, base.1, cell).distance(&t.action),
+            ResidualTarget::Route if t.action.brake > ROUTE_BRAKE_THRESHOLD => speed(),
+            ResidualTarget::Route => scale_distance(base.1, cell, t),
+        }
+    }
+
     /// The residual cell nearest the driver's target around base (speed, steer), as
-    /// `residual_target` measures it.
+    /// [`Self::target_distance`] measures it (ties: the cell nearest the identity; for the
+    /// action distance, the lowest cell).
     pub fn target_cell(&self, i: usize, base: (f64, f64), t: &DriverTarget) -> usize {
         match self.cfg.residual_target {
-            ResidualTarget::Speed => self.controller.best_speed_cell(self.horizon(i), base.0, base.1, t),
             ResidualTarget::Action => self.controller.best_cell(self.frames.scene[i].speed_mps, base.0, base.1, &t.action),
-            ResidualTarget::Route if t.action.brake > super::residual::ROUTE_BRAKE_THRESHOLD => {
-                self.controller.best_speed_cell(self.horizon(i), base.0, base.1, t)
-            }
-            ResidualTarget::Route => super::residual::nearest_cell(|c| super::residual::scale_distance(base.1, c, t)),
+            _ => nearest_cell(|c| self.target_distance(i, base, c, t)),
         }
     }
 

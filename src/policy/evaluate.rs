@@ -6,7 +6,7 @@
 use super::context::{Condition, Ctx};
 use super::error::PolicyError;
 use super::network::PolicyNet;
-use super::params::{ResidualTarget, Variant};
+use super::params::Variant;
 use super::residual::{decode, Action, DriverTarget, CELLS};
 use super::reward;
 use crate::instructions::Style;
@@ -32,26 +32,13 @@ pub fn command(ctx: &Ctx, i: usize, base: (f64, f64), cell: usize) -> (f64, Acti
     ((k * base.0).max(0.0), ctx.controller.apply(ctx.frames.scene[i].speed_mps, base.0, base.1, cell))
 }
 
-/// The distance of cell `cell` around `base` at frame `i` to a driver's target, as
-/// `residual_target` measures it (the speed distance, or the paper's action distance d).
-pub fn target_distance(ctx: &Ctx, i: usize, base: (f64, f64), cell: usize, t: &DriverTarget) -> f64 {
-    match ctx.cfg.residual_target {
-        ResidualTarget::Speed => ctx.controller.speed_distance(ctx.horizon(i), base.0, base.1, cell, t),
-        ResidualTarget::Route if t.action.brake > super::residual::ROUTE_BRAKE_THRESHOLD => {
-            ctx.controller.speed_distance(ctx.horizon(i), base.0, base.1, cell, t)
-        }
-        ResidualTarget::Action => command(ctx, i, base, cell).1.distance(&t.action),
-        ResidualTarget::Route => super::residual::scale_distance(base.1, cell, t),
-    }
-}
-
 /// A GRPO sample's reward: alignment -d(a, target) plus the style reward when instructed.
 pub fn sample_reward(ctx: &Ctx, v: Variant, i: usize, target: Option<&DriverTarget>, style: Option<Style>, base: (f64, f64), cell: usize) -> f64 {
     let g = &ctx.cfg.grpo;
     let (command, a) = command(ctx, i, base, cell);
     let mut r = 0.0;
     if let Some(t) = target {
-        r -= g.align_weight * target_distance(ctx, i, base, cell, t);
+        r -= g.align_weight * ctx.target_distance(i, base, cell, t);
     }
     if let Some(s) = style {
         r += g.style_weight * style_reward(ctx, v, i, s, command, a.steer);
@@ -123,8 +110,8 @@ pub fn heldout(ctx: &Ctx, v: Variant, net: &PolicyNet, idx: &[usize], step: usiz
         let best = ctx.target_cell(i, (bv, bs), &t);
         let arg = argmax(&p_own[k]);
         hit += usize::from(arg == best);
-        d_own += target_distance(ctx, i, (bv, bs), arg, &t);
-        d_base += target_distance(ctx, i, (bv, bs), super::residual::IDENTITY, &t);
+        d_own += ctx.target_distance(i, (bv, bs), arg, &t);
+        d_base += ctx.target_distance(i, (bv, bs), super::residual::IDENTITY, &t);
     }
     let mut style = BTreeMap::new();
     for s in Style::ALL {

@@ -171,12 +171,6 @@ impl Controller {
         let reached = self.speed_after(h.speed_mps, (k * base_speed_mps).max(0.0), h.horizon_s, h.dt_s);
         (reached - t.speed_mps).abs() / t.speed_mps.max(SPEED_FLOOR_MPS) + (steer - t.action.steer).abs()
     }
-
-    /// The cell of least [`Self::speed_distance`]; ties (cells whose commands reach the same
-    /// speed) go to the cell nearest the identity.
-    pub fn best_speed_cell(&self, h: Horizon, base_speed_mps: f64, base_steer: f64, t: &DriverTarget) -> usize {
-        nearest_cell(|c| self.speed_distance(h, base_speed_mps, base_steer, c, t))
-    }
 }
 
 #[cfg(test)]
@@ -237,19 +231,22 @@ mod tests {
         let c = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0, comfort_accel_mps2: 2.0 };
         let t = |speed_mps: f64, steer: f64| DriverTarget { action: Action { throttle: 0.3, brake: 0.0, steer }, speed_mps, route_scale: 1.0 };
         let h = Horizon { speed_mps: 10.0, horizon_s: 1.0, dt_s: 0.2 };
+        // The speed target's cell: the least speed distance, ties (cells whose commands reach
+        // the same speed) to the cell nearest the identity.
+        let best = |h: Horizon, base: f64, steer: f64, t: &DriverTarget| nearest_cell(|k| c.speed_distance(h, base, steer, k, t));
         // Cruising at the base's 10 m/s: the identity keeps it; each cell's command reaches
         // its own speed, so a driver who reached what a cell reaches gets that cell.
         assert!((c.speed_after(10.0, 10.0, 1.0, 0.2) - 10.0).abs() < 1e-9);
         let reach = |k: f64| c.speed_after(10.0, k * 10.0, 1.0, 0.2);
         for (i, k) in [0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3].into_iter().enumerate() {
-            assert_eq!(c.best_speed_cell(h, 10.0, 0.05, &t(reach(k), 0.15)), i * SIDE + 4, "scale {k}");
+            assert_eq!(best(h, 10.0, 0.05, &t(reach(k), 0.15)), i * SIDE + 4, "scale {k}");
         }
         assert!(reach(0.7) < reach(1.0) && reach(1.0) < reach(1.3));
         // Beyond the grid: its edge.
-        assert_eq!(decode(c.best_speed_cell(h, 10.0, 0.0, &t(20.0, 0.0))).0, 1.3);
+        assert_eq!(decode(best(h, 10.0, 0.0, &t(20.0, 0.0))).0, 1.3);
         // At rest behind a base at rest: every scale commands 0 m/s, the identity is kept.
         let rest = Horizon { speed_mps: 0.0, ..h };
-        assert_eq!(c.best_speed_cell(rest, 0.0, 0.0, &t(0.0, 0.0)), IDENTITY);
+        assert_eq!(best(rest, 0.0, 0.0, &t(0.0, 0.0)), IDENTITY);
         assert!((c.speed_distance(h, 10.0, 0.0, IDENTITY, &t(12.0, 0.0)) - (12.0 - reach(1.0)) / 12.0).abs() < 1e-12);
     }
 
