@@ -125,9 +125,7 @@ pub fn run(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeReport, C
     // Every shard reports the driver-level diagnostics; keep one of each.
     diags.sort();
     diags.dedup();
-    counts.rejected_frames = diags.iter().filter(|d| d.action == super::Action::FrameRejected).count() as u64;
-    counts.diagnostics = diags.len() as u64;
-    counts.info = diags.iter().filter(|d| !d.action.is_problem()).count() as u64;
+    counts.tally(&diags);
     // The source as seen from the merged dataset's folder (each shard recorded its own).
     let (source_root, source_root_relative) = super::source_root::record(Path::new(&first.source_root), out, None);
     let head = Manifest { counts: counts.clone(), files: Vec::new(), shard: None, source_root, source_root_relative, ..first.clone() };

@@ -69,6 +69,14 @@ pub struct Counts {
 }
 
 impl Counts {
+    /// Counts the final (sorted, deduplicated) diagnostics: all of them, the rejected frames
+    /// and the info records.
+    pub fn tally(&mut self, diags: &[Diagnostic]) {
+        self.rejected_frames = diags.iter().filter(|d| d.action == Action::FrameRejected).count() as u64;
+        self.diagnostics = diags.len() as u64;
+        self.info = diags.iter().filter(|d| !d.action.is_problem()).count() as u64;
+    }
+
     /// The diagnostics that report a problem with the input (exit code 1 when any).
     pub fn problems(&self) -> u64 {
         self.diagnostics - self.info
@@ -207,9 +215,7 @@ pub fn run(params: &ConvertParams, progress: &indicatif::ProgressBar) -> Result<
     diags.dedup();
     counts.drivers = driver_ids.len() as u64;
     counts.routes = route_rows.len() as u64;
-    counts.rejected_frames = diags.iter().filter(|d| d.action == Action::FrameRejected).count() as u64;
-    counts.diagnostics = diags.len() as u64;
-    counts.info = diags.iter().filter(|d| !d.action.is_problem()).count() as u64;
+    counts.tally(&diags);
     if params.strict && counts.problems() > 0 {
         staging.abandon()?;
         let first: Vec<String> = diags
