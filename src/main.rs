@@ -3,5 +3,6 @@
 mod cli;
 
 fn main() {
+    pdd::encoders::kernels::configure_candle_threads();
     std::process::exit(cli::main());
 }

@@ -481,3 +481,108 @@ fn a_tiny_pretrained_bert_loads_matches_a_reference_forward_and_trains_frozen_or
         assert_eq!(e.heldout, r.history[0].heldout, "reloaded pretrained model, fine_tune {fine_tune}");
     }
 }
+
+/// The fixed batch of `gradients_reach_both_encoders…`' kind: `n` windows, two per driver.
+fn fixed_windows(cfg: &EncoderConfig, n: usize) -> (Windows, Vec<u32>) {
+    let f = pdd::encoders::data::feature_names(&cfg.route.inputs).len();
+    let mut v = Vec::new();
+    for i in 0..n {
+        for t in 0..cfg.route.window {
+            for j in 0..f {
+                v.push(((i / 2) as f32 - 1.5) * 0.7 + ((t * 31 + j * 7 + i) % 11) as f32 * 0.05);
+            }
+        }
+    }
+    let features = candle_core::Tensor::from_vec(v, (n, cfg.route.window, f), &candle_core::Device::Cpu).unwrap();
+    (Windows { features, images: None }, (0..n as u32).map(|i| i / 2).collect())
+}
+
+/// Every trainable tensor's gradient of one step's loss, by name.
+fn step_gradients(m: &Model, profiles: &tokenizer::Batch, w: &Windows, labels: &[u32]) -> (f32, Vec<(String, Vec<f32>)>) {
+    let l = encoders::loss::info_nce(&m.windows(w).unwrap(), &m.profiles(profiles).unwrap(), labels, &m.temperature().unwrap()).unwrap();
+    let grads = l.backward().unwrap();
+    let g = m
+        .trainable()
+        .iter()
+        .map(|(k, v)| (k.clone(), grads.get(v.as_tensor()).map_or(vec![0.0; v.elem_count()], |g| g.flatten_all().unwrap().to_vec1::<f32>().unwrap())))
+        .collect();
+    (l.to_scalar::<f32>().unwrap(), g)
+}
+
+#[test]
+fn the_fused_kernels_give_the_composed_operations_gradients_and_finite_differences() {
+    let mut cfg = small();
+    (cfg.text.layers, cfg.route.layers) = (2, 2);
+    let (fused, tok, texts) = tiny_model(&cfg);
+    let (composed, _, _) = tiny_model(&cfg);
+    composed.use_fused_kernels(false);
+    // Profiles of different lengths, so that the key mask and the masked pooling matter.
+    let mut profiles = tokenizer::encode(&tok, &texts[..4], 96).unwrap();
+    profiles.lengths = vec![96, 70, 41, 12];
+    let (windows, labels) = fixed_windows(&cfg, 8);
+    let (lf, gf) = step_gradients(&fused, &profiles, &windows, &labels);
+    let (lc, gc) = step_gradients(&composed, &profiles, &windows, &labels);
+    assert!((lf - lc).abs() < 1e-5, "loss: fused {lf}, composed {lc}");
+    // Every parameter's gradient equals the composed implementation's to 1e-4 of its largest entry.
+    for ((name, a), (_, b)) in gf.iter().zip(&gc) {
+        let scale = b.iter().fold(0f32, |m, v| m.max(v.abs())).max(1e-6);
+        let worst = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+        assert!(worst <= 1e-4 * scale + 1e-7, "{name}: gradients differ by {worst} (largest entry {scale})");
+    }
+    // Central finite differences of the fused model's loss (f32, step 5e-3) at each tensor's
+    // largest-gradient entry: within 2e-3 + 5% of the gradient.
+    let loss_at = |m: &Model| {
+        encoders::loss::info_nce(&m.windows(&windows).unwrap(), &m.profiles(&profiles).unwrap(), &labels, &m.temperature().unwrap())
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap() as f64
+    };
+    let eps = 5e-3f32;
+    for ((name, var), (_, g)) in fused.trainable().iter().zip(&gf) {
+        let i = (0..g.len()).max_by(|&a, &b| g[a].abs().total_cmp(&g[b].abs())).unwrap();
+        let base = var.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let shape = var.as_tensor().shape().clone();
+        let at = |delta: f32| {
+            let mut v = base.clone();
+            v[i] += delta;
+            var.set(&candle_core::Tensor::from_vec(v, &shape, &candle_core::Device::Cpu).unwrap()).unwrap();
+            loss_at(&fused)
+        };
+        let fd = (at(eps) - at(-eps)) / (2.0 * eps as f64);
+        var.set(&candle_core::Tensor::from_vec(base, &shape, &candle_core::Device::Cpu).unwrap()).unwrap();
+        assert!((fd - g[i] as f64).abs() <= 2e-3 + 0.05 * fd.abs(), "{name}[{i}]: finite difference {fd}, gradient {}", g[i]);
+    }
+}
+
+#[test]
+fn a_training_run_with_the_fused_kernels_gives_the_composed_runs_metrics() {
+    let cfg = small();
+    let f = fixture();
+    let ds = pdd::dataset::Dataset::open(&f.dataset).unwrap();
+    let (splits, _) = pdd::split::for_training(&ds, Some(&f.splits)).unwrap();
+    let profiles = encoders::batch::Profiles::read(&ds).unwrap();
+    let tok = tokenizer::train(&profiles.texts(&splits.id_drivers).unwrap(), cfg.text.vocab_size).unwrap();
+    let corpus = encoders::batch::Corpus::load(&ds, &profiles, &splits, &cfg, &tok, None).unwrap();
+    let run = |fused: bool| {
+        let p = params(if fused { "enc-fused" } else { "enc-composed" }, cfg.clone());
+        std::fs::create_dir_all(&p.out).unwrap();
+        let model = Model::new(&cfg, TextSource::Scratch, tok.get_vocab_size(true), corpus.names.len(), &candle_core::Device::Cpu).unwrap();
+        model.use_fused_kernels(fused);
+        encoders::train::run_epochs(&p, &p.out, &model, &corpus, &hidden(), &mut |_| {}).unwrap()
+    };
+    let (a, b) = (run(true), run(false));
+    assert_eq!(a.len(), b.len());
+    // Tolerance: the training loss within 1e-3 (relative) in every epoch, the retrieval figures
+    // within 0.01 (a window or two of the held-out set changing rank).
+    for (x, y) in a.iter().zip(&b) {
+        let rel = (x.train_info_nce - y.train_info_nce).abs() / y.train_info_nce;
+        assert!(rel < 1e-3, "epoch {}: InfoNCE {} fused, {} composed", x.epoch, x.train_info_nce, y.train_info_nce);
+        assert!((x.temperature - y.temperature).abs() < 1e-3, "epoch {}: τ {} vs {}", x.epoch, x.temperature, y.temperature);
+        for (r, s) in [(&x.heldout, &y.heldout), (&x.ood, &y.ood)] {
+            let (r, s) = (r.as_ref().unwrap(), s.as_ref().unwrap());
+            for (u, v) in [(r.top1, s.top1), (r.top5, s.top5), (r.route_top1, s.route_top1)] {
+                assert!((u - v).abs() <= 0.01, "epoch {}: retrieval {u} fused, {v} composed", x.epoch);
+            }
+        }
+    }
+}

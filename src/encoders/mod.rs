@@ -16,6 +16,7 @@ pub mod bert;
 pub mod data;
 pub mod error;
 pub mod evaluate;
+pub mod kernels;
 pub mod loss;
 pub mod model;
 pub mod optim;

@@ -26,8 +26,8 @@ impl Head {
     fn new(w: &mut Weights, prefix: &str, d_in: usize, d_out: usize) -> Result<Self, EncodersError> {
         Ok(Head { l1: w.linear(&format!("{prefix}.l1"), d_in, d_out)?, l2: w.linear(&format!("{prefix}.l2"), d_out, d_out)? })
     }
-    fn forward(&self, x: &Tensor) -> Result<Tensor, EncodersError> {
-        Ok(self.l2.forward(&self.l1.forward(x)?.gelu_erf()?)?)
+    fn forward(&self, x: &Tensor, fused: bool) -> Result<Tensor, EncodersError> {
+        Ok(self.l2.forward(&super::kernels::gelu(&self.l1.forward(x)?, fused)?)?)
     }
 }
 
@@ -83,7 +83,10 @@ pub struct Model {
     log_tau: Option<Tensor>,
     tau: f64,
     /// A frozen backbone's token features of the batches seen (they cannot change).
-    frozen_cache: std::cell::RefCell<Vec<(Vec<u32>, Vec<usize>, Tensor)>>,
+    frozen_cache: std::sync::Mutex<Vec<(Vec<u32>, Vec<usize>, Tensor)>>,
+    /// The fused CPU kernels (`kernels.rs`) for the scratch encoder, the route processor and
+    /// the heads; off: candle's composed operations, the implementation they replaced.
+    fused: std::sync::atomic::AtomicBool,
 }
 
 /// Where the profile encoder's backbone comes from.
@@ -147,7 +150,18 @@ impl Model {
             log_tau,
             tau: cfg.temperature,
             frozen_cache: Default::default(),
+            fused: std::sync::atomic::AtomicBool::new(true),
         })
+    }
+
+    /// Runs the fused CPU kernels (the default) or candle's composed operations, which they
+    /// replaced and which the checks compare them with.
+    pub fn use_fused_kernels(&self, on: bool) {
+        self.fused.store(on, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    fn fused(&self) -> bool {
+        self.fused.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Variables the optimizer updates (a frozen backbone's are left out).
@@ -171,11 +185,11 @@ impl Model {
                 }
                 let x = tokens.index_select(&ids.flatten_all()?, 0)?.reshape((n, batch.t, *d))?;
                 let x = x.broadcast_add(&positions.narrow(0, 0, batch.t)?)?;
-                encoder.forward(&x, Some(&bias))?
+                encoder.forward(&x, Some(&batch.lengths), self.fused())?
             }
             TextBackbone::Pretrained { bert, fine_tune: true } => bert.forward(&ids, &bias)?,
             TextBackbone::Pretrained { bert, fine_tune: false } => {
-                let mut cache = self.frozen_cache.borrow_mut();
+                let mut cache = self.frozen_cache.lock().expect("the frozen backbone's cache");
                 match cache.iter().find(|(i, l, _)| *i == batch.ids && *l == batch.lengths) {
                     Some((_, _, t)) => t.clone(),
                     None => {
@@ -197,7 +211,7 @@ impl Model {
             Pooling::Aap => pooling::aap(&feats, &batch.lengths, self.segments)?,
             Pooling::Mean => pooling::global_mean(&feats)?,
         };
-        self.text_head.forward(&pooled.flatten_from(1)?)
+        self.text_head.forward(&pooled.flatten_from(1)?, self.fused())
     }
 
     /// z_b (not normalised): (batch, embedding_dim).
@@ -210,9 +224,9 @@ impl Model {
             x = Tensor::cat(&[&x, &f], 2)?;
         }
         let h = self.route_in.forward(&x)?.broadcast_add(&self.route_pos.narrow(0, 0, k)?)?;
-        let h = self.route_enc.forward(&h, None)?;
+        let h = self.route_enc.forward(&h, None, self.fused())?;
         let pooled = pooling::aap(&h, &vec![k; b], self.segments)?;
-        self.route_head.forward(&pooled.flatten_from(1)?)
+        self.route_head.forward(&pooled.flatten_from(1)?, self.fused())
     }
 
     /// τ as a tensor (learned: exp of log τ clamped to [0.01, 1]).

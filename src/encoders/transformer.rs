@@ -1,8 +1,10 @@
 //! A small pre-LayerNorm Transformer encoder (multi-head self-attention with an optional
 //! key-padding mask, GELU feed-forward), shared by the scratch profile encoder and the
-//! route processor.
+//! route processor. On the CPU, attention, layer normalisation and GELU run as the fused
+//! kernels of `kernels.rs`; elsewhere as candle's composed operations.
 
 use super::error::EncodersError;
+use super::kernels;
 use super::weights::Norm;
 use super::weights::Weights;
 use candle_core::{Module, Tensor, D};
@@ -41,20 +43,38 @@ impl Encoder {
         Ok(Encoder { blocks, ln_final: w.layer_norm(&format!("{prefix}.ln_final"), d, 1e-5)? })
     }
 
-    /// `x`: (batch, time, d). `key_bias`: (batch, 1, 1, time), 0 for real positions and a
-    /// large negative number for padding, or None when nothing is padded.
-    pub fn forward(&self, x: &Tensor, key_bias: Option<&Tensor>) -> Result<Tensor, EncodersError> {
+    /// `x`: (batch, time, d). `lengths`: the real (unpadded) positions of each sequence,
+    /// whose keys alone are attended to, or None when nothing is padded. `fused`: the fused
+    /// kernels where they are available, else candle's composed operations.
+    pub fn forward(&self, x: &Tensor, lengths: Option<&[usize]>, fused: bool) -> Result<Tensor, EncodersError> {
+        let (_, t, _) = x.dims3()?;
+        let fused = fused && kernels::available(x);
+        let bias = match lengths {
+            Some(l) if !fused => Some(key_bias(l, t, x.device())?),
+            _ => None,
+        };
         let mut h = x.clone();
         for b in &self.blocks {
-            h = (&h + b.attention(&b.ln1.forward(&h)?, key_bias)?)?;
-            let f = b.ff2.forward(&b.ff1.forward(&b.ln2.forward(&h)?)?.gelu_erf()?)?;
+            let x = b.ln1.forward_with(&h, fused)?;
+            let a = if fused { b.fused_attention(&x, lengths)? } else { b.attention(&x, bias.as_ref())? };
+            h = (&h + a)?;
+            let f = b.ff2.forward(&kernels::gelu(&b.ff1.forward(&b.ln2.forward_with(&h, fused)?)?, fused)?)?;
             h = (&h + f)?;
         }
-        Ok(self.ln_final.forward(&h)?)
+        Ok(self.ln_final.forward_with(&h, fused)?)
     }
 }
 
 impl Block {
+    /// Attention in one kernel from the fused projection (CPU).
+    fn fused_attention(&self, x: &Tensor, lengths: Option<&[usize]>) -> Result<Tensor, EncodersError> {
+        let qkv = self.qkv.forward(x)?.contiguous()?;
+        let y = qkv.apply_op1(kernels::Attention::new(self.heads, lengths.map(<[usize]>::to_vec)))?;
+        Ok(self.out.forward(&y)?)
+    }
+
+    /// Attention composed from candle's operations; `key_bias` (batch, 1, 1, time) is 0 for
+    /// real positions and a large negative number for padding.
     fn attention(&self, x: &Tensor, key_bias: Option<&Tensor>) -> Result<Tensor, EncodersError> {
         let (b, t, d) = x.dims3()?;
         let hd = d / self.heads;

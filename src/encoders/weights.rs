@@ -121,7 +121,16 @@ impl Norm {
         Norm { weight, bias, eps }
     }
 
+    /// The fused kernel where it is available, else the composed form.
     pub fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+        self.forward_with(x, true)
+    }
+
+    /// `fused`: the fused kernel where it is available; false: candle's composed operations.
+    pub fn forward_with(&self, x: &Tensor, fused: bool) -> candle_core::Result<Tensor> {
+        if fused && super::kernels::available(x) {
+            return x.contiguous()?.apply_op3(&self.weight, &self.bias, super::kernels::LayerNorm { eps: self.eps as f32 });
+        }
         let mean = x.mean_keepdim(candle_core::D::Minus1)?;
         let centred = x.broadcast_sub(&mean)?;
         let var = centred.sqr()?.mean_keepdim(candle_core::D::Minus1)?;
