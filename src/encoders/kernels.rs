@@ -368,7 +368,7 @@ impl CustomOp1 for Attention {
 mod tests {
     use super::*;
     use crate::rng::Rng;
-    use candle_core::{Device, Var, D};
+    use candle_core::{Device, Var};
 
     fn var(shape: &[usize], seed: u64, std: f64) -> Var {
         let mut rng = Rng::stream(seed, &[]);
@@ -394,12 +394,8 @@ mod tests {
     fn layer_norm_and_its_gradients_equal_the_composed_form() {
         let x = var(&[3, 5, 8], 1, 2.0);
         let (w, b) = (var(&[8], 2, 1.0), var(&[8], 3, 1.0));
-        let composed = {
-            let mean = x.mean_keepdim(D::Minus1).unwrap();
-            let c = x.broadcast_sub(&mean).unwrap();
-            let var = c.sqr().unwrap().mean_keepdim(D::Minus1).unwrap();
-            c.broadcast_div(&(var + 1e-5).unwrap().sqrt().unwrap()).unwrap().broadcast_mul(&w).unwrap().broadcast_add(&b).unwrap()
-        };
+        let norm = crate::encoders::weights::Norm::new(w.as_tensor().clone(), b.as_tensor().clone(), 1e-5);
+        let composed = norm.forward_with(&x, false).unwrap();
         let fused = x.apply_op3(&w, &b, LayerNorm { eps: 1e-5 }).unwrap();
         close(&fused, &composed, 1e-5, "layer norm");
         let (gc, gf) = (weighted_sum(&composed, 9).backward().unwrap(), weighted_sum(&fused, 9).backward().unwrap());
@@ -420,15 +416,9 @@ mod tests {
 
     /// The attention composed from candle's operations, with the additive key bias.
     fn composed_attention(qkv: &Tensor, heads: usize, lengths: &[usize]) -> Tensor {
-        let (b, t, d3) = qkv.dims3().unwrap();
-        let (d, hd) = (d3 / 3, d3 / 3 / heads);
-        let p = qkv.reshape((b, t, 3, heads, hd)).unwrap().permute((2, 0, 3, 1, 4)).unwrap();
-        let (q, k, v) = (p.get(0).unwrap().contiguous().unwrap(), p.get(1).unwrap().contiguous().unwrap(), p.get(2).unwrap().contiguous().unwrap());
-        let bias: Vec<f32> = lengths.iter().flat_map(|&n| (0..t).map(move |i| if i < n { 0.0 } else { -1e9 })).collect();
-        let bias = Tensor::from_vec(bias, (b, 1, 1, t), &Device::Cpu).unwrap();
-        let scores = (q.matmul(&k.t().unwrap()).unwrap() / (hd as f64).sqrt()).unwrap().broadcast_add(&bias).unwrap();
-        let att = candle_nn::ops::softmax(&scores, D::Minus1).unwrap();
-        att.matmul(&v).unwrap().permute((0, 2, 1, 3)).unwrap().reshape((b, t, d)).unwrap()
+        let t = qkv.dim(1).unwrap();
+        let bias = crate::encoders::transformer::key_bias(lengths, t, &Device::Cpu).unwrap();
+        crate::encoders::transformer::composed_attention(qkv, heads, Some(&bias)).unwrap()
     }
 
     #[test]

@@ -76,18 +76,23 @@ impl Block {
     /// Attention composed from candle's operations; `key_bias` (batch, 1, 1, time) is 0 for
     /// real positions and a large negative number for padding.
     fn attention(&self, x: &Tensor, key_bias: Option<&Tensor>) -> Result<Tensor, EncodersError> {
-        let (b, t, d) = x.dims3()?;
-        let hd = d / self.heads;
-        let qkv = self.qkv.forward(x)?.reshape((b, t, 3, self.heads, hd))?.permute((2, 0, 3, 1, 4))?;
-        let (q, k, v) = (qkv.get(0)?.contiguous()?, qkv.get(1)?.contiguous()?, qkv.get(2)?.contiguous()?);
-        let mut scores = (q.matmul(&k.t()?)? / (hd as f64).sqrt())?;
-        if let Some(bias) = key_bias {
-            scores = scores.broadcast_add(bias)?;
-        }
-        let att = candle_nn::ops::softmax(&scores, D::Minus1)?;
-        let y = att.matmul(&v)?.permute((0, 2, 1, 3))?.reshape((b, t, d))?;
-        Ok(self.out.forward(&y)?)
+        Ok(self.out.forward(&composed_attention(&self.qkv.forward(x)?, self.heads, key_bias)?)?)
     }
+}
+
+/// softmax(q kᵀ / √d_head + key_bias) v from the fused projection `qkv` (batch, t, 3·d),
+/// composed from candle's operations: what [`kernels::Attention`] computes in one kernel.
+pub(crate) fn composed_attention(qkv: &Tensor, heads: usize, key_bias: Option<&Tensor>) -> candle_core::Result<Tensor> {
+    let (b, t, d3) = qkv.dims3()?;
+    let (d, hd) = (d3 / 3, d3 / 3 / heads);
+    let qkv = qkv.reshape((b, t, 3, heads, hd))?.permute((2, 0, 3, 1, 4))?;
+    let (q, k, v) = (qkv.get(0)?.contiguous()?, qkv.get(1)?.contiguous()?, qkv.get(2)?.contiguous()?);
+    let mut scores = (q.matmul(&k.t()?)? / (hd as f64).sqrt())?;
+    if let Some(bias) = key_bias {
+        scores = scores.broadcast_add(bias)?;
+    }
+    let att = candle_nn::ops::softmax(&scores, D::Minus1)?;
+    att.matmul(&v)?.permute((0, 2, 1, 3))?.reshape((b, t, d))
 }
 
 /// The additive key mask of `lengths` real positions out of `t`: (batch, 1, 1, t).
