@@ -53,30 +53,18 @@ fn main() {
     let b = cfg.train.batch_size;
     let mut phases: Vec<[f64; 6]> = Vec::new();
     let (mut full, mut text, mut route) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut outside, mut composed) = (Vec::new(), Vec::new());
     for i in 0..steps + 3 {
         let start = (i * b) % corpus.train.len().saturating_sub(b).max(1);
         let batch = &corpus.train[start..(start + b).min(corpus.train.len())];
-        let mut clock = Instant::now();
-        let mut lap = || {
-            let dt = clock.elapsed().as_secs_f64();
-            clock = Instant::now();
-            dt
-        };
-        let t = Instant::now();
-        let windows = corpus.tensors(batch, &cfg, &dev).expect("batch");
-        let labels = corpus.labels(batch);
-        let t_data = lap();
-        let z_p = model.profiles(&corpus.id_profiles).expect("z_p");
-        let t_text = lap();
-        let z_b = model.windows(&windows).expect("z_b");
-        let t_route = lap();
-        let l = loss::info_nce(&z_b, &z_p, &labels, &model.temperature().expect("tau")).expect("loss");
-        let t_loss = lap();
-        let grads = l.backward().expect("backward");
-        let t_backward = lap();
-        opt.step(&grads, cfg.train.lr).expect("step");
-        let t_opt = lap();
-        let dt = t.elapsed().as_secs_f64();
+        // On one of rayon's threads, as `pdd encoders train` runs its steps; then, alternating
+        // in the same run, the same step from outside rayon's pool, and with candle's composed
+        // operations from outside it (the implementation before the fused kernels).
+        let (dt, phase) = pdd::encoders::kernels::on_rayon_thread(|| timed_step(&model, &mut opt, &corpus, batch, &cfg));
+        let (dt_outside, _) = timed_step(&model, &mut opt, &corpus, batch, &cfg);
+        model.use_fused_kernels(false);
+        let (dt_composed, _) = timed_step(&model, &mut opt, &corpus, batch, &cfg);
+        model.use_fused_kernels(true);
         // The two encoders alone, forward and backward.
         let t = Instant::now();
         let _ = model.profiles(&corpus.id_profiles).expect("z_p").sqr().and_then(|x| x.sum_all()).and_then(|x| x.backward()).expect("text backward");
@@ -92,9 +80,11 @@ fn main() {
         let dt_route = t.elapsed().as_secs_f64();
         if i >= 3 {
             full.push(dt);
+            outside.push(dt_outside);
+            composed.push(dt_composed);
             text.push(dt_text);
             route.push(dt_route);
-            phases.push([t_data, t_text, t_route, t_loss, t_backward, t_opt]);
+            phases.push(phase);
         }
     }
     let step = median(full);
@@ -111,6 +101,11 @@ fn main() {
     );
     println!("  data load: {load_s:.2} s");
     println!("  step (median of {steps}): {:.1} ms -> {:.2} steps/s, {:.0} windows/s", step * 1e3, 1.0 / step, b as f64 / step);
+    println!(
+        "  the same step from outside rayon's pool: {:.1} ms; with candle's composed operations (before the fused kernels): {:.1} ms (medians, alternating)",
+        median(outside) * 1e3,
+        median(composed) * 1e3
+    );
     let names = ["data", "profile encoder forward", "route processor forward", "loss", "backward (both)", "optimizer"];
     let parts: Vec<String> =
         names.iter().enumerate().map(|(j, n)| format!("{n} {:.1}", median(phases.iter().map(|p| p[j]).collect()) * 1e3)).collect();
@@ -123,6 +118,33 @@ fn main() {
         step * (per_epoch * cfg.train.epochs) as f64
     );
     reference(tmp.path(), &cfg, &corpus, tok.get_vocab_size(true), steps, step);
+}
+
+/// One training step on `batch` at the default learning rate: its wall time and its parts
+/// (data, profile encoder forward, route processor forward, loss, backward, optimizer).
+fn timed_step(model: &Model, opt: &mut AdamW, corpus: &Corpus, batch: &[pdd::encoders::data::Window], cfg: &EncoderConfig) -> (f64, [f64; 6]) {
+    let dev = &model.weights.device;
+    let t = Instant::now();
+    let mut clock = Instant::now();
+    let mut lap = || {
+        let dt = clock.elapsed().as_secs_f64();
+        clock = Instant::now();
+        dt
+    };
+    let windows = corpus.tensors(batch, cfg, dev).expect("batch");
+    let labels = corpus.labels(batch);
+    let t_data = lap();
+    let z_p = model.profiles(&corpus.id_profiles).expect("z_p");
+    let t_text = lap();
+    let z_b = model.windows(&windows).expect("z_b");
+    let t_route = lap();
+    let l = loss::info_nce(&z_b, &z_p, &labels, &model.temperature().expect("tau")).expect("loss");
+    let t_loss = lap();
+    let grads = l.backward().expect("backward");
+    let t_backward = lap();
+    opt.step(&grads, cfg.train.lr).expect("step");
+    let t_opt = lap();
+    (t.elapsed().as_secs_f64(), [t_data, t_text, t_route, t_loss, t_backward, t_opt])
 }
 
 /// Times the same step in PyTorch (`benches/encoders_reference.py`, run by `PDD_BENCH_PYTHON`,

@@ -495,6 +495,7 @@ fn a_dataset_works_from_any_directory_after_moves_and_with_source_root() {
         stop_after: None,
         force: false,
         source_root: None,
+        composed_kernels: false,
     };
     pdd::encoders::run_train(&train, &h, &mut |_| {}).unwrap();
     let embed = pdd::encoders::EmbedParams { model: d("enc"), dataset: d("ds"), out: d("emb"), windows: false, force: false, source_root: None };

@@ -56,6 +56,7 @@ fn params(out: &str, cfg: EncoderConfig) -> TrainParams {
         stop_after: None,
         force: true,
         source_root: None,
+        composed_kernels: false,
     }
 }
 
@@ -213,19 +214,8 @@ fn gradients_reach_both_encoders_and_a_few_steps_lower_the_loss() {
     let cfg = small();
     let (model, tok, texts) = tiny_model(&cfg);
     let profiles = tokenizer::encode(&tok, &texts[..4], 256).unwrap();
-    let dev = candle_core::Device::Cpu;
-    let n = pdd::encoders::data::feature_names(&cfg.route.inputs).len();
     // A fixed batch: 8 windows, two per driver, with driver-dependent inputs.
-    let mut v = Vec::new();
-    for i in 0..8usize {
-        for t in 0..cfg.route.window {
-            for j in 0..n {
-                v.push(((i / 2) as f32 - 1.5) * 0.7 + ((t * 31 + j * 7 + i) % 11) as f32 * 0.05);
-            }
-        }
-    }
-    let windows = Windows { features: candle_core::Tensor::from_vec(v, (8, cfg.route.window, n), &dev).unwrap(), images: None };
-    let labels: Vec<u32> = (0..8).map(|i| i / 2).collect();
+    let (windows, labels) = fixed_windows(&cfg, 8);
     let step_loss = |m: &Model| {
         encoders::loss::info_nce(&m.windows(&windows).unwrap(), &m.profiles(&profiles).unwrap(), &labels, &m.temperature().unwrap()).unwrap()
     };
@@ -557,18 +547,11 @@ fn the_fused_kernels_give_the_composed_operations_gradients_and_finite_differenc
 #[test]
 fn a_training_run_with_the_fused_kernels_gives_the_composed_runs_metrics() {
     let cfg = small();
-    let f = fixture();
-    let ds = pdd::dataset::Dataset::open(&f.dataset).unwrap();
-    let (splits, _) = pdd::split::for_training(&ds, Some(&f.splits)).unwrap();
-    let profiles = encoders::batch::Profiles::read(&ds).unwrap();
-    let tok = tokenizer::train(&profiles.texts(&splits.id_drivers).unwrap(), cfg.text.vocab_size).unwrap();
-    let corpus = encoders::batch::Corpus::load(&ds, &profiles, &splits, &cfg, &tok, None).unwrap();
+    // Through `run_train`, as `pdd encoders train [--composed-kernels]` runs.
     let run = |fused: bool| {
-        let p = params(if fused { "enc-fused" } else { "enc-composed" }, cfg.clone());
-        std::fs::create_dir_all(&p.out).unwrap();
-        let model = Model::new(&cfg, TextSource::Scratch, tok.get_vocab_size(true), corpus.names.len(), &candle_core::Device::Cpu).unwrap();
-        model.use_fused_kernels(fused);
-        encoders::train::run_epochs(&p, &p.out, &model, &corpus, &hidden(), &mut |_| {}).unwrap()
+        let mut p = params(if fused { "enc-fused" } else { "enc-composed" }, cfg.clone());
+        p.composed_kernels = !fused;
+        encoders::run_train(&p, &hidden(), &mut |_| {}).unwrap().history
     };
     let (a, b) = (run(true), run(false));
     assert_eq!(a.len(), b.len());

@@ -45,6 +45,7 @@ fn fixture() -> &'static Fixture {
             stop_after: None,
             force: false,
             source_root: None,
+            composed_kernels: false,
         };
         encoders::run_train(&tp, &hidden(), &mut |_| {}).unwrap();
         encoders::run_embed(

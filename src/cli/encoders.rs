@@ -69,6 +69,10 @@ struct TrainArgs {
     force: bool,
     #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
     source_root: Option<PathBuf>,
+    /// Train with candle's composed operations instead of the fused CPU kernels (slower; to
+    /// check that the two give the same figures).
+    #[arg(long)]
+    composed_kernels: bool,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -147,6 +151,7 @@ fn train(a: TrainArgs) -> Result<i32> {
         stop_after: a.stop_after,
         force: a.force,
         source_root: a.source_root,
+        composed_kernels: a.composed_kernels,
     };
     let bar = progress_bar(!a.json, "encoders");
     let json = a.json;

@@ -131,6 +131,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar, on_epoch: &
     let norm = if p.resume { Some(read_json(&dir, files::NORMALIZATION)?) } else { None };
     let corpus = Corpus::load(&ds, &profiles, &splits, cfg, &tok, norm)?;
     let model = Model::new(cfg, source, tok.get_vocab_size(true), corpus.names.len(), &dev)?;
+    model.use_fused_kernels(!p.composed_kernels);
     if !p.resume {
         tokenizer::save(&tok, &dir.join(files::TOKENIZER))?;
         write_json(&dir.join(files::CONFIG), cfg)?;

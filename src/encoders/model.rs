@@ -11,7 +11,7 @@ use super::pooling;
 use super::tokenizer::Batch;
 use super::transformer::{key_bias, Encoder};
 use super::weights::Weights;
-use candle_core::{Device, Module, Tensor};
+use candle_core::{Device, Tensor};
 use candle_nn::Linear;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -27,7 +27,8 @@ impl Head {
         Ok(Head { l1: w.linear(&format!("{prefix}.l1"), d_in, d_out)?, l2: w.linear(&format!("{prefix}.l2"), d_out, d_out)? })
     }
     fn forward(&self, x: &Tensor, fused: bool) -> Result<Tensor, EncodersError> {
-        Ok(self.l2.forward(&super::kernels::gelu(&self.l1.forward(x)?, fused)?)?)
+        use super::kernels::{gelu, linear};
+        Ok(linear(&gelu(&linear(x, &self.l1, fused)?, fused)?, &self.l2, fused)?)
     }
 }
 
@@ -224,7 +225,7 @@ impl Model {
             let f = cnn.forward(&img.reshape((b * k, c, h, wd))?)?.reshape((b, k, CNN_FEATURES))?;
             x = Tensor::cat(&[&x, &f], 2)?;
         }
-        let h = self.route_in.forward(&x)?.broadcast_add(&self.route_pos.narrow(0, 0, k)?)?;
+        let h = super::kernels::linear(&x, &self.route_in, self.fused())?.broadcast_add(&self.route_pos.narrow(0, 0, k)?)?;
         let h = self.route_enc.forward(&h, None, self.fused())?;
         let pooled = pooling::aap(&h, &vec![k; b], self.segments)?;
         self.route_head.forward(&pooled.flatten_from(1)?, self.fused())

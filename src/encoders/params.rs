@@ -281,6 +281,10 @@ pub struct TrainParams {
     /// Where the dataset's source folder is now, when it moved (`--source-root`; see
     /// [`crate::convert::source_root`]).
     pub source_root: Option<PathBuf>,
+    /// Train with candle's composed operations instead of the fused CPU kernels
+    /// (`kernels.rs`): the implementation they replaced, slower, for checking that the two
+    /// agree (`--composed-kernels`; default false).
+    pub composed_kernels: bool,
 }
 
 #[derive(Debug, Clone)]

@@ -4,13 +4,16 @@
 //! optimizer moments, state) in `MODEL_DIR.partial` so that `--resume` continues exactly.
 
 use super::batch::Corpus;
+use super::data::Window;
 use super::error::EncodersError;
 use super::evaluate::{self, Retrieval};
+use super::kernels;
 use super::loss;
 use super::model::Model;
 use super::optim::AdamW;
-use super::{files, EpochMetrics, TrainParams};
+use super::{files, EncoderConfig, EpochMetrics, TrainParams};
 use crate::rng::Rng;
+use candle_core::Device;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
@@ -56,25 +59,14 @@ pub fn run_epochs(
         let (mut sum, mut n) = (0f64, 0usize);
         for batch in order.chunks(tc.batch_size) {
             let lr = AdamW::lr_at(tc, opt.step, total);
-            let z_p = model.profiles(&corpus.id_profiles)?;
-            let z_b = model.windows(&corpus.tensors(batch, cfg, &dev)?)?;
-            let l = loss::info_nce(&z_b, &z_p, &corpus.labels(batch), &model.temperature()?)?;
-            let value = l.to_scalar::<f32>()? as f64;
-            if !value.is_finite() {
-                return Err(EncodersError::Params(crate::error::ParamError::new(
-                    "train.lr",
-                    format!("the loss became {value} at step {}; lower the learning rate", opt.step),
-                )));
-            }
-            let grads = l.backward()?;
-            opt.step(&grads, lr)?;
+            let value = kernels::on_rayon_thread(|| step(model, corpus, batch, cfg, &dev, &mut opt, lr))?;
             sum += value * batch.len() as f64;
             n += batch.len();
             progress.inc(1);
             progress.set_message(format!("epoch {}/{} loss {value:.3}", epoch + 1, tc.epochs));
         }
         let train_s = started.elapsed().as_secs_f64();
-        let (heldout, ood) = evaluate::both(model, corpus, cfg)?;
+        let (heldout, ood) = kernels::on_rayon_thread(|| evaluate::both(model, corpus, cfg))?;
         let m = EpochMetrics {
             epoch: epoch + 1,
             step: opt.step,
@@ -96,6 +88,23 @@ pub fn run_epochs(
         crate::files::write_atomic(&state_path, &serde_json::to_vec_pretty(&state).expect("the training state serializes"))?;
     }
     Ok(state.history)
+}
+
+/// One training step on `batch`: both encoders forward, the InfoNCE loss, backward, an AdamW
+/// update at `lr`; returns the loss.
+fn step(model: &Model, corpus: &Corpus, batch: &[Window], cfg: &EncoderConfig, dev: &Device, opt: &mut AdamW, lr: f64) -> Result<f64, EncodersError> {
+    let z_p = model.profiles(&corpus.id_profiles)?;
+    let z_b = model.windows(&corpus.tensors(batch, cfg, dev)?)?;
+    let l = loss::info_nce(&z_b, &z_p, &corpus.labels(batch), &model.temperature()?)?;
+    let value = l.to_scalar::<f32>()? as f64;
+    if !value.is_finite() {
+        return Err(EncodersError::Params(crate::error::ParamError::new(
+            "train.lr",
+            format!("the loss became {value} at step {}; lower the learning rate", opt.step),
+        )));
+    }
+    opt.step(&l.backward()?, lr)?;
+    Ok(value)
 }
 
 fn show(r: &Option<Retrieval>) -> String {

@@ -1,7 +1,7 @@
 //! A small pre-LayerNorm Transformer encoder (multi-head self-attention with an optional
 //! key-padding mask, GELU feed-forward), shared by the scratch profile encoder and the
-//! route processor. On the CPU, attention, layer normalisation and GELU run as the fused
-//! kernels of `kernels.rs`; elsewhere as candle's composed operations.
+//! route processor. On the CPU, attention, the linear layers, layer normalisation and GELU
+//! run as the fused kernels of `kernels.rs`; elsewhere as candle's composed operations.
 
 use super::error::EncodersError;
 use super::kernels;
@@ -58,7 +58,8 @@ impl Encoder {
             let x = b.ln1.forward_with(&h, fused)?;
             let a = if fused { b.fused_attention(&x, lengths)? } else { b.attention(&x, bias.as_ref())? };
             h = (&h + a)?;
-            let f = b.ff2.forward(&kernels::gelu(&b.ff1.forward(&b.ln2.forward_with(&h, fused)?)?, fused)?)?;
+            let x = b.ln2.forward_with(&h, fused)?;
+            let f = kernels::linear(&kernels::gelu(&kernels::linear(&x, &b.ff1, fused)?, fused)?, &b.ff2, fused)?;
             h = (&h + f)?;
         }
         Ok(self.ln_final.forward_with(&h, fused)?)
@@ -66,11 +67,11 @@ impl Encoder {
 }
 
 impl Block {
-    /// Attention in one kernel from the fused projection (CPU).
+    /// Attention in one kernel from the fused projection, the projections fused too (CPU).
     fn fused_attention(&self, x: &Tensor, lengths: Option<&[usize]>) -> Result<Tensor, EncodersError> {
-        let qkv = self.qkv.forward(x)?.contiguous()?;
+        let qkv = kernels::linear(x, &self.qkv, true)?;
         let y = qkv.apply_op1(kernels::Attention::new(self.heads, lengths.map(<[usize]>::to_vec)))?;
-        Ok(self.out.forward(&y)?)
+        Ok(kernels::linear(&y, &self.out, true)?)
     }
 
     /// Attention composed from candle's operations; `key_bias` (batch, 1, 1, time) is 0 for

@@ -167,6 +167,7 @@ pub const STAGES: [StageDef; 14] = [
                 stop_after: None,
                 force: true,
                 source_root: None,
+                composed_kernels: false,
             };
             let r = encoders::run_train(&p, &hidden(), &mut |_| {})?;
             let last = r.history.last();
