@@ -1,6 +1,8 @@
 //! Training speed of the encoders with the default configuration: median step time,
 //! steps/s and windows/s of full training steps (both encoders forward and backward, AdamW),
-//! and how a step divides between the profile encoder and the route processor.
+//! and how a step divides between the profile encoder and the route processor; alternating
+//! with it, the same step from outside rayon's pool and with candle's composed operations
+//! (`Model::use_fused_kernels(false)`, the implementation before the fused kernels).
 //!
 //! `cargo bench --bench encoders` writes the default 30-driver synthetic PDD first (about a
 //! minute); `PDD_BENCH_DATASET=DIR` uses a converted dataset instead, `PDD_BENCH_STEPS`

@@ -85,7 +85,7 @@ pub struct Model {
     tau: f64,
     /// A frozen backbone's token features of the batches seen (they cannot change).
     frozen_cache: std::sync::Mutex<Vec<(Vec<u32>, Vec<usize>, Tensor)>>,
-    /// The fused CPU kernels (`kernels.rs`) for the scratch encoder, the route processor and
+    /// The fused CPU kernels (`kernels/`) for the scratch encoder, the route processor and
     /// the heads; off: candle's composed operations, the implementation they replaced.
     fused: std::sync::atomic::AtomicBool,
 }
@@ -189,7 +189,7 @@ impl Model {
                 let x = x.broadcast_add(&positions.narrow(0, 0, batch.t)?)?;
                 encoder.forward(&x, Some(&batch.lengths), self.fused())?
             }
-            TextBackbone::Pretrained { bert, fine_tune: true } => bert.forward(&ids, &bias()?)?,
+            TextBackbone::Pretrained { bert, fine_tune: true } => bert.forward(&ids, &bias()?, self.fused())?,
             TextBackbone::Pretrained { bert, fine_tune: false } => {
                 let mut cache = self.frozen_cache.lock().expect("the frozen backbone's cache");
                 match cache.iter().find(|(i, l, _)| *i == batch.ids && *l == batch.lengths) {
@@ -200,7 +200,7 @@ impl Model {
                         let (bias, mut parts) = (bias()?, Vec::new());
                         for start in (0..n).step_by(FROZEN_CHUNK) {
                             let len = FROZEN_CHUNK.min(n - start);
-                            parts.push(bert.forward(&ids.narrow(0, start, len)?, &bias.narrow(0, start, len)?)?.detach());
+                            parts.push(bert.forward(&ids.narrow(0, start, len)?, &bias.narrow(0, start, len)?, self.fused())?.detach());
                         }
                         let y = Tensor::cat(&parts, 0)?;
                         cache.push((batch.ids.clone(), batch.lengths.clone(), y.clone()));

@@ -282,7 +282,7 @@ pub struct TrainParams {
     /// [`crate::convert::source_root`]).
     pub source_root: Option<PathBuf>,
     /// Train with candle's composed operations instead of the fused CPU kernels
-    /// (`kernels.rs`): the implementation they replaced, slower, for checking that the two
+    /// (`kernels/`): the implementation they replaced, slower, for checking that the two
     /// agree (`--composed-kernels`; default false).
     pub composed_kernels: bool,
 }

@@ -1,7 +1,7 @@
 //! A small pre-LayerNorm Transformer encoder (multi-head self-attention with an optional
 //! key-padding mask, GELU feed-forward), shared by the scratch profile encoder and the
 //! route processor. On the CPU, attention, the linear layers, layer normalisation and GELU
-//! run as the fused kernels of `kernels.rs`; elsewhere as candle's composed operations.
+//! run as the fused kernels of `kernels/`; elsewhere as candle's composed operations.
 
 use super::error::EncodersError;
 use super::kernels;
