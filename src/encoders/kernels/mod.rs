@@ -26,8 +26,8 @@ use candle_core::{CpuStorage, Layout, Tensor};
 /// `CANDLE_NUM_THREADS` is set. That pool spins between operations beside the rayon threads of
 /// the matrix products and of these kernels, and on few cores the two compete: on 2 cores the
 /// encoders' training step took 437-460 ms with one elementwise thread and 653-786 ms with
-/// candle's default, in one run of `cargo bench --bench encoders` (not measured on more
-/// cores). Call it first thing in `main`, before any thread starts and before candle's first
+/// candle's default, in one run of `cargo bench --bench encoders` at 721f412, before the fused
+/// linear layers (not measured since, nor on more cores). Call it first thing in `main`, before any thread starts and before candle's first
 /// operation (candle reads the variable once).
 pub fn configure_candle_threads() {
     if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
