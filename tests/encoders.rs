@@ -421,12 +421,11 @@ fn a_tiny_pretrained_bert_loads_matches_a_reference_forward_and_trains_frozen_or
     let model = Bert::new(config, bert::read_tensors(&dir.join("model.safetensors"), &dev).unwrap(), &mut w, &dir).unwrap();
     let batch = tokenizer::encode(&tok, &[texts[0].clone(), texts[1].clone() + " " + &texts[2]], 64).unwrap();
     let ids = candle_core::Tensor::from_vec(batch.ids.clone(), (2, batch.t), &dev).unwrap();
-    let bias = pdd::encoders::transformer::key_bias(&batch.lengths, batch.t, &dev).unwrap();
     let n0 = batch.lengths[0];
     let want = reference_bert(&values, &batch.ids[..n0], 16, 2, 2);
     // With the fused kernels and with candle's composed operations.
     for fused in [true, false] {
-        let got = model.forward(&ids, &bias, fused).unwrap().to_vec3::<f32>().unwrap();
+        let got = model.forward(&ids, &batch.lengths, fused).unwrap().to_vec3::<f32>().unwrap();
         let mut max_err = 0f64;
         for t in 0..n0 {
             for j in 0..16 {

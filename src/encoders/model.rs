@@ -9,7 +9,7 @@ use super::error::EncodersError;
 use super::params::{EncoderConfig, Pooling};
 use super::pooling;
 use super::tokenizer::Batch;
-use super::transformer::{key_bias, Encoder};
+use super::transformer::Encoder;
 use super::weights::Weights;
 use candle_core::{Device, Tensor};
 use candle_nn::Linear;
@@ -178,8 +178,6 @@ impl Model {
         let dev = &self.weights.device;
         let n = batch.lengths.len();
         let ids = Tensor::from_vec(batch.ids.clone(), (n, batch.t), dev)?;
-        // The pretrained backbone's additive key mask (the scratch encoder takes the lengths).
-        let bias = || key_bias(&batch.lengths, batch.t, dev);
         let feats = match &self.text {
             TextBackbone::Scratch { tokens, positions, encoder, d } => {
                 if batch.t > positions.dim(0)? {
@@ -189,7 +187,7 @@ impl Model {
                 let x = x.broadcast_add(&positions.narrow(0, 0, batch.t)?)?;
                 encoder.forward(&x, Some(&batch.lengths), self.fused())?
             }
-            TextBackbone::Pretrained { bert, fine_tune: true } => bert.forward(&ids, &bias()?, self.fused())?,
+            TextBackbone::Pretrained { bert, fine_tune: true } => bert.forward(&ids, &batch.lengths, self.fused())?,
             TextBackbone::Pretrained { bert, fine_tune: false } => {
                 let mut cache = self.frozen_cache.lock().expect("the frozen backbone's cache");
                 match cache.iter().find(|(i, l, _)| *i == batch.ids && *l == batch.lengths) {
@@ -197,10 +195,10 @@ impl Model {
                     None => {
                         // A few profiles at a time: the forward pass through tracked weights
                         // keeps every layer's activations until it returns.
-                        let (bias, mut parts) = (bias()?, Vec::new());
+                        let mut parts = Vec::new();
                         for start in (0..n).step_by(FROZEN_CHUNK) {
                             let len = FROZEN_CHUNK.min(n - start);
-                            parts.push(bert.forward(&ids.narrow(0, start, len)?, &bias.narrow(0, start, len)?, self.fused())?.detach());
+                            parts.push(bert.forward(&ids.narrow(0, start, len)?, &batch.lengths[start..start + len], self.fused())?.detach());
                         }
                         let y = Tensor::cat(&parts, 0)?;
                         cache.push((batch.ids.clone(), batch.lengths.clone(), y.clone()));
