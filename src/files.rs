@@ -35,6 +35,7 @@ pub fn folder_kind(dir: &Path) -> Option<String> {
         ("align_score.json", "the output folder of `pdd align-score`"),
         ("index.json", "the output folder of `pdd export`"),
         ("stats.json", "the output folder of `pdd stats`"),
+        ("assignment.json", "a study folder (the output of `pdd study clips`)"),
     ] {
         if dir.join(file).is_file() {
             return Some(what.into());

@@ -20,7 +20,8 @@
 //! - floor 5: [`policy`] (the downstream personalized policy: the instruction classifier, style-aware
 //!   rewards, behaviour cloning and GRPO; its driver in the simulator; its closed-loop
 //!   evaluation)
-//! - floor 6: [`pipeline`] (every stage from one config, and the report)
+//! - floor 6: [`study`] (the paper's user studies: clips, a blind balanced design, a simulated
+//!   panel, the ratings scored), then [`pipeline`] (every stage from one config, and the report)
 //!
 //! The `pdd` binary's command line (clap, progress bars, `--json`, exit codes, anyhow) sits
 //! on top and only calls the stages' `run` functions.
@@ -52,4 +53,5 @@ pub mod sim;
 pub mod split;
 pub mod staging;
 pub mod stats;
+pub mod study;
 pub mod synth;

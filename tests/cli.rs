@@ -717,6 +717,15 @@ const BAD_INPUTS: &[(&str, i32, &[&str])] = &[
         2,
         &["is a converted pdd dataset", "`pdd encoders embed`"],
     ),
+    ("study clips {MISSING} --out {TMP}/st", 2, &["`input`", "does not exist", "`pdd policy eval`"]),
+    ("study clips {EMPTY} --out {TMP}/st", 2, &["holds no manifest.json", "`pdd policy eval`"]),
+    ("study clips {RAW} --out {TMP}/st", 2, &["is a raw PDD root", "converted dataset"]),
+    ("study clips {DS} --out {TMP}/st --design {MISSING}.toml", 2, &["`design`", "does not exist"]),
+    ("study clips {DS} --out {TMP}/st --design {TMP}/typo.toml", 2, &["unknown field `cluster`"]),
+    ("study simulate {DS}", 2, &["is a converted pdd dataset", "`pdd study clips`"]),
+    ("study simulate {MISSING}", 2, &["does not exist", "`pdd study clips`"]),
+    ("study score {EMPTY}", 2, &["holds no key.json", "`pdd study clips`"]),
+    ("study score {STATS}", 2, &["is the output folder of `pdd stats`"]),
     ("profiles {DS}", 0, &[]),
 ];
 

@@ -567,6 +567,8 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     assert!(!d("eval2/rollouts/dmw/none/raw").exists() && d("eval2/rollouts/dmw/none/dataset/manifest.json").is_file());
     assert_eq!(again.tables, r.tables);
 
+    study_of_the_evaluation(&d("eval"), &drivers, n_routes);
+
     // Folds: the same split twice holds its drivers out twice, refused; a second fold that
     // held out another driver (written as its evaluation would be) merges into one score per
     // driver, taken from the fold that held it out.
@@ -599,4 +601,44 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     assert!((dmw_fold.ood.unwrap() - want).abs() < 1e-12, "{:?} vs {want}", dmw_fold.ood);
     assert!((dmw_fold.id.unwrap() - (a.id.score.unwrap() + 1.0) / 2.0).abs() < 1e-12);
     assert!(d("folds/folds.md").is_file());
+}
+
+/// `pdd study` on an evaluation: the alignment design (the human replay, dmw and another
+/// driver's log) and the instruction design (dmw under the evaluated styles), answered by the
+/// simulated panel.
+fn study_of_the_evaluation(eval_dir: &std::path::Path, drivers: &[String], n_routes: usize) {
+    use pdd::study::design::{Assignment, Key};
+    use pdd::study::{self, ClipConfig, ClipsParams, Design, ScoreParams, SimulateParams, StudyConfig};
+    let clip = ClipConfig { fps: 2, max_seconds: 5.0, width_px: 64, view_height_px: 64, strip_height_px: 40, px_per_m: 2.0 };
+    let config = StudyConfig { evaluators: 5, raters_per_trial: 3, secret: "s".into(), clip, ..StudyConfig::default() };
+    let dir = eval_dir.with_file_name("study-alignment");
+    let c = StudyConfig { methods: vec!["human-replay".into(), "dmw".into(), "other-driver".into()], ..config.clone() };
+    let p = ClipsParams { input: eval_dir.to_path_buf(), out: dir.clone(), config: c, base_dir: ".".into(), force: true };
+    let r = study::run_clips(&p, &hidden()).unwrap();
+    assert_eq!((r.trials, r.drivers, r.routes), (drivers.len() * n_routes, drivers.len(), n_routes), "{:?}", r.skipped);
+    let key: Key = serde_json::from_slice(&std::fs::read(dir.join("key.json")).unwrap()).unwrap();
+    let dmw = key.clips.iter().find(|c| c.method.as_deref() == Some("dmw")).unwrap();
+    assert!(dmw.dataset.ends_with("rollouts/dmw/none/dataset"), "{}", dmw.dataset);
+    study::simulate::run(&SimulateParams::new(dir.clone())).unwrap();
+    let ratings = study::score::run(&ScoreParams { study: dir.clone(), answers: vec![] }).unwrap();
+    let mean = |m: &str| ratings.of("alignment", m).unwrap().mean;
+    assert!(mean("human-replay") > mean("other-driver"), "human replay {} vs another driver {}", mean("human-replay"), mean("other-driver"));
+
+    let dir = eval_dir.with_file_name("study-instruction");
+    let c = StudyConfig { design: Design::Instruction, styles: vec![Style::Aggressive, Style::Conservative], ..config };
+    let p = ClipsParams { input: eval_dir.to_path_buf(), out: dir.clone(), config: c, base_dir: ".".into(), force: true };
+    let r = study::run_clips(&p, &hidden()).unwrap();
+    assert_eq!((r.methods.clone(), r.trials), (vec!["dmw".to_string()], drivers.len() * n_routes));
+    let plan: Assignment = serde_json::from_slice(&std::fs::read(dir.join("assignment.json")).unwrap()).unwrap();
+    let shown: Vec<Option<String>> = plan.evaluators[0].trials[0].clips.iter().map(|c| c.instruction.clone()).collect();
+    assert!(shown.contains(&Some("aggressive".into())) && shown.contains(&Some("conservative".into())), "{shown:?}");
+    let s = study::simulate::run(&SimulateParams::new(dir.clone())).unwrap();
+    assert_eq!(s.answers, r.trials * 3 * 2 * 3, "3 raters, 2 clips, 3 criteria");
+    let ratings = study::score::run(&ScoreParams { study: dir, answers: vec![] }).unwrap();
+    assert_eq!(ratings.criteria.iter().map(|c| c.criterion.as_str()).collect::<Vec<_>>(), ["instruction", "efficiency", "safety"]);
+    let instruction = &ratings.criteria[0];
+    assert_eq!(instruction.by_style.len(), 2);
+    // The aggressive instruction drives faster than the conservative one (asserted above), so
+    // the panel finds the instructions followed.
+    assert!(instruction.methods[0].mean > 5.0, "{:?}", instruction.methods);
 }

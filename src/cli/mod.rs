@@ -9,6 +9,7 @@ mod inspect;
 mod pipeline;
 mod policy;
 mod sim;
+mod study;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -57,6 +58,8 @@ enum Command {
     Policy(policy::PolicyArgs),
     /// One closed-loop episode on a logged route: the replayed human controls or a trained policy at the wheel.
     Sim(sim::SimArgs),
+    /// The paper's user studies: clips of roll-outs and logs, a blind balanced design, a simulated panel, the ratings scored.
+    Study(study::StudyArgs),
     /// Write training shards (WebDataset tar or Parquet) of windows of frames, grouped by split.
     Export(export::ExportArgs),
     /// Run every stage from one config (pdd.toml), skipping unchanged ones.
@@ -376,6 +379,7 @@ pub fn main() -> i32 {
         Command::Encoders(a) => encoders::encoders_cmd(a),
         Command::Policy(a) => policy::policy_cmd(a),
         Command::Sim(a) => sim::sim_cmd(a),
+        Command::Study(a) => study::study_cmd(a),
         Command::Export(a) => export::export_cmd(a),
         Command::Pipeline(a) => pipeline::pipeline_cmd(a),
         Command::Demo(a) => pipeline::demo_cmd(a),

@@ -19,6 +19,7 @@ pub mod columns;
 pub mod embeddings;
 pub mod error;
 pub mod images;
+pub mod ratings;
 pub mod splits;
 pub mod stats_tables;
 pub mod tables;
