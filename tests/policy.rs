@@ -609,7 +609,7 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
 fn study_of_the_evaluation(eval_dir: &std::path::Path, drivers: &[String], n_routes: usize) {
     use pdd::study::design::{Assignment, Key};
     use pdd::study::{self, ClipConfig, ClipsParams, Design, ScoreParams, SimulateParams, StudyConfig};
-    let clip = ClipConfig { fps: 2, max_seconds: 5.0, width_px: 64, view_height_px: 64, strip_height_px: 40, px_per_m: 2.0 };
+    let clip = ClipConfig { fps: 2, max_seconds: 5.0, width_px: 64, view_height_px: 64, strip_height_px: 40, px_per_m: 2.0, ..ClipConfig::default() };
     let config = StudyConfig { evaluators: 5, raters_per_trial: 3, secret: "s".into(), clip, ..StudyConfig::default() };
     let dir = eval_dir.with_file_name("study-alignment");
     let c = StudyConfig { methods: vec!["human-replay".into(), "dmw".into(), "other-driver".into()], ..config.clone() };

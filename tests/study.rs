@@ -28,7 +28,7 @@ fn fixture() -> &'static Fixture {
 }
 
 fn small_clips() -> ClipConfig {
-    ClipConfig { fps: 2, max_seconds: 6.0, width_px: 96, view_height_px: 80, strip_height_px: 40, px_per_m: 2.0 }
+    ClipConfig { fps: 2, max_seconds: 6.0, width_px: 96, view_height_px: 80, strip_height_px: 40, px_per_m: 2.0, ..ClipConfig::default() }
 }
 
 fn config() -> StudyConfig {
@@ -82,8 +82,12 @@ fn clips_are_blind_deterministic_and_show_the_drive() {
     let key_c: Key = read(&f.dir.path().join("study-c/key.json"));
     assert!(key_c.clips.iter().all(|c| key.clip(&c.clip).is_none()), "names derive from the secret");
 
+    // One speed-up for the whole study: the smallest whole factor that fits the longest drive.
+    let longest = key.clips.iter().map(|c| c.features.duration_s).fold(0.0, f64::max);
+    assert!(key.clips.iter().all(|c| c.speedup == r.speedup));
+    assert_eq!(r.speedup, ((longest / 6.0).ceil() as u32).max(1));
     // The animation: as many frames as the key says, the configured size, the ego drawn in
-    // blue at its place in every frame, the whole drive at most max_seconds long.
+    // blue at its place in every frame, the drive at most max_seconds long.
     let c = &key.clips[0];
     let mut dec = gif::DecodeOptions::new();
     dec.set_color_output(gif::ColorOutput::Indexed);
@@ -101,7 +105,8 @@ fn clips_are_blind_deterministic_and_show_the_drive() {
     }
     assert_eq!(frames, c.frames);
     let played_s = frames as f64 / 2.0;
-    assert!(played_s <= 6.0 + 0.5 && c.speedup == ((c.features.duration_s / 6.0).ceil() as u32).max(1), "{played_s} s at {}x", c.speedup);
+    assert!(played_s <= 6.0 + 0.5, "{played_s} s at {}x", c.speedup);
+    assert_eq!(frames, (c.features.duration_s / (f64::from(r.speedup) / 2.0)).floor() as usize + 1);
     let png = image::open(a.join(format!("clips/{}.png", c.clip))).unwrap();
     assert_eq!((png.width(), png.height()), (96, 120));
 }
@@ -188,4 +193,124 @@ fn the_binary_builds_simulates_and_scores_a_study() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.code() == Some(2) && err.contains("did you mean logs?"), "{err}");
     assert!(!f.dir.path().join("x").exists(), "nothing written on a bad design");
+}
+
+/// A running `pdd study serve` and the evaluators' links.
+struct Server {
+    child: std::process::Child,
+    addr: String,
+    links: serde_json::Map<String, serde_json::Value>,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn serve(dir: &Path) -> Server {
+    use std::io::BufRead;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pdd"))
+        .args(["study", "serve", "--port", "0", "--json"])
+        .arg(dir)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
+    Server { child, addr: v["listening"].as_str().unwrap().to_string(), links: v["links"].as_object().unwrap().clone() }
+}
+
+/// One HTTP/1.1 request; the status and the body.
+fn http(addr: &str, method: &str, path: &str, body: &str) -> (u16, String) {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    let req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Type: application/x-www-form-urlencoded\r\nContent-Length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    s.write_all(req.as_bytes()).unwrap();
+    let mut out = Vec::new();
+    s.read_to_end(&mut out).unwrap();
+    let text = String::from_utf8_lossy(&out).into_owned();
+    let status = text.split(' ').nth(1).unwrap().parse().unwrap();
+    let body = text.split_once("\r\n\r\n").map(|x| x.1.to_string()).unwrap_or_default();
+    (status, body)
+}
+
+#[test]
+fn the_server_saves_answers_refuses_strangers_and_resumes_after_a_restart() {
+    let f = fixture();
+    let dir = f.dir.path().join("study-serve");
+    // 4 trials (4 drivers on R01), one evaluator each: E01 and E02 get two trials each.
+    build(&dir, StudyConfig { evaluators: 2, raters_per_trial: 1, routes: vec!["R01".into()], ..config() });
+    let plan: Assignment = read(&dir.join("assignment.json"));
+    let (e1, e2) = (&plan.evaluators[0], &plan.evaluators[1]);
+    assert_eq!((e1.trials.len(), e2.trials.len()), (2, 2));
+    let server = serve(&dir);
+    let path = |link: &str| link.splitn(4, '/').nth(3).map(|p| format!("/{p}")).unwrap();
+    let me = path(server.links["E01"].as_str().unwrap());
+    assert_eq!(me, format!("/e/{}", e1.token));
+
+    // Strangers get 404 and no data.
+    for p in ["/", "/key.json", "/assignment.json", "/e/0123456789abcdef0123456789abcdef", "/e/", &format!("{me}/../key.json"), "/clips/x.gif"] {
+        let (status, body) = http(&server.addr, "GET", p, "");
+        assert_eq!(status, 404, "{p}");
+        assert!(e1.trials.iter().chain(&e2.trials).all(|t| !body.contains(&t.trial)), "{p} leaks a trial");
+    }
+    // The page: the first trial, its clips, no method or driver name.
+    let (status, page) = http(&server.addr, "GET", &me, "");
+    assert_eq!(status, 200);
+    let t1 = &e1.trials[0];
+    assert!(page.contains("Trial 1 of 2") && t1.clips.iter().chain(&t1.references).all(|c| page.contains(&c.clip)), "{page}");
+    for secret in ["logs", "other-driver", "D01", "D02", "D03", "D04", "R01"] {
+        assert!(!page.contains(secret), "the page names {secret}");
+    }
+    // Clips: the evaluator's own, not another's.
+    let (status, gif) = http(&server.addr, "GET", &format!("{me}/clip/{}.gif", t1.clips[0].clip), "");
+    assert!(status == 200 && gif.starts_with("GIF89a"), "{status}");
+    let theirs = &e2.trials[0].clips[0].clip;
+    assert_eq!(http(&server.addr, "GET", &format!("{me}/clip/{theirs}.gif"), "").0, 404);
+
+    // Refused: another evaluator's trial, an incomplete trial, a rating out of range.
+    let form = |t: &pdd::study::design::ShownTrial, ratings: &[u8]| {
+        let mut b = format!("trial={}", t.trial);
+        for (c, r) in t.clips.iter().zip(ratings) {
+            b += &format!("&r.{}.alignment={r}", c.clip);
+        }
+        b
+    };
+    let t2 = &e2.trials[0];
+    assert_eq!(http(&server.addr, "POST", &format!("{me}/answer"), &form(t2, &[5, 5])).0, 400);
+    assert_eq!(http(&server.addr, "POST", &format!("{me}/answer"), &form(t1, &[5])).0, 400);
+    assert_eq!(http(&server.addr, "POST", &format!("{me}/answer"), &form(t1, &[5, 11])).0, 400);
+    assert!(!dir.join("answers.jsonl").exists(), "nothing refused is written");
+    // Saved: the first trial; the page moves on; saving it again is refused.
+    assert_eq!(http(&server.addr, "POST", &format!("{me}/answer"), &form(t1, &[7, 2])).0, 303);
+    assert!(http(&server.addr, "GET", &me, "").1.contains("Trial 2 of 2"));
+    assert_eq!(http(&server.addr, "POST", &format!("{me}/answer"), &form(t1, &[1, 1])).0, 409);
+
+    // Killed between two answers and started again: nothing lost, E01 continues at trial 2.
+    drop(server);
+    let server = serve(&dir);
+    assert!(http(&server.addr, "GET", &me, "").1.contains("Trial 2 of 2"));
+    let (saved, bad) = pdd::study::answers::read(&dir.join("answers.jsonl")).unwrap();
+    assert!(bad.is_empty());
+    let got: Vec<(String, u8)> = saved.iter().map(|a| (a.clip.clone(), a.rating)).collect();
+    assert_eq!(got, vec![(t1.clips[0].clip.clone(), 7), (t1.clips[1].clip.clone(), 2)]);
+    assert!(saved.iter().all(|a| a.evaluator == "E01" && a.trial == t1.trial && !a.simulated && a.received_unix_s.is_some()));
+    assert_eq!(http(&server.addr, "POST", &format!("{me}/answer"), &form(&e1.trials[1], &[4, 6])).0, 303);
+    assert!(http(&server.addr, "GET", &me, "").1.contains("all 2 trials are saved"));
+    let r = pdd::study::score::run(&ScoreParams { study: dir.clone(), answers: vec![] }).unwrap();
+    assert_eq!((r.ratings, r.evaluators, r.simulated), (4, 1, 0));
+
+    // The static version: a page per evaluator holding its trials, and the clips it shows.
+    for e in &plan.evaluators {
+        let page = std::fs::read_to_string(dir.join(format!("static/{}/index.html", e.token))).unwrap();
+        assert!(e.trials.iter().all(|t| page.contains(&t.trial) && t.clips.iter().all(|c| page.contains(&format!("../clips/{}.gif", c.clip)))));
+        assert!(e.trials.iter().flat_map(|t| &t.clips).all(|c| dir.join(format!("static/clips/{}.gif", c.clip)).is_file()));
+        assert!(!page.contains("other-driver") && !page.contains("D01"));
+    }
 }

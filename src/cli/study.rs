@@ -18,6 +18,8 @@ enum StudyCommand {
     Clips(ClipsArgs),
     /// Answer a study as a panel of simulated evaluators who judge by the driving metrics (marked simulated).
     Simulate(SimulateArgs),
+    /// Serve the evaluators' pages on a local web server (answers saved as they come; restarts resume), and write the static version (STUDY_DIR/static).
+    Serve(ServeArgs),
     /// Unblind and aggregate a study's answers: mean, std and n per method and criterion, Krippendorff's alpha (ratings.json/md/html).
     Score(ScoreArgs),
 }
@@ -64,6 +66,24 @@ struct SimulateArgs {
 }
 
 #[derive(Args, Debug)]
+struct ServeArgs {
+    /// A study folder made by `pdd study clips`.
+    study: PathBuf,
+    /// The port; 0 picks a free one [default: 8737].
+    #[arg(long)]
+    port: Option<u16>,
+    /// The address to listen on [default: 127.0.0.1, this machine only; 0.0.0.0 opens it to the network].
+    #[arg(long)]
+    bind: Option<std::net::IpAddr>,
+    /// Only write the static version (STUDY_DIR/static) and exit.
+    #[arg(long = "static")]
+    static_only: bool,
+    /// Print the address and the links as one JSON line once listening.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
 struct ScoreArgs {
     /// A study folder made by `pdd study clips`.
     study: PathBuf,
@@ -79,7 +99,34 @@ pub fn study_cmd(a: StudyArgs) -> Result<i32> {
         StudyCommand::Clips(a) => clips_cmd(a),
         StudyCommand::Simulate(a) => simulate_cmd(a),
         StudyCommand::Score(a) => score_cmd(a),
+        StudyCommand::Serve(a) => serve_cmd(a),
     }
+}
+
+fn serve_cmd(a: ServeArgs) -> Result<i32> {
+    if a.static_only {
+        let root = study::serve::write_static(&a.study)?;
+        println!("static pages: {}/<token>/index.html (one per evaluator; answers come back as answers-<evaluator>.csv)", root.display());
+        return Ok(0);
+    }
+    let mut p = study::serve::ServeParams::new(a.study);
+    p.port = a.port.unwrap_or(p.port);
+    p.bind = a.bind.unwrap_or(p.bind);
+    let json = a.json;
+    study::serve::run(&p, |at, links| {
+        if json {
+            let links: serde_json::Map<String, serde_json::Value> = links.into_iter().map(|(e, l)| (e, l.into())).collect();
+            println!("{}", serde_json::json!({ "listening": at.to_string(), "links": links }));
+        } else {
+            println!("serving on http://{at} (Ctrl-C stops; answers are saved as they come)");
+            for (e, l) in links {
+                println!("  {e}: {l}");
+            }
+        }
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+    })?;
+    Ok(0)
 }
 
 fn clips_cmd(a: ClipsArgs) -> Result<i32> {

@@ -111,12 +111,27 @@ pub fn features(r: &LoggedRoute, ego: &VehicleParams) -> ClipFeatures {
     }
 }
 
-/// How a drive plays: the whole number of times faster than real time that fits the
-/// longest clip, and the logged frame shown at each animation frame.
-pub fn timeline(r: &LoggedRoute, c: &ClipConfig) -> (u32, Vec<usize>) {
+/// How long the drive lasts (s).
+pub fn duration_s(r: &LoggedRoute) -> f64 {
+    times(r).last().copied().unwrap_or(0.0).max(0.0)
+}
+
+/// The whole number of times faster than real time a study plays: `clip.speedup`, or where
+/// that is 0 the smallest that fits the longest of the drives (`durations`) into
+/// `clip.max_seconds`. One factor for every clip, so that speeds compare on sight.
+pub fn study_speedup(durations: &[f64], c: &ClipConfig) -> u32 {
+    if c.speedup > 0 {
+        return c.speedup;
+    }
+    let longest = durations.iter().copied().fold(0.0, f64::max);
+    ((longest / c.max_seconds).ceil() as u32).max(1)
+}
+
+/// The logged frame shown at each animation frame of the drive played `speedup` times faster
+/// than real time.
+pub fn timeline(r: &LoggedRoute, c: &ClipConfig, speedup: u32) -> Vec<usize> {
     let t = times(r);
-    let duration = t.last().copied().unwrap_or(0.0).max(0.0);
-    let speedup = ((duration / c.max_seconds).ceil() as u32).max(1);
+    let duration = duration_s(r);
     let step = f64::from(speedup) / f64::from(c.fps);
     let count = ((duration / step).floor() as usize + 1).max(1);
     let mut shown = Vec::with_capacity(count);
@@ -128,7 +143,7 @@ pub fn timeline(r: &LoggedRoute, c: &ClipConfig) -> (u32, Vec<usize>) {
         }
         shown.push(i);
     }
-    (speedup, shown)
+    shown
 }
 
 /// Draws one frame: the top-down view of logged frame `i` above the strip.
@@ -263,14 +278,14 @@ fn corners(b: &Obb) -> [P2; 4] {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Rendered {
     pub frames: usize,
-    pub speedup: u32,
     pub bytes: u64,
 }
 
-/// Writes the drive `r` as the animation `gif` and its poster `png`.
-pub fn render(r: &LoggedRoute, c: &ClipConfig, ego: &VehicleParams, gif: &Path, png: &Path) -> Result<Rendered, StudyError> {
+/// Writes the drive `r`, played `speedup` times faster than real time, as the animation
+/// `gif` and its poster `png`.
+pub fn render(r: &LoggedRoute, c: &ClipConfig, speedup: u32, ego: &VehicleParams, gif: &Path, png: &Path) -> Result<Rendered, StudyError> {
     let painter = Painter::new(r, c, ego);
-    let (speedup, shown) = timeline(r, c);
+    let shown = timeline(r, c, speedup);
     let (w, h) = (c.width_px as u16, (c.view_height_px + c.strip_height_px) as u16);
     let enc_err = |path: &Path| {
         let path = path.to_path_buf();
@@ -299,7 +314,7 @@ pub fn render(r: &LoggedRoute, c: &ClipConfig, ego: &VehicleParams, gif: &Path, 
     image::ImageEncoder::write_image(enc, &poster.rgb(), u32::from(w), u32::from(h), image::ExtendedColorType::Rgb8)
         .map_err(|e| StudyError::Encode { path: png.to_path_buf(), reason: e.to_string() })?;
     std::fs::write(png, &png_bytes).map_err(io_at(png))?;
-    Ok(Rendered { frames: shown.len(), speedup, bytes: bytes.len() as u64 })
+    Ok(Rendered { frames: shown.len(), bytes: bytes.len() as u64 })
 }
 
 #[cfg(test)]

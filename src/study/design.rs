@@ -108,19 +108,28 @@ impl Key {
     }
 }
 
-/// A rated clip as one evaluator is shown it.
+/// A clip as one evaluator is shown it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShownClip {
     pub clip: String,
     /// The instruction the drive was given (instruction design), shown with the clip.
     pub instruction: Option<String>,
+    /// It plays this many times faster than real time (said beside it).
+    pub speedup: u32,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShownTrial {
     pub trial: String,
-    pub references: Vec<String>,
+    pub references: Vec<ShownClip>,
     pub clips: Vec<ShownClip>,
+}
+
+impl ShownTrial {
+    /// Whether `clip` is shown in this trial (rated or as a reference).
+    pub fn shows(&self, clip: &str) -> bool {
+        self.clips.iter().chain(&self.references).any(|c| c.clip == clip)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -179,9 +188,9 @@ pub fn evaluator_name(i: usize) -> String {
     format!("E{:02}", i + 1)
 }
 
-/// The balanced assignment of `trials` to `evaluators`, `raters` per trial; `style_of`
-/// gives the instruction shown with a clip.
-pub fn assign(trials: &[Trial], evaluators: usize, raters: usize, seed: u64, secret: &str, style_of: &dyn Fn(&str) -> Option<String>) -> Assignment {
+/// The balanced assignment of `trials` to `evaluators`, `raters` per trial; `shown` gives a
+/// clip as evaluators see it (its instruction and speed-up).
+pub fn assign(trials: &[Trial], evaluators: usize, raters: usize, seed: u64, secret: &str, shown: &dyn Fn(&str) -> ShownClip) -> Assignment {
     let mut order: Vec<usize> = (0..trials.len()).collect();
     Rng::stream(seed, &[Rng::label("study-trials")]).shuffle(&mut order);
     let mut given: Vec<Vec<(usize, usize)>> = vec![Vec::new(); evaluators];
@@ -208,8 +217,8 @@ pub fn assign(trials: &[Trial], evaluators: usize, raters: usize, seed: u64, sec
                     }
                     ShownTrial {
                         trial: tr.trial.clone(),
-                        references: tr.references.clone(),
-                        clips: clips.into_iter().map(|c| ShownClip { instruction: style_of(&c), clip: c }).collect(),
+                        references: tr.references.iter().map(|c| shown(c)).collect(),
+                        clips: clips.iter().map(|c| shown(c)).collect(),
                     }
                 })
                 .collect();
@@ -241,10 +250,14 @@ mod tests {
             .collect()
     }
 
+    fn plain(c: &str) -> ShownClip {
+        ShownClip { clip: c.into(), instruction: None, speedup: 1 }
+    }
+
     #[test]
     fn every_trial_gets_its_raters_and_the_load_is_even() {
         let t = trials(7, 4);
-        let a = assign(&t, 5, 3, 1, "s", &|_| None);
+        let a = assign(&t, 5, 3, 1, "s", &plain);
         let mut per_trial: BTreeMap<String, Vec<String>> = BTreeMap::new();
         for e in &a.evaluators {
             for s in &e.trials {
@@ -266,7 +279,7 @@ mod tests {
         // 4 evaluators rating every one of 8 trials of 4 clips: each clip's method (its
         // index) shows in each place 8 times over the 32 pages.
         let t = trials(8, 4);
-        let a = assign(&t, 4, 4, 3, "s", &|_| None);
+        let a = assign(&t, 4, 4, 3, "s", &plain);
         let mut places = [[0usize; 4]; 4];
         for e in &a.evaluators {
             for s in &e.trials {
@@ -276,10 +289,10 @@ mod tests {
             }
         }
         assert!(places.iter().flatten().all(|&n| n == 8), "{places:?}");
-        assert_eq!(a, assign(&t, 4, 4, 3, "s", &|_| None));
-        assert_ne!(a.evaluators[0].trials, assign(&t, 4, 4, 4, "s", &|_| None).evaluators[0].trials);
+        assert_eq!(a, assign(&t, 4, 4, 3, "s", &plain));
+        assert_ne!(a.evaluators[0].trials, assign(&t, 4, 4, 4, "s", &plain).evaluators[0].trials);
         // Tokens: from the secret, distinct, long.
-        let b = assign(&t, 4, 4, 3, "other", &|_| None);
+        let b = assign(&t, 4, 4, 3, "other", &plain);
         assert_ne!(a.evaluators[0].token, b.evaluators[0].token);
         assert_eq!(a.evaluators[0].token.len(), 32);
         assert!(a.by_token(&a.evaluators[2].token).is_some_and(|e| e.evaluator == "E03"));

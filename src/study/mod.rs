@@ -15,9 +15,11 @@ pub mod answers;
 pub mod clip;
 pub mod design;
 pub mod error;
+pub mod pages;
 pub mod params;
 pub mod raster;
 pub mod score;
+pub mod serve;
 pub mod simulate;
 pub mod sources;
 
@@ -52,6 +54,8 @@ pub struct ClipsReport {
     pub clips: usize,
     pub clip_frames: usize,
     pub clip_bytes: u64,
+    /// Every clip plays this many times faster than real time.
+    pub speedup: u32,
     pub evaluators: usize,
     /// Trials left out, and why.
     pub skipped: Vec<String>,
@@ -210,12 +214,17 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
     progress.set_message("drawing the clips");
     let ego = VehicleParams::default();
     let list: Vec<&Planned> = planned.values().collect();
+    let durations: Vec<f64> = list
+        .par_iter()
+        .map(|pl| Ok(clip::duration_s(&crate::sim::world::load(&datasets[&pl.dataset], &pl.drove, &pl.route)?)))
+        .collect::<Result<_, StudyError>>()?;
+    let speedup = clip::study_speedup(&durations, &c.clip);
     let keys: Vec<(ClipKey, u64)> = list
         .par_iter()
         .map(|pl| {
             let route = crate::sim::world::load(&datasets[&pl.dataset], &pl.drove, &pl.route)?;
             let (gif, png) = (clip_dir.join(format!("{}.gif", pl.id)), clip_dir.join(format!("{}.png", pl.id)));
-            let rendered = clip::render(&route, &c.clip, &ego, &gif, &png)?;
+            let rendered = clip::render(&route, &c.clip, speedup, &ego, &gif, &png)?;
             progress.inc(1);
             let scenario_type = crate::scenarios::scenario_type_of(&route.scenario).map_or("unknown", |t| t.as_str()).to_string();
             Ok(ClipKey {
@@ -229,7 +238,7 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
                 scenario_type,
                 style: pl.style.clone(),
                 dataset: pl.dataset.display().to_string(),
-                speedup: rendered.speedup,
+                speedup,
                 frames: rendered.frames,
                 features: clip::features(&route, &ego),
             })
@@ -252,8 +261,11 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
     }
     let route_means = grouped.into_iter().map(|(r, f)| (r, design::RouteMeans::of(&f))).collect();
     let keys: Vec<ClipKey> = keys.into_iter().map(|(k, _)| k).collect();
-    let styles: BTreeMap<String, Option<String>> = keys.iter().map(|k| (k.clip.clone(), k.style.clone())).collect();
-    let mut plan = design::assign(&trials, c.evaluators, c.raters(), c.seed, &secret, &|id| styles.get(id).cloned().flatten());
+    let shown: BTreeMap<&str, design::ShownClip> = keys
+        .iter()
+        .map(|k| (k.clip.as_str(), design::ShownClip { clip: k.clip.clone(), instruction: k.style.clone(), speedup: k.speedup }))
+        .collect();
+    let mut plan = design::assign(&trials, c.evaluators, c.raters(), c.seed, &secret, &|id| shown[id].clone());
     plan.design = c.design;
     let methods: Vec<String> = inputs.methods.iter().map(|m| m.name.clone()).collect();
     let key = Key {
@@ -282,6 +294,7 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
         clips: key.clips.len(),
         clip_frames: key.clips.iter().map(|k| k.frames).sum(),
         clip_bytes,
+        speedup,
         evaluators: plan.evaluators.len(),
         skipped,
     };

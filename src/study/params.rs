@@ -89,9 +89,12 @@ pub const RATING_MAX: u8 = 10;
 pub struct ClipConfig {
     /// Frames per second of the animation (default 10).
     pub fps: u32,
-    /// The longest a clip plays (s, default 20): a longer drive plays faster, by the smallest
-    /// whole factor that fits (the page says which).
+    /// The longest a clip plays (s, default 20): where the study's longest drive is longer,
+    /// every clip plays faster, by the smallest whole factor that fits it (the page says so).
     pub max_seconds: f64,
+    /// A fixed whole factor faster than real time instead (0, the default: from
+    /// `max_seconds`). One factor for every clip of the study, so that speeds compare on sight.
+    pub speedup: u32,
     /// Width of the top-down view and of the strip under it (px, default 360).
     pub width_px: u32,
     /// Height of the top-down view (px, default 300).
@@ -104,7 +107,7 @@ pub struct ClipConfig {
 
 impl Default for ClipConfig {
     fn default() -> Self {
-        ClipConfig { fps: 10, max_seconds: 20.0, width_px: 360, view_height_px: 300, strip_height_px: 90, px_per_m: 4.0 }
+        ClipConfig { fps: 10, max_seconds: 20.0, speedup: 0, width_px: 360, view_height_px: 300, strip_height_px: 90, px_per_m: 4.0 }
     }
 }
 
@@ -112,6 +115,7 @@ impl ClipConfig {
     pub fn check(&self) -> Result<(), ParamError> {
         ensure((1..=50).contains(&self.fps), "clip.fps", || format!("{} (1 to 50)", self.fps))?;
         ensure(self.max_seconds.is_finite() && self.max_seconds >= 1.0, "clip.max_seconds", || format!("{} (at least 1 s)", self.max_seconds))?;
+        ensure(self.speedup <= 100, "clip.speedup", || format!("{} (0 to 100)", self.speedup))?;
         for (field, v) in
             [("clip.width_px", self.width_px), ("clip.view_height_px", self.view_height_px), ("clip.strip_height_px", self.strip_height_px)]
         {

@@ -60,7 +60,7 @@ pub fn judgement(key: &Key, scale: &[f64; 5], trial: &ShownTrial, clip: &str, c:
     let trial_clips: Vec<&ClipFeatures> = trial.clips.iter().filter_map(|s| feat(&s.clip)).collect();
     match c {
         Criterion::Alignment => {
-            let refs: Vec<[f64; 5]> = trial.references.iter().filter_map(|r| key.clip(r)).map(|k| vector(key, k)).collect();
+            let refs: Vec<[f64; 5]> = trial.references.iter().filter_map(|r| key.clip(&r.clip)).map(|k| vector(key, k)).collect();
             if refs.is_empty() {
                 return 0.5;
             }
