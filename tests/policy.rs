@@ -567,7 +567,20 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
     assert!(!d("eval2/rollouts/dmw/none/raw").exists() && d("eval2/rollouts/dmw/none/dataset/manifest.json").is_file());
     assert_eq!(again.tables, r.tables);
 
-    study_of_the_evaluation(&d("eval"), &drivers, n_routes);
+    let studies = study_of_the_evaluation(&d("eval"), &drivers, n_routes);
+    // The studies' ratings fill the Ratings columns of the evaluation's tables, marked simulated.
+    let rated = eval::run(&EvalParams { out: d("eval-rated"), ratings: studies.to_vec(), ..ep.clone() }, &hidden()).unwrap();
+    assert_eq!(rated.tables, r.tables, "the ratings change no number of the evaluation");
+    let md = std::fs::read_to_string(d("eval-rated/eval.md")).unwrap();
+    let ratings = pdd::dataset::ratings::Ratings::read(&studies[0]).unwrap();
+    let hr = ratings.of("alignment", "human-replay").unwrap();
+    assert!(md.contains("Ratings (SIMULATED)") && md.contains("SIMULATED by `pdd study simulate`"), "{md}");
+    let row = md.lines().find(|l| l.starts_with("| Human (logged controls) | none |")).unwrap_or_else(|| panic!("{md}"));
+    assert!(row.ends_with(&format!("| {:.1} (n {}) |", hr.mean, hr.n)), "{row}");
+    let instructed = pdd::dataset::ratings::Ratings::read(&studies[1]).unwrap();
+    let aggressive = instructed.criteria[0].by_style.iter().find(|g| g.method == "dmw" && g.style.as_deref() == Some("aggressive")).unwrap();
+    let row = md.lines().find(|l| l.starts_with("| DMW | aggressive |")).unwrap_or_else(|| panic!("{md}"));
+    assert!(row.ends_with(&format!("| {:.1} (n {}) |", aggressive.mean, aggressive.n)), "{row}");
 
     // Folds: the same split twice holds its drivers out twice, refused; a second fold that
     // held out another driver (written as its evaluation would be) merges into one score per
@@ -606,7 +619,7 @@ fn policy_eval_rolls_out_converts_and_scores_every_variant_driver_and_style() {
 /// `pdd study` on an evaluation: the alignment design (the human replay, dmw and another
 /// driver's log) and the instruction design (dmw under the evaluated styles), answered by the
 /// simulated panel.
-fn study_of_the_evaluation(eval_dir: &std::path::Path, drivers: &[String], n_routes: usize) {
+fn study_of_the_evaluation(eval_dir: &std::path::Path, drivers: &[String], n_routes: usize) -> [std::path::PathBuf; 2] {
     use pdd::study::design::{Assignment, Key};
     use pdd::study::{self, ClipConfig, ClipsParams, Design, ScoreParams, SimulateParams, StudyConfig};
     let clip = ClipConfig { fps: 2, max_seconds: 5.0, width_px: 64, view_height_px: 64, strip_height_px: 40, px_per_m: 2.0, ..ClipConfig::default() };
@@ -624,6 +637,7 @@ fn study_of_the_evaluation(eval_dir: &std::path::Path, drivers: &[String], n_rou
     let mean = |m: &str| ratings.of("alignment", m).unwrap().mean;
     assert!(mean("human-replay") > mean("other-driver"), "human replay {} vs another driver {}", mean("human-replay"), mean("other-driver"));
 
+    let alignment = dir.clone();
     let dir = eval_dir.with_file_name("study-instruction");
     let c = StudyConfig { design: Design::Instruction, styles: vec![Style::Aggressive, Style::Conservative], ..config };
     let p = ClipsParams { input: eval_dir.to_path_buf(), out: dir.clone(), config: c, base_dir: ".".into(), force: true };
@@ -634,11 +648,12 @@ fn study_of_the_evaluation(eval_dir: &std::path::Path, drivers: &[String], n_rou
     assert!(shown.contains(&Some("aggressive".into())) && shown.contains(&Some("conservative".into())), "{shown:?}");
     let s = study::simulate::run(&SimulateParams::new(dir.clone())).unwrap();
     assert_eq!(s.answers, r.trials * 3 * 2 * 3, "3 raters, 2 clips, 3 criteria");
-    let ratings = study::score::run(&ScoreParams { study: dir, answers: vec![] }).unwrap();
+    let ratings = study::score::run(&ScoreParams { study: dir.clone(), answers: vec![] }).unwrap();
     assert_eq!(ratings.criteria.iter().map(|c| c.criterion.as_str()).collect::<Vec<_>>(), ["instruction", "efficiency", "safety"]);
     let instruction = &ratings.criteria[0];
     assert_eq!(instruction.by_style.len(), 2);
     // The aggressive instruction drives faster than the conservative one (asserted above), so
     // the panel finds the instructions followed.
     assert!(instruction.methods[0].mean > 5.0, "{:?}", instruction.methods);
+    [alignment, dir]
 }

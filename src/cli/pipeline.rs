@@ -61,6 +61,9 @@ pub struct DemoArgs {
 pub struct ReportArgs {
     /// A pipeline run directory.
     run_dir: PathBuf,
+    /// Study folders scored by `pdd study score` (studies of the run's policy evaluation): their ratings fill the evaluation tables' Ratings columns.
+    #[arg(long, value_name = "STUDY_DIR", num_args = 1..)]
+    ratings: Vec<PathBuf>,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
@@ -113,7 +116,7 @@ pub fn demo_cmd(a: DemoArgs) -> Result<i32> {
 }
 
 pub fn report_cmd(a: ReportArgs) -> Result<i32> {
-    let path = pipeline::report::write(&a.run_dir)?;
+    let path = pipeline::report::write_with_ratings(&a.run_dir, &a.ratings)?;
     if a.json {
         println!("{}", serde_json::json!({ "report": path, "markdown": path.with_extension("md") }));
     } else {

@@ -84,6 +84,9 @@ struct EvalArgs {
     force: bool,
     #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
     source_root: Option<PathBuf>,
+    /// Study folders scored by `pdd study score`: their ratings of these roll-outs fill the tables' Ratings columns.
+    #[arg(long, value_name = "STUDY_DIR", num_args = 1..)]
+    ratings: Vec<PathBuf>,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
@@ -184,6 +187,7 @@ fn eval(a: EvalArgs) -> Result<i32> {
         out: a.out.clone(),
         force: a.force,
         source_root: a.source_root,
+        ratings: a.ratings,
         ..policy::eval::EvalParams::default()
     };
     let c = &mut p.config;

@@ -65,3 +65,42 @@ impl Ratings {
         self.criteria.iter().find(|c| c.criterion == criterion)?.methods.iter().find(|g| g.method == method)
     }
 }
+
+/// A study's ratings as an evaluation report carries them: the study folder and its ratings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudyRatings {
+    pub study: String,
+    pub ratings: Ratings,
+}
+
+impl StudyRatings {
+    pub fn read(study: &Path) -> Result<Self, DatasetError> {
+        Ok(StudyRatings { study: study.display().to_string(), ratings: Ratings::read(study)? })
+    }
+}
+
+/// The rating a row of the evaluation's tables gets from the studies: for the source
+/// `source` (`human-replay`, `dmw/none`, `dmw/aggressive`, ...) without an instruction, the
+/// alignment ratings of the method of that name (`dmw` stands for `dmw/none`); with a style,
+/// the instruction design's "follows the instruction" ratings of the variant under that
+/// style. `driver` narrows to one conditioning driver. The group and whether any rating of
+/// it is simulated.
+pub fn rating_of<'a>(studies: &'a [StudyRatings], source: &str, driver: Option<&str>) -> Option<(&'a RatingGroup, bool)> {
+    let (variant, style) = source.split_once('/').unwrap_or((source, "none"));
+    for s in studies {
+        let r = &s.ratings;
+        let simulated = r.simulated > 0;
+        let criterion = if style == "none" { "alignment" } else { "instruction" };
+        let Some(c) = r.criteria.iter().find(|c| c.criterion == criterion) else { continue };
+        let hit = match (style, driver) {
+            ("none", None) => c.methods.iter().find(|g| g.method == source || g.method == variant),
+            ("none", Some(d)) => c.by_driver.iter().find(|g| (g.method == source || g.method == variant) && g.driver.as_deref() == Some(d)),
+            (st, None) => c.by_style.iter().find(|g| g.method == variant && g.style.as_deref() == Some(st)),
+            (_, Some(_)) => None,
+        };
+        if let Some(g) = hit {
+            return Some((g, simulated));
+        }
+    }
+    None
+}

@@ -30,4 +30,6 @@ pub enum PipelineError {
     MissingInput { stage: String, dep: String },
     #[error("{0}")]
     Common(#[from] crate::error::CommonError),
+    #[error("{0}")]
+    Dataset(#[from] crate::dataset::DatasetError),
 }

@@ -36,6 +36,13 @@ fn svg(path: &Path) -> Option<String> {
 
 /// Writes `report/report.html` and `report/report.md`; returns the HTML's path.
 pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
+    write_with_ratings(run_dir, &[])
+}
+
+/// [`write`], the evaluation's tables with the Ratings columns of the studies `ratings`
+/// (folders scored by `pdd study score`) besides any the evaluation holds.
+pub fn write_with_ratings(run_dir: &Path, ratings: &[PathBuf]) -> Result<PathBuf, PipelineError> {
+    let studies = ratings.iter().map(|s| crate::dataset::ratings::StudyRatings::read(s)).collect::<Result<Vec<_>, _>>()?;
     crate::files::expect_dir(run_dir, crate::files::RUN_DIR_MARKER, "a pipeline run directory (the `run_dir` of `pdd pipeline run` or `pdd demo`)")?;
     let (mut h, mut md) = (String::new(), String::new());
     let _ = writeln!(
@@ -50,7 +57,7 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
     split(&mut h, &mut md, run_dir);
     embeddings_and_augmentation(&mut h, &mut md, run_dir);
     policy(&mut h, &mut md, run_dir);
-    policy_eval(&mut h, &mut md, run_dir);
+    policy_eval(&mut h, &mut md, run_dir, &studies);
     clusters(&mut h, &mut md, run_dir);
     alignment(&mut h, &mut md, run_dir);
     export(&mut h, &mut md, run_dir);
@@ -280,11 +287,12 @@ fn policy(h: &mut String, md: &mut String, run_dir: &Path) {
 }
 
 /// Policy evaluation.
-fn policy_eval(h: &mut String, md: &mut String, run_dir: &Path) {
+fn policy_eval(h: &mut String, md: &mut String, run_dir: &Path, studies: &[crate::dataset::ratings::StudyRatings]) {
     let _ = writeln!(h, "<h2>Policy evaluation</h2>");
     let _ = writeln!(md, "## Policy evaluation\n");
     match read_json::<crate::policy::eval::EvalReport>(&run_dir.join("policy-eval/eval.json")) {
-        Some(r) => {
+        Some(mut r) => {
+            r.ratings.extend(studies.iter().cloned());
             let names = ["speed_profiles", "alignment_by_driver"];
             let plots: Vec<String> = names
                 .iter()

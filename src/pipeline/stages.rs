@@ -264,6 +264,7 @@ pub const STAGES: [StageDef; 14] = [
                 force: true,
                 stats: x.cfg.stats.clone(),
                 source_root: None,
+                ratings: Vec::new(),
                 config: x.cfg.policy_eval.config.clone(),
             };
             let r = policy::eval::run(&p, &hidden())?;

@@ -134,6 +134,10 @@ pub struct EvalReport {
     pub tables: tables::Tables,
     /// Chance level of the Alignment Score (cluster sizes' frequencies), when scored.
     pub chance: Option<f64>,
+    /// User studies' ratings of these roll-outs (`--ratings`, `pdd study score`): the Ratings
+    /// columns of the tables.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ratings: Vec<crate::dataset::ratings::StudyRatings>,
     pub sim_time_s: f64,
     pub files: Vec<String>,
     /// Wall-clock times, written to timing.json apart from the reproducible outputs.
@@ -205,6 +209,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
     let splits_path = p.splits.clone().unwrap_or_else(|| p.policy.join(files::SPLITS));
     let splits = Splits::read(&splits_path)?;
     let clusters = p.clusters.as_deref().map(Clusters::read).transpose()?;
+    let ratings = p.ratings.iter().map(|s| crate::dataset::ratings::StudyRatings::read(s)).collect::<Result<Vec<_>, _>>()?;
     let views = clusters.as_ref().map_or_else(Vec::new, Clusters::views);
     let ds = Dataset::open(&p.dataset)?.for_stage("pdd policy eval", p.source_root.clone());
     let variants = variants_of(p)?;
@@ -274,6 +279,7 @@ pub fn run(p: &EvalParams, progress: &indicatif::ProgressBar) -> Result<EvalRepo
         sources,
         tables,
         chance,
+        ratings,
         files: Vec::new(),
         timing,
     };

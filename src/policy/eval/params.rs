@@ -102,6 +102,10 @@ pub struct EvalParams {
     /// [`crate::convert::source_root`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub source_root: Option<PathBuf>,
+    /// Study folders scored by `pdd study score` whose ratings of these roll-outs fill the
+    /// tables' Ratings columns.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ratings: Vec<PathBuf>,
     #[serde(flatten)]
     pub config: EvalConfig,
 }
@@ -118,6 +122,7 @@ impl Default for EvalParams {
             force: false,
             stats: StatsConfig::default(),
             source_root: None,
+            ratings: Vec::new(),
             config: EvalConfig::default(),
         }
     }

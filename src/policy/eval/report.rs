@@ -54,6 +54,20 @@ fn f(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "–".into(), |v| format!("{v:.digits$}"))
 }
 
+/// The Ratings cell of a row: the mean of the studies' ratings and their count.
+fn rating_cell(r: &EvalReport, source: &str, driver: Option<&str>) -> String {
+    crate::dataset::ratings::rating_of(&r.ratings, source, driver).map_or_else(|| "–".into(), |(g, _)| format!("{:.1} (n {})", g.mean, g.n))
+}
+
+/// The Ratings column's header, and the sentence the tables' notes add about it.
+fn ratings_header(r: &EvalReport) -> (String, String) {
+    let simulated = r.ratings.iter().any(|s| s.ratings.simulated > 0);
+    let studies: Vec<&str> = r.ratings.iter().map(|s| s.study.as_str()).collect();
+    let header = if simulated { "Ratings (SIMULATED)" } else { "Ratings" };
+    let who = if simulated { "SIMULATED by `pdd study simulate` (a panel that judges by the driving metrics), not people's" } else { "evaluators'" };
+    (header.into(), format!(" Ratings: {who} 0–10 ratings from {} (`pdd study score`): drives like the driver (no instruction), follows the instruction (a style), mean and count.", studies.join(", ")))
+}
+
 fn summary_cells(s: &Summary) -> Vec<String> {
     let mut c = vec![s.episodes.to_string(), f(s.driving_score, 1), f(s.success_rate_pct, 1)];
     c.extend(in_order(&TABLE2_ORDER).iter().map(|m| f(s.metrics.get(m.key).copied().flatten(), 2)));
@@ -66,6 +80,11 @@ pub fn table2(r: &EvalReport) -> Grid {
     let mut header = vec!["Method".to_string(), "Style".into(), "Episodes".into(), "DS".into(), "SR (%)".into()];
     header.extend(in_order(&TABLE2_ORDER).iter().map(|m| m.short_label.to_string()));
     header.push("In own cluster".into());
+    let (rating_header, rating_note) = ratings_header(r);
+    let rated = !r.ratings.is_empty();
+    if rated {
+        header.push(rating_header);
+    }
     let rows = r
         .tables
         .table2
@@ -73,15 +92,17 @@ pub fn table2(r: &EvalReport) -> Grid {
         .map(|t| {
             let mut c = vec![t.method.clone(), t.style.clone()];
             c.extend(summary_cells(&t.summary));
+            if rated {
+                c.push(rating_cell(r, &t.source, None));
+            }
             (false, c)
         })
         .collect();
-    Grid {
-        title: "Table 2 — closed-loop driving per method and instruction style".into(),
-        note: "Means over every conditioning driver and test route. DS: Bench2Drive Driving Score (0–100); SR: routes completed without infraction. Efficiency, Comfort, Speed, Acceleration (mean |a_lon|), LC (lane changes per route), Headway (mean distance to the front vehicle) and TT (travel time, over the completed routes only) are pdd stats' route statistics of the converted roll-outs.".into(),
-        header,
-        rows,
+    let mut note = "Means over every conditioning driver and test route. DS: Bench2Drive Driving Score (0–100); SR: routes completed without infraction. Efficiency, Comfort, Speed, Acceleration (mean |a_lon|), LC (lane changes per route), Headway (mean distance to the front vehicle) and TT (travel time, over the completed routes only) are pdd stats' route statistics of the converted roll-outs.".to_string();
+    if rated {
+        note.push_str(&rating_note);
     }
+    Grid { title: "Table 2 — closed-loop driving per method and instruction style".into(), note, header, rows }
 }
 
 /// Table 1: per conditioning driver and scenario type, no instruction -> each style.
@@ -90,6 +111,11 @@ pub fn table1(r: &EvalReport) -> Grid {
     let mut header = vec!["Driver".to_string(), "Split".into(), "Scenario type".into(), "DS".into()];
     header.extend(in_order(&TABLE1_ORDER).iter().map(|m| m.short_label.to_string()));
     header.push("AS".into());
+    let (rating_header, rating_note) = ratings_header(r);
+    let rated = !r.ratings.is_empty();
+    if rated {
+        header.push(rating_header);
+    }
     let arrow = |by: &BTreeMap<String, Summary>, get: &dyn Fn(&Summary) -> Option<f64>, digits: usize| {
         let vals: Vec<String> = styles.iter().filter_map(|s| by.get(*s)).map(|s| f(get(s), digits)).collect();
         match vals.split_first() {
@@ -108,12 +134,23 @@ pub fn table1(r: &EvalReport) -> Grid {
                 c.push(arrow(&t.by_style, &|s| s.metrics.get(k).copied().flatten(), 2));
             }
             c.push(arrow(&t.by_style, &|s| s.aligned_share, 2));
+            if rated {
+                c.push(r.tables.table1_variant.as_deref().map_or_else(|| "–".into(), |v| rating_cell(r, v, Some(&t.driver_id))));
+            }
             (false, c)
         })
         .collect();
+    let mut note = "Means over the driver's test routes of the type. AS: the share of those roll-outs whose behaviour features land in the driver's own cluster.".to_string();
+    if rated {
+        note.push_str(&rating_note);
+        note.push_str(" Here: the driver's ratings without instruction, over every scenario type.");
+    }
     Grid {
-        title: format!("Table 1 — {} per driver and scenario type: without instruction → conservative / neutral / aggressive", r.tables.table1_variant.as_deref().map_or("the policy".into(), method_name)),
-        note: "Means over the driver's test routes of the type. AS: the share of those roll-outs whose behaviour features land in the driver's own cluster.".into(),
+        title: format!(
+            "Table 1 — {} per driver and scenario type: without instruction → conservative / neutral / aggressive",
+            r.tables.table1_variant.as_deref().map_or("the policy".into(), method_name)
+        ),
+        note,
         header,
         rows,
     }
@@ -136,12 +173,18 @@ pub fn table3(r: &EvalReport) -> Option<Grid> {
         c.extend(t.columns.iter().map(|col| f(means.get(col).copied().flatten(), 2)));
         rows.push((true, c));
     }
+    let (rating_header, rating_note) = ratings_header(r);
+    if !r.ratings.is_empty() {
+        let mut c = vec![rating_header, String::new()];
+        c.extend(t.columns.iter().map(|col| rating_cell(r, col, None)));
+        rows.push((true, c));
+    }
     Some(Grid {
         title: "Table 3 — Alignment Score per driver (no instruction)".into(),
         note: format!(
             "AS(m): the share of driver m's test-route roll-outs whose behaviour features land in m's cluster. Means weigh drivers equally. The human replay (the logged controls driven again in the simulator, which reacts otherwise than the logged world: not align-score's human logs) and, in the synthetic world, each driver's own style model are the ceiling the features allow; chance level (clusters drawn by size): {}.",
             f(r.chance, 2)
-        ),
+        ) + if r.ratings.is_empty() { "" } else { &rating_note },
         header,
         rows,
     })
