@@ -366,7 +366,7 @@ fn pipeline_init_writes_a_config_that_runs() {
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let st: Vec<(&str, &str)> =
         r["stages"].as_array().unwrap().iter().map(|s| (s["stage"].as_str().unwrap(), s["status"].as_str().unwrap())).collect();
-    assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 13, "{st:?}");
+    assert_eq!(st.iter().filter(|s| s.1 == "ran").count(), 14, "{st:?}");
     assert!(st.contains(&("export", "disabled")));
     let rep = pdd().arg("report").arg(&run).arg("--json").output().unwrap();
     assert_eq!(rep.status.code(), Some(0));

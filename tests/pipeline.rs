@@ -97,6 +97,14 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
         assert!(text.contains("Table 2") && text.contains("Table 1") && text.contains("Table 3"), "policy-eval tables in the report");
     }
     assert!(html.contains("id=\"policy-eval\"") && html.contains("Speed profiles"));
+    // The study stage: both designs answered by the simulated panel; the report's tables carry
+    // their ratings, marked simulated.
+    let rated = pdd::dataset::ratings::Ratings::read(&run.join("study/alignment")).unwrap();
+    assert!(rated.ratings > 0 && rated.simulated == rated.ratings);
+    assert!(run.join("study/instruction/ratings.json").is_file());
+    for text in [&html, &md] {
+        assert!(text.contains("Ratings (SIMULATED)"), "the report's Ratings column");
+    }
 
     // Unchanged: everything skipped.
     let again = pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap();
@@ -105,13 +113,13 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     cfg.stats.stop_speed_mps = 0.5;
     assert_eq!(
         ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()),
-        ["stats", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]
+        ["stats", "augment", "policy-train", "policy-eval", "align-score", "study", "export", "report"]
     );
     // The split's seed: everything downstream of the split.
     cfg.split.seed = 8;
     assert_eq!(
         ran(&pipeline::run(&cfg, &Selection::default(), &hidden()).unwrap()),
-        ["split", "cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]
+        ["split", "cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "study", "export", "report"]
     );
     // --only and --from.
     let only = Selection { only: Some("stats".into()), from: None };
@@ -119,7 +127,7 @@ fn the_pipeline_runs_caches_and_reruns_what_changed() {
     let from = Selection { from: Some("cluster".into()), only: None };
     assert_eq!(
         ran(&pipeline::run(&cfg, &from, &hidden()).unwrap()),
-        ["cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export", "report"]
+        ["cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "study", "export", "report"]
     );
     let bad = Selection { from: Some("nope".into()), only: None };
     assert!(pipeline::run(&cfg, &bad, &hidden()).unwrap_err().to_string().contains("stages: synth, convert"));

@@ -20,7 +20,7 @@ use std::path::PathBuf;
 #[serde(default, deny_unknown_fields)]
 pub struct PipelineConfig {
     /// Folder of the run: one sub-folder per stage (raw, dataset, validate, stats, split,
-    /// clusters, encoders, embeddings, augment, policy, policy-eval, align, export, report) and
+    /// clusters, encoders, embeddings, augment, policy, policy-eval, align, study, export, report) and
     /// the stage fingerprints (.fingerprints/).
     pub run_dir: PathBuf,
     /// Write a synthetic PDD first (stage `synth`). Turn off and set `convert.raw` to run on a
@@ -49,6 +49,10 @@ pub struct PipelineConfig {
     /// The Alignment Score (stage `align-score`); it also scores the policy-eval roll-outs
     /// (no instruction) when that stage ran.
     pub align: AlignConfig,
+    /// The paper's two user studies of the policy evaluation's roll-outs, answered by the
+    /// simulated panel (stage `study`; needs policy-eval): clips, a blind balanced design,
+    /// ratings that the report's tables show as SIMULATED.
+    pub study: Toggle<crate::study::PanelStudies, On>,
     /// Training shards (stage `export`; off by default: they are large).
     pub export: Toggle<ExportConfig, Off>,
 }
@@ -67,6 +71,7 @@ impl Default for PipelineConfig {
             policy: PolicySection::default(),
             policy_eval: Toggle::default(),
             align: AlignConfig::default(),
+            study: Toggle::default(),
             export: Toggle::default(),
         }
     }

@@ -26,6 +26,8 @@ pub enum PipelineError {
     Export(#[from] crate::export::ExportError),
     #[error("policy-eval: {0}")]
     PolicyEval(#[from] crate::policy::eval::EvalError),
+    #[error("study: {0}")]
+    Study(#[from] crate::study::StudyError),
     #[error("stage {stage}: output of {dep} is missing; run it first")]
     MissingInput { stage: String, dep: String },
     #[error("{0}")]

@@ -42,7 +42,14 @@ pub fn write(run_dir: &Path) -> Result<PathBuf, PipelineError> {
 /// [`write`], the evaluation's tables with the Ratings columns of the studies `ratings`
 /// (folders scored by `pdd study score`) besides any the evaluation holds.
 pub fn write_with_ratings(run_dir: &Path, ratings: &[PathBuf]) -> Result<PathBuf, PipelineError> {
-    let studies = ratings.iter().map(|s| crate::dataset::ratings::StudyRatings::read(s)).collect::<Result<Vec<_>, _>>()?;
+    let mut studies = ratings.iter().map(|s| crate::dataset::ratings::StudyRatings::read(s)).collect::<Result<Vec<_>, _>>()?;
+    // The run's own studies (stage `study`, the simulated panel), after the ones given.
+    for design in ["alignment", "instruction"] {
+        let dir = run_dir.join("study").join(design);
+        if dir.join(crate::dataset::ratings::RATINGS_FILE).is_file() {
+            studies.push(crate::dataset::ratings::StudyRatings::read(&dir)?);
+        }
+    }
     crate::files::expect_dir(run_dir, crate::files::RUN_DIR_MARKER, "a pipeline run directory (the `run_dir` of `pdd pipeline run` or `pdd demo`)")?;
     let (mut h, mut md) = (String::new(), String::new());
     let _ = writeln!(

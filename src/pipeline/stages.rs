@@ -54,7 +54,7 @@ fn hidden() -> indicatif::ProgressBar {
     indicatif::ProgressBar::hidden()
 }
 
-pub const STAGES: [StageDef; 14] = [
+pub const STAGES: [StageDef; 15] = [
     StageDef {
         name: "synth",
         deps: &[],
@@ -320,6 +320,26 @@ pub const STAGES: [StageDef; 14] = [
         },
     },
     StageDef {
+        name: "study",
+        deps: &["policy-eval"],
+        params: |c| json!(c.study),
+        enabled: |c| c.study.enabled && c.policy_eval.enabled && c.policy.enabled && c.encoders.enabled && c.augment.enabled,
+        output: "study",
+        run: |x| {
+            let r = crate::study::panel::run(&x.path("policy-eval"), &x.path("study"), &x.cfg.study.config)?;
+            let said: Vec<String> = r
+                .studies
+                .iter()
+                .map(|(design, ratings)| {
+                    let means: Vec<String> =
+                        ratings.criteria.first().map_or_else(Vec::new, |c| c.methods.iter().map(|g| format!("{} {:.1}", g.method, g.mean)).collect());
+                    format!("{design}: {} simulated ratings ({})", ratings.ratings, means.join(", "))
+                })
+                .collect();
+            Ok(said.join("; "))
+        },
+    },
+    StageDef {
         name: "export",
         deps: &["convert", "split", "embed", "augment"],
         params: |c| json!(c.export),
@@ -341,7 +361,20 @@ pub const STAGES: [StageDef; 14] = [
     },
     StageDef {
         name: "report",
-        deps: &["validate", "stats", "split", "cluster", "encoders", "embed", "augment", "policy-train", "policy-eval", "align-score", "export"],
+        deps: &[
+            "validate",
+            "stats",
+            "split",
+            "cluster",
+            "encoders",
+            "embed",
+            "augment",
+            "policy-train",
+            "policy-eval",
+            "align-score",
+            "study",
+            "export",
+        ],
         params: |_| json!({}),
         enabled: always,
         output: "report",

@@ -16,6 +16,7 @@ pub mod clip;
 pub mod design;
 pub mod error;
 pub mod pages;
+pub mod panel;
 pub mod params;
 pub mod raster;
 pub mod score;
@@ -24,7 +25,7 @@ pub mod simulate;
 pub mod sources;
 
 pub use error::StudyError;
-pub use params::{ClipConfig, ClipsParams, Criterion, Design, ScoreParams, SimulateParams, StudyConfig};
+pub use params::{ClipConfig, ClipsParams, Criterion, Design, PanelStudies, ScoreParams, SimulateParams, StudyConfig};
 
 use crate::dataset::Dataset;
 use crate::kinematics::VehicleParams;

@@ -280,3 +280,46 @@ pub struct ScoreParams {
     /// `answers*.csv` in the study folder.
     pub answers: Vec<PathBuf>,
 }
+
+/// The studies a pipeline run makes of its policy evaluation (the `[study]` section), both
+/// designs, answered by the simulated panel: what lets the whole path run without people and
+/// puts a Ratings column (marked simulated) into the report. A study with people is built
+/// with `pdd study clips` on the run's `policy-eval/`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct PanelStudies {
+    /// Conditioning drivers shown: this many of the evaluation's, in- and out-of-distribution
+    /// alternately (default 4).
+    pub drivers: usize,
+    /// Test routes shown: the evaluation's first ones (default 2).
+    pub routes: usize,
+    /// Simulated evaluators (default 5).
+    pub evaluators: usize,
+    /// Of them, rating each trial (default 3).
+    pub raters_per_trial: usize,
+    /// Seed of the assignment and of the panel (default 7).
+    pub seed: u64,
+    /// Spread of one simulated rating around the evaluator's judgement (rating points,
+    /// default 1).
+    pub noise: f64,
+    /// Spread of the simulated evaluators' personal offsets (rating points, default 0.5).
+    pub bias: f64,
+    /// How clips are drawn (default as `pdd study clips`, at 5 frames per second).
+    pub clip: ClipConfig,
+}
+
+impl Default for PanelStudies {
+    fn default() -> Self {
+        let s = SimulateParams::new(PathBuf::new());
+        PanelStudies {
+            drivers: 4,
+            routes: 2,
+            evaluators: 5,
+            raters_per_trial: 3,
+            seed: 7,
+            noise: s.noise,
+            bias: s.bias,
+            clip: ClipConfig { fps: 5, ..ClipConfig::default() },
+        }
+    }
+}

@@ -78,7 +78,7 @@ pub fn make_raw(dir: &Path, drivers: usize) -> PathBuf {
 
 /// A small pipeline config under `run_dir`: 4 drivers, short routes, tiny images, 1 OOD
 /// driver, k = 2, small encoders trained for 2 epochs, a small policy (dmw and no-profile,
-/// 1 BC epoch, 20 GRPO steps).
+/// 1 BC epoch, 20 GRPO steps), tiny study clips.
 pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
     let mut c = pdd::pipeline::PipelineConfig { run_dir: run_dir.to_path_buf(), ..Default::default() };
     c.synth.config.drivers = 4;
@@ -94,6 +94,8 @@ pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
     let p = &mut c.policy.model;
     p.variants = vec![pdd::policy::Variant::Dmw, pdd::policy::Variant::NoProfile];
     (p.hidden, p.bc.epochs, p.grpo.steps, p.grpo.eval_every, p.grpo.batch_states) = (16, 1, 20, 10, 32);
+    c.study.config.clip =
+        pdd::study::ClipConfig { fps: 2, max_seconds: 5.0, width_px: 64, view_height_px: 64, strip_height_px: 40, px_per_m: 2.0, speedup: 0 };
     c
 }
 
