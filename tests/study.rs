@@ -92,13 +92,17 @@ fn clips_are_blind_deterministic_and_show_the_drive() {
     let mut dec = gif::DecodeOptions::new();
     dec.set_color_output(gif::ColorOutput::Indexed);
     let mut d = dec.read_info(std::fs::File::open(a.join(format!("clips/{}.gif", c.clip))).unwrap()).unwrap();
-    let (w, h) = (96usize, 120usize);
+    // The front camera (re-rendered: a synthetic PDD) beside the top-down view.
+    assert!(key.clips.iter().all(|c| c.camera) && r.with_camera == key.clips.len());
+    let (w, h) = (2 * 96usize, 120usize);
     assert_eq!((d.width() as usize, d.height() as usize), (w, h));
     let ego_ink = pdd::study::raster::Ink::Ego as u8;
     let mut frames = 0;
     while let Some(fr) = d.read_next_frame().unwrap() {
         assert_eq!(fr.buffer.len(), w * h);
-        let (cx, cy) = (w / 2, (80.0 * 0.68) as usize);
+        let camera_px = (0..48).flat_map(|y| (96..192).map(move |x| y * w + x)).filter(|&i| fr.buffer[i] >= pdd::study::raster::CUBE).count();
+        assert_eq!(camera_px, 48 * 96, "frame {frames}: the camera image fills its place");
+        let (cx, cy) = (96 / 2, (80.0 * 0.68) as usize);
         let near_ego = (cy - 3..cy + 3).flat_map(|y| (cx - 2..cx + 2).map(move |x| y * w + x)).filter(|&i| fr.buffer[i] == ego_ink).count();
         assert!(near_ego > 0, "frame {frames}: no ego at the view's anchor");
         frames += 1;
@@ -108,6 +112,12 @@ fn clips_are_blind_deterministic_and_show_the_drive() {
     assert!(played_s <= 6.0 + 0.5, "{played_s} s at {}x", c.speedup);
     assert_eq!(frames, (c.features.duration_s / (f64::from(r.speedup) / 2.0)).floor() as usize + 1);
     let png = image::open(a.join(format!("clips/{}.png", c.clip))).unwrap();
+    assert_eq!((png.width(), png.height()), (192, 120));
+    // Without the camera: the top-down view alone.
+    let plain = build(&f.dir.path().join("study-plain"), StudyConfig { clip: ClipConfig { camera: false, ..small_clips() }, ..config() });
+    assert_eq!(plain.with_camera, 0);
+    let key_p: Key = read(&f.dir.path().join("study-plain/key.json"));
+    let png = image::open(f.dir.path().join(format!("study-plain/clips/{}.png", key_p.clips[0].clip))).unwrap();
     assert_eq!((png.width(), png.height()), (96, 120));
 }
 

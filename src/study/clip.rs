@@ -4,6 +4,9 @@
 //! makes the bytes deterministic) and a PNG poster (the middle frame); and the drive's
 //! features, what the simulated panel judges by.
 //!
+//! Where the input has a front camera (a synthetic PDD's, re-rendered from the drive; a
+//! recording's frames) it is drawn beside the view, in a 6×6×6 colour cube.
+//!
 //! The view follows the ego, heading up: the route's path as a grey band, the path driven so
 //! far, the other actors' boxes (vehicles grey, walkers orange, static props dark), the stop
 //! lines of the ego's traffic lights in their state (red, amber, green) and of its stop signs
@@ -19,6 +22,7 @@ use crate::error::io_at;
 use crate::geometry::{forward, right, to_local, P2};
 use crate::kinematics::VehicleParams;
 use crate::record::ActorKind;
+use crate::sim::camera::Camera;
 use crate::sim::obb::Obb;
 use crate::sim::world::LoggedRoute;
 use crate::synth::scene::LightState;
@@ -155,22 +159,34 @@ struct Painter<'a> {
     v: Vec<f64>,
     a: Vec<f64>,
     v_max: f64,
+    camera: Option<&'a Camera>,
 }
 
 impl<'a> Painter<'a> {
-    fn new(r: &'a LoggedRoute, c: &'a ClipConfig, ego: &'a VehicleParams) -> Self {
+    fn new(r: &'a LoggedRoute, c: &'a ClipConfig, ego: &'a VehicleParams, camera: Option<&'a Camera>) -> Self {
         let t = times(r);
         let v: Vec<f64> = r.frames.iter().map(|f| f.speed_mps).collect();
         let a = accelerations(&t, &v);
         let v_max = v.iter().copied().fold(15.0, f64::max);
-        Painter { r, c, ego, t, v, a, v_max }
+        Painter { r, c, ego, t, v, a, v_max, camera }
     }
 
     fn frame(&self, i: usize) -> Canvas {
         let (w, vh, sh) = (self.c.width_px as usize, self.c.view_height_px as usize, self.c.strip_height_px as usize);
-        let mut out = Canvas::new(w, vh + sh, Ink::Background);
-        out.blit_rows(&self.view(i), 0);
-        out.blit_rows(&self.strip(i), vh);
+        let mut out = Canvas::new(w * (1 + usize::from(self.camera.is_some())), vh + sh, Ink::Background);
+        let view = self.view(i);
+        let strip = self.strip(i);
+        for (src, y0) in [(&view, 0), (&strip, vh)] {
+            for y in 0..src.height {
+                out.pixels[(y0 + y) * out.width..(y0 + y) * out.width + w].copy_from_slice(&src.pixels[y * w..(y + 1) * w]);
+            }
+        }
+        if let Some(cam) = self.camera {
+            let f = &self.r.frames[i];
+            let state = crate::kinematics::VehicleState { pos: f.pos, yaw_rad: f.yaw_rad, speed_mps: f.speed_mps };
+            let [cw, ch] = cam.size();
+            out.image(&cam.image(self.r, &state, f.s_m, i, i, self.t[i]), cw, ch, w, 0);
+        }
         out
     }
 
@@ -281,12 +297,34 @@ pub struct Rendered {
     pub bytes: u64,
 }
 
+/// The front camera of the drive `r` for a clip (`camera` on): re-rendered on a synthetic
+/// PDD (`logs`, the drivers' logs), else the recorded frames where `r`'s dataset `ds` has
+/// them; None without either.
+pub fn camera_for(c: &ClipConfig, logs: &crate::dataset::Dataset, ds: &crate::dataset::Dataset, r: &LoggedRoute) -> Option<Camera> {
+    if !c.camera {
+        return None;
+    }
+    let size = [c.width_px as usize, (c.width_px as usize / 2).min(c.view_height_px as usize + c.strip_height_px as usize)];
+    if let Ok(Some(s)) = crate::sim::camera::SynthCamera::for_route(logs, r, size) {
+        return Some(Camera::Synth(Box::new(s)));
+    }
+    crate::sim::camera::logged_thumbnails(ds, r, size).ok().filter(|t| t.missing < r.frames.len()).map(Camera::Logged)
+}
+
 /// Writes the drive `r`, played `speedup` times faster than real time, as the animation
-/// `gif` and its poster `png`.
-pub fn render(r: &LoggedRoute, c: &ClipConfig, speedup: u32, ego: &VehicleParams, gif: &Path, png: &Path) -> Result<Rendered, StudyError> {
-    let painter = Painter::new(r, c, ego);
+/// `gif` and its poster `png`, with `camera` beside the top-down view.
+pub fn render(
+    r: &LoggedRoute,
+    c: &ClipConfig,
+    speedup: u32,
+    ego: &VehicleParams,
+    camera: Option<&Camera>,
+    gif: &Path,
+    png: &Path,
+) -> Result<Rendered, StudyError> {
+    let painter = Painter::new(r, c, ego, camera);
     let shown = timeline(r, c, speedup);
-    let (w, h) = (c.width_px as u16, (c.view_height_px + c.strip_height_px) as u16);
+    let (w, h) = (c.width_px as u16 * (1 + u16::from(camera.is_some())), (c.view_height_px + c.strip_height_px) as u16);
     let enc_err = |path: &Path| {
         let path = path.to_path_buf();
         move |e: gif::EncodingError| StudyError::Encode { path: path.clone(), reason: e.to_string() }

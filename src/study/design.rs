@@ -45,6 +45,8 @@ pub struct ClipKey {
     /// Played this many times faster than real time.
     pub speedup: u32,
     pub frames: usize,
+    /// Drawn with the front camera beside the top-down view.
+    pub camera: bool,
     pub features: ClipFeatures,
 }
 

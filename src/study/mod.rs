@@ -55,6 +55,8 @@ pub struct ClipsReport {
     pub clips: usize,
     pub clip_frames: usize,
     pub clip_bytes: u64,
+    /// Clips with the front camera beside the top-down view.
+    pub with_camera: usize,
     /// Every clip plays this many times faster than real time.
     pub speedup: u32,
     pub evaluators: usize,
@@ -225,9 +227,11 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
         .map(|pl| {
             let route = crate::sim::world::load(&datasets[&pl.dataset], &pl.drove, &pl.route)?;
             let (gif, png) = (clip_dir.join(format!("{}.gif", pl.id)), clip_dir.join(format!("{}.png", pl.id)));
-            let rendered = clip::render(&route, &c.clip, speedup, &ego, &gif, &png)?;
+            let camera = clip::camera_for(&c.clip, &datasets[&logs_root], &datasets[&pl.dataset], &route);
+            let rendered = clip::render(&route, &c.clip, speedup, &ego, camera.as_ref(), &gif, &png)?;
             progress.inc(1);
             let scenario_type = crate::scenarios::scenario_type_of(&route.scenario).map_or("unknown", |t| t.as_str()).to_string();
+            let with_camera = camera.is_some();
             Ok(ClipKey {
                 clip: pl.id.clone(),
                 role: pl.role,
@@ -242,6 +246,7 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
                 speedup,
                 frames: rendered.frames,
                 features: clip::features(&route, &ego),
+                camera: with_camera,
             })
             .map(|k| (k, rendered.bytes))
         })
@@ -295,6 +300,7 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
         clips: key.clips.len(),
         clip_frames: key.clips.iter().map(|k| k.frames).sum(),
         clip_bytes,
+        with_camera: key.clips.iter().filter(|k| k.camera).count(),
         speedup,
         evaluators: plan.evaluators.len(),
         skipped,

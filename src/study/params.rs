@@ -103,11 +103,15 @@ pub struct ClipConfig {
     pub strip_height_px: u32,
     /// Scale of the top-down view (px per m, default 4: 90 m across at the default width).
     pub px_per_m: f64,
+    /// Draw the front camera beside the top-down view (`width_px` wide, half as high) where
+    /// the input has one: on a synthetic PDD re-rendered from the drive (roll-outs too), else
+    /// the dataset's recorded frames (logs only). Default on.
+    pub camera: bool,
 }
 
 impl Default for ClipConfig {
     fn default() -> Self {
-        ClipConfig { fps: 10, max_seconds: 20.0, speedup: 0, width_px: 360, view_height_px: 300, strip_height_px: 90, px_per_m: 4.0 }
+        ClipConfig { fps: 10, max_seconds: 20.0, speedup: 0, width_px: 360, view_height_px: 300, strip_height_px: 90, px_per_m: 4.0, camera: true }
     }
 }
 

@@ -48,10 +48,27 @@ pub const PALETTE: [[u8; 3]; 18] = [
     [17, 24, 39],    // cursor
 ];
 
-/// The palette as GIF wants it: RGB triples, padded to a power of two.
+/// Where the 6×6×6 colour cube the camera images are drawn in starts in the palette.
+pub const CUBE: u8 = PALETTE.len() as u8;
+
+/// The cube's level of a channel value, 0–5.
+fn level(v: u8) -> u8 {
+    ((u16::from(v) * 5 + 127) / 255) as u8
+}
+
+/// The palette index of the cube colour nearest `rgb` channel by channel.
+pub fn cube_index(rgb: [u8; 3]) -> u8 {
+    CUBE + level(rgb[0]) * 36 + level(rgb[1]) * 6 + level(rgb[2])
+}
+
+/// The palette as GIF wants it: the inks, then the colour cube (18 + 216 colours), padded
+/// to 256 entries.
 pub fn gif_palette() -> Vec<u8> {
     let mut p: Vec<u8> = PALETTE.iter().flatten().copied().collect();
-    p.resize(32 * 3, 0);
+    for k in 0..216u32 {
+        p.extend([k / 36, k / 6 % 6, k % 6].map(|l| (l * 51) as u8));
+    }
+    p.resize(256 * 3, 0);
     p
 }
 
@@ -127,14 +144,17 @@ impl Canvas {
 
     /// The canvas as RGB bytes.
     pub fn rgb(&self) -> Vec<u8> {
-        self.pixels.iter().flat_map(|&i| PALETTE[i as usize]).collect()
+        let palette = gif_palette();
+        self.pixels.iter().flat_map(|&i| [palette[3 * i as usize], palette[3 * i as usize + 1], palette[3 * i as usize + 2]]).collect()
     }
 
-    /// Copies `other` below this canvas's rows `y0..`.
-    pub fn blit_rows(&mut self, other: &Canvas, y0: usize) {
-        let w = self.width.min(other.width);
-        for y in 0..other.height.min(self.height.saturating_sub(y0)) {
-            self.pixels[(y0 + y) * self.width..(y0 + y) * self.width + w].copy_from_slice(&other.pixels[y * other.width..y * other.width + w]);
+    /// Draws the RGB image `rgb` (`w`×`h`) at (`x0`, `y0`) in the colour cube.
+    pub fn image(&mut self, rgb: &[u8], w: usize, h: usize, x0: usize, y0: usize) {
+        for y in 0..h.min(self.height.saturating_sub(y0)) {
+            for x in 0..w.min(self.width.saturating_sub(x0)) {
+                let p = (y * w + x) * 3;
+                self.pixels[(y0 + y) * self.width + x0 + x] = cube_index([rgb[p], rgb[p + 1], rgb[p + 2]]);
+            }
         }
     }
 }
@@ -169,6 +189,14 @@ mod tests {
         let n = count(&c, Ink::Amber) as f64;
         assert!((n - std::f64::consts::PI * 100.0).abs() < 0.05 * std::f64::consts::PI * 100.0, "{n}");
         assert_eq!(&c.rgb()[..3], &PALETTE[0]);
-        assert_eq!(gif_palette().len(), 96);
+        assert_eq!(gif_palette().len(), 768);
+        // The cube: black, white and pure red land on their own colours.
+        let p = gif_palette();
+        for (rgb, want) in
+            [([0, 0, 0], [0, 0, 0]), ([255, 255, 255], [255, 255, 255]), ([250, 3, 10], [255, 0, 0]), ([120, 130, 140], [102, 153, 153])]
+        {
+            let i = cube_index(rgb) as usize;
+            assert_eq!([p[3 * i], p[3 * i + 1], p[3 * i + 2]], want, "{rgb:?}");
+        }
     }
 }

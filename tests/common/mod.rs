@@ -94,8 +94,16 @@ pub fn tiny_pipeline_config(run_dir: &Path) -> pdd::pipeline::PipelineConfig {
     let p = &mut c.policy.model;
     p.variants = vec![pdd::policy::Variant::Dmw, pdd::policy::Variant::NoProfile];
     (p.hidden, p.bc.epochs, p.grpo.steps, p.grpo.eval_every, p.grpo.batch_states) = (16, 1, 20, 10, 32);
-    c.study.config.clip =
-        pdd::study::ClipConfig { fps: 2, max_seconds: 5.0, width_px: 64, view_height_px: 64, strip_height_px: 40, px_per_m: 2.0, speedup: 0 };
+    c.study.config.clip = pdd::study::ClipConfig {
+        fps: 2,
+        max_seconds: 5.0,
+        width_px: 64,
+        view_height_px: 64,
+        strip_height_px: 40,
+        px_per_m: 2.0,
+        speedup: 0,
+        camera: true,
+    };
     c
 }
 
