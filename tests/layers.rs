@@ -35,6 +35,7 @@ const FLOORS: &[(&str, u8)] = &[
     ("align", 4),
     ("sim", 4),
     ("policy", 5),
+    ("study", 6),
     ("pipeline", 6),
 ];
 
