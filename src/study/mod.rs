@@ -86,14 +86,17 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
     let inputs = sources::resolve(&p.input, c, &p.base_dir)?;
     let secret = if c.secret.is_empty() { design::fresh_secret() } else { c.secret.clone() };
     let logs_root = inputs.logs.root.clone();
-    // What each dataset holds.
+    // Every dataset clips come from, opened once, and what each holds.
     let mut held: BTreeMap<PathBuf, std::collections::BTreeSet<(String, String)>> = BTreeMap::new();
     held.insert(logs_root.clone(), inputs.logged.iter().flat_map(|(d, rs)| rs.iter().map(move |r| (d.clone(), r.clone()))).collect());
+    let mut datasets: BTreeMap<PathBuf, Dataset> = BTreeMap::from([(logs_root.clone(), inputs.logs.clone())]);
     for m in &inputs.methods {
         if let MethodData::Rollouts(by) = &m.data {
             for path in by.values() {
-                if !held.contains_key(path) {
-                    held.insert(path.clone(), Dataset::open(path)?.route_keys()?.into_iter().collect());
+                if !datasets.contains_key(path) {
+                    let ds = Dataset::open(path)?;
+                    held.insert(path.clone(), ds.route_keys()?.into_iter().collect());
+                    datasets.insert(path.clone(), ds);
                 }
             }
         }
@@ -110,25 +113,19 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
                 planned.entry(id.clone()).or_insert(pl);
                 id
             };
-            let ref_ids: Vec<String> = refs
+            let ref_plans: Vec<Planned> = refs
                 .iter()
                 .filter(|x| *x != r)
                 .take(c.reference_clips)
-                .map(|x| {
-                    let id = name(&format!("clip:reference:{d}:{x}"));
-                    add(
-                        Planned {
-                            dataset: logs_root.clone(),
-                            drove: d.clone(),
-                            route: x.clone(),
-                            role: Role::Reference,
-                            method: None,
-                            driver: d.clone(),
-                            style: None,
-                            id,
-                        },
-                        &mut planned,
-                    )
+                .map(|x| Planned {
+                    dataset: logs_root.clone(),
+                    drove: d.clone(),
+                    route: x.clone(),
+                    role: Role::Reference,
+                    method: None,
+                    driver: d.clone(),
+                    style: None,
+                    id: name(&format!("clip:reference:{d}:{x}")),
                 })
                 .collect();
             let mut rated: Vec<Vec<Planned>> = Vec::new();
@@ -173,6 +170,8 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
                 skipped.push(format!("{d} on {r}: {why}"));
                 continue;
             }
+            // The references join the clips drawn only with a trial that shows them.
+            let ref_ids: Vec<String> = ref_plans.into_iter().map(|pl| add(pl, &mut planned)).collect();
             match c.design {
                 Design::Alignment => {
                     let clips = rated.into_iter().flatten().map(|pl| add(pl, &mut planned)).collect();
@@ -212,7 +211,6 @@ pub fn run_clips(p: &ClipsParams, progress: &indicatif::ProgressBar) -> Result<C
     let staging = Staging::start(&p.out, p.force, Resume::No)?;
     let clip_dir = staging.tmp.join(CLIPS);
     std::fs::create_dir_all(&clip_dir).map_err(crate::error::io_at(&clip_dir))?;
-    let datasets: BTreeMap<PathBuf, Dataset> = held.keys().map(|k| Ok((k.clone(), Dataset::open(k)?))).collect::<Result<_, StudyError>>()?;
     progress.set_length(planned.len() as u64);
     progress.set_message("drawing the clips");
     let ego = VehicleParams::default();
