@@ -143,6 +143,11 @@ impl Path {
         Self { pts: out, heading: unwrapped, curvature, step }
     }
 
+    /// The path's sample points, every `step` metres.
+    pub fn points(&self) -> &[P2] {
+        &self.pts
+    }
+
     pub fn length(&self) -> f64 {
         (self.pts.len() - 1) as f64 * self.step
     }

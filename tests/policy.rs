@@ -657,3 +657,53 @@ fn study_of_the_evaluation(eval_dir: &std::path::Path, drivers: &[String], n_rou
     assert!(instruction.methods[0].mean > 5.0, "{:?}", instruction.methods);
     [alignment, dir]
 }
+
+#[test]
+fn the_observer_sees_in_world_frames_what_the_simulator_sees() {
+    use pdd::policy::observer::{Observer, WorldFrame};
+    use pdd::policy::sim_driver::{observation_of, Memory};
+    use pdd::sim::{world, Runner, SimParams};
+    let f = fixture();
+    let ds = pdd::dataset::Dataset::open(&f.dataset).unwrap();
+    let (sp, veh) = (SimParams::default(), pdd::kinematics::VehicleParams::default());
+    let (mut frames, mut lights, mut stops, mut fronts) = (0, 0, 0, 0);
+    let keys = ds.route_keys().unwrap();
+    for (driver, route) in keys.iter().filter(|k| k.0 == keys[0].0).cloned() {
+        let r = world::load(&ds, &driver, &route).unwrap();
+        let points: Vec<[f64; 2]> = r.frames.iter().map(|f| f.pos).collect();
+        let mut observer = Observer::new(&points);
+        let mut memory = Memory::default();
+        let mut runner = Runner::replay(&r, &sp, &veh);
+        // The logged controls, then a slower drive (so the simulated ego leaves the log's places).
+        while let Some(o) = runner.observation() {
+            let seen = observation_of(&o, &mut memory);
+            let rebuilt = observer.observe(&WorldFrame::of(&o));
+            // Equal but for the stop lines' round trip through the path (1e-8 m).
+            let (a, b) = (seen.state(), rebuilt.state());
+            for j in 0..a.len() {
+                assert!(
+                    (a[j] - b[j]).abs() <= 1e-6 || (a[j].is_nan() && b[j].is_nan()),
+                    "{driver}/{route} step {}: feature {j}: {} vs {}",
+                    o.step,
+                    a[j],
+                    b[j]
+                );
+            }
+            assert_eq!(seen.light.map(|l| l.state), rebuilt.light.map(|l| l.state));
+            (frames, lights, stops, fronts) = (
+                frames + 1,
+                lights + usize::from(seen.light.is_some()),
+                stops + usize::from(seen.stop_sign_m.is_some()),
+                fronts + usize::from(seen.front_vehicle.is_some()),
+            );
+            let mut pedals = o.scene.logged_pedals(o.step).unwrap_or_default();
+            pedals.throttle *= 0.8;
+            runner.advance(pedals);
+        }
+    }
+    // The check covered every part of the observation.
+    assert!(
+        frames > 200 && lights > 0 && stops > 0 && fronts > 0,
+        "{frames} frames, {lights} with a light, {stops} with a stop sign, {fronts} with a front vehicle"
+    );
+}

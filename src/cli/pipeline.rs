@@ -29,15 +29,8 @@ enum PipelineCommand {
     /// Run the stages (synth, convert, validate, stats, split, cluster, align-score, export, report),
     /// skipping those whose inputs and parameters are unchanged.
     Run {
-        /// The config file.
-        #[arg(long, default_value = "pdd.toml")]
-        config: PathBuf,
-        /// Rerun this stage and every later one.
-        #[arg(long, conflicts_with = "only")]
-        from: Option<String>,
-        /// Run only this stage.
-        #[arg(long)]
-        only: Option<String>,
+        #[command(flatten)]
+        args: pipeline::RunArgs,
         /// Print the outcome as JSON.
         #[arg(long)]
         json: bool,
@@ -97,12 +90,9 @@ pub fn pipeline_cmd(a: PipelineArgs) -> Result<i32> {
             }
             Ok(0)
         }
-        PipelineCommand::Run { config, from, only, json } => {
-            pdd::error::input_file("config", &config, "a pipeline config in TOML (`pdd pipeline init` writes one)")?;
-            let text = std::fs::read_to_string(&config).with_context(|| format!("reading {}", config.display()))?;
-            let cfg: PipelineConfig =
-                pdd::files::parse_toml(&text).map_err(|reason| anyhow::anyhow!("{}: not a pipeline config in TOML: {reason}", config.display()))?;
-            run_and_print(&cfg, &Selection { from, only }, json)
+        PipelineCommand::Run { args, json } => {
+            let (cfg, sel) = args.load()?;
+            run_and_print(&cfg, &sel, json)
         }
     }
 }

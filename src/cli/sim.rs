@@ -51,6 +51,10 @@ pub struct SimArgs {
     /// Write the episode (metrics, infractions and the per-frame trace) as JSON here.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write the policy's trace here (JSON): the route's points and, every frame, the world, the
+    /// observation (as `pdd.Policy.decide` reads it) and the decision.
+    #[arg(long, value_name = "FILE")]
+    trace: Option<PathBuf>,
     #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
     source_root: Option<PathBuf>,
     /// Print the episode summary as JSON.
@@ -74,6 +78,7 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
         directness: a.directness,
         sim: pdd::sim::SimParams::default(),
         source_root: a.source_root,
+        trace: a.trace,
     };
     let r = drive::run(&p)?;
     let episode = &r.episode;

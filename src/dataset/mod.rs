@@ -14,6 +14,7 @@
 
 pub mod artifact;
 pub mod augmented;
+pub mod batches;
 pub mod clusters;
 pub mod columns;
 pub mod embeddings;

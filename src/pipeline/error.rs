@@ -4,6 +4,10 @@
 pub enum PipelineError {
     #[error("config: {0}")]
     Config(String),
+    #[error("{path}: not a pipeline config in TOML: {reason}")]
+    ConfigFile { path: std::path::PathBuf, reason: String },
+    #[error("{0}")]
+    Params(#[from] crate::error::ParamError),
     #[error("synth: {0}")]
     Synth(#[from] crate::synth::SynthError),
     #[error("convert: {0}")]

@@ -20,6 +20,31 @@ use stages::{Ctx, STAGES};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// `pdd pipeline run`'s arguments (the CLI's and the Python package's `pipeline_run`).
+#[derive(Debug, Clone, PartialEq, Eq, clap::Args)]
+pub struct RunArgs {
+    /// The config file.
+    #[arg(long, default_value = "pdd.toml")]
+    pub config: PathBuf,
+    /// Rerun this stage and every later one.
+    #[arg(long, conflicts_with = "only")]
+    pub from: Option<String>,
+    /// Run only this stage.
+    #[arg(long)]
+    pub only: Option<String>,
+}
+
+impl RunArgs {
+    /// The config file read and checked, and the stages selected.
+    pub fn load(&self) -> Result<(PipelineConfig, Selection), PipelineError> {
+        crate::error::input_file("config", &self.config, "a pipeline config in TOML (`pdd pipeline init` writes one)")?;
+        let text = std::fs::read_to_string(&self.config).map_err(io_at(&self.config))?;
+        let cfg: PipelineConfig =
+            crate::files::parse_toml(&text).map_err(|reason| PipelineError::ConfigFile { path: self.config.clone(), reason })?;
+        Ok((cfg, Selection { from: self.from.clone(), only: self.only.clone() }))
+    }
+}
+
 /// Which stages to run.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Selection {

@@ -82,6 +82,11 @@ pub struct DriveParams {
     /// Where the dataset's source folder is now, when it moved (`--source-root`; see
     /// [`crate::convert::source_root`]).
     pub source_root: Option<PathBuf>,
+    /// Write the policy's trace here, one JSON object: `world`, `route_m` (the points of the
+    /// route's path) and `steps`, each frame's `world` (as [`super::observer::Observer`]
+    /// reads it), `observation` (as `pdd.Policy.decide` reads it) and decision (`throttle`,
+    /// `brake`, `steer`, `cell`).
+    pub trace: Option<PathBuf>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -98,6 +103,8 @@ pub enum DriveError {
     Decision(String),
     #[error("{0}")]
     Params(#[from] ParamError),
+    #[error("{0}")]
+    Common(#[from] crate::error::CommonError),
 }
 
 /// The episode and what drove it.
@@ -209,9 +216,21 @@ pub fn run(p: &DriveParams) -> Result<DriveReport, DriveError> {
             let text = instruction.as_ref().map(|i| i.1.clone());
             let cond = policy.condition(&z, &Condition { driver: p.condition.clone().unwrap_or_else(|| p.driver.clone()), instruction })?;
             let mut d = PolicyDriver::new(&policy, cond);
+            if p.trace.is_some() {
+                d = d.traced();
+            }
             let episode = drive(world_of(synthetic.as_ref(), &route, camera.as_ref(), size), &mut d);
             if let Some(err) = d.error {
                 return Err(DriveError::Decision(err));
+            }
+            if let (Some(path), Some(trace)) = (&p.trace, &d.trace) {
+                // The path's points: the logged positions in the log replay (the observer
+                // rebuilds the same path from them), the world's path in the synthetic world.
+                let route_m: Vec<[f64; 2]> = match &synthetic {
+                    None => route.frames.iter().map(|f| f.pos).collect(),
+                    Some(s) => s.world.path.points().to_vec(),
+                };
+                crate::files::write_json(path, &serde_json::json!({ "world": episode.world, "route_m": route_m, "steps": trace }))?;
             }
             Ok(report(format!("policy {}", p.variant.as_str()), text, episode))
         }

@@ -8,6 +8,7 @@ use super::data::{Preferences, N_STATE};
 use super::error::PolicyError;
 use super::evaluate::argmax;
 use super::network::{Obs, PolicyNet};
+use super::observation::PolicyObservation;
 use super::params::ResidualDecode;
 use super::params::{ObsInput, PolicyConfig, Variant};
 use super::residual::{Action, Controller};
@@ -84,6 +85,20 @@ impl LoadedPolicy {
     /// unknown), the pure-pursuit steer towards the route target and conditioning `cond`.
     pub fn decide(&self, state: &[f64; N_STATE], pursuit: f64, cond: &[f32], image: Option<&[u8]>) -> Result<Decision, PolicyError> {
         Ok(self.decide_batch(std::slice::from_ref(state), &[pursuit], cond, image)?[0])
+    }
+
+    /// The state features and the pursuit steer towards the route target of `obs`: what
+    /// [`Self::decide`] reads.
+    pub fn inputs(&self, obs: &PolicyObservation) -> ([f64; N_STATE], f64) {
+        (obs.state(), super::residual::pursuit_steer(&self.controller.vehicle, obs.target_point, obs.target_point_next))
+    }
+
+    /// The decisions for observations `obs` (one network call), each conditioned by its row
+    /// of `conds` (row-major) and, for policies with the image input, its thumbnail in
+    /// `images`.
+    pub fn decide_observed(&self, obs: &[PolicyObservation], conds: &[f32], images: Option<&[u8]>) -> Result<Vec<Decision>, PolicyError> {
+        let (states, pursuits): (Vec<_>, Vec<_>) = obs.iter().map(|o| self.inputs(o)).unzip();
+        self.decide_batch(&states, &pursuits, conds, images)
     }
 
     /// The thumbnail size a policy with the image input reads ([width, height]).

@@ -26,6 +26,8 @@ pub mod evaluate;
 pub mod grpo;
 pub mod load;
 pub mod network;
+pub mod observation;
+pub mod observer;
 pub mod output;
 pub mod params;
 pub mod residual;

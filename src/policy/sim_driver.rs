@@ -12,12 +12,10 @@
 use super::data::N_STATE;
 use super::error::PolicyError;
 use super::load::LoadedPolicy;
-use super::surroundings::{self, ActorView, StopMemory};
-use crate::ego_state::{StateInputs, STATE};
-use crate::geometry::{forward, to_local};
+use super::observation::PolicyObservation;
+pub use super::observation::{observation_of, state_of, Memory};
 use crate::kinematics::{Pedals, VehicleParams};
 use crate::sim::{Driver, Episode, Observation, Runner, SimParams, WorldRoute};
-use crate::synth::scene::LightState;
 
 pub struct PolicyDriver<'a> {
     policy: &'a LoadedPolicy,
@@ -27,96 +25,60 @@ pub struct PolicyDriver<'a> {
     pub cells: Vec<usize>,
     /// The first error, if a decision failed (the driver then brakes).
     pub error: Option<String>,
+    /// Every frame's observation and decision, when asked for ([`Self::traced`]).
+    pub trace: Option<Vec<TraceStep>>,
+}
+
+/// One frame of a traced episode: what the policy read and what it decided.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TraceStep {
+    pub step: usize,
+    /// The world as [`super::observer::Observer`] reads it.
+    pub world: super::observer::WorldFrame,
+    pub observation: PolicyObservation,
+    pub throttle: f64,
+    pub brake: f64,
+    pub steer: f64,
+    pub cell: usize,
 }
 
 impl<'a> PolicyDriver<'a> {
     pub fn new(policy: &'a LoadedPolicy, cond: Vec<f32>) -> Self {
-        PolicyDriver { policy, cond, memory: Memory::default(), cells: Vec::new(), error: None }
+        PolicyDriver { policy, cond, memory: Memory::default(), cells: Vec::new(), error: None, trace: None }
+    }
+
+    /// Also records every frame's observation and decision in [`Self::trace`].
+    pub fn traced(mut self) -> Self {
+        self.trace = Some(Vec::new());
+        self
     }
 }
 
-/// What the features carry from frame to frame: the last speed and yaw (accelerations, yaw
-/// rate) and the stop signs the ego has stopped for.
-#[derive(Debug, Clone, Default)]
-pub struct Memory {
-    prev: Option<(f64, f64)>,
-    stops: StopMemory,
-}
-
-/// The state features of `o` (in [`super::data::state_names`] order); `memory` is updated.
-pub fn state_of(o: &Observation<'_>, memory: &mut Memory) -> [f64; N_STATE] {
-    let sit = &o.situation;
-    let dt = o.dt_s;
-    let (v, yaw) = (o.state.speed_mps, o.state.yaw_rad);
-    let (accel, yaw_rate) = memory.prev.map_or((0.0, 0.0), |(pv, py)| ((v - pv) / dt, (yaw - py) / dt));
-    memory.prev = Some((v, yaw));
-    let tp = o.targets().0;
-    let (dist, closing) = o.front.map_or((f64::NAN, f64::NAN), |(_, d, vf)| (d, v - vf));
-    let ego = StateInputs {
-        speed_mps: v,
-        speed_limit_kmh: sit.speed_limit_kmh,
-        expert_target_mps: sit.expert_target_mps,
-        accel_lon_mps2: accel,
-        accel_lat_mps2: v * yaw_rate,
-        yaw_rate_dps: yaw_rate.to_degrees(),
-        target_point: tp,
-        front_distance_m: dist,
-        headway_s: crate::record::headway_s(dist, v).unwrap_or(f64::NAN),
-        ttc_s: crate::record::ttc_s(dist, closing).unwrap_or(f64::NAN),
-        is_junction: sit.is_junction,
-    }
-    .row();
-    let (actors, light, stop) = around(o);
-    let pending = memory.stops.pending(stop, v);
-    let mut out = [0.0; N_STATE];
-    out[..STATE.len()].copy_from_slice(&ego);
-    out[STATE.len()..].copy_from_slice(&surroundings::row(v, yaw, &actors, light, pending));
-    out
-}
-
-/// The other actors, the governing light (distance to its stop line, state) and the stop sign
-/// ahead (id, distance) around the simulated ego, as the logger records them: signals whose
-/// line is still ahead of the ego's front, distances from its centre to the line's point on
-/// the route.
-fn around(o: &Observation<'_>) -> (Vec<ActorView>, Option<(f64, LightState)>, Option<(i64, f64)>) {
-    let ego = &o.state;
-    let actors = o
-        .scene
-        .actors()
-        .iter()
-        .map(|a| ActorView {
-            kind: a.kind,
-            rel: to_local(a.obb.center, ego.pos, ego.yaw_rad),
-            vel: forward(a.obb.yaw_rad).map(|c| c * a.speed_mps),
-            length_m: 2.0 * a.obb.half[0],
-        })
-        .collect();
-    let path = o.scene.path();
-    let front_s = o.s_m + crate::kinematics::VehicleParams::default().half_length_m;
-    let line = |s_stop: f64| {
-        let p = path.world(s_stop, 0.0);
-        ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt()
-    };
-    let ahead = |s_stop: f64| front_s < s_stop + 0.5 && line(s_stop) <= crate::synth::logger::SIGNAL_RADIUS_M;
-    let light = o.scene.lights().into_iter().filter(|l| ahead(l.1)).map(|l| (line(l.1), l.2)).min_by(|a, b| a.0.total_cmp(&b.0));
-    let stop = o.scene.stop_signs().into_iter().filter(|s| ahead(s.1)).map(|s| (s.0, line(s.1))).min_by(|a, b| a.1.total_cmp(&b.1));
-    (actors, light, stop)
-}
-
-/// The features and pursuit steer of observation `o`; `memory` is updated.
+/// The features and pursuit steer of observation `o` ([`LoadedPolicy::inputs`]); `memory` is updated.
 fn features(policy: &LoadedPolicy, o: &Observation<'_>, memory: &mut Memory) -> ([f64; N_STATE], f64) {
-    let state = state_of(o, memory);
-    let (t, n) = o.targets();
-    (state, super::residual::pursuit_steer(&policy.controller.vehicle, t, n))
+    policy.inputs(&observation_of(o, memory))
 }
 
 impl Driver for PolicyDriver<'_> {
     fn act(&mut self, o: &Observation<'_>) -> Pedals {
-        let (state, pursuit) = features(self.policy, o, &mut self.memory);
+        let observation = observation_of(o, &mut self.memory);
+        let (state, pursuit) = self.policy.inputs(&observation);
         let image = o.image();
         match self.policy.decide(&state, pursuit, &self.cond, image.as_deref()) {
             Ok(d) => {
                 self.cells.push(d.cell);
+                if let Some(t) = &mut self.trace {
+                    let a = d.action;
+                    t.push(TraceStep {
+                        step: o.step,
+                        world: super::observer::WorldFrame::of(o),
+                        observation,
+                        throttle: a.throttle,
+                        brake: a.brake,
+                        steer: a.steer,
+                        cell: d.cell,
+                    });
+                }
                 Pedals { throttle: d.action.throttle, brake: d.action.brake, steer: d.action.steer }
             }
             Err(e) => {

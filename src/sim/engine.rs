@@ -112,7 +112,7 @@ fn ego_box(v: &VehicleParams, s: &VehicleState) -> Obb {
 /// The nearest vehicle ahead in the ego's lane: ahead along the path and within `lateral`
 /// of the ego across it (the front-vehicle rule of `pdd synth`'s logger), with its centre
 /// distance.
-fn front_of<'x>(
+pub fn front_of<'x>(
     actors: impl Iterator<Item = &'x ActorState>,
     st: &VehicleState,
     s: f64,

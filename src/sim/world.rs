@@ -81,15 +81,22 @@ pub struct LoggedRoute {
 /// Spacing of route target points (m), as in PDD's logs.
 pub const TARGET_SPACING_M: f64 = 10.0;
 
+/// The route target points of an ego at `pos`, heading `yaw_rad`, at arc length `s_m` along
+/// `path`: the first path point of the 10 m grid at least 5 m ahead and the one after, in
+/// the ego's frame (the log replay's rule, and a CARLA agent's along its global plan).
+pub fn route_targets(path: &Path, s_m: f64, pos: P2, yaw_rad: f64) -> ([f64; 2], [f64; 2]) {
+    let first = ((s_m + 5.0) / TARGET_SPACING_M).ceil() * TARGET_SPACING_M;
+    let at = |s: f64| to_local(path.world(s, 0.0), pos, yaw_rad);
+    (at(first), at(first + TARGET_SPACING_M))
+}
+
 impl LoggedRoute {
     /// The route target points of an ego at `pos`, heading `yaw_rad`, at arc length `s_m`:
     /// on the logged path, the first waypoint of the 10 m grid at least 5 m ahead and the one
     /// after (the spacing PDD's logs use), in the ego's frame. The ego is thus guided along
     /// the path the driver drove, lane changes and overtakes included.
     pub fn targets_at(&self, s_m: f64, pos: P2, yaw_rad: f64) -> ([f64; 2], [f64; 2]) {
-        let first = ((s_m + 5.0) / TARGET_SPACING_M).ceil() * TARGET_SPACING_M;
-        let at = |s: f64| to_local(self.path.world(s, 0.0), pos, yaw_rad);
-        (at(first), at(first + TARGET_SPACING_M))
+        route_targets(&self.path, s_m, pos, yaw_rad)
     }
 
     /// The logged frame for the simulated ego at arc length `s` and time `t_s` (from the

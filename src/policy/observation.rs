@@ -1,0 +1,327 @@
+//! What a trained policy reads at one frame, as one plain record: the ego's motion, the road
+//! (speed limit, the expert's target speed, junction, the two route target points in the ego's
+//! frame), the front vehicle, the other actors around, the governing light and the pending stop
+//! sign. The simulator's policy driver builds it from the scene ([`observation_of`]) and any
+//! other caller (the Python package's `pdd.Policy`, a CARLA agent) from its own sensors: the
+//! state features and the pursuit steer then come from here alone, so the same record gives
+//! the same decision wherever it was made. Serde's shape of it is the documented observation
+//! (unknown values are null).
+
+use super::data::N_STATE;
+use super::surroundings::{self, ActorView, StopMemory};
+use crate::ego_state::{StateInputs, STATE};
+use crate::geometry::{forward, to_local, Path};
+use crate::kinematics::VehicleState;
+use crate::record::ActorKind;
+use crate::sim::world::ActorState;
+use crate::sim::{Observation, Situation};
+use crate::synth::scene::LightState;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+/// One frame's observation. Frame conventions: positions in the ego's frame are x forward and
+/// y to the right (m); velocities are in any frame in which the ego heads `yaw_rad` (the world
+/// frame with the ego's world yaw, or the ego's own frame with `yaw_rad` 0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyObservation {
+    /// The ego's speed (m/s).
+    #[serde(deserialize_with = "number")]
+    pub speed_mps: f64,
+    /// Longitudinal acceleration (m/s²): the simulator takes the speed's change over the last
+    /// frame interval.
+    #[serde(default, deserialize_with = "number")]
+    pub accel_lon_mps2: f64,
+    /// Lateral acceleration (m/s²): speed times yaw rate.
+    #[serde(default, deserialize_with = "number")]
+    pub accel_lat_mps2: f64,
+    /// Yaw rate (°/s): the yaw's change over the last frame interval.
+    #[serde(default, deserialize_with = "number")]
+    pub yaw_rate_dps: f64,
+    /// The ego's heading in the frame of the actors' velocities (rad).
+    #[serde(default, deserialize_with = "number")]
+    pub yaw_rad: f64,
+    /// The speed limit where the ego is (km/h; null: unknown).
+    #[serde(default = "nan", serialize_with = "nullable", deserialize_with = "number")]
+    pub speed_limit_kmh: f64,
+    /// The expert's target speed (m/s; null: unknown, as in CARLA without PDM-Lite).
+    #[serde(default = "nan", serialize_with = "nullable", deserialize_with = "number")]
+    pub expert_target_mps: f64,
+    /// 1 in a junction, 0 outside (null: unknown).
+    #[serde(default = "nan", serialize_with = "nullable", deserialize_with = "number")]
+    pub is_junction: f64,
+    /// The next route target point and the one after it, in the ego's frame (m).
+    #[serde(serialize_with = "nullable_point", deserialize_with = "point")]
+    pub target_point: [f64; 2],
+    #[serde(serialize_with = "nullable_point", deserialize_with = "point")]
+    pub target_point_next: [f64; 2],
+    /// The nearest vehicle ahead in the ego's lane.
+    #[serde(default)]
+    pub front_vehicle: Option<FrontVehicle>,
+    /// The other actors (those beyond [`surroundings::RANGE_M`] are not seen).
+    #[serde(default)]
+    pub actors: Vec<SeenActor>,
+    /// The traffic light that governs the ego, while its stop line is ahead.
+    #[serde(default)]
+    pub light: Option<SeenLight>,
+    /// The distance to the stop line of the next stop sign the ego has not stopped for yet
+    /// (m, from the ego's centre; [`surroundings::StopMemory`] keeps that account).
+    #[serde(default, deserialize_with = "optional_number")]
+    pub stop_sign_m: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrontVehicle {
+    /// Centre-to-centre distance (m).
+    pub distance_m: f64,
+    /// Its speed (m/s).
+    pub speed_mps: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeenActor {
+    /// `vehicle`, `walker` or `static`.
+    #[serde(serialize_with = "kind_name", deserialize_with = "kind")]
+    pub kind: ActorKind,
+    /// Its centre in the ego's frame (m, x forward, y to the right).
+    pub x_m: f64,
+    pub y_m: f64,
+    /// Its velocity (m/s) in the frame of `yaw_rad`.
+    pub vx_mps: f64,
+    pub vy_mps: f64,
+    /// Its full length (m).
+    pub length_m: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeenLight {
+    /// From the ego's centre to the light's stop line (m).
+    pub distance_m: f64,
+    /// `red`, `yellow` (or `amber`) or `green`, in any case.
+    #[serde(serialize_with = "light_name", deserialize_with = "light")]
+    pub state: LightState,
+}
+
+/// What the features carry from frame to frame: the last speed and yaw (accelerations, yaw
+/// rate) and the stop signs the ego has stopped for.
+#[derive(Debug, Clone, Default)]
+pub struct Memory {
+    prev: Option<(f64, f64)>,
+    stops: StopMemory,
+}
+
+/// The observation of `o` as the policy reads it; `memory` is updated.
+pub fn observation_of(o: &Observation<'_>, memory: &mut Memory) -> PolicyObservation {
+    let scene = o.scene;
+    let parts = surroundings_at(&o.state, o.s_m, scene.path(), scene.actors(), &scene.lights(), &scene.stop_signs());
+    assemble(&o.state, o.dt_s, &o.situation, o.front, parts, memory)
+}
+
+/// The observation of an ego in `state` a frame interval `dt_s` after the last one, where
+/// the road is as `sit` says, with front vehicle `front` (id, centre distance, speed) and
+/// the surroundings `parts` ([`surroundings_at`]); `memory` is updated.
+pub fn assemble(
+    state: &VehicleState,
+    dt_s: f64,
+    sit: &Situation,
+    front: Option<(i64, f64, f64)>,
+    parts: (Vec<SeenActor>, Option<(f64, LightState)>, Option<(i64, f64)>),
+    memory: &mut Memory,
+) -> PolicyObservation {
+    let (v, yaw) = (state.speed_mps, state.yaw_rad);
+    let (accel, yaw_rate) = memory.prev.map_or((0.0, 0.0), |(pv, py)| ((v - pv) / dt_s, (yaw - py) / dt_s));
+    memory.prev = Some((v, yaw));
+    let (actors, light, stop) = parts;
+    PolicyObservation {
+        speed_mps: v,
+        accel_lon_mps2: accel,
+        accel_lat_mps2: v * yaw_rate,
+        yaw_rate_dps: yaw_rate.to_degrees(),
+        yaw_rad: yaw,
+        speed_limit_kmh: sit.speed_limit_kmh,
+        expert_target_mps: sit.expert_target_mps,
+        is_junction: sit.is_junction,
+        target_point: sit.target_point,
+        target_point_next: sit.target_point_next,
+        front_vehicle: front.map(|(_, distance_m, speed_mps)| FrontVehicle { distance_m, speed_mps }),
+        actors,
+        light: light.map(|(distance_m, state)| SeenLight { distance_m, state }),
+        stop_sign_m: memory.stops.pending(stop, v),
+    }
+}
+
+/// The state features of `o` (in [`super::data::state_names`] order); `memory` is updated.
+pub fn state_of(o: &Observation<'_>, memory: &mut Memory) -> [f64; N_STATE] {
+    observation_of(o, memory).state()
+}
+
+/// The other actors, the governing light (distance to its stop line, state) and the stop sign
+/// ahead (id, distance) around an ego in `ego` at `s_m` along `path`, among `actors`, the
+/// route's `lights` (id, stop line along the path, state) and `stops` (id, stop line), as the
+/// logger records them: signals whose line is still ahead of the ego's front, distances from
+/// its centre to the line's point on the route.
+pub fn surroundings_at(
+    ego: &VehicleState,
+    s_m: f64,
+    path: &Path,
+    actors: &[ActorState],
+    lights: &[(i64, f64, LightState)],
+    stops: &[(i64, f64)],
+) -> (Vec<SeenActor>, Option<(f64, LightState)>, Option<(i64, f64)>) {
+    let actors = actors
+        .iter()
+        .map(|a| {
+            let rel = to_local(a.obb.center, ego.pos, ego.yaw_rad);
+            let vel = forward(a.obb.yaw_rad).map(|c| c * a.speed_mps);
+            SeenActor { kind: a.kind, x_m: rel[0], y_m: rel[1], vx_mps: vel[0], vy_mps: vel[1], length_m: 2.0 * a.obb.half[0] }
+        })
+        .collect();
+    let front_s = s_m + crate::kinematics::VehicleParams::default().half_length_m;
+    let line = |s_stop: f64| {
+        let p = path.world(s_stop, 0.0);
+        ((p[0] - ego.pos[0]).powi(2) + (p[1] - ego.pos[1]).powi(2)).sqrt()
+    };
+    let ahead = |s_stop: f64| front_s < s_stop + 0.5 && line(s_stop) <= crate::synth::logger::SIGNAL_RADIUS_M;
+    let light = lights.iter().filter(|l| ahead(l.1)).map(|l| (line(l.1), l.2)).min_by(|a, b| a.0.total_cmp(&b.0));
+    let stop = stops.iter().filter(|s| ahead(s.1)).map(|s| (s.0, line(s.1))).min_by(|a, b| a.1.total_cmp(&b.1));
+    (actors, light, stop)
+}
+
+impl PolicyObservation {
+    /// The state features the policy was trained on (in [`super::data::state_names`] order).
+    pub fn state(&self) -> [f64; N_STATE] {
+        let v = self.speed_mps;
+        let (dist, closing) = self.front_vehicle.map_or((f64::NAN, f64::NAN), |f| (f.distance_m, v - f.speed_mps));
+        let ego = StateInputs {
+            speed_mps: v,
+            speed_limit_kmh: self.speed_limit_kmh,
+            expert_target_mps: self.expert_target_mps,
+            accel_lon_mps2: self.accel_lon_mps2,
+            accel_lat_mps2: self.accel_lat_mps2,
+            yaw_rate_dps: self.yaw_rate_dps,
+            target_point: self.target_point,
+            front_distance_m: dist,
+            headway_s: crate::record::headway_s(dist, v).unwrap_or(f64::NAN),
+            ttc_s: crate::record::ttc_s(dist, closing).unwrap_or(f64::NAN),
+            is_junction: self.is_junction,
+        }
+        .row();
+        let actors: Vec<ActorView> =
+            self.actors.iter().map(|a| ActorView { kind: a.kind, rel: [a.x_m, a.y_m], vel: [a.vx_mps, a.vy_mps], length_m: a.length_m }).collect();
+        let light = self.light.map(|l| (l.distance_m, l.state));
+        let mut out = [0.0; N_STATE];
+        out[..STATE.len()].copy_from_slice(&ego);
+        out[STATE.len()..].copy_from_slice(&surroundings::row(v, self.yaw_rad, &actors, light, self.stop_sign_m));
+        out
+    }
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// A number, or null for an unknown one (NaN).
+fn number<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+fn optional_number<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    Option::<f64>::deserialize(d)
+}
+
+fn point<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    let p = <[Option<f64>; 2]>::deserialize(d)?;
+    Ok(p.map(|v| v.unwrap_or(f64::NAN)))
+}
+
+fn nullable<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    v.is_finite().then_some(*v).serialize(s)
+}
+
+fn nullable_point<S: Serializer>(p: &[f64; 2], s: S) -> Result<S::Ok, S::Error> {
+    p.map(|v| v.is_finite().then_some(v)).serialize(s)
+}
+
+fn kind<'de, D: Deserializer<'de>>(d: D) -> Result<ActorKind, D::Error> {
+    let s = String::deserialize(d)?;
+    match s.as_str() {
+        "vehicle" => Ok(ActorKind::Vehicle),
+        "walker" => Ok(ActorKind::Walker),
+        "static" => Ok(ActorKind::Static),
+        other => Err(serde::de::Error::custom(format!("`{other}`: one of vehicle, walker, static"))),
+    }
+}
+
+fn kind_name<S: Serializer>(k: &ActorKind, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(k.as_str())
+}
+
+fn light<'de, D: Deserializer<'de>>(d: D) -> Result<LightState, D::Error> {
+    let s = String::deserialize(d)?;
+    if ["red", "yellow", "amber", "green"].iter().any(|k| s.eq_ignore_ascii_case(k)) {
+        Ok(LightState::parse_logged(&s))
+    } else {
+        Err(serde::de::Error::custom(format!("`{s}`: one of red, yellow (amber), green")))
+    }
+}
+
+fn light_name<S: Serializer>(l: &LightState, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&l.as_str().to_ascii_lowercase())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn obs() -> PolicyObservation {
+        PolicyObservation {
+            speed_mps: 8.0,
+            accel_lon_mps2: -0.5,
+            accel_lat_mps2: 0.25,
+            yaw_rate_dps: 1.5,
+            yaw_rad: 0.3,
+            speed_limit_kmh: 50.0,
+            expert_target_mps: f64::NAN,
+            is_junction: 0.0,
+            target_point: [6.0, 0.2],
+            target_point_next: [f64::NAN, f64::NAN],
+            front_vehicle: Some(FrontVehicle { distance_m: 20.0, speed_mps: 5.0 }),
+            actors: vec![SeenActor { kind: ActorKind::Walker, x_m: 10.0, y_m: -3.0, vx_mps: 0.0, vy_mps: 1.0, length_m: 0.5 }],
+            light: Some(SeenLight { distance_m: 30.0, state: LightState::Red }),
+            stop_sign_m: None,
+        }
+    }
+
+    #[test]
+    fn the_json_shape_round_trips_bit_for_bit_with_nulls_for_unknowns() {
+        let o = obs();
+        let text = serde_json::to_string(&o).unwrap();
+        assert!(text.contains(r#""expert_target_mps":null"#) && text.contains(r#""target_point_next":[null,null]"#), "{text}");
+        assert!(text.contains(r#""state":"red""#) && text.contains(r#""kind":"walker""#), "{text}");
+        let back: PolicyObservation = serde_json::from_str(&text).unwrap();
+        let bits = |s: [f64; N_STATE]| s.map(f64::to_bits);
+        assert_eq!(bits(back.state()), bits(o.state()));
+    }
+
+    #[test]
+    fn the_features_follow_the_observation_and_bad_fields_are_named() {
+        let s = obs().state();
+        assert_eq!(s[0], 8.0);
+        let mut far = obs();
+        far.front_vehicle = Some(FrontVehicle { distance_m: 40.0, speed_mps: 5.0 });
+        assert_ne!(far.state(), s, "the front vehicle's distance is a feature");
+        let mut green = obs();
+        green.light = Some(SeenLight { distance_m: 30.0, state: LightState::Green });
+        assert_ne!(green.state(), s);
+        let err = serde_json::from_str::<PolicyObservation>(
+            r#"{"speed_mps": 1, "target_point": [1, 0], "target_point_next": [2, 0], "light": {"distance_m": 3, "state": "blue"}}"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("blue"), "{err}");
+        let err = serde_json::from_str::<PolicyObservation>(r#"{"speed": 1}"#).unwrap_err().to_string();
+        assert!(err.contains("speed"), "{err}");
+    }
+}
