@@ -3,13 +3,14 @@ whole synthetic PDD against pyarrow reading the same files. Prints the medians a
 one run.
 
     pip install ./python            # the release build (the figures are meaningless on a dev build)
-    python benches/python_bench.py [--drivers 30] [--work DIR]
+    PDD_BIN=target/debug/pdd python benches/python_bench.py [--drivers 30] [--work DIR]
 
 It writes the default synthetic PDD (30 drivers) and trains the policy of a short pipeline on
 it (default network width, short training: the decision's cost depends on the network's
 shape, not on how long it trained)."""
 import argparse
 import json
+import os
 import pathlib
 import shutil
 import statistics
@@ -89,9 +90,9 @@ def main():
     splits = json.loads((run / "split" / "splits.json").read_text())
     driver, route = splits["id_drivers"][0], splits["test_routes"][0]
     trace = work / "trace.json"
-    binary = shutil.which("pdd")
+    binary = os.environ.get("PDD_BIN") or shutil.which("pdd")
     if binary is None:
-        raise SystemExit("the benchmark reads observations from `pdd sim --trace`: put the release pdd binary on PATH")
+        raise SystemExit("the benchmark reads observations from `pdd sim --trace`: set PDD_BIN or put pdd on PATH (any build: it only writes the observations)")
     subprocess.run([binary, "sim", str(ds_dir), "--driver", driver, "--route", route, "--policy", str(run / "policy"), "--variant", "dmw",
                     "--embeddings", str(run / "embeddings"), "--trace", str(trace)], check=True, capture_output=True)
     obs = [s["observation"] for s in json.loads(trace.read_text())["steps"]]
