@@ -66,8 +66,10 @@ def _logger(stage):
         now = time.monotonic()
         if now - last[0] >= 1.0 or (length and position >= length):
             last[0] = now
-            what = message or stage
-            log.info("%s: %d/%d", what, position, length or 0) if length else log.info("%s: %d", what, position)
+            if length:
+                log.info("%s: %d/%d", message or stage, position, length)
+            else:
+                log.info("%s: %d", message or stage, position)
 
     return report
 

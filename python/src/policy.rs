@@ -32,10 +32,8 @@ impl PyPolicy {
     fn condition(&self, driver: &str, instruction: Option<&str>, style: Option<&str>) -> Result<Vec<f32>, Failure> {
         let style = match style {
             Some(s) => Some(<Style as clap::ValueEnum>::from_str(s, true).map_err(|_| {
-                Failure::field(
-                    "style",
-                    format!("invalid parameter `style`: `{s}`, expected one of aggressive, conservative, neutral... (pdd's styles)"),
-                )
+                let names: Vec<String> = Style::ALL.iter().filter_map(clap::ValueEnum::to_possible_value).map(|p| p.get_name().to_string()).collect();
+                Failure::field("style", format!("invalid parameter `style`: `{s}`, expected one of {}", names.join(", ")))
             })?),
             None => None,
         };

@@ -299,6 +299,9 @@ def test_policy_errors_name_the_field_and_the_path(trained, tmp_path):
     # The style label follows the instruction, or the style given.
     calm = policy.decide(steps[0]["observation"], driver, instruction="Please drive calmly and carefully.", style="conservative")
     assert len(calm) == 4
+    with pytest.raises(pdd.PddError) as e:
+        policy.decide(steps[0]["observation"], driver, instruction="Hurry.", style="reckless")
+    assert e.value.field == "style" and "conservative" in str(e.value), str(e.value)
 
 
 # The CARLA agent under the stand-in `carla`, `leaderboard` and `srunner` modules.
