@@ -62,6 +62,7 @@ def main():
     ap.add_argument("--work", type=pathlib.Path, default=None)
     a = ap.parse_args()
     work = a.work or pathlib.Path(tempfile.mkdtemp(prefix="pdd-pybench-"))
+    work.mkdir(parents=True, exist_ok=True)
     run = work / "run"
     cfg = work / "pdd.toml"
     cfg.write_text(CONFIG.format(run=run, drivers=a.drivers, ood=5 if a.drivers >= 12 else 1))
