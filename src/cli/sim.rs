@@ -55,6 +55,10 @@ pub struct SimArgs {
     /// observation (as `pdd.Policy.decide` reads it) and the decision.
     #[arg(long, value_name = "FILE")]
     trace: Option<PathBuf>,
+    /// Write every step's camera frame here, `{step:05}.png` at the camera's resolution (what
+    /// the image policy's thumbnail was made from); a synthetic PDD's re-rendered camera only.
+    #[arg(long, value_name = "DIR")]
+    trace_camera: Option<PathBuf>,
     #[arg(long, value_name = "DIR", help = pdd::convert::source_root::HELP)]
     source_root: Option<PathBuf>,
     /// Print the episode summary as JSON.
@@ -79,6 +83,7 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
         sim: pdd::sim::SimParams::default(),
         source_root: a.source_root,
         trace: a.trace,
+        trace_camera: a.trace_camera,
     };
     let r = drive::run(&p)?;
     let episode = &r.episode;

@@ -14,6 +14,7 @@ use crate::sim::camera::Camera;
 use crate::sim::models::{ExpertDriver, StyleDriver};
 use crate::sim::synthetic::{SyntheticRoute, SyntheticSource};
 use crate::sim::{run_episode, world, Driver, Episode, ReplayDriver, SimError, SimParams, WorldChoice, WorldKind, WorldRoute};
+use crate::staging::{Resume, Staging};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -85,8 +86,14 @@ pub struct DriveParams {
     /// Write the policy's trace here, one JSON object: `world`, `route_m` (the points of the
     /// route's path) and `steps`, each frame's `world` (as [`super::observer::Observer`]
     /// reads it), `observation` (as `pdd.Policy.decide` reads it) and decision (`throttle`,
-    /// `brake`, `steer`, `cell`).
+    /// `brake`, `steer`, `cell`), and for a policy with the image input the `thumbnail` it
+    /// read (packed RGB as a list of bytes, [`LoadedPolicy::image_size`]).
     pub trace: Option<PathBuf>,
+    /// Write the camera frame of every step here, `{step:05}.png` at the camera's resolution
+    /// (what each thumbnail was box-downscaled from: what a CARLA camera hands the agent);
+    /// policies with the image input on a re-rendered (synthetic PDD) camera only. The folder
+    /// is replaced, and appears only when the episode has run.
+    pub trace_camera: Option<PathBuf>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -101,6 +108,8 @@ pub enum DriveError {
     Camera(SimError),
     #[error("the policy failed to decide: {0}")]
     Decision(String),
+    #[error("--trace-camera: {0}")]
+    CameraFrames(String),
     #[error("{0}")]
     Params(#[from] ParamError),
     #[error("{0}")]
@@ -131,6 +140,18 @@ pub fn synthetic_route(ds: &Dataset, world: WorldChoice, route: &str) -> Result<
         }),
         None => Ok(None),
     }
+}
+
+/// The staging folder of `--trace-camera`, refused where no frames are rendered (`size`:
+/// the policy's thumbnail size; `camera`: the log replay's camera).
+fn camera_frames(p: &DriveParams, size: Option<[usize; 2]>, camera: Option<&Camera>) -> Result<Option<Staging>, DriveError> {
+    let Some(dir) = &p.trace_camera else { return Ok(None) };
+    let why = match (size, camera) {
+        (None, _) => format!("variant {} reads no images", p.variant.as_str()),
+        (Some(_), Some(Camera::Logged(_))) => "this dataset's camera is its logged thumbnails (a synthetic PDD's camera is re-rendered)".into(),
+        _ => return Ok(Some(Staging::start(dir, true, Resume::No)?)),
+    };
+    Err(ParamError::new("trace_camera", format!("no camera frames to write: {why}")).into())
 }
 
 /// The route in its world: synthetic when there is one, else the log replay.
@@ -219,9 +240,20 @@ pub fn run(p: &DriveParams) -> Result<DriveReport, DriveError> {
             if p.trace.is_some() {
                 d = d.traced();
             }
+            let frames = camera_frames(p, size, camera.as_ref())?;
+            if let Some(s) = &frames {
+                d = d.with_camera_frames(s.tmp.clone());
+            }
             let episode = drive(world_of(synthetic.as_ref(), &route, camera.as_ref(), size), &mut d);
-            if let Some(err) = d.error {
-                return Err(DriveError::Decision(err));
+            let failed = d.error.clone().map(DriveError::Decision).or_else(|| d.frames_error.clone().map(DriveError::CameraFrames));
+            if let Some(err) = failed {
+                if let Some(s) = frames {
+                    s.abandon()?;
+                }
+                return Err(err);
+            }
+            if let Some(s) = frames {
+                s.finish()?;
             }
             if let (Some(path), Some(trace)) = (&p.trace, &d.trace) {
                 // The path's points: the logged positions in the log replay (the observer

@@ -27,6 +27,10 @@ pub struct PolicyDriver<'a> {
     pub error: Option<String>,
     /// Every frame's observation and decision, when asked for ([`Self::traced`]).
     pub trace: Option<Vec<TraceStep>>,
+    /// Where every frame's camera render goes, when asked for ([`Self::with_camera_frames`]).
+    camera_frames: Option<std::path::PathBuf>,
+    /// The first frame that could not be written there.
+    pub frames_error: Option<String>,
 }
 
 /// One frame of a traced episode: what the policy read and what it decided.
@@ -40,17 +44,43 @@ pub struct TraceStep {
     pub brake: f64,
     pub steer: f64,
     pub cell: usize,
+    /// The thumbnail the policy read (packed RGB, row-major; policies with the image input).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thumbnail: Option<Vec<u8>>,
 }
 
 impl<'a> PolicyDriver<'a> {
     pub fn new(policy: &'a LoadedPolicy, cond: Vec<f32>) -> Self {
-        PolicyDriver { policy, cond, memory: Memory::default(), cells: Vec::new(), error: None, trace: None }
+        PolicyDriver { policy, cond, memory: Memory::default(), cells: Vec::new(), error: None, trace: None, camera_frames: None, frames_error: None }
     }
 
     /// Also records every frame's observation and decision in [`Self::trace`].
     pub fn traced(mut self) -> Self {
         self.trace = Some(Vec::new());
         self
+    }
+
+    /// Also writes every frame's camera render into `dir` as `{step:05}.png` (RGB at the
+    /// camera's resolution, what the thumbnail was box-downscaled from); a frame without a
+    /// render (a logged thumbnail) is an error.
+    pub fn with_camera_frames(mut self, dir: std::path::PathBuf) -> Self {
+        self.camera_frames = Some(dir);
+        self
+    }
+
+    /// Writes frame `step`'s render, if asked for.
+    fn save_frame(&self, step: usize, shot: Option<&crate::sim::camera::Shot>) -> Result<(), String> {
+        use crate::sim::camera::Shot;
+        let Some(dir) = &self.camera_frames else { return Ok(()) };
+        let path = dir.join(format!("{step:05}.png"));
+        match shot {
+            Some(Shot::Rendered { rgb, width, height, .. }) => {
+                image::save_buffer_with_format(&path, rgb, *width, *height, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
+                    .map_err(|e| format!("{}: {e}", path.display()))
+            }
+            Some(Shot::Logged(_)) => Err(format!("frame {step}: the camera gives logged thumbnails, no render to write to {}", dir.display())),
+            None => Err(format!("frame {step}: the policy sees no camera, no frame to write to {}", dir.display())),
+        }
     }
 }
 
@@ -63,7 +93,11 @@ impl Driver for PolicyDriver<'_> {
     fn act(&mut self, o: &Observation<'_>) -> Pedals {
         let observation = observation_of(o, &mut self.memory);
         let (state, pursuit) = self.policy.inputs(&observation);
-        let image = o.image();
+        let shot = o.shot();
+        if let Err(e) = self.save_frame(o.step, shot.as_ref()) {
+            self.frames_error.get_or_insert(e);
+        }
+        let image = shot.map(crate::sim::camera::Shot::into_thumbnail);
         match self.policy.decide(&state, pursuit, &self.cond, image.as_deref()) {
             Ok(d) => {
                 self.cells.push(d.cell);
@@ -77,6 +111,7 @@ impl Driver for PolicyDriver<'_> {
                         brake: a.brake,
                         steer: a.steer,
                         cell: d.cell,
+                        thumbnail: image,
                     });
                 }
                 Pedals { throttle: d.action.throttle, brake: d.action.brake, steer: d.action.steer }

@@ -74,9 +74,9 @@ impl SynthCamera {
         }))
     }
 
-    /// The thumbnail seen from `ego` (at arc length `s_m` of the logged path) at `t_s` into
-    /// the route, with `actors` around it.
-    pub fn render(&self, ego: &VehicleState, s_m: f64, actors: &[ActorState], t_s: f64) -> Vec<u8> {
+    /// The frame seen from `ego` (at arc length `s_m` of the logged path) at `t_s` into the
+    /// route, with `actors` around it, at the camera's resolution.
+    pub fn render(&self, ego: &VehicleState, s_m: f64, actors: &[ActorState], t_s: f64) -> Shot {
         use crate::synth::logger::{actor_shape, signal_shapes};
         let w = &self.world;
         let (ego_s, _) = w.path.project(ego.pos, s_m + self.s_offset_m, 20.0);
@@ -86,7 +86,27 @@ impl SynthCamera {
         shapes.extend(signal_shapes(w, &lights));
         let mut px = Vec::new();
         crate::synth::render::render(w, self.weather, ego, ego_s, &mut shapes, self.width, self.height, self.fov_deg, &mut px);
-        crate::convert::images::resize_box(&px, self.width, self.height, self.size[0] as u32, self.size[1] as u32)
+        Shot::Rendered { rgb: px, width: self.width, height: self.height, size: self.size }
+    }
+}
+
+/// One frame of a camera, as the policy's thumbnail is made from it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shot {
+    /// A render at the camera's resolution (packed RGB, row-major), box-downscaled to the
+    /// policy's `size` ([width, height]): what a CARLA camera gives the agent.
+    Rendered { rgb: Vec<u8>, width: u32, height: u32, size: [usize; 2] },
+    /// A logged frame's thumbnail (recorded data: no frame at the camera's resolution).
+    Logged(Vec<u8>),
+}
+
+impl Shot {
+    /// The thumbnail the policy reads.
+    pub fn into_thumbnail(self) -> Vec<u8> {
+        match self {
+            Shot::Rendered { rgb, width, height, size } => crate::convert::images::resize_box(&rgb, width, height, size[0] as u32, size[1] as u32),
+            Shot::Logged(t) => t,
+        }
     }
 }
 
@@ -109,11 +129,17 @@ impl Camera {
         Ok(Camera::Logged(logged_thumbnails(ds, route, size)?))
     }
 
-    /// What an ego in `state` at arc length `s_m` sees at frame `step` of the episode
-    /// (`log_frame`: the logged frame nearest along the path, `t_s`: time since the start).
+    /// The thumbnail an ego in `state` at arc length `s_m` sees at frame `step` of the
+    /// episode (`log_frame`: the logged frame nearest along the path, `t_s`: time since the
+    /// start).
     pub fn image(&self, route: &LoggedRoute, state: &VehicleState, s_m: f64, step: usize, log_frame: usize, t_s: f64) -> Vec<u8> {
+        self.shot(route, state, s_m, step, log_frame, t_s).into_thumbnail()
+    }
+
+    /// The frame behind [`Self::image`].
+    pub fn shot(&self, route: &LoggedRoute, state: &VehicleState, s_m: f64, step: usize, log_frame: usize, t_s: f64) -> Shot {
         match self {
-            Camera::Logged(t) => t.frame(log_frame).to_vec(),
+            Camera::Logged(t) => Shot::Logged(t.frame(log_frame).to_vec()),
             Camera::Synth(c) => {
                 let k = step.min(route.frames.len() - 1);
                 c.render(state, s_m, &route.actors[k], route.frames[0].t_s + t_s)

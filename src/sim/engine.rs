@@ -45,6 +45,11 @@ impl Observation<'_> {
         self.scene.image(self.t_s)
     }
 
+    /// The camera frame the image is made from (None without a camera).
+    pub fn shot(&self) -> Option<super::camera::Shot> {
+        self.scene.shot(self.t_s)
+    }
+
     /// The route target points in the ego's frame.
     pub fn targets(&self) -> ([f64; 2], [f64; 2]) {
         (self.situation.target_point, self.situation.target_point_next)

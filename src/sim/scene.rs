@@ -7,7 +7,7 @@
 //!   ([`super::synthetic`]), the expert planning at the simulated ego's state, every frame
 //!   logged as synth logs it.
 
-use super::camera::Camera;
+use super::camera::{Camera, Shot};
 use super::params::SimParams;
 use super::reactive::ReactiveActors;
 use super::synthetic::{self, SyntheticRoute};
@@ -286,8 +286,13 @@ impl<'a> Scene<'a> {
 
     /// What the ego sees through the camera now (None without one).
     pub fn image(&self, t_s: f64) -> Option<Vec<u8>> {
+        self.shot(t_s).map(Shot::into_thumbnail)
+    }
+
+    /// The camera frame behind [`Self::image`] (None without a camera).
+    pub fn shot(&self, t_s: f64) -> Option<Shot> {
         match self {
-            Scene::Replay(r) => r.camera.map(|c| c.image(r.route, &r.ego, r.s, r.step, r.log_frame, t_s)),
+            Scene::Replay(r) => r.camera.map(|c| c.shot(r.route, &r.ego, r.s, r.step, r.log_frame, t_s)),
             Scene::Synthetic(x) => x.camera.map(|size| {
                 let c = &x.route.source.settings;
                 let mut shapes: Vec<_> = x.cl.shapes().collect();
@@ -304,7 +309,7 @@ impl<'a> Scene<'a> {
                     c.fov_deg,
                     &mut px,
                 );
-                crate::convert::images::resize_box(&px, c.image_width, c.image_height, size[0] as u32, size[1] as u32)
+                Shot::Rendered { rgb: px, width: c.image_width, height: c.image_height, size }
             }),
         }
     }

@@ -321,32 +321,36 @@ def agent_module():
     return pdd_agent
 
 
-@pytest.fixture(scope="module")
-def replay_trace(trained, tmp_path_factory):
-    """`pdd sim` in the log replay (the world a CARLA agent's rules follow) with a trace: the
-    first route of the ID drivers whose episode lasts 100 frames (the tiny policy collides on
-    many)."""
-    run, *_ = trained
-    tmp = tmp_path_factory.mktemp("replay")
+def first_long_replay(run, policy, tmp, camera=False):
+    """`pdd sim` of `policy`'s dmw variant in the log replay (the world a CARLA agent's rules
+    follow) with a trace (and, with `camera`, the camera frames): the first route of the ID
+    drivers whose episode lasts 100 frames (the tiny policies collide on many)."""
     splits = json.loads((run / "split" / "splits.json").read_text())
     routes = pq.read_table(run / "dataset" / "routes.parquet")
     keys = sorted(zip(routes.column("driver_id").to_pylist(), routes.column("route_id").to_pylist()))
     for driver, route in [k for k in keys if k[0] in splits["id_drivers"]][:40]:
-        trace = tmp / f"{driver}-{route}.json"
+        trace, frames = tmp / f"{driver}-{route}.json", tmp / f"{driver}-{route}.camera"
         out = subprocess.run(
-            [PDD, "sim", str(run / "dataset"), "--driver", driver, "--route", route, "--world", "replay", "--policy", str(run / "policy"),
-             "--variant", "dmw", "--embeddings", str(run / "embeddings"), "--trace", str(trace)],
+            [PDD, "sim", str(run / "dataset"), "--driver", driver, "--route", route, "--world", "replay", "--policy", str(policy),
+             "--variant", "dmw", "--embeddings", str(run / "embeddings"), "--trace", str(trace), *(["--trace-camera", str(frames)] if camera else [])],
             capture_output=True, text=True,
         )
         assert out.returncode == 0, out.stderr
         t = json.loads(trace.read_text())
         if len(t["steps"]) >= 100:
-            return driver, route, t
+            return driver, route, t, frames
     pytest.fail("no route of 100 frames in the log replay")
 
 
-def serve(carla, provider, world, dt):
-    """The stand-in world of one traced frame."""
+@pytest.fixture(scope="module")
+def replay_trace(trained, tmp_path_factory):
+    run, *_ = trained
+    driver, route, trace, _ = first_long_replay(run, run / "policy", tmp_path_factory.mktemp("replay"))
+    return driver, route, trace
+
+
+def serve(carla, provider, world, dt, camera=None):
+    """The stand-in world of one traced frame (`camera`: its BGRA camera image)."""
     e = world["ego"]
     hero = carla.Vehicle(0, "vehicle.lincoln.mkz_2020", carla.Transform(carla.Location(e["x_m"], e["y_m"], 0.0), carla.Rotation(yaw=math.degrees(e["yaw_rad"]))),
                          velocity=carla.Vector3D(e["speed_mps"] * math.cos(e["yaw_rad"]), e["speed_mps"] * math.sin(e["yaw_rad"]), 0.0),
@@ -365,20 +369,29 @@ def serve(carla, provider, world, dt):
     provider.world = carla.World(actors, dt)
     provider.map = carla.Map("Carla/Maps/Town12", bool(world["is_junction"]))
     provider.hero = hero
-    return {"speed": (0, {"speed": e["speed_mps"]}), "imu": (0, [0.0, 0.0, 9.81, 0.0, 0.0, 0.0, 0.0]), "rgb_front": (0, None)}
+    return {"speed": (0, {"speed": e["speed_mps"]}), "imu": (0, [0.0, 0.0, 9.81, 0.0, 0.0, 0.0, 0.0]), "rgb_front": (0, camera)}
 
 
-def drive_agent(agent_module, trace, config, perturb=None):
-    """The agent through the traced frames; its controls, one per frame."""
+def drive_agent(agent_module, trace, config, perturb=None, camera=None, thumbnails=None):
+    """The agent through the traced frames (`camera(k)`: frame k's BGRA camera image); its
+    controls, one per frame (and in `thumbnails` the thumbnails it handed the policy)."""
     carla, provider = agent_module.carla, agent_module.CarlaDataProvider
     agent = agent_module.PddAgent("localhost", 2000)
     agent.setup(str(config))
+    if thumbnails is not None:
+        decide = agent.policy.decide
+
+        def spy(obs, *args):
+            thumbnails.append(obs.get("thumbnail"))
+            return decide(obs, *args)
+
+        agent.policy.decide = spy
     agent.set_global_plan([], [(carla.Transform(carla.Location(x, y, 0.0)), None) for x, y in trace["route_m"]])
     controls, t = [], 0.0
     for k, step in enumerate(trace["steps"]):
         world = step["world"]
         t = t + world["dt_s"] if k else 0.0
-        data = serve(carla, provider, world, world["dt_s"])
+        data = serve(carla, provider, world, world["dt_s"], camera(k) if camera else None)
         if perturb is not None and k == perturb:
             data["speed"] = (0, {"speed": world["ego"]["speed_mps"] + 4.0})
         c = agent.run_step(data, t)
@@ -387,19 +400,23 @@ def drive_agent(agent_module, trace, config, perturb=None):
     return controls
 
 
+def agent_config(path, run, policy, driver, route, out_dir):
+    """The agent's configuration file at `path`: `policy`'s dmw variant for `driver` on `route`."""
+    scenario = dict(zip(*[pq.read_table(run / "dataset" / "routes.parquet").column(c).to_pylist() for c in ("route_id", "scenario")]))[route]
+    path.write_text(json.dumps({"policy_dir": str(policy), "variant": "dmw", "embeddings": str(run / "embeddings"), "driver": driver,
+                                "out_dir": str(out_dir), "route_id": route, "scenario": scenario}))
+    return path
+
+
 def test_the_carla_agent_drives_as_pdd_sim_did(trained, replay_trace, agent_module, tmp_path):
     run = trained[0]
     driver, route, replay_trace = replay_trace
     steps = replay_trace["steps"]
     assert len(steps) >= 100, len(steps)
     out = tmp_path / "runs"
-    scenario = dict(zip(*[pq.read_table(run / "dataset" / "routes.parquet").column(c).to_pylist() for c in ("route_id", "scenario")]))[route]
 
     def config(name, out_dir):
-        path = tmp_path / name
-        path.write_text(json.dumps({"policy_dir": str(run / "policy"), "variant": "dmw", "embeddings": str(run / "embeddings"), "driver": driver,
-                                    "out_dir": str(out_dir), "route_id": route, "scenario": scenario}))
-        return path
+        return agent_config(tmp_path / name, run, run / "policy", driver, route, out_dir)
 
     controls = drive_agent(agent_module, replay_trace, config("agent.json", out))
     worst = max(abs(a - b) for c, s in zip(controls, steps) for a, b in zip(c, (s["throttle"], s["brake"], s["steer"])))
@@ -427,3 +444,145 @@ def test_the_carla_agent_drives_as_pdd_sim_did(trained, replay_trace, agent_modu
     report = json.loads(align.stdout)
     scored = [d for s in report["sources"] for d in s["drivers"] if d.get("driver_id") == driver and d.get("rollouts")]
     assert scored, report["sources"]
+
+
+# A variant that reads the camera: trained by `pdd policy train` on the tiny run's dataset.
+IMAGE_POLICY = """
+variants = ["dmw"]
+inputs = ["state", "image"]
+image_size = [16, 8]
+hidden = 16
+[bc]
+epochs = 1
+[grpo]
+steps = 20
+eval_every = 10
+batch_states = 32
+"""
+
+
+@pytest.fixture(scope="module")
+def image_trace(trained, tmp_path_factory):
+    """An image policy (16x8 thumbnails of the 32x16 camera) and a log-replay episode of it of
+    100 frames, traced with its camera frames."""
+    run, *_ = trained
+    tmp = tmp_path_factory.mktemp("image")
+    (tmp / "image.toml").write_text(IMAGE_POLICY)
+    policy = tmp / "policy"
+    out = subprocess.run(
+        [PDD, "policy", "train", str(run / "dataset"), "--embeddings", str(run / "embeddings"), "--augment", str(run / "augment"),
+         "--splits", str(run / "split" / "splits.json"), "--config", str(tmp / "image.toml"), "--out", str(policy)],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 0, out.stderr
+    driver, route, trace, frames = first_long_replay(run, policy, tmp, camera=True)
+    return policy, driver, route, trace, frames
+
+
+def camera_frame(frames, step):
+    """The camera frame `pdd sim --trace-camera` wrote for `step`, HxWx3 RGB."""
+    import numpy as np
+    from PIL import Image
+
+    with Image.open(frames / f"{step:05d}.png") as im:
+        assert im.mode == "RGB" and im.size == (32, 16), (im.mode, im.size)
+        return np.asarray(im)
+
+
+def test_an_image_policy_decides_as_pdd_sim_did_from_the_camera(trained, image_trace):
+    import numpy as np
+
+    run = trained[0]
+    policy_dir, driver, _, trace, frames = image_trace
+    steps = trace["steps"]
+    policy = pdd.Policy.load(policy_dir, variant="dmw", embeddings=run / "embeddings")
+    assert policy.image_size == (16, 8)
+    assert sorted(p.name for p in frames.iterdir()) == [f"{s['step']:05d}.png" for s in steps]
+    seen = []
+    for s in steps:
+        thumb = np.array(s["thumbnail"], dtype=np.uint8).reshape(8, 16, 3)
+        # The thumbnail pdd.Policy makes of the camera frame is the one the simulator's policy read.
+        made = policy.thumbnail(camera_frame(frames, s["step"]))
+        assert made.shape == (8, 16, 3) and made.dtype == np.uint8
+        assert np.array_equal(made, thumb), s["step"]
+        throttle, brake, steer, cell = policy.decide(dict(s["observation"], thumbnail=thumb), driver)
+        assert abs(throttle - s["throttle"]) <= 1e-6 and abs(brake - s["brake"]) <= 1e-6 and abs(steer - s["steer"]) <= 1e-6, s["step"]
+        assert cell == s["cell"], s["step"]
+        seen.append(thumb)
+    assert len({t.tobytes() for t in seen}) > len(seen) // 2, "the camera's view changes along the route"
+    batch = policy.decide_batch([dict(s["observation"], thumbnail=t) for s, t in zip(steps, seen)], driver)
+    assert [b[3] for b in batch] == [s["cell"] for s in steps]
+    assert max(abs(b[0] - s["throttle"]) + abs(b[1] - s["brake"]) + abs(b[2] - s["steer"]) for b, s in zip(batch, steps)) <= 1e-6
+    # The image is read: another view changes decisions; a missing one is refused.
+    moved = [policy.decide(dict(s["observation"], thumbnail=255 - t), driver) for s, t in zip(steps, seen)]
+    assert max(abs(a - b) for m, o in zip(moved, batch) for a, b in zip(m[:3], o[:3])) > 1e-3
+    with pytest.raises(pdd.PddError) as e:
+        policy.decide(steps[0]["observation"], driver)
+    assert "thumbnail" in str(e.value), str(e.value)
+    with pytest.raises(pdd.PddError) as e:
+        policy.decide(dict(steps[0]["observation"], thumbnail=seen[0][:4]), driver)
+    assert "thumbnail" in str(e.value), str(e.value)
+
+
+def test_the_carla_agent_drives_an_image_policy_from_its_camera(trained, image_trace, agent_module, tmp_path):
+    import numpy as np
+
+    run = trained[0]
+    policy_dir, driver, route, trace, frames = image_trace
+    steps = trace["steps"]
+
+    def bgra(k):
+        """Frame k as CARLA's camera hands it over: BGRA, HxWx4."""
+        rgb = camera_frame(frames, steps[k]["step"])
+        return np.concatenate([rgb[:, :, ::-1], np.full(rgb.shape[:2] + (1,), 255, np.uint8)], axis=2)
+
+    config = agent_config(tmp_path / "agent.json", run, policy_dir, driver, route, tmp_path / "runs")
+    handed = []
+    controls = drive_agent(agent_module, trace, config, camera=bgra, thumbnails=handed)
+    assert len(controls) == len(steps) >= 100
+    worst = max(abs(a - b) for c, s in zip(controls, steps) for a, b in zip(c, (s["throttle"], s["brake"], s["steer"])))
+    assert worst <= 1e-6, worst
+    # The policy read, through the agent, the thumbnails the simulator's policy read.
+    assert len(handed) == len(steps)
+    assert all(t is not None and t.tobytes() == bytes(s["thumbnail"]) for t, s in zip(handed, steps))
+    # CARLA's channel order matters: RGB handed over as if BGRA gives other thumbnails and
+    # other controls (beyond the tolerance above).
+    swapped_seen = []
+    swapped = drive_agent(agent_module, trace, agent_config(tmp_path / "swapped.json", run, policy_dir, driver, route, tmp_path / "swapped"),
+                          camera=lambda k: np.ascontiguousarray(bgra(k)[:, :, [2, 1, 0, 3]]), thumbnails=swapped_seen)
+    assert sum(a.tobytes() != b.tobytes() for a, b in zip(swapped_seen, handed)) > len(handed) // 2
+    assert max(abs(a - b) for c, d in zip(swapped, controls) for a, b in zip(c, d)) > 1e-6
+
+
+def test_trace_camera_refuses_what_has_no_camera_frames(trained, tmp_path):
+    run, _, driver, route, _ = trained
+    out = subprocess.run(
+        [PDD, "sim", str(run / "dataset"), "--driver", driver, "--route", route, "--world", "replay", "--policy", str(run / "policy"),
+         "--variant", "dmw", "--embeddings", str(run / "embeddings"), "--trace-camera", str(tmp_path / "cam")],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 2 and "trace_camera" in out.stderr and "reads no images" in out.stderr, out.stderr
+    assert not (tmp_path / "cam").exists() and not (tmp_path / "cam.partial").exists()
+
+
+def test_the_synthetic_worlds_camera_frames_make_its_thumbnails(trained, image_trace, tmp_path):
+    import numpy as np
+
+    run = trained[0]
+    policy_dir, driver, route, *_ = image_trace
+    trace, frames = tmp_path / "trace.json", tmp_path / "camera"
+    out = subprocess.run(
+        [PDD, "sim", str(run / "dataset"), "--driver", driver, "--route", route, "--world", "synthetic", "--policy", str(policy_dir),
+         "--variant", "dmw", "--embeddings", str(run / "embeddings"), "--trace", str(trace), "--trace-camera", str(frames)],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 0, out.stderr
+    steps = json.loads(trace.read_text())["steps"]
+    policy = pdd.Policy.load(policy_dir, variant="dmw", embeddings=run / "embeddings")
+    assert len(steps) > 10 and len(list(frames.iterdir())) == len(steps)
+    for s in steps:
+        made = policy.thumbnail(camera_frame(frames, s["step"]))
+        assert made.tobytes() == bytes(s["thumbnail"]), s["step"]
+        decided = policy.decide(dict(s["observation"], thumbnail=made), driver)
+        assert max(abs(a - b) for a, b in zip(decided[:3], (s["throttle"], s["brake"], s["steer"]))) <= 1e-6, s["step"]
+    assert not np.array_equal(camera_frame(frames, steps[0]["step"]), camera_frame(frames, steps[-1]["step"]))
