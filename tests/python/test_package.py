@@ -118,7 +118,11 @@ def test_progress_reaches_a_callback(both):
     tmp, _ = both
     seen = []
     pdd.stats(tmp / "py" / "ds", out=tmp / "s4", progress=lambda m, p, n: seen.append(m))
-    assert "reading frames" in seen, seen
+    # The bar is sampled every 100 ms, so a phase shorter than that may pass unseen; the
+    # phases seen come in the stage's order, and the state at the end always arrives.
+    phases = ["reading frames", "comfort and efficiency per route", "aggregating", "feature statistics"]
+    assert seen and seen[-1] == phases[-1], seen
+    assert [phases.index(m) for m in seen] == sorted(phases.index(m) for m in seen), seen
     counts = []
     pdd.convert(tmp / "py" / "raw", out=tmp / "ds2", progress=lambda m, p, n: counts.append((p, n)))
     assert counts[-1][0] == counts[-1][1] == 60, counts
