@@ -690,6 +690,11 @@ fn the_observer_sees_in_world_frames_what_the_simulator_sees() {
                 );
             }
             assert_eq!(seen.light.map(|l| l.state), rebuilt.light.map(|l| l.state));
+            // The hold points (the safety layer's lane held) alike.
+            for (p, q) in [(seen.hold_point, rebuilt.hold_point), (seen.hold_point_next, rebuilt.hold_point_next)] {
+                assert!(p.iter().all(|v| v.is_finite()), "{driver}/{route} step {}: hold point {p:?}", o.step);
+                assert!((p[0] - q[0]).abs() <= 1e-6 && (p[1] - q[1]).abs() <= 1e-6, "{driver}/{route} step {}: {p:?} vs {q:?}", o.step);
+            }
             (frames, lights, stops, fronts) = (
                 frames + 1,
                 lights + usize::from(seen.light.is_some()),

@@ -215,6 +215,10 @@ class Policy:
       velocities (0 when they are in the ego's frame);
     - ``speed_limit_kmh``, ``expert_target_mps`` (None without PDM-Lite), ``is_junction`` (1/0);
     - ``target_point``, ``target_point_next``: the route's next two target points [x, y];
+    - ``hold_point``, ``hold_point_next`` (optional): the same two points of the route's path
+      moved to the ego's own offset across it, where holding its lane takes it (the safety
+      layer steers there while the lane the policy moves into has no gap); absent or None,
+      the route target points stand in for them (``pdd.Observer`` computes them);
     - ``front_vehicle``: ``{"distance_m", "speed_mps"}`` of the nearest vehicle ahead in the
       ego's lane, or None;
     - ``actors``: ``[{"kind": "vehicle"|"walker"|"static", "x_m", "y_m", "vx_mps", "vy_mps",

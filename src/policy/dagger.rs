@@ -4,18 +4,21 @@
 //! behind a slow car) where it has no label, and errors compound. Each round a base is cloned
 //! on the frames so far (the motion head alone, the same loss as in training), drives every
 //! demonstration route in the synthetic world at each speed factor (its target speed scaled,
-//! as the residual grid scales it), and every state it reaches is labelled with the expert's
-//! plan at that state ([`super::demonstrations::record`]); the frames join the
-//! demonstrations the variants' base is then cloned on. Deterministic.
+//! as the residual grid scales it) through the closed loop's safety layer ([`super::shield`],
+//! as `pdd policy eval` drives it: the states it reaches are those the evaluation reaches,
+//! waiting behind an obstacle for a gap included), and every state it reaches is labelled
+//! with the expert's plan at that state ([`super::demonstrations::record`]); the frames join
+//! the demonstrations the variants' base is then cloned on. Deterministic.
 
 use super::context::{decode_base, frames_obs, states_tensor};
 use super::data::{Frames, N_STATE};
 use super::demonstrations::{open_route, record, DEMO_DRIVER};
 use super::error::PolicyError;
 use super::network::{Obs, PolicyNet};
+use super::observation::{observation_of, Memory};
 use super::params::PolicyConfig;
 use super::residual::Controller;
-use super::sim_driver::{state_of, Memory};
+use super::shield::Shield;
 use super::train::{adamw, motion_loss, motion_target};
 use super::PolicyNormalization;
 use crate::dataset::Dataset;
@@ -89,6 +92,7 @@ fn drive(
 ) -> Result<(), PolicyError> {
     let (p, vehicle) = (SimParams::default(), VehicleParams::default());
     let controller = Controller::of(cfg);
+    let shield = Shield::of(cfg);
     let camera = frames.thumbs.is_some().then_some(cfg.image_size);
     let loaded = routes.iter().map(|r| source.route(r)).collect::<Result<Vec<_>, _>>()?;
     let mut jobs = Vec::new();
@@ -101,16 +105,17 @@ fn drive(
     let mut runners: Vec<Runner<'_>> = worlds.into_iter().map(|w| Runner::new(w.scene(&p), DEMO_DRIVER, &p, &vehicle)).collect();
     let mut memory = vec![Memory::default(); jobs.len()];
     loop {
-        let (mut who, mut states, mut pursuits, mut speeds, mut images) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut who, mut states, mut pursuits, mut holds, mut images) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (j, runner) in runners.iter().enumerate() {
             let Some(o) = runner.observation() else { continue };
-            let state = state_of(&o, &mut memory[j]);
+            let observed = observation_of(&o, &mut memory[j]);
+            let state = observed.state();
+            holds.push(observed.pursuit(&vehicle));
             record(ds, cfg, frames, jobs[j].2, &o, &state)?;
             who.push(j);
             states.push(state);
             // The pursuit steer the recorded frame holds.
             pursuits.push(frames.pursuit[frames.len() - 1]);
-            speeds.push(o.state.speed_mps);
             if let Some(img) = o.image() {
                 images.extend(img);
             }
@@ -125,8 +130,9 @@ fn drive(
             cond: Tensor::zeros((n, 0), candle_core::DType::F32, device)?,
         };
         let base = decode_base(&net.motion(&net.hidden(&obs)?)?, &pursuits, norm.speed_norm(), cfg.steer_correction_limit)?;
-        for ((j, (speed, steer)), v) in who.into_iter().zip(base).zip(speeds) {
-            let (throttle, brake) = controller.pedals(v, jobs[j].1 * speed);
+        for (((j, (speed, steer)), st), hold) in who.into_iter().zip(base).zip(&states).zip(holds) {
+            let (steer, limit) = shield.as_ref().map_or((steer, f64::INFINITY), |sh| sh.bound(st, &vehicle, &hold, steer));
+            let (throttle, brake) = controller.pedals(st[0], (jobs[j].1 * speed).min(limit));
             runners[j].advance(Pedals { throttle, brake, steer });
         }
     }

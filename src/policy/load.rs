@@ -11,7 +11,7 @@ use super::network::{Obs, PolicyNet};
 use super::observation::PolicyObservation;
 use super::params::ResidualDecode;
 use super::params::{ObsInput, PolicyConfig, Variant};
-use super::residual::{Action, Controller};
+use super::residual::{Action, Controller, Pursuit};
 use super::shield::Shield;
 use super::{files, read_json, PolicyNormalization};
 use candle_core::{Device, Tensor};
@@ -83,14 +83,14 @@ impl LoadedPolicy {
 
     /// The decision for the raw state features `state` (encoders' STATE order, NaN where
     /// unknown), the pure-pursuit steer towards the route target and conditioning `cond`.
+    /// The lane is held by the same pursuit steer.
     pub fn decide(&self, state: &[f64; N_STATE], pursuit: f64, cond: &[f32], image: Option<&[u8]>) -> Result<Decision, PolicyError> {
-        Ok(self.decide_batch(std::slice::from_ref(state), &[pursuit], cond, image)?[0])
+        Ok(self.decide_batch(std::slice::from_ref(state), &[Pursuit::along(pursuit)], cond, image)?[0])
     }
 
-    /// The state features and the pursuit steer towards the route target of `obs`: what
-    /// [`Self::decide`] reads.
-    pub fn inputs(&self, obs: &PolicyObservation) -> ([f64; N_STATE], f64) {
-        (obs.state(), super::residual::pursuit_steer(&self.controller.vehicle, obs.target_point, obs.target_point_next))
+    /// The state features and the pursuit steers of `obs`: what [`Self::decide_batch`] reads.
+    pub fn inputs(&self, obs: &PolicyObservation) -> ([f64; N_STATE], Pursuit) {
+        (obs.state(), obs.pursuit(&self.controller.vehicle))
     }
 
     /// The decisions for observations `obs` (one network call), each conditioned by its row
@@ -112,7 +112,7 @@ impl LoadedPolicy {
     pub fn decide_batch(
         &self,
         states: &[[f64; N_STATE]],
-        pursuits: &[f64],
+        pursuits: &[Pursuit],
         conds: &[f32],
         images: Option<&[u8]>,
     ) -> Result<Vec<Decision>, PolicyError> {
@@ -139,21 +139,27 @@ impl LoadedPolicy {
             cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)?,
         };
         let h = self.net.hidden(&obs)?;
-        let base = decode_base(&self.net.motion(&h)?, pursuits, self.norm.speed_norm(), self.config.steer_correction_limit)?;
+        let route: Vec<f64> = pursuits.iter().map(|p| p.route).collect();
+        let base = decode_base(&self.net.motion(&h)?, &route, self.norm.speed_norm(), self.config.steer_correction_limit)?;
         let logits = self.net.residual_logits(&h, &obs.cond)?.to_vec2::<f32>()?;
         Ok(states
             .iter()
             .zip(base)
             .zip(&logits)
-            .map(|((st, (v, s)), l)| {
+            .zip(pursuits)
+            .map(|(((st, (v, s)), l), p)| {
                 let cell = if self.residual { argmax(l) } else { super::residual::IDENTITY };
                 let speed = if st[0].is_finite() { st[0] } else { 0.0 };
                 let scale = match self.config.residual_decode {
                     ResidualDecode::Mean if self.residual => expected_cell(l),
                     _ => super::residual::decode(cell),
                 };
-                let limit = self.shield.as_ref().map_or(f64::INFINITY, |sh| sh.limit(st, &self.controller.vehicle));
-                let action = self.controller.apply_scaled(speed, v, s, scale, limit);
+                let command = (s + scale.1).clamp(-1.0, 1.0);
+                let (steer, limit) = match &self.shield {
+                    Some(sh) => sh.bound(st, &self.controller.vehicle, p, command),
+                    None => (command, f64::INFINITY),
+                };
+                let action = Action { steer, ..self.controller.apply_scaled(speed, v, s, scale, limit) };
                 Decision { base_speed_mps: v, base_steer: s, cell, action }
             })
             .collect())

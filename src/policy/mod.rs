@@ -23,6 +23,7 @@ pub mod drive;
 pub mod error;
 pub mod eval;
 pub mod evaluate;
+pub mod gap;
 pub mod grpo;
 pub mod load;
 pub mod network;

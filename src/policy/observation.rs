@@ -8,10 +8,11 @@
 //! (unknown values are null).
 
 use super::data::N_STATE;
+use super::residual::{pursuit_steer, Pursuit};
 use super::surroundings::{self, ActorView, StopMemory};
 use crate::ego_state::{StateInputs, STATE};
 use crate::geometry::{forward, to_local, Path};
-use crate::kinematics::VehicleState;
+use crate::kinematics::{VehicleParams, VehicleState};
 use crate::record::ActorKind;
 use crate::sim::world::ActorState;
 use crate::sim::{Observation, Situation};
@@ -54,6 +55,14 @@ pub struct PolicyObservation {
     pub target_point: [f64; 2],
     #[serde(serialize_with = "nullable_point", deserialize_with = "point")]
     pub target_point_next: [f64; 2],
+    /// The same two points of the route's path moved to the ego's own offset across it (ego
+    /// frame, m): where holding its lane takes the ego. The safety layer steers there while
+    /// the lane the policy would move into has no gap ([`super::gap`]); null (or absent): the
+    /// route target points stand in for them.
+    #[serde(default = "nan_point", serialize_with = "nullable_point", deserialize_with = "point")]
+    pub hold_point: [f64; 2],
+    #[serde(default = "nan_point", serialize_with = "nullable_point", deserialize_with = "point")]
+    pub hold_point_next: [f64; 2],
     /// The nearest vehicle ahead in the ego's lane.
     #[serde(default)]
     pub front_vehicle: Option<FrontVehicle>,
@@ -145,6 +154,8 @@ pub fn assemble(
         is_junction: sit.is_junction,
         target_point: sit.target_point,
         target_point_next: sit.target_point_next,
+        hold_point: sit.hold_point,
+        hold_point_next: sit.hold_point_next,
         front_vehicle: front.map(|(_, distance_m, speed_mps)| FrontVehicle { distance_m, speed_mps }),
         actors,
         light: light.map(|(distance_m, state)| SeenLight { distance_m, state }),
@@ -190,6 +201,21 @@ pub fn surroundings_at(
 }
 
 impl PolicyObservation {
+    /// The pursuit steers of `vehicle` ([`Pursuit`]): the hold points, where unknown the
+    /// route target points, give the lane held and the road's direction (from the first
+    /// point to the next).
+    pub fn pursuit(&self, vehicle: &VehicleParams) -> Pursuit {
+        let route = pursuit_steer(vehicle, self.target_point, self.target_point_next);
+        let known = |p: &[f64; 2]| p.iter().all(|v| v.is_finite());
+        let (hold, (a, b)) = if known(&self.hold_point) {
+            (pursuit_steer(vehicle, self.hold_point, self.hold_point_next), (self.hold_point, self.hold_point_next))
+        } else {
+            (route, (self.target_point, self.target_point_next))
+        };
+        let yaw = (b[1] - a[1]).atan2(b[0] - a[0]);
+        Pursuit { route, hold, road_yaw_rad: if known(&a) && known(&b) && yaw.is_finite() { yaw } else { 0.0 } }
+    }
+
     /// The state features the policy was trained on (in [`super::data::state_names`] order).
     pub fn state(&self) -> [f64; N_STATE] {
         let v = self.speed_mps;
@@ -220,6 +246,10 @@ impl PolicyObservation {
 
 fn nan() -> f64 {
     f64::NAN
+}
+
+fn nan_point() -> [f64; 2] {
+    [f64::NAN; 2]
 }
 
 /// A number, or null for an unknown one (NaN).
@@ -287,6 +317,8 @@ mod tests {
             is_junction: 0.0,
             target_point: [6.0, 0.2],
             target_point_next: [f64::NAN, f64::NAN],
+            hold_point: [6.0, -0.4],
+            hold_point_next: [f64::NAN, f64::NAN],
             front_vehicle: Some(FrontVehicle { distance_m: 20.0, speed_mps: 5.0 }),
             actors: vec![SeenActor { kind: ActorKind::Walker, x_m: 10.0, y_m: -3.0, vx_mps: 0.0, vy_mps: 1.0, length_m: 0.5 }],
             light: Some(SeenLight { distance_m: 30.0, state: LightState::Red }),

@@ -11,7 +11,7 @@ use crate::geometry::{Path, P2};
 use crate::kinematics::VehicleState;
 use crate::record::ActorKind;
 use crate::sim::obb::Obb;
-use crate::sim::world::{route_targets, ActorState, PATH_STEP_M};
+use crate::sim::world::{route_targets, route_targets_at, ActorState, PATH_STEP_M};
 use crate::sim::Situation;
 use crate::synth::scene::LightState;
 use serde::{Deserialize, Serialize};
@@ -150,12 +150,15 @@ impl Observer {
             f.lights.iter().filter_map(|l| on_route(l.x_m, l.y_m).map(|s_stop| (l.id, s_stop, LightState::parse_logged(&l.state)))).collect();
         let stops: Vec<(i64, f64)> = f.stop_signs.iter().filter_map(|x| on_route(x.x_m, x.y_m).map(|s_stop| (x.id, s_stop))).collect();
         let (target_point, target_point_next) = route_targets(&self.path, s, ego.pos, ego.yaw_rad);
+        let (hold_point, hold_point_next) = route_targets_at(&self.path, s, d, ego.pos, ego.yaw_rad);
         let sit = Situation {
             speed_limit_kmh: f.speed_limit_kmh.unwrap_or(f64::NAN),
             expert_target_mps: f.expert_target_mps.unwrap_or(f64::NAN),
             is_junction: f.is_junction.map_or(f64::NAN, f64::from),
             target_point,
             target_point_next,
+            hold_point,
+            hold_point_next,
         };
         let front = crate::sim::engine::front_of(actors.iter(), &ego, s, d, &self.path, self.front_lateral_m);
         let parts = surroundings_at(&ego, s, &self.path, &actors, &lights, &stops);

@@ -132,14 +132,16 @@ pub struct DemoConfig {
     pub speed_factors: Vec<f64>,
     pub routes: DemoRoutes,
     /// DAgger-style rounds: a base cloned on the frames so far drives the same routes at the
-    /// same factors and the expert labels every state it reaches ([`super::dagger`]); 0
-    /// turns it off.
+    /// same factors, through the closed loop's safety layer, and the expert labels every
+    /// state it reaches ([`super::dagger`]); 0 turns it off. One round by default: waiting
+    /// behind an obstacle for the lane rules' gap takes the base to states the expert's own
+    /// demonstrations never visit.
     pub dagger_rounds: usize,
 }
 
 impl Default for DemoConfig {
     fn default() -> Self {
-        DemoConfig { speed_factors: vec![0.7, 0.85, 1.0, 1.15, 1.3], routes: DemoRoutes::All, dagger_rounds: 0 }
+        DemoConfig { speed_factors: vec![0.7, 0.85, 1.0, 1.15, 1.3], routes: DemoRoutes::All, dagger_rounds: 1 }
     }
 }
 
@@ -263,6 +265,14 @@ pub struct PolicyConfig {
     /// Where the shield stops before a light's or stop sign's line (m from the ego's centre
     /// to the line: its front bumper about at the line).
     pub shield_line_margin_m: f64,
+    /// The shield's lane rules ([`super::gap`]): a lane is moved into only where each of its
+    /// vehicles behind is more than this many seconds from closing in (and each ahead more
+    /// than half of it per m/s of closing speed, beyond 2 m between bumpers); every actor in
+    /// the ego's path is braked for as the front vehicle is (s; 0 turns the lane rules off).
+    pub shield_gap_s: f64,
+    /// The lane rules: an oncoming vehicle in the lane moved into must be more than this
+    /// many seconds away (s).
+    pub shield_oncoming_s: f64,
     /// The base's demonstrations in the synthetic world.
     pub demonstrations: DemoConfig,
     /// Behaviour cloning.
@@ -291,6 +301,8 @@ impl Default for PolicyConfig {
             shield_decel_mps2: 3.0,
             shield_stop_distance_m: 7.0,
             shield_line_margin_m: 3.0,
+            shield_gap_s: 2.0,
+            shield_oncoming_s: 6.0,
             residual_horizon_s: 1.0,
             residual_decode: ResidualDecode::Argmax,
             rewards: None,
@@ -342,6 +354,12 @@ impl PolicyConfig {
         })?;
         ensure(self.shield_decel_mps2 >= 0.0, "shield_decel_mps2", || {
             format!("must not be negative (0 turns the shield off), got {}", self.shield_decel_mps2)
+        })?;
+        ensure(self.shield_gap_s >= 0.0 && self.shield_gap_s.is_finite(), "shield_gap_s", || {
+            format!("must be finite and not negative (0 turns the lane rules off), got {}", self.shield_gap_s)
+        })?;
+        ensure(self.shield_oncoming_s >= 0.0 && self.shield_oncoming_s.is_finite(), "shield_oncoming_s", || {
+            format!("must be finite and not negative, got {}", self.shield_oncoming_s)
         })?;
         let (b, g) = (&self.bc, &self.grpo);
         ensure(b.epochs > 0, "bc.epochs", || format!("must be positive, got {:?}", b.epochs))?;

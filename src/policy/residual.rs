@@ -45,6 +45,24 @@ pub fn pursuit_steer(vehicle: &VehicleParams, target: [f64; 2], next: [f64; 2]) 
     vehicle.steer_for_curvature(2.0 * t[1] / d2(t))
 }
 
+/// The geometric steers of a decision ([`pursuit_steer`]): towards the route target points,
+/// and towards the hold points (the ego's lane held: the safety layer's steer where the lane
+/// the policy moves into has no gap, [`super::gap`]); with the road's direction in the ego's
+/// frame (rad, positive to the right), which the safety layer turns the actors' boxes by.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pursuit {
+    pub route: f64,
+    pub hold: f64,
+    pub road_yaw_rad: f64,
+}
+
+impl Pursuit {
+    /// The route's pursuit steer, the lane held by the same, the road along the ego.
+    pub fn along(route: f64) -> Self {
+        Pursuit { route, hold: route, road_yaw_rad: 0.0 }
+    }
+}
+
 /// A (throttle, brake, steer) command.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Action {

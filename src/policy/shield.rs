@@ -1,7 +1,8 @@
 //! The closed loop's safety layer: a bound on the speed the policy commands, from what the
 //! state features report (the same features the network reads, so recorded and simulated
-//! worlds alike), applied after the residual in `pdd policy eval` and `pdd sim`, never in
-//! training. Three rules, each the largest speed from which the ego still stops in time
+//! worlds alike), applied after the residual in `pdd policy eval` and `pdd sim` (and in the
+//! DAgger roll-outs, which visit the states the closed loop reaches), never in cloning or
+//! GRPO. Three rules, each the largest speed from which the ego still stops in time
 //! braking at `decel_mps2`, the room shortened by what the speed controller travels before
 //! its speed follows the bound (its time constant τ times the closing speed):
 //! - behind the front vehicle along the route (distance d centre to centre, speed v_f, from
@@ -15,11 +16,18 @@
 //!   goes through: the drivers' and the expert's rule; the light's `light_stop` feature is
 //!   0.5 on amber, 1 on red).
 //!
+//! With `shield_gap_s` above 0 it also keeps the lane rules of [`super::gap`] ([`Shield::bound`]):
+//! the gap check on the steer (a lane is moved into only where its vehicles leave a gap),
+//! then every actor in the path the ego will drive braked for as the front vehicle is.
+//!
 //! `shield_decel_mps2 = 0` turns it off; the base alone is also reported without it by a
-//! rerun with it off (the README's figures).
+//! rerun with it off (the README's figures). `shield_gap_s = 0` leaves the front, light and
+//! stop-sign rules alone.
 
 use super::data::N_STATE;
+use super::gap::{self, GapTimes, Paths, Seen};
 use super::params::PolicyConfig;
+use super::residual::Pursuit;
 use crate::ego_state::STATE;
 use crate::kinematics::VehicleParams;
 
@@ -36,6 +44,8 @@ pub struct Shield {
     pub line_margin_m: f64,
     /// The speed controller's time constant (s).
     pub lag_s: f64,
+    /// The lane rules' gap times (None: off).
+    pub gap: Option<GapTimes>,
 }
 
 /// Position of a feature in the raw state.
@@ -51,6 +61,7 @@ impl Shield {
             stop_distance_m: cfg.shield_stop_distance_m,
             line_margin_m: cfg.shield_line_margin_m,
             lag_s: cfg.controller_time_constant_s,
+            gap: (cfg.shield_gap_s > 0.0).then_some(GapTimes { gap_s: cfg.shield_gap_s, oncoming_s: cfg.shield_oncoming_s }),
         })
     }
 
@@ -81,17 +92,47 @@ impl Shield {
         (!late).then(|| (2.0 * self.decel_mps2 * room.max(0.0)).sqrt())
     }
 
-    /// The bound for raw state `st` (policy state order; infinite when nothing applies).
+    /// The steer to drive and the bound on the commanded speed for raw state `st`, where the
+    /// policy commands `command_steer` and `pursuit.hold` holds the ego's lane: with the lane
+    /// rules on, the gap check's steer and the bound along its path; else the command and
+    /// [`Self::limit`].
+    pub fn bound(&self, st: &[f64; N_STATE], vehicle: &VehicleParams, pursuit: &Pursuit, command_steer: f64) -> (f64, f64) {
+        let Some(times) = self.gap else { return (command_steer, self.limit(st, vehicle)) };
+        let seen = gap::seen(st, pursuit.road_yaw_rad);
+        let steer = gap::gate(&seen, st[at("speed_mps")], vehicle, pursuit.hold, command_steer, times);
+        (steer, self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, steer)))))
+    }
+
+    /// The bound for raw state `st` (policy state order; infinite when nothing applies),
+    /// without the lane rules.
     pub fn limit(&self, st: &[f64; N_STATE], vehicle: &VehicleParams) -> f64 {
+        self.limit_along(st, vehicle, None)
+    }
+
+    /// The bound, with the corridor of `paths` when given ([`super::gap`]).
+    fn limit_along(&self, st: &[f64; N_STATE], vehicle: &VehicleParams, lane: Option<(&[Seen], &Paths)>) -> f64 {
         let v = st[at("speed_mps")];
         if !v.is_finite() {
             return f64::INFINITY;
         }
         let mut limit = f64::INFINITY;
+        let (seen, paths) = match lane {
+            Some((seen, paths)) => (seen, Some(paths)),
+            None => (&[][..], None),
+        };
         let (d, present, inv_ttc) = (st[at("front_vehicle_distance_m")], st[at("front_vehicle_present")], st[at("inverse_ttc_per_s")]);
-        if present > 0.5 && d.is_finite() {
+        // The front vehicle along the route, unless the ego's path clears it.
+        let passed = |p: &Paths| seen.iter().any(|a| (a.x_m.hypot(a.y_m) - d).abs() < 0.5 && !gap::in_path(a, p, vehicle));
+        if present > 0.5 && d.is_finite() && !paths.is_some_and(passed) {
             let closing = if inv_ttc.is_finite() { (inv_ttc * d).max(0.0) } else { 0.0 };
             limit = limit.min(self.front_limit(v, (d, v - closing)));
+        }
+        if let Some(p) = paths {
+            for a in seen.iter().filter(|a| gap::in_path(a, p, vehicle)) {
+                let va = v + a.rel_forward_mps;
+                let room = if va.abs() < 0.5 { gap::PASS_ROOM_M } else { 0.0 };
+                limit = limit.min(self.front_limit(v, (a.x_m - room, va)));
+            }
         }
         // The signal features close the state: light_stop, light_distance_m, stop_pending, stop_distance_m.
         let s = &st[N_STATE - 4..];
@@ -142,7 +183,7 @@ mod tests {
     #[test]
     fn the_shield_bounds_the_speed_behind_a_car_and_before_lines() {
         let v = VehicleParams::default();
-        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0 };
+        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
         let c = Controller { vehicle: v, time_constant_s: 1.0, comfort_accel_mps2: 2.0 };
         // Creeping 6.8 m (centre to centre) behind a stopped car: nothing above 0, it brakes
         // even on the 1.3 cell.
@@ -168,7 +209,7 @@ mod tests {
     #[test]
     fn an_amber_light_is_stopped_for_where_that_is_comfortable_and_driven_through_where_not() {
         let v = VehicleParams::default();
-        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0 };
+        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
         // 8 m/s, amber 35 m ahead: braking at 4.5 m/s² stops in 7.1 m: the red bound holds.
         let red = sh.limit(&lit(8.0, None, Some((35.0, 1.0)), None), &v);
         assert!(red.is_finite());
@@ -190,5 +231,74 @@ mod tests {
         // Stopped at the line: stays stopped; green: no bound.
         assert_eq!(sh.limit(&lit(0.0, None, Some((3.0, 0.5)), None), &v), 0.0);
         assert_eq!(sh.limit(&lit(8.0, None, Some((35.0, 0.0)), None), &v), f64::INFINITY);
+    }
+
+    /// A state at speed `v` heading +x among vehicles (position, world velocity), with the
+    /// front vehicle along the route when given (distance, closing speed).
+    fn among(v: f64, cars: &[([f64; 2], [f64; 2])], front: Option<(f64, f64)>) -> [f64; N_STATE] {
+        use crate::policy::surroundings::{row, ActorView};
+        let views: Vec<ActorView> =
+            cars.iter().map(|&(rel, vel)| ActorView { kind: crate::record::ActorKind::Vehicle, rel, vel, length_m: 4.8 }).collect();
+        let mut st = state(v, front, None, None);
+        st[STATE.len()..].copy_from_slice(&row(v, 0.0, &views, None, None));
+        st
+    }
+
+    #[test]
+    fn the_lane_rules_wait_for_a_gap_behind_an_obstacle_then_pass_it() {
+        let v = VehicleParams::default();
+        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let sh = Shield { gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }), ..off };
+        let go = crate::policy::residual::pursuit_steer(&v, [10.0, -3.5], [20.0, -3.5]);
+        // At 8 m/s, a stopped car 20 m ahead in the ego's lane (its front vehicle), the policy
+        // steering into the lane on the left while a car closes there from 8 m behind: the
+        // lane is held and the ego brakes for the stopped car. Without the lane rules it
+        // pulls out in front of the car behind.
+        let stopped = ([20.0, 0.3], [0.0, 0.0]);
+        let st = among(8.0, &[stopped, ([-8.0, -3.5], [11.0, 0.0])], Some((20.0, 8.0)));
+        let (steer, limit) = sh.bound(&st, &v, &Pursuit::along(0.0), go);
+        assert_eq!(steer, 0.0);
+        assert!(limit < 8.0, "{limit}");
+        // It stops the pass room farther back than the front rule would (12 m, centre to
+        // centre, behind a car standing still).
+        assert!((limit - sh.front_limit(8.0, (20.0 - gap::PASS_ROOM_M, 0.0))).abs() < 1e-9, "{limit}");
+        assert!(limit < sh.limit(&st, &v));
+        assert_eq!(off.bound(&st, &v, &Pursuit::along(0.0), go), (go, off.limit(&st, &v)));
+        // Once that car is 15 m ahead: the pass goes on, the stopped car out of its path, the
+        // car ahead in the new lane far enough not to bound it.
+        let st = among(8.0, &[stopped, ([15.0, -3.5], [11.0, 0.0])], Some((20.0, 8.0)));
+        let (steer, limit) = sh.bound(&st, &v, &Pursuit::along(0.0), go);
+        assert_eq!(steer, go);
+        assert!(limit > 8.0 + 6.0, "{limit}");
+        // Stopped 7 m behind it, waiting: the bound holds it at 0 while the lane is taken,
+        // and lets it go once the lane is free if it steers out sharply enough to clear the
+        // car (the front rule alone keeps it at 0); the gentle pursuit steer would take its
+        // side into the car's corner, and stays at 0.
+        let sharp = v.steer_for_curvature(-0.2);
+        let wait = among(0.0, &[([7.0, 0.3], [0.0, 0.0]), ([-3.0, -3.5], [10.0, 0.0])], Some((7.0, 0.0)));
+        assert_eq!(sh.bound(&wait, &v, &Pursuit::along(0.0), sharp), (0.0, 0.0));
+        let free = among(0.0, &[([7.0, 0.3], [0.0, 0.0])], Some((7.0, 0.0)));
+        let (steer, limit) = sh.bound(&free, &v, &Pursuit::along(0.0), sharp);
+        assert_eq!(steer, sharp);
+        assert!(limit > 1.0, "{limit}");
+        assert_eq!(sh.bound(&free, &v, &Pursuit::along(0.0), go), (go, 0.0));
+        assert_eq!(off.bound(&free, &v, &Pursuit::along(0.0), sharp).1, 0.0);
+    }
+
+    #[test]
+    fn the_corridor_brakes_for_what_reaches_into_the_ego_s_path() {
+        let v = VehicleParams::default();
+        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let sh = Shield { gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }), ..off };
+        // A car parked 15 m ahead, 1.9 m to the right (no front vehicle by the route's rule:
+        // more than 1.75 m across): the ego keeping its lane brakes for it; a car in the next
+        // lane (3.5 m) is not in its path.
+        let parked = among(8.0, &[([15.0, 1.9], [0.0, 0.0])], None);
+        assert_eq!(off.bound(&parked, &v, &Pursuit::along(0.0), 0.0).1, f64::INFINITY);
+        let (steer, limit) = sh.bound(&parked, &v, &Pursuit::along(0.0), 0.0);
+        assert_eq!(steer, 0.0);
+        assert!((limit - sh.front_limit(8.0, (15.0 - gap::PASS_ROOM_M, 0.0))).abs() < 1e-9, "{limit}");
+        assert!(limit < 8.0);
+        assert_eq!(sh.bound(&among(8.0, &[([15.0, 3.5], [0.0, 0.0])], None), &v, &Pursuit::along(0.0), 0.0).1, f64::INFINITY);
     }
 }

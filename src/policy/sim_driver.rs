@@ -14,6 +14,7 @@ use super::error::PolicyError;
 use super::load::LoadedPolicy;
 use super::observation::PolicyObservation;
 pub use super::observation::{observation_of, state_of, Memory};
+use super::residual::Pursuit;
 use crate::kinematics::{Pedals, VehicleParams};
 use crate::sim::{Driver, Episode, Observation, Runner, SimParams, WorldRoute};
 
@@ -85,7 +86,7 @@ impl<'a> PolicyDriver<'a> {
 }
 
 /// The features and pursuit steer of observation `o` ([`LoadedPolicy::inputs`]); `memory` is updated.
-fn features(policy: &LoadedPolicy, o: &Observation<'_>, memory: &mut Memory) -> ([f64; N_STATE], f64) {
+fn features(policy: &LoadedPolicy, o: &Observation<'_>, memory: &mut Memory) -> ([f64; N_STATE], Pursuit) {
     policy.inputs(&observation_of(o, memory))
 }
 
@@ -98,7 +99,7 @@ impl Driver for PolicyDriver<'_> {
             self.frames_error.get_or_insert(e);
         }
         let image = shot.map(crate::sim::camera::Shot::into_thumbnail);
-        match self.policy.decide(&state, pursuit, &self.cond, image.as_deref()) {
+        match self.policy.decide_batch(&[state], &[pursuit], &self.cond, image.as_deref()).map(|d| d[0]) {
             Ok(d) => {
                 self.cells.push(d.cell);
                 if let Some(t) = &mut self.trace {

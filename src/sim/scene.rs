@@ -11,7 +11,7 @@ use super::camera::{Camera, Shot};
 use super::params::SimParams;
 use super::reactive::ReactiveActors;
 use super::synthetic::{self, SyntheticRoute};
-use super::world::{ActorState, LoggedRoute};
+use super::world::{route_targets_at, ActorState, LoggedRoute};
 use crate::geometry::Path;
 use crate::kinematics::{Pedals, VehicleParams, VehicleState};
 use crate::raw::FrameAnno;
@@ -62,6 +62,11 @@ pub struct Situation {
     /// The route's next two target points in the ego's frame.
     pub target_point: [f64; 2],
     pub target_point_next: [f64; 2],
+    /// The same two points of the path moved to the ego's own offset across it (ego frame):
+    /// where the ego goes holding its lane, the safety layer's steer when the lane it would
+    /// move into has no gap ([`crate::policy::gap`]).
+    pub hold_point: [f64; 2],
+    pub hold_point_next: [f64; 2],
 }
 
 /// Lateral distance from a recorded path beyond which the ego counts as outside the route's
@@ -244,24 +249,30 @@ impl<'a> Scene<'a> {
             Scene::Replay(r) => {
                 let lf = &r.route.frames[r.log_frame];
                 let (target_point, target_point_next) = r.route.targets_at(r.s, r.ego.pos, r.ego.yaw_rad);
+                let (hold_point, hold_point_next) = route_targets_at(&r.route.path, r.s, r.d, r.ego.pos, r.ego.yaw_rad);
                 Situation {
                     speed_limit_kmh: lf.speed_limit_kmh,
                     expert_target_mps: lf.expert_target_mps,
                     is_junction: lf.is_junction,
                     target_point,
                     target_point_next,
+                    hold_point,
+                    hold_point_next,
                 }
             }
             Scene::Synthetic(x) => {
                 let w = x.cl.world;
-                let s = x.cl.ego_view().s;
+                let e = x.cl.ego_view();
                 let (target_point, target_point_next) = synthetic::targets(&x.cl);
+                let (hold_point, hold_point_next) = route_targets_at(&w.path, e.s, e.d, e.state.pos, e.state.yaw_rad);
                 Situation {
                     speed_limit_kmh: w.speed_limit_kmh,
                     expert_target_mps: x.cl.expert().target_speed,
-                    is_junction: if w.in_junction(s) { 1.0 } else { 0.0 },
+                    is_junction: if w.in_junction(e.s) { 1.0 } else { 0.0 },
                     target_point,
                     target_point_next,
+                    hold_point,
+                    hold_point_next,
                 }
             }
         }

@@ -85,8 +85,14 @@ pub const TARGET_SPACING_M: f64 = 10.0;
 /// `path`: the first path point of the 10 m grid at least 5 m ahead and the one after, in
 /// the ego's frame (the log replay's rule, and a CARLA agent's along its global plan).
 pub fn route_targets(path: &Path, s_m: f64, pos: P2, yaw_rad: f64) -> ([f64; 2], [f64; 2]) {
+    route_targets_at(path, s_m, 0.0, pos, yaw_rad)
+}
+
+/// [`route_targets`]' two points moved to `d_m` across the path (m, to the right): at the
+/// ego's own offset, the points of its lane held ([`crate::sim::Situation::hold_point`]).
+pub fn route_targets_at(path: &Path, s_m: f64, d_m: f64, pos: P2, yaw_rad: f64) -> ([f64; 2], [f64; 2]) {
     let first = ((s_m + 5.0) / TARGET_SPACING_M).ceil() * TARGET_SPACING_M;
-    let at = |s: f64| to_local(path.world(s, 0.0), pos, yaw_rad);
+    let at = |s: f64| to_local(path.world(s, d_m), pos, yaw_rad);
     (at(first), at(first + TARGET_SPACING_M))
 }
 

@@ -1,0 +1,269 @@
+//! The safety layer's lane rules ([`super::shield`]), read from the surroundings' slots
+//! (the nearest actors in six sectors of the ego's frame, x forward and y to the right) and
+//! two steers: the one the policy commands and the one that holds the ego's lane (pure
+//! pursuit towards the hold points, the route's path moved to the ego's own offset).
+//!
+//! The paths they stand for: holding the lane follows the arc of the hold steer's curvature
+//! κ_h (the road's bend through the ego), y_h(x) = κ_h·x²/2; the commanded path departs from
+//! it over the pursuit's look-ahead L and then runs parallel to it,
+//! y_c(x) = y_h(x) + (κ_c − κ_h)·min(x, L)²/2. Two rules follow:
+//! - **the gap check** (steer): where the commanded path ends more than [`MOVE_M`] to a
+//!   side of the held one, the ego is moving into the lane on that side. Every vehicle in
+//!   that lane (0.5 m to a lane width and 1.5 m across from the held path) must leave a
+//!   gap (a walker or a prop too), as synth's drivers ask of a lane before they change into
+//!   it: ahead, more than
+//!   [`MIN_GAP_M`] plus half the gap time of closing speed between the bumpers; oncoming,
+//!   more than the oncoming time before it arrives; behind, more than 0.8 s of its speed
+//!   (at least 4 m) and more than the gap time before it closes in. Without a gap the ego
+//!   holds its lane: the hold steer replaces the commanded one.
+//! - **the corridor** (speed): every actor ahead whose centre is within the two half widths
+//!   and [`CORRIDOR_MARGIN_M`] of the path the ego will drive (after the gap check), where
+//!   the ego's front reaches the actor's rear, is
+//!   braked for as the front vehicle is (the shield's front rule, from its distance and
+//!   speed along the ego's heading): a car the ego moves in behind, a walker or a parked car
+//!   reaching into its lane; behind one standing still it stops [`PASS_ROOM_M`] farther
+//!   back, with room to steer round it. The front vehicle along the route stops counting once the
+//!   ego's path clears it (the ego steering round it), which keeps a stop behind an obstacle
+//!   from blocking the pass after it.
+//!
+//! Actors' widths and headings are not in the slots: half a width is taken as a fifth of
+//! the length within [0.35, 1.3] m (a car's 0.96 m, a bicycle's 0.36 m, a truck's 1.3 m),
+//! and the box is turned along the actor's velocity, or along the road (the direction of
+//! the hold points) when it stands still: a parked car beside an ego swung out to pass it
+//! reaches that much nearer across.
+
+use super::data::N_STATE;
+use super::surroundings::{self, SECTORS, SLOT_FIELDS};
+use crate::ego_state::STATE;
+use crate::kinematics::VehicleParams;
+
+/// The commanded path must end this far (m) to a side of the held one to count as a move
+/// into the lane there.
+pub const MOVE_M: f64 = 0.5;
+/// The pursuit's look-ahead over which the commanded path departs from the held one (m):
+/// the route target points' spacing.
+pub const LOOKAHEAD_M: f64 = crate::sim::world::TARGET_SPACING_M;
+/// The lane the ego moves into spans this far across from the held path, beyond the
+/// first [`MOVE_M`] (m): a lane width and a half car width.
+pub const LANE_SPAN_M: f64 = 3.5 + 1.5;
+/// The least room between bumpers to a vehicle ahead in the lane moved into (m).
+pub const MIN_GAP_M: f64 = 2.0;
+/// Clearance beyond the two half widths within which an actor is in the ego's path (m).
+pub const CORRIDOR_MARGIN_M: f64 = 0.3;
+/// Behind an actor that stands still (below 0.5 m/s) in its path the ego stops this much
+/// farther back than behind a moving one (m): room to steer round it once the next lane
+/// is free (from the shield's 7 m centre to centre, no pursuit of the next lane clears a
+/// car's corner; from 12 m the pursuit of a point 10 m ahead in it does).
+pub const PASS_ROOM_M: f64 = 5.0;
+
+/// One present slot of the surroundings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Seen {
+    pub x_m: f64,
+    pub y_m: f64,
+    /// Its velocity relative to the ego, along the ego's heading (m/s).
+    pub rel_forward_mps: f64,
+    /// Half its box's extent along the ego's heading and across it (m).
+    pub half_along_m: f64,
+    pub half_across_m: f64,
+}
+
+/// Half an actor's width (m), from its length: a fifth of it within [0.35, 1.3].
+pub fn half_width_m(length_m: f64) -> f64 {
+    (0.2 * length_m).clamp(0.35, 1.3)
+}
+
+/// The present slots of raw state `st`, their boxes turned by their heading in the ego's
+/// frame: along their velocity when they move (above 1 m/s), else along the road
+/// (`road_yaw_rad`, from the hold points).
+pub fn seen(st: &[f64; N_STATE], road_yaw_rad: f64) -> Vec<Seen> {
+    let slots: usize = SECTORS.iter().map(|s| s.1).sum();
+    let w = SLOT_FIELDS.len();
+    let v = if st[0].is_finite() { st[0] } else { 0.0 };
+    let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
+    (0..slots)
+        .map(|k| &st[STATE.len() + k * w..STATE.len() + (k + 1) * w])
+        .filter(|f| f[0] > 0.5 && f[1].is_finite() && f[2].is_finite())
+        .map(|f| {
+            let (rel_forward_mps, rel_right_mps) = (finite(f[3]), finite(f[4]));
+            let length_m = if f[5].is_finite() && f[5] > 0.0 { f[5] } else { 4.8 };
+            let vel = [v + rel_forward_mps, rel_right_mps];
+            let yaw = if vel[0].hypot(vel[1]) > 1.0 { vel[1].atan2(vel[0]) } else { road_yaw_rad };
+            let (c, s) = (yaw.cos().abs(), yaw.sin().abs());
+            let (half_l, half_w) = (length_m / 2.0, half_width_m(length_m));
+            Seen { x_m: f[1], y_m: f[2], rel_forward_mps, half_along_m: half_l * c + half_w * s, half_across_m: half_l * s + half_w * c }
+        })
+        .collect()
+}
+
+const _: () = assert!(surroundings::SLOT_FIELDS.len() == 8);
+
+/// The held and commanded paths of one decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Paths {
+    /// Curvatures (1/m, positive to the right) of the hold steer and the commanded one.
+    pub hold_k: f64,
+    pub command_k: f64,
+}
+
+impl Paths {
+    pub fn new(vehicle: &VehicleParams, hold_steer: f64, command_steer: f64) -> Self {
+        let k = |s: f64| if s.is_finite() { vehicle.wheel_angle(s).tan() / vehicle.wheelbase_m } else { 0.0 };
+        Paths { hold_k: k(hold_steer), command_k: k(command_steer) }
+    }
+
+    /// Across from the ego at `x` m ahead on the held path (m, to the right).
+    pub fn hold_y(&self, x: f64) -> f64 {
+        self.hold_k * x * x / 2.0
+    }
+
+    /// Across from the ego at `x` m ahead on the commanded path.
+    pub fn command_y(&self, x: f64) -> f64 {
+        let l = x.clamp(0.0, LOOKAHEAD_M);
+        self.hold_y(x) + (self.command_k - self.hold_k) * l * l / 2.0
+    }
+
+    /// The side the commanded path moves to (1 right, −1 left), None when it stays in the lane.
+    pub fn side(&self) -> Option<f64> {
+        let shift = (self.command_k - self.hold_k) * LOOKAHEAD_M * LOOKAHEAD_M / 2.0;
+        (shift.abs() > MOVE_M).then_some(shift.signum())
+    }
+}
+
+/// The gap rule's times (s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GapTimes {
+    /// Before a vehicle behind closes in; half of it per m/s of closing speed ahead.
+    pub gap_s: f64,
+    /// Before an oncoming vehicle arrives.
+    pub oncoming_s: f64,
+}
+
+/// Whether vehicle `a` leaves the ego (speed `v`, `vehicle`) a gap in the lane it moves into.
+pub fn leaves_gap(a: &Seen, v: f64, vehicle: &VehicleParams, t: GapTimes) -> bool {
+    let va = v + a.rel_forward_mps;
+    let bumpers = a.x_m.abs() - a.half_along_m - vehicle.half_length_m;
+    if a.x_m > 0.0 {
+        if va < -0.5 {
+            return a.x_m / (v + va.abs()).max(0.1) > t.oncoming_s;
+        }
+        bumpers > MIN_GAP_M + (v - va).max(0.0) * t.gap_s / 2.0
+    } else {
+        let closing = va - v;
+        va < -0.5 || (bumpers > (0.8 * va).max(4.0) && (closing <= 0.0 || bumpers / closing > t.gap_s))
+    }
+}
+
+/// The gap check among the actors `seen` at speed `v`: the steer to drive, the commanded one
+/// or, where an actor in the lane it moves into leaves no gap, the hold steer.
+pub fn gate(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, command_steer: f64, t: GapTimes) -> f64 {
+    let paths = Paths::new(vehicle, hold_steer, command_steer);
+    let Some(side) = paths.side() else { return command_steer };
+    let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
+    let blocked = seen.iter().any(|a| {
+        let across = side * (a.y_m - paths.hold_y(a.x_m.max(0.0)));
+        across > MOVE_M && across <= LANE_SPAN_M && !leaves_gap(a, v, vehicle, t)
+    });
+    if blocked && hold_steer.is_finite() {
+        hold_steer
+    } else {
+        command_steer
+    }
+}
+
+/// Whether actor `a` ahead is in the path of `paths`' commanded steer: the path where the
+/// ego's front reaches the actor's rear passes it nearer than the two half widths and
+/// [`CORRIDOR_MARGIN_M`] (the ego's corner clears the actor there, or not at all).
+pub fn in_path(a: &Seen, paths: &Paths, vehicle: &VehicleParams) -> bool {
+    let rear = (a.x_m - a.half_along_m).max(0.0);
+    a.x_m > 0.0 && (a.y_m - paths.command_y(rear)).abs() < vehicle.half_width_m + a.half_across_m + CORRIDOR_MARGIN_M
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::surroundings::ActorView;
+    use crate::record::ActorKind;
+
+    /// A state at speed `v` heading +x among `cars` (position, world velocity).
+    fn state_among(v: f64, cars: &[([f64; 2], [f64; 2])]) -> [f64; N_STATE] {
+        let views: Vec<ActorView> = cars.iter().map(|&(rel, vel)| ActorView { kind: ActorKind::Vehicle, rel, vel, length_m: 4.8 }).collect();
+        let mut st = [0.0; N_STATE];
+        st[0] = v;
+        st[STATE.len()..].copy_from_slice(&surroundings::row(v, 0.0, &views, None, None));
+        st
+    }
+
+    fn left_move(vp: &VehicleParams) -> f64 {
+        // Pursuit towards a point 10 m ahead and a lane to the left.
+        crate::policy::residual::pursuit_steer(vp, [10.0, -3.5], [20.0, -3.5])
+    }
+
+    const T: GapTimes = GapTimes { gap_s: 2.0, oncoming_s: 6.0 };
+
+    #[test]
+    fn a_move_into_a_lane_waits_for_its_gap() {
+        let vp = VehicleParams::default();
+        let go = left_move(&vp);
+        assert_eq!(Paths::new(&vp, 0.0, go).side(), Some(-1.0));
+        assert_eq!(Paths::new(&vp, 0.0, 0.02).side(), None, "a small correction is no lane change");
+        // An empty lane, or traffic only on the other side or two lanes over: go.
+        let gate_in = |st: &[f64; N_STATE], hold: f64| gate(&seen(st, 0.0), st[0], &vp, hold, go, T);
+        assert_eq!(gate_in(&state_among(8.0, &[]), 0.0), go);
+        assert_eq!(gate_in(&state_among(8.0, &[([0.0, 3.5], [8.0, 0.0])]), 0.0), go);
+        assert_eq!(gate_in(&state_among(8.0, &[([2.0, -7.5], [8.0, 0.0])]), 0.0), go);
+        // A car beside it in that lane, one closing from 8 m behind, an oncoming one 40 m
+        // ahead at 9 m/s (2.4 s away): hold the lane.
+        for car in [([0.0, -3.5], [8.0, 0.0]), ([-8.0, -3.5], [11.0, 0.0]), ([40.0, -3.5], [-9.0, 0.0])] {
+            assert_eq!(gate_in(&state_among(8.0, &[car]), 0.01), 0.01, "{car:?}");
+        }
+        // Far enough: a car 30 m behind closing at 3 m/s (7.6 s), a slower one 20 m ahead,
+        // an oncoming car that has passed.
+        for car in [([-30.0, -3.5], [11.0, 0.0]), ([20.0, -3.5], [6.0, 0.0]), ([-10.0, -3.5], [-9.0, 0.0])] {
+            assert_eq!(gate_in(&state_among(8.0, &[car]), 0.0), go, "{car:?}");
+        }
+        // A walker or a prop there counts as a parked car does: room ahead, or passed.
+        let walker = ActorView { kind: ActorKind::Walker, rel: [6.0, -3.5], vel: [0.0, 0.0], length_m: 0.6 };
+        let mut st = state_among(8.0, &[]);
+        st[STATE.len()..].copy_from_slice(&surroundings::row(8.0, 0.0, &[walker], None, None));
+        assert_eq!(gate_in(&st, 0.0), 0.0);
+        let prop = ActorView { kind: ActorKind::Static, rel: [-8.0, -3.5], vel: [0.0, 0.0], length_m: 0.6 };
+        st[STATE.len()..].copy_from_slice(&surroundings::row(8.0, 0.0, &[prop], None, None));
+        assert_eq!(gate_in(&st, 0.0), go);
+    }
+
+    #[test]
+    fn the_path_bends_with_the_road_and_the_corridor_follows_it() {
+        let vp = VehicleParams::default();
+        // Holding a right bend of radius 100 m: a car 30 m ahead 4.5 m right is in the lane
+        // (the bend puts it there), one 30 m ahead on the straight line is not.
+        let hold = vp.steer_for_curvature(0.01);
+        let p = Paths::new(&vp, hold, hold);
+        let car = |x, y| Seen { x_m: x, y_m: y, rel_forward_mps: 0.0, half_along_m: 2.4, half_across_m: half_width_m(4.8) };
+        assert!((p.hold_y(30.0) - 4.5).abs() < 1e-9);
+        assert!(in_path(&car(30.0, 4.5), &p, &vp) && !in_path(&car(30.0, 0.0), &p, &vp));
+        // Steering a lane to the left: the stopped car 12 m ahead in the ego's lane is passed,
+        // a car in the lane moved into is in the path, one behind never is.
+        let go = left_move(&vp);
+        let p = Paths::new(&vp, 0.0, go);
+        assert!(!in_path(&car(12.0, 0.2), &p, &vp));
+        assert!(in_path(&car(25.0, p.command_y(25.0) + 0.5), &p, &vp));
+        assert!(!in_path(&car(-6.0, 0.0), &p, &vp));
+    }
+
+    #[test]
+    fn boxes_turn_with_the_road_when_still_and_with_their_velocity_when_moving() {
+        let vp = VehicleParams::default();
+        // The ego swung 20° left of the road beside a parked car 6 m ahead, 2.4 m right:
+        // turned along the road the car reaches 1.72 m across, into the ego's path; taken
+        // straight it would not.
+        let st = state_among(3.0, &[([6.0, 2.4], [0.0, 0.0])]);
+        let p = Paths::new(&vp, 0.0, vp.steer_for_curvature(0.005));
+        let (straight, turned) = (seen(&st, 0.0)[0], seen(&st, 20f64.to_radians())[0]);
+        assert!((turned.half_across_m - (2.4 * 20f64.to_radians().sin() + 0.96 * 20f64.to_radians().cos())).abs() < 1e-9);
+        assert!(!in_path(&straight, &p, &vp) && in_path(&turned, &p, &vp));
+        // A car moving along the ego's heading keeps its length along, whatever the road.
+        let moving = seen(&state_among(3.0, &[([0.0, -3.5], [8.0, 0.0])]), 20f64.to_radians())[0];
+        assert!((moving.half_along_m - 2.4).abs() < 1e-9 && (moving.half_across_m - 0.96).abs() < 1e-9);
+    }
+}
