@@ -215,7 +215,7 @@ mod tests {
         // A car beside it in that lane, one closing from 8 m behind, an oncoming one 40 m
         // ahead at 9 m/s (2.4 s away): hold the lane.
         for car in [([0.0, -3.5], [8.0, 0.0]), ([-8.0, -3.5], [11.0, 0.0]), ([40.0, -3.5], [-9.0, 0.0])] {
-            assert_eq!(gate_in(&state_among(8.0, &[car]), 0.01), 0.01, "{car:?}");
+            assert_eq!(gate_in(&state_among(8.0, &[car]), 0.001), 0.001, "{car:?}");
         }
         // Far enough: a car 30 m behind closing at 3 m/s (7.6 s), a slower one 20 m ahead,
         // an oncoming car that has passed.
