@@ -269,16 +269,17 @@ def test_the_policy_decides_as_pdd_sim_did(trained):
 def test_a_perturbed_observation_changes_the_decision(trained):
     run, _, driver, _, steps = trained
     policy = pdd.Policy.load(run / "policy", variant="dmw", embeddings=run / "embeddings")
-    moving = [s for s in steps if s["observation"]["speed_mps"] > 2.0]
-    assert moving
-    s = moving[len(moving) // 2]
-    base = policy.decide(s["observation"], driver)
-    obs = dict(s["observation"], target_point=[s["observation"]["target_point"][0], s["observation"]["target_point"][1] + 3.0])
+    # A traced frame at 6 m/s with nothing around (the tiny PDD's episode may wait behind an
+    # obstacle from its start, where the safety layer holds every decision at a stop).
+    frame = steps[len(steps) // 2]["observation"]
+    clear = dict(frame, speed_mps=6.0, front_vehicle=None, actors=[], light=None)
+    base = policy.decide(clear, driver)
+    obs = dict(clear, target_point=[clear["target_point"][0], clear["target_point"][1] + 3.0])
     assert abs(policy.decide(obs, driver)[2] - base[2]) > 1e-3, "the route target point steers"
-    red = dict(s["observation"], light={"distance_m": 8.0, "state": "red"}, speed_limit_kmh=s["observation"]["speed_limit_kmh"])
+    red = dict(clear, light={"distance_m": 8.0, "state": "red"})
     assert policy.decide(red, driver) != base, "a red light ahead is read"
     # Unknown values may be NaN or None alike.
-    nan = dict(s["observation"], expert_target_mps=math.nan)
+    nan = dict(clear, expert_target_mps=math.nan)
     assert policy.decide(nan, driver) == policy.decide(dict(nan, expert_target_mps=None), driver)
 
 
