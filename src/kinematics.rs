@@ -102,6 +102,12 @@ impl VehicleParams {
         v / self.wheelbase_m * self.wheel_angle(steer).tan()
     }
 
+    /// Curvature (1/m, positive to the right) the bicycle model follows at a normalized steer
+    /// command: the inverse of [`Self::steer_for_curvature`].
+    pub fn curvature(&self, steer: f64) -> f64 {
+        self.wheel_angle(steer).tan() / self.wheelbase_m
+    }
+
     /// Normalized steer that makes the bicycle model follow curvature `k` (1/m).
     pub fn steer_for_curvature(&self, k: f64) -> f64 {
         ((k * self.wheelbase_m).atan() / self.max_wheel_angle_deg.to_radians()).clamp(-1.0, 1.0)

@@ -8,18 +8,17 @@
 //! it over the pursuit's look-ahead L and then runs parallel to it,
 //! y_c(x) = y_h(x) + (κ_c − κ_h)·min(x, L)²/2. Two rules follow:
 //! - **the gap check** (steer): where the commanded path ends more than [`MOVE_M`] to a
-//!   side of the held one, the ego is moving into the lane on that side. Every vehicle in
-//!   that lane (0.5 m to a lane width and 1.5 m across from the held path) must leave a
-//!   gap (a walker or a prop too), as synth's drivers ask of a lane before they change into
-//!   it: ahead, more than
-//!   [`MIN_GAP_M`] plus half the gap time of closing speed between the bumpers; oncoming,
+//!   side of the held one, the ego is moving into the lane on that side. Every actor in
+//!   that lane (0.5 m to a lane width and 1.5 m across from the held path: vehicles,
+//!   walkers, props) must leave a gap, as synth's drivers ask of a lane before they change
+//!   into it: ahead, more than [`MIN_GAP_M`] plus half the gap time of closing speed
+//!   between the bumpers; oncoming,
 //!   more than the oncoming time before it arrives; behind, more than 0.8 s of its speed
 //!   (at least 4 m) and more than the gap time before it closes in. Without a gap the ego
 //!   holds its lane: the hold steer replaces the commanded one.
 //! - **the corridor** (speed): every actor ahead whose centre is within the two half widths
 //!   and [`CORRIDOR_MARGIN_M`] of the path the ego will drive (after the gap check), where
-//!   the ego's front reaches the actor's rear, is
-//!   braked for as the front vehicle is (the shield's front rule, from its distance and
+//!   the ego's front reaches the actor's rear, is braked for as the front vehicle is (the shield's front rule, from its distance and
 //!   speed along the ego's heading): a car the ego moves in behind, a walker or a parked car
 //!   reaching into its lane; behind one standing still it stops [`PASS_ROOM_M`] farther
 //!   back, with room to steer round it. The front vehicle along the route stops counting once the
@@ -108,7 +107,7 @@ pub struct Paths {
 
 impl Paths {
     pub fn new(vehicle: &VehicleParams, hold_steer: f64, command_steer: f64) -> Self {
-        let k = |s: f64| if s.is_finite() { vehicle.wheel_angle(s).tan() / vehicle.wheelbase_m } else { 0.0 };
+        let k = |s: f64| if s.is_finite() { vehicle.curvature(s) } else { 0.0 };
         Paths { hold_k: k(hold_steer), command_k: k(command_steer) }
     }
 
@@ -139,7 +138,7 @@ pub struct GapTimes {
     pub oncoming_s: f64,
 }
 
-/// Whether vehicle `a` leaves the ego (speed `v`, `vehicle`) a gap in the lane it moves into.
+/// Whether actor `a` leaves the ego (speed `v`, `vehicle`) a gap in the lane it moves into.
 pub fn leaves_gap(a: &Seen, v: f64, vehicle: &VehicleParams, t: GapTimes) -> bool {
     let va = v + a.rel_forward_mps;
     let bumpers = a.x_m.abs() - a.half_along_m - vehicle.half_length_m;

@@ -154,7 +154,7 @@ impl LoadedPolicy {
                     ResidualDecode::Mean if self.residual => expected_cell(l),
                     _ => super::residual::decode(cell),
                 };
-                let command = (s + scale.1).clamp(-1.0, 1.0);
+                let command = super::residual::steer_with(s, scale.1);
                 let (steer, limit) = match &self.shield {
                     Some(sh) => sh.bound(st, &self.controller.vehicle, p, command),
                     None => (command, f64::INFINITY),

@@ -63,6 +63,11 @@ impl Pursuit {
     }
 }
 
+/// The final steer of a base steer and a residual's steer delta (clipped to [−1, 1]).
+pub fn steer_with(base_steer: f64, delta: f64) -> f64 {
+    (base_steer + delta).clamp(-1.0, 1.0)
+}
+
 /// A (throttle, brake, steer) command.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Action {
@@ -109,7 +114,7 @@ impl Controller {
     /// under the residual distribution), the commanded speed bounded by `limit_mps`.
     pub fn apply_scaled(&self, speed_mps: f64, base_speed_mps: f64, base_steer: f64, (k, d): (f64, f64), limit_mps: f64) -> Action {
         let (throttle, brake) = self.pedals(speed_mps, (k * base_speed_mps).max(0.0).min(limit_mps));
-        Action { throttle, brake, steer: (base_steer + d).clamp(-1.0, 1.0) }
+        Action { throttle, brake, steer: steer_with(base_steer, d) }
     }
 
     /// The cell whose final action is nearest (d) to `target` (ties: the lowest cell).
@@ -145,7 +150,7 @@ pub const ROUTE_BRAKE_THRESHOLD: f64 = 0.05;
 /// |the cell's speed scale − the driver's route scale| + |final steer − the driver's|.
 pub fn scale_distance(base_steer: f64, cell: usize, t: &DriverTarget) -> f64 {
     let (k, d) = decode(cell);
-    (k - t.route_scale).abs() + ((base_steer + d).clamp(-1.0, 1.0) - t.action.steer).abs()
+    (k - t.route_scale).abs() + (steer_with(base_steer, d) - t.action.steer).abs()
 }
 
 /// The cell of least `distance`; ties go to the cell nearest the identity.
@@ -185,7 +190,7 @@ impl Controller {
     /// so that one frame's pedal pulse does not decide the cell.
     pub fn speed_distance(&self, h: Horizon, base_speed_mps: f64, base_steer: f64, cell: usize, t: &DriverTarget) -> f64 {
         let (k, d) = decode(cell);
-        let steer = (base_steer + d).clamp(-1.0, 1.0);
+        let steer = steer_with(base_steer, d);
         let reached = self.speed_after(h.speed_mps, (k * base_speed_mps).max(0.0), h.horizon_s, h.dt_s);
         (reached - t.speed_mps).abs() / t.speed_mps.max(SPEED_FLOOR_MPS) + (steer - t.action.steer).abs()
     }
