@@ -44,7 +44,7 @@ pub fn append(ds: &Dataset, cfg: &PolicyConfig, routes: &[String], frames: &mut 
                 let pedals = if factor == 1.0 || !label.is_finite() {
                     plan
                 } else {
-                    let (throttle, brake) = controller.pedals(v, factor * label);
+                    let (throttle, brake) = controller.at_scale(factor).pedals(v, factor * label);
                     Pedals { throttle, brake, steer: plan.steer }
                 };
                 runner.advance(pedals);

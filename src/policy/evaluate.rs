@@ -15,21 +15,22 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The style-aware reward at frame `i` under `style` of the action commanding
-/// `target_mps` and `steer`, rolled out over the reward horizon, with the variant's weights
-/// (DMW-Vanilla: fixed weights).
-pub fn style_reward(ctx: &Ctx, v: Variant, i: usize, style: Style, target_mps: f64, steer: f64) -> f64 {
+/// `target_mps` at speed scale `k` and `steer`, rolled out over the reward horizon, with the
+/// variant's weights (DMW-Vanilla: fixed weights).
+pub fn style_reward(ctx: &Ctx, v: Variant, i: usize, style: Style, (k, target_mps): (f64, f64), steer: f64) -> f64 {
     let scene = &ctx.frames.scene[i];
     let ty = ctx.frames.routes[ctx.frames.route_of[i]].scenario_type;
     let p = ctx.rewards.get(ty, style, v == Variant::Vanilla);
     let steps = (ctx.cfg.reward_horizon_s / ctx.cfg.dt_s).round().max(1.0) as usize;
-    let o = reward::rollout(&ctx.controller.vehicle, scene, |speed| ctx.controller.pedals(speed, target_mps), steer, ctx.cfg.dt_s, steps);
+    let c = ctx.controller.at_scale(k);
+    let o = reward::rollout(&c.vehicle, scene, |speed| c.pedals(speed, target_mps), steer, ctx.cfg.dt_s, steps);
     reward::reward(&p, scene, &o)
 }
 
-/// The commanded target speed and the final action of a residual cell.
-pub fn command(ctx: &Ctx, i: usize, base: (f64, f64), cell: usize) -> (f64, Action) {
+/// The speed scale and commanded target speed, and the final action of a residual cell.
+pub fn command(ctx: &Ctx, i: usize, base: (f64, f64), cell: usize) -> ((f64, f64), Action) {
     let (k, _) = decode(cell);
-    ((k * base.0).max(0.0), ctx.controller.apply(ctx.frames.scene[i].speed_mps, base.0, base.1, cell))
+    ((k, (k * base.0).max(0.0)), ctx.controller.apply(ctx.frames.scene[i].speed_mps, base.0, base.1, cell))
 }
 
 /// A GRPO sample's reward: alignment -d(a, target) plus the style reward when instructed.

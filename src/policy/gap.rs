@@ -24,6 +24,15 @@
 //!   back, with room to steer round it. The front vehicle along the route stops counting once the
 //!   ego's path clears it (the ego steering round it), which keeps a stop behind an obstacle
 //!   from blocking the pass after it.
+//! - **the pass** (steer): where the commanded path would take the ego nearer an actor
+//!   standing still less than [`PASS_HOLD_M`] ahead in it than holding its offset would
+//!   (the route's pursuit turning it back towards the obstacle it is steering round), the
+//!   hold steer replaces the commanded one: the ego keeps its offset, or widens it, until
+//!   the obstacle is behind, as synth's drivers keep their lateral target in the next lane
+//!   while they pass. Stopped behind such an actor, with the commanded path moving out but
+//!   still into it (the learned correction cannot steer out sharply enough) or in a pass,
+//!   the ego takes the least turn beyond that steer, away from the actor, whose path clears
+//!   every actor standing still ([`clearing_steer`]), if the gap check lets it.
 //!
 //! Actors' widths and headings are not in the slots: half a width is taken as a fifth of
 //! the length within [0.35, 1.3] m (a car's 0.96 m, a bicycle's 0.36 m, a truck's 1.3 m),
@@ -54,6 +63,11 @@ pub const CORRIDOR_MARGIN_M: f64 = 0.3;
 /// is free (from the shield's 7 m centre to centre, no pursuit of the next lane clears a
 /// car's corner; from 12 m the pursuit of a point 10 m ahead in it does).
 pub const PASS_ROOM_M: f64 = 5.0;
+/// An actor slower than this (m/s) stands still.
+pub const STANDING_MPS: f64 = 0.5;
+/// The pass rule looks this far ahead (m, to the actor's centre): nearer than this an
+/// obstacle passed is not turned back towards.
+pub const PASS_HOLD_M: f64 = 20.0;
 
 /// One present slot of the surroundings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -174,8 +188,60 @@ pub fn gate(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, com
 /// ego's front reaches the actor's rear passes it nearer than the two half widths and
 /// [`CORRIDOR_MARGIN_M`] (the ego's corner clears the actor there, or not at all).
 pub fn in_path(a: &Seen, paths: &Paths, vehicle: &VehicleParams) -> bool {
+    in_path_by(a, paths, vehicle, CORRIDOR_MARGIN_M)
+}
+
+/// [`in_path`] with clearance `margin_m` beyond the two half widths.
+fn in_path_by(a: &Seen, paths: &Paths, vehicle: &VehicleParams, margin_m: f64) -> bool {
     let rear = (a.x_m - a.half_along_m).max(0.0);
-    a.x_m > 0.0 && (a.y_m - paths.command_y(rear)).abs() < vehicle.half_width_m + a.half_across_m + CORRIDOR_MARGIN_M
+    a.x_m > 0.0 && (a.y_m - paths.command_y(rear)).abs() < vehicle.half_width_m + a.half_across_m + margin_m
+}
+
+/// Whether the commanded path of `paths` (at ego speed `v`) turns back towards an actor
+/// standing still ahead in it, less than [`PASS_HOLD_M`] away: where the ego's front
+/// reaches the actor's rear, the commanded path passes it nearer than the held one.
+pub fn turns_back(seen: &[Seen], v: f64, paths: &Paths, vehicle: &VehicleParams) -> bool {
+    seen.iter().any(|a| {
+        let rear = (a.x_m - a.half_along_m).max(0.0);
+        let standing = (v + a.rel_forward_mps).abs() < STANDING_MPS;
+        standing && a.x_m < PASS_HOLD_M && in_path(a, paths, vehicle) && (a.y_m - paths.command_y(rear)).abs() < (a.y_m - paths.hold_y(rear)).abs()
+    })
+}
+
+/// Steps of the search for a steer that clears the actors standing still in the path.
+pub const CLEAR_STEP: f64 = 0.05;
+/// The clearance beyond the two half widths that steer must leave (m): wider than the
+/// corridor's, as a sharp turn from a standstill swings the ego's body wider than the
+/// paths' model and the boxes' headings are the road's, not their own.
+pub const CLEAR_MARGIN_M: f64 = 1.0;
+
+/// Where the commanded path moves out of the lane away from the nearest actor standing
+/// still ahead in it (the policy steering round it, too gently to clear it), or the ego is
+/// in a pass (`passing`: [`turns_back`] held its offset), the steer nearest `command_steer`
+/// that turns further away from that actor and whose path (beside the held one,
+/// `hold_steer`) clears every actor standing still ahead less than [`PASS_HOLD_M`] away by
+/// [`CLEAR_MARGIN_M`];
+/// None when none does, when nothing stands in the path, or when the command holds the lane
+/// outside a pass (a queue at a light is not steered round).
+pub fn clearing_steer(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, command_steer: f64, passing: bool) -> Option<f64> {
+    let standing: Vec<&Seen> = seen.iter().filter(|a| (v + a.rel_forward_mps).abs() < STANDING_MPS && a.x_m > 0.0 && a.x_m < PASS_HOLD_M).collect();
+    let blocks = |s: f64, margin_m: f64| {
+        let p = Paths::new(vehicle, hold_steer, s);
+        standing.iter().copied().filter(move |a| in_path_by(a, &p, vehicle, margin_m))
+    };
+    let nearest = blocks(command_steer, CORRIDOR_MARGIN_M).min_by(|a, b| a.x_m.total_cmp(&b.x_m))?;
+    let p = Paths::new(vehicle, hold_steer, command_steer);
+    let rear = (nearest.x_m - nearest.half_along_m).max(0.0);
+    // Away from it: the side the commanded path passes it on (left where dead ahead).
+    let away = if p.command_y(rear) > nearest.y_m { 1.0 } else { -1.0 };
+    if !passing && p.side() != Some(away) {
+        return None;
+    }
+    let steps = (2.0 / CLEAR_STEP).ceil() as usize;
+    (1..=steps)
+        .map(|k| command_steer + away * k as f64 * CLEAR_STEP)
+        .take_while(|s| s.abs() <= 1.0 + 1e-9)
+        .find(|&s| blocks(s, CLEAR_MARGIN_M).next().is_none())
 }
 
 #[cfg(test)]
@@ -248,6 +314,26 @@ mod tests {
         assert!(!in_path(&car(12.0, 0.2), &p, &vp));
         assert!(in_path(&car(25.0, p.command_y(25.0) + 0.5), &p, &vp));
         assert!(!in_path(&car(-6.0, 0.0), &p, &vp));
+    }
+
+    #[test]
+    fn a_pass_is_not_turned_back_towards_the_obstacle_beside_it() {
+        let vp = VehicleParams::default();
+        // The ego 2.5 m left of its lane, beside a crash standing 10 m ahead in it; the
+        // route's pursuit steers back right (towards the lane 10 m ahead), holding the
+        // offset steers straight.
+        let back = crate::policy::residual::pursuit_steer(&vp, [10.0, 2.5], [20.0, 2.5]);
+        let crash = ([10.0, 2.5], [0.0, 0.0]);
+        let p = Paths::new(&vp, 0.0, back);
+        let at = |v: f64, cars: &[([f64; 2], [f64; 2])]| turns_back(&seen(&state_among(v, cars), 0.0), v, &p, &vp);
+        assert!(at(4.0, &[crash]));
+        // Not once it is behind, nor farther than PASS_HOLD_M, nor for a car that moves (the
+        // gap check and the corridor see to those), nor where holding passes it no farther.
+        assert!(!at(4.0, &[([-3.0, 2.5], [0.0, 0.0])]));
+        assert!(!at(4.0, &[([PASS_HOLD_M + 5.0, 2.5], [0.0, 0.0])]));
+        assert!(!at(4.0, &[([10.0, 2.5], [4.0, 0.0])]));
+        let wider = Paths::new(&vp, 0.0, left_move(&vp));
+        assert!(!turns_back(&seen(&state_among(4.0, &[crash]), 0.0), 4.0, &wider, &vp));
     }
 
     #[test]

@@ -224,10 +224,16 @@ pub struct PolicyConfig {
     pub base_label: super::data::BaseLabel,
     /// Speed controller time constant (s): a = (v_target − v) / τ.
     pub controller_time_constant_s: f64,
-    /// The controller's largest acceleration (m/s²): a comfort limit within the humans'
-    /// range (their 95th percentile of |a_lon| on the default PDD: 1.57); braking is limited
-    /// by the vehicle only.
+    /// The controller's largest acceleration (m/s²) at the residual's speed scale 1: a
+    /// comfort limit within the humans' range (their 95th percentile of |a_lon| on the
+    /// default PDD: 2.22); braking is limited by the vehicle only.
     pub comfort_accel_mps2: f64,
+    /// How the residual's speed scale k scales the comfort acceleration too: by
+    /// 1 + gain·(k − 1) (gain 1: 1.4 to 2.6 m/s² over the grid's 0.7 to 1.3 at a comfort
+    /// limit of 2). A launch reaches the limit whatever the target speed, so at gain 0 every
+    /// cell accelerates alike there, where drivers differ most; also the demonstrations' and
+    /// DAgger's speed factors. At most 3 (the 0.7 row keeps a tenth of the limit).
+    pub residual_accel_gain: f64,
     /// Control interval (s; 5 Hz).
     pub dt_s: f64,
     /// The style reward rolls an action's command out for this long (s), the speed
@@ -294,6 +300,7 @@ impl Default for PolicyConfig {
             base_label: super::data::BaseLabel::Plan,
             controller_time_constant_s: 1.0,
             comfort_accel_mps2: 2.0,
+            residual_accel_gain: 1.0,
             dt_s: 0.2,
             reward_horizon_s: 1.0,
             residual_target: ResidualTarget::Speed,
@@ -343,6 +350,9 @@ impl PolicyConfig {
             format!("must be positive, got {:?}", self.controller_time_constant_s)
         })?;
         ensure(self.comfort_accel_mps2 > 0.0, "comfort_accel_mps2", || format!("must be positive, got {}", self.comfort_accel_mps2))?;
+        ensure((0.0..=3.0).contains(&self.residual_accel_gain), "residual_accel_gain", || {
+            format!("must be within 0 to 3 (0: the speed scale leaves the acceleration limit alone), got {}", self.residual_accel_gain)
+        })?;
         ensure(self.demonstrations.speed_factors.iter().all(|f| f.is_finite() && *f > 0.0), "demonstrations.speed_factors", || {
             "every factor must be positive".into()
         })?;

@@ -3,8 +3,11 @@
 //! residual decoder picks one cell of a 7x7 grid of (speed scale in {0.7, 0.8, ..., 1.3}) x
 //! (steer delta in {-0.3, -0.2, ..., 0.3}), as in the paper's public code. The final action scales the target speed, adds the delta to the steer (clipped to
 //! [-1, 1]) and turns the target speed into pedals with a first-order speed controller:
-//! a = clamp((v_target - v) / time_constant, -max decel, max accel), then the vehicle
-//! model's inverse powertrain (`pedals_for_accel`), clipped to [0, 1].
+//! a = clamp((v_target - v) / time_constant, -max decel, comfort accel), then the vehicle
+//! model's inverse powertrain (`pedals_for_accel`), clipped to [0, 1]. With an acceleration
+//! gain g the speed scale k also scales the comfort acceleration, by 1 + g·(k − 1)
+//! ([`Controller::at_scale`]): a launch reaches the comfort limit whatever the target, so
+//! without it every cell accelerates alike where drivers differ most.
 
 use crate::kinematics::VehicleParams;
 
@@ -91,12 +94,28 @@ pub struct Controller {
     pub time_constant_s: f64,
     /// The largest acceleration it asks for (m/s²; never above the vehicle's).
     pub comfort_accel_mps2: f64,
+    /// How much a residual speed scale k scales the comfort acceleration: by
+    /// 1 + accel_gain·(k − 1) (0: not at all).
+    pub accel_gain: f64,
 }
 
 impl Controller {
     /// The controller a policy's config describes, on the default vehicle.
     pub fn of(cfg: &super::params::PolicyConfig) -> Self {
-        Controller { vehicle: VehicleParams::default(), time_constant_s: cfg.controller_time_constant_s, comfort_accel_mps2: cfg.comfort_accel_mps2 }
+        Controller {
+            vehicle: VehicleParams::default(),
+            time_constant_s: cfg.controller_time_constant_s,
+            comfort_accel_mps2: cfg.comfort_accel_mps2,
+            accel_gain: cfg.residual_accel_gain,
+        }
+    }
+
+    /// The controller a residual speed scale `k` drives with: the comfort acceleration times
+    /// 1 + accel_gain·(k − 1), at least a tenth of it (the target speed is scaled by the
+    /// caller).
+    pub fn at_scale(&self, k: f64) -> Controller {
+        let f = (1.0 + self.accel_gain * (k - 1.0)).max(0.1);
+        Controller { comfort_accel_mps2: self.comfort_accel_mps2 * f, ..*self }
     }
 
     pub fn pedals(&self, speed_mps: f64, target_mps: f64) -> (f64, f64) {
@@ -113,7 +132,7 @@ impl Controller {
     /// The final action for a speed scale and steer delta `(k, d)` (a cell's, or their mean
     /// under the residual distribution), the commanded speed bounded by `limit_mps`.
     pub fn apply_scaled(&self, speed_mps: f64, base_speed_mps: f64, base_steer: f64, (k, d): (f64, f64), limit_mps: f64) -> Action {
-        let (throttle, brake) = self.pedals(speed_mps, (k * base_speed_mps).max(0.0).min(limit_mps));
+        let (throttle, brake) = self.at_scale(k).pedals(speed_mps, (k * base_speed_mps).max(0.0).min(limit_mps));
         Action { throttle, brake, steer: steer_with(base_steer, d) }
     }
 
@@ -191,7 +210,7 @@ impl Controller {
     pub fn speed_distance(&self, h: Horizon, base_speed_mps: f64, base_steer: f64, cell: usize, t: &DriverTarget) -> f64 {
         let (k, d) = decode(cell);
         let steer = steer_with(base_steer, d);
-        let reached = self.speed_after(h.speed_mps, (k * base_speed_mps).max(0.0), h.horizon_s, h.dt_s);
+        let reached = self.at_scale(k).speed_after(h.speed_mps, (k * base_speed_mps).max(0.0), h.horizon_s, h.dt_s);
         (reached - t.speed_mps).abs() / t.speed_mps.max(SPEED_FLOOR_MPS) + (steer - t.action.steer).abs()
     }
 }
@@ -227,7 +246,7 @@ mod tests {
 
     #[test]
     fn residual_scales_speed_shifts_steer_and_clips() {
-        let c = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0, comfort_accel_mps2: 4.0 };
+        let c = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0, comfort_accel_mps2: 4.0, accel_gain: 0.0 };
         // At 10 m/s with base 10 m/s: identity holds speed (throttle only against resistance).
         let id = c.apply(10.0, 10.0, 0.2, IDENTITY);
         let (t, b) = c.vehicle.pedals_for_accel(0.0, 10.0);
@@ -251,7 +270,7 @@ mod tests {
 
     #[test]
     fn the_speed_target_picks_the_cell_that_reaches_the_driver_s_speed() {
-        let c = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0, comfort_accel_mps2: 2.0 };
+        let c = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0, comfort_accel_mps2: 2.0, accel_gain: 0.0 };
         let t = |speed_mps: f64, steer: f64| DriverTarget { action: Action { throttle: 0.3, brake: 0.0, steer }, speed_mps, route_scale: 1.0 };
         let h = Horizon { speed_mps: 10.0, horizon_s: 1.0, dt_s: 0.2 };
         // The speed target's cell: the least speed distance, ties (cells whose commands reach
@@ -271,6 +290,35 @@ mod tests {
         let rest = Horizon { speed_mps: 0.0, ..h };
         assert_eq!(best(rest, 0.0, 0.0, &t(0.0, 0.0)), IDENTITY);
         assert!((c.speed_distance(h, 10.0, 0.0, IDENTITY, &t(12.0, 0.0)) - (12.0 - reach(1.0)) / 12.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_acceleration_gain_lets_a_launch_tell_the_speed_rows_apart() {
+        let fixed = Controller { vehicle: VehicleParams::default(), time_constant_s: 1.0, comfort_accel_mps2: 2.0, accel_gain: 0.0 };
+        let scaled = Controller { accel_gain: 1.0, ..fixed };
+        // From rest towards a base target of 10 m/s every row asks for more than the limit:
+        // without the gain all rows launch alike; with it row k launches at 2k m/s².
+        let launch = |c: &Controller, cell: usize| {
+            let a = c.apply(0.0, 10.0, 0.0, cell);
+            c.vehicle.accel_from_pedals(a.throttle, a.brake, 0.0)
+        };
+        let (slow, fast) = (IDENTITY - 3 * SIDE, IDENTITY + 3 * SIDE);
+        assert!((launch(&fixed, slow) - launch(&fixed, fast)).abs() < 1e-9);
+        for (cell, want) in [(slow, 1.4), (IDENTITY, 2.0), (fast, 2.6)] {
+            assert!((launch(&scaled, cell) - want).abs() < 1e-6, "cell {cell}: {} against {want}", launch(&scaled, cell));
+        }
+        // The identity row is the controller itself; braking is never scaled; a strong gain
+        // keeps a tenth of the limit.
+        assert_eq!(scaled.at_scale(1.0).comfort_accel_mps2, 2.0);
+        assert_eq!(scaled.apply(10.0, 5.0, 0.0, slow), fixed.apply(10.0, 5.0, 0.0, slow));
+        assert!((Controller { accel_gain: 5.0, ..fixed }.at_scale(0.7).comfort_accel_mps2 - 0.2).abs() < 1e-12);
+        // The speed target sees it: a driver who gained 1.4 m/s in the second from rest is
+        // the 0.7 row's, one who gained 2.6 the 1.3 row's.
+        let h = Horizon { speed_mps: 0.0, horizon_s: 1.0, dt_s: 0.2 };
+        let t = |speed_mps: f64| DriverTarget { action: Action { throttle: 0.5, brake: 0.0, steer: 0.0 }, speed_mps, route_scale: 1.0 };
+        let best = |c: &Controller, v: f64| decode(nearest_cell(|k| c.speed_distance(h, 10.0, 0.0, k, &t(v)))).0;
+        assert_eq!((best(&scaled, 1.4), best(&scaled, 2.6)), (0.7, 1.3));
+        assert_eq!((best(&fixed, 1.4), best(&fixed, 2.6)), (1.0, 1.0));
     }
 
     #[test]

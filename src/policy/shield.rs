@@ -18,7 +18,8 @@
 //!
 //! With `shield_gap_s` above 0 it also keeps the lane rules of [`super::gap`] ([`Shield::bound`]):
 //! the gap check on the steer (a lane is moved into only where its vehicles leave a gap),
-//! then every actor in the path the ego will drive braked for as the front vehicle is.
+//! the pass (no steering back towards an obstacle standing still beside the path), then
+//! every actor in the path the ego will drive braked for as the front vehicle is.
 //!
 //! `shield_decel_mps2 = 0` turns it off; the base alone is also reported without it by a
 //! rerun with it off (the README's figures). `shield_gap_s = 0` leaves the front, light and
@@ -98,9 +99,25 @@ impl Shield {
     /// [`Self::limit`].
     pub fn bound(&self, st: &[f64; N_STATE], vehicle: &VehicleParams, pursuit: &Pursuit, command_steer: f64) -> (f64, f64) {
         let Some(times) = self.gap else { return (command_steer, self.limit(st, vehicle)) };
-        let seen = gap::seen(st, pursuit.road_yaw_rad);
-        let steer = gap::gate(&seen, st[at("speed_mps")], vehicle, pursuit.hold, command_steer, times);
-        (steer, self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, steer)))))
+        let (seen, v) = (gap::seen(st, pursuit.road_yaw_rad), st[at("speed_mps")]);
+        let mut steer = gap::gate(&seen, v, vehicle, pursuit.hold, command_steer, times);
+        let passing = pursuit.hold.is_finite() && v.is_finite() && gap::turns_back(&seen, v, &Paths::new(vehicle, pursuit.hold, steer), vehicle);
+        if passing {
+            steer = pursuit.hold;
+        }
+        let limit = self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, steer))));
+        // Stopped behind an obstacle that the steer moving out (or the pass's hold) does not
+        // clear: the least sharper turn that does, if the lane it moves into leaves a gap and
+        // its path lets the ego move.
+        if limit < gap::STANDING_MPS && v < gap::STANDING_MPS && pursuit.hold.is_finite() {
+            if let Some(out) = gap::clearing_steer(&seen, v, vehicle, pursuit.hold, steer, passing) {
+                let lim = self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, out))));
+                if gap::gate(&seen, v, vehicle, pursuit.hold, out, times) == out && lim >= gap::STANDING_MPS {
+                    return (out, lim);
+                }
+            }
+        }
+        (steer, limit)
     }
 
     /// The bound for raw state `st` (policy state order; infinite when nothing applies),
@@ -130,7 +147,7 @@ impl Shield {
         if let Some(p) = paths {
             for a in seen.iter().filter(|a| gap::in_path(a, p, vehicle)) {
                 let va = v + a.rel_forward_mps;
-                let room = if va.abs() < 0.5 { gap::PASS_ROOM_M } else { 0.0 };
+                let room = if va.abs() < gap::STANDING_MPS { gap::PASS_ROOM_M } else { 0.0 };
                 limit = limit.min(self.front_limit(v, (a.x_m - room, va)));
             }
         }
@@ -184,7 +201,7 @@ mod tests {
     fn the_shield_bounds_the_speed_behind_a_car_and_before_lines() {
         let v = VehicleParams::default();
         let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
-        let c = Controller { vehicle: v, time_constant_s: 1.0, comfort_accel_mps2: 2.0 };
+        let c = Controller { vehicle: v, time_constant_s: 1.0, comfort_accel_mps2: 2.0, accel_gain: 0.0 };
         // Creeping 6.8 m (centre to centre) behind a stopped car: nothing above 0, it brakes
         // even on the 1.3 cell.
         let st = state(1.7, Some((6.8, 1.7)), None, None);
@@ -273,7 +290,7 @@ mod tests {
         // Stopped 7 m behind it, waiting: the bound holds it at 0 while the lane is taken,
         // and lets it go once the lane is free if it steers out sharply enough to clear the
         // car (the front rule alone keeps it at 0); the gentle pursuit steer would take its
-        // side into the car's corner, and stays at 0.
+        // side into the car's corner: the least sharper turn that clears it is taken.
         let sharp = v.steer_for_curvature(-0.2);
         let wait = among(0.0, &[([7.0, 0.3], [0.0, 0.0]), ([-3.0, -3.5], [10.0, 0.0])], Some((7.0, 0.0)));
         assert_eq!(sh.bound(&wait, &v, &Pursuit::along(0.0), sharp), (0.0, 0.0));
@@ -281,8 +298,45 @@ mod tests {
         let (steer, limit) = sh.bound(&free, &v, &Pursuit::along(0.0), sharp);
         assert_eq!(steer, sharp);
         assert!(limit > 1.0, "{limit}");
-        assert_eq!(sh.bound(&free, &v, &Pursuit::along(0.0), go), (go, 0.0));
+        let (out, limit) = sh.bound(&free, &v, &Pursuit::along(0.0), go);
+        assert!(out < go && out >= -1.0 && limit >= gap::STANDING_MPS, "{out} {limit}");
+        let clears = |s: f64| !gap::in_path(&gap::seen(&free, 0.0)[0], &Paths::new(&v, 0.0, s), &v);
+        assert!(clears(out) && !clears(go));
+        // Holding the lane behind it (a queue at a light), nothing is steered round.
+        assert_eq!(sh.bound(&free, &v, &Pursuit::along(0.0), 0.0), (0.0, 0.0));
         assert_eq!(off.bound(&free, &v, &Pursuit::along(0.0), sharp).1, 0.0);
+    }
+
+    #[test]
+    fn a_pass_keeps_its_offset_until_the_obstacle_is_behind() {
+        let v = VehicleParams::default();
+        let sh =
+            Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }) };
+        // Swung out 2.5 m left of the route's lane beside a crash 10 m ahead in it: the
+        // route's pursuit back into the lane would run into the crash (and the corridor would
+        // stop the ego behind it, nose out); the offset is held and the ego drives on.
+        let back = crate::policy::residual::pursuit_steer(&v, [10.0, 2.5], [20.0, 2.5]);
+        let pursuit = Pursuit { route: back, hold: 0.0, road_yaw_rad: 0.0 };
+        let beside = among(4.0, &[([10.0, 2.5], [0.0, 0.0])], None);
+        let (steer, limit) = sh.bound(&beside, &v, &pursuit, back);
+        assert_eq!(steer, 0.0);
+        assert_eq!(limit, f64::INFINITY);
+        let turned_back = Shield { gap: None, ..sh };
+        assert_eq!(turned_back.bound(&beside, &v, &pursuit, back).0, back);
+        // Stopped 7 m behind it, nose out, holding the offset would still touch it: the ego
+        // turns out further until its path clears the crash (not while it holds a queue).
+        let stuck = among(0.0, &[([7.0, 1.3], [0.0, 0.0])], Some((7.1, 0.0)));
+        let hold = crate::policy::residual::pursuit_steer(&v, [12.0, 2.1], [22.0, 2.1]);
+        let pursuit = Pursuit { route: hold, hold, road_yaw_rad: (2.1f64 / 12.0).atan() };
+        let back = hold + 0.3;
+        let (out, limit) = sh.bound(&stuck, &v, &pursuit, back);
+        assert!(out < hold && limit >= gap::STANDING_MPS, "{out} {limit}");
+        assert!(!gap::in_path(&gap::seen(&stuck, pursuit.road_yaw_rad)[0], &Paths::new(&v, hold, out), &v));
+        assert_eq!(sh.bound(&stuck, &v, &pursuit, hold), (hold, 0.0));
+        // Once it is behind (beyond the gap the lane rules leave to a car behind), the
+        // route's pursuit takes the ego back.
+        let passed = among(4.0, &[([-12.0, 2.5], [0.0, 0.0])], None);
+        assert_eq!(sh.bound(&passed, &v, &pursuit, back).0, back);
     }
 
     #[test]
