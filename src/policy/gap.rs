@@ -81,6 +81,18 @@ pub struct Seen {
     pub half_across_m: f64,
 }
 
+impl Seen {
+    /// Where its box begins along the ego's heading (m, at least 0).
+    pub fn rear_m(&self) -> f64 {
+        (self.x_m - self.half_along_m).max(0.0)
+    }
+
+    /// Whether it stands still ([`STANDING_MPS`]) beside an ego at speed `v`.
+    pub fn stands(&self, v: f64) -> bool {
+        (v + self.rel_forward_mps).abs() < STANDING_MPS
+    }
+}
+
 /// Half an actor's width (m), from its length: a fifth of it within [0.35, 1.3].
 pub fn half_width_m(length_m: f64) -> f64 {
     (0.2 * length_m).clamp(0.35, 1.3)
@@ -193,8 +205,7 @@ pub fn in_path(a: &Seen, paths: &Paths, vehicle: &VehicleParams) -> bool {
 
 /// [`in_path`] with clearance `margin_m` beyond the two half widths.
 fn in_path_by(a: &Seen, paths: &Paths, vehicle: &VehicleParams, margin_m: f64) -> bool {
-    let rear = (a.x_m - a.half_along_m).max(0.0);
-    a.x_m > 0.0 && (a.y_m - paths.command_y(rear)).abs() < vehicle.half_width_m + a.half_across_m + margin_m
+    a.x_m > 0.0 && (a.y_m - paths.command_y(a.rear_m())).abs() < vehicle.half_width_m + a.half_across_m + margin_m
 }
 
 /// Whether the commanded path of `paths` (at ego speed `v`) turns back towards an actor
@@ -202,9 +213,8 @@ fn in_path_by(a: &Seen, paths: &Paths, vehicle: &VehicleParams, margin_m: f64) -
 /// reaches the actor's rear, the commanded path passes it nearer than the held one.
 pub fn turns_back(seen: &[Seen], v: f64, paths: &Paths, vehicle: &VehicleParams) -> bool {
     seen.iter().any(|a| {
-        let rear = (a.x_m - a.half_along_m).max(0.0);
-        let standing = (v + a.rel_forward_mps).abs() < STANDING_MPS;
-        standing && a.x_m < PASS_HOLD_M && in_path(a, paths, vehicle) && (a.y_m - paths.command_y(rear)).abs() < (a.y_m - paths.hold_y(rear)).abs()
+        let rear = a.rear_m();
+        a.stands(v) && a.x_m < PASS_HOLD_M && in_path(a, paths, vehicle) && (a.y_m - paths.command_y(rear)).abs() < (a.y_m - paths.hold_y(rear)).abs()
     })
 }
 
@@ -224,16 +234,15 @@ pub const CLEAR_MARGIN_M: f64 = 1.0;
 /// None when none does, when nothing stands in the path, or when the command holds the lane
 /// outside a pass (a queue at a light is not steered round).
 pub fn clearing_steer(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, command_steer: f64, passing: bool) -> Option<f64> {
-    let standing: Vec<&Seen> = seen.iter().filter(|a| (v + a.rel_forward_mps).abs() < STANDING_MPS && a.x_m > 0.0 && a.x_m < PASS_HOLD_M).collect();
+    let standing: Vec<&Seen> = seen.iter().filter(|a| a.stands(v) && a.x_m > 0.0 && a.x_m < PASS_HOLD_M).collect();
     let blocks = |s: f64, margin_m: f64| {
         let p = Paths::new(vehicle, hold_steer, s);
         standing.iter().copied().filter(move |a| in_path_by(a, &p, vehicle, margin_m))
     };
     let nearest = blocks(command_steer, CORRIDOR_MARGIN_M).min_by(|a, b| a.x_m.total_cmp(&b.x_m))?;
     let p = Paths::new(vehicle, hold_steer, command_steer);
-    let rear = (nearest.x_m - nearest.half_along_m).max(0.0);
     // Away from it: the side the commanded path passes it on (left where dead ahead).
-    let away = if p.command_y(rear) > nearest.y_m { 1.0 } else { -1.0 };
+    let away = if p.command_y(nearest.rear_m()) > nearest.y_m { 1.0 } else { -1.0 };
     if !passing && p.side() != Some(away) {
         return None;
     }

@@ -146,9 +146,8 @@ impl Shield {
         }
         if let Some(p) = paths {
             for a in seen.iter().filter(|a| gap::in_path(a, p, vehicle)) {
-                let va = v + a.rel_forward_mps;
-                let room = if va.abs() < gap::STANDING_MPS { gap::PASS_ROOM_M } else { 0.0 };
-                limit = limit.min(self.front_limit(v, (a.x_m - room, va)));
+                let room = if a.stands(v) { gap::PASS_ROOM_M } else { 0.0 };
+                limit = limit.min(self.front_limit(v, (a.x_m - room, v + a.rel_forward_mps)));
             }
         }
         // The signal features close the state: light_stop, light_distance_m, stop_pending, stop_distance_m.
