@@ -326,31 +326,32 @@ def agent_module():
     return pdd_agent
 
 
-def first_long_replay(run, policy, tmp, camera=False):
+def first_long_episode(run, policy, tmp, camera=False, world="replay", frames_at_least=100):
     """`pdd sim` of `policy`'s dmw variant in the log replay (the world a CARLA agent's rules
-    follow) with a trace (and, with `camera`, the camera frames): the first route of the ID
-    drivers whose episode lasts 100 frames (the tiny policies collide on many)."""
+    follow; or `world`) with a trace (and, with `camera`, the camera frames): the first route
+    of the ID drivers whose episode lasts `frames_at_least` frames (the tiny policies collide
+    on many)."""
     splits = json.loads((run / "split" / "splits.json").read_text())
     routes = pq.read_table(run / "dataset" / "routes.parquet")
     keys = sorted(zip(routes.column("driver_id").to_pylist(), routes.column("route_id").to_pylist()))
     for driver, route in [k for k in keys if k[0] in splits["id_drivers"]][:40]:
         trace, frames = tmp / f"{driver}-{route}.json", tmp / f"{driver}-{route}.camera"
         out = subprocess.run(
-            [PDD, "sim", str(run / "dataset"), "--driver", driver, "--route", route, "--world", "replay", "--policy", str(policy),
+            [PDD, "sim", str(run / "dataset"), "--driver", driver, "--route", route, "--world", world, "--policy", str(policy),
              "--variant", "dmw", "--embeddings", str(run / "embeddings"), "--trace", str(trace), *(["--trace-camera", str(frames)] if camera else [])],
             capture_output=True, text=True,
         )
         assert out.returncode == 0, out.stderr
         t = json.loads(trace.read_text())
-        if len(t["steps"]) >= 100:
+        if len(t["steps"]) >= frames_at_least:
             return driver, route, t, frames
-    pytest.fail("no route of 100 frames in the log replay")
+    pytest.fail(f"no route of {frames_at_least} frames in the {world} world")
 
 
 @pytest.fixture(scope="module")
 def replay_trace(trained, tmp_path_factory):
     run, *_ = trained
-    driver, route, trace, _ = first_long_replay(run, run / "policy", tmp_path_factory.mktemp("replay"))
+    driver, route, trace, _ = first_long_episode(run, run / "policy", tmp_path_factory.mktemp("replay"))
     return driver, route, trace
 
 
@@ -480,7 +481,7 @@ def image_trace(trained, tmp_path_factory):
         capture_output=True, text=True,
     )
     assert out.returncode == 0, out.stderr
-    driver, route, trace, frames = first_long_replay(run, policy, tmp, camera=True)
+    driver, route, trace, frames = first_long_episode(run, policy, tmp, camera=True)
     return policy, driver, route, trace, frames
 
 
@@ -574,15 +575,11 @@ def test_the_synthetic_worlds_camera_frames_make_its_thumbnails(trained, image_t
     import numpy as np
 
     run = trained[0]
-    policy_dir, driver, route, *_ = image_trace
-    trace, frames = tmp_path / "trace.json", tmp_path / "camera"
-    out = subprocess.run(
-        [PDD, "sim", str(run / "dataset"), "--driver", driver, "--route", route, "--world", "synthetic", "--policy", str(policy_dir),
-         "--variant", "dmw", "--embeddings", str(run / "embeddings"), "--trace", str(trace), "--trace-camera", str(frames)],
-        capture_output=True, text=True,
-    )
-    assert out.returncode == 0, out.stderr
-    steps = json.loads(trace.read_text())["steps"]
+    policy_dir = image_trace[0]
+    # The first route whose synthetic-world episode outlasts ten frames (the log replay's
+    # long episode can collide early here: the tiny image policy meets another scene).
+    driver, _, trace, frames = first_long_episode(run, policy_dir, tmp_path, camera=True, world="synthetic", frames_at_least=11)
+    steps = trace["steps"]
     policy = pdd.Policy.load(policy_dir, variant="dmw", embeddings=run / "embeddings")
     assert len(steps) > 10 and len(list(frames.iterdir())) == len(steps)
     for s in steps:
