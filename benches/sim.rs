@@ -118,7 +118,7 @@ impl Driver for BaseOnly<'_> {
         let state = pdd::policy::sim_driver::state_of(o, &mut self.memory);
         let (t, n) = o.targets();
         let pursuit = pdd::policy::residual::pursuit_steer(&self.policy.controller.vehicle, t, n);
-        let d = self.policy.decide(&state, pursuit, &self.cond, None).expect("decision");
+        let d = self.policy.decide(&state, pdd::policy::residual::Pursuit::along(pursuit), &self.cond, None).expect("decision");
         let a = self.policy.controller.apply(o.state.speed_mps, d.base_speed_mps, d.base_steer, pdd::policy::residual::IDENTITY);
         pdd::kinematics::Pedals { throttle: a.throttle, brake: a.brake, steer: a.steer }
     }

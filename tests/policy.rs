@@ -9,6 +9,7 @@ use common::{hidden, make_raw};
 use pdd::augment::{self, AugmentParams};
 use pdd::convert::{self, ConvertParams};
 use pdd::encoders::{self, EmbedParams, EncoderConfig};
+use pdd::policy::residual::Pursuit;
 use pdd::policy::{self, PolicyConfig, Style, TrainParams, Variant};
 use pdd::split::{self, SplitParams};
 use pdd::stats::{self, StatsParams};
@@ -259,11 +260,11 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     let mut state = [0.0; policy::data::N_STATE];
     state[..15].copy_from_slice(&[10.0, 0.3, 0.0, 0.0, 0.0, 0.0, 30.0, 10.0, 0.0, 10.0, 100.0, 0.0, 10.0, 0.0, 0.0]);
     state[15..].copy_from_slice(&pdd::policy::surroundings::row(10.0, 0.0, &[], None, None));
-    let logged = pol.decide(&state, 0.0, &cond, Some(t.frame(0))).unwrap();
-    let black = pol.decide(&state, 0.0, &cond, Some(&vec![0u8; 32 * 16 * 3])).unwrap();
+    let logged = pol.decide(&state, Pursuit::along(0.0), &cond, Some(t.frame(0))).unwrap();
+    let black = pol.decide(&state, Pursuit::along(0.0), &cond, Some(&vec![0u8; 32 * 16 * 3])).unwrap();
     assert_ne!(logged.base_speed_mps, black.base_speed_mps);
     // Without a camera frame it refuses, naming the input.
-    let err = pol.decide(&state, 0.0, &cond, None).unwrap_err().to_string();
+    let err = pol.decide(&state, Pursuit::along(0.0), &cond, None).unwrap_err().to_string();
     assert!(err.contains("thumbnails"), "{err}");
     // pdd policy eval gives it the logged camera too.
     let ep = pdd::policy::eval::EvalParams {

@@ -10,6 +10,7 @@ use super::network::{Obs, PolicyNet};
 use super::params::{PolicyConfig, ResidualTarget, Variant};
 use super::residual::{nearest_cell, scale_distance, Action, Controller, DriverTarget, Horizon, ROUTE_BRAKE_THRESHOLD, SPEED_FLOOR_MPS};
 use super::reward::RewardTable;
+use super::scale_response::ScaleResponse;
 use crate::encoders::data::Normalization;
 use crate::instructions::InstructionSet;
 use crate::instructions::Style;
@@ -43,8 +44,10 @@ pub struct Ctx<'a> {
 
 /// Each route's (`frames.routes` index) speed scale of its driver: the driver's speed summed
 /// over the route's frames where the base label is at least [`SPEED_FLOOR_MPS`], over the
-/// base label summed there (1 where no frame counts, e.g. a route of demonstrations only).
-pub fn route_scales(frames: &Frames) -> Vec<f64> {
+/// base label summed there (1 where no frame counts, e.g. a route of demonstrations only);
+/// with a closed-loop `response`, the speed factor at which the base reaches that ratio on
+/// the route ([`ScaleResponse::scale_for`]).
+pub fn route_scales(frames: &Frames, response: Option<&ScaleResponse>) -> Vec<f64> {
     let mut sums = vec![(0.0, 0.0); frames.routes.len()];
     for i in 0..frames.len() {
         let label = frames.base_speed[i];
@@ -53,7 +56,14 @@ pub fn route_scales(frames: &Frames) -> Vec<f64> {
             (s.0, s.1) = (s.0 + frames.scene[i].speed_mps, s.1 + label);
         }
     }
-    sums.into_iter().map(|(v, b)| if b > 0.0 { v / b } else { 1.0 }).collect()
+    sums.into_iter()
+        .zip(&frames.routes)
+        .map(|((v, b), info)| match (b > 0.0, response) {
+            (false, _) => 1.0,
+            (true, Some(r)) => r.scale_for(&info.route, v / b),
+            (true, None) => v / b,
+        })
+        .collect()
 }
 
 /// Whose profile a state is conditioned on, and the instruction it carries.
@@ -318,7 +328,15 @@ mod tests {
                 (2, 5.0, 10.0, true),
             ],
         );
-        let s = route_scales(&f);
+        let s = route_scales(&f, None);
         assert!((s[0] - 0.9).abs() < 1e-12 && (s[1] - 1.2).abs() < 1e-12 && s[2] == 1.0, "{s:?}");
+        // Against a closed loop that reaches 0.2 + 0.6 k of its label at factor k on the
+        // route (every route here is R01): the factor that reaches the driver's ratio.
+        let mut response = ScaleResponse::default();
+        for k in [0.7, 1.0, 1.3] {
+            response.add("R01", k, 10.0 * (0.2 + 0.6 * k), 10.0);
+        }
+        let c = route_scales(&f, Some(&response));
+        assert!((c[0] - 0.7 / 0.6).abs() < 1e-9 && (c[1] - 1.0 / 0.6).abs() < 1e-9 && c[2] == 1.0, "{c:?}");
     }
 }

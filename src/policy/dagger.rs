@@ -18,6 +18,7 @@ use super::network::{Obs, PolicyNet};
 use super::observation::{observation_of, Memory};
 use super::params::PolicyConfig;
 use super::residual::Controller;
+use super::scale_response::ScaleResponse;
 use super::shield::Shield;
 use super::train::{adamw, motion_loss, motion_target};
 use super::PolicyNormalization;
@@ -31,7 +32,8 @@ use candle_core::{Device, Tensor};
 
 /// Runs `cfg.demonstrations.dagger_rounds` rounds on `routes`, the base of each cloned on
 /// the driver frames `drivers` and every demonstration frame so far; returns the frames
-/// added (0 on recorded data).
+/// added (0 on recorded data) and how the last round's closed-loop speed answered the speed
+/// factors ([`ScaleResponse`]; empty without a round).
 pub fn relabel(
     ds: &Dataset,
     cfg: &PolicyConfig,
@@ -39,17 +41,18 @@ pub fn relabel(
     drivers: &[usize],
     frames: &mut Frames,
     device: &Device,
-) -> Result<usize, PolicyError> {
-    let Some(source) = SyntheticSource::of(ds)? else { return Ok(0) };
+) -> Result<(usize, ScaleResponse), PolicyError> {
+    let Some(source) = SyntheticSource::of(ds)? else { return Ok((0, ScaleResponse::default())) };
     let before = frames.len();
+    let mut response = ScaleResponse::default();
     for round in 0..cfg.demonstrations.dagger_rounds {
         let idx: Vec<usize> =
             drivers.iter().copied().chain((0..frames.len()).filter(|&i| frames.demo[i] && frames.base_speed[i].is_finite())).collect();
         let norm = PolicyNormalization::fit(frames, &idx);
         let net = clone_base(cfg, frames, &norm, &idx, round, device)?;
-        drive(ds, &source, cfg, routes, frames, &net, &norm, device)?;
+        response = drive(ds, &source, cfg, routes, frames, &net, &norm, device)?;
     }
-    Ok(frames.len() - before)
+    Ok((frames.len() - before, response))
 }
 
 /// The motion head cloned on frames `idx` for `cfg.bc.epochs` epochs.
@@ -78,7 +81,7 @@ fn clone_base(
 }
 
 /// The base `net` drives every route at every speed factor, all episodes in lock step; every
-/// frame is recorded with the expert's labels.
+/// frame is recorded with the expert's labels, and its speed and label join the response.
 #[allow(clippy::too_many_arguments)]
 fn drive(
     ds: &Dataset,
@@ -89,7 +92,7 @@ fn drive(
     net: &PolicyNet,
     norm: &PolicyNormalization,
     device: &Device,
-) -> Result<(), PolicyError> {
+) -> Result<ScaleResponse, PolicyError> {
     let (p, vehicle) = (SimParams::default(), VehicleParams::default());
     let controller = Controller::of(cfg);
     let shield = Shield::of(cfg);
@@ -104,6 +107,7 @@ fn drive(
     let worlds: Vec<WorldRoute<'_>> = jobs.iter().map(|&(r, _, _)| WorldRoute::Synthetic { route: &loaded[r], log: None, camera }).collect();
     let mut runners: Vec<Runner<'_>> = worlds.into_iter().map(|w| Runner::new(w.scene(&p), DEMO_DRIVER, &p, &vehicle)).collect();
     let mut memory = vec![Memory::default(); jobs.len()];
+    let mut response = ScaleResponse::default();
     loop {
         let (mut who, mut states, mut pursuits, mut holds, mut images) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (j, runner) in runners.iter().enumerate() {
@@ -111,7 +115,8 @@ fn drive(
             let observed = observation_of(&o, &mut memory[j]);
             let state = observed.state();
             holds.push(observed.pursuit(&vehicle));
-            record(ds, cfg, frames, jobs[j].2, &o, &state)?;
+            let (_, label) = record(ds, cfg, frames, jobs[j].2, &o, &state)?;
+            response.add(&routes[jobs[j].0], jobs[j].1, o.state.speed_mps, label);
             who.push(j);
             states.push(state);
             // The pursuit steer the recorded frame holds.
@@ -121,7 +126,7 @@ fn drive(
             }
         }
         if who.is_empty() {
-            return Ok(());
+            return Ok(response);
         }
         let n = who.len();
         let obs = Obs {

@@ -91,6 +91,12 @@ impl Seen {
     pub fn stands(&self, v: f64) -> bool {
         (v + self.rel_forward_mps).abs() < STANDING_MPS
     }
+
+    /// Whether it stands still ahead of the ego, less than [`PASS_HOLD_M`] away: an obstacle
+    /// a pass goes round.
+    pub fn stands_ahead(&self, v: f64) -> bool {
+        self.stands(v) && self.x_m > 0.0 && self.x_m < PASS_HOLD_M
+    }
 }
 
 /// Half an actor's width (m), from its length: a fifth of it within [0.35, 1.3].
@@ -214,7 +220,7 @@ fn in_path_by(a: &Seen, paths: &Paths, vehicle: &VehicleParams, margin_m: f64) -
 pub fn turns_back(seen: &[Seen], v: f64, paths: &Paths, vehicle: &VehicleParams) -> bool {
     seen.iter().any(|a| {
         let rear = a.rear_m();
-        a.stands(v) && a.x_m < PASS_HOLD_M && in_path(a, paths, vehicle) && (a.y_m - paths.command_y(rear)).abs() < (a.y_m - paths.hold_y(rear)).abs()
+        a.stands_ahead(v) && in_path(a, paths, vehicle) && (a.y_m - paths.command_y(rear)).abs() < (a.y_m - paths.hold_y(rear)).abs()
     })
 }
 
@@ -234,7 +240,7 @@ pub const CLEAR_MARGIN_M: f64 = 1.0;
 /// None when none does, when nothing stands in the path, or when the command holds the lane
 /// outside a pass (a queue at a light is not steered round).
 pub fn clearing_steer(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, command_steer: f64, passing: bool) -> Option<f64> {
-    let standing: Vec<&Seen> = seen.iter().filter(|a| a.stands(v) && a.x_m > 0.0 && a.x_m < PASS_HOLD_M).collect();
+    let standing: Vec<&Seen> = seen.iter().filter(|a| a.stands_ahead(v)).collect();
     let blocks = |s: f64, margin_m: f64| {
         let p = Paths::new(vehicle, hold_steer, s);
         standing.iter().copied().filter(move |a| in_path_by(a, &p, vehicle, margin_m))

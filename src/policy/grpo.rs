@@ -2,7 +2,8 @@
 //! state, G sampled cells and their rewards; advantages normalised within the group,
 //! A = (r - mean) / (std + ε) with the population std; the clipped policy-ratio objective
 //! min(ρA, clip(ρ, 1-ε, 1+ε)A) with ρ = π_θ(a)/π_old(a); and the exact KL divergence
-//! KL(π_θ || π_ref) of the categorical head to the behaviour-cloned reference.
+//! KL(π_θ || π_ref) of the categorical head to the behaviour-cloned reference, weighted per
+//! state (a state without an instruction can be held nearer the reference).
 
 use super::error::PolicyError;
 use crate::rng::Rng;
@@ -33,7 +34,17 @@ pub fn clipped_objective(logp_new: &Tensor, logp_old: &Tensor, adv: &Tensor, eps
 
 /// Mean over rows of KL(p || q) for row-wise log-probabilities (B, C).
 pub fn categorical_kl(logp: &Tensor, logq: &Tensor) -> Result<Tensor, PolicyError> {
-    Ok((logp.exp()? * (logp - logq)?)?.sum(D::Minus1)?.mean_all()?)
+    Ok(row_kl(logp, logq)?.mean_all()?)
+}
+
+/// KL(p || q) of each row (B).
+fn row_kl(logp: &Tensor, logq: &Tensor) -> Result<Tensor, PolicyError> {
+    Ok((logp.exp()? * (logp - logq)?)?.sum(D::Minus1)?)
+}
+
+/// Mean over rows of `weights[row]` · KL(p || q): the KL penalty with a weight per state.
+pub fn weighted_kl(logp: &Tensor, logq: &Tensor, weights: &Tensor) -> Result<Tensor, PolicyError> {
+    Ok((row_kl(logp, logq)? * weights)?.mean_all()?)
 }
 
 /// A cell drawn from `probs` (which sum to 1 up to rounding).
@@ -94,6 +105,12 @@ mod tests {
         assert!(kl.backward().unwrap().get(lp.as_tensor()).is_some());
         let same = categorical_kl(&lq.unsqueeze(0).unwrap(), &lq.unsqueeze(0).unwrap()).unwrap();
         assert!(same.to_scalar::<f32>().unwrap().abs() < 1e-7);
+        // Weighted per row: rows (p, q) and (q, q) with weights 3 and 5 give 3·KL / 2.
+        let rows = Tensor::stack(&[lp.as_tensor(), &lq], 0).unwrap();
+        let refs = Tensor::stack(&[&lq, &lq], 0).unwrap();
+        let w = Tensor::new(&[3.0f32, 5.0], &dev).unwrap();
+        let weighted = weighted_kl(&rows, &refs, &w).unwrap().to_scalar::<f32>().unwrap() as f64;
+        assert!((weighted - 1.5 * want).abs() < 1e-6, "{weighted} against {}", 1.5 * want);
     }
 
     #[test]

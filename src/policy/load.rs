@@ -82,10 +82,10 @@ impl LoadedPolicy {
     }
 
     /// The decision for the raw state features `state` (encoders' STATE order, NaN where
-    /// unknown), the pure-pursuit steer towards the route target and conditioning `cond`.
-    /// The lane is held by the same pursuit steer.
-    pub fn decide(&self, state: &[f64; N_STATE], pursuit: f64, cond: &[f32], image: Option<&[u8]>) -> Result<Decision, PolicyError> {
-        Ok(self.decide_batch(std::slice::from_ref(state), &[Pursuit::along(pursuit)], cond, image)?[0])
+    /// unknown), the pursuit steers (towards the route target, and holding the lane:
+    /// [`Pursuit::along`] where only the route's is known) and conditioning `cond`.
+    pub fn decide(&self, state: &[f64; N_STATE], pursuit: Pursuit, cond: &[f32], image: Option<&[u8]>) -> Result<Decision, PolicyError> {
+        Ok(self.decide_batch(std::slice::from_ref(state), &[pursuit], cond, image)?[0])
     }
 
     /// The state features and the pursuit steers of `obs`: what [`Self::decide_batch`] reads.
@@ -148,7 +148,11 @@ impl LoadedPolicy {
             .zip(&logits)
             .zip(pursuits)
             .map(|(((st, (v, s)), l), p)| {
-                let cell = if self.residual { argmax(l) } else { super::residual::IDENTITY };
+                let cell = match self.config.residual_decode {
+                    _ if !self.residual => super::residual::IDENTITY,
+                    ResidualDecode::Marginal => marginal_cell(l),
+                    _ => argmax(l),
+                };
                 let speed = if st[0].is_finite() { st[0] } else { 0.0 };
                 let scale = match self.config.residual_decode {
                     ResidualDecode::Mean if self.residual => expected_cell(l),
@@ -166,10 +170,26 @@ impl LoadedPolicy {
     }
 }
 
+/// exp(logit − the largest logit) of each cell: the softmax up to its sum.
+fn unnormalized_softmax(logits: &[f32]) -> Vec<f64> {
+    let m = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    logits.iter().map(|&l| f64::from(l - m).exp()).collect()
+}
+
+/// The cell of the most likely speed row under the softmax of `logits` summed over the steer
+/// columns, and of the most likely steer column summed over the rows (ties: the lower).
+pub fn marginal_cell(logits: &[f32]) -> usize {
+    use super::residual::SIDE;
+    let w = unnormalized_softmax(logits);
+    let best = |mass: &dyn Fn(usize) -> f64| (0..SIDE).fold(0, |b, i| if mass(i) > mass(b) { i } else { b });
+    let row = best(&|i| w[i * SIDE..(i + 1) * SIDE].iter().sum());
+    let col = best(&|j| (0..SIDE).map(|i| w[i * SIDE + j]).sum());
+    row * SIDE + col
+}
+
 /// The mean speed scale and steer delta under the softmax of `logits`.
 fn expected_cell(logits: &[f32]) -> (f64, f64) {
-    let m = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let w: Vec<f64> = logits.iter().map(|&l| f64::from(l - m).exp()).collect();
+    let w = unnormalized_softmax(logits);
     let total: f64 = w.iter().sum();
     w.iter().enumerate().fold((0.0, 0.0), |(k, d), (c, &p)| {
         let (kc, dc) = super::residual::decode(c);
@@ -181,6 +201,26 @@ fn expected_cell(logits: &[f32]) -> (f64, f64) {
 mod tests {
     use super::*;
     use crate::policy::residual::{decode, CELLS};
+
+    #[test]
+    fn the_marginal_decoding_takes_the_likeliest_row_and_column_apart() {
+        use crate::policy::residual::{IDENTITY, SIDE};
+        // Row 1 holds 0.45 of the mass spread over three columns (0.15 each), the identity
+        // cell alone 0.25: the joint argmax is the identity, the row marginal row 1.
+        let mut p = vec![0.3 / 45.0; CELLS];
+        for j in 2..5 {
+            p[SIDE + j] = 0.15;
+        }
+        p[IDENTITY] = 0.25;
+        let l: Vec<f32> = p.iter().map(|x| (*x as f32).ln()).collect();
+        assert_eq!(crate::policy::evaluate::argmax(&l), IDENTITY);
+        assert_eq!(marginal_cell(&l), SIDE + 3, "row 1, the identity's column (its mass 0.25 + 0.15)");
+        // One dominant cell is its own marginals; uniform logits give the first cell.
+        let mut l = vec![0.0f32; CELLS];
+        l[45] = 40.0;
+        assert_eq!(marginal_cell(&l), 45);
+        assert_eq!(marginal_cell(&[0.0; CELLS]), 0);
+    }
 
     #[test]
     fn the_mean_decoding_averages_the_cells_under_the_softmax() {

@@ -33,6 +33,7 @@ pub mod output;
 pub mod params;
 pub mod residual;
 pub mod reward;
+pub mod scale_response;
 pub mod shield;
 pub mod sim_driver;
 pub mod surroundings;
@@ -123,6 +124,10 @@ pub struct TrainReport {
     /// Of them, those of the DAgger-style rounds (the base's own roll-outs, expert-labelled).
     #[serde(default)]
     pub dagger_frames: usize,
+    /// The DAgger round's closed loop per route: [its speed over the label at scale 1, the
+    /// slope per unit of scale] ([`scale_response`]; empty without a round).
+    #[serde(default)]
+    pub scale_response: std::collections::BTreeMap<String, [f64; 2]>,
     pub heldout_frames: usize,
     pub classifier: ClassifierEval,
     pub reward_check: Vec<check::RewardCheck>,
@@ -190,7 +195,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
             .collect()
     };
     let device = crate::encoders::device()?;
-    let dagger_frames = dagger::relabel(&ds, cfg, &demo_routes, &pick(&frames, false), &mut frames, &device)?;
+    let (dagger_frames, response) = dagger::relabel(&ds, cfg, &demo_routes, &pick(&frames, false), &mut frames, &device)?;
     let (train_idx, heldout_idx) = (pick(&frames, false), pick(&frames, true));
     let demo_idx: Vec<usize> = (0..frames.len()).filter(|&i| frames.demo[i] && frames.base_speed[i].is_finite()).collect();
     if train_idx.is_empty() {
@@ -221,7 +226,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         classifier: &classifier,
         rewards: &table,
         controller: Controller::of(cfg),
-        route_scale: context::route_scales(&frames),
+        route_scale: context::route_scales(&frames, cfg.route_scale_closed_loop.then_some(&response)),
         device,
     };
     if !p.resume {
@@ -236,6 +241,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         train_frames: ctx.train.len(),
         demo_frames: ctx.demos.len(),
         dagger_frames,
+        scale_response: response.summary(),
         heldout_frames: ctx.heldout.len(),
         classifier: classifier::evaluate(&set),
         reward_check: check::reward_check(&ctx),

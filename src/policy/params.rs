@@ -108,6 +108,9 @@ pub enum ResidualTarget {
 pub enum ResidualDecode {
     Argmax,
     Mean,
+    /// The most likely speed row under the row marginal, and the most likely steer column
+    /// under the column marginal.
+    Marginal,
 }
 
 /// Which routes the expert demonstrates the base on.
@@ -157,8 +160,15 @@ pub struct GrpoConfig {
     pub group: usize,
     /// Policy-ratio clip ε.
     pub clip_eps: f64,
-    /// Weight of KL(π_θ || π_BC).
+    /// Weight of KL(π_θ || π_BC) on states that carry an instruction.
     pub kl_beta: f64,
+    /// Weight of KL(π_θ || π_BC) on states without an instruction (every state of the
+    /// variants that read none). Higher than `kl_beta`: there only the alignment reward
+    /// moves the residual, and at `kl_beta` the instructed states' style reward, shared
+    /// through the network, pulled every driver's roll-outs to one speed (the spread of
+    /// DMW's mean speed scale across drivers fell from 0.10 after behaviour cloning, the
+    /// humans' spread, to 0.04; measured in the README).
+    pub kl_beta_uninstructed: f64,
     /// Gradient updates per sampled batch.
     pub inner_epochs: usize,
     /// AdamW learning rate.
@@ -189,6 +199,7 @@ impl Default for GrpoConfig {
             group: 4,
             clip_eps: 0.2,
             kl_beta: 0.05,
+            kl_beta_uninstructed: 2.0,
             inner_epochs: 2,
             lr: 1e-3,
             weight_decay: 1e-3,
@@ -250,11 +261,19 @@ pub struct PolicyConfig {
     /// "route" (the cell whose speed scale is nearest the driver's route-level speed over
     /// the base label's, and whose steer is nearest the driver's).
     pub residual_target: ResidualTarget,
+    /// Under `residual_target = "route"`, measure a driver's route scale against the base's
+    /// closed loop ([`super::scale_response`]): the speed factor at which the DAgger round's
+    /// base reaches the driver's speed over the label on that route, rather than the ratio
+    /// itself (which the base, held back by the safety layer and its waits, does not reach
+    /// at that factor). Needs a DAgger round; on recorded data the ratio is used.
+    pub route_scale_closed_loop: bool,
     /// The look-ahead of the speed target (s).
     pub residual_horizon_s: f64,
     /// How the closed loop turns the residual distribution into an action: "argmax" (the
-    /// paper's: the most likely cell) or "mean" (the mean speed scale and steer delta under
-    /// the distribution).
+    /// paper's: the most likely cell), "mean" (the mean speed scale and steer delta under
+    /// the distribution) or "marginal" (the most likely speed row and the most likely steer
+    /// column, each summed over the other: the joint argmax favours the row whose steer is
+    /// surest, which is the identity's where the steer label is noisy).
     pub residual_decode: ResidualDecode,
     /// The learned steer correction is bounded to ±this around the pure-pursuit steer (the
     /// expert's own correction is within ±0.26 in 98 % of its demonstration frames): an
@@ -311,6 +330,7 @@ impl Default for PolicyConfig {
             shield_gap_s: 2.0,
             shield_oncoming_s: 6.0,
             residual_horizon_s: 1.0,
+            route_scale_closed_loop: true,
             residual_decode: ResidualDecode::Argmax,
             rewards: None,
             demonstrations: DemoConfig::default(),
@@ -383,6 +403,7 @@ impl PolicyConfig {
         ensure(g.lr > 0.0, "grpo.lr", || format!("must be positive, got {:?}", g.lr))?;
         ensure(g.clip_eps > 0.0 && g.clip_eps < 1.0, "grpo.clip_eps", || format!("in (0, 1), got {:?}", g.clip_eps))?;
         ensure(g.kl_beta >= 0.0, "grpo.kl_beta", || format!("0 or positive, got {:?}", g.kl_beta))?;
+        ensure(g.kl_beta_uninstructed >= 0.0, "grpo.kl_beta_uninstructed", || format!("0 or positive, got {:?}", g.kl_beta_uninstructed))?;
         ensure(g.advantage_eps > 0.0, "grpo.advantage_eps", || format!("must be positive, got {:?}", g.advantage_eps))?;
         ensure((0.0..=1.0).contains(&g.p_counter), "grpo.p_counter", || format!("a probability, in [0, 1], got {:?}", g.p_counter))?;
         ensure((0.0..=1.0).contains(&g.p_instruction), "grpo.p_instruction", || format!("a probability, in [0, 1], got {:?}", g.p_instruction))?;

@@ -99,7 +99,7 @@ impl Driver for PolicyDriver<'_> {
             self.frames_error.get_or_insert(e);
         }
         let image = shot.map(crate::sim::camera::Shot::into_thumbnail);
-        match self.policy.decide_batch(&[state], &[pursuit], &self.cond, image.as_deref()).map(|d| d[0]) {
+        match self.policy.decide(&state, pursuit, &self.cond, image.as_deref()) {
             Ok(d) => {
                 self.cells.push(d.cell);
                 if let Some(t) = &mut self.trace {

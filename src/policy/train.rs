@@ -342,13 +342,17 @@ fn grpo_step(
     let adv = Tensor::from_vec(adv.iter().map(|a| *a as f32).collect::<Vec<_>>(), adv.len(), &ctx.device)?;
     let cells = Tensor::from_vec(cells, rewards.len(), &ctx.device)?;
     let old = logp_old.flatten_all()?.index_select(&cells, 0)?;
+    // Without an instruction the alignment reward alone moves a state, and the driver's own
+    // behaviour, which behaviour cloning learned, is kept nearer.
+    let beta = |c: &Condition| if c.instruction.is_some() { g.kl_beta } else { g.kl_beta_uninstructed } as f32;
+    let kl_weights = Tensor::from_vec(conds.iter().map(beta).collect::<Vec<f32>>(), conds.len(), &ctx.device)?;
     let (mut kl_last, mut clip_last) = (0.0, 0.0);
     for _ in 0..g.inner_epochs {
         let logp = log_softmax(&net.residual_logits(&hidden, &obs.cond)?)?;
         let new = logp.flatten_all()?.index_select(&cells, 0)?;
         let (obj, clip) = grpo::clipped_objective(&new, &old, &adv, g.clip_eps)?;
         let kl = grpo::categorical_kl(&logp, &logp_ref)?;
-        let loss = ((kl.clone() * g.kl_beta)? - obj)?;
+        let loss = (grpo::weighted_kl(&logp, &logp_ref, &kl_weights)? - obj)?;
         let grads = loss.backward()?;
         opt.step(&grads, g.lr)?;
         kl_last = kl.to_scalar::<f32>()? as f64;
