@@ -12,7 +12,11 @@ clusters.json) and averaged over a driver's test routes. Per source and feature 
 the feature's clustering weight, the mean over drivers (the humans' beside it), the spread
 across drivers (standard deviation; its ratio to the humans'), and the correlation across
 drivers of the source's value with the driver's own. A policy that drives alike for every
-profile has a spread near 0 whatever its mean. Needs pyarrow.
+profile has a spread near 0 whatever its mean. Then, per source with residual cells in
+`episodes.jsonl`, the residual's speed scale: each conditioning driver's mean over its
+roll-outs of their mean scale over frames, its spread across drivers beside the spread of the drivers' own
+`speed_over_expert_ratio` on the same routes (not route-normalized), and their correlation.
+Needs pyarrow.
 """
 
 import math
@@ -103,6 +107,44 @@ def main():
             sh, sx = std(ys), std(xs)
             ratio = sx / sh if sh > 0 else float("nan")
             print(f"{s:<22} {n:<26} {weight.get(n, float('nan')):>6.2f} {mean(xs):>+6.2f} {mean(ys):>+6.2f} {sx:>6.2f} {ratio:>6.2f} {corr(xs, ys):>+6.2f}")
+    speed_scales(ev, sources, hs)
+
+
+def speed_scales(ev, sources, hs):
+    """Per source: the spread across drivers of the residual's mean speed scale in closed loop
+    against the spread of the drivers' own speed over the expert's target, and their correlation."""
+    episodes = ev / "episodes.jsonl"
+    if not episodes.exists():
+        return
+    own = {}
+    t = pq.read_table(hs / "route_stats.parquet", columns=["driver_id", "route_id", "speed_over_expert_ratio"]).to_pydict()
+    for d, r, v in zip(t["driver_id"], t["route_id"], t["speed_over_expert_ratio"]):
+        if v is not None and math.isfinite(v):
+            own[(d, r)] = v
+    printed = False
+    for s in sources:
+        frames, routes = {}, {}
+        for line in open(episodes):
+            e = json.loads(line)
+            if e.get("source") not in (s, s + "/none") or not e.get("cells"):
+                continue
+            n = sum(e["cells"].values())
+            if n == 0:
+                continue
+            # Each roll-out counts once, as each (driver, route) does in the AS.
+            acc = frames.setdefault(e["driver_id"], [0.0, 0])
+            acc[0] += sum((0.7 + (int(c) // 7) / 10) * k for c, k in e["cells"].items()) / n
+            acc[1] += 1
+            routes.setdefault(e["driver_id"], []).append(e["route_id"])
+        ds = sorted(d for d in frames if any((d, r) in own for r in routes[d]))
+        if len(ds) < 2:
+            continue
+        if not printed:
+            print(f"\n{'source':<22} {'drivers':>7} {'scale spread':>12} {'own ratio spread':>16} {'r':>6}")
+            printed = True
+        xs = [frames[d][0] / frames[d][1] for d in ds]
+        ys = [mean([own[(d, r)] for r in routes[d] if (d, r) in own]) for d in ds]
+        print(f"{s:<22} {len(ds):>7} {std(xs):>12.3f} {std(ys):>16.3f} {corr(xs, ys):>+6.2f}")
 
 
 if __name__ == "__main__":
