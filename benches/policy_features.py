@@ -61,7 +61,9 @@ def corr(xs, ys):
     return mean([(x - mx) * (y - my) for x, y in zip(xs, ys)]) / (sx * sy)
 
 
-def main():
+def arguments(doc):
+    """EVAL_DIR [CLUSTERS_DIR] [HUMAN_STATS_DIR] [--source S ...] from the command line:
+    (sources, eval dir, human stats dir, clusters.json read)."""
     args = [a for a in sys.argv[1:]]
     sources = []
     while "--source" in args:
@@ -69,21 +71,30 @@ def main():
         sources.append(args[i + 1])
         del args[i : i + 2]
     if not args:
-        sys.exit(__doc__)
+        sys.exit(doc)
     ev = pathlib.Path(args[0])
     cl = pathlib.Path(args[1]) if len(args) > 1 else ev.parent / "clusters"
     hs = pathlib.Path(args[2]) if len(args) > 2 else ev.parent / "stats"
-    clusters = json.load(open(cl / "clusters.json"))
+    return sources, ev, hs, json.load(open(cl / "clusters.json"))
+
+
+def rollout_stats(ev, source):
+    """A source's roll-outs without an instruction: rollouts/SOURCE/stats, or
+    rollouts/SOURCE/none/stats for the variants that read instructions (None if neither)."""
+    for p in (ev / "rollouts" / source / "stats", ev / "rollouts" / source / "none" / "stats"):
+        if (p / "route_stats.parquet").exists():
+            return p / "route_stats.parquet"
+    return None
+
+
+def main():
+    sources, ev, hs, clusters = arguments(__doc__)
     names, refs = clusters["features"], clusters.get("route_reference") or {}
     weight = {f["feature"]: f["weight"] for f in clusters.get("feature_reliability", [])}
     roll = ev / "rollouts"
-    # A source's roll-outs without an instruction: rollouts/SOURCE/stats, or
-    # rollouts/SOURCE/none/stats for the variants that read instructions.
+
     def stats_of(s):
-        for p in (roll / s / "stats", roll / s / "none" / "stats"):
-            if (p / "route_stats.parquet").exists():
-                return p / "route_stats.parquet"
-        return None
+        return rollout_stats(ev, s)
 
     if not sources:
         sources = sorted(p.name for p in roll.iterdir() if stats_of(p.name))

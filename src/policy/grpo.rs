@@ -42,9 +42,11 @@ fn row_kl(logp: &Tensor, logq: &Tensor) -> Result<Tensor, PolicyError> {
     Ok((logp.exp()? * (logp - logq)?)?.sum(D::Minus1)?)
 }
 
-/// Mean over rows of `weights[row]` · KL(p || q): the KL penalty with a weight per state.
-pub fn weighted_kl(logp: &Tensor, logq: &Tensor, weights: &Tensor) -> Result<Tensor, PolicyError> {
-    Ok((row_kl(logp, logq)? * weights)?.mean_all()?)
+/// From one pass over the rows: the mean over rows of KL(p || q) (what training reports) and
+/// the mean of `weights[row]` · KL(p || q) (the KL penalty with a weight per state).
+pub fn weighted_kl(logp: &Tensor, logq: &Tensor, weights: &Tensor) -> Result<(Tensor, Tensor), PolicyError> {
+    let rows = row_kl(logp, logq)?;
+    Ok((rows.mean_all()?, (rows * weights)?.mean_all()?))
 }
 
 /// A cell drawn from `probs` (which sum to 1 up to rounding).
@@ -109,8 +111,10 @@ mod tests {
         let rows = Tensor::stack(&[lp.as_tensor(), &lq], 0).unwrap();
         let refs = Tensor::stack(&[&lq, &lq], 0).unwrap();
         let w = Tensor::new(&[3.0f32, 5.0], &dev).unwrap();
-        let weighted = weighted_kl(&rows, &refs, &w).unwrap().to_scalar::<f32>().unwrap() as f64;
+        let (plain, weighted) = weighted_kl(&rows, &refs, &w).unwrap();
+        let (plain, weighted) = (plain.to_scalar::<f32>().unwrap() as f64, weighted.to_scalar::<f32>().unwrap() as f64);
         assert!((weighted - 1.5 * want).abs() < 1e-6, "{weighted} against {}", 1.5 * want);
+        assert!((plain - 0.5 * want).abs() < 1e-6, "{plain} against {}", 0.5 * want);
     }
 
     #[test]

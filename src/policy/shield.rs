@@ -101,10 +101,9 @@ impl Shield {
         let Some(times) = self.gap else { return (command_steer, self.limit(st, vehicle)) };
         let (seen, v) = (gap::seen(st, pursuit.road_yaw_rad), st[at("speed_mps")]);
         let mut steer = gap::gate(&seen, v, vehicle, pursuit.hold, command_steer, times);
-        if !pursuit.hold.is_finite() {
-            return (steer, self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, steer)))));
-        }
-        let passing = v.is_finite() && gap::turns_back(&seen, v, &Paths::new(vehicle, pursuit.hold, steer), vehicle);
+        // The pass and the clearing steer turn towards the hold: none without a finite one.
+        let hold = pursuit.hold.is_finite();
+        let passing = hold && v.is_finite() && gap::turns_back(&seen, v, &Paths::new(vehicle, pursuit.hold, steer), vehicle);
         if passing {
             steer = pursuit.hold;
         }
@@ -112,7 +111,7 @@ impl Shield {
         // Stopped behind an obstacle that the steer moving out (or the pass's hold) does not
         // clear: the least sharper turn that does, if the lane it moves into leaves a gap and
         // its path lets the ego move.
-        if limit < gap::STANDING_MPS && v < gap::STANDING_MPS {
+        if hold && limit < gap::STANDING_MPS && v < gap::STANDING_MPS {
             if let Some(out) = gap::clearing_steer(&seen, v, vehicle, pursuit.hold, steer, passing) {
                 let lim = self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, out))));
                 if gap::gate(&seen, v, vehicle, pursuit.hold, out, times) == out && lim >= gap::STANDING_MPS {

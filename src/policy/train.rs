@@ -351,8 +351,8 @@ fn grpo_step(
         let logp = log_softmax(&net.residual_logits(&hidden, &obs.cond)?)?;
         let new = logp.flatten_all()?.index_select(&cells, 0)?;
         let (obj, clip) = grpo::clipped_objective(&new, &old, &adv, g.clip_eps)?;
-        let kl = grpo::categorical_kl(&logp, &logp_ref)?;
-        let loss = (grpo::weighted_kl(&logp, &logp_ref, &kl_weights)? - obj)?;
+        let (kl, penalty) = grpo::weighted_kl(&logp, &logp_ref, &kl_weights)?;
+        let loss = (penalty - obj)?;
         let grads = loss.backward()?;
         opt.step(&grads, g.lr)?;
         kl_last = kl.to_scalar::<f32>()? as f64;
