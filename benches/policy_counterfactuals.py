@@ -4,9 +4,11 @@ its roll-outs' feature rows, each edit undoing one way the roll-outs differ from
 own logs of the same routes.
 
     python benches/policy_counterfactuals.py EVAL_DIR [CLUSTERS_DIR] [HUMAN_STATS_DIR] [--source S]
+        [--skip-routes R01,R03]
 
 Arguments as `benches/policy_features.py` (EVAL_DIR is `pdd policy eval --out`; the defaults
-are `clusters` and `stats` beside it); the source defaults to `dmw`. Each (driver, route)
+are `clusters` and `stats` beside it); the source defaults to `dmw`; `--skip-routes` leaves
+those routes out of everything (the AS then rests on the other test routes). Each (driver, route)
 roll-out is route-normalized, standardized with the clusters' scaler (missing values imputed
 with its mean, as `pdd cluster` does) and given its nearest centroid, as `pdd align` assigns
 it; the AS of a split is the mean over its drivers of the share of their routes assigned their
@@ -23,6 +25,9 @@ on that route:
 - the human value put in one feature at a time: which feature's fidelity costs most;
 - every route given the roll-outs' mean over the driver's routes (the per-route noise gone),
   and the same for the human logs (what a policy as faithful as the driver's own mean scores);
+- each driver's own part (its mean deviation from the routes' means) stretched, feature by
+  feature, to the humans' spread of it, alone and with the per-route offset removed: whether
+  the roll-outs order the drivers right but too close together;
 - only the roll-outs that completed their route (from `episodes.jsonl`; a blocked or
   collided one leaves its features off the humans' on that route).
 It also prints, per feature, the roll-outs' standard deviation over rows as a share of the
@@ -85,6 +90,11 @@ class Scorer:
 
 
 def main():
+    skip = set()
+    if "--skip-routes" in sys.argv:
+        i = sys.argv.index("--skip-routes")
+        skip = set(sys.argv[i + 1].split(","))
+        del sys.argv[i : i + 2]
     sources, ev, hs, clusters = arguments(__doc__)
     source = sources[0] if sources else "dmw"
     names, refs = clusters["features"], clusters.get("route_reference") or {}
@@ -92,7 +102,7 @@ def main():
     if stats is None:
         sys.exit(f"no roll-out statistics for {source} under {ev / 'rollouts'}")
     s = Scorer(clusters)
-    rolled = {k: v for k, v in rows(stats, names, refs).items() if k[0] in s.own}
+    rolled = {k: v for k, v in rows(stats, names, refs).items() if k[0] in s.own and k[1] not in skip}
     human = rows(hs / "route_stats.parquet", names, refs)
     keys = sorted(k for k in rolled if k in human)
     n = len(names)
@@ -140,6 +150,18 @@ def main():
     dr, dh = driver_means(rolled), driver_means(human)
     line("roll-outs' driver mean on every route", {k: dr[k[0]] for k in keys})
     line("human driver mean on every route", {k: dh[k[0]] for k in keys})
+    # Each driver's own part (its mean deviation from the routes' means) stretched to the
+    # humans' spread of it, feature by feature, with and without the per-route offset.
+    gains, devs = [], []
+    for j in range(n):
+        (_, dev_r), (_, dev_h) = route_and_driver(rolled, fin[j], j), route_and_driver(human, fin[j], j)
+        sr, sh = std(list(dev_r.values())), std(list(dev_h.values()))
+        gains.append(sh / sr if sr > 0 else 1.0)
+        devs.append(dev_r)
+    stretched = {k: [x + (gains[j] - 1.0) * devs[j].get(k[0], 0.0) if math.isfinite(x) else x for j, x in enumerate(rolled[k])] for k in keys}
+    line("driver part stretched to the humans' spread", stretched)
+    line("  ... and the per-route offset removed", {k: [x - by_route[k[1]][j] for j, x in enumerate(v)] for k, v in stretched.items()})
+    print("  stretch per feature: " + ", ".join(f"{names[j]} {gains[j]:.2f}" for j in range(n)))
     line("human logs (same rows)", {k: human[k] for k in keys})
     ends = episode_ends(ev, source)
     if ends:
@@ -182,6 +204,13 @@ def episode_ends(ev, source):
             if e.get("source") in (source, source + "/none") and e.get("style") in (None, "none"):
                 out[(e["driver_id"], e["route_id"])] = e.get("end")
     return out
+
+
+def route_and_driver(table, keys, j):
+    """Feature j over `keys`: each route's mean, and each driver's mean deviation from them."""
+    rm = {r: mean([table[k][j] for k in keys if k[1] == r]) for r in {k[1] for k in keys}}
+    dm = {d: mean([table[k][j] - rm[k[1]] for k in keys if k[0] == d]) for d in {k[0] for k in keys}}
+    return rm, dm
 
 
 def variance_parts(values):
