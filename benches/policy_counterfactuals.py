@@ -180,11 +180,10 @@ def main():
     print(f"\nvariance over rows, split into route + driver + interaction (route-normalized units)")
     print(f"{'feature':<26} {'rows':>5} {'roll-outs':>24} {'human logs':>24}")
     for j in range(n):
-        parts = [variance_parts([(k, t[k][j]) for k in fin[j]]) for t in (rolled, human)]
+        parts = [variance_parts(t, fin[j], j) for t in (rolled, human)]
         cells = ["{:.2f} + {:.2f} + {:.2f}".format(*p) for p in parts]
         print(f"{names[j]:<26} {len(fin[j]):>5} {cells[0]:>24} {cells[1]:>24}")
-    rm = {r: mean([rolled[k][0] for k in fin[0] if k[1] == r]) for r in {k[1] for k in fin[0]}}
-    dm0 = {d: mean([rolled[k][0] - rm[k[1]] for k in fin[0] if k[0] == d]) for d in {k[0] for k in fin[0]}}
+    rm, dm0 = route_and_driver(rolled, fin[0], 0)
     print(f"\n{names[0]} per route: the roll-outs' interaction variance, their min / median / max, the humans' min / max")
     for r in sorted(rm):
         v = sorted(rolled[k][0] for k in fin[0] if k[1] == r)
@@ -213,16 +212,16 @@ def route_and_driver(table, keys, j):
     return rm, dm
 
 
-def variance_parts(values):
-    """Mean squares over (driver, route) rows of the route means' deviation from the grand
-    mean, the drivers' mean deviation from their routes' means, and what is left."""
-    g = mean([v for _, v in values])
-    rm = {r: mean([v for (_, rr), v in values if rr == r]) for r in {k[1] for k, _ in values}}
-    dm = {d: mean([v - rm[r] for (dd, r), v in values if dd == d]) for d in {k[0] for k, _ in values}}
+def variance_parts(table, keys, j):
+    """Feature j over `keys`: the mean squares over rows of the route means' deviation from
+    the grand mean, of the drivers' mean deviation from their routes' means, and of what is
+    left ((driver, route) interaction)."""
+    g = mean([table[k][j] for k in keys])
+    rm, dm = route_and_driver(table, keys, j)
     return (
-        mean([(rm[r] - g) ** 2 for (_, r), _ in values]),
-        mean([dm[d] ** 2 for (d, _), _ in values]),
-        mean([(v - rm[r] - dm[d]) ** 2 for (d, r), v in values]),
+        mean([(rm[r] - g) ** 2 for _, r in keys]),
+        mean([dm[d] ** 2 for d, _ in keys]),
+        mean([(table[(d, r)][j] - rm[r] - dm[d]) ** 2 for d, r in keys]),
     )
 
 
