@@ -93,15 +93,12 @@ def main():
     weight = {f["feature"]: f["weight"] for f in clusters.get("feature_reliability", [])}
     roll = ev / "rollouts"
 
-    def stats_of(s):
-        return rollout_stats(ev, s)
-
     if not sources:
-        sources = sorted(p.name for p in roll.iterdir() if stats_of(p.name))
-    missing = [s for s in sources if not stats_of(s)]
+        sources = sorted(p.name for p in roll.iterdir() if rollout_stats(ev, p.name))
+    missing = [s for s in sources if not rollout_stats(ev, s)]
     if missing:
         sys.exit(f"no roll-out statistics for {', '.join(missing)} under {roll}")
-    tables = {s: pq.read_table(stats_of(s), columns=["driver_id", "route_id"] + names) for s in sources}
+    tables = {s: pq.read_table(rollout_stats(ev, s), columns=["driver_id", "route_id"] + names) for s in sources}
     routes = set()
     for t in tables.values():
         routes |= set(t.column("route_id").to_pylist())
@@ -133,10 +130,10 @@ def speed_scales(ev, sources, hs):
         if v is not None and math.isfinite(v):
             own[(d, r)] = v
     printed = False
+    rollouts = [json.loads(line) for line in open(episodes)]
     for s in sources:
         frames, routes = {}, {}
-        for line in open(episodes):
-            e = json.loads(line)
+        for e in rollouts:
             if e.get("source") not in (s, s + "/none") or not e.get("cells"):
                 continue
             n = sum(e["cells"].values())

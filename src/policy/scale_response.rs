@@ -70,10 +70,6 @@ impl ScaleResponse {
         }
     }
 
-    pub fn is_empty(&self) -> bool {
-        self.sums.is_empty()
-    }
-
     /// Each route's (ratio at scale 1, slope), for the training report.
     pub fn summary(&self) -> BTreeMap<String, [f64; 2]> {
         self.sums.keys().filter_map(|r| self.line(r).map(|(a, b)| (r.clone(), [a + b, b]))).collect()
