@@ -134,6 +134,7 @@ fn bc_beats_a_constant_action_and_grpo_follows_the_style_instructions() {
         "splits.json",
         "artifact.json",
         "report.json",
+        "profile_reference.json",
         "dmw/model.safetensors",
         "dmw/bc.safetensors",
         "dmw/metrics.json",
@@ -350,6 +351,7 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
         let instruction = style.and_then(|s| pdd::instructions::InstructionSet::builtin().of(&r.scenario, s).first().map(|i| (s, i.text.clone())));
         pol.condition(&z, &Condition { driver: driver.clone(), instruction }).unwrap()
     };
+    profile_guidance_extrapolates_from_the_training_drivers_mean_profile(&p.out, &frames, &z, &splits);
     let mut singles = Vec::new();
     let mut run = |style: Option<Style>| {
         let mut d = PolicyDriver::new(&pol, cond_of(style));
@@ -400,6 +402,49 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
         assert_eq!((e1.end, e1.trace.len()), (e2.end, e2.trace.len()));
         assert!(e1.trace.iter().zip(&e2.trace).all(|(a, b)| (a.x_m - b.x_m).abs() < 1e-6 && (a.speed_mps - b.speed_mps).abs() < 1e-6));
     }
+}
+
+/// Profile guidance: the logits decoded at weight w are l_ref + w·(l − l_ref), l_ref
+/// conditioned on the mean z_p of the training drivers (recomputed here from the embeddings
+/// and the split); at w = 0 the driver no longer matters.
+fn profile_guidance_extrapolates_from_the_training_drivers_mean_profile(
+    dir: &std::path::Path,
+    frames: &policy::data::Frames,
+    z: &std::collections::BTreeMap<String, Vec<f64>>,
+    splits: &pdd::dataset::Splits,
+) {
+    use pdd::policy::context::Condition;
+    use pdd::policy::load::LoadedPolicy;
+    let n = policy::data::N_STATE;
+    let states: Vec<[f64; policy::data::N_STATE]> =
+        (0..frames.len()).step_by(7).take(40).map(|i| std::array::from_fn(|j| frames.raw_state[i * n + j] as f64)).collect();
+    let at = |w: f64| {
+        let mut p = LoadedPolicy::load(dir, Variant::Dmw).unwrap();
+        p.config.profile_guidance = w;
+        p
+    };
+    let plain = at(1.0);
+    let rows = |driver: &str| {
+        let c = plain.condition(z, &Condition { driver: driver.to_string(), instruction: None }).unwrap();
+        states.iter().flat_map(|_| c.clone()).collect::<Vec<f32>>()
+    };
+    let (a, b) = (&splits.id_drivers[0], &splits.id_drivers[1]);
+    let dim = plain.embedding_dim;
+    let mut mean = vec![0.0f64; dim];
+    for d in &splits.id_drivers {
+        mean.iter_mut().zip(&z[d]).for_each(|(m, x)| *m += x / splits.id_drivers.len() as f64);
+    }
+    let mut reference = rows(a);
+    reference.chunks_mut(dim + 3).for_each(|r| r[..dim].iter_mut().zip(&mean).for_each(|(x, m)| *x = *m as f32));
+    let l_ref = plain.residual_logits(&states, &reference, None).unwrap();
+    let l_a = plain.residual_logits(&states, &rows(a), None).unwrap();
+    let gap = |x: &[Vec<f32>], y: &[Vec<f32>]| x.iter().flatten().zip(y.iter().flatten()).map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max);
+    assert!(gap(&l_a, &l_ref) > 1e-3, "the profile moves the logits");
+    let none = at(0.0);
+    let (a0, b0) = (none.residual_logits(&states, &rows(a), None).unwrap(), none.residual_logits(&states, &rows(b), None).unwrap());
+    assert!(gap(&a0, &b0) < 1e-5 && gap(&a0, &l_ref) < 1e-4, "w = 0: the reference for every driver ({}, {})", gap(&a0, &b0), gap(&a0, &l_ref));
+    let expected: Vec<Vec<f32>> = l_ref.iter().zip(&l_a).map(|(r, l)| r.iter().zip(l).map(|(r, l)| r + 2.5 * (l - r)).collect()).collect();
+    assert!(gap(&at(2.5).residual_logits(&states, &rows(a), None).unwrap(), &expected) < 1e-3);
 }
 
 #[test]

@@ -73,6 +73,16 @@ pub struct Condition {
     pub instruction: Option<(Style, String)>,
 }
 
+/// How many leading values of variant `v`'s conditioning vector are the driver's profile
+/// (z_p, `embedding_dim` wide, or the preference vector); the instruction part follows them.
+pub fn profile_len(v: Variant, embedding_dim: usize) -> usize {
+    match v {
+        Variant::Dmw | Variant::Vanilla => embedding_dim,
+        Variant::PrefVector => 2,
+        Variant::NoProfile | Variant::StyleLabel => 0,
+    }
+}
+
 /// Where conditioning vectors come from: user embeddings, the instruction classifier and
 /// the preference vectors.
 #[derive(Clone, Copy)]
@@ -91,6 +101,22 @@ impl CondSources<'_> {
             Variant::StyleLabel => 3,
             Variant::PrefVector => 2,
         }
+    }
+
+    /// The mean profile part of variant `v`'s conditioning vectors over `drivers`: the
+    /// reference that profile guidance ([`PolicyConfig::profile_guidance`]) extrapolates
+    /// away from. Empty where the variant reads no profile or `drivers` is empty.
+    pub fn profile_reference<'d>(&self, v: Variant, drivers: impl IntoIterator<Item = &'d str>) -> Result<Vec<f32>, PolicyError> {
+        let len = profile_len(v, self.embedding_dim);
+        let (mut sum, mut n) = (vec![0.0f64; len], 0usize);
+        if len > 0 {
+            for d in drivers {
+                let row = self.vector(v, &Condition { driver: d.to_string(), instruction: None })?;
+                sum.iter_mut().zip(&row).for_each(|(s, x)| *s += f64::from(*x));
+                n += 1;
+            }
+        }
+        Ok(if n == 0 { Vec::new() } else { sum.into_iter().map(|s| (s / n as f64) as f32).collect() })
     }
 
     /// The conditioning vector of variant `v`: z_p and the instruction's class posterior
@@ -129,6 +155,22 @@ impl CondSources<'_> {
             }
         }
         Ok(out)
+    }
+}
+
+/// Each trained variant's mean profile over its training drivers (the drivers of the
+/// preference vectors: every in-distribution driver with training frames), by variant name:
+/// profile guidance's reference ([`PolicyConfig::profile_guidance`]). Empty for the variants
+/// that read no profile.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+pub struct ProfileReferences(pub BTreeMap<String, Vec<f32>>);
+
+impl ProfileReferences {
+    pub fn of(ctx: &Ctx<'_>) -> Result<Self, PolicyError> {
+        let drivers = || ctx.prefs.raw.keys().map(String::as_str);
+        let refs = ctx.cfg.variants.iter().map(|&v| Ok((v.as_str().to_string(), ctx.sources().profile_reference(v, drivers())?)));
+        Ok(ProfileReferences(refs.collect::<Result<_, PolicyError>>()?))
     }
 }
 

@@ -32,12 +32,7 @@ pub fn clipped_objective(logp_new: &Tensor, logp_old: &Tensor, adv: &Tensor, eps
     Ok((obj, frac))
 }
 
-/// Mean over rows of KL(p || q) for row-wise log-probabilities (B, C).
-pub fn categorical_kl(logp: &Tensor, logq: &Tensor) -> Result<Tensor, PolicyError> {
-    Ok(row_kl(logp, logq)?.mean_all()?)
-}
-
-/// KL(p || q) of each row (B).
+/// KL(p || q) of each row (B) of row-wise log-probabilities (B, C).
 fn row_kl(logp: &Tensor, logq: &Tensor) -> Result<Tensor, PolicyError> {
     Ok((logp.exp()? * (logp - logq)?)?.sum(D::Minus1)?)
 }
@@ -101,12 +96,14 @@ mod tests {
         let q = [0.25f64, 0.5, 0.25];
         let lp = candle_core::Var::new(&p.map(|x| x.ln() as f32), &dev).unwrap();
         let lq = Tensor::new(&q.map(|x| x.ln() as f32), &dev).unwrap();
-        let kl = categorical_kl(&lp.as_tensor().unsqueeze(0).unwrap(), &lq.unsqueeze(0).unwrap()).unwrap();
+        let one = Tensor::new(&[1.0f32], &dev).unwrap();
+        let kl = |a: &Tensor, b: &Tensor| weighted_kl(&a.unsqueeze(0).unwrap(), &b.unsqueeze(0).unwrap(), &one).unwrap();
+        let (kl_pq, weighted_pq) = kl(lp.as_tensor(), &lq);
         let want: f64 = p.iter().zip(q).map(|(a, b)| a * (a / b).ln()).sum();
-        assert!((kl.to_scalar::<f32>().unwrap() as f64 - want).abs() < 1e-6);
-        assert!(kl.backward().unwrap().get(lp.as_tensor()).is_some());
-        let same = categorical_kl(&lq.unsqueeze(0).unwrap(), &lq.unsqueeze(0).unwrap()).unwrap();
-        assert!(same.to_scalar::<f32>().unwrap().abs() < 1e-7);
+        assert!((kl_pq.to_scalar::<f32>().unwrap() as f64 - want).abs() < 1e-6);
+        assert!((weighted_pq.to_scalar::<f32>().unwrap() as f64 - want).abs() < 1e-6, "a unit weight is the plain KL");
+        assert!(weighted_pq.backward().unwrap().get(lp.as_tensor()).is_some());
+        assert!(kl(&lq, &lq).0.to_scalar::<f32>().unwrap().abs() < 1e-7);
         // Weighted per row: rows (p, q) and (q, q) with weights 3 and 5 give 3·KL / 2.
         let rows = Tensor::stack(&[lp.as_tensor(), &lq], 0).unwrap();
         let refs = Tensor::stack(&[&lq, &lq], 0).unwrap();

@@ -3,7 +3,7 @@
 //! driver calls this every frame.
 
 use super::classifier::StyleClassifier;
-use super::context::{decode_base, CondSources, Condition};
+use super::context::{decode_base, profile_len, CondSources, Condition, ProfileReferences};
 use super::data::{Preferences, N_STATE};
 use super::error::PolicyError;
 use super::evaluate::argmax;
@@ -33,6 +33,9 @@ pub struct LoadedPolicy {
     /// Whether the residual decoder picks the cell (true, as loaded) or the identity cell
     /// is kept: the base alone.
     pub residual: bool,
+    /// The training drivers' mean profile that profile guidance extrapolates from (empty
+    /// where the variant reads no profile).
+    profile_reference: Vec<f32>,
     device: Device,
 }
 
@@ -73,7 +76,27 @@ impl LoadedPolicy {
         net.weights.set_all(tensors, &weights)?;
         let controller = Controller::of(&config);
         let shield = Shield::of(&config);
-        Ok(LoadedPolicy { variant, config, norm, prefs, classifier, net, controller, embedding_dim, shield, residual: true, device })
+        // Read whenever trained with one: the guidance can then be changed on the loaded
+        // policy's config. A policy trained before the file existed decodes unguided only.
+        let profile_reference = match profile_len(variant, embedding_dim) {
+            0 => Vec::new(),
+            _ if config.profile_guidance == 1.0 && !dir.join(files::PROFILE_REFERENCE).is_file() => Vec::new(),
+            k => profile_reference(dir, variant, k)?,
+        };
+        Ok(LoadedPolicy {
+            variant,
+            config,
+            norm,
+            prefs,
+            classifier,
+            net,
+            controller,
+            embedding_dim,
+            shield,
+            residual: true,
+            profile_reference,
+            device,
+        })
     }
 
     /// The conditioning vector for `c`; `z_p` holds the user embeddings (dmw, vanilla).
@@ -120,6 +143,49 @@ impl LoadedPolicy {
         if n == 0 {
             return Ok(Vec::new());
         }
+        let obs = self.observe(states, conds, images)?;
+        let h = self.net.hidden(&obs)?;
+        let route: Vec<f64> = pursuits.iter().map(|p| p.route).collect();
+        let base = decode_base(&self.net.motion(&h)?, &route, self.norm.speed_norm(), self.config.steer_correction_limit)?;
+        let logits = self.guided_logits(&h, &obs.cond, conds, n)?;
+        Ok(states
+            .iter()
+            .zip(base)
+            .zip(&logits)
+            .zip(pursuits)
+            .map(|(((st, (v, s)), l), p)| {
+                let at = |cell: usize| (cell, super::residual::decode(cell));
+                let (cell, scale) = match self.config.residual_decode {
+                    _ if !self.residual => at(super::residual::IDENTITY),
+                    ResidualDecode::Marginal => at(marginal_cell(l)),
+                    ResidualDecode::Argmax => at(argmax(l)),
+                    ResidualDecode::Mean => (argmax(l), expected_cell(l)),
+                };
+                let speed = if st[0].is_finite() { st[0] } else { 0.0 };
+                let command = super::residual::steer_with(s, scale.1);
+                let (steer, limit) = match &self.shield {
+                    Some(sh) => sh.bound(st, &self.controller.vehicle, p, command),
+                    None => (command, f64::INFINITY),
+                };
+                let action = Action { steer, ..self.controller.apply_scaled(speed, v, s, scale, limit) };
+                Decision { base_speed_mps: v, base_steer: s, cell, action }
+            })
+            .collect())
+    }
+
+    /// The residual logits the closed loop decodes for `states` under conditioning rows
+    /// `conds` (row-major), profile guidance applied; `images` as for [`Self::decide_batch`].
+    pub fn residual_logits(&self, states: &[[f64; N_STATE]], conds: &[f32], images: Option<&[u8]>) -> Result<Vec<Vec<f32>>, PolicyError> {
+        if states.is_empty() {
+            return Ok(Vec::new());
+        }
+        let obs = self.observe(states, conds, images)?;
+        self.guided_logits(&self.net.hidden(&obs)?, &obs.cond, conds, states.len())
+    }
+
+    /// The network's inputs for `states`, `conds` and `images` (at least one state).
+    fn observe(&self, states: &[[f64; N_STATE]], conds: &[f32], images: Option<&[u8]>) -> Result<Obs, PolicyError> {
+        let n = states.len();
         let images = match (self.image_size(), images) {
             (None, _) => None,
             (Some(size), Some(px)) if px.len() == n * size[0] * size[1] * 3 => {
@@ -132,41 +198,46 @@ impl LoadedPolicy {
                 )));
             }
         };
-        let cond_dim = conds.len() / n;
-        let obs = Obs {
+        Ok(Obs {
             state: super::context::states_tensor(&self.norm.state, states, self.config.expert_target_input, &self.device)?,
             images,
-            cond: Tensor::from_vec(conds.to_vec(), (n, cond_dim), &self.device)?,
-        };
-        let h = self.net.hidden(&obs)?;
-        let route: Vec<f64> = pursuits.iter().map(|p| p.route).collect();
-        let base = decode_base(&self.net.motion(&h)?, &route, self.norm.speed_norm(), self.config.steer_correction_limit)?;
-        let logits = self.net.residual_logits(&h, &obs.cond)?.to_vec2::<f32>()?;
-        Ok(states
-            .iter()
-            .zip(base)
-            .zip(&logits)
-            .zip(pursuits)
-            .map(|(((st, (v, s)), l), p)| {
-                let cell = match self.config.residual_decode {
-                    _ if !self.residual => super::residual::IDENTITY,
-                    ResidualDecode::Marginal => marginal_cell(l),
-                    _ => argmax(l),
-                };
-                let speed = if st[0].is_finite() { st[0] } else { 0.0 };
-                let scale = match self.config.residual_decode {
-                    ResidualDecode::Mean if self.residual => expected_cell(l),
-                    _ => super::residual::decode(cell),
-                };
-                let command = super::residual::steer_with(s, scale.1);
-                let (steer, limit) = match &self.shield {
-                    Some(sh) => sh.bound(st, &self.controller.vehicle, p, command),
-                    None => (command, f64::INFINITY),
-                };
-                let action = Action { steer, ..self.controller.apply_scaled(speed, v, s, scale, limit) };
-                Decision { base_speed_mps: v, base_steer: s, cell, action }
-            })
-            .collect())
+            cond: Tensor::from_vec(conds.to_vec(), (n, conds.len() / n), &self.device)?,
+        })
+    }
+
+    /// The residual logits of hidden features `h` under conditioning `cond` (`conds` its
+    /// rows, row-major, `n` of them), with profile guidance: l_ref + w·(l − l_ref), l_ref
+    /// conditioned on the training drivers' mean profile with each row's instruction.
+    fn guided_logits(&self, h: &Tensor, cond: &Tensor, conds: &[f32], n: usize) -> Result<Vec<Vec<f32>>, PolicyError> {
+        let logits = self.net.residual_logits(h, cond)?.to_vec2::<f32>()?;
+        let (k, w) = (self.profile_reference.len(), self.config.profile_guidance as f32);
+        if k == 0 || w == 1.0 || !self.residual {
+            return Ok(logits);
+        }
+        let dim = conds.len() / n;
+        let mut reference = conds.to_vec();
+        reference.chunks_mut(dim).for_each(|row| row[..k].copy_from_slice(&self.profile_reference));
+        let plain = self.net.residual_logits(h, &Tensor::from_vec(reference, (n, dim), &self.device)?)?.to_vec2::<f32>()?;
+        Ok(logits.into_iter().zip(plain).map(|(l, r)| l.iter().zip(&r).map(|(x, y)| y + w * (x - y)).collect()).collect())
+    }
+}
+
+/// The profile reference of `variant` in POLICY_DIR's profile_reference.json, `len` values.
+fn profile_reference(dir: &Path, variant: Variant, len: usize) -> Result<Vec<f32>, PolicyError> {
+    let path = dir.join(files::PROFILE_REFERENCE);
+    let refs: ProfileReferences = read_json(&path).map_err(|e| match e {
+        PolicyError::NotAPolicy { path, reason } => PolicyError::NotAPolicy {
+            path,
+            reason: format!("{reason} (profile_guidance needs the training drivers' mean profile: retrain with this version)"),
+        },
+        e => e,
+    })?;
+    match refs.0.get(variant.as_str()) {
+        Some(r) if r.len() == len => Ok(r.clone()),
+        got => Err(PolicyError::NotAPolicy {
+            path,
+            reason: format!("variant {} needs a reference of {len} values, found {}", variant.as_str(), got.map_or(0, Vec::len)),
+        }),
     }
 }
 

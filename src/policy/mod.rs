@@ -10,8 +10,9 @@
 //! the reward table.
 //!
 //! `train` writes POLICY_DIR: config.json, normalization.json, preferences.json,
-//! instruction_classifier.json, rewards.json, splits.json, artifact.json, report.json and
-//! per variant VARIANT/{model.safetensors, bc.safetensors, metrics.json, curves.svg}.
+//! instruction_classifier.json, rewards.json, splits.json, artifact.json, report.json,
+//! profile_reference.json and per variant VARIANT/{model.safetensors, bc.safetensors,
+//! metrics.json, curves.svg}.
 
 pub mod check;
 pub mod classifier;
@@ -68,6 +69,8 @@ pub mod files {
     pub const REWARDS: &str = "rewards.json";
     pub const SPLITS: &str = "splits.json";
     pub const REPORT: &str = "report.json";
+    /// Each variant's mean profile over its training drivers ([`super::context::ProfileReferences`]).
+    pub const PROFILE_REFERENCE: &str = "profile_reference.json";
     pub const METRICS: &str = "metrics.json";
     pub const CURVES: &str = "curves.svg";
 }
@@ -252,6 +255,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         write_json(&dir.join(files::CLASSIFIER), &classifier)?;
         write_json(&dir.join(files::REWARDS), &table)?;
         write_json(&dir.join(files::REPORT), &report)?;
+        write_json(&dir.join(files::PROFILE_REFERENCE), &context::ProfileReferences::of(&ctx)?)?;
         write_artifact(p, &ctx, &dir, &split_bytes)?;
         staging.finish()?;
     }

@@ -275,6 +275,17 @@ pub struct PolicyConfig {
     /// column, each summed over the other: the joint argmax favours the row whose steer is
     /// surest, which is the identity's where the steer label is noisy).
     pub residual_decode: ResidualDecode,
+    /// Profile guidance at decoding (closed loop only; training is unchanged): the residual
+    /// logits the closed loop decodes are l_ref + w·(l − l_ref), where l is conditioned on
+    /// the driver's profile and l_ref on the mean profile of the training drivers (their mean
+    /// z_p, or the preference vectors' mean, 0), the instruction kept: w = 1 decodes the
+    /// network as trained, w > 1 moves each driver further the way its profile moves the
+    /// residual (the extrapolation of classifier-free guidance), 0 ignores the profile. The
+    /// variants that read no profile (no-profile, style-label) are unchanged. Default 3: the
+    /// trained residual orders the drivers right but about half as far apart as the humans;
+    /// on two synthetic PDDs DMW's balanced AS rose with w up to 3 or 4, while its
+    /// collisions and 0.7-cell share rose past 2 or 3 (the sweep is in the README).
+    pub profile_guidance: f64,
     /// The learned steer correction is bounded to ±this around the pure-pursuit steer (the
     /// expert's own correction is within ±0.26 in 98 % of its demonstration frames): an
     /// out-of-distribution state cannot turn the car around.
@@ -332,6 +343,7 @@ impl Default for PolicyConfig {
             residual_horizon_s: 1.0,
             route_scale_closed_loop: true,
             residual_decode: ResidualDecode::Argmax,
+            profile_guidance: 3.0,
             rewards: None,
             demonstrations: DemoConfig::default(),
             bc: BcConfig::default(),
@@ -381,6 +393,9 @@ impl PolicyConfig {
         ensure(self.residual_horizon_s >= self.dt_s, "residual_horizon_s", || format!("at least dt_s ({})", self.dt_s))?;
         ensure(self.steer_correction_limit >= 0.0, "steer_correction_limit", || {
             format!("must not be negative, got {:?}", self.steer_correction_limit)
+        })?;
+        ensure(self.profile_guidance >= 0.0 && self.profile_guidance <= 10.0, "profile_guidance", || {
+            format!("in [0, 10] (1 decodes the network as trained), got {:?}", self.profile_guidance)
         })?;
         ensure(self.shield_decel_mps2 >= 0.0, "shield_decel_mps2", || {
             format!("must not be negative (0 turns the shield off), got {}", self.shield_decel_mps2)
