@@ -283,8 +283,9 @@ pub struct PolicyConfig {
     /// residual (the extrapolation of classifier-free guidance), 0 ignores the profile. The
     /// variants that read no profile (no-profile, style-label) are unchanged. Default 3: the
     /// trained residual orders the drivers right but about half as far apart as the humans;
-    /// on two synthetic PDDs DMW's balanced AS rose with w up to 3 or 4, while its
-    /// collisions and 0.7-cell share rose past 2 or 3 (the sweep is in the README).
+    /// on two synthetic PDDs DMW's balanced AS rose with w up to 4 (default demo) and 5
+    /// (seed 11, the most tried), while its 0.7-cell share and the instructions' speed
+    /// ratio moved towards the limits past 3 (the sweep is in the README).
     pub profile_guidance: f64,
     /// The learned steer correction is bounded to ±this around the pure-pursuit steer (the
     /// expert's own correction is within ±0.26 in 98 % of its demonstration frames): an
