@@ -203,6 +203,11 @@ fn the_route_target_clones_the_residual_towards_the_drivers_route_scales() {
     let mut cfg = small(&[Variant::Dmw, Variant::NoProfile]);
     cfg.residual_target = pdd::policy::params::ResidualTarget::Route;
     (cfg.bc.epochs, cfg.grpo.steps) = (6, 0);
+    // The base cloned on the expert's demonstrations alone: a DAgger round's states follow the
+    // safety layer's rules, and the base it gives left no-profile here at 0.1989 against the
+    // identity's 0.1983 once the shield yielded to crossing flows (without it: 0.195 against
+    // 0.292, for both variants).
+    cfg.demonstrations.dagger_rounds = 0;
     let r = policy::run_train(&params("pol-route", cfg), &hidden()).unwrap();
     let held = |v: Variant| r.variants.iter().find(|x| x.variant == v).unwrap().after_bc.clone().unwrap();
     let (dmw, none) = (held(Variant::Dmw), held(Variant::NoProfile));

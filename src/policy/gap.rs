@@ -74,8 +74,10 @@ pub const PASS_HOLD_M: f64 = 20.0;
 pub struct Seen {
     pub x_m: f64,
     pub y_m: f64,
-    /// Its velocity relative to the ego, along the ego's heading (m/s).
+    /// Its velocity relative to the ego, along the ego's heading and across it (m/s, to the
+    /// right).
     pub rel_forward_mps: f64,
+    pub rel_right_mps: f64,
     /// Half its box's extent along the ego's heading and across it (m).
     pub half_along_m: f64,
     pub half_across_m: f64,
@@ -122,7 +124,14 @@ pub fn seen(st: &[f64; N_STATE], road_yaw_rad: f64) -> Vec<Seen> {
             let yaw = if vel[0].hypot(vel[1]) > 1.0 { vel[1].atan2(vel[0]) } else { road_yaw_rad };
             let (c, s) = (yaw.cos().abs(), yaw.sin().abs());
             let (half_l, half_w) = (length_m / 2.0, half_width_m(length_m));
-            Seen { x_m: f[1], y_m: f[2], rel_forward_mps, half_along_m: half_l * c + half_w * s, half_across_m: half_l * s + half_w * c }
+            Seen {
+                x_m: f[1],
+                y_m: f[2],
+                rel_forward_mps,
+                rel_right_mps,
+                half_along_m: half_l * c + half_w * s,
+                half_across_m: half_l * s + half_w * c,
+            }
         })
         .collect()
 }
@@ -152,6 +161,13 @@ impl Paths {
     pub fn command_y(&self, x: f64) -> f64 {
         let l = x.clamp(0.0, LOOKAHEAD_M);
         self.hold_y(x) + (self.command_k - self.hold_k) * l * l / 2.0
+    }
+
+    /// The commanded path's heading at `x` m ahead (rad, positive to the right): the slope of
+    /// [`Self::command_y`].
+    pub fn command_heading(&self, x: f64) -> f64 {
+        let l = x.clamp(0.0, LOOKAHEAD_M);
+        (self.hold_k * x + (self.command_k - self.hold_k) * l).atan()
     }
 
     /// The side the commanded path moves to (1 right, −1 left), None when it stays in the lane.
@@ -319,7 +335,7 @@ mod tests {
         // (the bend puts it there), one 30 m ahead on the straight line is not.
         let hold = vp.steer_for_curvature(0.01);
         let p = Paths::new(&vp, hold, hold);
-        let car = |x, y| Seen { x_m: x, y_m: y, rel_forward_mps: 0.0, half_along_m: 2.4, half_across_m: half_width_m(4.8) };
+        let car = |x, y| Seen { x_m: x, y_m: y, rel_forward_mps: 0.0, rel_right_mps: 0.0, half_along_m: 2.4, half_across_m: half_width_m(4.8) };
         assert!((p.hold_y(30.0) - 4.5).abs() < 1e-9);
         assert!(in_path(&car(30.0, 4.5), &p, &vp) && !in_path(&car(30.0, 0.0), &p, &vp));
         // Steering a lane to the left: the stopped car 12 m ahead in the ego's lane is passed,

@@ -17,6 +17,7 @@
 pub mod check;
 pub mod classifier;
 pub mod context;
+pub mod crossing;
 pub mod dagger;
 pub mod data;
 pub mod demonstrations;

@@ -19,12 +19,15 @@
 //! With `shield_gap_s` above 0 it also keeps the lane rules of [`super::gap`] ([`Shield::bound`]):
 //! the gap check on the steer (a lane is moved into only where its vehicles leave a gap),
 //! the pass (no steering back towards an obstacle standing still beside the path), then
-//! every actor in the path the ego will drive braked for as the front vehicle is.
+//! every actor in the path the ego will drive braked for as the front vehicle is, and every
+//! actor crossing that path without leaving the ego a gap stopped for before its track
+//! ([`super::crossing`]), as before a red light's line.
 //!
 //! `shield_decel_mps2 = 0` turns it off; the base alone is also reported without it by a
 //! rerun with it off (the README's figures). `shield_gap_s = 0` leaves the front, light and
 //! stop-sign rules alone.
 
+use super::crossing;
 use super::data::N_STATE;
 use super::gap::{self, GapTimes, Paths, Seen};
 use super::params::PolicyConfig;
@@ -150,6 +153,14 @@ impl Shield {
             for a in seen.iter().filter(|a| gap::in_path(a, p, vehicle)) {
                 let room = if a.stands(v) { gap::PASS_ROOM_M } else { 0.0 };
                 limit = limit.min(self.front_limit(v, (a.x_m - room, v + a.rel_forward_mps)));
+            }
+            // Actors crossing that path: stop before their track, as before a red light.
+            // A line at or behind the ego's front: stop where it is.
+            for line in seen.iter().filter_map(|a| crossing::crossing_line(a, v, p, vehicle)) {
+                let bound = if line <= vehicle.half_length_m { Some(0.0) } else { self.line_limit(v, line, vehicle) };
+                if let Some(l) = bound {
+                    limit = limit.min(l);
+                }
             }
         }
         // The signal features close the state: light_stop, light_distance_m, stop_pending, stop_distance_m.
@@ -306,6 +317,31 @@ mod tests {
         // Holding the lane behind it (a queue at a light), nothing is steered round.
         assert_eq!(sh.bound(&free, &v, &Pursuit::along(0.0), 0.0), (0.0, 0.0));
         assert_eq!(off.bound(&free, &v, &Pursuit::along(0.0), sharp).1, 0.0);
+    }
+
+    #[test]
+    fn the_lane_rules_yield_to_a_crossing_flow_and_go_once_it_has_passed() {
+        let v = VehicleParams::default();
+        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let sh = Shield { gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }), ..off };
+        // At 5 m/s, a flow crossing from the left 10 m ahead (R07's actor flow): a car 25 m
+        // to the left at 13 m/s. The ego stops before its track (its near edge, as before a
+        // red light's line); without the lane rules nothing bounds it.
+        let flow = among(5.0, &[([10.0, -25.0], [0.0, 13.0])], None);
+        let (steer, limit) = sh.bound(&flow, &v, &Pursuit::along(0.0), 0.0);
+        let seen = gap::seen(&flow, 0.0);
+        let line = seen[0].x_m - seen[0].half_along_m;
+        assert_eq!(steer, 0.0);
+        assert_eq!(Some(limit), sh.line_limit(5.0, line, &v), "{limit}");
+        assert!(limit < 5.0);
+        assert_eq!(off.bound(&flow, &v, &Pursuit::along(0.0), 0.0).1, f64::INFINITY);
+        // The car past the path, moving away on the right: no bound.
+        let passed = among(5.0, &[([10.0, 8.0], [0.0, 13.0])], None);
+        assert_eq!(sh.bound(&passed, &v, &Pursuit::along(0.0), 0.0).1, f64::INFINITY);
+        // Crept in at 0.5 m/s with its front past the track's near edge (a longer actor's
+        // track begins nearer) while the next car comes: it stops where it is.
+        let crept = among(0.5, &[([3.0, -12.0], [0.0, 13.0])], None);
+        assert_eq!(sh.bound(&crept, &v, &Pursuit::along(0.0), 0.0).1, 0.0);
     }
 
     #[test]
