@@ -97,15 +97,11 @@ pub fn crossing_line(a: &Seen, v: f64, paths: &Paths, vehicle: &VehicleParams) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::gap::half_width_m;
 
     /// A car at (x, y) in the ego's frame, moving at world velocity `vel` (ego frame axes)
     /// beside an ego at speed `v`, its box turned along its velocity.
     fn car(v: f64, x: f64, y: f64, vel: [f64; 2]) -> Seen {
-        let yaw = vel[1].atan2(vel[0]);
-        let (hl, hw) = (2.4, half_width_m(4.8));
-        let (c, s) = (yaw.cos().abs(), yaw.sin().abs());
-        Seen { x_m: x, y_m: y, rel_forward_mps: vel[0] - v, rel_right_mps: vel[1], half_along_m: hl * c + hw * s, half_across_m: hl * s + hw * c }
+        Seen::boxed([x, y], [vel[0] - v, vel[1]], 4.8, vel[1].atan2(vel[0]))
     }
 
     #[test]

@@ -84,6 +84,22 @@ pub struct Seen {
 }
 
 impl Seen {
+    /// An actor at `at` in the ego's frame (m), moving at `rel_vel` relative to the ego
+    /// (forward, right; m/s), its box `length_m` long (and [`half_width_m`] wide) turned by
+    /// `yaw_rad` in the ego's frame.
+    pub fn boxed(at: [f64; 2], rel_vel: [f64; 2], length_m: f64, yaw_rad: f64) -> Self {
+        let (c, s) = (yaw_rad.cos().abs(), yaw_rad.sin().abs());
+        let (half_l, half_w) = (length_m / 2.0, half_width_m(length_m));
+        Seen {
+            x_m: at[0],
+            y_m: at[1],
+            rel_forward_mps: rel_vel[0],
+            rel_right_mps: rel_vel[1],
+            half_along_m: half_l * c + half_w * s,
+            half_across_m: half_l * s + half_w * c,
+        }
+    }
+
     /// Where its box begins along the ego's heading (m, at least 0).
     pub fn rear_m(&self) -> f64 {
         (self.x_m - self.half_along_m).max(0.0)
@@ -122,16 +138,7 @@ pub fn seen(st: &[f64; N_STATE], road_yaw_rad: f64) -> Vec<Seen> {
             let length_m = if f[5].is_finite() && f[5] > 0.0 { f[5] } else { 4.8 };
             let vel = [v + rel_forward_mps, rel_right_mps];
             let yaw = if vel[0].hypot(vel[1]) > 1.0 { vel[1].atan2(vel[0]) } else { road_yaw_rad };
-            let (c, s) = (yaw.cos().abs(), yaw.sin().abs());
-            let (half_l, half_w) = (length_m / 2.0, half_width_m(length_m));
-            Seen {
-                x_m: f[1],
-                y_m: f[2],
-                rel_forward_mps,
-                rel_right_mps,
-                half_along_m: half_l * c + half_w * s,
-                half_across_m: half_l * s + half_w * c,
-            }
+            Seen::boxed([f[1], f[2]], [rel_forward_mps, rel_right_mps], length_m, yaw)
         })
         .collect()
 }
@@ -335,7 +342,7 @@ mod tests {
         // (the bend puts it there), one 30 m ahead on the straight line is not.
         let hold = vp.steer_for_curvature(0.01);
         let p = Paths::new(&vp, hold, hold);
-        let car = |x, y| Seen { x_m: x, y_m: y, rel_forward_mps: 0.0, rel_right_mps: 0.0, half_along_m: 2.4, half_across_m: half_width_m(4.8) };
+        let car = |x, y| Seen::boxed([x, y], [0.0, 0.0], 4.8, 0.0);
         assert!((p.hold_y(30.0) - 4.5).abs() < 1e-9);
         assert!(in_path(&car(30.0, 4.5), &p, &vp) && !in_path(&car(30.0, 0.0), &p, &vp));
         // Steering a lane to the left: the stopped car 12 m ahead in the ego's lane is passed,
