@@ -144,6 +144,18 @@ impl VehicleParams {
     }
 }
 
+/// The time (s) to cover `x_m` from speed `u_mps`, accelerating at `accel_mps2`:
+/// the root of x = u·t + a·t²/2, that is (√(u² + 2ax) − u) / a. Negative speeds and
+/// distances count as 0; without a positive acceleration, the time at constant speed.
+pub fn time_to_cover(u_mps: f64, accel_mps2: f64, x_m: f64) -> f64 {
+    let (u, x) = (u_mps.max(0.0), x_m.max(0.0));
+    if accel_mps2 > 0.0 {
+        ((u * u + 2.0 * accel_mps2 * x).sqrt() - u) / accel_mps2
+    } else {
+        x / u
+    }
+}
+
 /// Intelligent Driver Model parameters.
 #[derive(Debug, Clone, Copy)]
 pub struct Idm {
@@ -199,6 +211,20 @@ impl Idm {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn time_to_cover_solves_the_distance_under_constant_acceleration() {
+        for &(u, a, x) in &[(0.0, 1.4, 10.0), (4.0, 1.4, 25.0), (12.0, 3.0, 0.5), (7.0, 0.8, 100.0)] {
+            let t = time_to_cover(u, a, x);
+            assert!(t > 0.0);
+            assert!((u * t + 0.5 * a * t * t - x).abs() < 1e-9, "u {u}, a {a}, x {x}: t {t}");
+        }
+        // Nothing to cover, a negative speed counted as a standstill, no acceleration.
+        assert_eq!(time_to_cover(5.0, 1.4, -3.0), 0.0);
+        assert_eq!(time_to_cover(-2.0, 2.0, 4.0), time_to_cover(0.0, 2.0, 4.0));
+        assert!((time_to_cover(4.0, 0.0, 20.0) - 5.0).abs() < 1e-12);
+        assert!(time_to_cover(0.0, 0.0, 1.0).is_infinite());
+    }
 
     #[test]
     fn pedals_invert_acceleration() {

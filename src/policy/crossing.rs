@@ -19,7 +19,7 @@
 //! it is while slower than [`COMMITTED_MPS`], rather than creep on into the flow.
 
 use super::gap::{Paths, Seen, CORRIDOR_MARGIN_M};
-use crate::kinematics::VehicleParams;
+use crate::kinematics::{time_to_cover, VehicleParams};
 
 /// An actor moving across the ego's path slower than this (m/s) is left to the corridor
 /// rule: traffic along the road, whose speed across it is the road's bend and its drift.
@@ -34,21 +34,22 @@ pub const COMMITTED_MPS: f64 = 2.0;
 /// controller's comfort acceleration on the grid's slowest row (2 x 0.7).
 pub const LAUNCH_ACCEL_MPS2: f64 = 1.4;
 
-/// The time (s) for the ego at speed `v` to cover `x` m, accelerating at
-/// [`LAUNCH_ACCEL_MPS2`].
-fn time_to_cover(v: f64, x: f64) -> f64 {
-    let u = v.max(0.0);
-    ((u * u + 2.0 * LAUNCH_ACCEL_MPS2 * x.max(0.0)).sqrt() - u) / LAUNCH_ACCEL_MPS2
+/// How the ego yields to an actor crossing its path ([`crossing_line`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Yield {
+    /// Stop before the stretch the actor's box covers: its near end, ahead of the ego's
+    /// centre (m), as before a red light's line.
+    Before(f64),
+    /// The ego's front has already entered that stretch while slower than
+    /// [`COMMITTED_MPS`]: stop where it is.
+    Here,
 }
 
-/// Where the ego at speed `v`, driving `paths`' commanded path, must stop for actor `a`
-/// moving across it: the distance ahead of the ego's centre where the actor's box, over the
-/// time it is within the corridor, begins along the path (m); at or behind the ego's front
-/// where the ego, slower than [`COMMITTED_MPS`], has already entered that stretch (it then
-/// stops where it is). None when the actor does not cross, has passed, meets the path where
-/// the ego's front already is at [`COMMITTED_MPS`] or faster, or leaves the ego the gap to
-/// cross first.
-pub fn crossing_line(a: &Seen, v: f64, paths: &Paths, vehicle: &VehicleParams) -> Option<f64> {
+/// How the ego at speed `v`, driving `paths`' commanded path, must yield to actor `a`
+/// moving across it ([`Yield`]). None when the actor does not cross, has passed, meets the
+/// path where the ego's front already is at [`COMMITTED_MPS`] or faster, or leaves the ego
+/// the gap to cross first.
+pub fn crossing_line(a: &Seen, v: f64, paths: &Paths, vehicle: &VehicleParams) -> Option<Yield> {
     if !v.is_finite() {
         return None;
     }
@@ -89,9 +90,10 @@ pub fn crossing_line(a: &Seen, v: f64, paths: &Paths, vehicle: &VehicleParams) -
     if (gap <= 0.0 && v >= COMMITTED_MPS) || far + vehicle.half_length_m <= 0.0 {
         return None;
     }
-    let t_arr = time_to_cover(v, gap);
-    let t_clear = time_to_cover(v, far + vehicle.half_length_m);
-    (t_in - MARGIN_S < t_clear && t_out + 0.3 * MARGIN_S > t_arr).then_some(near)
+    let t_arr = time_to_cover(v, LAUNCH_ACCEL_MPS2, gap);
+    let t_clear = time_to_cover(v, LAUNCH_ACCEL_MPS2, far + vehicle.half_length_m);
+    let conflict = t_in - MARGIN_S < t_clear && t_out + 0.3 * MARGIN_S > t_arr;
+    conflict.then_some(if gap <= 0.0 { Yield::Here } else { Yield::Before(near) })
 }
 
 #[cfg(test)]
@@ -113,7 +115,7 @@ mod tests {
         // corridor at 1.6 s, when the ego at 4 m/s reaches its track: stop before the near
         // edge of the track.
         let crossing = car(4.0, 12.0, -25.0, [0.0, 13.0]);
-        let near = line(&crossing, 4.0).expect("a conflict");
+        let Some(Yield::Before(near)) = line(&crossing, 4.0) else { panic!("a conflict") };
         assert!((near - (12.0 - crossing.half_along_m)).abs() < 1e-9);
         // The same car moving away, or already past the path by more than the corridor: none.
         assert_eq!(line(&car(4.0, 12.0, -15.0, [0.0, -13.0]), 4.0), None);
@@ -123,15 +125,13 @@ mod tests {
         // From a standstill the ego's front reaches the track at 3.5 s and its rear clears it at
         // 4.7 s: a car 50 m out (in the corridor from 3.6 s) is yielded to; one 30 m out has
         // left the corridor by 2.6 s and one 90 m out enters it at 6.6 s: neither is.
-        assert!(line(&car(0.0, 12.0, -50.0, [0.0, 13.0]), 0.0).is_some());
+        assert!(matches!(line(&car(0.0, 12.0, -50.0, [0.0, 13.0]), 0.0), Some(Yield::Before(_))));
         assert_eq!(line(&car(0.0, 12.0, -30.0, [0.0, 13.0]), 0.0), None);
         assert_eq!(line(&car(0.0, 12.0, -90.0, [0.0, 13.0]), 0.0), None);
         // Its track already under the ego's front: at 4 m/s the ego is committed and goes on;
-        // creeping at 1 m/s it stops where it is (a line behind its front). Its track behind
-        // the ego's rear: none.
+        // creeping at 1 m/s it stops where it is. Its track behind the ego's rear: none.
         assert_eq!(line(&car(4.0, 2.0, -8.0, [0.0, 13.0]), 4.0), None);
-        let inside = line(&car(1.0, 2.0, -8.0, [0.0, 13.0]), 1.0).expect("stop where it is");
-        assert!(inside <= vp.half_length_m);
+        assert_eq!(line(&car(1.0, 2.0, -8.0, [0.0, 13.0]), 1.0), Some(Yield::Here));
         assert_eq!(line(&car(1.0, -6.0, -8.0, [0.0, 13.0]), 1.0), None);
         // Traffic along the road: a car ahead in the lane, an oncoming one, one changing into
         // the ego's lane ahead: none.
@@ -149,7 +149,7 @@ mod tests {
         // corridor from 1.7 s to 2.2 s, its box over about 7.3 to 14.9 m along it; the ego's
         // front gets there at 1.0 s: stop before that stretch.
         let a = car(4.0, -5.6, -26.2, [8.6, 13.5]);
-        let near = crossing_line(&a, 4.0, &straight, &vp).expect("a conflict");
+        let Some(Yield::Before(near)) = crossing_line(&a, 4.0, &straight, &vp) else { panic!("a conflict") };
         let t_in = (26.2 - (vp.half_width_m + a.half_across_m + CORRIDOR_MARGIN_M)) / 13.5;
         assert!((near - (-5.6 + 8.6 * t_in - a.half_along_m)).abs() < 1e-9, "{near}");
         assert!(near > 6.0 && near < 8.0);
@@ -174,6 +174,6 @@ mod tests {
         assert_eq!(crossing_line(&oncoming, 8.0, &p, &vp), None);
         // The same car crossing the bend's path at right angles is yielded to.
         let across = [9.0 * heading.sin(), -9.0 * heading.cos()];
-        assert!(crossing_line(&car(8.0, x, p.command_y(x) + 20.0, across), 8.0, &p, &vp).is_some());
+        assert!(matches!(crossing_line(&car(8.0, x, p.command_y(x) + 20.0, across), 8.0, &p, &vp), Some(Yield::Before(_))));
     }
 }

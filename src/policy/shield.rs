@@ -154,10 +154,13 @@ impl Shield {
                 let room = if a.stands(v) { gap::PASS_ROOM_M } else { 0.0 };
                 limit = limit.min(self.front_limit(v, (a.x_m - room, v + a.rel_forward_mps)));
             }
-            // Actors crossing that path: stop before their track, as before a red light.
-            // A line at or behind the ego's front: stop where it is.
-            for line in seen.iter().filter_map(|a| crossing::crossing_line(a, v, p, vehicle)) {
-                let bound = if line <= vehicle.half_length_m { Some(0.0) } else { self.line_limit(v, line, vehicle) };
+            // Actors crossing that path: stop before their track, as before a red light, or
+            // where the ego is.
+            for y in seen.iter().filter_map(|a| crossing::crossing_line(a, v, p, vehicle)) {
+                let bound = match y {
+                    crossing::Yield::Before(line) => self.line_limit(v, line, vehicle),
+                    crossing::Yield::Here => Some(0.0),
+                };
                 if let Some(l) = bound {
                     limit = limit.min(l);
                 }

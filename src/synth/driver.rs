@@ -11,7 +11,7 @@ use super::actors::{ActorState, Motion};
 use super::scene::{LightState, World};
 use super::style::Style;
 use crate::geometry::wrap_pi;
-use crate::kinematics::{Idm, Pedals, VehicleParams, VehicleState};
+use crate::kinematics::{time_to_cover, Idm, Pedals, VehicleParams, VehicleState};
 use crate::record::ActorKind;
 use crate::rng::Rng;
 
@@ -432,10 +432,8 @@ impl Driver {
         let margin = if a.category == ActorKind::Walker { 0.8 * self.gap_acceptance() } else { 0.5 * self.gap_acceptance() };
         let clear = gap.max(0.0) + 2.0 * (vp.half_length_m + a.half_s);
         let (t_arr, t_clear) = if self.anticipates_acceleration {
-            // Covering x from speed u at acceleration a takes (sqrt(u² + 2 a x) - u) / a.
-            let (u, acc) = (ego.state.speed_mps.max(0.0), self.style.max_accel_mps2);
-            let t = |x: f64| ((u * u + 2.0 * acc * x).sqrt() - u) / acc;
-            (t(gap.max(0.0)), t(clear))
+            let t = |x: f64| time_to_cover(ego.state.speed_mps, self.style.max_accel_mps2, x);
+            (t(gap), t(clear))
         } else {
             (gap.max(0.0) / v, clear / v)
         };
