@@ -896,3 +896,20 @@ fn inspect_names_the_layout_and_prints_a_convert_command_that_works() {
     assert_eq!(out.status.code(), Some(2));
     assert!(!base.join("x").exists() && !base.join("x.partial").exists());
 }
+
+/// A reader that leaves early (`pdd ... --json | head`) ends the process as it ends other
+/// command-line tools, by SIGPIPE, once the work is done: no panic and no backtrace.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_ends_the_process_by_sigpipe_without_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("pdd.toml");
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = pdd().args(["pipeline", "init", "--json", "--out"]).arg(&config).stdout(writer).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.signal(), Some(13), "{:?}: {stderr}", out.status);
+    assert!(config.is_file(), "the config was written before the report was printed");
+}
