@@ -18,7 +18,12 @@ on that route:
 - the group offset (the mean over rows of roll-out − human, per feature) removed, in all
   features and in each alone: whether the roll-outs sit off the humans as a group;
 - the per-route offset (that mean on each route) removed: whether the policy drives some
-  routes unlike the humans whatever the driver;
+  routes unlike the humans whatever the driver; and the same mean per scenario type (the
+  splits' `test_routes_by_type`): how much of it a residual that knew only the route's
+  scenario type could remove at best; and the base alone's per-route offset (its roll-outs
+  against the same logs, source `base`) removed, or replaced by the expert's (source `expert`):
+  how much a base that drove each route as the humans do, or as the expert does, would move
+  the score, the residual unchanged;
 - the roll-outs mapped affinely onto the humans' mean and standard deviation over rows;
 - every value clipped to 3 route standard deviations (a blocked or cut-short roll-out sits
   5 to 10 below the humans on the speed);
@@ -111,11 +116,16 @@ def main():
         r = s.score(table)
         print(f"{label:<46} {r['id'][0]:>5.2f} / {r['ood'][0]:.2f}   {r['id'][1]:>5.2f} / {r['ood'][1]:.2f}")
 
-    def both(j, k):
-        return math.isfinite(rolled[k][j]) and math.isfinite(human[k][j])
+    def both(j, k, table=rolled):
+        return math.isfinite(table[k][j]) and math.isfinite(human[k][j])
 
-    def offset(ks):
-        return [mean([rolled[k][j] - human[k][j] for k in ks if both(j, k)]) if any(both(j, k) for k in ks) else 0.0 for j in range(n)]
+    def offset(ks, table=rolled):
+        """The mean over rows `ks` of `table` - human, per feature (0 where none has both)."""
+        return [mean([table[k][j] - human[k][j] for k in ks if both(j, k, table)]) if any(both(j, k, table) for k in ks) else 0.0 for j in range(n)]
+
+    def route_offsets(table):
+        ks = [k for k in table if k in human]
+        return {r: offset([k for k in ks if k[1] == r], table) for r in {k[1] for k in ks}}
 
     def shifted(by_key, only=None):
         return {k: [rolled[k][j] - (by_key(k)[j] if only in (None, j) else 0.0) for j in range(n)] for k in keys}
@@ -128,8 +138,26 @@ def main():
     line("group offset removed", shifted(lambda k: group))
     for j in range(n):
         line(f"  ... on {names[j]} alone", shifted(lambda k: group, j))
-    by_route = {r: offset([k for k in keys if k[1] == r]) for r in {k[1] for k in keys}}
+    by_route = route_offsets({k: rolled[k] for k in keys})
     line("per-route offset removed", shifted(lambda k: by_route[k[1]]))
+    # The base's share of them: its own per-route offsets (the base alone's roll-outs against
+    # the same logs) removed, or replaced by the expert's (a base that drove each route as the
+    # expert does, the residual unchanged).
+    def source_offsets(src):
+        path = rollout_stats(ev, src)
+        return route_offsets({k: v for k, v in rows(path, names, refs).items() if k[1] not in skip}) if path else None
+
+    base, expert = source_offsets("base"), source_offsets("expert")
+    zero = [0.0] * n
+    if base is not None and source != "base":
+        line("the base alone's per-route offset removed", shifted(lambda k: base.get(k[1], zero)))
+        if expert is not None:
+            swap = {r: [b - e for b, e in zip(base[r], expert.get(r, base[r]))] for r in base}
+            line("  ... replaced by the expert's", shifted(lambda k: swap.get(k[1], zero)))
+    kinds = scenario_types(ev)
+    if kinds:
+        by_kind = {t: offset([k for k in keys if kinds.get(k[1]) == t]) for t in set(kinds.values())}
+        line("per-scenario-type offset removed", shifted(lambda k: by_kind[kinds[k[1]]] if k[1] in kinds else zero))
     fin = [[k for k in keys if both(j, k)] for j in range(n)]
     mr = [(mean([rolled[k][j] for k in fin[j]]), std([rolled[k][j] for k in fin[j]])) for j in range(n)]
     mh = [(mean([human[k][j] for k in fin[j]]), std([human[k][j] for k in fin[j]])) for j in range(n)]
@@ -190,6 +218,16 @@ def main():
         h = [human[k][0] for k in fin[0] if k[1] == r]
         inter = mean([(rolled[k][0] - rm[r] - dm0[k[0]]) ** 2 for k in fin[0] if k[1] == r])
         print(f"{r:<8} {inter:>6.2f}   {v[0]:+6.2f} {v[len(v) // 2]:+6.2f} {v[-1]:+6.2f}   {min(h):+6.2f} {max(h):+6.2f}")
+
+
+def scenario_types(ev):
+    """Route -> scenario type of the test routes, from the splits the evaluation read ({} when
+    they cannot be read)."""
+    try:
+        splits = json.load(open(json.load(open(ev / "eval.json"))["splits"]))
+    except (OSError, KeyError, ValueError):
+        return {}
+    return {r: t for t, rs in (splits.get("test_routes_by_type") or {}).items() for r in rs}
 
 
 def episode_ends(ev, source):
