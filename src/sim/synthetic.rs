@@ -119,12 +119,53 @@ pub fn targets(cl: &ClosedLoop<'_>) -> ([f64; 2], [f64; 2]) {
     (local(a), local(b))
 }
 
+/// How far past its end (m) the lane that a required lane change leaves still counts as a lane:
+/// its taper. Synth's drivers and its expert stop with their front at the end until they can
+/// change lanes, and then take their centre 5 to 8 m past it before it is nearer the target
+/// lane (default demo, R10: 1.3 to 2.2 % of the route).
+pub const LANE_END_TAPER_M: f64 = 20.0;
+
 /// Whether the ego at `d` across the route at `s` is outside the route's lanes: farther than
 /// half a lane plus 0.5 m (`OutsideRouteLanesTest.ALLOWED_OUT_DISTANCE`) from every lane
-/// centre, or in an oncoming lane outside a junction where the scenario does not ask to
-/// pass an obstacle through it (the leaderboard switches that check off in those scenarios).
+/// centre, in an oncoming lane outside a junction where the scenario does not ask to
+/// pass an obstacle through it (the leaderboard switches that check off in those scenarios),
+/// or in the lane that a required lane change leaves (a merge, an exit) more than
+/// [`LANE_END_TAPER_M`] past its end, where that lane no longer exists.
 pub fn outside_lanes(world: &World, s: f64, d: f64) -> bool {
     let lane = world.lane_at(d);
     let half = crate::synth::scene::LANE_WIDTH_M / 2.0 + 0.5;
-    (d - lane.d).abs() > half || (!lane.same_direction && !world.in_junction(s) && world.bypass_d.is_none())
+    let ended = world.mandatory.is_some_and(|m| s > m.deadline_s + LANE_END_TAPER_M && lane.d == 0.0 && m.target_d != 0.0);
+    (d - lane.d).abs() > half || (!lane.same_direction && !world.in_junction(s) && world.bypass_d.is_none()) || ended
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenarios::ROUTES;
+    use crate::synth::scene::{build, LANE_WIDTH_M};
+
+    #[test]
+    fn the_lane_a_merge_leaves_counts_as_outside_past_its_end() {
+        for scenario in ["MergerIntoSlowTraffic", "HighwayExit"] {
+            let (i, r) = ROUTES.iter().enumerate().find(|(_, r)| r.scenario == scenario).unwrap();
+            let w = build(r, i, 1, 1.0);
+            let m = w.mandatory.expect("a required lane change");
+            // Before the end of the taper, in either lane: inside. Past it: inside only in the
+            // target lane, and within half a lane plus 0.5 m of its centre.
+            for s in [m.from_s, m.deadline_s - 1.0, m.deadline_s + LANE_END_TAPER_M - 1.0] {
+                assert!(!outside_lanes(&w, s, 0.3), "{scenario} at {s}");
+                assert!(!outside_lanes(&w, s, m.target_d), "{scenario} at {s}");
+            }
+            let past = m.deadline_s + LANE_END_TAPER_M + 1.0;
+            assert!(outside_lanes(&w, past, 0.0), "{scenario}: the ended lane");
+            assert!(outside_lanes(&w, past, 0.4 * m.target_d.signum() * LANE_WIDTH_M), "{scenario}: nearer the ended lane");
+            assert!(!outside_lanes(&w, past, m.target_d), "{scenario}: the target lane");
+            assert!(!outside_lanes(&w, past, m.target_d - 0.3), "{scenario}: the target lane");
+        }
+        // A route without a required lane change: its lane never ends.
+        let (i, r) = ROUTES.iter().enumerate().find(|(_, r)| r.scenario == "DynamicObjectCrossing").unwrap();
+        let w = build(r, i, 1, 1.0);
+        assert!(w.mandatory.is_none());
+        assert!(!outside_lanes(&w, w.path.length() - 1.0, 0.0));
+    }
 }
