@@ -407,6 +407,32 @@ fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
         assert_eq!((e1.end, e1.trace.len()), (e2.end, e2.trace.len()));
         assert!(e1.trace.iter().zip(&e2.trace).all(|(a, b)| (a.x_m - b.x_m).abs() < 1e-6 && (a.speed_mps - b.speed_mps).abs() < 1e-6));
     }
+    // A merge in the synthetic world (R10): the ego's lane ends where the route goes on a
+    // lane to the left, beside a slow flow. Whatever the tiny policy commands, the safety
+    // layer keeps it from driving on in the ended lane: no part of the route is driven
+    // outside its lanes. Without the lane end in the observation the same policy drives on.
+    let source = pdd::sim::synthetic::SyntheticSource::of(&ds).unwrap().expect("a synthetic PDD");
+    let merge = source.route("R10").unwrap();
+    let outside = |e: &pdd::sim::Episode| e.infractions.iter().any(|i| i.kind == pdd::sim::score::InfractionKind::OutsideRouteLanes);
+    let world = pdd::sim::WorldRoute::Synthetic { route: &merge, log: None, camera: None };
+    let mut d = PolicyDriver::new(&pol, cond_of(None));
+    let e = pdd::sim::run_episode(world.scene(&sp), &driver, &mut d, &sp, &veh);
+    assert!(d.error.is_none(), "{:?}", d.error);
+    assert!(!outside(&e), "{:?} at {:.2} of R10: {:?}", e.end, e.route_completion, e.infractions);
+    let mut blind = BlindToLaneEnds(PolicyDriver::new(&pol, cond_of(None)));
+    let e_blind = pdd::sim::run_episode(world.scene(&sp), &driver, &mut blind, &sp, &veh);
+    assert!(outside(&e_blind), "without the lane end: {:?} at {:.2}, {:?}", e_blind.end, e_blind.route_completion, e_blind.infractions);
+}
+
+/// A policy driver that does not read the observation's lane end (as on recorded data).
+struct BlindToLaneEnds<'a>(pdd::policy::sim_driver::PolicyDriver<'a>);
+
+impl pdd::sim::Driver for BlindToLaneEnds<'_> {
+    fn act(&mut self, o: &pdd::sim::Observation<'_>) -> pdd::kinematics::Pedals {
+        let mut o = *o;
+        o.situation.lane_end_m = f64::NAN;
+        self.0.act(&o)
+    }
 }
 
 /// Profile guidance: the logits decoded at weight w are l_ref + w·(l − l_ref), l_ref

@@ -226,7 +226,11 @@ class Policy:
     - ``light``: ``{"distance_m", "state": "red"|"yellow"|"green"}`` of the light governing the
       ego while its stop line is ahead, or None;
     - ``stop_sign_m``: the distance to the stop line of the next stop sign not yet stopped for
-      (stopped for: at most 0.3 m/s within 12 m of its line), or None.
+      (stopped for: at most 0.3 m/s within 12 m of its line), or None;
+    - ``lane_end_m`` (optional): from the ego's centre along the route to the end of the lane
+      it drives in, where that lane ends and the route goes on in another (a merge, an exit;
+      negative past it), or None; the safety layer stops before it until the lane moved
+      into leaves a gap (the network does not read it).
 
     ``pdd sim --trace FILE`` writes the observations it decided from in this shape.
     """
@@ -299,6 +303,9 @@ class Observer:
     - ``lights``: ``[{"id", "x_m", "y_m", "state"}]`` at their stop lines; ``stop_signs``:
       ``[{"id", "x_m", "y_m"}]`` at theirs (those off the route are left out);
     - ``speed_limit_kmh``, ``expert_target_mps``, ``is_junction``: None where unknown;
+      ``lane_end_m``: where the map says the ego's lane ends and the route goes on in another
+      lane, the distance to that end along the route (CARLA: the last waypoint of the lane),
+      else None;
 
     and returns the observation ``Policy.decide`` reads: the arc length along the route, the
     route target points, the front vehicle in the ego's lane, the surroundings and the

@@ -76,6 +76,12 @@ pub struct PolicyObservation {
     /// (m, from the ego's centre; [`surroundings::StopMemory`] keeps that account).
     #[serde(default, deserialize_with = "optional_number")]
     pub stop_sign_m: Option<f64>,
+    /// From the ego's centre along the route to the end of the lane it drives in, where that
+    /// lane ends and the route goes on in another (a merge, an exit; m, negative past the
+    /// end); null (or absent): none, or unknown. The safety layer stops before it until the
+    /// lane moved into leaves a gap ([`super::shield`]); the network does not read it.
+    #[serde(default, deserialize_with = "optional_number")]
+    pub lane_end_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -160,6 +166,7 @@ pub fn assemble(
         actors,
         light: light.map(|(distance_m, state)| SeenLight { distance_m, state }),
         stop_sign_m: memory.stops.pending(stop, v),
+        lane_end_m: Some(sit.lane_end_m).filter(|d| d.is_finite()),
     }
 }
 
@@ -203,7 +210,7 @@ pub fn surroundings_at(
 impl PolicyObservation {
     /// The pursuit steers of `vehicle` ([`Pursuit`]): the hold points, where unknown the
     /// route target points, give the lane held and the road's direction (from the first
-    /// point to the next).
+    /// point to the next); the lane's end is [`Self::lane_end_m`].
     pub fn pursuit(&self, vehicle: &VehicleParams) -> Pursuit {
         let route = pursuit_steer(vehicle, self.target_point, self.target_point_next);
         let known = |p: &[f64; 2]| p.iter().all(|v| v.is_finite());
@@ -213,7 +220,12 @@ impl PolicyObservation {
             (route, (self.target_point, self.target_point_next))
         };
         let yaw = (b[1] - a[1]).atan2(b[0] - a[0]);
-        Pursuit { route, hold, road_yaw_rad: if known(&a) && known(&b) && yaw.is_finite() { yaw } else { 0.0 } }
+        Pursuit {
+            route,
+            hold,
+            road_yaw_rad: if known(&a) && known(&b) && yaw.is_finite() { yaw } else { 0.0 },
+            lane_end_m: self.lane_end_m.filter(|d| d.is_finite()).unwrap_or(f64::NAN),
+        }
     }
 
     /// The state features the policy was trained on (in [`super::data::state_names`] order).
@@ -323,6 +335,7 @@ mod tests {
             actors: vec![SeenActor { kind: ActorKind::Walker, x_m: 10.0, y_m: -3.0, vx_mps: 0.0, vy_mps: 1.0, length_m: 0.5 }],
             light: Some(SeenLight { distance_m: 30.0, state: LightState::Red }),
             stop_sign_m: None,
+            lane_end_m: Some(12.5),
         }
     }
 

@@ -43,6 +43,10 @@ pub struct WorldFrame {
     pub expert_target_mps: Option<f64>,
     #[serde(default)]
     pub is_junction: Option<bool>,
+    /// From the ego's centre along the route to the end of the lane it drives in, where the
+    /// map says that lane ends and the route goes on in another (m; null: none, or unknown).
+    #[serde(default)]
+    pub lane_end_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -159,6 +163,7 @@ impl Observer {
             target_point_next,
             hold_point,
             hold_point_next,
+            lane_end_m: f.lane_end_m.unwrap_or(f64::NAN),
         };
         let front = crate::sim::engine::front_of(actors.iter(), &ego, s, d, &self.path, self.front_lateral_m);
         let parts = surroundings_at(&ego, s, &self.path, &actors, &lights, &stops);
@@ -210,6 +215,7 @@ impl WorldFrame {
             speed_limit_kmh: Some(sit.speed_limit_kmh).filter(|v| v.is_finite()),
             expert_target_mps: Some(sit.expert_target_mps).filter(|v| v.is_finite()),
             is_junction: Some(sit.is_junction).filter(|v| v.is_finite()).map(|v| v > 0.5),
+            lane_end_m: Some(sit.lane_end_m).filter(|v| v.is_finite()),
         }
     }
 }

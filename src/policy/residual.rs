@@ -51,18 +51,21 @@ pub fn pursuit_steer(vehicle: &VehicleParams, target: [f64; 2], next: [f64; 2]) 
 /// The geometric steers of a decision ([`pursuit_steer`]): towards the route target points,
 /// and towards the hold points (the ego's lane held: the safety layer's steer where the lane
 /// the policy moves into has no gap, [`super::gap`]); with the road's direction in the ego's
-/// frame (rad, positive to the right), which the safety layer turns the actors' boxes by.
+/// frame (rad, positive to the right), which the safety layer turns the actors' boxes by,
+/// and where the lane held ends (m from the ego's centre; NaN: it goes on, or unknown), which
+/// it stops before while the ego holds that lane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pursuit {
     pub route: f64,
     pub hold: f64,
     pub road_yaw_rad: f64,
+    pub lane_end_m: f64,
 }
 
 impl Pursuit {
-    /// The route's pursuit steer, the lane held by the same, the road along the ego.
+    /// The route's pursuit steer, the lane held by the same, the road along the ego, no lane end.
     pub fn along(route: f64) -> Self {
-        Pursuit { route, hold: route, road_yaw_rad: 0.0 }
+        Pursuit { route, hold: route, road_yaw_rad: 0.0, lane_end_m: f64::NAN }
     }
 }
 

@@ -2,7 +2,7 @@
 //! state features report (the same features the network reads, so recorded and simulated
 //! worlds alike), applied after the residual in `pdd policy eval` and `pdd sim` (and in the
 //! DAgger roll-outs, which visit the states the closed loop reaches), never in cloning or
-//! GRPO. Three rules, each the largest speed from which the ego still stops in time
+//! GRPO. Four rules, each the largest speed from which the ego still stops in time
 //! braking at `decel_mps2`, the room shortened by what the speed controller travels before
 //! its speed follows the bound (its time constant τ times the closing speed):
 //! - behind the front vehicle along the route (distance d centre to centre, speed v_f, from
@@ -14,7 +14,14 @@
 //! - before the line of an amber light governing the ego: the same bound, unless braking at
 //!   [`AMBER_DECEL_FACTOR`] times `decel_mps2` would take its front over the line (then it
 //!   goes through: the drivers' and the expert's rule; the light's `light_stop` feature is
-//!   0.5 on amber, 1 on red).
+//!   0.5 on amber, 1 on red);
+//! - before the end of the lane the ego drives in, where that lane ends and the route goes
+//!   on in another (a merge, an exit: the observation's `lane_end_m`, which the network does
+//!   not read): the line bound, never driven through, unless the steer moves out of the lane
+//!   to the side the route goes on ([`Shield::lane_end_limit`]).
+//!   Near the end the gap check is as patient as a driver who has waited there
+//!   ([`Shield::gap_times`]), so the ego waits at the end for a gap and then moves in, as the
+//!   humans and the expert do, instead of driving on where the lane has ended.
 //!
 //! With `shield_gap_s` above 0 it also keeps the lane rules of [`super::gap`] ([`Shield::bound`]):
 //! the gap check on the steer (a lane is moved into only where its vehicles leave a gap),
@@ -38,6 +45,11 @@ use crate::kinematics::VehicleParams;
 /// An amber light is stopped for where braking at this many times the shield's deceleration
 /// stops the ego's front before the line; a light turning amber nearer is driven through.
 pub const AMBER_DECEL_FACTOR: f64 = 1.5;
+/// Within this far (m) beyond the line margin of the end of its lane, the ego waits there
+/// for a gap: the gap check's times are [`LANE_END_PATIENCE`] of the usual.
+pub const LANE_END_REACH_M: f64 = 5.0;
+/// The share of the gap time a gap at the end of the lane needs.
+pub const LANE_END_PATIENCE: f64 = 0.25;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shield {
@@ -101,7 +113,43 @@ impl Shield {
     /// rules on, the gap check's steer and the bound along its path; else the command and
     /// [`Self::limit`].
     pub fn bound(&self, st: &[f64; N_STATE], vehicle: &VehicleParams, pursuit: &Pursuit, command_steer: f64) -> (f64, f64) {
+        let (steer, limit) = self.lane_bound(st, vehicle, pursuit, command_steer);
+        (steer, limit.min(self.lane_end_limit(st[at("speed_mps")], vehicle, pursuit, steer)))
+    }
+
+    /// The bound before the end of the lane held ([`Pursuit::lane_end_m`]) for steer `steer`
+    /// at speed `v`: the ego stops `line_margin_m` before it (its centre), unless the steer
+    /// moves out of the lane to the side the route goes on (its pursuit steer's side). A lane
+    /// end is no line to drive through: nearer or past it, the bound is 0 until the ego moves
+    /// out.
+    pub fn lane_end_limit(&self, v: f64, vehicle: &VehicleParams, pursuit: &Pursuit, steer: f64) -> f64 {
+        let d = pursuit.lane_end_m;
+        let side = |s: f64| Paths::new(vehicle, pursuit.hold, s).side();
+        let moves_on = side(pursuit.route).is_some() && side(steer) == side(pursuit.route);
+        if !(d.is_finite() && v.is_finite()) || moves_on {
+            return f64::INFINITY;
+        }
+        let room = d - self.line_margin_m - self.lag_s * v.max(0.0);
+        (2.0 * self.decel_mps2 * room.max(0.0)).sqrt()
+    }
+
+    /// The gap check's times for an ego `lane_end_m` from the end of its lane (NaN: none):
+    /// near the end ([`LANE_END_REACH_M`] beyond the line margin), a gap behind needs
+    /// [`LANE_END_PATIENCE`] of the gap time, as synth's drivers accept smaller gaps the
+    /// longer they wait (their gap time over 1 + wait/6 s: a quarter after 18 s); room now
+    /// and the gap ahead are asked for as anywhere.
+    pub fn gap_times(&self, times: GapTimes, lane_end_m: f64) -> GapTimes {
+        if lane_end_m <= self.line_margin_m + LANE_END_REACH_M {
+            GapTimes { gap_s: LANE_END_PATIENCE * times.gap_s, ..times }
+        } else {
+            times
+        }
+    }
+
+    /// [`Self::bound`] before the lane's end.
+    fn lane_bound(&self, st: &[f64; N_STATE], vehicle: &VehicleParams, pursuit: &Pursuit, command_steer: f64) -> (f64, f64) {
         let Some(times) = self.gap else { return (command_steer, self.limit(st, vehicle)) };
+        let times = self.gap_times(times, pursuit.lane_end_m);
         let (seen, v) = (gap::seen(st, pursuit.road_yaw_rad), st[at("speed_mps")]);
         let mut steer = gap::gate(&seen, v, vehicle, pursuit.hold, command_steer, times);
         // The pass and the clearing steer turn towards the hold: none without a finite one.
@@ -323,6 +371,43 @@ mod tests {
     }
 
     #[test]
+    fn the_end_of_a_lane_is_stopped_at_until_the_flow_beside_it_leaves_a_gap() {
+        let v = VehicleParams::default();
+        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let sh = Shield { gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }), ..off };
+        let go = crate::policy::residual::pursuit_steer(&v, [10.0, -3.5], [20.0, -3.5]);
+        // At 6 m/s, the lane ending 12 m ahead, the route going on a lane to the left:
+        // holding the lane, or steering out to the right, the line bound there; steering out
+        // to the left into a free lane, nothing; no lane end, nothing. Nearer or past the end
+        // it stays at 0 (no driving through).
+        let ends = |d: f64| Pursuit { lane_end_m: d, route: go, ..Pursuit::along(0.0) };
+        let free = among(6.0, &[], None);
+        assert_eq!(Some(sh.bound(&free, &v, &ends(12.0), 0.0).1), sh.line_limit(6.0, 12.0, &v));
+        assert!(sh.bound(&free, &v, &ends(12.0), 0.0).1 < 6.0);
+        assert_eq!(sh.bound(&free, &v, &ends(12.0), -go).1, sh.bound(&free, &v, &ends(12.0), 0.0).1);
+        assert_eq!(sh.bound(&free, &v, &ends(f64::NAN), 0.0).1, f64::INFINITY);
+        assert_eq!(sh.bound(&free, &v, &ends(12.0), go), (go, f64::INFINITY));
+        for d in [2.0, 0.0, -5.0] {
+            assert_eq!(sh.bound(&among(0.3, &[], None), &v, &ends(d), 0.0).1, 0.0, "{d} m from the end");
+        }
+        // Without the lane rules the lane end is still stopped at.
+        assert_eq!(off.bound(&free, &v, &ends(12.0), 0.0).1, sh.bound(&free, &v, &ends(12.0), 0.0).1);
+        // Standing 3.5 m before the end beside a flow at 3.4 m/s: a car 6 m behind (bumpers),
+        // one 12 m ahead. Away from a lane end the gap check holds the lane (6 m is less than
+        // the 2 s of closing speed); at the end the patient check lets the ego move in behind
+        // the car ahead, and the bound lifts. A car alongside still holds it there.
+        let beside = |behind: f64| among(0.0, &[([-(behind + 4.8), -3.5], [3.4, 0.0]), ([12.0 + 4.8, -3.5], [3.4, 0.0])], None);
+        let (steer, limit) = sh.bound(&beside(6.0), &v, &Pursuit::along(0.0), go);
+        assert_eq!(steer, 0.0, "no lane end: the gap check holds ({limit})");
+        let (steer, limit) = sh.bound(&beside(6.0), &v, &ends(3.5), go);
+        assert_eq!(steer, go);
+        assert!(limit >= 3.4, "{limit}");
+        let (steer, limit) = sh.bound(&beside(-4.8), &v, &ends(3.5), go);
+        assert_eq!((steer, Some(limit)), (0.0, sh.line_limit(0.0, 3.5, &v)));
+        assert_eq!(sh.gap_times(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }, 20.0).gap_s, 2.0);
+    }
+
+    #[test]
     fn the_lane_rules_yield_to_a_crossing_flow_and_go_once_it_has_passed() {
         let v = VehicleParams::default();
         let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
@@ -356,7 +441,7 @@ mod tests {
         // route's pursuit back into the lane would run into the crash (and the corridor would
         // stop the ego behind it, nose out); the offset is held and the ego drives on.
         let back = crate::policy::residual::pursuit_steer(&v, [10.0, 2.5], [20.0, 2.5]);
-        let pursuit = Pursuit { route: back, hold: 0.0, road_yaw_rad: 0.0 };
+        let pursuit = Pursuit { route: back, hold: 0.0, road_yaw_rad: 0.0, lane_end_m: f64::NAN };
         let beside = among(4.0, &[([10.0, 2.5], [0.0, 0.0])], None);
         let (steer, limit) = sh.bound(&beside, &v, &pursuit, back);
         assert_eq!(steer, 0.0);
@@ -367,7 +452,7 @@ mod tests {
         // turns out further until its path clears the crash (not while it holds a queue).
         let stuck = among(0.0, &[([7.0, 1.3], [0.0, 0.0])], Some((7.1, 0.0)));
         let hold = crate::policy::residual::pursuit_steer(&v, [12.0, 2.1], [22.0, 2.1]);
-        let pursuit = Pursuit { route: hold, hold, road_yaw_rad: (2.1f64 / 12.0).atan() };
+        let pursuit = Pursuit { route: hold, hold, road_yaw_rad: (2.1f64 / 12.0).atan(), lane_end_m: f64::NAN };
         let back = hold + 0.3;
         let (out, limit) = sh.bound(&stuck, &v, &pursuit, back);
         assert!(out < hold && limit >= gap::STANDING_MPS, "{out} {limit}");

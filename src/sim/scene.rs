@@ -67,6 +67,10 @@ pub struct Situation {
     /// move into has no gap ([`crate::policy::gap`]).
     pub hold_point: [f64; 2],
     pub hold_point_next: [f64; 2],
+    /// From the ego's centre along the route to the end of the lane it drives in, where that
+    /// lane ends and the route goes on in another (a merge, an exit; negative past the end;
+    /// NaN: none, or unknown, as in the log replay).
+    pub lane_end_m: f64,
 }
 
 /// Lateral distance from a recorded path beyond which the ego counts as outside the route's
@@ -258,6 +262,7 @@ impl<'a> Scene<'a> {
                     target_point_next,
                     hold_point,
                     hold_point_next,
+                    lane_end_m: f64::NAN,
                 }
             }
             Scene::Synthetic(x) => {
@@ -273,6 +278,7 @@ impl<'a> Scene<'a> {
                     target_point_next,
                     hold_point,
                     hold_point_next,
+                    lane_end_m: synthetic::lane_end_m(w, e.s, e.d),
                 }
             }
         }

@@ -125,6 +125,17 @@ pub fn targets(cl: &ClosedLoop<'_>) -> ([f64; 2], [f64; 2]) {
 /// lane (default demo, R10: 1.3 to 2.2 % of the route).
 pub const LANE_END_TAPER_M: f64 = 20.0;
 
+/// From `s` along the route to the end of the lane the ego drives in at `d` across it (m,
+/// negative past it), where a required lane change leaves that lane (the lane the route
+/// starts in, [`crate::synth::scene::MandatoryLaneChange::deadline_s`]); NaN in every other
+/// lane and on routes without one. What a map's lane graph tells a CARLA agent.
+pub fn lane_end_m(world: &World, s: f64, d: f64) -> f64 {
+    match world.mandatory {
+        Some(m) if m.target_d != 0.0 && world.lane_at(d).d == 0.0 => m.deadline_s - s,
+        _ => f64::NAN,
+    }
+}
+
 /// Whether the ego at `d` across the route at `s` is outside the route's lanes: farther than
 /// half a lane plus 0.5 m (`OutsideRouteLanesTest.ALLOWED_OUT_DISTANCE`) from every lane
 /// centre, in an oncoming lane outside a junction where the scenario does not ask to
@@ -134,7 +145,7 @@ pub const LANE_END_TAPER_M: f64 = 20.0;
 pub fn outside_lanes(world: &World, s: f64, d: f64) -> bool {
     let lane = world.lane_at(d);
     let half = crate::synth::scene::LANE_WIDTH_M / 2.0 + 0.5;
-    let ended = world.mandatory.is_some_and(|m| s > m.deadline_s + LANE_END_TAPER_M && lane.d == 0.0 && m.target_d != 0.0);
+    let ended = lane_end_m(world, s, d) < -LANE_END_TAPER_M;
     (d - lane.d).abs() > half || (!lane.same_direction && !world.in_junction(s) && world.bypass_d.is_none()) || ended
 }
 
@@ -161,11 +172,17 @@ mod tests {
             assert!(outside_lanes(&w, past, 0.4 * m.target_d.signum() * LANE_WIDTH_M), "{scenario}: nearer the ended lane");
             assert!(!outside_lanes(&w, past, m.target_d), "{scenario}: the target lane");
             assert!(!outside_lanes(&w, past, m.target_d - 0.3), "{scenario}: the target lane");
+            // The lane end as the ego reads it: ahead in the ended lane, behind past it, none
+            // once nearer the target lane.
+            assert_eq!(lane_end_m(&w, m.deadline_s - 30.0, 0.4), 30.0);
+            assert_eq!(lane_end_m(&w, past, 0.0), -LANE_END_TAPER_M - 1.0);
+            assert!(lane_end_m(&w, m.from_s, 0.6 * m.target_d).is_nan());
         }
         // A route without a required lane change: its lane never ends.
         let (i, r) = ROUTES.iter().enumerate().find(|(_, r)| r.scenario == "DynamicObjectCrossing").unwrap();
         let w = build(r, i, 1, 1.0);
         assert!(w.mandatory.is_none());
         assert!(!outside_lanes(&w, w.path.length() - 1.0, 0.0));
+        assert!(lane_end_m(&w, 10.0, 0.0).is_nan());
     }
 }
