@@ -32,56 +32,72 @@ def p95_abs(t):
     return pc.quantile(a, q=0.95)[0].as_py() if len(a) else float("nan")
 
 
-def main():
-    ev = pathlib.Path(sys.argv[1])
-    ds = pathlib.Path(sys.argv[2]) if len(sys.argv) > 2 else ev.parent / "dataset"
-    eps = [json.loads(l) for l in open(ev / "episodes.jsonl")]
-    by = collections.defaultdict(list)
-    for e in eps:
-        by[e["source"]].append(e)
-    report = json.load(open(ev / "eval.json"))
-    test_routes = {e["route_id"] for e in eps}
+class Evaluation:
+    """The figures of one `pdd policy eval` folder that the targets read, per source
+    (`dmw/none`, `base`, ...): DS, SR, infraction counts, speed, the paper's AS per split,
+    the balanced AS and the best constant per k (the first k: the silhouette's), the
+    residual's 0.7-cell share."""
 
-    def ds_of(src):
-        return 100 * sum(e["driving_score"] for e in by[src]) / max(1, len(by[src]))
+    def __init__(self, ev):
+        self.ev = pathlib.Path(ev)
+        eps = [json.loads(l) for l in open(self.ev / "episodes.jsonl")]
+        self.by = collections.defaultdict(list)
+        for e in eps:
+            self.by[e["source"]].append(e)
+        self.report = json.load(open(self.ev / "eval.json"))
+        self.test_routes = {e["route_id"] for e in eps}
+        self.summary = {}
+        for at in self.report["tables"].get("alignment") or []:
+            self.summary[at["k"]] = {r["source"]: r for r in at["rows"]}
+        self.k0 = (self.report["tables"].get("alignment") or [{}])[0].get("k")
 
-    def sr_of(src):
-        return 100 * sum(e["success"] for e in by[src]) / max(1, len(by[src]))
+    def ds_of(self, src):
+        return 100 * sum(e["driving_score"] for e in self.by[src]) / max(1, len(self.by[src]))
 
-    def count(src, kind):
-        return sum(1 for e in by[src] for i in e["infractions"] if i["kind"].startswith(kind))
+    def sr_of(self, src):
+        return 100 * sum(e["success"] for e in self.by[src]) / max(1, len(self.by[src]))
 
-    def speed(src):
-        for row in report["tables"]["table2"]:
+    def count(self, src, kind):
+        return sum(1 for e in self.by[src] for i in e["infractions"] if i["kind"].startswith(kind))
+
+    def speed(self, src):
+        for row in self.report["tables"]["table2"]:
             if row["source"] == src:
                 return row["summary"]["metrics"].get("speed_mps") or float("nan")
         return float("nan")
 
-    def as_mean(src, split):
-        t3 = report["tables"].get("table3") or {}
+    def as_mean(self, src, split):
+        t3 = self.report["tables"].get("table3") or {}
         mean = (t3.get("id_mean") if split == "id" else t3.get("ood_mean")) or {}
         return mean.get(src, float("nan")) if isinstance(mean, dict) else float("nan")
 
-    def cell07(src):
+    def cell07(self, src):
         tot = low = 0
-        for e in by[src]:
+        for e in self.by[src]:
             for c, n in e["cells"].items():
                 tot += n
                 low += n if int(c) // 7 == 0 else 0
         return low / max(1, tot)
 
-    summary = {}
-    for at in report["tables"].get("alignment") or []:
-        summary[at["k"]] = {r["source"]: r for r in at["rows"]}
-    k0 = (report["tables"].get("alignment") or [{}])[0].get("k")
+    def bal(self, src, k=None, split="id"):
+        row = self.summary.get(k or self.k0, {}).get(src) or {}
+        v = row.get("balanced_" + split)
+        return v if v is not None else float("nan")
 
-    def bal(src, k=None):
-        row = summary.get(k or k0, {}).get(src) or {}
-        return row.get("balanced_id") if row.get("balanced_id") is not None else float("nan")
-
-    def constant(k=None):
-        rows_k = summary.get(k or k0, {})
+    def constant(self, k=None):
+        rows_k = self.summary.get(k or self.k0, {})
         return next((r for name, r in rows_k.items() if name.startswith("best constant")), {})
+
+
+def main():
+    if len(sys.argv) < 2:
+        sys.exit(__doc__)
+    ev = pathlib.Path(sys.argv[1])
+    ds = pathlib.Path(sys.argv[2]) if len(sys.argv) > 2 else ev.parent / "dataset"
+    m = Evaluation(ev)
+    by, summary, k0 = m.by, m.summary, m.k0
+    ds_of, sr_of, count, speed, as_mean, cell07, bal, constant = m.ds_of, m.sr_of, m.count, m.speed, m.as_mean, m.cell07, m.bal, m.constant
+    test_routes = m.test_routes
 
     human_p95 = p95_abs(frames(ds, test_routes))
     rows = []
