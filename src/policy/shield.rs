@@ -104,8 +104,14 @@ impl Shield {
     /// front over it (too late: go through).
     fn stop_limit(&self, v: f64, d_line: f64, vehicle: &VehicleParams, go_decel_mps2: f64) -> Option<f64> {
         let late = v * v / (2.0 * go_decel_mps2) > d_line - vehicle.half_length_m;
+        (!late).then(|| self.line_bound(v, d_line))
+    }
+
+    /// The largest speed at speed `v` from which the ego's centre stops `line_margin_m` before
+    /// a line `d_line` ahead: √(2·b·(d_line − line_margin_m − τ·v)), 0 where no room is left.
+    fn line_bound(&self, v: f64, d_line: f64) -> f64 {
         let room = d_line - self.line_margin_m - self.lag_s * v;
-        (!late).then(|| (2.0 * self.decel_mps2 * room.max(0.0)).sqrt())
+        (2.0 * self.decel_mps2 * room.max(0.0)).sqrt()
     }
 
     /// The steer to drive and the bound on the commanded speed for raw state `st`, where the
@@ -129,8 +135,7 @@ impl Shield {
         if !(d.is_finite() && v.is_finite()) || moves_on {
             return f64::INFINITY;
         }
-        let room = d - self.line_margin_m - self.lag_s * v.max(0.0);
-        (2.0 * self.decel_mps2 * room.max(0.0)).sqrt()
+        self.line_bound(v, d)
     }
 
     /// The gap check's times for an ego `lane_end_m` from the end of its lane (NaN: none):
