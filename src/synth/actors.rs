@@ -128,10 +128,15 @@ impl ActorSpec {
     /// Half length and half width of the footprint in the route frame, for an actor whose
     /// body is turned by `yaw_rel` relative to the route.
     pub fn footprint(&self, yaw_rel: f64) -> (f64, f64) {
-        let (c, s) = (yaw_rel.cos().abs(), yaw_rel.sin().abs());
-        let (hl, hw) = (self.extent[0], self.extent[1]);
-        (hl * c + hw * s, hl * s + hw * c)
+        turned_footprint(self.extent[0], self.extent[1], yaw_rel)
     }
+}
+
+/// Half length and half width in the route frame of a box of half length `hl` and half
+/// width `hw` turned by `yaw_rel` relative to the route.
+pub fn turned_footprint(hl: f64, hw: f64, yaw_rel: f64) -> (f64, f64) {
+    let (c, s) = (yaw_rel.cos().abs(), yaw_rel.sin().abs());
+    (hl * c + hw * s, hl * s + hw * c)
 }
 
 /// Blueprint ids, extents and colours of the actor types the scenarios use.

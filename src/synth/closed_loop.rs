@@ -11,7 +11,7 @@ use super::expert::{Expert, ExpertConfig};
 use super::logger;
 use super::render::Shape;
 use super::scene::{Lane, LightState, World};
-use super::traffic::Traffic;
+use super::traffic::{EgoOnRoute, Traffic};
 use crate::kinematics::{Pedals, VehicleParams, VehicleState, SUBSTEPS_PER_FRAME};
 use crate::raw::FrameAnno;
 
@@ -185,7 +185,9 @@ impl<'w> ClosedLoop<'w> {
             return;
         }
         let t = self.t_s();
-        self.traffic.step(&self.vehicle, &self.actors, self.s, self.d, self.ego.speed_mps, t, self.dt);
+        let ego =
+            EgoOnRoute { s: self.s, d: self.d, speed_mps: self.ego.speed_mps, yaw_rel_rad: self.ego.yaw_rad - self.world.path.heading_at(self.s) };
+        self.traffic.step(&self.vehicle, &self.actors, &ego, t, self.dt);
         let sub = self.dt / SUBSTEPS_PER_FRAME as f64;
         let grip = self.grip(self.s);
         for _ in 0..SUBSTEPS_PER_FRAME {

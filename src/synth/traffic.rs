@@ -5,9 +5,27 @@
 //! nearest vehicle ahead in their lane, the ego included, with IDM; crossing actors wait
 //! while the ego stands in their way. Whoever drives the ego, the actors react to it.
 
-use super::actors::{ActorState, Motion, Trigger};
+use super::actors::{turned_footprint, ActorState, Motion, Trigger};
 use super::scene::World;
 use crate::kinematics::{Idm, VehicleParams};
+
+/// The ego as the traffic sees it: its place on the route (m along, m across), its speed
+/// (m/s) and its body's yaw against the route's heading there (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EgoOnRoute {
+    pub s: f64,
+    pub d: f64,
+    pub speed_mps: f64,
+    pub yaw_rel_rad: f64,
+}
+
+impl EgoOnRoute {
+    /// Half length and half width of the ego's footprint in the route frame (its box turned
+    /// by `yaw_rel_rad`, as an actor's is).
+    pub fn footprint(&self, vp: &VehicleParams) -> (f64, f64) {
+        turned_footprint(vp.half_length_m, vp.half_width_m, self.yaw_rel_rad)
+    }
+}
 
 /// The actors' state over an episode.
 pub struct Traffic<'w> {
@@ -79,11 +97,15 @@ impl<'w> Traffic<'w> {
         now
     }
 
-    /// Advances the reactive actors by `dt` from their states `now` at time `t`, the ego at
-    /// `(ego_s, ego_d)` with speed `ego_v`: each triggered vehicle follows the nearest vehicle
-    /// ahead in its lane, the ego included, with IDM; a crossing actor waits while the ego
-    /// stands in its way.
-    pub fn step(&mut self, vp: &VehicleParams, now: &[ActorState], ego_s: f64, ego_d: f64, ego_v: f64, t: f64, dt: f64) {
+    /// Advances the reactive actors by `dt` from their states `now` at time `t`, the ego as
+    /// `ego` says: each triggered vehicle follows the nearest vehicle ahead in its lane, the
+    /// ego included, with IDM; a crossing actor waits while the ego stands in its way. The
+    /// ego's box is turned by its yaw against the route, as every other actor's is: an ego
+    /// standing angled into the next lane is in that lane's way.
+    pub fn step(&mut self, vp: &VehicleParams, now: &[ActorState], ego: &EgoOnRoute, t: f64, dt: f64) {
+        let (ego_s, ego_d) = (ego.s, ego.d);
+        let (ego_half_len, ego_half_wid) = ego.footprint(vp);
+        let ego_v = ego.speed_mps * ego.yaw_rel_rad.cos();
         for i in 0..self.traffic.len() {
             if !self.triggers[i].is_some_and(|tt| t >= tt) {
                 continue;
@@ -93,8 +115,8 @@ impl<'w> Traffic<'w> {
                 let dir = (d1 - d0).signum();
                 let (half_len, half_wid) = (self.world.actors[i].extent[0], self.world.actors[i].extent[1]);
                 let d_now = d0 + dir * moved;
-                let ahead = (ego_d - d_now) * dir - half_len - vp.half_width_m;
-                let in_strip = (ego_s - s).abs() < vp.half_length_m + half_wid + 0.5;
+                let ahead = (ego_d - d_now) * dir - half_len - ego_half_wid;
+                let in_strip = (ego_s - s).abs() < ego_half_len + half_wid + 0.5;
                 let blocked = in_strip && ahead > -1.0 && ahead < speed.abs() * 1.2 + 1.5;
                 let v = if blocked || moved >= (d1 - d0).abs() { 0.0 } else { speed.abs() };
                 self.traffic[i] = Some((moved + v * dt, v));
@@ -114,7 +136,7 @@ impl<'w> Traffic<'w> {
                     }
                 }
             };
-            consider(ego_s, ego_d, ego_v, vp.half_length_m, vp.half_width_m);
+            consider(ego_s, ego_d, ego_v, ego_half_len, ego_half_wid);
             for (j, (st, spec)) in now.iter().zip(&self.world.actors).enumerate() {
                 if j != i {
                     let (hs, hd) = spec.footprint(st.yaw_rad - self.world.path.heading_at(st.s));
@@ -126,5 +148,56 @@ impl<'w> Traffic<'w> {
             let v = (v_a.abs() + a * dt).max(0.0);
             self.traffic[i] = Some((s_a + dir * 0.5 * (v_a.abs() + v) * dt, dir * v));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::actors::{kinds, ActorSpec};
+    use crate::synth::scene::build;
+
+    /// A car of the next lane coming from behind an ego that stands with its centre 2.6 m
+    /// across from that lane's centre, turned by `yaw_rel` against the road (R03's road,
+    /// its actors replaced by the car). Returns the ego's rear minus the car's front along
+    /// the route after 20 s (negative: the car drove into or past the ego's place).
+    fn car_behind_an_ego_turned_by(yaw_rel: f64) -> f64 {
+        let route = crate::scenarios::ROUTES.iter().position(|r| r.route_id == "R03").expect("R03 is a route");
+        let mut world = build(&crate::scenarios::ROUTES[route], route, 1, 1.0);
+        let car = kinds::SEDAN;
+        let lane_d = -3.5;
+        world.actors = vec![ActorSpec {
+            id: 1,
+            blueprint: car.blueprint,
+            category: car.category,
+            extent: car.extent,
+            color: [0, 0, 0],
+            motion: Motion::Lane { s0: 20.0, d: lane_d, speed: 9.0 },
+            trigger: Trigger::Always,
+        }];
+        let vp = VehicleParams::default();
+        let ego = EgoOnRoute { s: 80.0, d: lane_d + 2.6, speed_mps: 0.0, yaw_rel_rad: yaw_rel };
+        let mut traffic = Traffic::new(&world);
+        let mut t = 0.0;
+        let mut now = traffic.states(t);
+        for _ in 0..100 {
+            traffic.step(&vp, &now, &ego, t, 0.2);
+            t += 0.2;
+            now = traffic.states(t);
+        }
+        let (ego_half_len, _) = ego.footprint(&vp);
+        (ego.s - ego_half_len) - (now[0].s + car.extent[0])
+    }
+
+    #[test]
+    fn the_next_lane_brakes_for_an_ego_standing_angled_into_it() {
+        // Straight, the ego's half width and the car's (1.05 m each) leave 0.5 m between
+        // them: the car drives past.
+        assert!(car_behind_an_ego_turned_by(0.0) < -10.0);
+        // Turned 24° (as the policy stood steering round R03's cones), its corner reaches
+        // 1.9 m across: the car stops behind it, as IDM's 2 m minimum gap says.
+        let gap = car_behind_an_ego_turned_by(0.41);
+        assert!((0.5..4.0).contains(&gap), "gap {gap}");
+        assert_eq!(car_behind_an_ego_turned_by(-0.41), gap, "either way round");
     }
 }
