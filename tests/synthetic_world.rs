@@ -5,7 +5,9 @@
 //! - the humans' speeds against the expert's target, as synth logs them, sit in the band the
 //!   policy's residual grid covers;
 //! - a driver's own model on its seed drives synth's logged episode again, frame for frame;
-//! - a crossing vehicle waits for an ego stopped in its path, whoever drives the ego.
+//! - a crossing vehicle waits for an ego stopped in its path, whoever drives the ego;
+//! - the actors move on the route's last frame too: an ego close behind a van at its speed
+//!   completes the route without hitting it.
 
 use pdd::kinematics::Pedals;
 use pdd::sim::models::{ExpertDriver, StyleDriver};
@@ -120,6 +122,37 @@ fn a_drivers_own_model_on_its_seed_drives_the_logged_episode_again() {
     assert_ne!(other.frames.unwrap(), logged);
 }
 
+/// A straight one-lane road `length_m` long with one actor of `kind` moving as `motion`
+/// (triggered as `trigger`), the ego starting from a standstill; the junction as given.
+fn one_lane_road(
+    length_m: f64,
+    id: i64,
+    kind: pdd::synth::actors::kinds::Kind,
+    motion: pdd::synth::actors::Motion,
+    trigger: pdd::synth::actors::Trigger,
+    junction: Option<(f64, f64)>,
+) -> pdd::synth::scene::World {
+    use pdd::geometry::{Path, Segment};
+    use pdd::synth::actors::ActorSpec;
+    use pdd::synth::scene::{Lane, World};
+    let actor = ActorSpec { id, blueprint: kind.blueprint, category: kind.category, extent: kind.extent, color: [200, 30, 30], motion, trigger };
+    World {
+        path: Path::from_segments([0.0, 0.0], 0.0, &[Segment::Straight { length_m }], 0.5),
+        origin_z: 0.0,
+        lanes: vec![Lane { d: 0.0, lane_id: -1, same_direction: true }],
+        bypass_d: None,
+        mandatory: None,
+        speed_limit_kmh: 50.0,
+        junction,
+        lights: Vec::new(),
+        stops: Vec::new(),
+        actors: vec![actor],
+        control_loss: None,
+        start_speed_mps: 0.0,
+        time_limit_s: 40.0,
+    }
+}
+
 /// Drives at 8 m/s and stops with the ego's centre at `stop_s` along the route, then holds.
 struct StopAt {
     stop_s: f64,
@@ -138,34 +171,9 @@ impl Driver for StopAt {
 
 #[test]
 fn a_crossing_vehicle_waits_for_an_ego_stopped_in_its_path() {
-    use pdd::geometry::{Path, Segment};
-    use pdd::synth::actors::{kinds, ActorSpec, Motion, Trigger};
-    use pdd::synth::scene::{Lane, World};
-    let path = Path::from_segments([0.0, 0.0], 0.0, &[Segment::Straight { length_m: 200.0 }], 0.5);
-    let crossing = ActorSpec {
-        id: 5,
-        blueprint: kinds::SEDAN.blueprint,
-        category: kinds::SEDAN.category,
-        extent: kinds::SEDAN.extent,
-        color: [200, 30, 30],
-        motion: Motion::Cross { s: 60.0, d0: -25.0, d1: 25.0, speed: 6.0 },
-        trigger: Trigger::Time(12.0),
-    };
-    let world = World {
-        path,
-        origin_z: 0.0,
-        lanes: vec![Lane { d: 0.0, lane_id: -1, same_direction: true }],
-        bypass_d: None,
-        mandatory: None,
-        speed_limit_kmh: 50.0,
-        junction: Some((50.0, 70.0)),
-        lights: Vec::new(),
-        stops: Vec::new(),
-        actors: vec![crossing],
-        control_loss: None,
-        start_speed_mps: 0.0,
-        time_limit_s: 40.0,
-    };
+    use pdd::synth::actors::{kinds, Motion, Trigger};
+    let cross = Motion::Cross { s: 60.0, d0: -25.0, d1: 25.0, speed: 6.0 };
+    let world = one_lane_road(200.0, 5, kinds::SEDAN, cross, Trigger::Time(12.0), Some((50.0, 70.0)));
     let src = source(1, 1);
     let r = SyntheticRoute { world: std::sync::Arc::new(world), ..src.route("R17").unwrap() };
     let p = SimParams { blocked_time_s: 1000.0, ..SimParams::default() };
@@ -177,4 +185,34 @@ fn a_crossing_vehicle_waits_for_an_ego_stopped_in_its_path() {
     let last = e.frames.unwrap().last().cloned().unwrap();
     let car = last.other_vehicles.iter().find(|a| a.id == 5).expect("the crossing car is logged near the ego");
     assert!(car.transform.location.y < -3.5, "the car waits short of the ego: {:?}", car.transform.location);
+}
+
+/// Follows the vehicle ahead `gap_m` centre to centre at its speed (8.5 m/s without one).
+struct Follow {
+    gap_m: f64,
+}
+
+impl Driver for Follow {
+    fn act(&mut self, o: &Observation<'_>) -> Pedals {
+        let v = pdd::kinematics::VehicleParams::default();
+        let want = o.front.map_or(8.5, |(_, d, vf)| (vf + (d - self.gap_m)).max(0.0));
+        let (throttle, brake) = v.pedals_for_accel(((want - o.state.speed_mps) / 0.4).clamp(-8.0, 2.0), o.state.speed_mps);
+        Pedals { throttle, brake, steer: 0.0 }
+    }
+}
+
+#[test]
+fn an_ego_close_behind_a_van_at_its_speed_completes_the_route_without_hitting_it() {
+    use pdd::synth::actors::{kinds, Motion, Trigger};
+    // R15's van, to 8.5 m/s from a standstill, the ego following it 1.2 m behind its rear
+    // (as DMW and StyleDrive-like followed it) to the end of a straight 120 m road. The van
+    // drove on between every two frames but the last one, where it stood: the ego, moved on
+    // 1.7 m, reached it there (R15's collisions at 26.2 s).
+    let world = one_lane_road(120.0, 7, kinds::VAN, Motion::Lane { s0: 10.0, d: 0.0, speed: 8.5 }, Trigger::Always, None);
+    let src = source(1, 1);
+    let r = SyntheticRoute { world: std::sync::Arc::new(world), ..src.route("R15").unwrap() };
+    let mut follow = Follow { gap_m: 2.45 + 1.2 + kinds::VAN.extent[0] };
+    let e = run_episode(Scene::synthetic(&r, None, None), "D01", &mut follow, &SimParams::default(), &Default::default());
+    assert!(e.infractions.iter().all(|i| !i.kind.is_collision()), "{:?}", e.infractions);
+    assert_eq!(e.end, End::Completed, "{:?}", e.infractions);
 }

@@ -136,7 +136,7 @@ fn drive(
         };
         let base = decode_base(&net.motion(&net.hidden(&obs)?)?, &pursuits, norm.speed_norm(), cfg.steer_correction_limit)?;
         for (((j, (speed, steer)), st), hold) in who.into_iter().zip(base).zip(&states).zip(holds) {
-            let (steer, limit) = shield.as_ref().map_or((steer, f64::INFINITY), |sh| sh.bound(st, &vehicle, &hold, steer));
+            let (steer, limit) = shield.as_ref().map_or((steer, f64::INFINITY), |sh| sh.bound(st, &vehicle, &hold, steer, jobs[j].1 * speed));
             let (throttle, brake) = controller.at_scale(jobs[j].1).pedals(st[0], (jobs[j].1 * speed).min(limit));
             runners[j].advance(Pedals { throttle, brake, steer });
         }

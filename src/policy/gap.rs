@@ -14,8 +14,10 @@
 //!   into it: ahead, more than [`MIN_GAP_M`] plus half the gap time of closing speed
 //!   between the bumpers; oncoming,
 //!   more than the oncoming time before it arrives; behind, more than 0.8 s of its speed
-//!   (at least 4 m) and more than the gap time before it closes in. Without a gap the ego
-//!   holds its lane: the hold steer replaces the commanded one.
+//!   (at least 4 m) and more than the gap time before it closes in, both when the ego's box
+//!   reaches that actor's line ([`Launch`]: a slow ego creeping out round an obstacle is
+//!   still entering the lane seconds later, and the vehicle behind has closed in by then).
+//!   Without a gap the ego holds its lane: the hold steer replaces the commanded one.
 //! - **the corridor** (speed): every actor ahead whose centre is within the two half widths
 //!   and [`CORRIDOR_MARGIN_M`] of the path the ego will drive (after the gap check), where
 //!   the ego's front reaches the actor's rear, is braked for as the front vehicle is (the shield's front rule, from its distance and
@@ -193,8 +195,68 @@ pub struct GapTimes {
     pub oncoming_s: f64,
 }
 
-/// Whether actor `a` leaves the ego (speed `v`, `vehicle`) a gap in the lane it moves into.
-pub fn leaves_gap(a: &Seen, v: f64, vehicle: &VehicleParams, t: GapTimes) -> bool {
+/// How the ego will drive along the commanded path into the lane it moves into: from its
+/// speed, accelerating at `accel_mps2` (the speed controller's comfort acceleration) up to
+/// `cap_mps` (the safety layer's bound along that path: behind obstacles beside it the ego
+/// creeps, and a creeping ego stays in the next lane's way for long).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Launch {
+    pub accel_mps2: f64,
+    pub cap_mps: f64,
+}
+
+impl Launch {
+    /// A launch with no bound on the speed.
+    pub fn free(accel_mps2: f64) -> Self {
+        Launch { accel_mps2, cap_mps: f64::INFINITY }
+    }
+
+    /// The time (s) the ego at speed `v` takes to drive `x_m` along its path, and its speed
+    /// then (m/s): up to the cap at the acceleration, then at the cap (from at most the cap,
+    /// where it drives faster now). Infinite where the cap holds it standing.
+    pub fn reach(&self, v: f64, x_m: f64) -> (f64, f64) {
+        let cap = if self.cap_mps.is_nan() { f64::INFINITY } else { self.cap_mps.max(0.0) };
+        let v0 = v.max(0.0).min(cap);
+        if x_m <= 0.0 {
+            return (0.0, v0);
+        }
+        if cap < STANDING_MPS {
+            return (f64::INFINITY, cap);
+        }
+        let a = self.accel_mps2.max(1e-6);
+        let (t_cap, x_cap) = ((cap - v0) / a, (cap * cap - v0 * v0) / (2.0 * a));
+        if x_m <= x_cap {
+            let t = ((v0 * v0 + 2.0 * a * x_m).sqrt() - v0) / a;
+            (t, v0 + a * t)
+        } else {
+            (t_cap + (x_m - x_cap) / cap, cap)
+        }
+    }
+}
+
+/// Where the ego's box reaches the line of an actor `across` m to the side of the held path
+/// (half `half_across_m` wide) on the commanded path of `paths` (m along it): where that
+/// path comes within the two half widths and [`CORRIDOR_MARGIN_M`] of it; 0 where it is
+/// already that near, the look-ahead where the path ends short of it (the next decisions
+/// carry the move on).
+pub fn entry_m(paths: &Paths, across: f64, half_across_m: f64, vehicle: &VehicleParams) -> f64 {
+    let need = across - half_across_m - vehicle.half_width_m - CORRIDOR_MARGIN_M;
+    let dk = (paths.command_k - paths.hold_k).abs();
+    if need <= 0.0 {
+        0.0
+    } else if need >= dk * LOOKAHEAD_M * LOOKAHEAD_M / 2.0 {
+        LOOKAHEAD_M
+    } else {
+        (2.0 * need / dk).sqrt()
+    }
+}
+
+/// Whether actor `a` leaves the ego (speed `v`, `vehicle`) a gap in the lane it moves into,
+/// the ego's box reaching the actor's line `entry` = (s from now, m driven, speed then;
+/// (0, 0, v): now). Behind, the room and the time before it closes in are those left then,
+/// the actor driving on at its speed (it has not seen the ego yet); an ego that will stand
+/// there leaves no gap to any vehicle coming from behind.
+pub fn leaves_gap(a: &Seen, v: f64, vehicle: &VehicleParams, t: GapTimes, entry: (f64, f64, f64)) -> bool {
     let va = v + a.rel_forward_mps;
     let bumpers = a.x_m.abs() - a.half_along_m - vehicle.half_length_m;
     if a.x_m > 0.0 {
@@ -203,20 +265,31 @@ pub fn leaves_gap(a: &Seen, v: f64, vehicle: &VehicleParams, t: GapTimes) -> boo
         }
         bumpers > MIN_GAP_M + (v - va).max(0.0) * t.gap_s / 2.0
     } else {
-        let closing = va - v;
-        va < -0.5 || (bumpers > (0.8 * va).max(4.0) && (closing <= 0.0 || bumpers / closing > t.gap_s))
+        if va < -0.5 {
+            return true;
+        }
+        let (t_in, x_in, u) = entry;
+        if !t_in.is_finite() {
+            return va < STANDING_MPS && bumpers > 4.0;
+        }
+        let room = bumpers - va.max(0.0) * t_in + x_in;
+        let closing = va - u;
+        room > (0.8 * va).max(4.0) && (closing <= 0.0 || room / closing > t.gap_s)
     }
 }
 
 /// The gap check among the actors `seen` at speed `v`: the steer to drive, the commanded one
-/// or, where an actor in the lane it moves into leaves no gap, the hold steer.
-pub fn gate(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, command_steer: f64, t: GapTimes) -> f64 {
+/// or, where an actor in the lane it moves into leaves no gap (the ego driving into it as
+/// `launch` says), the hold steer.
+pub fn gate(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, command_steer: f64, t: GapTimes, launch: Launch) -> f64 {
     let paths = Paths::new(vehicle, hold_steer, command_steer);
     let Some(side) = paths.side() else { return command_steer };
     let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
     let blocked = seen.iter().any(|a| {
         let across = side * (a.y_m - paths.hold_y(a.x_m.max(0.0)));
-        across > MOVE_M && across <= LANE_SPAN_M && !leaves_gap(a, v, vehicle, t)
+        let x_in = entry_m(&paths, across, a.half_across_m, vehicle);
+        let (t_in, u) = launch.reach(v, x_in);
+        across > MOVE_M && across <= LANE_SPAN_M && !leaves_gap(a, v, vehicle, t, (t_in, x_in, u))
     });
     if blocked && hold_steer.is_finite() {
         hold_steer
@@ -311,7 +384,7 @@ mod tests {
         assert_eq!(Paths::new(&vp, 0.0, go).side(), Some(-1.0));
         assert_eq!(Paths::new(&vp, 0.0, 0.02).side(), None, "a small correction is no lane change");
         // An empty lane, or traffic only on the other side or two lanes over: go.
-        let gate_in = |st: &[f64; N_STATE], hold: f64| gate(&seen(st, 0.0), st[0], &vp, hold, go, T);
+        let gate_in = |st: &[f64; N_STATE], hold: f64| gate(&seen(st, 0.0), st[0], &vp, hold, go, T, Launch::free(2.0));
         assert_eq!(gate_in(&state_among(8.0, &[]), 0.0), go);
         assert_eq!(gate_in(&state_among(8.0, &[([0.0, 3.5], [8.0, 0.0])]), 0.0), go);
         assert_eq!(gate_in(&state_among(8.0, &[([2.0, -7.5], [8.0, 0.0])]), 0.0), go);
@@ -333,6 +406,58 @@ mod tests {
         let prop = ActorView { kind: ActorKind::Static, rel: [-8.0, -3.5], vel: [0.0, 0.0], length_m: 0.6 };
         st[STATE.len()..].copy_from_slice(&surroundings::row(8.0, 0.0, &[prop], None, None));
         assert_eq!(gate_in(&st, 0.0), go);
+    }
+
+    #[test]
+    fn a_launch_reaches_its_distance_at_its_acceleration_up_to_its_cap() {
+        let free = Launch::free(2.0);
+        assert_eq!(free.reach(3.0, 0.0), (0.0, 3.0));
+        for (v, x) in [(0.0, 8.0), (0.9, 6.0), (8.0, 20.0)] {
+            let (t, u) = free.reach(v, x);
+            assert!((v * t + t * t - x).abs() < 1e-9 && (u - v - 2.0 * t).abs() < 1e-9, "{v} {x}: {t} {u}");
+        }
+        // Capped at 1.2 m/s from 0.9 m/s: 0.15 s to the cap (0.1575 m), then at the cap.
+        let capped = Launch { accel_mps2: 2.0, cap_mps: 1.2 };
+        let (t, u) = capped.reach(0.9, 6.0);
+        assert!((t - (0.15 + (6.0 - 0.1575) / 1.2)).abs() < 1e-9 && u == 1.2, "{t} {u}");
+        // Faster than the cap now: at the cap from the start; a cap that holds it standing:
+        // never there.
+        assert_eq!(capped.reach(8.0, 6.0), (5.0, 1.2));
+        assert_eq!(Launch { accel_mps2: 2.0, cap_mps: 0.2 }.reach(0.0, 6.0).0, f64::INFINITY);
+        // The distance grows with the offset to be covered, the look-ahead where the path ends
+        // short of it; 0 once the ego is that near.
+        let vp = VehicleParams::default();
+        let p = Paths::new(&vp, 0.0, left_move(&vp));
+        let (near, far) = (entry_m(&p, 3.0, 0.96, &vp), entry_m(&p, 3.5, 0.96, &vp));
+        assert!(0.0 < near && near < far && far < LOOKAHEAD_M, "{near} {far}");
+        assert_eq!(entry_m(&p, 2.0, 0.96, &vp), 0.0);
+        assert_eq!(entry_m(&p, 9.0, 0.96, &vp), LOOKAHEAD_M);
+    }
+
+    #[test]
+    fn a_creeping_move_out_waits_for_the_car_that_would_close_in_while_it_creeps() {
+        // R03 traced (DMW, aggressive): the ego moves out round the cones at 0.9 m/s, the
+        // next lane's sedan 36 m behind at 8.8 m/s. Launching at 2 m/s², its box is in that
+        // lane 2.1 s later and the sedan still 19 m behind: go. Held to 1.2 m/s by the
+        // cones beside its path, it gets there 5 s later, when the sedan has passed its
+        // place: hold the lane (the gap check of now, 3.9 s before it closes in, let it go).
+        let vp = VehicleParams::default();
+        let go = left_move(&vp);
+        let behind = |x: f64, speed: f64| state_among(0.9, &[([x, -3.5], [speed, 0.0])]);
+        let crawl = Launch { accel_mps2: 2.0, cap_mps: 1.2 };
+        let gate_in = |st: &[f64; N_STATE], l: Launch| gate(&seen(st, 0.0), 0.9, &vp, 0.0, go, T, l);
+        let sedan = behind(-36.0, 8.8);
+        assert_eq!(gate_in(&sedan, Launch::free(2.0)), go);
+        assert_eq!(gate_in(&sedan, crawl), 0.0);
+        assert!(leaves_gap(&seen(&sedan, 0.0)[0], 0.9, &vp, T, (0.0, 0.0, 0.9)));
+        // Creeping, a free lane, or the sedan where the 50 m the ego sees behind ends: go.
+        assert_eq!(gate_in(&state_among(0.9, &[]), crawl), go);
+        assert_eq!(gate_in(&behind(-50.0, 8.8), Launch { accel_mps2: 2.0, cap_mps: 2.0 }), go);
+        // Held standing by the bound along that path: no move into a lane with a vehicle
+        // coming, a parked one behind is no matter.
+        let stands = Launch { accel_mps2: 2.0, cap_mps: 0.0 };
+        assert_eq!(gate_in(&behind(-40.0, 3.0), stands), 0.0);
+        assert_eq!(gate_in(&behind(-12.0, 0.0), stands), go);
     }
 
     #[test]

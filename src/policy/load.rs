@@ -164,7 +164,7 @@ impl LoadedPolicy {
                 let speed = if st[0].is_finite() { st[0] } else { 0.0 };
                 let command = super::residual::steer_with(s, scale.1);
                 let (steer, limit) = match &self.shield {
-                    Some(sh) => sh.bound(st, &self.controller.vehicle, p, command),
+                    Some(sh) => sh.bound(st, &self.controller.vehicle, p, command, (scale.0 * v).max(0.0)),
                     None => (command, f64::INFINITY),
                 };
                 let action = Action { steer, ..self.controller.apply_scaled(speed, v, s, scale, limit) };

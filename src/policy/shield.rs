@@ -60,6 +60,9 @@ pub struct Shield {
     pub line_margin_m: f64,
     /// The speed controller's time constant (s).
     pub lag_s: f64,
+    /// The speed controller's comfort acceleration (m/s²): how fast the gap check takes the
+    /// ego to drive into the lane it moves into ([`gap::Launch`]).
+    pub launch_accel_mps2: f64,
     /// The lane rules' gap times (None: off).
     pub gap: Option<GapTimes>,
 }
@@ -77,6 +80,7 @@ impl Shield {
             stop_distance_m: cfg.shield_stop_distance_m,
             line_margin_m: cfg.shield_line_margin_m,
             lag_s: cfg.controller_time_constant_s,
+            launch_accel_mps2: cfg.comfort_accel_mps2,
             gap: (cfg.shield_gap_s > 0.0).then_some(GapTimes { gap_s: cfg.shield_gap_s, oncoming_s: cfg.shield_oncoming_s }),
         })
     }
@@ -115,11 +119,11 @@ impl Shield {
     }
 
     /// The steer to drive and the bound on the commanded speed for raw state `st`, where the
-    /// policy commands `command_steer` and `pursuit.hold` holds the ego's lane: with the lane
-    /// rules on, the gap check's steer and the bound along its path; else the command and
-    /// [`Self::limit`].
-    pub fn bound(&self, st: &[f64; N_STATE], vehicle: &VehicleParams, pursuit: &Pursuit, command_steer: f64) -> (f64, f64) {
-        let (steer, limit) = self.lane_bound(st, vehicle, pursuit, command_steer);
+    /// policy commands `command_steer` and speed `command_mps` and `pursuit.hold` holds the
+    /// ego's lane: with the lane rules on, the gap check's steer and the bound along its path;
+    /// else the command and [`Self::limit`].
+    pub fn bound(&self, st: &[f64; N_STATE], vehicle: &VehicleParams, pursuit: &Pursuit, command_steer: f64, command_mps: f64) -> (f64, f64) {
+        let (steer, limit) = self.lane_bound(st, vehicle, pursuit, command_steer, command_mps);
         (steer, limit.min(self.lane_end_limit(st[at("speed_mps")], vehicle, pursuit, steer)))
     }
 
@@ -152,11 +156,20 @@ impl Shield {
     }
 
     /// [`Self::bound`] before the lane's end.
-    fn lane_bound(&self, st: &[f64; N_STATE], vehicle: &VehicleParams, pursuit: &Pursuit, command_steer: f64) -> (f64, f64) {
+    fn lane_bound(&self, st: &[f64; N_STATE], vehicle: &VehicleParams, pursuit: &Pursuit, command_steer: f64, command_mps: f64) -> (f64, f64) {
         let Some(times) = self.gap else { return (command_steer, self.limit(st, vehicle)) };
         let times = self.gap_times(times, pursuit.lane_end_m);
         let (seen, v) = (gap::seen(st, pursuit.road_yaw_rad), st[at("speed_mps")]);
-        let mut steer = gap::gate(&seen, v, vehicle, pursuit.hold, command_steer, times);
+        // The ego drives into the lane it moves into no faster than the bound along that path,
+        // nor, moving, than it is commanded to. Standing, the command says that it waits, not
+        // how fast it will go once the lane is free: it launches then.
+        let moving = v >= gap::STANDING_MPS && !command_mps.is_nan();
+        let cap = |limit: f64| if moving { command_mps.min(limit) } else { limit };
+        let launch = |s: f64| gap::Launch {
+            accel_mps2: self.launch_accel_mps2,
+            cap_mps: cap(self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, s))))),
+        };
+        let mut steer = gap::gate(&seen, v, vehicle, pursuit.hold, command_steer, times, launch(command_steer));
         // The pass and the clearing steer turn towards the hold: none without a finite one.
         let hold = pursuit.hold.is_finite();
         let passing = hold && v.is_finite() && gap::turns_back(&seen, v, &Paths::new(vehicle, pursuit.hold, steer), vehicle);
@@ -170,7 +183,8 @@ impl Shield {
         if hold && limit < gap::STANDING_MPS && v < gap::STANDING_MPS {
             if let Some(out) = gap::clearing_steer(&seen, v, vehicle, pursuit.hold, steer, passing) {
                 let lim = self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, out))));
-                if gap::gate(&seen, v, vehicle, pursuit.hold, out, times) == out && lim >= gap::STANDING_MPS {
+                let launch = gap::Launch { accel_mps2: self.launch_accel_mps2, cap_mps: cap(lim) };
+                if gap::gate(&seen, v, vehicle, pursuit.hold, out, times, launch) == out && lim >= gap::STANDING_MPS {
                     return (out, lim);
                 }
             }
@@ -268,7 +282,7 @@ mod tests {
     #[test]
     fn the_shield_bounds_the_speed_behind_a_car_and_before_lines() {
         let v = VehicleParams::default();
-        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, launch_accel_mps2: 2.0, gap: None };
         let c = Controller { vehicle: v, time_constant_s: 1.0, comfort_accel_mps2: 2.0, accel_gain: 0.0 };
         // Creeping 6.8 m (centre to centre) behind a stopped car: nothing above 0, it brakes
         // even on the 1.3 cell.
@@ -294,7 +308,7 @@ mod tests {
     #[test]
     fn an_amber_light_is_stopped_for_where_that_is_comfortable_and_driven_through_where_not() {
         let v = VehicleParams::default();
-        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, launch_accel_mps2: 2.0, gap: None };
         // 8 m/s, amber 35 m ahead: braking at 4.5 m/s² stops in 7.1 m: the red bound holds.
         let red = sh.limit(&lit(8.0, None, Some((35.0, 1.0)), None), &v);
         assert!(red.is_finite());
@@ -330,9 +344,29 @@ mod tests {
     }
 
     #[test]
+    fn a_move_out_at_a_crawl_waits_for_the_car_behind_that_a_brisk_one_leaves() {
+        // At 0.9 m/s, steering into the lane on the left, the car there 36 m behind at
+        // 8.8 m/s: commanded on at speed, the ego is in that lane long before the car closes
+        // in; commanded to creep at 1.2 m/s (R03's cones, DMW aggressive), it would still be
+        // entering it when the car arrives: the lane is held. The command is taken only
+        // moving.
+        let v = VehicleParams::default();
+        let sh = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, launch_accel_mps2: 2.0, gap: None };
+        let sh = Shield { gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }), ..sh };
+        let go = crate::policy::residual::pursuit_steer(&v, [10.0, -3.5], [20.0, -3.5]);
+        let st = among(0.9, &[([-36.0, -3.5], [8.8, 0.0])], None);
+        assert_eq!(sh.bound(&st, &v, &Pursuit::along(0.0), go, 8.0).0, go);
+        assert_eq!(sh.bound(&st, &v, &Pursuit::along(0.0), go, 1.2).0, 0.0);
+        assert_eq!(sh.bound(&among(0.9, &[], None), &v, &Pursuit::along(0.0), go, 1.2).0, go);
+        // Standing, waiting behind the obstacle (commanded 0), it launches once it moves out:
+        // the same car leaves it the gap.
+        assert_eq!(sh.bound(&among(0.0, &[([-36.0, -3.5], [8.8, 0.0])], None), &v, &Pursuit::along(0.0), go, 0.0).0, go);
+    }
+
+    #[test]
     fn the_lane_rules_wait_for_a_gap_behind_an_obstacle_then_pass_it() {
         let v = VehicleParams::default();
-        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, launch_accel_mps2: 2.0, gap: None };
         let sh = Shield { gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }), ..off };
         let go = crate::policy::residual::pursuit_steer(&v, [10.0, -3.5], [20.0, -3.5]);
         // At 8 m/s, a stopped car 20 m ahead in the ego's lane (its front vehicle), the policy
@@ -341,18 +375,18 @@ mod tests {
         // pulls out in front of the car behind.
         let stopped = ([20.0, 0.3], [0.0, 0.0]);
         let st = among(8.0, &[stopped, ([-8.0, -3.5], [11.0, 0.0])], Some((20.0, 8.0)));
-        let (steer, limit) = sh.bound(&st, &v, &Pursuit::along(0.0), go);
+        let (steer, limit) = sh.bound(&st, &v, &Pursuit::along(0.0), go, f64::INFINITY);
         assert_eq!(steer, 0.0);
         assert!(limit < 8.0, "{limit}");
         // It stops the pass room farther back than the front rule would (12 m, centre to
         // centre, behind a car standing still).
         assert!((limit - sh.front_limit(8.0, (20.0 - gap::PASS_ROOM_M, 0.0))).abs() < 1e-9, "{limit}");
         assert!(limit < sh.limit(&st, &v));
-        assert_eq!(off.bound(&st, &v, &Pursuit::along(0.0), go), (go, off.limit(&st, &v)));
+        assert_eq!(off.bound(&st, &v, &Pursuit::along(0.0), go, f64::INFINITY), (go, off.limit(&st, &v)));
         // Once that car is 15 m ahead: the pass goes on, the stopped car out of its path, the
         // car ahead in the new lane far enough not to bound it.
         let st = among(8.0, &[stopped, ([15.0, -3.5], [11.0, 0.0])], Some((20.0, 8.0)));
-        let (steer, limit) = sh.bound(&st, &v, &Pursuit::along(0.0), go);
+        let (steer, limit) = sh.bound(&st, &v, &Pursuit::along(0.0), go, f64::INFINITY);
         assert_eq!(steer, go);
         assert!(limit > 8.0 + 6.0, "{limit}");
         // Stopped 7 m behind it, waiting: the bound holds it at 0 while the lane is taken,
@@ -361,24 +395,24 @@ mod tests {
         // side into the car's corner: the least sharper turn that clears it is taken.
         let sharp = v.steer_for_curvature(-0.2);
         let wait = among(0.0, &[([7.0, 0.3], [0.0, 0.0]), ([-3.0, -3.5], [10.0, 0.0])], Some((7.0, 0.0)));
-        assert_eq!(sh.bound(&wait, &v, &Pursuit::along(0.0), sharp), (0.0, 0.0));
+        assert_eq!(sh.bound(&wait, &v, &Pursuit::along(0.0), sharp, f64::INFINITY), (0.0, 0.0));
         let free = among(0.0, &[([7.0, 0.3], [0.0, 0.0])], Some((7.0, 0.0)));
-        let (steer, limit) = sh.bound(&free, &v, &Pursuit::along(0.0), sharp);
+        let (steer, limit) = sh.bound(&free, &v, &Pursuit::along(0.0), sharp, f64::INFINITY);
         assert_eq!(steer, sharp);
         assert!(limit > 1.0, "{limit}");
-        let (out, limit) = sh.bound(&free, &v, &Pursuit::along(0.0), go);
+        let (out, limit) = sh.bound(&free, &v, &Pursuit::along(0.0), go, f64::INFINITY);
         assert!(out < go && out >= -1.0 && limit >= gap::STANDING_MPS, "{out} {limit}");
         let clears = |s: f64| !gap::in_path(&gap::seen(&free, 0.0)[0], &Paths::new(&v, 0.0, s), &v);
         assert!(clears(out) && !clears(go));
         // Holding the lane behind it (a queue at a light), nothing is steered round.
-        assert_eq!(sh.bound(&free, &v, &Pursuit::along(0.0), 0.0), (0.0, 0.0));
-        assert_eq!(off.bound(&free, &v, &Pursuit::along(0.0), sharp).1, 0.0);
+        assert_eq!(sh.bound(&free, &v, &Pursuit::along(0.0), 0.0, f64::INFINITY), (0.0, 0.0));
+        assert_eq!(off.bound(&free, &v, &Pursuit::along(0.0), sharp, f64::INFINITY).1, 0.0);
     }
 
     #[test]
     fn the_end_of_a_lane_is_stopped_at_until_the_flow_beside_it_leaves_a_gap() {
         let v = VehicleParams::default();
-        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, launch_accel_mps2: 2.0, gap: None };
         let sh = Shield { gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }), ..off };
         let go = crate::policy::residual::pursuit_steer(&v, [10.0, -3.5], [20.0, -3.5]);
         // At 6 m/s, the lane ending 12 m ahead, the route going on a lane to the left:
@@ -387,27 +421,29 @@ mod tests {
         // it stays at 0 (no driving through).
         let ends = |d: f64| Pursuit { lane_end_m: d, route: go, ..Pursuit::along(0.0) };
         let free = among(6.0, &[], None);
-        assert_eq!(Some(sh.bound(&free, &v, &ends(12.0), 0.0).1), sh.line_limit(6.0, 12.0, &v));
-        assert!(sh.bound(&free, &v, &ends(12.0), 0.0).1 < 6.0);
-        assert_eq!(sh.bound(&free, &v, &ends(12.0), -go).1, sh.bound(&free, &v, &ends(12.0), 0.0).1);
-        assert_eq!(sh.bound(&free, &v, &ends(f64::NAN), 0.0).1, f64::INFINITY);
-        assert_eq!(sh.bound(&free, &v, &ends(12.0), go), (go, f64::INFINITY));
+        assert_eq!(Some(sh.bound(&free, &v, &ends(12.0), 0.0, f64::INFINITY).1), sh.line_limit(6.0, 12.0, &v));
+        assert!(sh.bound(&free, &v, &ends(12.0), 0.0, f64::INFINITY).1 < 6.0);
+        assert_eq!(sh.bound(&free, &v, &ends(12.0), -go, f64::INFINITY).1, sh.bound(&free, &v, &ends(12.0), 0.0, f64::INFINITY).1);
+        assert_eq!(sh.bound(&free, &v, &ends(f64::NAN), 0.0, f64::INFINITY).1, f64::INFINITY);
+        assert_eq!(sh.bound(&free, &v, &ends(12.0), go, f64::INFINITY), (go, f64::INFINITY));
         for d in [2.0, 0.0, -5.0] {
-            assert_eq!(sh.bound(&among(0.3, &[], None), &v, &ends(d), 0.0).1, 0.0, "{d} m from the end");
+            assert_eq!(sh.bound(&among(0.3, &[], None), &v, &ends(d), 0.0, f64::INFINITY).1, 0.0, "{d} m from the end");
         }
         // Without the lane rules the lane end is still stopped at.
-        assert_eq!(off.bound(&free, &v, &ends(12.0), 0.0).1, sh.bound(&free, &v, &ends(12.0), 0.0).1);
-        // Standing 3.5 m before the end beside a flow at 3.4 m/s: a car 6 m behind (bumpers),
-        // one 12 m ahead. Away from a lane end the gap check holds the lane (6 m is less than
-        // the 2 s of closing speed); at the end the patient check lets the ego move in behind
-        // the car ahead, and the bound lifts. A car alongside still holds it there.
-        let beside = |behind: f64| among(0.0, &[([-(behind + 4.8), -3.5], [3.4, 0.0]), ([12.0 + 4.8, -3.5], [3.4, 0.0])], None);
-        let (steer, limit) = sh.bound(&beside(6.0), &v, &Pursuit::along(0.0), go);
+        assert_eq!(off.bound(&free, &v, &ends(12.0), 0.0, f64::INFINITY).1, sh.bound(&free, &v, &ends(12.0), 0.0, f64::INFINITY).1);
+        // Standing 3.5 m before the end beside a flow at 11 m/s: a car 32 m behind (bumpers),
+        // one 12 m ahead. Launching at 2 m/s², the ego's box is in that lane 2.5 s later at
+        // 5 m/s, the car behind then 10.8 m back and closing at 6 m/s. Away from a lane end
+        // the gap check holds the lane (less than its 2 s); at the end the patient check lets
+        // the ego move in behind the car ahead, and the bound lifts. A car alongside still
+        // holds it there.
+        let beside = |behind: f64| among(0.0, &[([-(behind + 4.8), -3.5], [11.0, 0.0]), ([12.0 + 4.8, -3.5], [11.0, 0.0])], None);
+        let (steer, limit) = sh.bound(&beside(32.0), &v, &Pursuit::along(0.0), go, f64::INFINITY);
         assert_eq!(steer, 0.0, "no lane end: the gap check holds ({limit})");
-        let (steer, limit) = sh.bound(&beside(6.0), &v, &ends(3.5), go);
+        let (steer, limit) = sh.bound(&beside(32.0), &v, &ends(3.5), go, f64::INFINITY);
         assert_eq!(steer, go);
-        assert!(limit >= 3.4, "{limit}");
-        let (steer, limit) = sh.bound(&beside(-4.8), &v, &ends(3.5), go);
+        assert!(limit >= 11.0, "{limit}");
+        let (steer, limit) = sh.bound(&beside(-4.8), &v, &ends(3.5), go, f64::INFINITY);
         assert_eq!((steer, Some(limit)), (0.0, sh.line_limit(0.0, 3.5, &v)));
         assert_eq!(sh.gap_times(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }, 20.0).gap_s, 2.0);
     }
@@ -415,74 +451,80 @@ mod tests {
     #[test]
     fn the_lane_rules_yield_to_a_crossing_flow_and_go_once_it_has_passed() {
         let v = VehicleParams::default();
-        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, launch_accel_mps2: 2.0, gap: None };
         let sh = Shield { gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }), ..off };
         // At 5 m/s, a flow crossing from the left 10 m ahead (R07's actor flow): a car 25 m
         // to the left at 13 m/s. The ego stops before its track (its near edge, as before a
         // red light's line); without the lane rules nothing bounds it.
         let flow = among(5.0, &[([10.0, -25.0], [0.0, 13.0])], None);
-        let (steer, limit) = sh.bound(&flow, &v, &Pursuit::along(0.0), 0.0);
+        let (steer, limit) = sh.bound(&flow, &v, &Pursuit::along(0.0), 0.0, f64::INFINITY);
         let seen = gap::seen(&flow, 0.0);
         let line = seen[0].x_m - seen[0].half_along_m;
         assert_eq!(steer, 0.0);
         assert_eq!(Some(limit), sh.line_limit(5.0, line, &v), "{limit}");
         assert!(limit < 5.0);
-        assert_eq!(off.bound(&flow, &v, &Pursuit::along(0.0), 0.0).1, f64::INFINITY);
+        assert_eq!(off.bound(&flow, &v, &Pursuit::along(0.0), 0.0, f64::INFINITY).1, f64::INFINITY);
         // The car past the path, moving away on the right: no bound.
         let passed = among(5.0, &[([10.0, 8.0], [0.0, 13.0])], None);
-        assert_eq!(sh.bound(&passed, &v, &Pursuit::along(0.0), 0.0).1, f64::INFINITY);
+        assert_eq!(sh.bound(&passed, &v, &Pursuit::along(0.0), 0.0, f64::INFINITY).1, f64::INFINITY);
         // Crept in at 0.5 m/s with its front past the track's near edge (a longer actor's
         // track begins nearer) while the next car comes: it stops where it is.
         let crept = among(0.5, &[([3.0, -12.0], [0.0, 13.0])], None);
-        assert_eq!(sh.bound(&crept, &v, &Pursuit::along(0.0), 0.0).1, 0.0);
+        assert_eq!(sh.bound(&crept, &v, &Pursuit::along(0.0), 0.0, f64::INFINITY).1, 0.0);
     }
 
     #[test]
     fn a_pass_keeps_its_offset_until_the_obstacle_is_behind() {
         let v = VehicleParams::default();
-        let sh =
-            Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }) };
+        let sh = Shield {
+            decel_mps2: 3.0,
+            stop_distance_m: 7.0,
+            line_margin_m: 3.0,
+            lag_s: 1.0,
+            launch_accel_mps2: 2.0,
+            gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }),
+        };
         // Swung out 2.5 m left of the route's lane beside a crash 10 m ahead in it: the
         // route's pursuit back into the lane would run into the crash (and the corridor would
         // stop the ego behind it, nose out); the offset is held and the ego drives on.
         let back = crate::policy::residual::pursuit_steer(&v, [10.0, 2.5], [20.0, 2.5]);
         let pursuit = Pursuit { route: back, hold: 0.0, road_yaw_rad: 0.0, lane_end_m: f64::NAN };
         let beside = among(4.0, &[([10.0, 2.5], [0.0, 0.0])], None);
-        let (steer, limit) = sh.bound(&beside, &v, &pursuit, back);
+        let (steer, limit) = sh.bound(&beside, &v, &pursuit, back, f64::INFINITY);
         assert_eq!(steer, 0.0);
         assert_eq!(limit, f64::INFINITY);
         let turned_back = Shield { gap: None, ..sh };
-        assert_eq!(turned_back.bound(&beside, &v, &pursuit, back).0, back);
+        assert_eq!(turned_back.bound(&beside, &v, &pursuit, back, f64::INFINITY).0, back);
         // Stopped 7 m behind it, nose out, holding the offset would still touch it: the ego
         // turns out further until its path clears the crash (not while it holds a queue).
         let stuck = among(0.0, &[([7.0, 1.3], [0.0, 0.0])], Some((7.1, 0.0)));
         let hold = crate::policy::residual::pursuit_steer(&v, [12.0, 2.1], [22.0, 2.1]);
         let pursuit = Pursuit { route: hold, hold, road_yaw_rad: (2.1f64 / 12.0).atan(), lane_end_m: f64::NAN };
         let back = hold + 0.3;
-        let (out, limit) = sh.bound(&stuck, &v, &pursuit, back);
+        let (out, limit) = sh.bound(&stuck, &v, &pursuit, back, f64::INFINITY);
         assert!(out < hold && limit >= gap::STANDING_MPS, "{out} {limit}");
         assert!(!gap::in_path(&gap::seen(&stuck, pursuit.road_yaw_rad)[0], &Paths::new(&v, hold, out), &v));
-        assert_eq!(sh.bound(&stuck, &v, &pursuit, hold), (hold, 0.0));
+        assert_eq!(sh.bound(&stuck, &v, &pursuit, hold, f64::INFINITY), (hold, 0.0));
         // Once it is behind (beyond the gap the lane rules leave to a car behind), the
         // route's pursuit takes the ego back.
         let passed = among(4.0, &[([-12.0, 2.5], [0.0, 0.0])], None);
-        assert_eq!(sh.bound(&passed, &v, &pursuit, back).0, back);
+        assert_eq!(sh.bound(&passed, &v, &pursuit, back, f64::INFINITY).0, back);
     }
 
     #[test]
     fn the_corridor_brakes_for_what_reaches_into_the_ego_s_path() {
         let v = VehicleParams::default();
-        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, gap: None };
+        let off = Shield { decel_mps2: 3.0, stop_distance_m: 7.0, line_margin_m: 3.0, lag_s: 1.0, launch_accel_mps2: 2.0, gap: None };
         let sh = Shield { gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }), ..off };
         // A car parked 15 m ahead, 1.9 m to the right (no front vehicle by the route's rule:
         // more than 1.75 m across): the ego keeping its lane brakes for it; a car in the next
         // lane (3.5 m) is not in its path.
         let parked = among(8.0, &[([15.0, 1.9], [0.0, 0.0])], None);
-        assert_eq!(off.bound(&parked, &v, &Pursuit::along(0.0), 0.0).1, f64::INFINITY);
-        let (steer, limit) = sh.bound(&parked, &v, &Pursuit::along(0.0), 0.0);
+        assert_eq!(off.bound(&parked, &v, &Pursuit::along(0.0), 0.0, f64::INFINITY).1, f64::INFINITY);
+        let (steer, limit) = sh.bound(&parked, &v, &Pursuit::along(0.0), 0.0, f64::INFINITY);
         assert_eq!(steer, 0.0);
         assert!((limit - sh.front_limit(8.0, (15.0 - gap::PASS_ROOM_M, 0.0))).abs() < 1e-9, "{limit}");
         assert!(limit < 8.0);
-        assert_eq!(sh.bound(&among(8.0, &[([15.0, 3.5], [0.0, 0.0])], None), &v, &Pursuit::along(0.0), 0.0).1, f64::INFINITY);
+        assert_eq!(sh.bound(&among(8.0, &[([15.0, 3.5], [0.0, 0.0])], None), &v, &Pursuit::along(0.0), 0.0, f64::INFINITY).1, f64::INFINITY);
     }
 }

@@ -68,13 +68,16 @@ impl<'w> ClosedLoop<'w> {
         let (world, vp) = (self.world, &self.vehicle);
         let t = self.t_s();
         (self.s, self.d) = world.path.project(self.ego.pos, self.s, 8.0);
+        // The actors and lights of the last frame too: the simulator checks the ego against
+        // them there (left at the frame before, a vehicle the ego follows closely stood
+        // still for it and was hit on the route's last frame).
+        self.traffic.trigger(t, self.s + vp.half_length_m, self.ego.speed_mps);
+        self.actors = self.traffic.states(t);
+        self.lights = world.lights.iter().map(|l| l.state(t)).collect();
         if self.s >= world.path.length() - 1.0 || t > world.time_limit_s {
             self.done = true;
             return;
         }
-        self.traffic.trigger(t, self.s + vp.half_length_m, self.ego.speed_mps);
-        self.actors = self.traffic.states(t);
-        self.lights = world.lights.iter().map(|l| l.state(t)).collect();
         let views = self.views_of(&self.actors);
         let ego = self.ego_view();
         self.expert_now = self.expert.decide(world, vp, self.dt, &ego, &views, &self.lights);
