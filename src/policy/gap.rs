@@ -287,9 +287,11 @@ pub fn gate(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, com
     let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
     let blocked = seen.iter().any(|a| {
         let across = side * (a.y_m - paths.hold_y(a.x_m.max(0.0)));
-        let x_in = entry_m(&paths, across, a.half_across_m, vehicle);
-        let (t_in, u) = launch.reach(v, x_in);
-        across > MOVE_M && across <= LANE_SPAN_M && !leaves_gap(a, v, vehicle, t, (t_in, x_in, u))
+        across > MOVE_M && across <= LANE_SPAN_M && {
+            let x_in = entry_m(&paths, across, a.half_across_m, vehicle);
+            let (t_in, u) = launch.reach(v, x_in);
+            !leaves_gap(a, v, vehicle, t, (t_in, x_in, u))
+        }
     });
     if blocked && hold_steer.is_finite() {
         hold_steer
