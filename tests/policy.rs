@@ -269,6 +269,11 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     let logged = pol.decide(&state, Pursuit::along(0.0), &cond, Some(t.frame(0))).unwrap();
     let black = pol.decide(&state, Pursuit::along(0.0), &cond, Some(&vec![0u8; 32 * 16 * 3])).unwrap();
     assert_ne!(logged.base_speed_mps, black.base_speed_mps);
+    // The decision says what the residual commanded (the base's speed at the cell's scale)
+    // and the safety layer's bound on it.
+    let (k, _) = pdd::policy::residual::decode(logged.cell);
+    assert_eq!(logged.command_mps, (k * logged.base_speed_mps).max(0.0));
+    assert!(logged.bound_mps >= 0.0, "{logged:?}");
     // Without a camera frame it refuses, naming the input.
     let err = pol.decide(&state, Pursuit::along(0.0), &cond, None).unwrap_err().to_string();
     assert!(err.contains("thumbnails"), "{err}");

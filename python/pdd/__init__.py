@@ -222,7 +222,8 @@ class Policy:
     - ``front_vehicle``: ``{"distance_m", "speed_mps"}`` of the nearest vehicle ahead in the
       ego's lane, or None;
     - ``actors``: ``[{"kind": "vehicle"|"walker"|"static", "x_m", "y_m", "vx_mps", "vy_mps",
-      "length_m"}]``;
+      "length_m", "width_m"}]`` (``width_m`` optional: absent or None, two fifths of the
+      length stand in);
     - ``light``: ``{"distance_m", "state": "red"|"yellow"|"green"}`` of the light governing the
       ego while its stop line is ahead, or None;
     - ``stop_sign_m``: the distance to the stop line of the next stop sign not yet stopped for

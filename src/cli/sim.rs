@@ -36,6 +36,10 @@ pub struct SimArgs {
     /// The policy variant to drive.
     #[arg(long, value_enum, default_value = "dmw")]
     variant: Variant,
+    /// Drive the variant's base alone (the identity residual), as `pdd policy eval`'s
+    /// base-alone row does.
+    #[arg(long)]
+    base_alone: bool,
     /// EMB_DIR of `pdd encoders embed` (dmw and vanilla read z_p from it).
     #[arg(long)]
     embeddings: Option<PathBuf>,
@@ -76,6 +80,7 @@ pub fn sim_cmd(a: SimArgs) -> Result<i32> {
         seed: a.seed,
         policy: a.policy,
         variant: a.variant,
+        base_alone: a.base_alone,
         embeddings: a.embeddings,
         condition: a.condition,
         style: a.style,

@@ -103,7 +103,7 @@ mod tests {
     /// A car at (x, y) in the ego's frame, moving at world velocity `vel` (ego frame axes)
     /// beside an ego at speed `v`, its box turned along its velocity.
     fn car(v: f64, x: f64, y: f64, vel: [f64; 2]) -> Seen {
-        Seen::boxed([x, y], [vel[0] - v, vel[1]], 4.8, vel[1].atan2(vel[0]))
+        Seen::boxed([x, y], [vel[0] - v, vel[1]], [4.8, crate::policy::surroundings::width_of_length_m(4.8)], vel[1].atan2(vel[0]))
     }
 
     #[test]

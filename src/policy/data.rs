@@ -317,7 +317,7 @@ impl Seen {
         let mut seen = Seen::default();
         if ds.root.join("actors").is_dir() {
             let path = ds.root.join("actors");
-            let f64s = ["rel_x_m", "rel_y_m", "vx_mps", "vy_mps", "extent_x_m"].map(|c| col(c).cast(DataType::Float64));
+            let f64s = ["rel_x_m", "rel_y_m", "vx_mps", "vy_mps", "extent_x_m", "extent_y_m"].map(|c| col(c).cast(DataType::Float64));
             let df = ds
                 .table_of_drivers("actors", drivers)?
                 .select(
@@ -326,8 +326,8 @@ impl Seen {
                 .collect()
                 .at(&path)?;
             let (d, r, fr, kind) = (str_col(&df, "driver_id")?, str_col(&df, "route_id")?, i64_col(&df, "frame")?, str_col(&df, "kind")?);
-            let [x, y, vx, vy, ex] = ["rel_x_m", "rel_y_m", "vx_mps", "vy_mps", "extent_x_m"].map(|c| f64_col(&df, c));
-            let (x, y, vx, vy, ex) = (x?, y?, vx?, vy?, ex?);
+            let [x, y, vx, vy, ex, ey] = ["rel_x_m", "rel_y_m", "vx_mps", "vy_mps", "extent_x_m", "extent_y_m"].map(|c| f64_col(&df, c));
+            let (x, y, vx, vy, ex, ey) = (x?, y?, vx?, vy?, ex?, ey?);
             for i in 0..df.height() {
                 let (Some(f), Some(x), Some(y)) = (fr[i], x[i], y[i]) else { continue };
                 let kind = match kind[i].as_str() {
@@ -335,7 +335,8 @@ impl Seen {
                     "static" => ActorKind::Static,
                     _ => ActorKind::Vehicle,
                 };
-                let view = ActorView { kind, rel: [x, y], vel: [vx[i].unwrap_or(0.0), vy[i].unwrap_or(0.0)], length_m: 2.0 * ex[i].unwrap_or(0.0) };
+                let vel = [vx[i].unwrap_or(0.0), vy[i].unwrap_or(0.0)];
+                let view = ActorView::of_length(kind, [x, y], vel, 2.0 * ex[i].unwrap_or(0.0)).with_width(ey[i].map(|e| 2.0 * e));
                 seen.actors.entry((d[i].clone(), r[i].clone(), f)).or_default().push(view);
             }
         }

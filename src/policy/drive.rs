@@ -71,6 +71,9 @@ pub struct DriveParams {
     /// A trained policy folder.
     pub policy: Option<PathBuf>,
     pub variant: Variant,
+    /// Drive the variant's base with the identity residual (`pdd policy eval`'s base-alone
+    /// row), not the residual's cell.
+    pub base_alone: bool,
     /// EMB_DIR of `pdd encoders embed` (dmw and vanilla read z_p from it).
     pub embeddings: Option<PathBuf>,
     /// Condition on this driver's profile (default: `driver`).
@@ -86,7 +89,8 @@ pub struct DriveParams {
     /// Write the policy's trace here, one JSON object: `world`, `route_m` (the points of the
     /// route's path) and `steps`, each frame's `world` (as [`super::observer::Observer`]
     /// reads it), `observation` (as `pdd.Policy.decide` reads it) and decision (`throttle`,
-    /// `brake`, `steer`, `cell`), and for a policy with the image input the `thumbnail` it
+    /// `brake`, `steer`, `cell`; the residual's `command_mps` and `command_steer` and the
+    /// safety layer's `bound_mps`), and for a policy with the image input the `thumbnail` it
     /// read (packed RGB as a list of bytes, [`LoadedPolicy::image_size`]).
     pub trace: Option<PathBuf>,
     /// Write the camera frame of every step here, `{step:05}.png` at the camera's resolution
@@ -215,7 +219,8 @@ pub fn run(p: &DriveParams) -> Result<DriveReport, DriveError> {
         }
         Wheel::Policy => {
             let dir = p.policy.as_ref().ok_or_else(|| ParamError::new("policy", "the policy at the wheel needs --policy"))?;
-            let policy = LoadedPolicy::load(dir, p.variant)?;
+            let mut policy = LoadedPolicy::load(dir, p.variant)?;
+            policy.residual = !p.base_alone;
             let size = policy.image_size();
             let camera = match (size, &synthetic) {
                 (Some(size), None) => Some(Camera::for_route(&ds, &route, size).map_err(DriveError::Camera)?),

@@ -36,11 +36,11 @@
 //!   the ego takes the least turn beyond that steer, away from the actor, whose path clears
 //!   every actor standing still ([`clearing_steer`]), if the gap check lets it.
 //!
-//! Actors' widths and headings are not in the slots: half a width is taken as a fifth of
-//! the length within [0.35, 1.3] m (a car's 0.96 m, a bicycle's 0.36 m, a truck's 1.3 m),
-//! and the box is turned along the actor's velocity, or along the road (the direction of
-//! the hold points) when it stands still: a parked car beside an ego swung out to pass it
-//! reaches that much nearer across.
+//! Each actor's box is its slot's length and width (a slot without a width takes
+//! [`surroundings::width_of_length_m`]); headings are not in the slots: the box is turned
+//! along the actor's velocity, or along the road (the direction of the hold points) when it
+//! stands still: a parked car beside an ego swung out to pass it reaches that much nearer
+//! across.
 
 use super::data::N_STATE;
 use super::surroundings::{self, SECTORS, SLOT_FIELDS};
@@ -87,11 +87,11 @@ pub struct Seen {
 
 impl Seen {
     /// An actor at `at` in the ego's frame (m), moving at `rel_vel` relative to the ego
-    /// (forward, right; m/s), its box `length_m` long (and [`half_width_m`] wide) turned by
-    /// `yaw_rad` in the ego's frame.
-    pub fn boxed(at: [f64; 2], rel_vel: [f64; 2], length_m: f64, yaw_rad: f64) -> Self {
+    /// (forward, right; m/s), its box `size_m` (length, width) turned by `yaw_rad` in the
+    /// ego's frame.
+    pub fn boxed(at: [f64; 2], rel_vel: [f64; 2], size_m: [f64; 2], yaw_rad: f64) -> Self {
         let (c, s) = (yaw_rad.cos().abs(), yaw_rad.sin().abs());
-        let (half_l, half_w) = (length_m / 2.0, half_width_m(length_m));
+        let (half_l, half_w) = (size_m[0] / 2.0, size_m[1] / 2.0);
         Seen {
             x_m: at[0],
             y_m: at[1],
@@ -119,11 +119,6 @@ impl Seen {
     }
 }
 
-/// Half an actor's width (m), from its length: a fifth of it within [0.35, 1.3].
-pub fn half_width_m(length_m: f64) -> f64 {
-    (0.2 * length_m).clamp(0.35, 1.3)
-}
-
 /// The present slots of raw state `st`, their boxes turned by their heading in the ego's
 /// frame: along their velocity when they move (above 1 m/s), else along the road
 /// (`road_yaw_rad`, from the hold points).
@@ -138,14 +133,15 @@ pub fn seen(st: &[f64; N_STATE], road_yaw_rad: f64) -> Vec<Seen> {
         .map(|f| {
             let (rel_forward_mps, rel_right_mps) = (finite(f[3]), finite(f[4]));
             let length_m = if f[5].is_finite() && f[5] > 0.0 { f[5] } else { 4.8 };
+            let width_m = if f[6].is_finite() && f[6] > 0.0 { f[6] } else { surroundings::width_of_length_m(length_m) };
             let vel = [v + rel_forward_mps, rel_right_mps];
             let yaw = if vel[0].hypot(vel[1]) > 1.0 { vel[1].atan2(vel[0]) } else { road_yaw_rad };
-            Seen::boxed([f[1], f[2]], [rel_forward_mps, rel_right_mps], length_m, yaw)
+            Seen::boxed([f[1], f[2]], [rel_forward_mps, rel_right_mps], [length_m, width_m], yaw)
         })
         .collect()
 }
 
-const _: () = assert!(surroundings::SLOT_FIELDS.len() == 8);
+const _: () = assert!(surroundings::SLOT_FIELDS.len() == 9);
 
 /// The held and commanded paths of one decision.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -360,12 +356,12 @@ pub fn clearing_steer(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::policy::surroundings::ActorView;
+    use crate::policy::surroundings::{width_of_length_m, ActorView};
     use crate::record::ActorKind;
 
     /// A state at speed `v` heading +x among `cars` (position, world velocity).
     fn state_among(v: f64, cars: &[([f64; 2], [f64; 2])]) -> [f64; N_STATE] {
-        let views: Vec<ActorView> = cars.iter().map(|&(rel, vel)| ActorView { kind: ActorKind::Vehicle, rel, vel, length_m: 4.8 }).collect();
+        let views: Vec<ActorView> = cars.iter().map(|&(rel, vel)| ActorView::of_length(ActorKind::Vehicle, rel, vel, 4.8)).collect();
         let mut st = [0.0; N_STATE];
         st[0] = v;
         st[STATE.len()..].copy_from_slice(&surroundings::row(v, 0.0, &views, None, None));
@@ -401,13 +397,38 @@ mod tests {
             assert_eq!(gate_in(&state_among(8.0, &[car]), 0.0), go, "{car:?}");
         }
         // A walker or a prop there counts as a parked car does: room ahead, or passed.
-        let walker = ActorView { kind: ActorKind::Walker, rel: [6.0, -3.5], vel: [0.0, 0.0], length_m: 0.6 };
+        let walker = ActorView::of_length(ActorKind::Walker, [6.0, -3.5], [0.0, 0.0], 0.6);
         let mut st = state_among(8.0, &[]);
         st[STATE.len()..].copy_from_slice(&surroundings::row(8.0, 0.0, &[walker], None, None));
         assert_eq!(gate_in(&st, 0.0), 0.0);
-        let prop = ActorView { kind: ActorKind::Static, rel: [-8.0, -3.5], vel: [0.0, 0.0], length_m: 0.6 };
+        let prop = ActorView::of_length(ActorKind::Static, [-8.0, -3.5], [0.0, 0.0], 0.6);
         st[STATE.len()..].copy_from_slice(&surroundings::row(8.0, 0.0, &[prop], None, None));
         assert_eq!(gate_in(&st, 0.0), go);
+    }
+
+    #[test]
+    fn a_short_wide_sign_beside_the_path_is_in_it_by_its_own_width() {
+        // A traffic-warning sign (1.1 m long, 1.8 m wide) standing 10 m ahead, 1.9 m to the
+        // left of a straight path: its edge reaches 1.0 m across, inside the ego's half width
+        // and the corridor's margin. The width two fifths of its length stand for (0.7 m)
+        // would leave it 0.5 m clear: what the slot's width is there for.
+        let vp = VehicleParams::default();
+        let sign = ActorView::of_length(ActorKind::Static, [10.0, -1.9], [0.0, 0.0], 1.1);
+        let seen_as = |view: ActorView| {
+            let mut st = state_among(5.0, &[]);
+            st[STATE.len()..].copy_from_slice(&surroundings::row(5.0, 0.0, &[view], None, None));
+            seen(&st, 0.0)[0]
+        };
+        let straight = Paths::new(&vp, 0.0, 0.0);
+        let wide = seen_as(sign.with_width(Some(1.8)));
+        assert!((wide.half_across_m - 0.9).abs() < 1e-12 && (wide.half_along_m - 0.55).abs() < 1e-12, "{wide:?}");
+        assert!(in_path(&wide, &straight, &vp));
+        let guessed = seen_as(sign);
+        assert!((guessed.half_across_m - width_of_length_m(1.1) / 2.0).abs() < 1e-12);
+        assert!(!in_path(&guessed, &straight, &vp));
+        // Unknown widths (NaN, 0) fall back to the guess.
+        assert_eq!(seen_as(sign.with_width(Some(f64::NAN))), guessed);
+        assert_eq!(seen_as(sign.with_width(Some(0.0))), guessed);
     }
 
     #[test]
@@ -469,7 +490,7 @@ mod tests {
         // (the bend puts it there), one 30 m ahead on the straight line is not.
         let hold = vp.steer_for_curvature(0.01);
         let p = Paths::new(&vp, hold, hold);
-        let car = |x, y| Seen::boxed([x, y], [0.0, 0.0], 4.8, 0.0);
+        let car = |x, y| Seen::boxed([x, y], [0.0, 0.0], [4.8, width_of_length_m(4.8)], 0.0);
         assert!((p.hold_y(30.0) - 4.5).abs() < 1e-9);
         assert!(in_path(&car(30.0, 4.5), &p, &vp) && !in_path(&car(30.0, 0.0), &p, &vp));
         // Steering a lane to the left: the stopped car 12 m ahead in the ego's lane is passed,

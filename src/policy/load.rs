@@ -45,6 +45,12 @@ pub struct Decision {
     pub base_speed_mps: f64,
     pub base_steer: f64,
     pub cell: usize,
+    /// What the residual commands (the base's speed scaled, its steer corrected) and the
+    /// safety layer's bound on that speed (m/s; infinite where nothing applies or without
+    /// the layer): whether the policy or the layer set the speed.
+    pub command_mps: f64,
+    pub command_steer: f64,
+    pub bound_mps: f64,
     pub action: Action,
 }
 
@@ -52,6 +58,20 @@ impl LoadedPolicy {
     pub fn load(dir: &Path, variant: Variant) -> Result<Self, PolicyError> {
         let config: PolicyConfig = read_json(&crate::files::expect_file(dir, files::CONFIG, "the output folder of `pdd policy train`")?)?;
         let norm: PolicyNormalization = read_json(&dir.join(files::NORMALIZATION))?;
+        let names = super::data::state_names();
+        if norm.state.names != names {
+            let first = names.iter().zip(&norm.state.names).position(|(a, b)| a != b).unwrap_or(names.len().min(norm.state.names.len()));
+            return Err(PolicyError::NotAPolicy {
+                path: dir.join(files::NORMALIZATION),
+                reason: format!(
+                    "trained on {} state features, this pdd reads {} (first difference at {first}: {:?} where it reads {:?}); train it again",
+                    norm.state.names.len(),
+                    names.len(),
+                    norm.state.names.get(first).map_or("(none)", |n| n.as_str()),
+                    names.get(first).map_or("(none)", |n| n.as_str()),
+                ),
+            });
+        }
         let prefs: Preferences = read_json(&dir.join(files::PREFERENCES))?;
         let classifier: StyleClassifier = read_json(&dir.join(files::CLASSIFIER))?;
         let weights = dir.join(variant.as_str()).join(super::train::MODEL);
@@ -162,13 +182,13 @@ impl LoadedPolicy {
                     ResidualDecode::Mean => (argmax(l), expected_cell(l)),
                 };
                 let speed = if st[0].is_finite() { st[0] } else { 0.0 };
-                let command = super::residual::steer_with(s, scale.1);
+                let (command_steer, command_mps) = (super::residual::steer_with(s, scale.1), (scale.0 * v).max(0.0));
                 let (steer, limit) = match &self.shield {
-                    Some(sh) => sh.bound(st, &self.controller.vehicle, p, command, (scale.0 * v).max(0.0)),
-                    None => (command, f64::INFINITY),
+                    Some(sh) => sh.bound(st, &self.controller.vehicle, p, command_steer, command_mps),
+                    None => (command_steer, f64::INFINITY),
                 };
                 let action = Action { steer, ..self.controller.apply_scaled(speed, v, s, scale, limit) };
-                Decision { base_speed_mps: v, base_steer: s, cell, action }
+                Decision { base_speed_mps: v, base_steer: s, cell, command_mps, command_steer, bound_mps: limit, action }
             })
             .collect())
     }

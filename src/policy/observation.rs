@@ -107,6 +107,9 @@ pub struct SeenActor {
     pub vy_mps: f64,
     /// Its full length (m).
     pub length_m: f64,
+    /// Its full width (m); absent or None: [`surroundings::width_of_length_m`] stands in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -193,7 +196,15 @@ pub fn surroundings_at(
         .map(|a| {
             let rel = to_local(a.obb.center, ego.pos, ego.yaw_rad);
             let vel = forward(a.obb.yaw_rad).map(|c| c * a.speed_mps);
-            SeenActor { kind: a.kind, x_m: rel[0], y_m: rel[1], vx_mps: vel[0], vy_mps: vel[1], length_m: 2.0 * a.obb.half[0] }
+            SeenActor {
+                kind: a.kind,
+                x_m: rel[0],
+                y_m: rel[1],
+                vx_mps: vel[0],
+                vy_mps: vel[1],
+                length_m: 2.0 * a.obb.half[0],
+                width_m: Some(2.0 * a.obb.half[1]),
+            }
         })
         .collect();
     let front_s = s_m + crate::kinematics::VehicleParams::default().half_length_m;
@@ -246,8 +257,11 @@ impl PolicyObservation {
             is_junction: self.is_junction,
         }
         .row();
-        let actors: Vec<ActorView> =
-            self.actors.iter().map(|a| ActorView { kind: a.kind, rel: [a.x_m, a.y_m], vel: [a.vx_mps, a.vy_mps], length_m: a.length_m }).collect();
+        let actors: Vec<ActorView> = self
+            .actors
+            .iter()
+            .map(|a| ActorView::of_length(a.kind, [a.x_m, a.y_m], [a.vx_mps, a.vy_mps], a.length_m).with_width(a.width_m))
+            .collect();
         let light = self.light.map(|l| (l.distance_m, l.state));
         let mut out = [0.0; N_STATE];
         out[..STATE.len()].copy_from_slice(&ego);
@@ -332,7 +346,7 @@ mod tests {
             hold_point: [6.0, -0.4],
             hold_point_next: [f64::NAN, f64::NAN],
             front_vehicle: Some(FrontVehicle { distance_m: 20.0, speed_mps: 5.0 }),
-            actors: vec![SeenActor { kind: ActorKind::Walker, x_m: 10.0, y_m: -3.0, vx_mps: 0.0, vy_mps: 1.0, length_m: 0.5 }],
+            actors: vec![SeenActor { kind: ActorKind::Walker, x_m: 10.0, y_m: -3.0, vx_mps: 0.0, vy_mps: 1.0, length_m: 0.5, width_m: None }],
             light: Some(SeenLight { distance_m: 30.0, state: LightState::Red }),
             stop_sign_m: None,
             lane_end_m: Some(12.5),
@@ -360,6 +374,20 @@ mod tests {
         let mut green = obs();
         green.light = Some(SeenLight { distance_m: 30.0, state: LightState::Green });
         assert_ne!(green.state(), s);
+        // An actor's width is a feature; left out (or null), two fifths of its length stand in.
+        // The walker (10 m ahead, 3 m to the left) fills the first ahead-left slot.
+        let width = crate::policy::data::state_names().iter().position(|n| n == "ahead_left_0_width_m").unwrap();
+        assert_eq!(s[width], crate::policy::surroundings::width_of_length_m(0.5));
+        let mut wide = obs();
+        wide.actors[0].width_m = Some(0.9);
+        assert_eq!(wide.state()[width], 0.9);
+        let bits = |s: [f64; N_STATE]| s.map(f64::to_bits);
+        for text in [
+            serde_json::to_string(&wide).unwrap().replace(r#","width_m":0.9"#, ""),
+            serde_json::to_string(&wide).unwrap().replace(r#""width_m":0.9"#, r#""width_m":null"#),
+        ] {
+            assert_eq!(bits(serde_json::from_str::<PolicyObservation>(&text).unwrap().state()), bits(s), "{text}");
+        }
         let err = serde_json::from_str::<PolicyObservation>(
             r#"{"speed_mps": 1, "target_point": [1, 0], "target_point_next": [2, 0], "light": {"distance_m": 3, "state": "blue"}}"#,
         )

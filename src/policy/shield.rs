@@ -336,8 +336,7 @@ mod tests {
     /// front vehicle along the route when given (distance, closing speed).
     fn among(v: f64, cars: &[([f64; 2], [f64; 2])], front: Option<(f64, f64)>) -> [f64; N_STATE] {
         use crate::policy::surroundings::{row, ActorView};
-        let views: Vec<ActorView> =
-            cars.iter().map(|&(rel, vel)| ActorView { kind: crate::record::ActorKind::Vehicle, rel, vel, length_m: 4.8 }).collect();
+        let views: Vec<ActorView> = cars.iter().map(|&(rel, vel)| ActorView::of_length(crate::record::ActorKind::Vehicle, rel, vel, 4.8)).collect();
         let mut st = state(v, front, None, None);
         st[STATE.len()..].copy_from_slice(&row(v, 0.0, &views, None, None));
         st

@@ -45,6 +45,11 @@ pub struct TraceStep {
     pub brake: f64,
     pub steer: f64,
     pub cell: usize,
+    /// The residual's command (m/s, and its steer before the lane rules) and the safety
+    /// layer's bound on that speed (m/s; null where none applies): [`super::load::Decision`].
+    pub command_mps: f64,
+    pub command_steer: f64,
+    pub bound_mps: f64,
     /// The thumbnail the policy read (packed RGB, row-major; policies with the image input).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub thumbnail: Option<Vec<u8>>,
@@ -112,6 +117,9 @@ impl Driver for PolicyDriver<'_> {
                         brake: a.brake,
                         steer: a.steer,
                         cell: d.cell,
+                        command_mps: d.command_mps,
+                        command_steer: d.command_steer,
+                        bound_mps: d.bound_mps,
                         thumbnail: image,
                     });
                 }

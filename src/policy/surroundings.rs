@@ -1,6 +1,6 @@
 //! What the policy's base sees around the ego besides the route processor's ego-state
 //! features ([`crate::ego_state::STATE`]): the nearest actors in six sectors of the ego's
-//! frame (their relative position and velocity, length and kind), the traffic light that
+//! frame (their relative position and velocity, length, width and kind), the traffic light that
 //! governs the ego (its state: red, amber or neither; the distance to its stop line) and the next stop
 //! sign the ego has not stopped for yet. Built the same way from a converted dataset's
 //! `actors` and `signals` tables (training, [`super::data`]) and from the simulated scene
@@ -28,7 +28,8 @@ pub const STOP_SPEED_MPS: f64 = 0.3;
 pub const SECTORS: [(&str, usize); 6] = [("ahead", 2), ("ahead_left", 2), ("ahead_right", 2), ("behind", 1), ("behind_left", 1), ("behind_right", 1)];
 /// What each shown actor is described by; an empty slot reads present 0, the range along
 /// its sector's direction, 0 elsewhere.
-pub const SLOT_FIELDS: [&str; 8] = ["present", "forward_m", "right_m", "rel_vel_forward_mps", "rel_vel_right_mps", "length_m", "walker", "static"];
+pub const SLOT_FIELDS: [&str; 9] =
+    ["present", "forward_m", "right_m", "rel_vel_forward_mps", "rel_vel_right_mps", "length_m", "width_m", "walker", "static"];
 const SLOTS: usize = 9;
 /// The signal features, after the slots.
 pub const SIGNAL_FIELDS: [&str; 4] = ["light_stop", "light_distance_m", "stop_pending", "stop_distance_m"];
@@ -65,8 +66,32 @@ pub struct ActorView {
     pub rel: P2,
     /// Its velocity in the world frame (m/s).
     pub vel: P2,
-    /// Its full length (m).
+    /// Its full length and width (m): its box's extent along and across its own heading.
     pub length_m: f64,
+    pub width_m: f64,
+}
+
+impl ActorView {
+    /// An actor whose width is not known: [`width_of_length_m`] stands in for it.
+    pub fn of_length(kind: ActorKind, rel: P2, vel: P2, length_m: f64) -> Self {
+        ActorView { kind, rel, vel, length_m, width_m: width_of_length_m(length_m) }
+    }
+
+    /// The same actor, `width_m` wide where that is known (finite and above 0).
+    pub fn with_width(self, width_m: Option<f64>) -> Self {
+        match width_m {
+            Some(w) if w.is_finite() && w > 0.0 => ActorView { width_m: w, ..self },
+            _ => self,
+        }
+    }
+}
+
+/// The width that stands in for an actor's where only its length is known (a caller that
+/// leaves it out; m): two fifths of the length within [0.7, 2.6] (a car's 1.92 m, a
+/// bicycle's 0.7 m, a truck's 2.6 m). A short, wide box (a traffic-warning sign, 1.1 m by
+/// 1.8 m) is far wider than this says: give its width where it is known.
+pub fn width_of_length_m(length_m: f64) -> f64 {
+    (0.4 * length_m).clamp(0.7, 2.6)
 }
 
 /// The stop signs the ego has stopped for, over one episode (or one logged route, in frame
@@ -132,6 +157,7 @@ pub fn row(speed_mps: f64, yaw_rad: f64, actors: &[ActorView], light: Option<(f6
                         dot(dv, f),
                         dot(dv, r),
                         a.length_m,
+                        a.width_m,
                         f64::from(a.kind == ActorKind::Walker),
                         f64::from(a.kind == ActorKind::Static),
                     ]);
@@ -155,7 +181,7 @@ mod tests {
     use super::*;
 
     fn car(rel: P2, vel: P2) -> ActorView {
-        ActorView { kind: ActorKind::Vehicle, rel, vel, length_m: 4.8 }
+        ActorView { kind: ActorKind::Vehicle, rel, vel, length_m: 4.8, width_m: 2.1 }
     }
 
     #[test]
@@ -167,24 +193,26 @@ mod tests {
         let actors = [
             car([20.0, 0.5], [6.0, 0.0]),
             car([8.0, -0.5], [10.0, 0.0]),
-            ActorView { kind: ActorKind::Walker, rel: [15.0, -4.0], vel: [0.0, 1.2], length_m: 0.6 },
+            ActorView { kind: ActorKind::Walker, rel: [15.0, -4.0], vel: [0.0, 1.2], length_m: 0.6, width_m: 0.5 },
             car([60.0, 0.0], [0.0, 0.0]),
             car([-10.0, 3.0], [12.0, 0.0]),
         ];
         let r = row(10.0, 0.0, &actors, Some((30.0, LightState::Red)), None);
-        let slot = |k: usize| &r[k * 8..(k + 1) * 8];
-        assert_eq!(slot(0), &[1.0, 8.0, -0.5, 0.0, 0.0, 4.8, 0.0, 0.0]);
-        assert_eq!(slot(1), &[1.0, 20.0, 0.5, -4.0, 0.0, 4.8, 0.0, 0.0]);
-        assert_eq!(slot(2), &[1.0, 15.0, -4.0, -10.0, 1.2, 0.6, 1.0, 0.0]);
-        assert_eq!(slot(3), &[0.0, RANGE_M, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let w = SLOT_FIELDS.len();
+        let slot = |k: usize| &r[k * w..(k + 1) * w];
+        assert_eq!(slot(0), &[1.0, 8.0, -0.5, 0.0, 0.0, 4.8, 2.1, 0.0, 0.0]);
+        assert_eq!(slot(1), &[1.0, 20.0, 0.5, -4.0, 0.0, 4.8, 2.1, 0.0, 0.0]);
+        assert_eq!(slot(2), &[1.0, 15.0, -4.0, -10.0, 1.2, 0.6, 0.5, 1.0, 0.0]);
+        assert_eq!(slot(3), &[0.0, RANGE_M, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         // behind, behind_left empty; behind_right holds the overtaking car.
         assert_eq!(slot(6)[1], -RANGE_M);
-        assert_eq!(slot(8), &[1.0, -10.0, 3.0, 2.0, 0.0, 4.8, 0.0, 0.0]);
-        assert_eq!(&r[72..], &[1.0, 30.0, 0.0, SIGNAL_CAP_M]);
+        assert_eq!(slot(8), &[1.0, -10.0, 3.0, 2.0, 0.0, 4.8, 2.1, 0.0, 0.0]);
+        let signals = 9 * w;
+        assert_eq!(&r[signals..], &[1.0, 30.0, 0.0, SIGNAL_CAP_M]);
         // An amber light reads half way; a green one or none, 0.
-        assert_eq!(row(10.0, 0.0, &[], Some((30.0, LightState::Yellow)), None)[72..74], [0.5, 30.0]);
-        assert_eq!(row(10.0, 0.0, &[], Some((30.0, LightState::Green)), None)[72..74], [0.0, 30.0]);
-        assert_eq!(row(10.0, 0.0, &[], None, None)[72..74], [0.0, SIGNAL_CAP_M]);
+        assert_eq!(row(10.0, 0.0, &[], Some((30.0, LightState::Yellow)), None)[signals..signals + 2], [0.5, 30.0]);
+        assert_eq!(row(10.0, 0.0, &[], Some((30.0, LightState::Green)), None)[signals..signals + 2], [0.0, 30.0]);
+        assert_eq!(row(10.0, 0.0, &[], None, None)[signals..signals + 2], [0.0, SIGNAL_CAP_M]);
     }
 
     #[test]
