@@ -10,7 +10,8 @@
 //! - **the gap check** (steer): where the commanded path ends more than [`MOVE_M`] to a
 //!   side of the held one, the ego is moving into the lane on that side. Every actor in
 //!   that lane (0.5 m to a lane width and 1.5 m across from the held path: vehicles,
-//!   walkers, props) must leave a gap, as synth's drivers ask of a lane before they change
+//!   walkers, props; behind the ego, across from the road's direction through it,
+//!   [`lane_y`]) must leave a gap, as synth's drivers ask of a lane before they change
 //!   into it: ahead, more than [`MIN_GAP_M`] plus half the gap time of closing speed
 //!   between the bumpers; oncoming,
 //!   more than the oncoming time before it arrives; behind, more than 0.8 s of its speed
@@ -20,12 +21,16 @@
 //!   Without a gap the ego holds its lane: the hold steer replaces the commanded one.
 //! - **the corridor** (speed): every actor ahead whose centre is within the two half widths
 //!   and [`CORRIDOR_MARGIN_M`] of the path the ego will drive (after the gap check), where
-//!   the ego's front reaches the actor's rear, is braked for as the front vehicle is (the shield's front rule, from its distance and
-//!   speed along the ego's heading): a car the ego moves in behind, a walker or a parked car
-//!   reaching into its lane; behind one standing still it stops [`PASS_ROOM_M`] farther
-//!   back, with room to steer round it. The front vehicle along the route stops counting once the
-//!   ego's path clears it (the ego steering round it), which keeps a stop behind an obstacle
-//!   from blocking the pass after it.
+//!   the ego's front reaches the actor's rear, is braked for as the front vehicle is (the
+//!   shield's front rule, from its distance and speed along the ego's heading): a car the
+//!   ego moves in behind, a walker or a parked car reaching into its lane; behind one
+//!   standing still it stops [`PASS_ROOM_M`] farther back, with room to steer round it. An
+//!   actor the ego is already alongside (its box begins behind the ego's front) is in the
+//!   path only where the path, over the part of its box still ahead, comes within the
+//!   margin of the box itself ([`in_path`]): braking cannot clear what is beside the ego.
+//!   The front vehicle along the route stops counting once the ego's path clears it (the
+//!   ego steering round it), which keeps a stop behind an obstacle from blocking the pass
+//!   after it.
 //! - **the pass** (steer): where the commanded path would take the ego nearer an actor
 //!   standing still less than [`PASS_HOLD_M`] ahead in it than holding its offset would
 //!   (the route's pursuit turning it back towards the obstacle it is steering round), the
@@ -37,7 +42,7 @@
 //!   every actor standing still ([`clearing_steer`]), if the gap check lets it.
 //!
 //! Each actor's box is its slot's length and width (a slot without a width takes
-//! [`surroundings::width_of_length_m`]); headings are not in the slots: the box is turned
+//! [`surroundings::width_or_guess_m`]); headings are not in the slots: the box is turned
 //! along the actor's velocity, or along the road (the direction of the hold points) when it
 //! stands still: a parked car beside an ego swung out to pass it reaches that much nearer
 //! across.
@@ -80,9 +85,14 @@ pub struct Seen {
     /// right).
     pub rel_forward_mps: f64,
     pub rel_right_mps: f64,
-    /// Half its box's extent along the ego's heading and across it (m).
+    /// Half its box's extent along the ego's heading and across it (m): the bounds of the
+    /// box turned by its heading.
     pub half_along_m: f64,
     pub half_across_m: f64,
+    /// The box itself: half its length and width (m) and its heading in the ego's frame (rad,
+    /// positive to the right), for [`Self::span_at`].
+    pub half_size_m: [f64; 2],
+    pub yaw_rad: f64,
 }
 
 impl Seen {
@@ -99,7 +109,31 @@ impl Seen {
             rel_right_mps: rel_vel[1],
             half_along_m: half_l * c + half_w * s,
             half_across_m: half_l * s + half_w * c,
+            half_size_m: [half_l, half_w],
+            yaw_rad,
         }
+    }
+
+    /// Across which span (m, to the right: least, greatest) its box reaches at `x` m ahead of
+    /// the ego's centre; None where the box does not reach that far ahead or back.
+    pub fn span_at(&self, x: f64) -> Option<(f64, f64)> {
+        let (u, n) = ([self.yaw_rad.cos(), self.yaw_rad.sin()], [-self.yaw_rad.sin(), self.yaw_rad.cos()]);
+        let [hl, hw] = self.half_size_m;
+        let corner = |a: f64, b: f64| [self.x_m + a * hl * u[0] + b * hw * n[0], self.y_m + a * hl * u[1] + b * hw * n[1]];
+        let corners = [corner(1.0, 1.0), corner(1.0, -1.0), corner(-1.0, -1.0), corner(-1.0, 1.0)];
+        let mut span: Option<(f64, f64)> = None;
+        for k in 0..4 {
+            let (p, q) = (corners[k], corners[(k + 1) % 4]);
+            if (p[0] - x) * (q[0] - x) > 0.0 {
+                continue;
+            }
+            // Where that edge crosses x (an edge along x gives both its ends).
+            let ys = if (q[0] - p[0]).abs() < 1e-12 { [p[1], q[1]] } else { [p[1] + (q[1] - p[1]) * (x - p[0]) / (q[0] - p[0]); 2] };
+            for y in ys {
+                span = Some(span.map_or((y, y), |(lo, hi)| (lo.min(y), hi.max(y))));
+            }
+        }
+        span
     }
 
     /// Where its box begins along the ego's heading (m, at least 0).
@@ -133,7 +167,7 @@ pub fn seen(st: &[f64; N_STATE], road_yaw_rad: f64) -> Vec<Seen> {
         .map(|f| {
             let (rel_forward_mps, rel_right_mps) = (finite(f[3]), finite(f[4]));
             let length_m = if f[5].is_finite() && f[5] > 0.0 { f[5] } else { 4.8 };
-            let width_m = if f[6].is_finite() && f[6] > 0.0 { f[6] } else { surroundings::width_of_length_m(length_m) };
+            let width_m = surroundings::width_or_guess_m(f[6], length_m);
             let vel = [v + rel_forward_mps, rel_right_mps];
             let yaw = if vel[0].hypot(vel[1]) > 1.0 { vel[1].atan2(vel[0]) } else { road_yaw_rad };
             Seen::boxed([f[1], f[2]], [rel_forward_mps, rel_right_mps], [length_m, width_m], yaw)
@@ -274,15 +308,41 @@ pub fn leaves_gap(a: &Seen, v: f64, vehicle: &VehicleParams, t: GapTimes, entry:
     }
 }
 
+/// Across from the ego (m, to the right) at `x` m along its heading, the line of the lane it
+/// holds: ahead, the held path ([`Paths::hold_y`]); behind, the road's direction through the
+/// ego (`road_yaw_rad` in the ego's frame, from the hold points): an ego standing angled into
+/// the next lane has that lane's traffic behind it coming along the road, not along its own
+/// heading, and a parabola run backwards would bend the wrong way.
+pub fn lane_y(paths: &Paths, road_yaw_rad: f64, x: f64) -> f64 {
+    if x >= 0.0 {
+        paths.hold_y(x)
+    } else if road_yaw_rad.is_finite() {
+        x * road_yaw_rad.tan()
+    } else {
+        0.0
+    }
+}
+
 /// The gap check among the actors `seen` at speed `v`: the steer to drive, the commanded one
 /// or, where an actor in the lane it moves into leaves no gap (the ego driving into it as
-/// `launch` says), the hold steer.
-pub fn gate(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, command_steer: f64, t: GapTimes, launch: Launch) -> f64 {
+/// `launch` says), the hold steer. Which lane an actor is in is measured across from the
+/// held lane's line ([`lane_y`], the road's direction `road_yaw_rad` behind the ego).
+#[allow(clippy::too_many_arguments)]
+pub fn gate(
+    seen: &[Seen],
+    v: f64,
+    vehicle: &VehicleParams,
+    hold_steer: f64,
+    road_yaw_rad: f64,
+    command_steer: f64,
+    t: GapTimes,
+    launch: Launch,
+) -> f64 {
     let paths = Paths::new(vehicle, hold_steer, command_steer);
     let Some(side) = paths.side() else { return command_steer };
     let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
     let blocked = seen.iter().any(|a| {
-        let across = side * (a.y_m - paths.hold_y(a.x_m.max(0.0)));
+        let across = side * (a.y_m - lane_y(&paths, road_yaw_rad, a.x_m));
         across > MOVE_M && across <= LANE_SPAN_M && {
             let x_in = entry_m(&paths, across, a.half_across_m, vehicle);
             let (t_in, u) = launch.reach(v, x_in);
@@ -296,15 +356,49 @@ pub fn gate(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, com
     }
 }
 
-/// Whether actor `a` ahead is in the path of `paths`' commanded steer: the path where the
-/// ego's front reaches the actor's rear passes it nearer than the two half widths and
-/// [`CORRIDOR_MARGIN_M`] (the ego's corner clears the actor there, or not at all).
+/// Steps (m) along the part of an actor alongside that lies ahead of the ego's front, where
+/// [`in_path`] checks the path's clearance.
+pub const SWEEP_STEP_M: f64 = 0.1;
+
+/// Whether actor `a` ahead (its centre) is in the path of `paths`' commanded steer:
+/// - an actor whose box begins beyond the ego's front: the path where the ego's front
+///   reaches the actor's rear passes it nearer than the two half widths and
+///   [`CORRIDOR_MARGIN_M`] (the ego's corner clears the actor there, or not at all);
+/// - an actor alongside (its box begins behind the ego's front: braking does not clear it,
+///   the ego is beside it already): the path, over the part of the box still ahead of the
+///   ego's front, passes its box (turned by its heading, [`Seen::span_at`]) nearer than the
+///   ego's half width and the margin; a box that ends before the ego's front is behind it.
+///   An ego standing angled beside a crashed car whose corner is near its side drives on
+///   along a path that keeps clear of the car's side; a path turning into it is still
+///   braked for.
 pub fn in_path(a: &Seen, paths: &Paths, vehicle: &VehicleParams) -> bool {
-    in_path_by(a, paths, vehicle, CORRIDOR_MARGIN_M)
+    let front = vehicle.half_length_m;
+    if a.x_m <= 0.0 {
+        return false;
+    }
+    if a.x_m - a.half_along_m >= front {
+        return reaches_at_rear(a, paths, vehicle, CORRIDOR_MARGIN_M);
+    }
+    let far = a.x_m + a.half_along_m;
+    if far <= front {
+        return false;
+    }
+    let steps = ((far - front) / SWEEP_STEP_M).ceil() as usize;
+    (0..=steps).map(|k| (front + k as f64 * SWEEP_STEP_M).min(far)).any(|x| {
+        a.span_at(x).is_some_and(|(lo, hi)| {
+            let y = paths.command_y(x);
+            // How far the path passes outside the span (0 inside it).
+            (lo - y).max(y - hi).max(0.0) < vehicle.half_width_m + CORRIDOR_MARGIN_M
+        })
+    })
 }
 
-/// [`in_path`] with clearance `margin_m` beyond the two half widths.
-fn in_path_by(a: &Seen, paths: &Paths, vehicle: &VehicleParams, margin_m: f64) -> bool {
+/// Whether actor `a` ahead (its centre) reaches the path of `paths` where the ego's front
+/// reaches the actor's rear, by its box's bound across and clearance `margin_m` beyond the
+/// two half widths: [`in_path`]'s rule for an actor ahead of the ego's front, and
+/// [`clearing_steer`]'s for every actor, alongside or not (a sharp turn from a standstill
+/// beside an actor is beyond what the paths' parabola models).
+fn reaches_at_rear(a: &Seen, paths: &Paths, vehicle: &VehicleParams, margin_m: f64) -> bool {
     a.x_m > 0.0 && (a.y_m - paths.command_y(a.rear_m())).abs() < vehicle.half_width_m + a.half_across_m + margin_m
 }
 
@@ -330,14 +424,16 @@ pub const CLEAR_MARGIN_M: f64 = 1.0;
 /// in a pass (`passing`: [`turns_back`] held its offset), the steer nearest `command_steer`
 /// that turns further away from that actor and whose path (beside the held one,
 /// `hold_steer`) clears every actor standing still ahead less than [`PASS_HOLD_M`] away by
-/// [`CLEAR_MARGIN_M`];
+/// [`CLEAR_MARGIN_M`], each taken at its rear by its box's bound across, alongside or not
+/// ([`reaches_at_rear`]: no sharp turn launches beside a car whose nose is at the ego's
+/// front);
 /// None when none does, when nothing stands in the path, or when the command holds the lane
 /// outside a pass (a queue at a light is not steered round).
 pub fn clearing_steer(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer: f64, command_steer: f64, passing: bool) -> Option<f64> {
     let standing: Vec<&Seen> = seen.iter().filter(|a| a.stands_ahead(v)).collect();
     let blocks = |s: f64, margin_m: f64| {
         let p = Paths::new(vehicle, hold_steer, s);
-        standing.iter().copied().filter(move |a| in_path_by(a, &p, vehicle, margin_m))
+        standing.iter().copied().filter(move |a| reaches_at_rear(a, &p, vehicle, margin_m))
     };
     let nearest = blocks(command_steer, CORRIDOR_MARGIN_M).min_by(|a, b| a.x_m.total_cmp(&b.x_m))?;
     let p = Paths::new(vehicle, hold_steer, command_steer);
@@ -382,7 +478,7 @@ mod tests {
         assert_eq!(Paths::new(&vp, 0.0, go).side(), Some(-1.0));
         assert_eq!(Paths::new(&vp, 0.0, 0.02).side(), None, "a small correction is no lane change");
         // An empty lane, or traffic only on the other side or two lanes over: go.
-        let gate_in = |st: &[f64; N_STATE], hold: f64| gate(&seen(st, 0.0), st[0], &vp, hold, go, T, Launch::free(2.0));
+        let gate_in = |st: &[f64; N_STATE], hold: f64| gate(&seen(st, 0.0), st[0], &vp, hold, 0.0, go, T, Launch::free(2.0));
         assert_eq!(gate_in(&state_among(8.0, &[]), 0.0), go);
         assert_eq!(gate_in(&state_among(8.0, &[([0.0, 3.5], [8.0, 0.0])]), 0.0), go);
         assert_eq!(gate_in(&state_among(8.0, &[([2.0, -7.5], [8.0, 0.0])]), 0.0), go);
@@ -404,6 +500,35 @@ mod tests {
         let prop = ActorView::of_length(ActorKind::Static, [-8.0, -3.5], [0.0, 0.0], 0.6);
         st[STATE.len()..].copy_from_slice(&surroundings::row(8.0, 0.0, &[prop], None, None));
         assert_eq!(gate_in(&st, 0.0), go);
+    }
+
+    #[test]
+    fn the_lane_behind_an_ego_angled_into_it_runs_along_the_road() {
+        // R03 (D08, DMW aggressive): the ego moving out round the cones at 1.8 m/s, turned 20°
+        // left of the road, the next lane's sedan 12.8 m behind along the road at 8.8 m/s.
+        // Along the ego's heading that sedan is 7.7 m to the left, beyond the lane moved into;
+        // along the road it is in it, and it leaves no gap: the lane is held. A car two lanes
+        // over is no matter either way.
+        let vp = VehicleParams::default();
+        let road = 20f64.to_radians();
+        let (u, left) = ([road.cos(), road.sin()], [road.sin(), -road.cos()]);
+        let at = |back: f64, over: f64| [-back * u[0] + over * left[0], -back * u[1] + over * left[1]];
+        let hold = crate::policy::residual::pursuit_steer(&vp, [10.0 * u[0], 10.0 * u[1]], [20.0 * u[0], 20.0 * u[1]]);
+        let go = left_move(&vp);
+        let gate_at = |car: [f64; 2], road_yaw: f64| {
+            let st = state_among(1.8, &[(car, [8.8 * u[0], 8.8 * u[1]])]);
+            gate(&seen(&st, road_yaw), 1.8, &vp, hold, road_yaw, go, T, Launch::free(2.0))
+        };
+        let sedan = at(12.8, 3.5);
+        assert!(sedan[1] < -(MOVE_M + LANE_SPAN_M), "along the heading it is beyond the lane: {sedan:?}");
+        assert_eq!(gate_at(sedan, 0.0), go, "the heading's line lets the ego in");
+        assert_eq!(gate_at(sedan, road), hold);
+        assert_eq!(gate_at(at(12.8, 7.0), road), go);
+        assert_eq!(gate_at(at(60.0, 3.5), road), go, "far behind, a gap");
+        // Ahead of the ego the held path is the line, whatever the road's direction.
+        let p = Paths::new(&vp, hold, go);
+        assert_eq!(lane_y(&p, road, 6.0), p.hold_y(6.0));
+        assert!((lane_y(&p, road, -10.0) + 10.0 * road.tan()).abs() < 1e-12);
     }
 
     #[test]
@@ -468,7 +593,7 @@ mod tests {
         let go = left_move(&vp);
         let behind = |x: f64, speed: f64| state_among(0.9, &[([x, -3.5], [speed, 0.0])]);
         let crawl = Launch { accel_mps2: 2.0, cap_mps: 1.2 };
-        let gate_in = |st: &[f64; N_STATE], l: Launch| gate(&seen(st, 0.0), 0.9, &vp, 0.0, go, T, l);
+        let gate_in = |st: &[f64; N_STATE], l: Launch| gate(&seen(st, 0.0), 0.9, &vp, 0.0, 0.0, go, T, l);
         let sedan = behind(-36.0, 8.8);
         assert_eq!(gate_in(&sedan, Launch::free(2.0)), go);
         assert_eq!(gate_in(&sedan, crawl), 0.0);
@@ -500,6 +625,50 @@ mod tests {
         assert!(!in_path(&car(12.0, 0.2), &p, &vp));
         assert!(in_path(&car(25.0, p.command_y(25.0) + 0.5), &p, &vp));
         assert!(!in_path(&car(-6.0, 0.0), &p, &vp));
+    }
+
+    #[test]
+    fn a_box_s_span_across_follows_its_heading() {
+        // Straight: the box's width wherever it reaches, nothing beyond its ends.
+        let car = Seen::boxed([10.0, 2.0], [0.0, 0.0], [4.8, 2.0], 0.0);
+        assert_eq!(car.span_at(9.0), Some((1.0, 3.0)));
+        assert_eq!(car.span_at(12.5), None);
+        assert_eq!(car.span_at(7.5), None);
+        // Turned 25°: over the x it reaches (its bound along), the spans' extremes are its
+        // bound across; at each x the span lies within it.
+        let turned = Seen::boxed([10.0, 2.0], [0.0, 0.0], [4.8, 2.0], 25f64.to_radians());
+        let xs: Vec<f64> = (-400..=400).map(|k| 10.0 + f64::from(k) * 0.01).collect();
+        let spans: Vec<(f64, (f64, f64))> = xs.iter().filter_map(|&x| turned.span_at(x).map(|s| (x, s))).collect();
+        let (first, last) = (spans[0].0, spans[spans.len() - 1].0);
+        assert!((first - (10.0 - turned.half_along_m)).abs() < 0.011 && (last - (10.0 + turned.half_along_m)).abs() < 0.011, "{first} {last}");
+        let lo = spans.iter().map(|s| s.1 .0).fold(f64::INFINITY, f64::min);
+        let hi = spans.iter().map(|s| s.1 .1).fold(f64::NEG_INFINITY, f64::max);
+        assert!((lo - (2.0 - turned.half_across_m)).abs() < 0.01 && (hi - (2.0 + turned.half_across_m)).abs() < 0.01, "{lo} {hi}");
+        // Its near side rises to the right along x: nearest across at its rear.
+        assert!(turned.span_at(9.0).unwrap().0 < turned.span_at(11.0).unwrap().0);
+    }
+
+    #[test]
+    fn an_actor_alongside_is_in_the_path_only_where_the_path_turns_into_it() {
+        let vp = VehicleParams::default();
+        // Seed 11's R01: the ego standing 25° left of the road, beside a crashed car (4.8 m
+        // by 2.0 m, along the road) whose centre is 1.6 m ahead and 3.1 m to the right. Its
+        // bound across (turned along the road) comes within 0.13 m of the ego's side, inside
+        // the corridor's margin: as a box ahead it would be braked for, and braking cannot
+        // clear it. The car's side runs away from the ego along x: straight on, the path
+        // keeps 1.3 m from it beyond the ego's front.
+        let crash = Seen::boxed([1.6, 3.1], [0.0, 0.0], [4.8, 2.0], 25f64.to_radians());
+        assert!(crash.x_m - crash.half_along_m < vp.half_length_m, "alongside");
+        assert!(3.1 - crash.half_across_m - vp.half_width_m < CORRIDOR_MARGIN_M);
+        assert!(!in_path(&crash, &Paths::new(&vp, 0.0, 0.0), &vp));
+        // Turning sharply right into it: in the path, braked for.
+        assert!(in_path(&crash, &Paths::new(&vp, 0.0, vp.steer_for_curvature(0.3)), &vp));
+        // Beside the ego's body and ending before its front: never in the path; a car whose
+        // box begins beyond the front keeps the rule at its rear.
+        assert!(!in_path(&Seen::boxed([0.5, 1.5], [0.0, 0.0], [0.6, 0.6], 0.0), &Paths::new(&vp, 0.0, 0.0), &vp));
+        assert!(in_path(&Seen::boxed([6.0, 2.2], [0.0, 0.0], [4.8, 2.0], 0.0), &Paths::new(&vp, 0.0, 0.0), &vp));
+        // Alongside and overlapping the ego's lane ahead of its front (a car cutting in): in.
+        assert!(in_path(&Seen::boxed([3.0, 1.5], [0.0, 0.0], [4.8, 2.0], 0.0), &Paths::new(&vp, 0.0, 0.0), &vp));
     }
 
     #[test]

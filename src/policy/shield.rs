@@ -169,7 +169,7 @@ impl Shield {
             accel_mps2: self.launch_accel_mps2,
             cap_mps: cap(self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, s))))),
         };
-        let mut steer = gap::gate(&seen, v, vehicle, pursuit.hold, command_steer, times, launch(command_steer));
+        let mut steer = gap::gate(&seen, v, vehicle, pursuit.hold, pursuit.road_yaw_rad, command_steer, times, launch(command_steer));
         // The pass and the clearing steer turn towards the hold: none without a finite one.
         let hold = pursuit.hold.is_finite();
         let passing = hold && v.is_finite() && gap::turns_back(&seen, v, &Paths::new(vehicle, pursuit.hold, steer), vehicle);
@@ -184,7 +184,7 @@ impl Shield {
             if let Some(out) = gap::clearing_steer(&seen, v, vehicle, pursuit.hold, steer, passing) {
                 let lim = self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, out))));
                 let launch = gap::Launch { accel_mps2: self.launch_accel_mps2, cap_mps: cap(lim) };
-                if gap::gate(&seen, v, vehicle, pursuit.hold, out, times, launch) == out && lim >= gap::STANDING_MPS {
+                if gap::gate(&seen, v, vehicle, pursuit.hold, pursuit.road_yaw_rad, out, times, launch) == out && lim >= gap::STANDING_MPS {
                     return (out, lim);
                 }
             }
@@ -472,17 +472,22 @@ mod tests {
         assert_eq!(sh.bound(&crept, &v, &Pursuit::along(0.0), 0.0, f64::INFINITY).1, 0.0);
     }
 
-    #[test]
-    fn a_pass_keeps_its_offset_until_the_obstacle_is_behind() {
-        let v = VehicleParams::default();
-        let sh = Shield {
+    /// The tests' shield with the lane rules on.
+    fn with_lane_rules() -> Shield {
+        Shield {
             decel_mps2: 3.0,
             stop_distance_m: 7.0,
             line_margin_m: 3.0,
             lag_s: 1.0,
             launch_accel_mps2: 2.0,
             gap: Some(GapTimes { gap_s: 2.0, oncoming_s: 6.0 }),
-        };
+        }
+    }
+
+    #[test]
+    fn a_pass_keeps_its_offset_until_the_obstacle_is_behind() {
+        let v = VehicleParams::default();
+        let sh = with_lane_rules();
         // Swung out 2.5 m left of the route's lane beside a crash 10 m ahead in it: the
         // route's pursuit back into the lane would run into the crash (and the corridor would
         // stop the ego behind it, nose out); the offset is held and the ego drives on.
@@ -525,5 +530,29 @@ mod tests {
         assert!((limit - sh.front_limit(8.0, (15.0 - gap::PASS_ROOM_M, 0.0))).abs() < 1e-9, "{limit}");
         assert!(limit < 8.0);
         assert_eq!(sh.bound(&among(8.0, &[([15.0, 3.5], [0.0, 0.0])], None), &v, &Pursuit::along(0.0), 0.0, f64::INFINITY).1, f64::INFINITY);
+    }
+
+    #[test]
+    fn standing_beside_a_crash_the_ego_drives_on_along_a_path_clear_of_it() {
+        // Seed 11's R01, base alone: the ego standing 25° left of the road, its centre beside
+        // a crashed car (1.6 m ahead, 3.1 m right, turned along the road), which is also the
+        // route's front vehicle. Turned along the road the car's bound across comes within
+        // the corridor's margin of the ego's side; the pursuit back to the road (a point
+        // 10 m ahead, 4.7 m right) keeps clear of the car's side: it drives on.
+        let v = VehicleParams::default();
+        let sh = with_lane_rules();
+        let road = 25f64.to_radians();
+        let back = crate::policy::residual::pursuit_steer(&v, [10.0, 10.0 * road.tan()], [20.0, 20.0 * road.tan()]);
+        let pursuit = Pursuit { route: back, hold: back, road_yaw_rad: road, lane_end_m: f64::NAN };
+        let st = among(0.0, &[([1.6, 3.1], [0.0, 0.0])], Some((1.6f64.hypot(3.1), 0.0)));
+        let crash = gap::seen(&st, road)[0];
+        assert!(3.1 - crash.half_across_m - v.half_width_m < gap::CORRIDOR_MARGIN_M, "the bound across is inside the margin");
+        let (steer, limit) = sh.bound(&st, &v, &pursuit, back, f64::INFINITY);
+        assert_eq!(steer, back);
+        assert!(limit >= gap::STANDING_MPS, "{limit}");
+        // Commanded hard into the car: it holds the lane (the gap check) or stands (the bound).
+        let into = v.steer_for_curvature(0.3);
+        let (steer, limit) = sh.bound(&st, &v, &pursuit, into, f64::INFINITY);
+        assert!(steer != into || limit == 0.0, "{steer} {limit}");
     }
 }

@@ -77,12 +77,20 @@ impl ActorView {
         ActorView { kind, rel, vel, length_m, width_m: width_of_length_m(length_m) }
     }
 
-    /// The same actor, `width_m` wide where that is known (finite and above 0).
+    /// The same actor, `width_m` wide where that is known, else as wide as
+    /// [`width_or_guess_m`] guesses from its length.
     pub fn with_width(self, width_m: Option<f64>) -> Self {
-        match width_m {
-            Some(w) if w.is_finite() && w > 0.0 => ActorView { width_m: w, ..self },
-            _ => self,
-        }
+        ActorView { width_m: width_or_guess_m(width_m.unwrap_or(f64::NAN), self.length_m), ..self }
+    }
+}
+
+/// An actor's width (m): `width_m` where it is known (finite and above 0), else
+/// [`width_of_length_m`] of its length.
+pub fn width_or_guess_m(width_m: f64, length_m: f64) -> f64 {
+    if width_m.is_finite() && width_m > 0.0 {
+        width_m
+    } else {
+        width_of_length_m(length_m)
     }
 }
 
