@@ -140,6 +140,11 @@ def main():
         line(f"  ... on {names[j]} alone", shifted(lambda k: group, j))
     by_route = route_offsets({k: rolled[k] for k in keys})
     line("per-route offset removed", shifted(lambda k: by_route[k[1]]))
+    for j in range(n):
+        line(f"  ... on {names[j]} alone", shifted(lambda k: by_route[k[1]], j))
+    zero = [0.0] * n
+    for r in sorted(by_route):
+        line(f"  ... on route {r} alone", shifted(lambda k: by_route[k[1]] if k[1] == r else zero))
     # The base's share of them: its own per-route offsets (the base alone's roll-outs against
     # the same logs) removed, or replaced by the expert's (a base that drove each route as the
     # expert does, the residual unchanged).
@@ -148,7 +153,6 @@ def main():
         return route_offsets({k: v for k, v in rows(path, names, refs).items() if k[1] not in skip}) if path else None
 
     base, expert = source_offsets("base"), source_offsets("expert")
-    zero = [0.0] * n
     if base is not None and source != "base":
         line("the base alone's per-route offset removed", shifted(lambda k: base.get(k[1], zero)))
         if expert is not None:

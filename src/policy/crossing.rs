@@ -60,13 +60,13 @@ pub fn crossing_line(a: &Seen, v: f64, paths: &Paths, vehicle: &VehicleParams) -
     let track = |x_ref: f64| {
         let (x_ref, heading) = (x_ref.max(0.0), paths.command_heading(x_ref.max(0.0)));
         let (c, s) = (heading.cos(), heading.sin());
-        let (dx, dy) = (a.x_m - x_ref, a.y_m - paths.command_y(x_ref));
+        let (dx, dy) = (a.x_m() - x_ref, a.y_m() - paths.command_y(x_ref));
         // Offset from the path and velocity across it (to its right); position and velocity
         // along it, from the ego.
         (-dx * s + dy * c, -ux * s + uy * c, x_ref + dx * c + dy * s, ux * c + uy * s)
     };
     let meets = |(offset, across, at, along): (f64, f64, f64, f64)| at - along * offset / across;
-    let first = track(a.x_m);
+    let first = track(a.x_m());
     if first.1.abs() < MIN_CROSSING_MPS {
         return None;
     }
@@ -74,7 +74,7 @@ pub fn crossing_line(a: &Seen, v: f64, paths: &Paths, vehicle: &VehicleParams) -
     if across.abs() < MIN_CROSSING_MPS || across.abs() <= along.abs() {
         return None;
     }
-    let half = vehicle.half_width_m + a.half_across_m + CORRIDOR_MARGIN_M;
+    let half = vehicle.half_width_m + a.half_across_m() + CORRIDOR_MARGIN_M;
     let (t1, t2) = ((-half - offset) / across, (half - offset) / across);
     let (t_in, t_out) = (t1.min(t2).max(0.0), t1.max(t2));
     if t_out <= 0.0 {
@@ -82,7 +82,7 @@ pub fn crossing_line(a: &Seen, v: f64, paths: &Paths, vehicle: &VehicleParams) -
     }
     // Where its box is along the path while it is in the corridor.
     let (s_in, s_out) = (at + along * t_in, at + along * t_out);
-    let (near, far) = (s_in.min(s_out) - a.half_along_m, s_in.max(s_out) + a.half_along_m);
+    let (near, far) = (s_in.min(s_out) - a.half_along_m(), s_in.max(s_out) + a.half_along_m());
     // The ego's front already in the stretch: an ego still slower than COMMITTED_MPS stops
     // where it is (its front in the stretch's margins, not yet in the actor's way); a faster
     // one is committed and goes on.
@@ -116,7 +116,7 @@ mod tests {
         // edge of the track.
         let crossing = car(4.0, 12.0, -25.0, [0.0, 13.0]);
         let Some(Yield::Before(near)) = line(&crossing, 4.0) else { panic!("a conflict") };
-        assert!((near - (12.0 - crossing.half_along_m)).abs() < 1e-9);
+        assert!((near - (12.0 - crossing.half_along_m())).abs() < 1e-9);
         // The same car moving away, or already past the path by more than the corridor: none.
         assert_eq!(line(&car(4.0, 12.0, -15.0, [0.0, -13.0]), 4.0), None);
         assert_eq!(line(&car(4.0, 12.0, 6.0, [0.0, 13.0]), 4.0), None);
@@ -150,8 +150,8 @@ mod tests {
         // front gets there at 1.0 s: stop before that stretch.
         let a = car(4.0, -5.6, -26.2, [8.6, 13.5]);
         let Some(Yield::Before(near)) = crossing_line(&a, 4.0, &straight, &vp) else { panic!("a conflict") };
-        let t_in = (26.2 - (vp.half_width_m + a.half_across_m + CORRIDOR_MARGIN_M)) / 13.5;
-        assert!((near - (-5.6 + 8.6 * t_in - a.half_along_m)).abs() < 1e-9, "{near}");
+        let t_in = (26.2 - (vp.half_width_m + a.half_across_m() + CORRIDOR_MARGIN_M)) / 13.5;
+        assert!((near - (-5.6 + 8.6 * t_in - a.half_along_m())).abs() < 1e-9, "{near}");
         assert!(near > 6.0 && near < 8.0);
         // The same car on a track at 30° to the path (more along it than across): none.
         assert_eq!(crossing_line(&car(4.0, -5.6, -10.0, [13.5, 7.8]), 4.0, &straight, &vp), None);

@@ -48,9 +48,11 @@
 //! across.
 
 use super::data::N_STATE;
+use super::residual::Pursuit;
 use super::surroundings::{self, SECTORS, SLOT_FIELDS};
 use crate::ego_state::STATE;
 use crate::kinematics::VehicleParams;
+use crate::sim::obb::Obb;
 
 /// The commanded path must end this far (m) to a side of the held one to count as a move
 /// into the lane there.
@@ -79,20 +81,13 @@ pub const PASS_HOLD_M: f64 = 20.0;
 /// One present slot of the surroundings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Seen {
-    pub x_m: f64,
-    pub y_m: f64,
+    /// Its box in the ego's frame (m; x ahead, y to the right; heading positive to the
+    /// right).
+    pub body: Obb,
     /// Its velocity relative to the ego, along the ego's heading and across it (m/s, to the
     /// right).
     pub rel_forward_mps: f64,
     pub rel_right_mps: f64,
-    /// Half its box's extent along the ego's heading and across it (m): the bounds of the
-    /// box turned by its heading.
-    pub half_along_m: f64,
-    pub half_across_m: f64,
-    /// The box itself: half its length and width (m) and its heading in the ego's frame (rad,
-    /// positive to the right), for [`Self::span_at`].
-    pub half_size_m: [f64; 2],
-    pub yaw_rad: f64,
 }
 
 impl Seen {
@@ -100,45 +95,36 @@ impl Seen {
     /// (forward, right; m/s), its box `size_m` (length, width) turned by `yaw_rad` in the
     /// ego's frame.
     pub fn boxed(at: [f64; 2], rel_vel: [f64; 2], size_m: [f64; 2], yaw_rad: f64) -> Self {
-        let (c, s) = (yaw_rad.cos().abs(), yaw_rad.sin().abs());
-        let (half_l, half_w) = (size_m[0] / 2.0, size_m[1] / 2.0);
-        Seen {
-            x_m: at[0],
-            y_m: at[1],
-            rel_forward_mps: rel_vel[0],
-            rel_right_mps: rel_vel[1],
-            half_along_m: half_l * c + half_w * s,
-            half_across_m: half_l * s + half_w * c,
-            half_size_m: [half_l, half_w],
-            yaw_rad,
-        }
+        let body = Obb { center: at, yaw_rad, half: [size_m[0] / 2.0, size_m[1] / 2.0] };
+        Seen { body, rel_forward_mps: rel_vel[0], rel_right_mps: rel_vel[1] }
+    }
+
+    /// Its centre ahead of the ego's centre and to its right (m).
+    pub fn x_m(&self) -> f64 {
+        self.body.center[0]
+    }
+    pub fn y_m(&self) -> f64 {
+        self.body.center[1]
+    }
+
+    /// Half its box's extent along the ego's heading and across it (m): the bounds of the
+    /// box turned by its heading.
+    pub fn half_along_m(&self) -> f64 {
+        self.body.half_extent()[0]
+    }
+    pub fn half_across_m(&self) -> f64 {
+        self.body.half_extent()[1]
     }
 
     /// Across which span (m, to the right: least, greatest) its box reaches at `x` m ahead of
     /// the ego's centre; None where the box does not reach that far ahead or back.
     pub fn span_at(&self, x: f64) -> Option<(f64, f64)> {
-        let (u, n) = ([self.yaw_rad.cos(), self.yaw_rad.sin()], [-self.yaw_rad.sin(), self.yaw_rad.cos()]);
-        let [hl, hw] = self.half_size_m;
-        let corner = |a: f64, b: f64| [self.x_m + a * hl * u[0] + b * hw * n[0], self.y_m + a * hl * u[1] + b * hw * n[1]];
-        let corners = [corner(1.0, 1.0), corner(1.0, -1.0), corner(-1.0, -1.0), corner(-1.0, 1.0)];
-        let mut span: Option<(f64, f64)> = None;
-        for k in 0..4 {
-            let (p, q) = (corners[k], corners[(k + 1) % 4]);
-            if (p[0] - x) * (q[0] - x) > 0.0 {
-                continue;
-            }
-            // Where that edge crosses x (an edge along x gives both its ends).
-            let ys = if (q[0] - p[0]).abs() < 1e-12 { [p[1], q[1]] } else { [p[1] + (q[1] - p[1]) * (x - p[0]) / (q[0] - p[0]); 2] };
-            for y in ys {
-                span = Some(span.map_or((y, y), |(lo, hi)| (lo.min(y), hi.max(y))));
-            }
-        }
-        span
+        self.body.span_across_at(x)
     }
 
     /// Where its box begins along the ego's heading (m, at least 0).
     pub fn rear_m(&self) -> f64 {
-        (self.x_m - self.half_along_m).max(0.0)
+        (self.x_m() - self.half_along_m()).max(0.0)
     }
 
     /// Whether it stands still ([`STANDING_MPS`]) beside an ego at speed `v`.
@@ -149,7 +135,7 @@ impl Seen {
     /// Whether it stands still ahead of the ego, less than [`PASS_HOLD_M`] away: an obstacle
     /// a pass goes round.
     pub fn stands_ahead(&self, v: f64) -> bool {
-        self.stands(v) && self.x_m > 0.0 && self.x_m < PASS_HOLD_M
+        self.stands(v) && self.x_m() > 0.0 && self.x_m() < PASS_HOLD_M
     }
 }
 
@@ -288,10 +274,10 @@ pub fn entry_m(paths: &Paths, across: f64, half_across_m: f64, vehicle: &Vehicle
 /// there leaves no gap to any vehicle coming from behind.
 pub fn leaves_gap(a: &Seen, v: f64, vehicle: &VehicleParams, t: GapTimes, entry: (f64, f64, f64)) -> bool {
     let va = v + a.rel_forward_mps;
-    let bumpers = a.x_m.abs() - a.half_along_m - vehicle.half_length_m;
-    if a.x_m > 0.0 {
+    let bumpers = a.x_m().abs() - a.half_along_m() - vehicle.half_length_m;
+    if a.x_m() > 0.0 {
         if va < -0.5 {
-            return a.x_m / (v + va.abs()).max(0.1) > t.oncoming_s;
+            return a.x_m() / (v + va.abs()).max(0.1) > t.oncoming_s;
         }
         bumpers > MIN_GAP_M + (v - va).max(0.0) * t.gap_s / 2.0
     } else {
@@ -309,42 +295,41 @@ pub fn leaves_gap(a: &Seen, v: f64, vehicle: &VehicleParams, t: GapTimes, entry:
 }
 
 /// Across from the ego (m, to the right) at `x` m along its heading, the line of the lane it
-/// holds: ahead, the held path ([`Paths::hold_y`]); behind, the road's direction through the
-/// ego (`road_yaw_rad` in the ego's frame, from the hold points): an ego standing angled into
-/// the next lane has that lane's traffic behind it coming along the road, not along its own
-/// heading, and a parabola run backwards would bend the wrong way.
-pub fn lane_y(paths: &Paths, road_yaw_rad: f64, x: f64) -> f64 {
-    if x >= 0.0 {
-        paths.hold_y(x)
-    } else if road_yaw_rad.is_finite() {
-        x * road_yaw_rad.tan()
-    } else {
-        0.0
+/// holds ([`Pursuit`]'s hold steer, road direction and hold point):
+/// - ahead, up to the hold point, the held path ([`Paths::hold_y`]);
+/// - beyond it, the road's direction from there: the hold steer's arc is the steer back to
+///   the lane, not the lane; run on to 40 m, an arc that corrects 0.4 m at 8 m bends 10 m
+///   away from the road, and an oncoming car in the next lane falls outside the lane span;
+/// - behind, the road's direction through the ego: an ego standing angled into the next
+///   lane has that lane's traffic behind it coming along the road, not along its own
+///   heading, and a parabola run backwards would bend the wrong way.
+///
+/// Where the road's direction is not finite the held path runs on ahead and the ego's
+/// heading stands in behind; where the hold point's distance is not (unknown), the held path
+/// runs on.
+pub fn lane_y(paths: &Paths, lane: &Pursuit, x: f64) -> f64 {
+    let slope = if lane.road_yaw_rad.is_finite() { Some(lane.road_yaw_rad.tan()) } else { None };
+    match slope {
+        Some(k) if x < 0.0 => x * k,
+        Some(k) if lane.hold_m.is_finite() && lane.hold_m > 0.0 && x > lane.hold_m => paths.hold_y(lane.hold_m) + (x - lane.hold_m) * k,
+        _ if x < 0.0 => 0.0,
+        _ => paths.hold_y(x),
     }
 }
 
 /// The gap check among the actors `seen` at speed `v`: the steer to drive, the commanded one
 /// or, where an actor in the lane it moves into leaves no gap (the ego driving into it as
-/// `launch` says), the hold steer. Which lane an actor is in is measured across from the
-/// held lane's line ([`lane_y`], the road's direction `road_yaw_rad` behind the ego).
-#[allow(clippy::too_many_arguments)]
-pub fn gate(
-    seen: &[Seen],
-    v: f64,
-    vehicle: &VehicleParams,
-    hold_steer: f64,
-    road_yaw_rad: f64,
-    command_steer: f64,
-    t: GapTimes,
-    launch: Launch,
-) -> f64 {
+/// `launch` says), the hold steer (`lane.hold`). Which lane an actor is in is measured
+/// across from the held lane's line ([`lane_y`]).
+pub fn gate(seen: &[Seen], v: f64, vehicle: &VehicleParams, lane: &Pursuit, command_steer: f64, t: GapTimes, launch: Launch) -> f64 {
+    let hold_steer = lane.hold;
     let paths = Paths::new(vehicle, hold_steer, command_steer);
     let Some(side) = paths.side() else { return command_steer };
     let v = if v.is_finite() { v.max(0.0) } else { 0.0 };
     let blocked = seen.iter().any(|a| {
-        let across = side * (a.y_m - lane_y(&paths, road_yaw_rad, a.x_m));
+        let across = side * (a.y_m() - lane_y(&paths, lane, a.x_m()));
         across > MOVE_M && across <= LANE_SPAN_M && {
-            let x_in = entry_m(&paths, across, a.half_across_m, vehicle);
+            let x_in = entry_m(&paths, across, a.half_across_m(), vehicle);
             let (t_in, u) = launch.reach(v, x_in);
             !leaves_gap(a, v, vehicle, t, (t_in, x_in, u))
         }
@@ -373,13 +358,13 @@ pub const SWEEP_STEP_M: f64 = 0.1;
 ///   braked for.
 pub fn in_path(a: &Seen, paths: &Paths, vehicle: &VehicleParams) -> bool {
     let front = vehicle.half_length_m;
-    if a.x_m <= 0.0 {
+    if a.x_m() <= 0.0 {
         return false;
     }
-    if a.x_m - a.half_along_m >= front {
+    if a.x_m() - a.half_along_m() >= front {
         return reaches_at_rear(a, paths, vehicle, CORRIDOR_MARGIN_M);
     }
-    let far = a.x_m + a.half_along_m;
+    let far = a.x_m() + a.half_along_m();
     if far <= front {
         return false;
     }
@@ -399,7 +384,7 @@ pub fn in_path(a: &Seen, paths: &Paths, vehicle: &VehicleParams) -> bool {
 /// [`clearing_steer`]'s for every actor, alongside or not (a sharp turn from a standstill
 /// beside an actor is beyond what the paths' parabola models).
 fn reaches_at_rear(a: &Seen, paths: &Paths, vehicle: &VehicleParams, margin_m: f64) -> bool {
-    a.x_m > 0.0 && (a.y_m - paths.command_y(a.rear_m())).abs() < vehicle.half_width_m + a.half_across_m + margin_m
+    a.x_m() > 0.0 && (a.y_m() - paths.command_y(a.rear_m())).abs() < vehicle.half_width_m + a.half_across_m() + margin_m
 }
 
 /// Whether the commanded path of `paths` (at ego speed `v`) turns back towards an actor
@@ -408,7 +393,7 @@ fn reaches_at_rear(a: &Seen, paths: &Paths, vehicle: &VehicleParams, margin_m: f
 pub fn turns_back(seen: &[Seen], v: f64, paths: &Paths, vehicle: &VehicleParams) -> bool {
     seen.iter().any(|a| {
         let rear = a.rear_m();
-        a.stands_ahead(v) && in_path(a, paths, vehicle) && (a.y_m - paths.command_y(rear)).abs() < (a.y_m - paths.hold_y(rear)).abs()
+        a.stands_ahead(v) && in_path(a, paths, vehicle) && (a.y_m() - paths.command_y(rear)).abs() < (a.y_m() - paths.hold_y(rear)).abs()
     })
 }
 
@@ -435,10 +420,10 @@ pub fn clearing_steer(seen: &[Seen], v: f64, vehicle: &VehicleParams, hold_steer
         let p = Paths::new(vehicle, hold_steer, s);
         standing.iter().copied().filter(move |a| reaches_at_rear(a, &p, vehicle, margin_m))
     };
-    let nearest = blocks(command_steer, CORRIDOR_MARGIN_M).min_by(|a, b| a.x_m.total_cmp(&b.x_m))?;
+    let nearest = blocks(command_steer, CORRIDOR_MARGIN_M).min_by(|a, b| a.x_m().total_cmp(&b.x_m()))?;
     let p = Paths::new(vehicle, hold_steer, command_steer);
     // Away from it: the side the commanded path passes it on (left where dead ahead).
-    let away = if p.command_y(nearest.rear_m()) > nearest.y_m { 1.0 } else { -1.0 };
+    let away = if p.command_y(nearest.rear_m()) > nearest.y_m() { 1.0 } else { -1.0 };
     if !passing && p.side() != Some(away) {
         return None;
     }
@@ -471,6 +456,11 @@ mod tests {
 
     const T: GapTimes = GapTimes { gap_s: 2.0, oncoming_s: 6.0 };
 
+    /// The lane held by `hold`, the road at `road_yaw` in the ego's frame, no hold point known.
+    fn held(hold: f64, road_yaw: f64) -> Pursuit {
+        Pursuit { hold, road_yaw_rad: road_yaw, ..Pursuit::along(0.0) }
+    }
+
     #[test]
     fn a_move_into_a_lane_waits_for_its_gap() {
         let vp = VehicleParams::default();
@@ -478,7 +468,7 @@ mod tests {
         assert_eq!(Paths::new(&vp, 0.0, go).side(), Some(-1.0));
         assert_eq!(Paths::new(&vp, 0.0, 0.02).side(), None, "a small correction is no lane change");
         // An empty lane, or traffic only on the other side or two lanes over: go.
-        let gate_in = |st: &[f64; N_STATE], hold: f64| gate(&seen(st, 0.0), st[0], &vp, hold, 0.0, go, T, Launch::free(2.0));
+        let gate_in = |st: &[f64; N_STATE], hold: f64| gate(&seen(st, 0.0), st[0], &vp, &held(hold, 0.0), go, T, Launch::free(2.0));
         assert_eq!(gate_in(&state_among(8.0, &[]), 0.0), go);
         assert_eq!(gate_in(&state_among(8.0, &[([0.0, 3.5], [8.0, 0.0])]), 0.0), go);
         assert_eq!(gate_in(&state_among(8.0, &[([2.0, -7.5], [8.0, 0.0])]), 0.0), go);
@@ -517,7 +507,7 @@ mod tests {
         let go = left_move(&vp);
         let gate_at = |car: [f64; 2], road_yaw: f64| {
             let st = state_among(1.8, &[(car, [8.8 * u[0], 8.8 * u[1]])]);
-            gate(&seen(&st, road_yaw), 1.8, &vp, hold, road_yaw, go, T, Launch::free(2.0))
+            gate(&seen(&st, road_yaw), 1.8, &vp, &held(hold, road_yaw), go, T, Launch::free(2.0))
         };
         let sedan = at(12.8, 3.5);
         assert!(sedan[1] < -(MOVE_M + LANE_SPAN_M), "along the heading it is beyond the lane: {sedan:?}");
@@ -525,10 +515,51 @@ mod tests {
         assert_eq!(gate_at(sedan, road), hold);
         assert_eq!(gate_at(at(12.8, 7.0), road), go);
         assert_eq!(gate_at(at(60.0, 3.5), road), go, "far behind, a gap");
-        // Ahead of the ego the held path is the line, whatever the road's direction.
+        // Ahead of the ego, with no hold point known, the held path is the line, whatever the
+        // road's direction.
         let p = Paths::new(&vp, hold, go);
-        assert_eq!(lane_y(&p, road, 6.0), p.hold_y(6.0));
-        assert!((lane_y(&p, road, -10.0) + 10.0 * road.tan()).abs() < 1e-12);
+        assert_eq!(lane_y(&p, &held(hold, road), 6.0), p.hold_y(6.0));
+        assert_eq!(lane_y(&p, &held(hold, road), 40.0), p.hold_y(40.0));
+        assert!((lane_y(&p, &held(hold, road), -10.0) + 10.0 * road.tan()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn beyond_the_hold_point_the_lane_held_runs_along_the_road() {
+        // R05 (VehicleOpensDoorTwoWays, seed 11, D19, DMW): the ego, on its lane's line and
+        // turned 3 degrees towards the oncoming lane, steers on left round the walker; the
+        // oncoming car (3.8 m left of the lane's line) is 44 m ahead, 1.1 m to the left of
+        // the ego's heading. The hold arc (0.44 m right at 8.3 m) run on to 44 m puts it
+        // 13.4 m across, beyond the lane span, and the ego drove into its lane; along the
+        // road from the hold point it is 3.4 m across, in the lane moved into, 2.9 s away.
+        let vp = VehicleParams::default();
+        let lane = |hp: [f64; 2], hn: [f64; 2], road_known: bool| Pursuit {
+            hold: crate::policy::residual::pursuit_steer(&vp, hp, hn),
+            road_yaw_rad: (hn[1] - hp[1]).atan2(hn[0] - hp[0]),
+            hold_m: if road_known { crate::policy::residual::pursued(hp, hn).unwrap()[0] } else { f64::NAN },
+            ..Pursuit::along(0.0)
+        };
+        let (v, go) = (6.2, -0.03);
+        let st = state_among(v, &[([44.0, -1.1], [-8.8, 0.0])]);
+        let (now, before) = (lane([8.3, 0.44], [18.29, 0.97], true), lane([8.3, 0.44], [18.29, 0.97], false));
+        assert_eq!(Paths::new(&vp, now.hold, go).side(), Some(-1.0), "a move left");
+        assert_eq!(gate(&seen(&st, now.road_yaw_rad), v, &vp, &before, go, T, Launch::free(2.0)), go, "the arc let it in");
+        assert_eq!(gate(&seen(&st, now.road_yaw_rad), v, &vp, &now, go, T, Launch::free(2.0)), now.hold);
+        // A step after it came into sight, the ego turned 1 degree to the left: the same car
+        // 47 m ahead, 2.5 m to the left. The arc (0.19 m right at 9.6 m) puts it 7.1 m
+        // across, the road's line 3.4 m.
+        let st = state_among(6.2, &[([47.0, -2.5], [-8.8, 0.0])]);
+        let (now, before) = (lane([9.56, 0.19], [19.56, 0.39], true), lane([9.56, 0.19], [19.56, 0.39], false));
+        assert_eq!(gate(&seen(&st, now.road_yaw_rad), 6.2, &vp, &before, -0.062, T, Launch::free(2.0)), -0.062);
+        assert_eq!(gate(&seen(&st, now.road_yaw_rad), 6.2, &vp, &now, -0.062, T, Launch::free(2.0)), now.hold);
+        // Once it has passed (behind the ego) the move goes ahead; the lane's line is
+        // continuous at the hold point and runs at the road's slope beyond it.
+        let passed = state_among(6.4, &[([-8.0, -4.0], [-8.8, 0.0])]);
+        assert_eq!(gate(&seen(&passed, now.road_yaw_rad), 6.4, &vp, &now, -0.07, T, Launch::free(2.0)), -0.07);
+        let p = Paths::new(&vp, now.hold, -0.07);
+        let at = |x: f64| lane_y(&p, &now, x);
+        assert!((at(now.hold_m + 1e-9) - p.hold_y(now.hold_m)).abs() < 1e-6);
+        assert!((at(40.0) - at(30.0) - 10.0 * now.road_yaw_rad.tan()).abs() < 1e-9);
+        assert_eq!(at(5.0), p.hold_y(5.0));
     }
 
     #[test]
@@ -546,10 +577,10 @@ mod tests {
         };
         let straight = Paths::new(&vp, 0.0, 0.0);
         let wide = seen_as(sign.with_width(Some(1.8)));
-        assert!((wide.half_across_m - 0.9).abs() < 1e-12 && (wide.half_along_m - 0.55).abs() < 1e-12, "{wide:?}");
+        assert!((wide.half_across_m() - 0.9).abs() < 1e-12 && (wide.half_along_m() - 0.55).abs() < 1e-12, "{wide:?}");
         assert!(in_path(&wide, &straight, &vp));
         let guessed = seen_as(sign);
-        assert!((guessed.half_across_m - width_of_length_m(1.1) / 2.0).abs() < 1e-12);
+        assert!((guessed.half_across_m() - width_of_length_m(1.1) / 2.0).abs() < 1e-12);
         assert!(!in_path(&guessed, &straight, &vp));
         // Unknown widths (NaN, 0) fall back to the guess.
         assert_eq!(seen_as(sign.with_width(Some(f64::NAN))), guessed);
@@ -593,7 +624,7 @@ mod tests {
         let go = left_move(&vp);
         let behind = |x: f64, speed: f64| state_among(0.9, &[([x, -3.5], [speed, 0.0])]);
         let crawl = Launch { accel_mps2: 2.0, cap_mps: 1.2 };
-        let gate_in = |st: &[f64; N_STATE], l: Launch| gate(&seen(st, 0.0), 0.9, &vp, 0.0, 0.0, go, T, l);
+        let gate_in = |st: &[f64; N_STATE], l: Launch| gate(&seen(st, 0.0), 0.9, &vp, &held(0.0, 0.0), go, T, l);
         let sedan = behind(-36.0, 8.8);
         assert_eq!(gate_in(&sedan, Launch::free(2.0)), go);
         assert_eq!(gate_in(&sedan, crawl), 0.0);
@@ -640,10 +671,10 @@ mod tests {
         let xs: Vec<f64> = (-400..=400).map(|k| 10.0 + f64::from(k) * 0.01).collect();
         let spans: Vec<(f64, (f64, f64))> = xs.iter().filter_map(|&x| turned.span_at(x).map(|s| (x, s))).collect();
         let (first, last) = (spans[0].0, spans[spans.len() - 1].0);
-        assert!((first - (10.0 - turned.half_along_m)).abs() < 0.011 && (last - (10.0 + turned.half_along_m)).abs() < 0.011, "{first} {last}");
+        assert!((first - (10.0 - turned.half_along_m())).abs() < 0.011 && (last - (10.0 + turned.half_along_m())).abs() < 0.011, "{first} {last}");
         let lo = spans.iter().map(|s| s.1 .0).fold(f64::INFINITY, f64::min);
         let hi = spans.iter().map(|s| s.1 .1).fold(f64::NEG_INFINITY, f64::max);
-        assert!((lo - (2.0 - turned.half_across_m)).abs() < 0.01 && (hi - (2.0 + turned.half_across_m)).abs() < 0.01, "{lo} {hi}");
+        assert!((lo - (2.0 - turned.half_across_m())).abs() < 0.01 && (hi - (2.0 + turned.half_across_m())).abs() < 0.01, "{lo} {hi}");
         // Its near side rises to the right along x: nearest across at its rear.
         assert!(turned.span_at(9.0).unwrap().0 < turned.span_at(11.0).unwrap().0);
     }
@@ -658,8 +689,8 @@ mod tests {
         // clear it. The car's side runs away from the ego along x: straight on, the path
         // keeps 1.3 m from it beyond the ego's front.
         let crash = Seen::boxed([1.6, 3.1], [0.0, 0.0], [4.8, 2.0], 25f64.to_radians());
-        assert!(crash.x_m - crash.half_along_m < vp.half_length_m, "alongside");
-        assert!(3.1 - crash.half_across_m - vp.half_width_m < CORRIDOR_MARGIN_M);
+        assert!(crash.x_m() - crash.half_along_m() < vp.half_length_m, "alongside");
+        assert!(3.1 - crash.half_across_m() - vp.half_width_m < CORRIDOR_MARGIN_M);
         assert!(!in_path(&crash, &Paths::new(&vp, 0.0, 0.0), &vp));
         // Turning sharply right into it: in the path, braked for.
         assert!(in_path(&crash, &Paths::new(&vp, 0.0, vp.steer_for_curvature(0.3)), &vp));
@@ -700,10 +731,10 @@ mod tests {
         let st = state_among(3.0, &[([6.0, 2.4], [0.0, 0.0])]);
         let p = Paths::new(&vp, 0.0, vp.steer_for_curvature(0.005));
         let (straight, turned) = (seen(&st, 0.0)[0], seen(&st, 20f64.to_radians())[0]);
-        assert!((turned.half_across_m - (2.4 * 20f64.to_radians().sin() + 0.96 * 20f64.to_radians().cos())).abs() < 1e-9);
+        assert!((turned.half_across_m() - (2.4 * 20f64.to_radians().sin() + 0.96 * 20f64.to_radians().cos())).abs() < 1e-9);
         assert!(!in_path(&straight, &p, &vp) && in_path(&turned, &p, &vp));
         // A car moving along the ego's heading keeps its length along, whatever the road.
         let moving = seen(&state_among(3.0, &[([0.0, -3.5], [8.0, 0.0])]), 20f64.to_radians())[0];
-        assert!((moving.half_along_m - 2.4).abs() < 1e-9 && (moving.half_across_m - 0.96).abs() < 1e-9);
+        assert!((moving.half_along_m() - 2.4).abs() < 1e-9 && (moving.half_across_m() - 0.96).abs() < 1e-9);
     }
 }

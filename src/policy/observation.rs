@@ -8,7 +8,7 @@
 //! (unknown values are null).
 
 use super::data::N_STATE;
-use super::residual::{pursuit_steer, Pursuit};
+use super::residual::{pursued, pursuit_steer, Pursuit};
 use super::surroundings::{self, ActorView, StopMemory};
 use crate::ego_state::{StateInputs, STATE};
 use crate::geometry::{forward, to_local, Path};
@@ -220,8 +220,8 @@ pub fn surroundings_at(
 
 impl PolicyObservation {
     /// The pursuit steers of `vehicle` ([`Pursuit`]): the hold points, where unknown the
-    /// route target points, give the lane held and the road's direction (from the first
-    /// point to the next); the lane's end is [`Self::lane_end_m`].
+    /// route target points, give the lane held, the road's direction (from the first point to
+    /// the next) and how far ahead the hold steer's point lies; the lane's end is [`Self::lane_end_m`].
     pub fn pursuit(&self, vehicle: &VehicleParams) -> Pursuit {
         let route = pursuit_steer(vehicle, self.target_point, self.target_point_next);
         let known = |p: &[f64; 2]| p.iter().all(|v| v.is_finite());
@@ -235,6 +235,7 @@ impl PolicyObservation {
             route,
             hold,
             road_yaw_rad: if known(&a) && known(&b) && yaw.is_finite() { yaw } else { 0.0 },
+            hold_m: pursued(a, b).map_or(f64::NAN, |p| p[0]),
             lane_end_m: self.lane_end_m.filter(|d| d.is_finite()).unwrap_or(f64::NAN),
         }
     }

@@ -26,32 +26,38 @@ pub fn decode(cell: usize) -> (f64, f64) {
 /// Target points nearer than this are passed over for the next one (m).
 pub const MIN_LOOKAHEAD_M: f64 = 4.0;
 
+/// The point pure pursuit steers to ([`pursuit_steer`]): the target point, or the next one
+/// when the first is nearer than [`MIN_LOOKAHEAD_M`] (or unknown); None when neither is known.
+pub fn pursued(target: [f64; 2], next: [f64; 2]) -> Option<[f64; 2]> {
+    let ok = |t: [f64; 2]| t.iter().all(|v| v.is_finite());
+    if ok(target) && target[0] * target[0] + target[1] * target[1] >= MIN_LOOKAHEAD_M * MIN_LOOKAHEAD_M {
+        Some(target)
+    } else if ok(next) {
+        Some(next)
+    } else {
+        ok(target).then_some(target)
+    }
+}
+
 /// The geometric part of the base steer: pure pursuit towards the route target point (the
 /// next one when the first is nearer than [`MIN_LOOKAHEAD_M`]), both in the ego frame (x
 /// forward, y to the right): curvature 2y / (x² + y²), through the vehicle model's
 /// curvature-to-steer map. Unknown targets give 0.
 pub fn pursuit_steer(vehicle: &VehicleParams, target: [f64; 2], next: [f64; 2]) -> f64 {
-    let ok = |t: [f64; 2]| t.iter().all(|v| v.is_finite());
-    let d2 = |t: [f64; 2]| t[0] * t[0] + t[1] * t[1];
-    let t = if ok(target) && d2(target) >= MIN_LOOKAHEAD_M * MIN_LOOKAHEAD_M {
-        target
-    } else if ok(next) {
-        next
-    } else if ok(target) {
-        target
-    } else {
-        return 0.0;
-    };
-    if d2(t) < 1e-6 {
+    let Some(t) = pursued(target, next) else { return 0.0 };
+    let d2 = t[0] * t[0] + t[1] * t[1];
+    if d2 < 1e-6 {
         return 0.0;
     }
-    vehicle.steer_for_curvature(2.0 * t[1] / d2(t))
+    vehicle.steer_for_curvature(2.0 * t[1] / d2)
 }
 
 /// The geometric steers of a decision ([`pursuit_steer`]): towards the route target points,
 /// and towards the hold points (the ego's lane held: the safety layer's steer where the lane
 /// the policy moves into has no gap, [`super::gap`]); with the road's direction in the ego's
 /// frame (rad, positive to the right), which the safety layer turns the actors' boxes by,
+/// how far ahead the hold point lies (m along the ego's heading; NaN: unknown), beyond which
+/// the safety layer takes the lane held along the road's direction ([`super::gap::lane_y`]),
 /// and where the lane held ends (m from the ego's centre; NaN: it goes on, or unknown), which
 /// it stops before while the ego holds that lane.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,13 +65,15 @@ pub struct Pursuit {
     pub route: f64,
     pub hold: f64,
     pub road_yaw_rad: f64,
+    pub hold_m: f64,
     pub lane_end_m: f64,
 }
 
 impl Pursuit {
-    /// The route's pursuit steer, the lane held by the same, the road along the ego, no lane end.
+    /// The route's pursuit steer, the lane held by the same, the road along the ego, no hold
+    /// point known, no lane end.
     pub fn along(route: f64) -> Self {
-        Pursuit { route, hold: route, road_yaw_rad: 0.0, lane_end_m: f64::NAN }
+        Pursuit { route, hold: route, road_yaw_rad: 0.0, hold_m: f64::NAN, lane_end_m: f64::NAN }
     }
 }
 

@@ -169,7 +169,7 @@ impl Shield {
             accel_mps2: self.launch_accel_mps2,
             cap_mps: cap(self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, s))))),
         };
-        let mut steer = gap::gate(&seen, v, vehicle, pursuit.hold, pursuit.road_yaw_rad, command_steer, times, launch(command_steer));
+        let mut steer = gap::gate(&seen, v, vehicle, pursuit, command_steer, times, launch(command_steer));
         // The pass and the clearing steer turn towards the hold: none without a finite one.
         let hold = pursuit.hold.is_finite();
         let passing = hold && v.is_finite() && gap::turns_back(&seen, v, &Paths::new(vehicle, pursuit.hold, steer), vehicle);
@@ -184,7 +184,7 @@ impl Shield {
             if let Some(out) = gap::clearing_steer(&seen, v, vehicle, pursuit.hold, steer, passing) {
                 let lim = self.limit_along(st, vehicle, Some((&seen, &Paths::new(vehicle, pursuit.hold, out))));
                 let launch = gap::Launch { accel_mps2: self.launch_accel_mps2, cap_mps: cap(lim) };
-                if gap::gate(&seen, v, vehicle, pursuit.hold, pursuit.road_yaw_rad, out, times, launch) == out && lim >= gap::STANDING_MPS {
+                if gap::gate(&seen, v, vehicle, pursuit, out, times, launch) == out && lim >= gap::STANDING_MPS {
                     return (out, lim);
                 }
             }
@@ -211,7 +211,7 @@ impl Shield {
         };
         let (d, present, inv_ttc) = (st[at("front_vehicle_distance_m")], st[at("front_vehicle_present")], st[at("inverse_ttc_per_s")]);
         // The front vehicle along the route, unless the ego's path clears it.
-        let passed = |p: &Paths| seen.iter().any(|a| (a.x_m.hypot(a.y_m) - d).abs() < 0.5 && !gap::in_path(a, p, vehicle));
+        let passed = |p: &Paths| seen.iter().any(|a| (a.x_m().hypot(a.y_m()) - d).abs() < 0.5 && !gap::in_path(a, p, vehicle));
         if present > 0.5 && d.is_finite() && !paths.is_some_and(passed) {
             let closing = if inv_ttc.is_finite() { (inv_ttc * d).max(0.0) } else { 0.0 };
             limit = limit.min(self.front_limit(v, (d, v - closing)));
@@ -219,7 +219,7 @@ impl Shield {
         if let Some(p) = paths {
             for a in seen.iter().filter(|a| gap::in_path(a, p, vehicle)) {
                 let room = if a.stands(v) { gap::PASS_ROOM_M } else { 0.0 };
-                limit = limit.min(self.front_limit(v, (a.x_m - room, v + a.rel_forward_mps)));
+                limit = limit.min(self.front_limit(v, (a.x_m() - room, v + a.rel_forward_mps)));
             }
             // Actors crossing that path: stop before their track, as before a red light, or
             // where the ego is.
@@ -458,7 +458,7 @@ mod tests {
         let flow = among(5.0, &[([10.0, -25.0], [0.0, 13.0])], None);
         let (steer, limit) = sh.bound(&flow, &v, &Pursuit::along(0.0), 0.0, f64::INFINITY);
         let seen = gap::seen(&flow, 0.0);
-        let line = seen[0].x_m - seen[0].half_along_m;
+        let line = seen[0].x_m() - seen[0].half_along_m();
         assert_eq!(steer, 0.0);
         assert_eq!(Some(limit), sh.line_limit(5.0, line, &v), "{limit}");
         assert!(limit < 5.0);
@@ -492,7 +492,7 @@ mod tests {
         // route's pursuit back into the lane would run into the crash (and the corridor would
         // stop the ego behind it, nose out); the offset is held and the ego drives on.
         let back = crate::policy::residual::pursuit_steer(&v, [10.0, 2.5], [20.0, 2.5]);
-        let pursuit = Pursuit { route: back, hold: 0.0, road_yaw_rad: 0.0, lane_end_m: f64::NAN };
+        let pursuit = Pursuit { route: back, hold: 0.0, road_yaw_rad: 0.0, hold_m: f64::NAN, lane_end_m: f64::NAN };
         let beside = among(4.0, &[([10.0, 2.5], [0.0, 0.0])], None);
         let (steer, limit) = sh.bound(&beside, &v, &pursuit, back, f64::INFINITY);
         assert_eq!(steer, 0.0);
@@ -503,7 +503,7 @@ mod tests {
         // turns out further until its path clears the crash (not while it holds a queue).
         let stuck = among(0.0, &[([7.0, 1.3], [0.0, 0.0])], Some((7.1, 0.0)));
         let hold = crate::policy::residual::pursuit_steer(&v, [12.0, 2.1], [22.0, 2.1]);
-        let pursuit = Pursuit { route: hold, hold, road_yaw_rad: (2.1f64 / 12.0).atan(), lane_end_m: f64::NAN };
+        let pursuit = Pursuit { route: hold, hold, road_yaw_rad: (2.1f64 / 12.0).atan(), hold_m: f64::NAN, lane_end_m: f64::NAN };
         let back = hold + 0.3;
         let (out, limit) = sh.bound(&stuck, &v, &pursuit, back, f64::INFINITY);
         assert!(out < hold && limit >= gap::STANDING_MPS, "{out} {limit}");
@@ -543,10 +543,10 @@ mod tests {
         let sh = with_lane_rules();
         let road = 25f64.to_radians();
         let back = crate::policy::residual::pursuit_steer(&v, [10.0, 10.0 * road.tan()], [20.0, 20.0 * road.tan()]);
-        let pursuit = Pursuit { route: back, hold: back, road_yaw_rad: road, lane_end_m: f64::NAN };
+        let pursuit = Pursuit { route: back, hold: back, road_yaw_rad: road, hold_m: f64::NAN, lane_end_m: f64::NAN };
         let st = among(0.0, &[([1.6, 3.1], [0.0, 0.0])], Some((1.6f64.hypot(3.1), 0.0)));
         let crash = gap::seen(&st, road)[0];
-        assert!(3.1 - crash.half_across_m - v.half_width_m < gap::CORRIDOR_MARGIN_M, "the bound across is inside the margin");
+        assert!(3.1 - crash.half_across_m() - v.half_width_m < gap::CORRIDOR_MARGIN_M, "the bound across is inside the margin");
         let (steer, limit) = sh.bound(&st, &v, &pursuit, back, f64::INFINITY);
         assert_eq!(steer, back);
         assert!(limit >= gap::STANDING_MPS, "{limit}");
