@@ -10,8 +10,9 @@
 //! - **the gap check** (steer): where the commanded path ends more than [`MOVE_M`] to a
 //!   side of the held one, the ego is moving into the lane on that side. Every actor in
 //!   that lane (0.5 m to a lane width and 1.5 m across from the held path: vehicles,
-//!   walkers, props; behind the ego, across from the road's direction through it,
-//!   [`lane_y`]) must leave a gap, as synth's drivers ask of a lane before they change
+//!   walkers, props; beyond the hold point, across from the road's direction from there;
+//!   behind the ego, across from the road's direction through it, [`lane_y`]) must leave a
+//!   gap, as synth's drivers ask of a lane before they change
 //!   into it: ahead, more than [`MIN_GAP_M`] plus half the gap time of closing speed
 //!   between the bumpers; oncoming,
 //!   more than the oncoming time before it arrives; behind, more than 0.8 s of its speed
@@ -532,10 +533,10 @@ mod tests {
         // 13.4 m across, beyond the lane span, and the ego drove into its lane; along the
         // road from the hold point it is 3.4 m across, in the lane moved into, 2.9 s away.
         let vp = VehicleParams::default();
-        let lane = |hp: [f64; 2], hn: [f64; 2], road_known: bool| Pursuit {
+        let lane = |hp: [f64; 2], hn: [f64; 2], hold_known: bool| Pursuit {
             hold: crate::policy::residual::pursuit_steer(&vp, hp, hn),
             road_yaw_rad: (hn[1] - hp[1]).atan2(hn[0] - hp[0]),
-            hold_m: if road_known { crate::policy::residual::pursued(hp, hn).unwrap()[0] } else { f64::NAN },
+            hold_m: if hold_known { crate::policy::residual::pursued(hp, hn).unwrap()[0] } else { f64::NAN },
             ..Pursuit::along(0.0)
         };
         let (v, go) = (6.2, -0.03);
