@@ -218,6 +218,54 @@ fn the_route_target_clones_the_residual_towards_the_drivers_route_scales() {
 }
 
 #[test]
+fn dmw_can_read_z_p_through_its_leading_components_standardised_over_the_training_drivers() {
+    use pdd::policy::context::Condition;
+    use pdd::policy::load::LoadedPolicy;
+    let f = fixture();
+    let mut cfg = small(&[Variant::Dmw]);
+    (cfg.bc.epochs, cfg.grpo.steps, cfg.demonstrations.dagger_rounds) = (1, 0, 0);
+    cfg.profile_components = 2;
+    let p = params("pol-components", cfg);
+    policy::run_train(&p, &hidden()).unwrap();
+    let pol = LoadedPolicy::load(&p.out, Variant::Dmw).unwrap();
+    assert_eq!((pol.embedding_dim, pol.config.profile_components), (2, 2));
+    let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(p.out.join("profile_projection.json")).unwrap()).unwrap();
+    let vec = |v: &serde_json::Value| v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect::<Vec<f64>>();
+    let (mean, scale) = (vec(&fit["mean"]), vec(&fit["scale"]));
+    let comps: Vec<Vec<f64>> = fit["components"].as_array().unwrap().iter().map(vec).collect();
+    let z = pdd::dataset::embeddings::read(&f.embeddings).unwrap();
+    let splits = pdd::dataset::Splits::read(&f.splits).unwrap();
+    // The conditioning's profile part is the projection of the driver's z_p, recomputed here
+    // from the written fit; over the training drivers each component has mean 0 and spread 1,
+    // and the axes are orthonormal.
+    let profile = |d: &str| pol.condition(&z, &Condition { driver: d.to_string(), instruction: None }).unwrap()[..2].to_vec();
+    for d in splits.id_drivers.iter().chain(&splits.ood_drivers) {
+        let got = profile(d);
+        for c in 0..2 {
+            let want = z[d].iter().zip(&mean).zip(&comps[c]).map(|((v, m), a)| (v - m) * a).sum::<f64>() / scale[c];
+            assert!((f64::from(got[c]) - want).abs() < 1e-5, "{d} component {c}: {} vs {want}", got[c]);
+        }
+    }
+    let fitted: Vec<&str> = fit["drivers"].as_array().unwrap().iter().map(|d| d.as_str().unwrap()).collect();
+    assert!(fitted.len() > 2 && fitted.iter().all(|d| splits.id_drivers.iter().any(|i| i == d)), "fitted on training drivers: {fitted:?}");
+    let n = fitted.len() as f64;
+    for c in 0..2 {
+        let xs: Vec<f64> = fitted.iter().map(|d| f64::from(profile(d)[c])).collect();
+        let m = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
+        assert!(m.abs() < 1e-5 && (var - 1.0).abs() < 1e-4, "component {c}: mean {m}, variance {var}");
+        for k in 0..2 {
+            let dot: f64 = comps[c].iter().zip(&comps[k]).map(|(a, b)| a * b).sum();
+            assert!((dot - f64::from(u8::from(c == k))).abs() < 1e-9, "axes {c}, {k}: {dot}");
+        }
+    }
+    // Without the fit the policy cannot be read as trained.
+    std::fs::remove_file(p.out.join("profile_projection.json")).unwrap();
+    let err = LoadedPolicy::load(&p.out, Variant::Dmw).err().expect("no policy without its projection").to_string();
+    assert!(err.contains("profile_projection.json"), "{err}");
+}
+
+#[test]
 fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
     let mut cfg = small(&[Variant::Dmw]);
     cfg.inputs = vec![policy::params::ObsInput::State, policy::params::ObsInput::Image];

@@ -89,6 +89,14 @@ pub fn silhouette(x: &Array2<f64>, labels: &[usize]) -> f64 {
 /// n×2, explained variance ratios). Signs are fixed so that each component's largest
 /// loading is positive.
 pub fn pca2(x: &Array2<f64>) -> (Array2<f64>, Array2<f64>, [f64; 2]) {
+    let (comps, proj, ratio) = pca(x, 2);
+    (comps, proj, [ratio[0], ratio[1]])
+}
+
+/// The first `m` principal components of rows `x`: (components m×d, the centred rows'
+/// projections n×m, explained variance ratios; rows beyond the width d are 0). Signs are
+/// fixed so that each component's largest loading is positive.
+pub fn pca(x: &Array2<f64>, m: usize) -> (Array2<f64>, Array2<f64>, Vec<f64>) {
     let (n, d) = x.dim();
     let mean = x.mean_axis(Axis(0)).unwrap_or_else(|| Array1::zeros(d));
     let centred = x - &mean;
@@ -97,9 +105,9 @@ pub fn pca2(x: &Array2<f64>) -> (Array2<f64>, Array2<f64>, [f64; 2]) {
     let mut order: Vec<usize> = (0..d).collect();
     order.sort_by(|&a, &b| vals[b].total_cmp(&vals[a]));
     let total: f64 = vals.iter().sum::<f64>().max(1e-300);
-    let mut comps = Array2::zeros((2, d));
-    let mut ratio = [0.0; 2];
-    for (r, &i) in order.iter().take(2).enumerate() {
+    let mut comps = Array2::zeros((m, d));
+    let mut ratio = vec![0.0; m];
+    for (r, &i) in order.iter().take(m).enumerate() {
         let mut v = vecs.column(i).to_owned();
         let big = v.iter().copied().fold(0.0f64, |m, x| if x.abs() > m.abs() { x } else { m });
         if big < 0.0 {

@@ -8,6 +8,7 @@ use super::data::{Augmented, Frames, Preferences, N_STATE};
 use super::error::PolicyError;
 use super::network::{Obs, PolicyNet};
 use super::params::{PolicyConfig, ResidualTarget, Variant};
+use super::profile::ProfileProjection;
 use super::residual::{nearest_cell, scale_distance, Action, Controller, DriverTarget, Horizon, ROUTE_BRAKE_THRESHOLD, SPEED_FLOOR_MPS};
 use super::reward::RewardTable;
 use super::scale_response::ScaleResponse;
@@ -30,6 +31,7 @@ pub struct Ctx<'a> {
     /// Held-out frames: in-distribution drivers' test routes, with expert labels.
     pub heldout: Vec<usize>,
     pub z_p: &'a BTreeMap<String, Vec<f64>>,
+    pub projection: Option<&'a ProfileProjection>,
     pub embedding_dim: usize,
     pub augmented: &'a Augmented,
     pub prefs: &'a Preferences,
@@ -88,6 +90,9 @@ pub fn profile_len(v: Variant, embedding_dim: usize) -> usize {
 #[derive(Clone, Copy)]
 pub struct CondSources<'a> {
     pub z_p: &'a BTreeMap<String, Vec<f64>>,
+    /// How z_p is read (None: as it is).
+    pub projection: Option<&'a ProfileProjection>,
+    /// The width of the profile DMW and DMW-Vanilla read (the projection's where there is one).
     pub embedding_dim: usize,
     pub prefs: &'a Preferences,
     pub classifier: &'a StyleClassifier,
@@ -135,13 +140,16 @@ impl CondSources<'_> {
                     .z_p
                     .get(&c.driver)
                     .ok_or_else(|| PolicyError::Data { path: "user_embeddings.parquet".into(), reason: format!("no z_p for driver {}", c.driver) })?;
-                if z.len() != self.embedding_dim {
+                if self.projection.is_none() && z.len() != self.embedding_dim {
                     return Err(PolicyError::Data {
                         path: "user_embeddings.parquet".into(),
                         reason: format!("z_p of {} has {} values, the policy {}", c.driver, z.len(), self.embedding_dim),
                     });
                 }
-                out.extend(z.iter().map(|x| *x as f32));
+                match self.projection {
+                    Some(p) => out.extend(p.project(&c.driver, z)?.iter().map(|x| *x as f32)),
+                    None => out.extend(z.iter().map(|x| *x as f32)),
+                }
                 instr(&mut out, false);
             }
             Variant::NoProfile => {}
@@ -222,7 +230,7 @@ pub fn frames_obs(
 
 impl Ctx<'_> {
     pub fn sources(&self) -> CondSources<'_> {
-        CondSources { z_p: self.z_p, embedding_dim: self.embedding_dim, prefs: self.prefs, classifier: self.classifier }
+        CondSources { z_p: self.z_p, projection: self.projection, embedding_dim: self.embedding_dim, prefs: self.prefs, classifier: self.classifier }
     }
 
     pub fn cond_dim(&self, v: Variant) -> usize {

@@ -533,15 +533,20 @@ mod tests {
         // 13.4 m across, beyond the lane span, and the ego drove into its lane; along the
         // road from the hold point it is 3.4 m across, in the lane moved into, 2.9 s away.
         let vp = VehicleParams::default();
-        let lane = |hp: [f64; 2], hn: [f64; 2], hold_known: bool| Pursuit {
-            hold: crate::policy::residual::pursuit_steer(&vp, hp, hn),
-            road_yaw_rad: (hn[1] - hp[1]).atan2(hn[0] - hp[0]),
-            hold_m: if hold_known { crate::policy::residual::pursued(hp, hn).unwrap()[0] } else { f64::NAN },
-            ..Pursuit::along(0.0)
+        // The observation's own pursuit of those hold points; `before` is the same without
+        // the hold point's distance (the arc run on to any x, as before this rule).
+        let lane = |hp: [f64; 2], hn: [f64; 2]| {
+            let o: crate::policy::observation::PolicyObservation = serde_json::from_value(serde_json::json!({
+                "speed_mps": 6.2, "target_point": hp, "target_point_next": hn, "hold_point": hp, "hold_point_next": hn,
+            }))
+            .unwrap();
+            let now = o.pursuit(&vp);
+            assert_eq!(now.hold_m, hp[0], "the hold point pursued is the first");
+            (now, Pursuit { hold_m: f64::NAN, ..now })
         };
         let (v, go) = (6.2, -0.03);
         let st = state_among(v, &[([44.0, -1.1], [-8.8, 0.0])]);
-        let (now, before) = (lane([8.3, 0.44], [18.29, 0.97], true), lane([8.3, 0.44], [18.29, 0.97], false));
+        let (now, before) = lane([8.3, 0.44], [18.29, 0.97]);
         assert_eq!(Paths::new(&vp, now.hold, go).side(), Some(-1.0), "a move left");
         assert_eq!(gate(&seen(&st, now.road_yaw_rad), v, &vp, &before, go, T, Launch::free(2.0)), go, "the arc let it in");
         assert_eq!(gate(&seen(&st, now.road_yaw_rad), v, &vp, &now, go, T, Launch::free(2.0)), now.hold);
@@ -549,7 +554,7 @@ mod tests {
         // 47 m ahead, 2.5 m to the left. The arc (0.19 m right at 9.6 m) puts it 7.1 m
         // across, the road's line 3.4 m.
         let st = state_among(6.2, &[([47.0, -2.5], [-8.8, 0.0])]);
-        let (now, before) = (lane([9.56, 0.19], [19.56, 0.39], true), lane([9.56, 0.19], [19.56, 0.39], false));
+        let (now, before) = lane([9.56, 0.19], [19.56, 0.39]);
         assert_eq!(gate(&seen(&st, now.road_yaw_rad), 6.2, &vp, &before, -0.062, T, Launch::free(2.0)), -0.062);
         assert_eq!(gate(&seen(&st, now.road_yaw_rad), 6.2, &vp, &now, -0.062, T, Launch::free(2.0)), now.hold);
         // Once it has passed (behind the ego) the move goes ahead; the lane's line is

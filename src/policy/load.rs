@@ -11,6 +11,7 @@ use super::network::{Obs, PolicyNet};
 use super::observation::PolicyObservation;
 use super::params::ResidualDecode;
 use super::params::{ObsInput, PolicyConfig, Variant};
+use super::profile::ProfileProjection;
 use super::residual::{Action, Controller, Pursuit};
 use super::shield::Shield;
 use super::{files, read_json, PolicyNormalization};
@@ -36,6 +37,8 @@ pub struct LoadedPolicy {
     /// The training drivers' mean profile that profile guidance extrapolates from (empty
     /// where the variant reads no profile).
     profile_reference: Vec<f32>,
+    /// How DMW and DMW-Vanilla read z_p (None: as it is, or a variant that reads none).
+    projection: Option<ProfileProjection>,
     device: Device,
 }
 
@@ -56,7 +59,7 @@ pub struct Decision {
 
 impl LoadedPolicy {
     pub fn load(dir: &Path, variant: Variant) -> Result<Self, PolicyError> {
-        let config: PolicyConfig = read_json(&crate::files::expect_file(dir, files::CONFIG, "the output folder of `pdd policy train`")?)?;
+        let mut config: PolicyConfig = read_json(&crate::files::expect_file(dir, files::CONFIG, "the output folder of `pdd policy train`")?)?;
         let norm: PolicyNormalization = read_json(&dir.join(files::NORMALIZATION))?;
         let names = super::data::state_names();
         if norm.state.names != names {
@@ -96,6 +99,26 @@ impl LoadedPolicy {
         net.weights.set_all(tensors, &weights)?;
         let controller = Controller::of(&config);
         let shield = Shield::of(&config);
+        // A policy trained before the projection (z_p read as it is) has no file: its
+        // config then says so.
+        let projection_file = dir.join(files::PROFILE_PROJECTION);
+        let projection = match (embedding_dim, config.profile_components) {
+            (0, _) | (_, 0) => None,
+            (d, m) if !projection_file.is_file() && d != m => {
+                config.profile_components = 0;
+                None
+            }
+            (d, m) => {
+                let p: ProfileProjection = read_json(&projection_file)?;
+                if p.dim() != m || p.dim() != d {
+                    return Err(PolicyError::NotAPolicy {
+                        path: projection_file,
+                        reason: format!("{} components, where the config asks for {m} and the network reads {d}", p.dim()),
+                    });
+                }
+                Some(p)
+            }
+        };
         // Read whenever trained with one: the guidance can then be changed on the loaded
         // policy's config. A policy trained before the file existed decodes unguided only.
         let profile_reference = match profile_len(variant, embedding_dim) {
@@ -115,13 +138,15 @@ impl LoadedPolicy {
             shield,
             residual: true,
             profile_reference,
+            projection,
             device,
         })
     }
 
     /// The conditioning vector for `c`; `z_p` holds the user embeddings (dmw, vanilla).
     pub fn condition(&self, z_p: &BTreeMap<String, Vec<f64>>, c: &Condition) -> Result<Vec<f32>, PolicyError> {
-        CondSources { z_p, embedding_dim: self.embedding_dim, prefs: &self.prefs, classifier: &self.classifier }.vector(self.variant, c)
+        CondSources { z_p, projection: self.projection.as_ref(), embedding_dim: self.embedding_dim, prefs: &self.prefs, classifier: &self.classifier }
+            .vector(self.variant, c)
     }
 
     /// The decision for the raw state features `state` (encoders' STATE order, NaN where

@@ -11,7 +11,8 @@
 //!
 //! `train` writes POLICY_DIR: config.json, normalization.json, preferences.json,
 //! instruction_classifier.json, rewards.json, splits.json, artifact.json, report.json,
-//! profile_reference.json and per variant VARIANT/{model.safetensors, bc.safetensors,
+//! profile_reference.json, profile_projection.json (how DMW reads z_p, where it projects
+//! it: [`profile`]) and per variant VARIANT/{model.safetensors, bc.safetensors,
 //! metrics.json, curves.svg}.
 
 pub mod check;
@@ -33,6 +34,7 @@ pub mod observation;
 pub mod observer;
 pub mod output;
 pub mod params;
+pub mod profile;
 pub mod residual;
 pub mod reward;
 pub mod scale_response;
@@ -72,6 +74,7 @@ pub mod files {
     pub const REPORT: &str = "report.json";
     /// Each variant's mean profile over its training drivers ([`super::context::ProfileReferences`]).
     pub const PROFILE_REFERENCE: &str = "profile_reference.json";
+    pub const PROFILE_PROJECTION: &str = "profile_projection.json";
     pub const METRICS: &str = "metrics.json";
     pub const CURVES: &str = "curves.svg";
 }
@@ -212,6 +215,12 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
     let fit_idx: Vec<usize> = train_idx.iter().chain(&demo_idx).copied().collect();
     let norm = if p.resume { read_json(&dir.join(files::NORMALIZATION))? } else { PolicyNormalization::fit(&frames, &fit_idx) };
     let prefs = Preferences::fit(&frames, &train_idx);
+    let projection = if cfg.variants.iter().any(|v| matches!(v, Variant::Dmw | Variant::Vanilla)) {
+        profile::ProfileProjection::fit(cfg, &z_p, prefs.raw.keys().map(String::as_str))?
+    } else {
+        None
+    };
+    let embedding_dim = projection.as_ref().map_or(embedding_dim, profile::ProfileProjection::dim);
     let set = InstructionSet::builtin();
     let classifier = StyleClassifier::train(set.items.iter().map(|i| (i.text.as_str(), i.style)));
     let ctx = Ctx {
@@ -223,6 +232,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         demos: demo_idx,
         heldout: heldout_idx,
         z_p: &z_p,
+        projection: projection.as_ref(),
         embedding_dim,
         augmented: &augmented,
         prefs: &prefs,
@@ -257,6 +267,9 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
         write_json(&dir.join(files::REWARDS), &table)?;
         write_json(&dir.join(files::REPORT), &report)?;
         write_json(&dir.join(files::PROFILE_REFERENCE), &context::ProfileReferences::of(&ctx)?)?;
+        if let Some(p) = &projection {
+            write_json(&dir.join(files::PROFILE_PROJECTION), p)?;
+        }
         write_artifact(p, &ctx, &dir, &split_bytes)?;
         staging.finish()?;
     }

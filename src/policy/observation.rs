@@ -8,7 +8,7 @@
 //! (unknown values are null).
 
 use super::data::N_STATE;
-use super::residual::{pursued, pursuit_steer, Pursuit};
+use super::residual::{pursued, pursuit_steer, steer_towards, Pursuit};
 use super::surroundings::{self, ActorView, StopMemory};
 use crate::ego_state::{StateInputs, STATE};
 use crate::geometry::{forward, to_local, Path};
@@ -225,17 +225,14 @@ impl PolicyObservation {
     pub fn pursuit(&self, vehicle: &VehicleParams) -> Pursuit {
         let route = pursuit_steer(vehicle, self.target_point, self.target_point_next);
         let known = |p: &[f64; 2]| p.iter().all(|v| v.is_finite());
-        let (hold, (a, b)) = if known(&self.hold_point) {
-            (pursuit_steer(vehicle, self.hold_point, self.hold_point_next), (self.hold_point, self.hold_point_next))
-        } else {
-            (route, (self.target_point, self.target_point_next))
-        };
+        let (a, b) = if known(&self.hold_point) { (self.hold_point, self.hold_point_next) } else { (self.target_point, self.target_point_next) };
+        let held = pursued(a, b);
         let yaw = (b[1] - a[1]).atan2(b[0] - a[0]);
         Pursuit {
             route,
-            hold,
+            hold: held.map_or(0.0, |p| steer_towards(vehicle, p)),
             road_yaw_rad: if known(&a) && known(&b) && yaw.is_finite() { yaw } else { 0.0 },
-            hold_m: pursued(a, b).map_or(f64::NAN, |p| p[0]),
+            hold_m: held.map_or(f64::NAN, |p| p[0]),
             lane_end_m: self.lane_end_m.filter(|d| d.is_finite()).unwrap_or(f64::NAN),
         }
     }

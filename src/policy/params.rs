@@ -287,6 +287,15 @@ pub struct PolicyConfig {
     /// (seed 11, the most tried), while its 0.7-cell share and the instructions' speed
     /// ratio moved towards the limits past 3 (the sweep is in the README).
     pub profile_guidance: f64,
+    /// How DMW and DMW-Vanilla read the user embedding: 0, z_p itself (the paper's, the
+    /// default); m > 0, its first m principal components over the training drivers, each
+    /// standardised ([`super::profile`]; the fit is written to the policy folder). With 25
+    /// training drivers the residual conditioned on the 64 values of z_p fits directions of
+    /// it that do not carry over; on the default demo 1 lifted DMW's in-distribution AS on
+    /// three training seeds out of three (median 0.69 to 0.75) and 2 lowered the
+    /// out-of-distribution AS, while on seed 11's PDD 1 lowered it (0.77 to 0.68): an option,
+    /// not the default (the sweep is in the README).
+    pub profile_components: usize,
     /// The learned steer correction is bounded to ±this around the pure-pursuit steer (the
     /// expert's own correction is within ±0.26 in 98 % of its demonstration frames): an
     /// out-of-distribution state cannot turn the car around.
@@ -345,6 +354,7 @@ impl Default for PolicyConfig {
             route_scale_closed_loop: true,
             residual_decode: ResidualDecode::Argmax,
             profile_guidance: 3.0,
+            profile_components: 0,
             rewards: None,
             demonstrations: DemoConfig::default(),
             bc: BcConfig::default(),

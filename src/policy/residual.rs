@@ -44,7 +44,12 @@ pub fn pursued(target: [f64; 2], next: [f64; 2]) -> Option<[f64; 2]> {
 /// forward, y to the right): curvature 2y / (x² + y²), through the vehicle model's
 /// curvature-to-steer map. Unknown targets give 0.
 pub fn pursuit_steer(vehicle: &VehicleParams, target: [f64; 2], next: [f64; 2]) -> f64 {
-    let Some(t) = pursued(target, next) else { return 0.0 };
+    pursued(target, next).map_or(0.0, |t| steer_towards(vehicle, t))
+}
+
+/// Pure pursuit's steer towards one point of the ego frame ([`pursuit_steer`]'s second
+/// half, for a point already chosen by [`pursued`]); a point at the ego gives 0.
+pub fn steer_towards(vehicle: &VehicleParams, t: [f64; 2]) -> f64 {
     let d2 = t[0] * t[0] + t[1] * t[1];
     if d2 < 1e-6 {
         return 0.0;

@@ -492,7 +492,7 @@ mod tests {
         // route's pursuit back into the lane would run into the crash (and the corridor would
         // stop the ego behind it, nose out); the offset is held and the ego drives on.
         let back = crate::policy::residual::pursuit_steer(&v, [10.0, 2.5], [20.0, 2.5]);
-        let pursuit = Pursuit { route: back, hold: 0.0, road_yaw_rad: 0.0, hold_m: f64::NAN, lane_end_m: f64::NAN };
+        let pursuit = Pursuit { hold: 0.0, ..Pursuit::along(back) };
         let beside = among(4.0, &[([10.0, 2.5], [0.0, 0.0])], None);
         let (steer, limit) = sh.bound(&beside, &v, &pursuit, back, f64::INFINITY);
         assert_eq!(steer, 0.0);
@@ -503,7 +503,7 @@ mod tests {
         // turns out further until its path clears the crash (not while it holds a queue).
         let stuck = among(0.0, &[([7.0, 1.3], [0.0, 0.0])], Some((7.1, 0.0)));
         let hold = crate::policy::residual::pursuit_steer(&v, [12.0, 2.1], [22.0, 2.1]);
-        let pursuit = Pursuit { route: hold, hold, road_yaw_rad: (2.1f64 / 12.0).atan(), hold_m: f64::NAN, lane_end_m: f64::NAN };
+        let pursuit = Pursuit { road_yaw_rad: (2.1f64 / 12.0).atan(), ..Pursuit::along(hold) };
         let back = hold + 0.3;
         let (out, limit) = sh.bound(&stuck, &v, &pursuit, back, f64::INFINITY);
         assert!(out < hold && limit >= gap::STANDING_MPS, "{out} {limit}");
@@ -543,7 +543,7 @@ mod tests {
         let sh = with_lane_rules();
         let road = 25f64.to_radians();
         let back = crate::policy::residual::pursuit_steer(&v, [10.0, 10.0 * road.tan()], [20.0, 20.0 * road.tan()]);
-        let pursuit = Pursuit { route: back, hold: back, road_yaw_rad: road, hold_m: f64::NAN, lane_end_m: f64::NAN };
+        let pursuit = Pursuit { road_yaw_rad: road, ..Pursuit::along(back) };
         let st = among(0.0, &[([1.6, 3.1], [0.0, 0.0])], Some((1.6f64.hypot(3.1), 0.0)));
         let crash = gap::seen(&st, road)[0];
         assert!(3.1 - crash.half_across_m() - v.half_width_m < gap::CORRIDOR_MARGIN_M, "the bound across is inside the margin");
