@@ -8,7 +8,9 @@ mod common;
 use common::{hidden, make_raw};
 use pdd::augment::{self, AugmentParams};
 use pdd::convert::{self, ConvertParams};
+use pdd::dataset::embeddings::UserEmbeddings;
 use pdd::encoders::{self, EmbedParams, EncoderConfig};
+use pdd::policy::load::LoadedPolicy;
 use pdd::policy::residual::Pursuit;
 use pdd::policy::{self, PolicyConfig, Style, TrainParams, Variant};
 use pdd::split::{self, SplitParams};
@@ -217,28 +219,42 @@ fn the_route_target_clones_the_residual_towards_the_drivers_route_scales() {
     assert_eq!(dmw.base_action_distance, none.base_action_distance, "one base, one target");
 }
 
-#[test]
-fn dmw_can_read_z_p_through_its_leading_components_standardised_over_the_training_drivers() {
-    use pdd::policy::context::Condition;
-    use pdd::policy::load::LoadedPolicy;
-    let f = fixture();
+/// DMW trained for one behaviour-cloning epoch (no GRPO, no DAgger) under `set`, and loaded.
+fn profile_policy(out: &str, set: impl FnOnce(&mut PolicyConfig)) -> (TrainParams, LoadedPolicy) {
     let mut cfg = small(&[Variant::Dmw]);
     (cfg.bc.epochs, cfg.grpo.steps, cfg.demonstrations.dagger_rounds) = (1, 0, 0);
-    cfg.profile_components = 2;
-    let p = params("pol-components", cfg);
+    set(&mut cfg);
+    let p = params(out, cfg);
     policy::run_train(&p, &hidden()).unwrap();
     let pol = LoadedPolicy::load(&p.out, Variant::Dmw).unwrap();
+    (p, pol)
+}
+
+/// The fixture's user embeddings and splits.
+fn embeddings_and_splits() -> (UserEmbeddings, pdd::dataset::Splits) {
+    let f = fixture();
+    (pdd::dataset::embeddings::read(&f.embeddings).unwrap(), pdd::dataset::Splits::read(&f.splits).unwrap())
+}
+
+/// The first two values of the conditioning `pol` gives `driver` without an instruction.
+fn profile_part(pol: &LoadedPolicy, z: &UserEmbeddings, driver: &str) -> Vec<f32> {
+    use pdd::policy::context::Condition;
+    pol.condition(z, &Condition { driver: driver.to_string(), instruction: None }).unwrap()[..2].to_vec()
+}
+
+#[test]
+fn dmw_can_read_z_p_through_its_leading_components_standardised_over_the_training_drivers() {
+    let (p, pol) = profile_policy("pol-components", |c| c.profile_components = 2);
     assert_eq!((pol.embedding_dim, pol.config.profile_components), (2, 2));
     let fit: serde_json::Value = serde_json::from_slice(&std::fs::read(p.out.join("profile_projection.json")).unwrap()).unwrap();
     let vec = |v: &serde_json::Value| v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect::<Vec<f64>>();
     let (mean, scale) = (vec(&fit["mean"]), vec(&fit["scale"]));
     let comps: Vec<Vec<f64>> = fit["components"].as_array().unwrap().iter().map(vec).collect();
-    let z = pdd::dataset::embeddings::read(&f.embeddings).unwrap();
-    let splits = pdd::dataset::Splits::read(&f.splits).unwrap();
+    let (z, splits) = embeddings_and_splits();
     // The conditioning's profile part is the projection of the driver's z_p, recomputed here
     // from the written fit; over the training drivers each component has mean 0 and spread 1,
     // and the axes are orthonormal.
-    let profile = |d: &str| pol.condition(&z, &Condition { driver: d.to_string(), instruction: None }).unwrap()[..2].to_vec();
+    let profile = |d: &str| profile_part(&pol, &z, d);
     for d in splits.id_drivers.iter().chain(&splits.ood_drivers) {
         let got = profile(d);
         for c in 0..2 {
@@ -262,6 +278,42 @@ fn dmw_can_read_z_p_through_its_leading_components_standardised_over_the_trainin
     // Without the fit the policy cannot be read as trained.
     std::fs::remove_file(p.out.join("profile_projection.json")).unwrap();
     let err = LoadedPolicy::load(&p.out, Variant::Dmw).err().expect("no policy without its projection").to_string();
+    assert!(err.contains("profile_projection.json"), "{err}");
+}
+
+#[test]
+fn dmw_can_read_z_p_through_a_ridge_readout_of_the_training_drivers_preferences() {
+    use pdd::policy::profile::ProfileProjection;
+    let (p, pol) = profile_policy("pol-readout", |c| c.profile_readout = policy::params::ProfileReadout::Preferences);
+    assert_eq!(pol.embedding_dim, 2);
+    let fit: ProfileProjection = serde_json::from_slice(&std::fs::read(p.out.join("profile_projection.json")).unwrap()).unwrap();
+    let prefs: serde_json::Value = serde_json::from_slice(&std::fs::read(p.out.join("preferences.json")).unwrap()).unwrap();
+    assert_eq!(serde_json::to_value(&fit.predicts).unwrap(), prefs["names"]);
+    let (z, splits) = embeddings_and_splits();
+    // The conditioning is the readout of the driver's z_p, recomputed here from the written
+    // weights and intercepts, for every driver.
+    let read = |d: &str| profile_part(&pol, &z, d);
+    for d in splits.id_drivers.iter().chain(&splits.ood_drivers) {
+        let got = read(d);
+        for c in 0..2 {
+            let want = z[d].iter().zip(&fit.mean).zip(&fit.components[c]).map(|((v, m), w)| (v - m) * w).sum::<f64>() + fit.offset[c];
+            assert!((f64::from(got[c]) - want).abs() < 1e-5, "{d} feature {c}: {} vs {want}", got[c]);
+        }
+    }
+    // Ridge minimises the squared error plus a penalty that is 0 at the zero weights, so on
+    // the drivers it was fitted on it predicts each feature at least as well as their mean.
+    let standardised =
+        |d: &str, c: usize| (prefs["raw"][d][c].as_f64().unwrap() - prefs["mean"][c].as_f64().unwrap()) / prefs["std"][c].as_f64().unwrap();
+    assert!(fit.drivers.len() >= 3 && fit.ridge_penalty.is_some());
+    for c in 0..2 {
+        let ys: Vec<f64> = fit.drivers.iter().map(|d| standardised(d, c)).collect();
+        let mean = ys.iter().sum::<f64>() / ys.len() as f64;
+        let sse: f64 = fit.drivers.iter().zip(&ys).map(|(d, y)| (f64::from(read(d)[c]) - y).powi(2)).sum();
+        let sst: f64 = ys.iter().map(|y| (y - mean).powi(2)).sum();
+        assert!(sse <= sst + 1e-6 && fit.explained[c] <= 1.0, "feature {c}: {sse} against the mean's {sst}");
+    }
+    std::fs::remove_file(p.out.join("profile_projection.json")).unwrap();
+    let err = LoadedPolicy::load(&p.out, Variant::Dmw).err().expect("no policy without its readout").to_string();
     assert!(err.contains("profile_projection.json"), "{err}");
 }
 
@@ -357,7 +409,6 @@ fn the_image_input_adds_a_thumbnail_cnn_to_the_base() {
 #[test]
 fn a_trained_policy_drives_the_simulator_from_the_features_it_learned_on() {
     use pdd::policy::context::Condition;
-    use pdd::policy::load::LoadedPolicy;
     use pdd::policy::sim_driver::{state_of, PolicyDriver};
     use pdd::sim::{simulate, world, SimParams};
     let f = fixture();
@@ -498,7 +549,6 @@ fn profile_guidance_extrapolates_from_the_training_drivers_mean_profile(
     splits: &pdd::dataset::Splits,
 ) {
     use pdd::policy::context::Condition;
-    use pdd::policy::load::LoadedPolicy;
     let n = policy::data::N_STATE;
     let states: Vec<[f64; policy::data::N_STATE]> =
         (0..frames.len()).step_by(7).take(40).map(|i| std::array::from_fn(|j| frames.raw_state[i * n + j] as f64)).collect();

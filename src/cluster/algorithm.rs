@@ -121,7 +121,7 @@ pub fn pca(x: &Array2<f64>, m: usize) -> (Array2<f64>, Array2<f64>, Vec<f64>) {
 }
 
 /// Eigenvalues and eigenvectors (columns) of a symmetric matrix, cyclic Jacobi rotations.
-fn jacobi_eigen(mut a: Array2<f64>) -> (Vec<f64>, Array2<f64>) {
+pub fn jacobi_eigen(mut a: Array2<f64>) -> (Vec<f64>, Array2<f64>) {
     let d = a.nrows();
     let mut v = Array2::<f64>::eye(d);
     for _sweep in 0..100 {

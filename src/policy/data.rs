@@ -436,8 +436,13 @@ impl Preferences {
                 a[3] += 1.0;
             }
         }
-        let raw: BTreeMap<String, [f64; 2]> =
-            acc.into_iter().map(|(d, a)| (d, [if a[1] > 0.0 { a[0] / a[1] } else { 1.0 }, -a[2] / a[3].max(1.0)])).collect();
+        let raw = acc.into_iter().map(|(d, a)| (d, [if a[1] > 0.0 { a[0] / a[1] } else { 1.0 }, -a[2] / a[3].max(1.0)])).collect();
+        Self::standardised(raw)
+    }
+
+    /// The preference vectors of drivers' raw features (speed over the expert's target,
+    /// minus the mean |acceleration|), standardised over those drivers.
+    pub fn standardised(raw: BTreeMap<String, [f64; 2]>) -> Self {
         let mut mean = [0.0; 2];
         let mut std = [1.0; 2];
         for c in 0..2 {

@@ -10,7 +10,7 @@ use super::evaluate::argmax;
 use super::network::{Obs, PolicyNet};
 use super::observation::PolicyObservation;
 use super::params::ResidualDecode;
-use super::params::{ObsInput, PolicyConfig, Variant};
+use super::params::{ObsInput, PolicyConfig, ProfileReadout, Variant};
 use super::profile::ProfileProjection;
 use super::residual::{Action, Controller, Pursuit};
 use super::shield::Shield;
@@ -102,18 +102,29 @@ impl LoadedPolicy {
         // A policy trained before the projection (z_p read as it is) has no file: its
         // config then says so.
         let projection_file = dir.join(files::PROFILE_PROJECTION);
-        let projection = match (embedding_dim, config.profile_components) {
+        let wanted = match config.profile_readout {
+            ProfileReadout::Preferences => 2,
+            ProfileReadout::Embedding => config.profile_components,
+        };
+        let projection = match (embedding_dim, wanted) {
             (0, _) | (_, 0) => None,
             (d, m) if !projection_file.is_file() && d != m => {
                 config.profile_components = 0;
+                config.profile_readout = ProfileReadout::Embedding;
                 None
             }
             (d, m) => {
                 let p: ProfileProjection = read_json(&projection_file)?;
-                if p.dim() != m || p.dim() != d {
+                let readout = config.profile_readout == ProfileReadout::Preferences;
+                if p.dim() != m || p.dim() != d || p.predicts.is_empty() == readout {
                     return Err(PolicyError::NotAPolicy {
                         path: projection_file,
-                        reason: format!("{} components, where the config asks for {m} and the network reads {d}", p.dim()),
+                        reason: format!(
+                            "{} {}, where the config asks for {m} {} and the network reads {d}",
+                            p.dim(),
+                            if p.predicts.is_empty() { "components" } else { "predicted preferences" },
+                            if readout { "predicted preferences" } else { "components" },
+                        ),
                     });
                 }
                 Some(p)

@@ -216,7 +216,7 @@ pub fn run_train(p: &TrainParams, progress: &indicatif::ProgressBar) -> Result<T
     let norm = if p.resume { read_json(&dir.join(files::NORMALIZATION))? } else { PolicyNormalization::fit(&frames, &fit_idx) };
     let prefs = Preferences::fit(&frames, &train_idx);
     let projection = if cfg.variants.iter().any(|v| matches!(v, Variant::Dmw | Variant::Vanilla)) {
-        profile::ProfileProjection::fit(cfg, &z_p, prefs.raw.keys().map(String::as_str))?
+        profile::ProfileProjection::fit(cfg, &z_p, &prefs)?
     } else {
         None
     };

@@ -113,6 +113,17 @@ pub enum ResidualDecode {
     Marginal,
 }
 
+/// What DMW and DMW-Vanilla read of the user embedding ([`PolicyConfig::profile_readout`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ProfileReadout {
+    /// z_p itself, or its leading components under `profile_components`.
+    Embedding,
+    /// The two preference features predicted from z_p by a ridge regression fitted on the
+    /// training drivers ([`super::profile`]).
+    Preferences,
+}
+
 /// Which routes the expert demonstrates the base on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -296,6 +307,18 @@ pub struct PolicyConfig {
     /// out-of-distribution AS, while on seed 11's PDD 1 lowered it (0.77 to 0.68): an option,
     /// not the default (the sweep is in the README).
     pub profile_components: usize,
+    /// What DMW and DMW-Vanilla read of z_p: "embedding" (z_p, or its components under
+    /// `profile_components`; the paper's) or "preferences": the driver's two preference
+    /// features (MORL-PD-like's: speed over the expert's target and mean |acceleration|, each
+    /// standardised) as a ridge regression predicts them from z_p, fitted on the training
+    /// drivers' embeddings and logs with its penalty chosen by leave-one-driver-out error
+    /// ([`super::profile`]; the fit is written to the policy folder). Every driver, out of
+    /// distribution too, is read through z_p alone: a supervised bottleneck, not the
+    /// driver's logs. Over three training seeds it raised DMW's out-of-distribution AS on
+    /// the default demo (median 0.45 to 0.50) and on seed 11's PDD (0.62 to 0.68), while the
+    /// in-distribution AS rose on the first (0.66 to 0.71) and fell on the second (0.77 to
+    /// 0.73): an option, not the default (the sweep is in the README).
+    pub profile_readout: ProfileReadout,
     /// The learned steer correction is bounded to ±this around the pure-pursuit steer (the
     /// expert's own correction is within ±0.26 in 98 % of its demonstration frames): an
     /// out-of-distribution state cannot turn the car around.
@@ -355,6 +378,7 @@ impl Default for PolicyConfig {
             residual_decode: ResidualDecode::Argmax,
             profile_guidance: 3.0,
             profile_components: 0,
+            profile_readout: ProfileReadout::Embedding,
             rewards: None,
             demonstrations: DemoConfig::default(),
             bc: BcConfig::default(),
@@ -407,6 +431,9 @@ impl PolicyConfig {
         })?;
         ensure(self.profile_guidance >= 0.0 && self.profile_guidance <= 10.0, "profile_guidance", || {
             format!("in [0, 10] (1 decodes the network as trained), got {:?}", self.profile_guidance)
+        })?;
+        ensure(self.profile_readout == ProfileReadout::Embedding || self.profile_components == 0, "profile_readout", || {
+            format!("\"preferences\" reads all of z_p: set profile_components to 0, got {}", self.profile_components)
         })?;
         ensure(self.shield_decel_mps2 >= 0.0, "shield_decel_mps2", || {
             format!("must not be negative (0 turns the shield off), got {}", self.shield_decel_mps2)
