@@ -61,10 +61,10 @@ def corr(xs, ys):
     return mean([(x - mx) * (y - my) for x, y in zip(xs, ys)]) / (sx * sy)
 
 
-def arguments(doc):
-    """EVAL_DIR [CLUSTERS_DIR] [HUMAN_STATS_DIR] [--source S ...] from the command line:
-    (sources, eval dir, human stats dir, clusters.json read)."""
-    args = [a for a in sys.argv[1:]]
+def source_options(doc):
+    """The `--source S` options of the command line and the other arguments (exits with `doc`
+    when there are none)."""
+    args = list(sys.argv[1:])
     sources = []
     while "--source" in args:
         i = args.index("--source")
@@ -72,6 +72,13 @@ def arguments(doc):
         del args[i : i + 2]
     if not args:
         sys.exit(doc)
+    return sources, args
+
+
+def arguments(doc):
+    """EVAL_DIR [CLUSTERS_DIR] [HUMAN_STATS_DIR] [--source S ...] from the command line:
+    (sources, eval dir, human stats dir, clusters.json read)."""
+    sources, args = source_options(doc)
     ev = pathlib.Path(args[0])
     cl = pathlib.Path(args[1]) if len(args) > 1 else ev.parent / "clusters"
     hs = pathlib.Path(args[2]) if len(args) > 2 else ev.parent / "stats"
