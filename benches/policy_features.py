@@ -85,13 +85,20 @@ def arguments(doc):
     return sources, ev, hs, json.load(open(cl / "clusters.json"))
 
 
-def rollout_stats(ev, source):
-    """A source's roll-outs without an instruction: rollouts/SOURCE/stats, or
-    rollouts/SOURCE/none/stats for the variants that read instructions (None if neither)."""
-    for p in (ev / "rollouts" / source / "stats", ev / "rollouts" / source / "none" / "stats"):
-        if (p / "route_stats.parquet").exists():
-            return p / "route_stats.parquet"
+def rollout_folder(ev, source, name, probe):
+    """A folder of a source's roll-outs without an instruction: rollouts/SOURCE/NAME, or
+    rollouts/SOURCE/none/NAME for the variants that read instructions, where NAME/PROBE
+    exists (None if neither)."""
+    for p in (ev / "rollouts" / source / name, ev / "rollouts" / source / "none" / name):
+        if (p / probe).exists():
+            return p
     return None
+
+
+def rollout_stats(ev, source):
+    """A source's roll-outs' route_stats.parquet without an instruction (None if none)."""
+    p = rollout_folder(ev, source, "stats", "route_stats.parquet")
+    return p / "route_stats.parquet" if p else None
 
 
 def main():

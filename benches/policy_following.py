@@ -29,7 +29,7 @@ import sys
 
 import pyarrow.dataset as pads
 
-from policy_features import corr, mean, source_options
+from policy_features import corr, mean, rollout_folder, source_options
 
 COLUMNS = ["driver_id", "route_id", "speed_mps", "headway_s", "front_vehicle_distance_m", "front_vehicle_speed_mps"]
 BANDS = [(0.5, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 8.0), (8.0, float("inf"))]
@@ -43,10 +43,7 @@ def rows(dataset, routes=None):
 
 def rollout_dataset(ev, source):
     """A source's roll-outs without an instruction (None if it has none)."""
-    for p in (ev / "rollouts" / source / "dataset", ev / "rollouts" / source / "none" / "dataset"):
-        if (p / "frames").is_dir():
-            return p
-    return None
+    return rollout_folder(ev, source, "dataset", "frames")
 
 
 def following(frames):
@@ -55,7 +52,7 @@ def following(frames):
     for d, _, v, h, dist, vf in frames:
         if dist is not None and dist < 40.0 and vf is not None and vf > 1.0 and v > 1.0:
             per.setdefault(d, []).append((h, v / vf))
-    return {d: (statistics.median(h for h, _ in xs), mean([r for _, r in xs]), len(xs)) for d, xs in per.items()}
+    return {d: (statistics.median(h for h, _ in xs), mean([r for _, r in xs])) for d, xs in per.items()}
 
 
 def bands(frames):
@@ -96,7 +93,7 @@ def main():
     for d in sorted(hf):
         line = f"{d:<7} {cluster.get(d, '-'):>7} {hf[d][0]:>15.2f} {hf[d][1]:>12.2f}"
         for s in sources:
-            h, r, _ = sf[s].get(d, (float("nan"), float("nan"), 0))
+            h, r = sf[s].get(d, (float("nan"), float("nan")))
             line += f" {h:>16.2f} {r:>12.2f}"
         print(line)
     for s in sources:
